@@ -1,0 +1,55 @@
+cmake_minimum_required(VERSION 3.22)
+project(rectify VERSION 0.1.0 LANGUAGES C CXX
+        DESCRIPTION "Seam-tracking trajectory rectification"
+        HOMEPAGE_URL "https://example.invalid/rectify")
+
+include(GNUInstallDirs)
+include(CMakeDependentOption)
+
+set(RECTIFY_TOP_LEVEL OFF)
+if(CMAKE_SOURCE_DIR STREQUAL PROJECT_SOURCE_DIR)
+  set(RECTIFY_TOP_LEVEL ON)
+endif()
+
+option(RECTIFY_BUILD_TESTS "Build the CTest suite" ${RECTIFY_TOP_LEVEL})
+option(RECTIFY_BUILD_APPS "Build the apps (demo, benchmark, tools)" ${RECTIFY_TOP_LEVEL})
+option(RECTIFY_BUILD_SIM "Build the simulator (Eigen, Bullet, urdfdom)" ${RECTIFY_TOP_LEVEL})
+option(RECTIFY_BUILD_LCM "Build the LCM types and processes (needs lcm from .venv)" ${RECTIFY_TOP_LEVEL})
+option(RECTIFY_SANITIZE "Build everything with AddressSanitizer and UndefinedBehaviorSanitizer" OFF)
+option(RECTIFY_SANITIZER_TESTS "Register a CTest test that builds and runs the unit tests under ASan+UBSan" ${RECTIFY_TOP_LEVEL})
+option(RECTIFY_INSTALL_TESTS "Register a CTest test that installs and builds a consumer against the package" ${RECTIFY_TOP_LEVEL})
+set(RECTIFY_VENV "" CACHE PATH "Project Python virtual environment (lcm, numpy, matplotlib)")
+
+if(RECTIFY_SANITIZE)
+  add_compile_options(-fsanitize=address,undefined -fno-omit-frame-pointer -fno-sanitize-recover=all)
+  add_link_options(-fsanitize=address,undefined)
+endif()
+
+set(CMAKE_CXX_STANDARD 17)
+set(CMAKE_CXX_STANDARD_REQUIRED ON)
+set(CMAKE_CXX_EXTENSIONS OFF)
+
+# Warnings are per target: rectify_warnings is linked privately where wanted.
+add_library(rectify_warnings INTERFACE)
+target_compile_options(rectify_warnings INTERFACE
+  $<$<COMPILE_LANG_AND_ID:C,GNU,Clang>:-Wall -Wextra -pedantic -Wshadow -Wconversion -Wno-sign-conversion>
+  $<$<COMPILE_LANG_AND_ID:CXX,GNU,Clang>:-Wall -Wextra -pedantic -Wshadow>)
+
+add_subdirectory(librectify)
+
+if(RECTIFY_BUILD_TESTS)
+  enable_testing()
+endif()
+
+if(RECTIFY_BUILD_LCM)
+  add_subdirectory(lcmtypes)
+endif()
+if(RECTIFY_BUILD_SIM)
+  add_subdirectory(sim)
+endif()
+if(RECTIFY_BUILD_APPS)
+  add_subdirectory(apps)
+endif()
+if(RECTIFY_BUILD_TESTS)
+  add_subdirectory(tests)
+endif()

@@ -1,0 +1,33 @@
+# Apps: the ideal-plant demonstration, the benchmark, and (with the simulator
+# and LCM) the processes and tools.
+find_package(CLI11 REQUIRED)
+
+add_library(rectify_er10l_analytic STATIC common/er10l_analytic.c)
+target_include_directories(rectify_er10l_analytic PUBLIC ${CMAKE_CURRENT_SOURCE_DIR})
+set_target_properties(rectify_er10l_analytic PROPERTIES C_STANDARD 99)
+target_link_libraries(rectify_er10l_analytic PRIVATE rectify_warnings m)
+
+add_executable(rectify-demo rectify_demo.cpp)
+target_link_libraries(rectify-demo PRIVATE rectify::rectify_static CLI11::CLI11 rectify_warnings)
+
+add_executable(rectify-bench rectify_bench.cpp)
+target_link_libraries(rectify-bench PRIVATE rectify::rectify_static rectify_er10l_analytic
+                      CLI11::CLI11 rectify_warnings)
+find_package(Eigen3 3.3 NO_MODULE)
+if(TARGET Eigen3::Eigen)
+  target_link_libraries(rectify-bench PRIVATE Eigen3::Eigen)
+endif()
+find_package(orocos_kdl QUIET)
+if(orocos_kdl_FOUND)
+  target_compile_definitions(rectify-bench PRIVATE RECTIFY_BENCH_HAVE_KDL)
+  target_include_directories(rectify-bench SYSTEM PRIVATE ${orocos_kdl_INCLUDE_DIRS})
+  target_link_libraries(rectify-bench PRIVATE ${orocos_kdl_LIBRARIES})
+endif()
+
+install(TARGETS rectify-demo rectify-bench RUNTIME DESTINATION ${CMAKE_INSTALL_BINDIR})
+
+foreach(sub sim controller experiment report)
+  if(EXISTS ${CMAKE_CURRENT_SOURCE_DIR}/${sub}/CMakeLists.txt)
+    add_subdirectory(${sub})
+  endif()
+endforeach()

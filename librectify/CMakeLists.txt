@@ -1,0 +1,65 @@
+# librectify: C99, libm only, no heap. Built as shared (rectify::rectify) and
+# static (rectify::rectify_static) from the same sources.
+include(GenerateExportHeader)
+include(CMakePackageConfigHelpers)
+
+set(RECTIFY_SOVERSION 0)
+set(rectify_sources src/rectify.c src/dls.c)
+set(rectify_gen_include ${CMAKE_CURRENT_BINARY_DIR}/include)
+
+configure_file(cmake/version.h.in ${rectify_gen_include}/rectify/version.h @ONLY)
+
+find_library(RECTIFY_LIBM m)
+
+add_library(rectify SHARED ${rectify_sources})
+add_library(rectify_static STATIC ${rectify_sources})
+add_library(rectify::rectify ALIAS rectify)
+add_library(rectify::rectify_static ALIAS rectify_static)
+
+generate_export_header(rectify
+  BASE_NAME RECTIFY
+  EXPORT_FILE_NAME ${rectify_gen_include}/rectify/rectify_export.h)
+
+foreach(t rectify rectify_static)
+  target_include_directories(${t} PUBLIC
+    $<BUILD_INTERFACE:${CMAKE_CURRENT_SOURCE_DIR}/include>
+    $<BUILD_INTERFACE:${rectify_gen_include}>
+    $<INSTALL_INTERFACE:${CMAKE_INSTALL_INCLUDEDIR}>)
+  set_target_properties(${t} PROPERTIES
+    C_STANDARD 99 C_STANDARD_REQUIRED ON C_EXTENSIONS OFF
+    C_VISIBILITY_PRESET hidden VISIBILITY_INLINES_HIDDEN ON
+    POSITION_INDEPENDENT_CODE ON)
+  target_link_libraries(${t} PRIVATE $<BUILD_INTERFACE:rectify_warnings>)
+  if(RECTIFY_LIBM)
+    target_link_libraries(${t} PRIVATE m)
+  endif()
+endforeach()
+set_target_properties(rectify PROPERTIES VERSION ${PROJECT_VERSION} SOVERSION ${RECTIFY_SOVERSION})
+set_target_properties(rectify_static PROPERTIES OUTPUT_NAME rectify)
+target_compile_definitions(rectify_static PUBLIC RECTIFY_STATIC_DEFINE)
+# The static archive needs libm at the consumer's link.
+if(RECTIFY_LIBM)
+  set_property(TARGET rectify_static APPEND PROPERTY INTERFACE_LINK_LIBRARIES m)
+endif()
+
+# ---- install: headers, libraries, CMake package, pkg-config ----
+install(TARGETS rectify rectify_static EXPORT rectifyTargets
+  ARCHIVE DESTINATION ${CMAKE_INSTALL_LIBDIR}
+  LIBRARY DESTINATION ${CMAKE_INSTALL_LIBDIR}
+  RUNTIME DESTINATION ${CMAKE_INSTALL_BINDIR}
+  INCLUDES DESTINATION ${CMAKE_INSTALL_INCLUDEDIR})
+install(DIRECTORY include/rectify DESTINATION ${CMAKE_INSTALL_INCLUDEDIR})
+install(FILES ${rectify_gen_include}/rectify/rectify_export.h ${rectify_gen_include}/rectify/version.h
+  DESTINATION ${CMAKE_INSTALL_INCLUDEDIR}/rectify)
+
+set(rectify_cmake_dir ${CMAKE_INSTALL_LIBDIR}/cmake/rectify)
+install(EXPORT rectifyTargets NAMESPACE rectify:: DESTINATION ${rectify_cmake_dir})
+configure_package_config_file(cmake/rectifyConfig.cmake.in
+  ${CMAKE_CURRENT_BINARY_DIR}/rectifyConfig.cmake INSTALL_DESTINATION ${rectify_cmake_dir})
+write_basic_package_version_file(${CMAKE_CURRENT_BINARY_DIR}/rectifyConfigVersion.cmake
+  VERSION ${PROJECT_VERSION} COMPATIBILITY SameMinorVersion)
+install(FILES ${CMAKE_CURRENT_BINARY_DIR}/rectifyConfig.cmake ${CMAKE_CURRENT_BINARY_DIR}/rectifyConfigVersion.cmake
+  DESTINATION ${rectify_cmake_dir})
+
+configure_file(cmake/rectify.pc.in ${CMAKE_CURRENT_BINARY_DIR}/rectify.pc @ONLY)
+install(FILES ${CMAKE_CURRENT_BINARY_DIR}/rectify.pc DESTINATION ${CMAKE_INSTALL_LIBDIR}/pkgconfig)

@@ -1,0 +1,317 @@
+/*
+ * librectify: seam-tracking trajectory rectification (C99).
+ *
+ * Maps a task-space seam error x_E, reported by a sensor at ~25 Hz, into a
+ * joint correction at the servo rate (~250 Hz):
+ *
+ *     c   = kp * x_E + ki * integral(x_E dt)        (task space, per axis)
+ *     dq  = J+(q) * c                                 (damped least squares)
+ *     q_C = q + dq                                    (commanded joints)
+ *
+ * Memory: nothing in this library allocates. All state lives in a
+ * caller-owned rectify_controller; there is no global state, so separate
+ * controllers may be used from separate threads. One controller must not be
+ * used from two threads at once.
+ *
+ * Work per call is bounded and independent of the data (at most two
+ * Cholesky factorisations of a matrix of size <= 6 and two kinematics
+ * callbacks per step).
+ *
+ * Units: SI everywhere (m, rad, s). Timestamps are int64 microseconds
+ * ("utime", as LCM uses), all on one clock shared by the sensor capture
+ * stamps and the servo step calls. The library never reads a clock.
+ *
+ * Frames: the "measurement frame" is whatever frame the sensor reports x_E
+ * in (for a tool-mounted seam sensor, the sensor/tool frame). The Jacobian
+ * callback must return the Jacobian expressed in that same frame. Task
+ * vectors are ordered (x, y, z, rx, ry, rz): linear (m) first, angular (rad,
+ * small-angle rotation vector) last.
+ */
+#ifndef RECTIFY_RECTIFY_H
+#define RECTIFY_RECTIFY_H
+
+#include <stdint.h>
+
+#include "rectify/rectify_export.h"
+#include "rectify/version.h"
+
+#ifdef __cplusplus
+extern "C" {
+#endif
+
+/** Maximum joint count a controller can be configured for. */
+#define RECTIFY_MAX_JOINTS 12
+/** Task-space dimension: x, y, z, rx, ry, rz. */
+#define RECTIFY_TASK_DIM 6
+
+/** Task-axis bits for masks (valid masks, configured axes, limit reports). */
+#define RECTIFY_AXIS_X 0x01u
+#define RECTIFY_AXIS_Y 0x02u
+#define RECTIFY_AXIS_Z 0x04u
+#define RECTIFY_AXIS_RX 0x08u
+#define RECTIFY_AXIS_RY 0x10u
+#define RECTIFY_AXIS_RZ 0x20u
+#define RECTIFY_AXES_ALL 0x3Fu
+
+/**
+ * Result of an API call. Every non-OK code leaves the controller's state
+ * exactly as it was before the call.
+ */
+typedef enum rectify_error {
+    RECTIFY_OK = 0,                   /**< Success. */
+    RECTIFY_E_NULL_ARGUMENT,          /**< A required pointer argument was NULL. */
+    RECTIFY_E_NOT_INITIALISED,        /**< Controller was not set up by rectify_init. */
+    /* configuration (rectify_init, rectify_set_gains) */
+    RECTIFY_E_CONFIG_JOINT_COUNT,     /**< n_joints outside 1..RECTIFY_MAX_JOINTS. */
+    RECTIFY_E_CONFIG_MODE,            /**< Unknown or not yet supported mode. */
+    RECTIFY_E_CONFIG_AXES,            /**< task_axes empty or has bits beyond RECTIFY_AXES_ALL. */
+    RECTIFY_E_CONFIG_GAIN,            /**< A gain is non-finite, kp <= -1, or ki < 0. */
+    RECTIFY_E_CONFIG_DAMPING,         /**< Damping threshold/maximum non-finite or negative. */
+    RECTIFY_E_CONFIG_TASK_LIMIT,      /**< A task envelope is NaN or not positive. */
+    RECTIFY_E_CONFIG_JOINT_BOUND,     /**< A joint correction bound is NaN or not positive. */
+    RECTIFY_E_CONFIG_JOINT_RATE,      /**< A joint correction rate is NaN or not positive. */
+    RECTIFY_E_CONFIG_JOINT_LIMITS,    /**< A joint position limit is NaN or lower > upper. */
+    RECTIFY_E_CONFIG_PLAUSIBILITY,    /**< A plausibility bound is NaN or not positive. */
+    RECTIFY_E_CONFIG_TIMING,          /**< A period or timeout is not positive or out of order. */
+    RECTIFY_E_CONFIG_KINEMATICS,      /**< No Jacobian callback given. */
+    RECTIFY_E_CONFIG_FAULT_POLICY,    /**< Unknown kinematics-fault policy. */
+    /* measurements (rectify_submit_measurement) */
+    RECTIFY_E_MEAS_MASK,              /**< valid_mask has bits beyond RECTIFY_AXES_ALL. */
+    RECTIFY_E_MEAS_NONFINITE,         /**< A valid axis holds NaN or Inf. */
+    RECTIFY_E_MEAS_IMPLAUSIBLE,       /**< A valid axis exceeds the plausibility bound. */
+    RECTIFY_E_MEAS_DUPLICATE,         /**< Same sequence number or capture time as the last accepted. */
+    RECTIFY_E_MEAS_OUT_OF_ORDER,      /**< Older sequence number or capture time than the last accepted. */
+    RECTIFY_E_MEAS_FUTURE,            /**< Capture time too far after the last servo step. */
+    /* servo step (rectify_step) */
+    RECTIFY_E_STEP_NONFINITE,         /**< Programmed or measured joints hold NaN or Inf. */
+    RECTIFY_E_STEP_TIME,              /**< Step time not after the previous step. */
+    RECTIFY_E_COUNT_                  /**< Number of codes (not a code). */
+} rectify_error;
+
+/** What the controller is doing, reported by every step. */
+typedef enum rectify_state {
+    RECTIFY_STATE_WAITING = 0,        /**< Enabled, no measurement yet: command = programmed. */
+    RECTIFY_STATE_TRACKING,           /**< Fresh measurements drive the correction. */
+    RECTIFY_STATE_STALE,              /**< Sensor silent past stale_timeout: integral frozen, correction held. */
+    RECTIFY_STATE_RAMP_OUT,           /**< Sensor silent past ramp_out_after (or disabled): correction fading out. */
+    RECTIFY_STATE_LOST,               /**< Correction faded out completely after sensor loss; waits for data. */
+    RECTIFY_STATE_DISABLED,           /**< Disabled and faded out: command = programmed. */
+    RECTIFY_STATE_KINEMATICS_FAULT,   /**< Jacobian callback failed: last good correction/command held. */
+    RECTIFY_STATE_COUNT_              /**< Number of states (not a state). */
+} rectify_state;
+
+/** Limit flags: which limits shaped this step's command (bit set = active). */
+#define RECTIFY_LIMIT_TASK_ENVELOPE 0x01u  /**< A task axis hit its envelope (anti-windup engaged). */
+#define RECTIFY_LIMIT_JOINT_BOUND 0x02u    /**< |dq| bound scaled the correction. */
+#define RECTIFY_LIMIT_JOINT_RATE 0x04u     /**< Correction rate limit scaled this step's change. */
+#define RECTIFY_LIMIT_JOINT_POSITION 0x08u /**< A commanded joint was clipped to its position limit. */
+#define RECTIFY_LIMIT_DAMPING 0x10u        /**< Near a singularity: damping was applied. */
+
+typedef enum rectify_mode {
+    RECTIFY_MODE_PI = 0,          /**< The paper's PI law, exactly. */
+    RECTIFY_MODE_PREDICTIVE = 1   /**< Delay-compensated prediction (reserved; not yet implemented). */
+} rectify_mode;
+
+/** What to command when the Jacobian callback fails. */
+typedef enum rectify_fault_policy {
+    RECTIFY_FAULT_HOLD_CORRECTION = 0, /**< q_C = q + last good dq (the path goes on). */
+    RECTIFY_FAULT_HOLD_COMMAND = 1     /**< q_C = last good q_C (the arm stops). */
+} rectify_fault_policy;
+
+/** Where the Jacobian is evaluated. */
+typedef enum rectify_jacobian_point {
+    RECTIFY_JACOBIAN_AT_PROGRAMMED = 0, /**< J(q): the paper. */
+    RECTIFY_JACOBIAN_AT_COMMANDED = 1   /**< J(q + previous dq): closer to the real pose. */
+} rectify_jacobian_point;
+
+/**
+ * Jacobian callback. Called from rectify_step, on the caller's thread, once
+ * per step while a correction is active. It must fill `jacobian`, a 6 x n matrix stored column-major
+ * (element (row r, joint j) at jacobian[j*6 + r]), linear rows (m/rad) first,
+ * angular rows (rad/rad) last, expressed in the measurement frame, evaluated
+ * at joints `q` (n values, rad). Return 0 on success, any other value on
+ * failure; on failure the contents of `jacobian` are ignored and the step
+ * reports RECTIFY_STATE_KINEMATICS_FAULT. It must not call back into the
+ * same controller.
+ */
+typedef int (*rectify_jacobian_fn)(void *user, const double *q, int n, double *jacobian);
+
+/**
+ * Optional forward-kinematics callback, for diagnostics only: fill
+ * `position` (3, m) and `rotation` (3x3 row-major) of the measurement frame
+ * in the robot base frame at joints `q`. Return 0 on success.
+ */
+typedef int (*rectify_fk_fn)(void *user, const double *q, int n, double position[3],
+                             double rotation[9]);
+
+/**
+ * Configuration. Fill with rectify_config_default(), change what you need,
+ * then pass to rectify_init(), which validates it once. Per-axis arrays are
+ * ordered x, y, z, rx, ry, rz; per-joint arrays hold n_joints entries.
+ */
+typedef struct rectify_config {
+    int n_joints;                               /**< 1..RECTIFY_MAX_JOINTS. */
+    rectify_mode mode;                          /**< RECTIFY_MODE_PI. */
+    /** Task rows the inverse keeps (bit per axis). Rows outside are free;
+     *  rows inside but never measured get zero correction (held). */
+    uint32_t task_axes;
+    double kp[RECTIFY_TASK_DIM];                /**< Proportional gain, dimensionless, > -1. */
+    double ki[RECTIFY_TASK_DIM];                /**< Integral gain, 1/s, >= 0 (see rectify_ki_from_per_sample). */
+    /** Task-space correction envelope |c_i| (m or rad); INFINITY = none. */
+    double task_limit[RECTIFY_TASK_DIM];
+    double joint_bound_rad[RECTIFY_MAX_JOINTS];      /**< Max |dq_j|, rad; INFINITY = none. */
+    double joint_rate_rad_s[RECTIFY_MAX_JOINTS];     /**< Max |d(dq_j)/dt|, rad/s; INFINITY = none. */
+    double joint_lower_rad[RECTIFY_MAX_JOINTS];      /**< Commanded-joint lower limit, rad; -INFINITY = none. */
+    double joint_upper_rad[RECTIFY_MAX_JOINTS];      /**< Commanded-joint upper limit, rad; INFINITY = none. */
+    /** Damped least squares: no damping while manipulability >= threshold;
+     *  below it lambda^2 = damping_max^2 * (1 - w/threshold)^2. */
+    double manipulability_threshold;
+    double damping_max;
+    double plausible_linear_m;                  /**< Reject |x_E| beyond this on x, y, z (m). */
+    double plausible_angular_rad;               /**< Reject |x_E| beyond this on rx, ry, rz (rad). */
+    int64_t sensor_period_us;                   /**< Nominal sensor period; first/after-gap integration interval. */
+    int64_t servo_period_us;                    /**< Nominal servo period; rate limit on the first step. */
+    int64_t stale_timeout_us;                   /**< Sensor age beyond which the integral freezes and c is held. */
+    int64_t ramp_out_after_us;                  /**< Sensor age beyond which c ramps out (>= stale_timeout_us). */
+    int64_t ramp_out_duration_us;               /**< Duration of the smooth ramp-out (and of disable). */
+    int64_t future_tolerance_us;                /**< Accept capture times up to this far after the last step. */
+    rectify_fault_policy fault_policy;
+    rectify_jacobian_point jacobian_point;
+    rectify_jacobian_fn jacobian;               /**< Required. */
+    rectify_fk_fn forward_kinematics;           /**< Optional (NULL). */
+    void *user;                                 /**< Passed to both callbacks. */
+} rectify_config;
+
+/** One sensor sample. Axes outside valid_mask are ignored (may hold anything). */
+typedef struct rectify_measurement {
+    int64_t capture_utime;                      /**< When the sensor captured the profile, us. */
+    uint32_t seq;                               /**< Sensor sequence number (wraps; compared modulo 2^32). */
+    uint32_t valid_mask;                        /**< Bit per axis that this sample measured. */
+    double x_error[RECTIFY_TASK_DIM];           /**< x_E = x_R - x_M in the measurement frame, m / rad. */
+} rectify_measurement;
+
+/** Servo-rate input. */
+typedef struct rectify_step_input {
+    int64_t utime;                              /**< Time this command takes effect, us. */
+    double programmed[RECTIFY_MAX_JOINTS];      /**< Programmed joints q, rad. */
+    double measured[RECTIFY_MAX_JOINTS];        /**< Measured joints, rad (used only if has_measured). */
+    int has_measured;
+} rectify_step_input;
+
+/** Servo-rate output; every value is finite whenever a step returns RECTIFY_OK. */
+typedef struct rectify_step_output {
+    double commanded[RECTIFY_MAX_JOINTS];       /**< q_C = q + dq, rad. */
+    double correction[RECTIFY_MAX_JOINTS];      /**< dq, rad. */
+    double task_correction[RECTIFY_TASK_DIM];   /**< c after the envelope, measurement frame. */
+    double x_error[RECTIFY_TASK_DIM];           /**< Latest accepted x_E per axis. */
+    double integral[RECTIFY_TASK_DIM];          /**< Integral term ki*int(x_E dt) per axis. */
+    double manipulability;                      /**< sqrt(det(J J^T)) of the kept rows (or J^T J if n < rows). */
+    double damping;                             /**< lambda used this step (0 away from singularities). */
+    double tool_position[3];                    /**< FK of commanded joints, base frame, m (0 without FK). */
+    int64_t sensor_age_us;                      /**< utime - last accepted capture (-1 before any). */
+    rectify_state state;
+    uint32_t limits;                            /**< RECTIFY_LIMIT_* flags active this step. */
+    uint32_t task_limited_axes;                 /**< Axes at their envelope. */
+    uint32_t position_limited_joints;           /**< Joint bits clipped to position limits. */
+} rectify_step_output;
+
+/** Counters since init, by outcome. */
+typedef struct rectify_stats {
+    uint32_t measurements_accepted;
+    uint32_t measurements_empty;                /**< Accepted frames with no valid axis (sensor said invalid). */
+    uint32_t rejected[RECTIFY_E_COUNT_];        /**< Rejections per error code (measurement and step). */
+    uint32_t steps;
+    uint32_t kinematics_faults;
+} rectify_stats;
+
+/**
+ * Controller: configuration (fixed after init) and state (written only by
+ * the library). Treat every field as private; read results from
+ * rectify_step_output and rectify_get_stats().
+ */
+typedef struct rectify_controller {
+    rectify_config cfg;
+    uint32_t magic;
+    int enabled;
+    double kp[RECTIFY_TASK_DIM];
+    double ki[RECTIFY_TASK_DIM];
+    double x_last[RECTIFY_TASK_DIM];            /* latest accepted x_E per axis */
+    double integral[RECTIFY_TASK_DIM];          /* ki * int(x_E dt) per axis */
+    double dq_prev[RECTIFY_MAX_JOINTS];
+    double cmd_prev[RECTIFY_MAX_JOINTS];
+    double scale_age;                           /* sensor-loss fade in effect at the last step */
+    double scale_disable;                       /* disable fade in effect at the last step */
+    uint32_t measured_axes;
+    uint32_t last_seq;
+    int have_frame;
+    int have_measurement;
+    int have_step;
+    int joint_saturated;
+    int fade_pending;
+    int64_t last_frame_utime;                   /* any accepted frame, for ordering */
+    int64_t last_capture_utime;                 /* last frame with a valid axis, for age */
+    int64_t last_step_utime;
+    int64_t fade_start_utime;
+    rectify_step_output last_output;
+    rectify_stats stats;
+} rectify_controller;
+
+/** Fill `cfg` with the paper's defaults for `n_joints` joints (no callback set). */
+RECTIFY_EXPORT void rectify_config_default(rectify_config *cfg, int n_joints);
+
+/** Validate `cfg` and reset `ctl` to the WAITING state, enabled. */
+RECTIFY_EXPORT rectify_error rectify_init(rectify_controller *ctl, const rectify_config *cfg);
+
+/**
+ * Offer one sensor sample. Accepted samples update the error and the
+ * integral (over the real interval since the previous sample). Rejected
+ * samples leave the state untouched and are counted per reason.
+ */
+RECTIFY_EXPORT rectify_error rectify_submit_measurement(rectify_controller *ctl,
+                                                        const rectify_measurement *m);
+
+/**
+ * One servo cycle: compute the correction and the commanded joints. On any
+ * error the state is untouched and `out` receives the last good output
+ * (commanded joints held); after one good step a caller may therefore always
+ * send out->commanded. Before the first good step there is no good command:
+ * check the return value.
+ */
+RECTIFY_EXPORT rectify_error rectify_step(rectify_controller *ctl, const rectify_step_input *in,
+                                          rectify_step_output *out);
+
+/** Change gains while running; the correction continues without a jump. */
+RECTIFY_EXPORT rectify_error rectify_set_gains(rectify_controller *ctl,
+                                               const double kp[RECTIFY_TASK_DIM],
+                                               const double ki[RECTIFY_TASK_DIM]);
+
+/**
+ * Enable or disable. Disabling fades the correction out over
+ * ramp_out_duration_us; enabling resumes from the correction then in effect.
+ */
+RECTIFY_EXPORT rectify_error rectify_set_enabled(rectify_controller *ctl, int enabled);
+
+/** Counters since init (NULL if ctl is NULL). */
+RECTIFY_EXPORT const rectify_stats *rectify_get_stats(const rectify_controller *ctl);
+
+/** Human-readable message for an error code (never NULL). */
+RECTIFY_EXPORT const char *rectify_strerror(rectify_error err);
+
+/** Short name of a state, e.g. "TRACKING" (never NULL). */
+RECTIFY_EXPORT const char *rectify_state_name(rectify_state state);
+
+/**
+ * The paper's integral gains are per sensor sample (the integral is a sum of
+ * samples). This converts one to the library's continuous gain in 1/s:
+ * ki_cont = ki_per_sample * sensor_rate_hz (0.1 at 25 Hz -> 2.5 1/s).
+ */
+RECTIFY_EXPORT double rectify_ki_from_per_sample(double ki_per_sample, double sensor_rate_hz);
+
+/** Library version string, e.g. "0.1.0". */
+RECTIFY_EXPORT const char *rectify_version(void);
+
+#ifdef __cplusplus
+}
+#endif
+
+#endif /* RECTIFY_RECTIFY_H */

@@ -1,0 +1,24 @@
+/* Damped least squares solve for librectify (internal). */
+#ifndef RECTIFY_DLS_H
+#define RECTIFY_DLS_H
+
+#include <stdint.h>
+
+typedef struct rectify_dls_result {
+    double manipulability; /* product of the Cholesky pivots of the undamped Gram matrix */
+    double damping;        /* lambda actually used */
+    int damped;            /* 1 if lambda > 0 */
+} rectify_dls_result;
+
+/*
+ * dq = J+ c over the task rows in `rows`. J is 6 x n column-major. With m kept
+ * rows, the Gram matrix is J J^T (m x m) when n >= m, else J^T J (n x n).
+ * Damping lambda^2 = damping_max^2 (1 - w / threshold)^2 applies only when the
+ * manipulability w is below `threshold` (Nakamura-Hanafusa); elsewhere the
+ * result equals the exact (pseudo-)inverse. At most two factorisations.
+ */
+rectify_dls_result rectify_dls_solve(const double *jacobian, int n, uint32_t rows,
+                                     const double *c, double threshold, double damping_max,
+                                     double *dq);
+
+#endif

@@ -1,0 +1,643 @@
+#include "rectify/rectify.h"
+
+#include <math.h>
+#include <string.h>
+
+#include "dls.h"
+
+#define RECTIFY_MAGIC 0x52435446u /* "RCTF": set by a successful init */
+
+/* ---------------------------------------------------------------- helpers */
+
+static int is_finite(double v)
+{
+    return isfinite(v) != 0;
+}
+
+static int all_finite(const double *v, int n)
+{
+    int i;
+    for (i = 0; i < n; ++i) {
+        if (!is_finite(v[i])) {
+            return 0;
+        }
+    }
+    return 1;
+}
+
+static double clamp(double v, double lo, double hi)
+{
+    return v < lo ? lo : (v > hi ? hi : v);
+}
+
+/* 1 at u <= 0, 0 at u >= 1, C1-smooth in between (so the fade has no velocity step). */
+static double fade_scale(double u)
+{
+    if (u <= 0.0) {
+        return 1.0;
+    }
+    if (u >= 1.0) {
+        return 0.0;
+    }
+    return 1.0 - u * u * (3.0 - 2.0 * u);
+}
+
+static int initialised(const rectify_controller *ctl)
+{
+    return ctl->magic == RECTIFY_MAGIC;
+}
+
+/* Sequence numbers wrap: compare modulo 2^32 (RFC 1982 serial arithmetic). */
+static int32_t seq_diff(uint32_t a, uint32_t b)
+{
+    uint32_t d = a - b;
+    return d < 0x80000000u ? (int32_t)d : -(int32_t)(0xFFFFFFFFu - d) - 1;
+}
+
+/*
+ * Fold a scale s that is in effect on the correction into the integral, so
+ * that after resetting the scale to 1 the correction c = kp*x + I is the same
+ * value as s*(kp*x + I) before. s == 0 means nothing is left: start afresh.
+ */
+static void absorb_scale(rectify_controller *ctl, double s)
+{
+    int i;
+    if (s >= 1.0) {
+        return;
+    }
+    for (i = 0; i < RECTIFY_TASK_DIM; ++i) {
+        if (s <= 0.0) {
+            ctl->integral[i] = 0.0;
+            ctl->x_last[i] = 0.0;
+        } else {
+            ctl->integral[i] = s * (ctl->kp[i] * ctl->x_last[i] + ctl->integral[i]) -
+                               ctl->kp[i] * ctl->x_last[i];
+        }
+    }
+    if (s <= 0.0) {
+        ctl->measured_axes = 0u;
+    }
+}
+
+/* ------------------------------------------------------------ public API */
+
+const char *rectify_version(void)
+{
+    return RECTIFY_VERSION_STRING;
+}
+
+double rectify_ki_from_per_sample(double ki_per_sample, double sensor_rate_hz)
+{
+    return ki_per_sample * sensor_rate_hz;
+}
+
+void rectify_config_default(rectify_config *cfg, int n_joints)
+{
+    int i;
+    if (cfg == NULL) {
+        return;
+    }
+    memset(cfg, 0, sizeof *cfg);
+    cfg->n_joints = n_joints;
+    cfg->mode = RECTIFY_MODE_PI;
+    cfg->task_axes = RECTIFY_AXES_ALL;
+    for (i = 0; i < RECTIFY_TASK_DIM; ++i) {
+        cfg->kp[i] = 0.0;
+        /* The paper's ki = 0.1 per sample at 25 Hz. */
+        cfg->ki[i] = rectify_ki_from_per_sample(0.1, 25.0);
+        cfg->task_limit[i] = i < 3 ? 0.020 : 0.10;
+    }
+    for (i = 0; i < RECTIFY_MAX_JOINTS; ++i) {
+        cfg->joint_bound_rad[i] = 0.35;
+        cfg->joint_rate_rad_s[i] = 0.5;
+        cfg->joint_lower_rad[i] = -INFINITY;
+        cfg->joint_upper_rad[i] = INFINITY;
+    }
+    cfg->manipulability_threshold = 1e-3;
+    cfg->damping_max = 0.05;
+    cfg->plausible_linear_m = 0.050;
+    cfg->plausible_angular_rad = 0.5;
+    cfg->sensor_period_us = 40000;
+    cfg->servo_period_us = 4000;
+    cfg->stale_timeout_us = 300000;
+    cfg->ramp_out_after_us = 1000000;
+    cfg->ramp_out_duration_us = 1000000;
+    cfg->future_tolerance_us = 100000;
+    cfg->fault_policy = RECTIFY_FAULT_HOLD_CORRECTION;
+    cfg->jacobian_point = RECTIFY_JACOBIAN_AT_PROGRAMMED;
+    cfg->jacobian = NULL;
+    cfg->forward_kinematics = NULL;
+    cfg->user = NULL;
+}
+
+static rectify_error validate_gains(const double *kp, const double *ki)
+{
+    int i;
+    for (i = 0; i < RECTIFY_TASK_DIM; ++i) {
+        /* kp <= -1 makes (1 + kp) in Theorem 1 non-positive: the loop diverges. */
+        if (!is_finite(kp[i]) || !is_finite(ki[i]) || kp[i] <= -1.0 || ki[i] < 0.0) {
+            return RECTIFY_E_CONFIG_GAIN;
+        }
+    }
+    return RECTIFY_OK;
+}
+
+static rectify_error validate_config(const rectify_config *cfg)
+{
+    int i, n = cfg->n_joints;
+    rectify_error err;
+    if (n < 1 || n > RECTIFY_MAX_JOINTS) {
+        return RECTIFY_E_CONFIG_JOINT_COUNT;
+    }
+    if (cfg->mode != RECTIFY_MODE_PI) {
+        return RECTIFY_E_CONFIG_MODE;
+    }
+    if (cfg->task_axes == 0u || (cfg->task_axes & ~RECTIFY_AXES_ALL) != 0u) {
+        return RECTIFY_E_CONFIG_AXES;
+    }
+    err = validate_gains(cfg->kp, cfg->ki);
+    if (err != RECTIFY_OK) {
+        return err;
+    }
+    if (!is_finite(cfg->manipulability_threshold) || !is_finite(cfg->damping_max) ||
+        cfg->manipulability_threshold < 0.0 || cfg->damping_max < 0.0 ||
+        (cfg->manipulability_threshold > 0.0 && !(cfg->damping_max > 0.0))) {
+        return RECTIFY_E_CONFIG_DAMPING;
+    }
+    for (i = 0; i < RECTIFY_TASK_DIM; ++i) {
+        if (!(cfg->task_limit[i] > 0.0)) { /* also rejects NaN; +INFINITY allowed */
+            return RECTIFY_E_CONFIG_TASK_LIMIT;
+        }
+    }
+    for (i = 0; i < n; ++i) {
+        if (!(cfg->joint_bound_rad[i] > 0.0)) {
+            return RECTIFY_E_CONFIG_JOINT_BOUND;
+        }
+        if (!(cfg->joint_rate_rad_s[i] > 0.0)) {
+            return RECTIFY_E_CONFIG_JOINT_RATE;
+        }
+        if (cfg->joint_lower_rad[i] != cfg->joint_lower_rad[i] ||
+            cfg->joint_upper_rad[i] != cfg->joint_upper_rad[i] ||
+            !(cfg->joint_lower_rad[i] <= cfg->joint_upper_rad[i]) ||
+            cfg->joint_lower_rad[i] == INFINITY || cfg->joint_upper_rad[i] == -INFINITY) {
+            return RECTIFY_E_CONFIG_JOINT_LIMITS;
+        }
+    }
+    if (!(cfg->plausible_linear_m > 0.0) || !(cfg->plausible_angular_rad > 0.0)) {
+        return RECTIFY_E_CONFIG_PLAUSIBILITY;
+    }
+    if (cfg->sensor_period_us <= 0 || cfg->servo_period_us <= 0 || cfg->stale_timeout_us <= 0 ||
+        cfg->ramp_out_after_us < cfg->stale_timeout_us || cfg->ramp_out_duration_us <= 0 ||
+        cfg->future_tolerance_us < 0) {
+        return RECTIFY_E_CONFIG_TIMING;
+    }
+    if (cfg->fault_policy != RECTIFY_FAULT_HOLD_CORRECTION &&
+        cfg->fault_policy != RECTIFY_FAULT_HOLD_COMMAND) {
+        return RECTIFY_E_CONFIG_FAULT_POLICY;
+    }
+    if (cfg->jacobian_point != RECTIFY_JACOBIAN_AT_PROGRAMMED &&
+        cfg->jacobian_point != RECTIFY_JACOBIAN_AT_COMMANDED) {
+        return RECTIFY_E_CONFIG_FAULT_POLICY;
+    }
+    if (cfg->jacobian == NULL) {
+        return RECTIFY_E_CONFIG_KINEMATICS;
+    }
+    return RECTIFY_OK;
+}
+
+rectify_error rectify_init(rectify_controller *ctl, const rectify_config *cfg)
+{
+    rectify_error err;
+    int i;
+    if (ctl == NULL || cfg == NULL) {
+        return RECTIFY_E_NULL_ARGUMENT;
+    }
+    err = validate_config(cfg);
+    if (err != RECTIFY_OK) {
+        return err; /* ctl untouched */
+    }
+    memset(ctl, 0, sizeof *ctl);
+    ctl->cfg = *cfg;
+    for (i = 0; i < RECTIFY_TASK_DIM; ++i) {
+        ctl->kp[i] = cfg->kp[i];
+        ctl->ki[i] = cfg->ki[i];
+    }
+    ctl->enabled = 1;
+    ctl->scale_age = 1.0;
+    ctl->scale_disable = 1.0;
+    ctl->last_output.state = RECTIFY_STATE_WAITING;
+    ctl->last_output.sensor_age_us = -1;
+    ctl->magic = RECTIFY_MAGIC;
+    return RECTIFY_OK;
+}
+
+static rectify_error reject(rectify_controller *ctl, rectify_error err)
+{
+    ctl->stats.rejected[err]++;
+    return err;
+}
+
+rectify_error rectify_submit_measurement(rectify_controller *ctl, const rectify_measurement *m)
+{
+    const rectify_config *cfg;
+    uint32_t used;
+    double dt_s;
+    int i;
+    if (ctl == NULL || m == NULL) {
+        return RECTIFY_E_NULL_ARGUMENT;
+    }
+    if (!initialised(ctl)) {
+        return RECTIFY_E_NOT_INITIALISED;
+    }
+    cfg = &ctl->cfg;
+
+    /* --- validate everything before touching any state --- */
+    if ((m->valid_mask & ~RECTIFY_AXES_ALL) != 0u) {
+        return reject(ctl, RECTIFY_E_MEAS_MASK);
+    }
+    for (i = 0; i < RECTIFY_TASK_DIM; ++i) {
+        if (m->valid_mask & (1u << i)) {
+            const double bound = i < 3 ? cfg->plausible_linear_m : cfg->plausible_angular_rad;
+            if (!is_finite(m->x_error[i])) {
+                return reject(ctl, RECTIFY_E_MEAS_NONFINITE);
+            }
+            if (fabs(m->x_error[i]) > bound) {
+                return reject(ctl, RECTIFY_E_MEAS_IMPLAUSIBLE);
+            }
+        }
+    }
+    if (ctl->have_frame) {
+        const int32_t d = seq_diff(m->seq, ctl->last_seq);
+        if (d == 0 || m->capture_utime == ctl->last_frame_utime) {
+            return reject(ctl, RECTIFY_E_MEAS_DUPLICATE);
+        }
+        if (d < 0 || m->capture_utime < ctl->last_frame_utime) {
+            return reject(ctl, RECTIFY_E_MEAS_OUT_OF_ORDER);
+        }
+    }
+    if (ctl->have_step && m->capture_utime > ctl->last_step_utime + cfg->future_tolerance_us) {
+        return reject(ctl, RECTIFY_E_MEAS_FUTURE);
+    }
+
+    /* --- accepted --- */
+    ctl->have_frame = 1;
+    ctl->last_seq = m->seq;
+    ctl->last_frame_utime = m->capture_utime;
+    used = m->valid_mask & cfg->task_axes;
+    if (used == 0u) {
+        ctl->stats.measurements_empty++; /* the sensor saw no seam: not fresh data */
+        return RECTIFY_OK;
+    }
+    ctl->stats.measurements_accepted++;
+
+    /* Data is fresh again: whatever ramp-out was under way becomes the new start. */
+    absorb_scale(ctl, ctl->scale_age);
+    ctl->scale_age = 1.0;
+
+    /* Integrate over the real interval; after a gap use one nominal period,
+     * so a long silence does not become one huge step. */
+    if (ctl->have_measurement && m->capture_utime - ctl->last_capture_utime <= cfg->stale_timeout_us) {
+        dt_s = (double)(m->capture_utime - ctl->last_capture_utime) * 1e-6;
+    } else {
+        dt_s = (double)cfg->sensor_period_us * 1e-6;
+    }
+    ctl->have_measurement = 1;
+    ctl->last_capture_utime = m->capture_utime;
+    if (!ctl->enabled) {
+        return RECTIFY_OK; /* keep time and order; the fade owns the correction */
+    }
+
+    for (i = 0; i < RECTIFY_TASK_DIM; ++i) {
+        const double limit = cfg->task_limit[i];
+        double x, proposed, c_old, c_new;
+        if (!(used & (1u << i))) {
+            continue; /* unmeasured this sample: the axis holds its correction */
+        }
+        x = m->x_error[i];
+        c_old = ctl->kp[i] * ctl->x_last[i] + ctl->integral[i];
+        proposed = ctl->integral[i] + ctl->ki[i] * x * dt_s;
+        c_new = ctl->kp[i] * x + proposed;
+        /* Anti-windup by conditional integration: while saturated (at the task
+         * envelope, or downstream at a joint bound or position limit), the
+         * integral may only move in the direction that leaves saturation. */
+        if ((fabs(c_new) > limit || (ctl->joint_saturated && fabs(c_new) > fabs(c_old))) &&
+            (proposed - ctl->integral[i]) * c_new > 0.0) {
+            proposed = ctl->integral[i];
+        }
+        /* The integral alone never exceeds the envelope, so leaving saturation
+         * takes no longer than the proportional part does. */
+        ctl->integral[i] = clamp(proposed, -limit, limit);
+        ctl->x_last[i] = x;
+    }
+    ctl->measured_axes |= used;
+    return RECTIFY_OK;
+}
+
+rectify_error rectify_set_gains(rectify_controller *ctl, const double kp[RECTIFY_TASK_DIM],
+                                const double ki[RECTIFY_TASK_DIM])
+{
+    rectify_error err;
+    int i;
+    if (ctl == NULL || kp == NULL || ki == NULL) {
+        return RECTIFY_E_NULL_ARGUMENT;
+    }
+    if (!initialised(ctl)) {
+        return RECTIFY_E_NOT_INITIALISED;
+    }
+    err = validate_gains(kp, ki);
+    if (err != RECTIFY_OK) {
+        return reject(ctl, err);
+    }
+    for (i = 0; i < RECTIFY_TASK_DIM; ++i) {
+        /* Bumpless: c = kp*x + I stays the same value under the new kp. */
+        ctl->integral[i] += (ctl->kp[i] - kp[i]) * ctl->x_last[i];
+        ctl->kp[i] = kp[i];
+        ctl->ki[i] = ki[i];
+    }
+    return RECTIFY_OK;
+}
+
+rectify_error rectify_set_enabled(rectify_controller *ctl, int enabled)
+{
+    if (ctl == NULL) {
+        return RECTIFY_E_NULL_ARGUMENT;
+    }
+    if (!initialised(ctl)) {
+        return RECTIFY_E_NOT_INITIALISED;
+    }
+    enabled = enabled != 0;
+    if (enabled == ctl->enabled) {
+        return RECTIFY_OK;
+    }
+    if (enabled) {
+        /* Resume from the correction in effect now, part-faded or not. */
+        absorb_scale(ctl, ctl->scale_disable);
+        ctl->scale_disable = 1.0;
+    } else {
+        ctl->fade_start_utime = ctl->last_step_utime;
+        ctl->fade_pending = !ctl->have_step;
+    }
+    ctl->enabled = enabled;
+    return RECTIFY_OK;
+}
+
+const rectify_stats *rectify_get_stats(const rectify_controller *ctl)
+{
+    return ctl == NULL ? NULL : &ctl->stats;
+}
+
+/* Apply the joint-space limits in priority order: bound, rate, position. */
+static uint32_t limit_joints(const rectify_controller *ctl, const double *programmed, double dt_s,
+                             double *dq, double *commanded, uint32_t *clipped_joints)
+{
+    const rectify_config *cfg = &ctl->cfg;
+    const int n = cfg->n_joints;
+    uint32_t limits = 0u;
+    double s = 1.0;
+    int j;
+
+    /* Scale the whole vector, not each joint, so the task-space direction of
+     * the correction survives. */
+    for (j = 0; j < n; ++j) {
+        const double a = fabs(dq[j]);
+        if (a > cfg->joint_bound_rad[j] && cfg->joint_bound_rad[j] / a < s) {
+            s = cfg->joint_bound_rad[j] / a;
+        }
+    }
+    if (s < 1.0) {
+        limits |= RECTIFY_LIMIT_JOINT_BOUND;
+        for (j = 0; j < n; ++j) {
+            dq[j] *= s;
+        }
+    }
+
+    s = 1.0;
+    for (j = 0; j < n; ++j) {
+        const double change = fabs(dq[j] - ctl->dq_prev[j]);
+        const double allowed = cfg->joint_rate_rad_s[j] * dt_s;
+        if (change > allowed && allowed / change < s) {
+            s = allowed / change;
+        }
+    }
+    if (s < 1.0) {
+        limits |= RECTIFY_LIMIT_JOINT_RATE;
+        for (j = 0; j < n; ++j) {
+            dq[j] = ctl->dq_prev[j] + s * (dq[j] - ctl->dq_prev[j]);
+        }
+    }
+
+    *clipped_joints = 0u;
+    for (j = 0; j < n; ++j) {
+        const double q = programmed[j] + dq[j];
+        const double q_limited = clamp(q, cfg->joint_lower_rad[j], cfg->joint_upper_rad[j]);
+        if (q_limited != q) {
+            *clipped_joints |= 1u << j;
+            limits |= RECTIFY_LIMIT_JOINT_POSITION;
+        }
+        commanded[j] = q_limited;
+        dq[j] = q_limited - programmed[j];
+    }
+    return limits;
+}
+
+rectify_error rectify_step(rectify_controller *ctl, const rectify_step_input *in,
+                           rectify_step_output *out)
+{
+    const rectify_config *cfg;
+    rectify_step_output o;
+    double jacobian[RECTIFY_TASK_DIM * RECTIFY_MAX_JOINTS];
+    double q_eval[RECTIFY_MAX_JOINTS] = {0.0};
+    double c[RECTIFY_TASK_DIM];
+    double dq[RECTIFY_MAX_JOINTS];
+    double scale_age = 1.0, scale_disable = 1.0, dt_s;
+    int64_t age_us;
+    int n, i, j, fault = 0;
+    rectify_dls_result dls;
+
+    if (ctl == NULL || in == NULL || out == NULL) {
+        return RECTIFY_E_NULL_ARGUMENT;
+    }
+    if (!initialised(ctl)) {
+        return RECTIFY_E_NOT_INITIALISED;
+    }
+    cfg = &ctl->cfg;
+    n = cfg->n_joints;
+
+    /* --- validate the input; on failure hold the last good output --- */
+    if (!all_finite(in->programmed, n) || (in->has_measured && !all_finite(in->measured, n))) {
+        *out = ctl->last_output;
+        return reject(ctl, RECTIFY_E_STEP_NONFINITE);
+    }
+    if (ctl->have_step && in->utime <= ctl->last_step_utime) {
+        *out = ctl->last_output;
+        return reject(ctl, RECTIFY_E_STEP_TIME);
+    }
+
+    memset(&o, 0, sizeof o);
+    dt_s = (double)(ctl->have_step ? in->utime - ctl->last_step_utime : cfg->servo_period_us) * 1e-6;
+    if (ctl->fade_pending) {
+        ctl->fade_start_utime = in->utime;
+        ctl->fade_pending = 0;
+    }
+
+    /* --- task-space correction and the state it implies --- */
+    age_us = ctl->have_measurement ? in->utime - ctl->last_capture_utime : -1;
+    if (ctl->have_measurement && age_us < 0) {
+        age_us = 0; /* captured slightly after this step (within future_tolerance_us) */
+    }
+    o.state = RECTIFY_STATE_TRACKING;
+    if (!ctl->have_measurement) {
+        o.state = RECTIFY_STATE_WAITING;
+    } else if (age_us > cfg->ramp_out_after_us) {
+        scale_age = fade_scale((double)(age_us - cfg->ramp_out_after_us) /
+                               (double)cfg->ramp_out_duration_us);
+        o.state = scale_age > 0.0 ? RECTIFY_STATE_RAMP_OUT : RECTIFY_STATE_LOST;
+    } else if (age_us > cfg->stale_timeout_us) {
+        o.state = RECTIFY_STATE_STALE; /* integral frozen: nothing integrates without data */
+    }
+    if (!ctl->enabled) {
+        scale_disable = fade_scale((double)(in->utime - ctl->fade_start_utime) /
+                                   (double)cfg->ramp_out_duration_us);
+        o.state = scale_disable > 0.0 ? RECTIFY_STATE_RAMP_OUT : RECTIFY_STATE_DISABLED;
+    }
+
+    for (i = 0; i < RECTIFY_TASK_DIM; ++i) {
+        const double limit = cfg->task_limit[i];
+        double v = 0.0;
+        if (ctl->measured_axes & (1u << i)) {
+            v = scale_age * scale_disable * (ctl->kp[i] * ctl->x_last[i] + ctl->integral[i]);
+        }
+        if (fabs(v) > limit) {
+            v = v > 0.0 ? limit : -limit;
+            o.task_limited_axes |= 1u << i;
+            o.limits |= RECTIFY_LIMIT_TASK_ENVELOPE;
+        }
+        c[i] = v;
+        o.task_correction[i] = v;
+        o.x_error[i] = ctl->x_last[i];
+        o.integral[i] = ctl->integral[i];
+    }
+
+    /* --- joint correction through the damped inverse --- */
+    for (j = 0; j < n; ++j) {
+        q_eval[j] = in->programmed[j];
+        if (cfg->jacobian_point == RECTIFY_JACOBIAN_AT_COMMANDED) {
+            q_eval[j] += ctl->dq_prev[j];
+        }
+    }
+    memset(jacobian, 0, sizeof jacobian);
+    if (cfg->jacobian(cfg->user, q_eval, n, jacobian) != 0 || !all_finite(jacobian, 6 * n)) {
+        fault = 1;
+    } else {
+        dls = rectify_dls_solve(jacobian, n, cfg->task_axes, c, cfg->manipulability_threshold,
+                                cfg->damping_max, dq);
+        o.manipulability = dls.manipulability;
+        o.damping = dls.damping;
+        if (dls.damped) {
+            o.limits |= RECTIFY_LIMIT_DAMPING;
+        }
+        if (!all_finite(dq, n)) {
+            fault = 1;
+        }
+    }
+
+    if (fault) {
+        /* Hold what was last good; the state machine's time still moves on. */
+        ctl->stats.kinematics_faults++;
+        o.state = RECTIFY_STATE_KINEMATICS_FAULT;
+        for (j = 0; j < n; ++j) {
+            if (cfg->fault_policy == RECTIFY_FAULT_HOLD_COMMAND && ctl->have_step) {
+                o.commanded[j] = ctl->cmd_prev[j];
+            } else {
+                o.commanded[j] = clamp(in->programmed[j] + ctl->dq_prev[j], cfg->joint_lower_rad[j],
+                                       cfg->joint_upper_rad[j]);
+            }
+            o.correction[j] = o.commanded[j] - in->programmed[j];
+            dq[j] = ctl->dq_prev[j];
+        }
+        o.manipulability = ctl->last_output.manipulability;
+    } else {
+        o.limits |= limit_joints(ctl, in->programmed, dt_s, dq, o.commanded,
+                                 &o.position_limited_joints);
+        for (j = 0; j < n; ++j) {
+            o.correction[j] = dq[j];
+        }
+    }
+
+    if (cfg->forward_kinematics != NULL) {
+        double position[3], rotation[9];
+        if (cfg->forward_kinematics(cfg->user, o.commanded, n, position, rotation) == 0 &&
+            all_finite(position, 3)) {
+            o.tool_position[0] = position[0];
+            o.tool_position[1] = position[1];
+            o.tool_position[2] = position[2];
+        }
+    }
+    o.sensor_age_us = age_us;
+
+    /* --- commit --- */
+    ctl->joint_saturated = (o.limits & (RECTIFY_LIMIT_JOINT_BOUND | RECTIFY_LIMIT_JOINT_POSITION)) != 0u;
+    for (j = 0; j < n; ++j) {
+        ctl->dq_prev[j] = fault ? ctl->dq_prev[j] : dq[j];
+        ctl->cmd_prev[j] = o.commanded[j];
+    }
+    ctl->scale_age = scale_age;
+    ctl->scale_disable = scale_disable;
+    if (scale_age <= 0.0 || scale_disable <= 0.0) {
+        absorb_scale(ctl, 0.0); /* faded out: the next data starts from zero */
+        ctl->scale_age = 1.0;
+    }
+    ctl->have_step = 1;
+    ctl->last_step_utime = in->utime;
+    ctl->stats.steps++;
+    ctl->last_output = o;
+    *out = o;
+    return RECTIFY_OK;
+}
+
+const char *rectify_strerror(rectify_error err)
+{
+    switch (err) {
+    case RECTIFY_OK: return "success";
+    case RECTIFY_E_NULL_ARGUMENT: return "a required pointer argument is NULL";
+    case RECTIFY_E_NOT_INITIALISED: return "controller not initialised (call rectify_init first)";
+    case RECTIFY_E_CONFIG_JOINT_COUNT: return "n_joints must be between 1 and RECTIFY_MAX_JOINTS";
+    case RECTIFY_E_CONFIG_MODE: return "unknown or unsupported mode (only RECTIFY_MODE_PI in this version)";
+    case RECTIFY_E_CONFIG_AXES: return "task_axes must be a non-empty subset of RECTIFY_AXES_ALL";
+    case RECTIFY_E_CONFIG_GAIN: return "gains must be finite with kp > -1 and ki >= 0";
+    case RECTIFY_E_CONFIG_DAMPING: return "manipulability_threshold and damping_max must be finite and >= 0 (damping_max > 0 when a threshold is set)";
+    case RECTIFY_E_CONFIG_TASK_LIMIT: return "task_limit must be positive (INFINITY for none)";
+    case RECTIFY_E_CONFIG_JOINT_BOUND: return "joint_bound_rad must be positive (INFINITY for none)";
+    case RECTIFY_E_CONFIG_JOINT_RATE: return "joint_rate_rad_s must be positive (INFINITY for none)";
+    case RECTIFY_E_CONFIG_JOINT_LIMITS: return "joint position limits must not be NaN and need lower <= upper";
+    case RECTIFY_E_CONFIG_PLAUSIBILITY: return "plausibility bounds must be positive";
+    case RECTIFY_E_CONFIG_TIMING: return "periods and timeouts must be positive, with ramp_out_after_us >= stale_timeout_us";
+    case RECTIFY_E_CONFIG_KINEMATICS: return "a Jacobian callback is required";
+    case RECTIFY_E_CONFIG_FAULT_POLICY: return "unknown fault policy or Jacobian evaluation point";
+    case RECTIFY_E_MEAS_MASK: return "measurement valid_mask has bits beyond the six task axes";
+    case RECTIFY_E_MEAS_NONFINITE: return "measurement holds NaN or Inf on a valid axis";
+    case RECTIFY_E_MEAS_IMPLAUSIBLE: return "measurement exceeds the plausibility bound on a valid axis";
+    case RECTIFY_E_MEAS_DUPLICATE: return "measurement repeats the last sequence number or capture time";
+    case RECTIFY_E_MEAS_OUT_OF_ORDER: return "measurement is older than the last accepted one";
+    case RECTIFY_E_MEAS_FUTURE: return "measurement capture time is too far after the last servo step";
+    case RECTIFY_E_STEP_NONFINITE: return "programmed or measured joints hold NaN or Inf";
+    case RECTIFY_E_STEP_TIME: return "step time is not after the previous step";
+    case RECTIFY_E_COUNT_: break;
+    }
+    return "unknown error code";
+}
+
+const char *rectify_state_name(rectify_state state)
+{
+    switch (state) {
+    case RECTIFY_STATE_WAITING: return "WAITING";
+    case RECTIFY_STATE_TRACKING: return "TRACKING";
+    case RECTIFY_STATE_STALE: return "STALE";
+    case RECTIFY_STATE_RAMP_OUT: return "RAMP_OUT";
+    case RECTIFY_STATE_LOST: return "LOST";
+    case RECTIFY_STATE_DISABLED: return "DISABLED";
+    case RECTIFY_STATE_KINEMATICS_FAULT: return "KINEMATICS_FAULT";
+    case RECTIFY_STATE_COUNT_: break;
+    }
+    return "UNKNOWN";
+}

@@ -1,0 +1,53 @@
+#!/usr/bin/env bash
+# Idempotent set-up for a fresh Debian 12 machine (run as root, or with sudo available):
+# Debian packages, the project's Python venv (.venv), CMake configure and build.
+# A second run only re-checks and lets ninja confirm the build is up to date.
+set -euo pipefail
+root="$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)"
+build="${RECTIFY_BUILD_DIR:-$root/build}"
+venv="$root/.venv"
+
+say() { printf '\033[1m[setup]\033[0m %s\n' "$*"; }
+
+debian_packages=(
+  cmake ninja-build g++ pkg-config git
+  libeigen3-dev libbullet-dev liburdfdom-dev liburdfdom-tools
+  libgtest-dev libgmock-dev libcli11-dev libtomlplusplus-dev libbenchmark-dev
+  liborocos-kdl-dev
+  openjdk-17-jdk-headless
+  python3 python3-venv
+  valgrind iproute2 util-linux
+)
+
+missing=()
+for p in "${debian_packages[@]}"; do
+  dpkg-query -W -f='${Status}' "$p" 2>/dev/null | grep -q 'install ok installed' || missing+=("$p")
+done
+if ((${#missing[@]})); then
+  say "installing Debian packages: ${missing[*]}"
+  sudo_cmd=(); [ "$(id -u)" -eq 0 ] || sudo_cmd=(sudo)
+  "${sudo_cmd[@]}" apt-get update -qq
+  DEBIAN_FRONTEND=noninteractive "${sudo_cmd[@]}" apt-get install -y -qq --no-install-recommends "${missing[@]}"
+fi
+
+# Debian's interpreter, not whatever python3 is first on PATH, so the venv is the same everywhere.
+python=/usr/bin/python3
+stamp="$venv/.requirements.sha256"
+want="$(sha256sum "$root/requirements.txt" | cut -d' ' -f1)"
+if [ ! -x "$venv/bin/python" ] || [ "$(cat "$stamp" 2>/dev/null)" != "$want" ]; then
+  say "creating Python environment $venv (pinned requirements.txt)"
+  "$python" -m venv "$venv"
+  "$venv/bin/pip" install -q --disable-pip-version-check -r "$root/requirements.txt"
+  echo "$want" > "$stamp"
+fi
+site="$("$venv/bin/python" -c 'import sysconfig; print(sysconfig.get_paths()["purelib"])')"
+
+if [ ! -f "$build/CMakeCache.txt" ]; then
+  say "configuring $build"
+  cmake -S "$root" -B "$build" -G Ninja \
+    -DCMAKE_BUILD_TYPE="${RECTIFY_BUILD_TYPE:-Release}" \
+    -DCMAKE_PREFIX_PATH="$site" \
+    -DRECTIFY_VENV="$venv" >/dev/null
+fi
+say "building (ninja; nothing to do if up to date)"
+cmake --build "$build" -- -j"$(nproc)"

@@ -1,0 +1,40 @@
+find_package(GTest REQUIRED)
+include(GoogleTest)
+
+# rectify_add_gtest(<name> <sources...> [LIBS <libs...>] [LABELS <labels...>])
+function(rectify_add_gtest name)
+  cmake_parse_arguments(A "" "" "LIBS;LABELS" ${ARGN})
+  add_executable(${name} ${A_UNPARSED_ARGUMENTS})
+  target_link_libraries(${name} PRIVATE GTest::gtest_main ${A_LIBS} rectify_warnings)
+  gtest_discover_tests(${name} DISCOVERY_TIMEOUT 60 PROPERTIES LABELS "${A_LABELS}")
+endfunction()
+
+add_subdirectory(librectify)
+if(RECTIFY_BUILD_SIM)
+  add_subdirectory(sim)
+endif()
+if(RECTIFY_BUILD_LCM AND EXISTS ${CMAKE_CURRENT_SOURCE_DIR}/lcm/CMakeLists.txt)
+  add_subdirectory(lcm)
+endif()
+
+add_subdirectory(alloc)
+
+if(RECTIFY_INSTALL_TESTS)
+  add_test(NAME librectify_installed_package
+    COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/install/run.sh ${PROJECT_SOURCE_DIR} ${CMAKE_BINARY_DIR}/install-test)
+  set_tests_properties(librectify_installed_package PROPERTIES LABELS "package" TIMEOUT 600)
+endif()
+
+# The library and its unit tests again, under ASan + UBSan, as one CTest test.
+if(RECTIFY_SANITIZER_TESTS)
+  add_test(NAME librectify_asan_ubsan
+    COMMAND ${CMAKE_CTEST_COMMAND}
+      --build-and-test ${PROJECT_SOURCE_DIR} ${CMAKE_BINARY_DIR}/sanitize
+      --build-generator ${CMAKE_GENERATOR}
+      --build-options -DCMAKE_BUILD_TYPE=RelWithDebInfo -DRECTIFY_SANITIZE=ON
+        -DRECTIFY_BUILD_SIM=OFF -DRECTIFY_BUILD_LCM=OFF -DRECTIFY_BUILD_APPS=OFF
+        -DRECTIFY_SANITIZER_TESTS=OFF -DRECTIFY_INSTALL_TESTS=OFF
+      --test-command ${CMAKE_CTEST_COMMAND} -L unit --no-tests=error -E "librectify_no_allocation|librectify_symbols_libm_only" --output-on-failure)
+  set_tests_properties(librectify_asan_ubsan PROPERTIES LABELS "sanitize" TIMEOUT 1200
+    ENVIRONMENT "ASAN_OPTIONS=detect_leaks=1:abort_on_error=1;UBSAN_OPTIONS=print_stacktrace=1:halt_on_error=1")
+endif()

@@ -109,9 +109,14 @@ int main(int argc, char** argv) {
   CLI::App app{"rectify-bench: ns per rectify_step (6 joints) beside Eigen and KDL"};
   long calls = 1000000;
   bool skip_reference = false;
+  std::string only;
   app.add_option("-n,--calls", calls, "timed calls per case (>= 1000)")->check(CLI::Range(1000L, 100000000L));
   app.add_flag("--no-reference", skip_reference, "time librectify only (skip Eigen and KDL)");
+  app.add_option("--only", only, "run one case only, for instruction counting: callback, given or measure")
+      ->check(CLI::IsMember({"callback", "given", "measure"}));
   CLI11_PARSE(app, argc, argv);
+  if (!only.empty()) skip_reference = true;
+  auto wanted = [&](const char* name) { return only.empty() || only == name; };
 
   er10l_jacobian_tool(nullptr, kHome, 6, g_given_jacobian);
   const double overhead = clock_overhead_ns(200000);
@@ -119,24 +124,24 @@ int main(int argc, char** argv) {
               rectify_version(), calls, overhead);
   std::printf("  %-52s %9s %9s %9s\n", "case", "median", "p99", "mean");
 
-  {
+  if (wanted("callback")) {
     StepBench b(er10l_jacobian_tool);
     for (long i = 0; i < 10000; ++i) { if (i % 10 == 0) b.measure(i); b.tick(i); }
     print_row("rectify_step, analytic Jacobian callback (ns)",
               time_calls(calls, [&](long i) { if (i % 10 == 0) b.measure(i + 10000); b.tick(i + 10000); }, overhead));
     if (b.out.state != RECTIFY_STATE_TRACKING) std::fprintf(stderr, "warning: state %s\n", rectify_state_name(b.out.state));
   }
-  {
+  if (wanted("given")) {
     StepBench b(given_jacobian);
     for (long i = 0; i < 10000; ++i) { if (i % 10 == 0) b.measure(i); b.tick(i); }
     print_row("rectify_step, Jacobian given (memcpy callback) (ns)",
               time_calls(calls, [&](long i) { if (i % 10 == 0) b.measure(i + 10000); b.tick(i + 10000); }, overhead));
   }
-  {
+  if (wanted("measure")) {
     StepBench b(given_jacobian);
     print_row("rectify_submit_measurement (ns)", time_calls(calls, [&](long i) { b.measure(i); }, overhead));
   }
-  {
+  if (only.empty()) {
     double jac[36];
     volatile double sink = 0;
     print_row("analytic Jacobian callback alone (ns)",

@@ -6,38 +6,39 @@
 
 #define DLS_MAX_DIM RECTIFY_TASK_DIM
 
-/* Cholesky in place (lower triangle of a, dimension d). Returns 0 if a pivot
- * is not safely positive, leaving *pivot_product at 0. */
-static int cholesky(double a[DLS_MAX_DIM][DLS_MAX_DIM], int d, double *pivot_product)
+/* Cholesky factor of (A + shift I), where A's strict upper triangle is in `a`
+ * and its diagonal in `diag`; the factor goes into the lower triangle and the
+ * diagonal of `a`, so A stays available for a second, damped factorisation.
+ * Returns 0 if a pivot is not safely positive (numerically singular). */
+static int cholesky(double a[DLS_MAX_DIM][DLS_MAX_DIM], const double *diag, int d, double shift,
+                    double *pivot_product)
 {
-    double scale = 0.0, product = 1.0;
+    double scale = 0.0, product = 1.0, tiny;
     int i, j, k;
     for (i = 0; i < d; ++i) {
-        if (a[i][i] > scale) {
-            scale = a[i][i];
+        if (diag[i] > scale) {
+            scale = diag[i];
         }
     }
-    /* Relative tolerance: a pivot this small means numerically singular. */
-    {
-        const double tiny = 1e-13 * (scale > 0.0 ? scale : 1.0);
-        for (j = 0; j < d; ++j) {
-            double diag = a[j][j];
+    tiny = 1e-13 * (scale > 0.0 ? scale : 1.0);
+    for (j = 0; j < d; ++j) {
+        double pivot = diag[j] + shift;
+        for (k = 0; k < j; ++k) {
+            pivot -= a[j][k] * a[j][k];
+        }
+        if (!(pivot > tiny)) {
+            *pivot_product = 0.0;
+            return 0;
+        }
+        pivot = sqrt(pivot);
+        a[j][j] = pivot;
+        product *= pivot;
+        for (i = j + 1; i < d; ++i) {
+            double v = a[j][i]; /* upper triangle holds A(j, i) = A(i, j) */
             for (k = 0; k < j; ++k) {
-                diag -= a[j][k] * a[j][k];
+                v -= a[i][k] * a[j][k];
             }
-            if (!(diag > tiny)) {
-                *pivot_product = 0.0;
-                return 0;
-            }
-            a[j][j] = sqrt(diag);
-            product *= a[j][j];
-            for (i = j + 1; i < d; ++i) {
-                double v = a[i][j];
-                for (k = 0; k < j; ++k) {
-                    v -= a[i][k] * a[j][k];
-                }
-                a[i][j] = v / a[j][j];
-            }
+            a[i][j] = v / pivot;
         }
     }
     *pivot_product = product;
@@ -68,58 +69,47 @@ rectify_dls_result rectify_dls_solve(const double *jacobian, int n, uint32_t row
                                      double *dq)
 {
     rectify_dls_result result = {0.0, 0.0, 0};
-    int row_index[RECTIFY_TASK_DIM];
-    int m = 0, d, i, j, k;
-    int task_space;
-    double gram[DLS_MAX_DIM][DLS_MAX_DIM];
-    double work[DLS_MAX_DIM][DLS_MAX_DIM];
+    double jr[RECTIFY_TASK_DIM][RECTIFY_MAX_JOINTS]; /* kept rows, packed row-major */
+    double cr[RECTIFY_TASK_DIM];
+    double a[DLS_MAX_DIM][DLS_MAX_DIM]; /* upper triangle: Gram matrix; lower: its factor */
+    double diag[DLS_MAX_DIM];
     double rhs[DLS_MAX_DIM];
-    double lambda2 = 0.0;
-    double w = 0.0;
+    double lambda2 = 0.0, w = 0.0;
+    int m = 0, d, i, j, k, task_space;
 
     for (i = 0; i < RECTIFY_TASK_DIM; ++i) {
         if (rows & (1u << i)) {
-            row_index[m++] = i;
+            for (j = 0; j < n; ++j) {
+                jr[m][j] = jacobian[j * 6 + i];
+            }
+            cr[m] = c[i];
+            ++m;
         }
     }
     /* Solve in the smaller space: m x m for n >= m (J J^T), else n x n (J^T J). */
     task_space = n >= m;
     d = task_space ? m : n;
-
-    if (task_space) {
-        for (i = 0; i < m; ++i) {
-            for (k = 0; k <= i; ++k) {
-                double v = 0.0;
-                for (j = 0; j < n; ++j) {
-                    v += jacobian[j * 6 + row_index[i]] * jacobian[j * 6 + row_index[k]];
-                }
-                gram[i][k] = v;
-                gram[k][i] = v;
-            }
-        }
-    } else {
-        for (i = 0; i < n; ++i) {
-            for (k = 0; k <= i; ++k) {
-                double v = 0.0;
-                for (j = 0; j < m; ++j) {
-                    v += jacobian[i * 6 + row_index[j]] * jacobian[k * 6 + row_index[j]];
-                }
-                gram[i][k] = v;
-                gram[k][i] = v;
-            }
-        }
-    }
-
     for (i = 0; i < d; ++i) {
-        for (k = 0; k < d; ++k) {
-            work[i][k] = gram[i][k];
+        for (k = i; k < d; ++k) {
+            double v = 0.0;
+            if (task_space) {
+                for (j = 0; j < n; ++j) {
+                    v += jr[i][j] * jr[k][j];
+                }
+            } else {
+                for (j = 0; j < m; ++j) {
+                    v += jr[j][i] * jr[j][k];
+                }
+            }
+            a[i][k] = v;
         }
+        diag[i] = a[i][i];
     }
-    if (!cholesky(work, d, &w)) {
+
+    if (!cholesky(a, diag, d, 0.0, &w)) {
         w = 0.0;
     }
     result.manipulability = w;
-
     if (w < threshold) {
         const double u = 1.0 - w / threshold;
         lambda2 = damping_max * damping_max * u * u;
@@ -129,41 +119,32 @@ rectify_dls_result rectify_dls_solve(const double *jacobian, int n, uint32_t row
          * regularisation that keeps the command finite. */
         double trace = 0.0;
         for (i = 0; i < d; ++i) {
-            trace += gram[i][i];
+            trace += diag[i];
         }
         lambda2 = 1e-12 * (trace > 0.0 ? trace : 1.0);
     }
     if (lambda2 > 0.0) {
         double ignored;
-        for (i = 0; i < d; ++i) {
-            for (k = 0; k < d; ++k) {
-                work[i][k] = gram[i][k];
-            }
-            work[i][i] += lambda2;
-        }
-        if (!cholesky(work, d, &ignored)) {
-            /* Only possible for a zero Jacobian with damping too small to
-             * register: command no motion. */
+        result.damping = sqrt(lambda2);
+        result.damped = 1;
+        if (!cholesky(a, diag, d, lambda2, &ignored)) {
+            /* Only for a zero Jacobian with damping too small to register. */
             for (j = 0; j < n; ++j) {
                 dq[j] = 0.0;
             }
-            result.damping = sqrt(lambda2);
-            result.damped = 1;
             return result;
         }
-        result.damping = sqrt(lambda2);
-        result.damped = 1;
     }
 
     if (task_space) {
         for (i = 0; i < m; ++i) {
-            rhs[i] = c[row_index[i]];
+            rhs[i] = cr[i];
         }
-        cholesky_solve(work, d, rhs);
+        cholesky_solve(a, d, rhs);
         for (j = 0; j < n; ++j) {
             double v = 0.0;
             for (i = 0; i < m; ++i) {
-                v += jacobian[j * 6 + row_index[i]] * rhs[i];
+                v += jr[i][j] * rhs[i];
             }
             dq[j] = v;
         }
@@ -171,11 +152,11 @@ rectify_dls_result rectify_dls_solve(const double *jacobian, int n, uint32_t row
         for (i = 0; i < n; ++i) {
             double v = 0.0;
             for (j = 0; j < m; ++j) {
-                v += jacobian[i * 6 + row_index[j]] * c[row_index[j]];
+                v += jr[j][i] * cr[j];
             }
             rhs[i] = v;
         }
-        cholesky_solve(work, d, rhs);
+        cholesky_solve(a, d, rhs);
         for (j = 0; j < n; ++j) {
             dq[j] = rhs[j];
         }

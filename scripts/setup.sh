@@ -14,7 +14,7 @@ debian_packages=(
   libeigen3-dev libbullet-dev liburdfdom-dev liburdfdom-tools
   libgtest-dev libgmock-dev libcli11-dev libtomlplusplus-dev libbenchmark-dev
   liborocos-kdl-dev
-  openjdk-17-jdk-headless
+  openjdk-17-jdk
   python3 python3-venv
   valgrind iproute2 util-linux
 )

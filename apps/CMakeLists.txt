@@ -26,7 +26,7 @@ endif()
 
 install(TARGETS rectify-demo rectify-bench RUNTIME DESTINATION ${CMAKE_INSTALL_BINDIR})
 
-foreach(sub sim controller experiment report)
+foreach(sub run sim controller experiment report)
   if(EXISTS ${CMAKE_CURRENT_SOURCE_DIR}/${sub}/CMakeLists.txt)
     add_subdirectory(${sub})
   endif()

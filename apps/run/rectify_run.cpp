@@ -1,0 +1,96 @@
+// rectify-run: one simulated seam-tracking run, simulator and controller in
+// one process (no LCM). Scenario from a TOML file, overridden by flags;
+// prints the summary and writes a CSV of every servo tick.
+#include <CLI/CLI.hpp>
+#include <cstdio>
+#include <iostream>
+
+#include "rectify_sim/closed_loop.hpp"
+#include "rectify_sim/scenario.hpp"
+
+using namespace rectify::sim;
+
+namespace {
+
+void progress_bar(double fraction) {
+  const int width = 40;
+  const int filled = static_cast<int>(fraction * width);
+  std::fprintf(stderr, "\r  [%.*s%*s] %3.0f %%", filled, "########################################",
+               width - filled, "", fraction * 100.0);
+  if (fraction >= 1.0) std::fprintf(stderr, "\n");
+}
+
+}  // namespace
+
+int main(int argc, char** argv) {
+  CLI::App app{"rectify-run: one simulated seam-tracking run (ER10L-C10 in Bullet, laser sensor, librectify)\n"
+               "in one process. Flags override the scenario file; lengths in mm, as on the shop floor."};
+  std::string scenario_path = Scenario::resolve("scenarios/paper.toml");
+  std::string csv;
+  bool quiet = false, uncorrected = false;
+  double d1_mm = NAN, d2_mm = NAN, length_mm = NAN, speed_mm_s = NAN, kp = NAN, ki = NAN, noise_mm = NAN,
+         latency_ms = NAN;
+  int64_t seed = -1;
+  app.add_option("-s,--scenario", scenario_path, "scenario TOML file")->capture_default_str();
+  app.add_option("--d1-mm", d1_mm, "taught-path offset from the seam at the start, mm");
+  app.add_option("--d2-mm", d2_mm, "taught-path offset from the seam at the end, mm");
+  app.add_option("--length-mm", length_mm, "seam length L, mm");
+  app.add_option("--speed-mm-s", speed_mm_s, "travel speed v, mm/s");
+  app.add_option("--kp", kp, "proportional gain (dimensionless)");
+  app.add_option("--ki", ki, "integral gain per sensor sample, as in the paper (x rate = 1/s)");
+  app.add_option("--noise-mm", noise_mm, "sensor noise sigma, mm");
+  app.add_option("--latency-ms", latency_ms, "sensor latency (capture to controller), ms");
+  app.add_option("--seed", seed, "random seed (sensor noise and dropouts)");
+  app.add_flag("--uncorrected", uncorrected, "run the program with rectification off (x_E = x_RC)");
+  app.add_option("--csv", csv, "write every servo tick to this CSV file");
+  app.add_flag("-q,--quiet", quiet, "no progress bar");
+  CLI11_PARSE(app, argc, argv);
+
+  Scenario s;
+  try {
+    s = load_scenario(scenario_path);
+    if (!std::isnan(d1_mm)) s.program.d1_m = d1_mm * 1e-3;
+    if (!std::isnan(d2_mm)) s.program.d2_m = d2_mm * 1e-3;
+    if (!std::isnan(length_mm)) s.seam.length_m = length_mm * 1e-3;
+    if (!std::isnan(speed_mm_s)) s.program.speed_m_s = speed_mm_s * 1e-3;
+    if (!std::isnan(kp)) s.controller.kp = kp;
+    if (!std::isnan(ki)) s.controller.ki_per_sample = ki;
+    if (!std::isnan(noise_mm)) s.sensor.noise_sigma_m = noise_mm * 1e-3;
+    if (!std::isnan(latency_ms)) s.sensor.latency_s = latency_ms * 1e-3;
+    if (seed >= 0) s.run.seed = static_cast<uint64_t>(seed);
+    if (uncorrected) s.controller.enabled = false;
+    if (!csv.empty()) s.run.csv = csv;
+    validate(s);
+  } catch (const std::exception& e) {
+    std::cerr << "error: " << e.what() << "\n";
+    return 2;
+  }
+
+  std::printf("rectify-run: L = %.0f mm, D1 = %.2f mm, D2 = %.2f mm, v = %.1f mm/s, kp = %.2f, ki = %.2f per sample"
+              " (%.2f 1/s), %s\n",
+              s.seam.length_m * 1e3, s.program.d1_m * 1e3, s.program.d2_m * 1e3, s.program.speed_m_s * 1e3,
+              s.controller.kp, s.controller.ki_per_sample, s.ki(), s.controller.enabled ? "rectification on" : "uncorrected");
+  std::printf("  sensor %.0f Hz, noise %.3f mm, latency %.0f ms, invalid %.1f %%, seed %llu\n", s.sensor.rate_hz,
+              s.sensor.noise_sigma_m * 1e3, s.sensor.latency_s * 1e3, s.sensor.invalid_rate * 100.0,
+              static_cast<unsigned long long>(s.run.seed));
+  RunResult r;
+  try {
+    r = run_in_process(s, quiet ? std::function<void(double)>() : progress_bar);
+    if (!s.run.csv.empty()) write_csv(s.run.csv, r.ticks);
+  } catch (const std::exception& e) {
+    std::cerr << "error: " << e.what() << "\n";
+    return 1;
+  }
+  const auto& m = r.summary;
+  std::printf("  lateral x_E over the seam    RMS (mm)   max |x_E| (mm)\n");
+  std::printf("    measured (sensor, %5lld)  %9.4f   %9.4f\n", static_cast<long long>(m.samples_measured),
+              m.rms_measured_mm, m.max_measured_mm);
+  std::printf("    true (every tick)         %9.4f   %9.4f\n", m.rms_true_mm, m.max_true_mm);
+  std::printf("  height true RMS %.4f mm; invalid frames %lld; rejected samples %lld; max joint lag %.2e rad\n",
+              m.rms_true_z_mm, static_cast<long long>(m.samples_invalid), static_cast<long long>(m.rejected),
+              m.max_joint_lag_rad);
+  std::printf("  %.1f s simulated in %.2f s wall: real-time factor %.1f; %.0f ray casts per measurement\n",
+              m.simulated_s, m.wall_s, m.simulated_s / m.wall_s, m.rays_per_measurement);
+  if (!s.run.csv.empty()) std::printf("  CSV: %s\n", s.run.csv.c_str());
+  return 0;
+}

@@ -1,0 +1,80 @@
+// One simulated seam-tracking run, sim and controller in one process (no
+// LCM). The loop body is `LoopStep`: the multi-process run drives the same
+// Plant and ControllerCore calls in the same order over LCM.
+#pragma once
+
+#include <cstdint>
+#include <functional>
+#include <string>
+#include <vector>
+
+#include "rectify_sim/controller_core.hpp"
+#include "rectify_sim/plant.hpp"
+#include "rectify_sim/scenario.hpp"
+
+namespace rectify::sim {
+
+// One servo tick of a run, as recorded.
+struct TickRecord {
+  int64_t tick = 0;
+  double t_s = 0;
+  double path_distance_m = 0;       // along the real seam (truth)
+  bool moving = false;              // the program is between its start and end
+  bool measured = false;            // a seam sample was delivered this tick
+  bool measured_valid = false;
+  double measured_y_m = 0, measured_z_m = 0;  // x_E as the sensor reported (delivered this tick)
+  int64_t measured_capture_utime = 0;
+  double true_y_m = 0, true_z_m = 0;          // true x_E at the tool point now
+  double correction_y_m = 0, correction_z_m = 0;  // librectify task correction, sensor frame
+  double joint_lag_rad = 0;         // max |commanded(prev) - measured|
+  int state = 0;                    // rectify_state
+  uint32_t limits = 0;
+};
+
+struct RunSummary {
+  // Lateral (y) error over the seam traverse, mm (what people read).
+  double rms_measured_mm = 0, max_measured_mm = 0;  // sensor samples captured while moving
+  double rms_true_mm = 0, max_true_mm = 0;          // every servo tick while moving
+  double rms_true_z_mm = 0;
+  int64_t samples_measured = 0, samples_invalid = 0, ticks_moving = 0;
+  int64_t rejected = 0;
+  double max_joint_lag_rad = 0;
+  double simulated_s = 0, wall_s = 0;
+  double rays_per_measurement = 0;
+  double worst_ik_error_m = 0;
+};
+
+struct RunResult {
+  RunSummary summary;
+  std::vector<TickRecord> ticks;
+};
+
+// Summary of recorded ticks (also used for LCM runs and logs).
+RunSummary summarise(const std::vector<TickRecord>& ticks);
+
+// Plant + controller core, advanced one tick at a time in the canonical order:
+// deliver due seam samples, hand the joint state to the controller, apply
+// its command, advance the physics.
+class LoopStep {
+ public:
+  explicit LoopStep(const Scenario& scenario);
+  bool done() const { return plant_->tick() >= core_->program().ticks(); }
+  TickRecord step();
+  Plant& plant() { return *plant_; }
+  ControllerCore& core() { return *core_; }
+  const Chain& chain() const { return chain_; }
+
+ private:
+  Chain chain_;
+  std::unique_ptr<ControllerCore> core_;
+  std::unique_ptr<Plant> plant_;
+  Eigen::VectorXd last_command_;
+};
+
+// Runs the whole program. `progress` (optional) is called with the fraction done.
+RunResult run_in_process(const Scenario& scenario, const std::function<void(double)>& progress = {});
+
+// CSV of the ticks (SI units, one row per tick).
+void write_csv(const std::string& path, const std::vector<TickRecord>& ticks);
+
+}  // namespace rectify::sim

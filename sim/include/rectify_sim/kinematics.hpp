@@ -1,0 +1,139 @@
+// Serial-chain kinematics from a URDF: forward kinematics, geometric
+// Jacobian, damped-Newton inverse kinematics, and adapters to the librectify
+// kinematics callbacks.
+//
+// Units: m, rad. Jacobian rows are (vx, vy, vz, wx, wy, wz): linear first.
+#ifndef RECTIFY_SIM_KINEMATICS_HPP
+#define RECTIFY_SIM_KINEMATICS_HPP
+
+#include <rectify/rectify.h>
+
+#include <Eigen/Core>
+#include <Eigen/Geometry>
+
+#include <string>
+#include <vector>
+
+namespace urdf {
+class ModelInterface;
+}
+
+namespace rectify::sim {
+
+/// Frame a Jacobian is expressed in. The reference point is always the tip.
+enum class Frame {
+    Base,  ///< root-link axes
+    Tool,  ///< tip-link axes (R^T applied to both halves of the base Jacobian)
+};
+
+using Jacobian = Eigen::Matrix<double, 6, Eigen::Dynamic>;
+
+struct IkOptions {
+    double position_tolerance = 1e-9;     ///< m, |p_target - p|
+    double orientation_tolerance = 1e-9;  ///< rad, angle of R_target R^T
+    int max_iterations = 100;
+    double initial_damping = 1e-3;        ///< Levenberg-Marquardt lambda (m^2, rad^2)
+    bool respect_limits = true;           ///< project every iterate into [lower, upper]
+};
+
+struct IkResult {
+    Eigen::VectorXd q;               ///< best joints found (within limits if respected)
+    int iterations = 0;              ///< Newton steps taken
+    double position_error = 0.0;     ///< m, at q
+    double orientation_error = 0.0;  ///< rad, at q
+    bool success = false;            ///< both errors within tolerance
+};
+
+class Chain {
+public:
+    /// Chain from `root_link` down to `tip_link` of a parsed model. Throws
+    /// std::runtime_error naming the link or joint when a link is missing,
+    /// the tip is not below the root, or a joint is unsupported/malformed.
+    Chain(const urdf::ModelInterface& model, const std::string& root_link,
+          const std::string& tip_link);
+
+    /// Same, parsing a URDF file; a parse failure names the file.
+    static Chain from_urdf_file(const std::string& path, const std::string& root_link,
+                                const std::string& tip_link);
+    /// Same, parsing URDF XML text.
+    static Chain from_urdf_string(const std::string& xml, const std::string& root_link,
+                                  const std::string& tip_link);
+
+    int dof() const { return static_cast<int>(joints_.size()); }
+    const std::string& root_link() const { return root_link_; }
+    const std::string& tip_link() const { return tip_link_; }
+    /// Movable joints, root to tip; index i is q[i].
+    const std::vector<std::string>& joint_names() const { return joint_names_; }
+    /// Position limits (rad or m); +-infinity for continuous joints.
+    const Eigen::VectorXd& lower() const { return lower_; }
+    const Eigen::VectorXd& upper() const { return upper_; }
+    /// Velocity limits (rad/s or m/s); infinity where the URDF gives none.
+    const Eigen::VectorXd& velocity_limit() const { return velocity_limit_; }
+
+    /// Tip pose in the root frame. Throws std::invalid_argument if q.size() != dof().
+    Eigen::Isometry3d forward(const Eigen::VectorXd& q) const;
+
+    /// Geometric Jacobian of the tip. Throws std::invalid_argument on a size mismatch.
+    Jacobian jacobian(const Eigen::VectorXd& q, Frame frame) const;
+
+    /// Allocation-free variant for the servo path: `q` holds dof() values,
+    /// `out` must be 6 x dof() (not checked here); optionally also returns the tip pose.
+    void jacobian_into(const double* q, Frame frame, Eigen::Ref<Jacobian> out,
+                       Eigen::Isometry3d* tip_pose = nullptr) const noexcept;
+    /// Allocation-free forward kinematics, `q` holds dof() values.
+    Eigen::Isometry3d forward_raw(const double* q) const noexcept;
+
+    /// Damped Newton (Levenberg-Marquardt) on the base Jacobian from `seed`.
+    IkResult inverse(const Eigen::Isometry3d& target, const Eigen::VectorXd& seed,
+                     const IkOptions& options = IkOptions()) const;
+
+    /// rectify_jacobian_fn with user = const Chain*: Jacobian in the tip
+    /// frame / in the root frame. Nonzero return on null pointers, n != dof()
+    /// or non-finite q.
+    static int rectify_jacobian_tool(void* user, const double* q, int n, double* jacobian);
+    static int rectify_jacobian_base(void* user, const double* q, int n, double* jacobian);
+    /// rectify_fk_fn with user = const Chain*: tip pose in the root frame.
+    static int rectify_fk(void* user, const double* q, int n, double position[3],
+                          double rotation[9]);
+
+private:
+    enum class JointType { Revolute, Prismatic };
+    struct MovableJoint {
+        Eigen::Isometry3d parent_to_joint;  // previous movable joint frame (or root) -> this joint frame
+        Eigen::Vector3d axis;                // unit, in this joint's frame
+        JointType type;
+    };
+
+    std::string root_link_;
+    std::string tip_link_;
+    std::vector<MovableJoint> joints_;
+    Eigen::Isometry3d last_to_tip_ = Eigen::Isometry3d::Identity();  // fixed tail after the last joint
+    std::vector<std::string> joint_names_;
+    Eigen::VectorXd lower_, upper_, velocity_limit_;
+};
+
+/// The measurement frame of a sensor rigidly mounted on the chain's tip:
+/// measurement frame = tip * mount. Pass a `const MountedSensor*` as the
+/// librectify callback user pointer.
+struct MountedSensor {
+    const Chain* chain = nullptr;
+    Eigen::Isometry3d mount = Eigen::Isometry3d::Identity();
+
+    /// Jacobian of the measurement-frame origin, expressed in the measurement frame.
+    void jacobian_into(const double* q, Eigen::Ref<Jacobian> out) const noexcept;
+    /// Measurement-frame pose in the chain's root frame.
+    Eigen::Isometry3d forward(const double* q) const noexcept;
+
+    /// rectify_jacobian_fn with user = const MountedSensor*.
+    static int rectify_jacobian(void* user, const double* q, int n, double* jacobian);
+    /// rectify_fk_fn with user = const MountedSensor*.
+    static int rectify_fk(void* user, const double* q, int n, double position[3],
+                          double rotation[9]);
+};
+
+/// Rotation vector (axis * angle, angle in [0, pi]) of a rotation matrix.
+Eigen::Vector3d rotation_log(const Eigen::Matrix3d& rotation);
+
+}  // namespace rectify::sim
+
+#endif  // RECTIFY_SIM_KINEMATICS_HPP

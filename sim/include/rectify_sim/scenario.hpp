@@ -1,0 +1,106 @@
+// Scenario: everything one simulated seam-tracking run needs (robot, seam,
+// sensor, program, controller), read from a TOML file. Defaults are the
+// paper's set-up (DESIGN.md §3). Unknown keys and out-of-range values are
+// errors that name the key.
+#pragma once
+
+#include <array>
+#include <cstdint>
+#include <stdexcept>
+#include <string>
+#include <vector>
+
+namespace rectify::sim {
+
+struct ScenarioError : std::runtime_error {
+  using std::runtime_error::runtime_error;
+};
+
+struct RobotSettings {
+  std::string urdf = "urdf/er10l_c10.urdf";  // relative paths: to the source tree
+  std::string base_link = "base_link";
+  std::string tool_link = "tcp";             // the sensor frame / tool centre point
+  double physics_rate_hz = 1000.0;
+  double servo_rate_hz = 250.0;
+  bool gravity = true;
+  int solver_iterations = 10;
+  // First-order lag of the robot controller's command smoothing ahead of the
+  // joint servos (s); the Bullet motors add one servo tick of their own.
+  double command_lag_s = 0.0;
+};
+
+struct SeamSettings {
+  // "line" (start -> start + length along direction), "polyline" (points), "arc".
+  std::string shape = "line";
+  std::array<double, 3> start{1.0, -0.25, 0.25};     // world, m
+  std::array<double, 3> direction{0.0, 1.0, 0.0};    // unit, world
+  double length_m = 0.5;
+  std::vector<std::array<double, 3>> points;         // polyline only
+  double arc_radius_m = 0.4;                         // arc only: signed curvature radius in the plate plane
+  double waviness_amplitude_m = 0.0;
+  double waviness_wavelength_m = 0.05;
+  uint64_t waviness_seed = 1;
+  double plate_thickness_m = 0.003;
+  double plate_width_m = 0.06;
+};
+
+struct SensorSettings {
+  double rate_hz = 25.0;
+  double noise_sigma_m = 0.0;
+  double quantisation_m = 0.0;
+  double latency_s = 0.0;
+  double invalid_rate = 0.0;
+  double fov_m = 0.05;
+  double standoff_m = 0.12;
+  double look_ahead_m = 0.0;
+  int rays = 161;
+};
+
+struct ProgramSettings {
+  double d1_m = 0.0;        // taught-path offset from the seam at the start (lateral, m)
+  double d2_m = -0.008;     // ... and at the end
+  double speed_m_s = 0.005;
+  double lead_in_s = 0.5;   // time at the start point before moving
+  double lead_out_s = 0.5;
+};
+
+struct ControllerSettings {
+  bool enabled = true;
+  double kp = 0.0;
+  double ki_per_sample = 0.1;  // the paper's per-sample gain; ki (1/s) = this x sensor rate
+  uint32_t axes = 0x06;        // corrected task axes (y, z)
+  double task_limit_m = 0.02;
+  double joint_bound_rad = 0.35;
+  double joint_rate_rad_s = 0.5;
+  double stale_timeout_s = 0.3;
+  double ramp_out_after_s = 1.0;
+  double ramp_out_duration_s = 1.0;
+};
+
+struct RunSettings {
+  uint64_t seed = 1;
+  std::string csv;  // empty: no CSV
+};
+
+struct Scenario {
+  RobotSettings robot;
+  SeamSettings seam;
+  SensorSettings sensor;
+  ProgramSettings program;
+  ControllerSettings controller;
+  RunSettings run;
+
+  // Continuous integral gain, 1/s.
+  double ki() const { return controller.ki_per_sample * sensor.rate_hz; }
+  // Resolve a path from the scenario relative to the source tree.
+  static std::string resolve(const std::string& path);
+};
+
+// Reads a TOML file over the defaults; throws ScenarioError naming the key.
+Scenario load_scenario(const std::string& path);
+// Same, from TOML text (for tests); `origin` names it in messages.
+Scenario parse_scenario(const std::string& toml_text, const std::string& origin = "<string>");
+// Range checks of a whole scenario (also applied after flags override values).
+void validate(const Scenario& s);
+
+}  // namespace rectify::sim

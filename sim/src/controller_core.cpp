@@ -1,0 +1,99 @@
+#include "rectify_sim/controller_core.hpp"
+
+#include <cmath>
+#include <stdexcept>
+#include <string>
+
+namespace rectify::sim {
+
+rectify_config controller_config(const ControllerSettings& c, const SensorSettings& sensor,
+                                  const RobotSettings& robot, const Chain& chain) {
+  rectify_config cfg;
+  rectify_config_default(&cfg, chain.dof());
+  cfg.task_axes = RECTIFY_AXES_ALL;  // uncorrected axes are held, not freed
+  for (int i = 0; i < RECTIFY_TASK_DIM; ++i) {
+    cfg.kp[i] = c.kp;
+    cfg.ki[i] = rectify_ki_from_per_sample(c.ki_per_sample, sensor.rate_hz);
+    cfg.task_limit[i] = i < 3 ? c.task_limit_m : 0.1;
+  }
+  for (int j = 0; j < chain.dof(); ++j) {
+    cfg.joint_bound_rad[j] = c.joint_bound_rad;
+    cfg.joint_rate_rad_s[j] = c.joint_rate_rad_s;
+    cfg.joint_lower_rad[j] = chain.lower()[j];
+    cfg.joint_upper_rad[j] = chain.upper()[j];
+  }
+  cfg.sensor_period_us = static_cast<int64_t>(std::llround(1e6 / sensor.rate_hz));
+  cfg.servo_period_us = static_cast<int64_t>(std::llround(1e6 / robot.servo_rate_hz));
+  cfg.stale_timeout_us = static_cast<int64_t>(std::llround(c.stale_timeout_s * 1e6));
+  cfg.ramp_out_after_us = static_cast<int64_t>(std::llround(c.ramp_out_after_s * 1e6));
+  cfg.ramp_out_duration_us = static_cast<int64_t>(std::llround(c.ramp_out_duration_s * 1e6));
+  // A capture is never after the step that follows its delivery.
+  cfg.future_tolerance_us = cfg.servo_period_us;
+  cfg.plausible_linear_m = std::max(sensor.fov_m, 0.01);
+  cfg.jacobian = &Chain::rectify_jacobian_tool;
+  cfg.forward_kinematics = &Chain::rectify_fk;
+  cfg.user = const_cast<Chain*>(&chain);
+  return cfg;
+}
+
+ControllerCore::ControllerCore(const Scenario& scenario, const Chain& chain)
+    : chain_(chain), program_(chain, scenario), axes_(scenario.controller.axes) {
+  const rectify_config cfg = controller_config(scenario.controller, scenario.sensor, scenario.robot, chain);
+  if (const rectify_error e = rectify_init(&ctl_, &cfg); e != RECTIFY_OK)
+    throw std::runtime_error(std::string("controller: rectify_init: ") + rectify_strerror(e));
+  if (!scenario.controller.enabled) rectify_set_enabled(&ctl_, 0);
+  const int n = chain.dof();
+  last_.commanded = program_.start_joints();
+  last_.programmed = program_.start_joints();
+  last_.correction = Eigen::VectorXd::Zero(n);
+}
+
+rectify_error ControllerCore::on_seam(int64_t capture_utime, int64_t seq, uint32_t valid_mask,
+                                      const double offset[6]) {
+  rectify_measurement m{};
+  m.capture_utime = capture_utime;
+  m.seq = static_cast<uint32_t>(seq);  // librectify compares modulo 2^32
+  m.valid_mask = valid_mask & axes_;
+  if (valid_mask & ~static_cast<uint32_t>(RECTIFY_AXES_ALL)) m.valid_mask = valid_mask;  // let it be rejected
+  for (int i = 0; i < 6; ++i) m.x_error[i] = offset[i];
+  return rectify_submit_measurement(&ctl_, &m);
+}
+
+const CommandSample& ControllerCore::on_joint_state(int64_t tick, int64_t utime,
+                                                    const Eigen::VectorXd& measured) {
+  const int n = chain_.dof();
+  const Eigen::VectorXd& q = program_.joints_at_tick(tick);
+  rectify_step_input in{};
+  in.utime = utime;
+  for (int j = 0; j < n; ++j) in.programmed[j] = q[j];
+  if (measured.size() == n) {
+    in.has_measured = 1;
+    for (int j = 0; j < n; ++j) in.measured[j] = measured[j];
+  }
+  last_.tick = tick;
+  last_.utime = utime;
+  last_.error = rectify_step(&ctl_, &in, &last_.out);
+  last_.programmed = q;
+  for (int j = 0; j < n; ++j) {
+    last_.commanded[j] = last_.out.commanded[j];
+    last_.correction[j] = last_.out.correction[j];
+  }
+  if (last_.error != RECTIFY_OK && ctl_.have_step == 0) {
+    last_.commanded = q;  // no good command yet: the program itself
+    last_.correction.setZero();
+  }
+  return last_;
+}
+
+rectify_error ControllerCore::set_gains(double kp, double ki_per_s) {
+  double kps[6], kis[6];
+  for (int i = 0; i < 6; ++i) {
+    kps[i] = kp;
+    kis[i] = ki_per_s;
+  }
+  return rectify_set_gains(&ctl_, kps, kis);
+}
+
+rectify_error ControllerCore::set_enabled(bool enabled) { return rectify_set_enabled(&ctl_, enabled ? 1 : 0); }
+
+}  // namespace rectify::sim

@@ -1,0 +1,109 @@
+// Scenario files: defaults are the paper's; bad keys and values are errors naming the key.
+#include <gtest/gtest.h>
+
+#include <fstream>
+
+#include "rectify_sim/scenario.hpp"
+
+using rectify::sim::parse_scenario;
+using rectify::sim::ScenarioError;
+
+namespace {
+
+std::string error_of(const std::string& text) {
+  try {
+    parse_scenario(text, "test.toml");
+  } catch (const ScenarioError& e) {
+    return e.what();
+  }
+  return "";
+}
+
+}  // namespace
+
+TEST(Scenario, DefaultsAreThePapersSetup) {
+  const auto s = parse_scenario("");
+  EXPECT_DOUBLE_EQ(s.seam.length_m, 0.5);
+  EXPECT_DOUBLE_EQ(s.program.d1_m, 0.0);
+  EXPECT_DOUBLE_EQ(s.program.d2_m, -0.008);
+  EXPECT_DOUBLE_EQ(s.program.speed_m_s, 0.005);
+  EXPECT_DOUBLE_EQ(s.sensor.rate_hz, 25.0);
+  EXPECT_DOUBLE_EQ(s.robot.servo_rate_hz, 250.0);
+  EXPECT_DOUBLE_EQ(s.ki(), 2.5);  // 0.1 per sample at 25 Hz
+}
+
+TEST(Scenario, ValuesOverrideDefaults) {
+  const auto s = parse_scenario(R"(
+[sensor]
+rate_hz = 50
+latency_s = 0.12
+[controller]
+kp = 0.2
+ki_per_sample = 0.2
+axes = ["y", "z", "rx"]
+[seam]
+shape = "polyline"
+points = [[1.0, -0.2, 0.25], [1.0, 0.0, 0.25], [1.05, 0.2, 0.25]]
+)");
+  EXPECT_DOUBLE_EQ(s.sensor.rate_hz, 50.0);
+  EXPECT_DOUBLE_EQ(s.sensor.latency_s, 0.12);
+  EXPECT_DOUBLE_EQ(s.ki(), 10.0);
+  EXPECT_EQ(s.controller.axes, 0x0Eu);
+  ASSERT_EQ(s.seam.points.size(), 3u);
+  EXPECT_DOUBLE_EQ(s.seam.points[2][0], 1.05);
+}
+
+TEST(Scenario, UnknownKeyIsNamed) {
+  const std::string e = error_of("[sensor]\nnoise_sigma = 0.1\n");
+  EXPECT_NE(e.find("sensor.noise_sigma"), std::string::npos) << e;
+  EXPECT_NE(e.find("unknown key"), std::string::npos) << e;
+  EXPECT_NE(e.find("noise_sigma_m"), std::string::npos) << "should list the known keys: " << e;
+  EXPECT_NE(e.find("line 2"), std::string::npos) << e;
+}
+
+TEST(Scenario, UnknownSectionIsNamed) {
+  const std::string e = error_of("[sensors]\nrate_hz = 25\n");
+  EXPECT_NE(e.find("sensors: unknown section"), std::string::npos) << e;
+}
+
+TEST(Scenario, OutOfRangeValueIsNamedWithTheValue) {
+  std::string e = error_of("[sensor]\nnoise_sigma_m = -0.001\n");
+  EXPECT_NE(e.find("sensor.noise_sigma_m"), std::string::npos) << e;
+  EXPECT_NE(e.find("-0.001"), std::string::npos) << e;
+  e = error_of("[controller]\nkp = -1.0\n");
+  EXPECT_NE(e.find("controller.kp"), std::string::npos) << e;
+  e = error_of("[robot]\nservo_rate_hz = 300\n");
+  EXPECT_NE(e.find("divisor of physics_rate_hz"), std::string::npos) << e;
+  e = error_of("[controller]\nstale_timeout_s = 2.0\nramp_out_after_s = 1.0\n");
+  EXPECT_NE(e.find("controller.ramp_out_after_s"), std::string::npos) << e;
+}
+
+TEST(Scenario, WrongTypeIsNamed) {
+  std::string e = error_of("[sensor]\nrate_hz = \"fast\"\n");
+  EXPECT_NE(e.find("sensor.rate_hz: expected a number"), std::string::npos) << e;
+  e = error_of("[controller]\naxes = [\"y\", \"w\"]\n");
+  EXPECT_NE(e.find("unknown axis \"w\""), std::string::npos) << e;
+  e = error_of("[seam]\nstart = [1.0, 2.0]\n");
+  EXPECT_NE(e.find("seam.start: expected an array of 3 numbers"), std::string::npos) << e;
+  e = error_of("[seam]\nshape = \"spiral\"\n");
+  EXPECT_NE(e.find("seam.shape"), std::string::npos) << e;
+}
+
+TEST(Scenario, SyntaxErrorAndMissingFileAreReported) {
+  EXPECT_NE(error_of("[sensor\nrate_hz = 1\n").find("test.toml"), std::string::npos);
+  try {
+    rectify::sim::load_scenario("/nonexistent/scenario.toml");
+    FAIL() << "expected an error";
+  } catch (const ScenarioError& e) {
+    EXPECT_NE(std::string(e.what()).find("/nonexistent/scenario.toml"), std::string::npos) << e.what();
+  }
+}
+
+TEST(Scenario, ShippedScenarioFilesAreValid) {
+  for (const char* name : {"scenarios/paper.toml"}) {
+    const std::string path = rectify::sim::Scenario::resolve(name);
+    std::ifstream probe(path);
+    ASSERT_TRUE(probe.good()) << path;
+    EXPECT_NO_THROW(rectify::sim::load_scenario(path)) << path;
+  }
+}

@@ -20,3 +20,9 @@ target_link_libraries(rectify_sim
          tomlplusplus::tomlplusplus
   PRIVATE rectify_warnings)
 target_compile_definitions(rectify_sim PUBLIC RECTIFY_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
+
+# Bare Bullet multibody step of the arm (µs per physics step, real-time factor).
+if(RECTIFY_BUILD_APPS)
+  add_executable(rectify-bullet-bench bench/bench_bullet_arm.cpp)
+  target_link_libraries(rectify-bullet-bench PRIVATE rectify::sim rectify_warnings)
+endif()

@@ -39,8 +39,10 @@ TickRecord LoopStep::step() {
   r.state = cmd.out.state;
   r.limits = cmd.out.limits;
   r.joint_lag_rad = (last_command_ - js.position).cwiseAbs().maxCoeff();
-  const double s_prog = core_->program().path_distance(r.t_s);
-  r.moving = s_prog > 0.0 && s_prog < core_->program().taught().length();
+  // Moving = the programmed joints changed since the last tick: the same
+  // rule a log report applies to JOINT_COMMAND messages.
+  r.moving = last_programmed_.size() == cmd.programmed.size() && last_programmed_ != cmd.programmed;
+  last_programmed_ = cmd.programmed;
   plant_->command(cmd.commanded);
   last_command_ = cmd.commanded;
   plant_->advance();

@@ -30,6 +30,11 @@ Seam build_taught_path(const SeamSettings& seam, const ProgramSettings& program)
   nominal.waviness_amplitude_m = 0.0;
   const Seam real = build_seam(nominal);
   const double length = real.length();
+  if (program.path == "chord") {
+    const Eigen::Vector3d a = real.point(0.0), b = real.point(length);
+    const Eigen::Vector3d lat = (b - a).normalized().cross(real.plate_normal()).normalized();
+    return Seam({a - program.d1_m * lat, b - program.d2_m * lat}, real.plate_normal());
+  }
   std::vector<Eigen::Vector3d> pts;
   const auto& cum = real.cumulative_distances();
   for (size_t i = 0; i < real.points().size(); ++i) {

@@ -143,7 +143,7 @@ void apply(Scenario& s, const toml::table& root) {
                  {"look_ahead_m", num(e.look_ahead_m)}, {"rays", integer(e.rays)}});
   auto& p = s.program;
   apply_section(root, "program",
-                {{"d1_m", num(p.d1_m)}, {"d2_m", num(p.d2_m)}, {"speed_m_s", num(p.speed_m_s)},
+                {{"path", text(p.path)}, {"d1_m", num(p.d1_m)}, {"d2_m", num(p.d2_m)}, {"speed_m_s", num(p.speed_m_s)},
                  {"lead_in_s", num(p.lead_in_s)}, {"lead_out_s", num(p.lead_out_s)}});
   auto& c = s.controller;
   apply_section(root, "controller",
@@ -219,6 +219,8 @@ void validate(const Scenario& s) {
   check(e.look_ahead_m >= 0.0 && e.look_ahead_m <= 0.2, "sensor.look_ahead_m", "in [0, 0.2] m", e.look_ahead_m);
   check(e.rays >= 8 && e.rays <= 4096, "sensor.rays", "in [8, 4096]", e.rays);
   const auto& p = s.program;
+  if (p.path != "seam" && p.path != "chord")
+    throw ScenarioError("program.path: must be \"seam\" or \"chord\" (got \"" + p.path + "\")");
   check(std::fabs(p.d1_m) <= 0.02, "program.d1_m", "within +-20 mm", p.d1_m);
   check(std::fabs(p.d2_m) <= 0.02, "program.d2_m", "within +-20 mm", p.d2_m);
   check(p.speed_m_s > 0.0 && p.speed_m_s <= 0.5, "program.speed_m_s", "in (0, 0.5] m/s", p.speed_m_s);

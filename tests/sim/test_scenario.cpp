@@ -107,3 +107,8 @@ TEST(Scenario, ShippedScenarioFilesAreValid) {
     EXPECT_NO_THROW(rectify::sim::load_scenario(path)) << path;
   }
 }
+
+TEST(Scenario, ProgramPathIsSeamOrChord) {
+  EXPECT_EQ(parse_scenario("[program]\npath = \"chord\"\n").program.path, "chord");
+  EXPECT_NE(error_of("[program]\npath = \"spline\"\n").find("program.path"), std::string::npos);
+}

@@ -19,7 +19,7 @@ struct TickRecord {
   int64_t tick = 0;
   double t_s = 0;
   double path_distance_m = 0;       // along the real seam (truth)
-  bool moving = false;              // the program is between its start and end
+  bool moving = false;              // the programmed joints changed since the previous tick
   bool measured = false;            // a seam sample was delivered this tick
   bool measured_valid = false;
   double measured_y_m = 0, measured_z_m = 0;  // x_E as the sensor reported (delivered this tick)
@@ -69,6 +69,7 @@ class LoopStep {
   std::unique_ptr<ControllerCore> core_;
   std::unique_ptr<Plant> plant_;
   Eigen::VectorXd last_command_;
+  Eigen::VectorXd last_programmed_;
 };
 
 // Runs the whole program. `progress` (optional) is called with the fraction done.

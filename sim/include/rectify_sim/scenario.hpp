@@ -57,6 +57,10 @@ struct SensorSettings {
 };
 
 struct ProgramSettings {
+  // "seam": the nominal seam shape moved laterally by D(s);
+  // "chord": a straight line from the seam's start to its end (plus D1, D2),
+  // as a path taught by two points would be.
+  std::string path = "seam";
   double d1_m = 0.0;        // taught-path offset from the seam at the start (lateral, m)
   double d2_m = -0.008;     // ... and at the end
   double speed_m_s = 0.005;

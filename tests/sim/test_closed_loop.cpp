@@ -1,0 +1,163 @@
+// The in-process closed loop (Bullet arm + ray-cast sensor + librectify)
+// against Theorem 1 of the paper, on a noise-free sensor with small latency.
+#include <gtest/gtest.h>
+
+#include <cmath>
+#include <vector>
+
+#include "rectify_sim/closed_loop.hpp"
+
+using namespace rectify::sim;
+
+namespace {
+
+// The paper's set-up without imperfections: no noise, quantisation, dropouts or waviness.
+Scenario clean_scenario() {
+  Scenario s = parse_scenario("");
+  s.sensor.noise_sigma_m = 0.0;
+  s.sensor.quantisation_m = 0.0;
+  s.sensor.invalid_rate = 0.0;
+  s.sensor.latency_s = 0.008;  // two servo ticks: "small latency"
+  s.seam.waviness_amplitude_m = 0.0;
+  return s;
+}
+
+struct Capture {
+  double t, x;
+};
+
+// Lateral x_E of every delivered sample, stamped with its capture time.
+std::vector<Capture> captures(const RunResult& r) {
+  std::vector<Capture> out;
+  for (const auto& t : r.ticks)
+    if (t.measured && t.measured_valid) out.push_back({static_cast<double>(t.measured_capture_utime) * 1e-6, t.measured_y_m});
+  return out;
+}
+
+class ConstantDeviation : public ::testing::TestWithParam<double> {};
+
+}  // namespace
+
+// Constant deviation C: x_E decays as C exp(-ki t / (1 + kp)) (Theorem 1, r = 0).
+// Sampled at 25 Hz the loop is the recurrence x[k+1] - x[k] = -kp (x[k] - x[k-1]) - ki T x[k],
+// which the simulation must follow to 1 % of C (what is left is the arm's one-tick lag and
+// Bullet's float resolution); it differs from the continuous closed form by at most ~3 % of C
+// (per sample (1 - ki T) against exp(-ki T), ki T = 0.1).
+TEST_P(ConstantDeviation, DecaysAsTheorem1Predicts) {
+  const double kp = GetParam();
+  Scenario s = clean_scenario();
+  const double c_m = 0.002;
+  s.program.d1_m = s.program.d2_m = c_m;
+  s.seam.length_m = 0.02;
+  s.program.lead_in_s = 3.0;  // the decay happens at the start point
+  s.controller.kp = kp;
+  const RunResult r = run_in_process(s);
+  const auto x = captures(r);
+  ASSERT_GT(x.size(), 40u);
+  const double ki = s.ki(), T = 1.0 / s.sensor.rate_hz;
+  EXPECT_NEAR(x[0].x, c_m, 1e-5) << "the first sample sees the whole deviation";
+  std::vector<double> rec{c_m};
+  double worst_rec = 0, worst_cont = 0;
+  for (size_t k = 1; k < 40; ++k) {
+    const double prev2 = k >= 2 ? rec[k - 2] : 0.0;  // no correction before the first sample
+    rec.push_back(rec[k - 1] - kp * (rec[k - 1] - prev2) - ki * T * rec[k - 1]);
+    const double t = x[k].t - x[0].t;
+    worst_rec = std::max(worst_rec, std::fabs(x[k].x - rec[k]));
+    // Continuous form: the algebraic P loop makes x(0+) = C / (1 + kp); sampled, the P
+    // term acts one sample late and rings with ratio -kp per sample, gone after ~4 samples.
+    if (k >= 4) worst_cont = std::max(worst_cont, std::fabs(x[k].x - c_m / (1.0 + kp) * std::exp(-ki * t / (1.0 + kp))));
+  }
+  EXPECT_LT(worst_rec, 0.01 * c_m) << "kp = " << kp;
+  EXPECT_LT(worst_cont, 0.035 * c_m) << "kp = " << kp;
+  // after 40 samples (1.6 s, 4 time constants at kp = 0) little is left
+  EXPECT_LT(std::fabs(x[39].x), 0.05 * c_m);
+  RecordProperty("worst_vs_recurrence_um", std::to_string(worst_rec * 1e6));
+  RecordProperty("worst_vs_closed_form_um", std::to_string(worst_cont * 1e6));
+}
+
+INSTANTIATE_TEST_SUITE_P(Kp, ConstantDeviation, ::testing::Values(-0.2, 0.0, 0.2));
+
+// A deviation ramping at r: x_E settles at r / ki (Theorem 1). For a sampled
+// integrator the balance ki T x = r T is exact, so 2 % covers what is left.
+TEST(ClosedLoop, RampSettlesAtRateOverKi) {
+  Scenario s = clean_scenario();
+  s.seam.length_m = 0.1;
+  s.program.speed_m_s = 0.01;
+  s.program.d1_m = 0.0;
+  s.program.d2_m = -0.008;
+  s.program.lead_in_s = 0.5;
+  const RunResult r = run_in_process(s);
+  const double rate = (s.program.d2_m - s.program.d1_m) / s.seam.length_m * s.program.speed_m_s;  // m/s
+  const double expected = rate / s.ki();
+  double sum = 0;
+  int n = 0;
+  for (const auto& c : captures(r)) {
+    if (c.t > s.program.lead_in_s + 3.0 && c.t < s.program.lead_in_s + 9.0) {
+      sum += c.x;
+      ++n;
+    }
+  }
+  ASSERT_GT(n, 100);
+  EXPECT_NEAR(sum / n, expected, 0.02 * std::fabs(expected)) << "r/ki = " << expected * 1e3 << " mm";
+  RecordProperty("settled_mm", std::to_string(sum / n * 1e3));
+}
+
+// Pure proportional control never converges: uncorrected, the error is the
+// whole deviation; with ki = 0 the integral never removes it.
+TEST(ClosedLoop, WithoutIntegralTheErrorStays) {
+  Scenario s = clean_scenario();
+  s.program.d1_m = s.program.d2_m = 0.002;
+  s.seam.length_m = 0.02;
+  s.program.lead_in_s = 2.0;
+  s.controller.ki_per_sample = 0.0;
+  s.controller.kp = 0.5;
+  const auto x = captures(run_in_process(s));
+  ASSERT_GT(x.size(), 40u);
+  // x = C / (1 + kp) once settled (the 25 Hz P loop at kp = 0.5 is stable: pole at -0.5)
+  EXPECT_NEAR(x[40].x, 0.002 / 1.5, 2e-5);
+}
+
+// A curved seam taught as a straight chord: without rectification the tool
+// leaves the seam by the arc's sagitta; with it, the error stays a small
+// fraction of the sensor's field of view and no frame loses the seam.
+TEST(ClosedLoop, CurvedSeamIsTrackedWithinTheFieldOfView) {
+  Scenario s = clean_scenario();
+  s.seam.shape = "arc";
+  s.seam.arc_radius_m = 0.6;
+  s.seam.length_m = 0.3;
+  s.program.path = "chord";
+  s.program.d1_m = s.program.d2_m = 0.0;
+  s.program.speed_m_s = 0.01;
+  validate(s);
+  const RunResult tracked = run_in_process(s);
+  s.controller.enabled = false;
+  const RunResult open = run_in_process(s);
+  const double sagitta = 0.6 * (1.0 - std::cos(0.3 / 0.6 / 2.0));
+  EXPECT_GT(open.summary.max_true_mm, 0.8 * sagitta * 1e3) << "the uncorrected chord must miss the arc";
+  EXPECT_EQ(tracked.summary.samples_invalid, 0) << "the seam left the field of view";
+  // At the ends the chord meets the arc at L / 2R: the deviation ramps at
+  // r = v sin(L / 2R) there, so Theorem 1 bounds the error by about r / ki.
+  const double ramp_bound_mm = s.program.speed_m_s * std::sin(0.3 / 0.6 / 2.0) / s.ki() * 1e3;
+  EXPECT_LT(tracked.summary.max_true_mm, 1.15 * ramp_bound_mm) << "r/ki = " << ramp_bound_mm << " mm";
+  EXPECT_LT(tracked.summary.max_true_mm, 0.1 * s.sensor.fov_m / 2.0 * 1e3);
+  EXPECT_LT(tracked.summary.max_true_mm, 0.1 * open.summary.max_true_mm);
+  RecordProperty("uncorrected_max_mm", std::to_string(open.summary.max_true_mm));
+  RecordProperty("tracked_max_mm", std::to_string(tracked.summary.max_true_mm));
+}
+
+// Same scenario and seed: bit-identical runs (what lockstep over LCM relies on).
+TEST(ClosedLoop, DeterministicForASeed) {
+  Scenario s = parse_scenario("");
+  s.seam.length_m = 0.02;
+  s.sensor.noise_sigma_m = 5e-5;
+  s.sensor.invalid_rate = 0.05;
+  const RunResult a = run_in_process(s), b = run_in_process(s);
+  ASSERT_EQ(a.ticks.size(), b.ticks.size());
+  for (size_t i = 0; i < a.ticks.size(); ++i) {
+    ASSERT_EQ(a.ticks[i].measured_y_m, b.ticks[i].measured_y_m) << i;
+    ASSERT_EQ(a.ticks[i].true_y_m, b.ticks[i].true_y_m) << i;
+  }
+  s.run.seed = 2;
+  const RunResult c = run_in_process(s);
+  EXPECT_NE(a.summary.rms_measured_mm, c.summary.rms_measured_mm) << "the seed must matter";
+}

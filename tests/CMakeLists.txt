@@ -6,7 +6,9 @@ function(rectify_add_gtest name)
   cmake_parse_arguments(A "" "" "LIBS;LABELS" ${ARGN})
   add_executable(${name} ${A_UNPARSED_ARGUMENTS})
   target_link_libraries(${name} PRIVATE GTest::gtest_main ${A_LIBS} rectify_warnings)
-  gtest_discover_tests(${name} DISCOVERY_TIMEOUT 60 PROPERTIES LABELS "${A_LABELS}")
+  # Escaped, or gtest_discover_tests keeps only the first label of a list.
+  string(REPLACE ";" "\\;" labels "${A_LABELS}")
+  gtest_discover_tests(${name} DISCOVERY_TIMEOUT 60 PROPERTIES LABELS "${labels}")
 endfunction()
 
 add_subdirectory(librectify)

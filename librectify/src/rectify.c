@@ -47,6 +47,19 @@ static int initialised(const rectify_controller *ctl)
     return ctl->magic == RECTIFY_MAGIC;
 }
 
+/* a - b without signed overflow, saturated to the int64 range (timestamps
+ * come from outside and may be anything). */
+static int64_t time_diff(int64_t a, int64_t b)
+{
+    if (b < 0 && a > INT64_MAX + b) {
+        return INT64_MAX;
+    }
+    if (b > 0 && a < INT64_MIN + b) {
+        return INT64_MIN;
+    }
+    return a - b;
+}
+
 /* Sequence numbers wrap: compare modulo 2^32 (RFC 1982 serial arithmetic). */
 static int32_t seq_diff(uint32_t a, uint32_t b)
 {
@@ -275,7 +288,7 @@ rectify_error rectify_submit_measurement(rectify_controller *ctl, const rectify_
             return reject(ctl, RECTIFY_E_MEAS_OUT_OF_ORDER);
         }
     }
-    if (ctl->have_step && m->capture_utime > ctl->last_step_utime + cfg->future_tolerance_us) {
+    if (ctl->have_step && time_diff(m->capture_utime, ctl->last_step_utime) > cfg->future_tolerance_us) {
         return reject(ctl, RECTIFY_E_MEAS_FUTURE);
     }
 
@@ -296,7 +309,8 @@ rectify_error rectify_submit_measurement(rectify_controller *ctl, const rectify_
 
     /* Integrate over the real interval; after a gap use one nominal period,
      * so a long silence does not become one huge step. */
-    if (ctl->have_measurement && m->capture_utime - ctl->last_capture_utime <= cfg->stale_timeout_us) {
+    if (ctl->have_measurement &&
+        time_diff(m->capture_utime, ctl->last_capture_utime) <= cfg->stale_timeout_us) {
         dt_s = (double)(m->capture_utime - ctl->last_capture_utime) * 1e-6;
     } else {
         dt_s = (double)cfg->sensor_period_us * 1e-6;
@@ -317,16 +331,25 @@ rectify_error rectify_submit_measurement(rectify_controller *ctl, const rectify_
         c_old = ctl->kp[i] * ctl->x_last[i] + ctl->integral[i];
         proposed = ctl->integral[i] + ctl->ki[i] * x * dt_s;
         c_new = ctl->kp[i] * x + proposed;
-        /* Anti-windup by conditional integration: while saturated (at the task
-         * envelope, or downstream at a joint bound or position limit), the
-         * integral may only move in the direction that leaves saturation. */
-        if ((fabs(c_new) > limit || (ctl->joint_saturated && fabs(c_new) > fabs(c_old))) &&
-            (proposed - ctl->integral[i]) * c_new > 0.0) {
-            proposed = ctl->integral[i];
+        /* Anti-windup by conditional integration: an increment that drives c
+         * past the envelope is taken only up to the envelope; while a joint
+         * bound or position limit holds the command back, the integral may
+         * only move the way that reduces |c|. */
+        if ((proposed - ctl->integral[i]) * c_new > 0.0) {
+            if (fabs(c_new) > limit) {
+                const double at_limit = (c_new > 0.0 ? limit : -limit) - ctl->kp[i] * x;
+                proposed = (at_limit - ctl->integral[i]) * c_new > 0.0 ? at_limit : ctl->integral[i];
+            } else if (ctl->joint_saturated && fabs(c_new) > fabs(c_old)) {
+                proposed = ctl->integral[i];
+            }
         }
-        /* The integral alone never exceeds the envelope, so leaving saturation
-         * takes no longer than the proportional part does. */
-        ctl->integral[i] = clamp(proposed, -limit, limit);
+        /* Bounded by the envelope plus the proportional part now in effect:
+         * leaving saturation then takes no longer than the P part does, and a
+         * bumpless gain change (which may move I by kp * x) is not undone. */
+        {
+            const double room = limit + fabs(ctl->kp[i] * x);
+            ctl->integral[i] = clamp(proposed, -room, room);
+        }
         ctl->x_last[i] = x;
     }
     ctl->measured_axes |= used;
@@ -381,23 +404,96 @@ rectify_error rectify_set_enabled(rectify_controller *ctl, int enabled)
     return RECTIFY_OK;
 }
 
+rectify_error rectify_resume(rectify_controller *ctl, const double *programmed,
+                             const double *measured, uint32_t axes)
+{
+    const rectify_config *cfg;
+    double jacobian[RECTIFY_TASK_DIM * RECTIFY_MAX_JOINTS];
+    double dq[RECTIFY_MAX_JOINTS];
+    int i, j, n;
+    if (ctl == NULL || programmed == NULL || measured == NULL) {
+        return RECTIFY_E_NULL_ARGUMENT;
+    }
+    if (!initialised(ctl)) {
+        return RECTIFY_E_NOT_INITIALISED;
+    }
+    cfg = &ctl->cfg;
+    n = cfg->n_joints;
+    if ((axes & ~RECTIFY_AXES_ALL) != 0u) {
+        return reject(ctl, RECTIFY_E_MEAS_MASK);
+    }
+    if (ctl->have_step) {
+        return reject(ctl, RECTIFY_E_RESUME_AFTER_START);
+    }
+    if (!all_finite(programmed, n) || !all_finite(measured, n)) {
+        return reject(ctl, RECTIFY_E_STEP_NONFINITE);
+    }
+    memset(jacobian, 0, sizeof jacobian);
+    if (cfg->jacobian(cfg->user, programmed, n, jacobian) != 0 || !all_finite(jacobian, 6 * n)) {
+        return reject(ctl, RECTIFY_E_RESUME_KINEMATICS);
+    }
+    for (j = 0; j < n; ++j) {
+        dq[j] = measured[j] - programmed[j];
+    }
+    axes &= cfg->task_axes;
+    for (i = 0; i < RECTIFY_TASK_DIM; ++i) {
+        double c = 0.0;
+        if (!(axes & (1u << i))) {
+            continue;
+        }
+        for (j = 0; j < n; ++j) {
+            c += jacobian[j * 6 + i] * dq[j];
+        }
+        ctl->integral[i] = clamp(c, -cfg->task_limit[i], cfg->task_limit[i]);
+        ctl->x_last[i] = 0.0;
+    }
+    ctl->measured_axes |= axes;
+    for (j = 0; j < n; ++j) {
+        ctl->dq_prev[j] = dq[j];
+        ctl->good_correction[j] = dq[j];
+        ctl->cmd_prev[j] = measured[j];
+    }
+    return RECTIFY_OK;
+}
+
 const rectify_stats *rectify_get_stats(const rectify_controller *ctl)
 {
     return ctl == NULL ? NULL : &ctl->stats;
 }
 
-/* Apply the joint-space limits in priority order: bound, rate, position. */
+/*
+ * Joint-space limits, in this order:
+ *  1. position: each joint's correction is first projected into what its
+ *     limits allow, [lower - q, upper - q] widened to contain 0 (a programmed
+ *     joint already past a limit gets no correction further out, and the
+ *     remaining push back is applied to the command alone, in 4);
+ *  2. bound |dq_j| and 3. rate |dq_j - dq_prev_j| <= rate_j dt: both scale the
+ *     whole vector, so the task-space direction of the correction survives;
+ *  4. the command q + dq is clipped to the limits.
+ * The result of 1-3 is what the next step's rate limit starts from, so a
+ * joint parked at its limit neither throttles the others nor drags its
+ * correction along when the path comes back inside.
+ */
 static uint32_t limit_joints(const rectify_controller *ctl, const double *programmed, double dt_s,
-                             double *dq, double *commanded, uint32_t *clipped_joints)
+                             double *dq, double *commanded, double *correction,
+                             uint32_t *clipped_joints)
 {
     const rectify_config *cfg = &ctl->cfg;
     const int n = cfg->n_joints;
-    uint32_t limits = 0u;
+    uint32_t limits = 0u, clipped = 0u, projected = 0u;
     double s = 1.0;
     int j;
 
-    /* Scale the whole vector, not each joint, so the task-space direction of
-     * the correction survives. */
+    for (j = 0; j < n; ++j) {
+        const double room_low = cfg->joint_lower_rad[j] - programmed[j];
+        const double room_high = cfg->joint_upper_rad[j] - programmed[j];
+        const double v = clamp(dq[j], room_low < 0.0 ? room_low : 0.0, room_high > 0.0 ? room_high : 0.0);
+        if (v != dq[j]) {
+            projected |= 1u << j;
+            dq[j] = v;
+        }
+    }
+
     for (j = 0; j < n; ++j) {
         const double a = fabs(dq[j]);
         if (a > cfg->joint_bound_rad[j] && cfg->joint_bound_rad[j] / a < s) {
@@ -426,17 +522,22 @@ static uint32_t limit_joints(const rectify_controller *ctl, const double *progra
         }
     }
 
-    *clipped_joints = 0u;
     for (j = 0; j < n; ++j) {
         const double q = programmed[j] + dq[j];
         const double q_limited = clamp(q, cfg->joint_lower_rad[j], cfg->joint_upper_rad[j]);
-        if (q_limited != q) {
-            *clipped_joints |= 1u << j;
-            limits |= RECTIFY_LIMIT_JOINT_POSITION;
-        }
         commanded[j] = q_limited;
-        dq[j] = q_limited - programmed[j];
+        correction[j] = q_limited - programmed[j];
+        /* Reported where the limit holds the command: clipped, or projected
+         * and resting on the limit (not still on its way there). */
+        if (q_limited != q || ((projected >> j) & 1u && (q_limited == cfg->joint_lower_rad[j] ||
+                                                         q_limited == cfg->joint_upper_rad[j]))) {
+            clipped |= 1u << j;
+        }
     }
+    if (clipped) {
+        limits |= RECTIFY_LIMIT_JOINT_POSITION;
+    }
+    *clipped_joints = clipped;
     return limits;
 }
 
@@ -474,14 +575,14 @@ rectify_error rectify_step(rectify_controller *ctl, const rectify_step_input *in
     }
 
     memset(&o, 0, sizeof o);
-    dt_s = (double)(ctl->have_step ? in->utime - ctl->last_step_utime : cfg->servo_period_us) * 1e-6;
+    dt_s = (double)(ctl->have_step ? time_diff(in->utime, ctl->last_step_utime) : cfg->servo_period_us) * 1e-6;
     if (ctl->fade_pending) {
         ctl->fade_start_utime = in->utime;
         ctl->fade_pending = 0;
     }
 
     /* --- task-space correction and the state it implies --- */
-    age_us = ctl->have_measurement ? in->utime - ctl->last_capture_utime : -1;
+    age_us = ctl->have_measurement ? time_diff(in->utime, ctl->last_capture_utime) : -1;
     if (ctl->have_measurement && age_us < 0) {
         age_us = 0; /* captured slightly after this step (within future_tolerance_us) */
     }
@@ -496,7 +597,7 @@ rectify_error rectify_step(rectify_controller *ctl, const rectify_step_input *in
         o.state = RECTIFY_STATE_STALE; /* integral frozen: nothing integrates without data */
     }
     if (!ctl->enabled) {
-        scale_disable = fade_scale((double)(in->utime - ctl->fade_start_utime) /
+        scale_disable = fade_scale((double)time_diff(in->utime, ctl->fade_start_utime) /
                                    (double)cfg->ramp_out_duration_us);
         o.state = scale_disable > 0.0 ? RECTIFY_STATE_RAMP_OUT : RECTIFY_STATE_DISABLED;
     }
@@ -507,7 +608,7 @@ rectify_error rectify_step(rectify_controller *ctl, const rectify_step_input *in
         if (ctl->measured_axes & (1u << i)) {
             v = scale_age * scale_disable * (ctl->kp[i] * ctl->x_last[i] + ctl->integral[i]);
         }
-        if (fabs(v) > limit) {
+        if (fabs(v) >= limit) {
             v = v > 0.0 ? limit : -limit;
             o.task_limited_axes |= 1u << i;
             o.limits |= RECTIFY_LIMIT_TASK_ENVELOPE;
@@ -549,19 +650,20 @@ rectify_error rectify_step(rectify_controller *ctl, const rectify_step_input *in
             if (cfg->fault_policy == RECTIFY_FAULT_HOLD_COMMAND && ctl->have_step) {
                 o.commanded[j] = ctl->cmd_prev[j];
             } else {
-                o.commanded[j] = clamp(in->programmed[j] + ctl->dq_prev[j], cfg->joint_lower_rad[j],
-                                       cfg->joint_upper_rad[j]);
+                const double q = in->programmed[j] + ctl->good_correction[j];
+                o.commanded[j] = clamp(q, cfg->joint_lower_rad[j], cfg->joint_upper_rad[j]);
+                if (o.commanded[j] != q) {
+                    o.position_limited_joints |= 1u << j;
+                    o.limits |= RECTIFY_LIMIT_JOINT_POSITION;
+                }
             }
             o.correction[j] = o.commanded[j] - in->programmed[j];
             dq[j] = ctl->dq_prev[j];
         }
         o.manipulability = ctl->last_output.manipulability;
     } else {
-        o.limits |= limit_joints(ctl, in->programmed, dt_s, dq, o.commanded,
+        o.limits |= limit_joints(ctl, in->programmed, dt_s, dq, o.commanded, o.correction,
                                  &o.position_limited_joints);
-        for (j = 0; j < n; ++j) {
-            o.correction[j] = dq[j];
-        }
     }
 
     if (cfg->forward_kinematics != NULL) {
@@ -578,7 +680,10 @@ rectify_error rectify_step(rectify_controller *ctl, const rectify_step_input *in
     /* --- commit --- */
     ctl->joint_saturated = (o.limits & (RECTIFY_LIMIT_JOINT_BOUND | RECTIFY_LIMIT_JOINT_POSITION)) != 0u;
     for (j = 0; j < n; ++j) {
-        ctl->dq_prev[j] = fault ? ctl->dq_prev[j] : dq[j];
+        if (!fault) {
+            ctl->dq_prev[j] = dq[j];
+            ctl->good_correction[j] = o.correction[j];
+        }
         ctl->cmd_prev[j] = o.commanded[j];
     }
     ctl->scale_age = scale_age;
@@ -622,6 +727,8 @@ const char *rectify_strerror(rectify_error err)
     case RECTIFY_E_MEAS_FUTURE: return "measurement capture time is too far after the last servo step";
     case RECTIFY_E_STEP_NONFINITE: return "programmed or measured joints hold NaN or Inf";
     case RECTIFY_E_STEP_TIME: return "step time is not after the previous step";
+    case RECTIFY_E_RESUME_AFTER_START: return "rectify_resume is only possible before the first step";
+    case RECTIFY_E_RESUME_KINEMATICS: return "the Jacobian callback failed during rectify_resume";
     case RECTIFY_E_COUNT_: break;
     }
     return "unknown error code";

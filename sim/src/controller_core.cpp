@@ -94,6 +94,15 @@ rectify_error ControllerCore::set_gains(double kp, double ki_per_s) {
   return rectify_set_gains(&ctl_, kps, kis);
 }
 
+rectify_error ControllerCore::set_gains(const double kp[6], const double ki_per_s[6]) {
+  return rectify_set_gains(&ctl_, kp, ki_per_s);
+}
+
+rectify_error ControllerCore::resume(const Eigen::VectorXd& programmed, const Eigen::VectorXd& measured) {
+  if (programmed.size() != chain_.dof() || measured.size() != chain_.dof()) return RECTIFY_E_STEP_NONFINITE;
+  return rectify_resume(&ctl_, programmed.data(), measured.data(), axes_);
+}
+
 rectify_error ControllerCore::set_enabled(bool enabled) { return rectify_set_enabled(&ctl_, enabled ? 1 : 0); }
 
 }  // namespace rectify::sim

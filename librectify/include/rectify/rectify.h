@@ -85,6 +85,9 @@ typedef enum rectify_error {
     /* servo step (rectify_step) */
     RECTIFY_E_STEP_NONFINITE,         /**< Programmed or measured joints hold NaN or Inf. */
     RECTIFY_E_STEP_TIME,              /**< Step time not after the previous step. */
+    /* taking over a running robot (rectify_resume) */
+    RECTIFY_E_RESUME_AFTER_START,     /**< rectify_resume called after the first step. */
+    RECTIFY_E_RESUME_KINEMATICS,      /**< The Jacobian callback failed during rectify_resume. */
     RECTIFY_E_COUNT_                  /**< Number of codes (not a code). */
 } rectify_error;
 
@@ -114,8 +117,9 @@ typedef enum rectify_mode {
 
 /** What to command when the Jacobian callback fails. */
 typedef enum rectify_fault_policy {
-    RECTIFY_FAULT_HOLD_CORRECTION = 0, /**< q_C = q + last good dq (the path goes on). */
-    RECTIFY_FAULT_HOLD_COMMAND = 1     /**< q_C = last good q_C (the arm stops). */
+    RECTIFY_FAULT_HOLD_CORRECTION = 0, /**< q_C = q + the correction last in effect (the path goes on). */
+    RECTIFY_FAULT_HOLD_COMMAND = 1     /**< q_C = last good q_C (the arm stops; on recovery the
+                                            command rejoins the program, which moved on meanwhile). */
 } rectify_fault_policy;
 
 /** Where the Jacobian is evaluated. */
@@ -125,8 +129,8 @@ typedef enum rectify_jacobian_point {
 } rectify_jacobian_point;
 
 /**
- * Jacobian callback. Called from rectify_step, on the caller's thread, once
- * per step while a correction is active. It must fill `jacobian`, a 6 x n matrix stored column-major
+ * Jacobian callback. Called from rectify_step (and rectify_resume), on the
+ * caller's thread, once per call, in every state. It must fill `jacobian`, a 6 x n matrix stored column-major
  * (element (row r, joint j) at jacobian[j*6 + r]), linear rows (m/rad) first,
  * angular rows (rad/rad) last, expressed in the measurement frame, evaluated
  * at joints `q` (n values, rad). Return 0 on success, any other value on
@@ -201,7 +205,7 @@ typedef struct rectify_step_input {
 /** Servo-rate output; every value is finite whenever a step returns RECTIFY_OK. */
 typedef struct rectify_step_output {
     double commanded[RECTIFY_MAX_JOINTS];       /**< q_C = q + dq, rad. */
-    double correction[RECTIFY_MAX_JOINTS];      /**< dq, rad. */
+    double correction[RECTIFY_MAX_JOINTS];      /**< q_C - q, rad (dq after the position clip). */
     double task_correction[RECTIFY_TASK_DIM];   /**< c after the envelope, measurement frame. */
     double x_error[RECTIFY_TASK_DIM];           /**< Latest accepted x_E per axis. */
     double integral[RECTIFY_TASK_DIM];          /**< Integral term ki*int(x_E dt) per axis. */
@@ -239,6 +243,7 @@ typedef struct rectify_controller {
     double integral[RECTIFY_TASK_DIM];          /* ki * int(x_E dt) per axis */
     double dq_prev[RECTIFY_MAX_JOINTS];
     double cmd_prev[RECTIFY_MAX_JOINTS];
+    double good_correction[RECTIFY_MAX_JOINTS]; /* q_C - q of the last good step */
     double scale_age;                           /* sensor-loss fade in effect at the last step */
     double scale_disable;                       /* disable fade in effect at the last step */
     uint32_t measured_axes;
@@ -290,6 +295,19 @@ RECTIFY_EXPORT rectify_error rectify_set_gains(rectify_controller *ctl,
  * ramp_out_duration_us; enabling resumes from the correction then in effect.
  */
 RECTIFY_EXPORT rectify_error rectify_set_enabled(rectify_controller *ctl, int enabled);
+
+/**
+ * Take over a robot that is already holding a corrected command (a
+ * controller restarted mid-run): before the first step, seed the state so
+ * that the first commands continue from `measured` instead of jumping back
+ * to `programmed`. The joint correction in effect, measured - programmed, is
+ * mapped to the task correction c = J(programmed) * dq and loaded into the
+ * integral of `axes` (other axes start at zero and are brought there by the
+ * rate limit). Both arrays hold n_joints values in rad. The state reports
+ * WAITING until the first measurement arrives, while holding that correction.
+ */
+RECTIFY_EXPORT rectify_error rectify_resume(rectify_controller *ctl, const double *programmed,
+                                            const double *measured, uint32_t axes);
 
 /** Counters since init (NULL if ctl is NULL). */
 RECTIFY_EXPORT const rectify_stats *rectify_get_stats(const rectify_controller *ctl);

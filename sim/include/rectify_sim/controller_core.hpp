@@ -43,6 +43,10 @@ class ControllerCore {
   const CommandSample& on_joint_state(int64_t tick, int64_t utime, const Eigen::VectorXd& measured);
 
   rectify_error set_gains(double kp, double ki_per_s);
+  // Per task axis (x y z rx ry rz), ki in 1/s.
+  rectify_error set_gains(const double kp[6], const double ki_per_s[6]);
+  // Before the first joint state: continue from the joints the robot holds now.
+  rectify_error resume(const Eigen::VectorXd& programmed, const Eigen::VectorXd& measured);
   rectify_error set_enabled(bool enabled);
 
   ProgramPlayer& program() { return program_; }

@@ -1,0 +1,82 @@
+// Shared pieces of the LCM processes: channel names, signal handling,
+// rate-limited logging of rejected messages.
+#pragma once
+
+#include <CLI/CLI.hpp>
+#include <atomic>
+#include <chrono>
+#include <csignal>
+#include <cstdio>
+#include <map>
+#include <string>
+
+namespace rectify::apps {
+
+struct Channels {
+  std::string seam_offset = "RECTIFY_SEAM_OFFSET";
+  std::string joint_state = "RECTIFY_JOINT_STATE";
+  std::string joint_command = "RECTIFY_JOINT_COMMAND";
+  std::string status = "RECTIFY_STATUS";
+  std::string params = "RECTIFY_PARAMS";
+  std::string sim_truth = "RECTIFY_SIM_TRUTH";
+
+  void add_flags(CLI::App& app) {
+    app.add_option("--prefix", prefix_, "prefix of every default channel name (RECTIFY_ -> MY_RECTIFY_...)");
+    app.add_option("--ch-seam-offset", seam_offset, "seam offset channel")->capture_default_str();
+    app.add_option("--ch-joint-state", joint_state, "joint state channel")->capture_default_str();
+    app.add_option("--ch-joint-command", joint_command, "joint command channel")->capture_default_str();
+    app.add_option("--ch-status", status, "controller status channel")->capture_default_str();
+    app.add_option("--ch-params", params, "runtime parameters channel")->capture_default_str();
+    app.add_option("--ch-sim-truth", sim_truth, "simulator ground-truth channel")->capture_default_str();
+  }
+  // After parsing: apply --prefix to the names left at their defaults.
+  void finish() {
+    if (prefix_.empty()) return;
+    for (std::string* c : {&seam_offset, &joint_state, &joint_command, &status, &params, &sim_truth})
+      if (c->rfind("RECTIFY_", 0) == 0) *c = prefix_ + c->substr(8);
+  }
+
+ private:
+  std::string prefix_;
+};
+
+inline std::atomic<bool>& stop_requested() {
+  static std::atomic<bool> flag{false};
+  return flag;
+}
+
+inline void install_signal_handlers() {
+  struct sigaction sa {};
+  sa.sa_handler = [](int) { stop_requested() = true; };
+  sigemptyset(&sa.sa_mask);
+  sigaction(SIGINT, &sa, nullptr);
+  sigaction(SIGTERM, &sa, nullptr);
+}
+
+// Counts rejections per reason and logs the first few of each, then every 1000th.
+class RejectLog {
+ public:
+  explicit RejectLog(const char* who) : who_(who) {}
+  void reject(const std::string& reason, const std::string& detail) {
+    const long n = ++counts_[reason];
+    if (n <= 3 || n % 1000 == 0)
+      std::fprintf(stderr, "%s: rejected message (%s, #%ld): %s\n", who_, reason.c_str(), n, detail.c_str());
+  }
+  long count(const std::string& reason) const {
+    auto it = counts_.find(reason);
+    return it == counts_.end() ? 0 : it->second;
+  }
+  const std::map<std::string, long>& counts() const { return counts_; }
+
+ private:
+  const char* who_;
+  std::map<std::string, long> counts_;
+};
+
+inline bool finite_all(const double* v, size_t n) {
+  for (size_t i = 0; i < n; ++i)
+    if (!std::isfinite(v[i])) return false;
+  return true;
+}
+
+}  // namespace rectify::apps

@@ -1,0 +1,6 @@
+if(TARGET rectify_sim AND TARGET rectify_lcmtypes_cpp)
+  add_executable(rectify-controller rectify_controller_main.cpp)
+  target_include_directories(rectify-controller PRIVATE ${PROJECT_SOURCE_DIR}/apps)
+  target_link_libraries(rectify-controller PRIVATE rectify::sim rectify::lcmtypes_cpp CLI11::CLI11 rectify_warnings)
+  install(TARGETS rectify-controller RUNTIME DESTINATION ${CMAKE_INSTALL_BINDIR})
+endif()

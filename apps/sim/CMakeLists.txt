@@ -1,0 +1,6 @@
+if(TARGET rectify_sim AND TARGET rectify_lcmtypes_cpp)
+  add_executable(rectify-sim rectify_sim_main.cpp)
+  target_include_directories(rectify-sim PRIVATE ${PROJECT_SOURCE_DIR}/apps)
+  target_link_libraries(rectify-sim PRIVATE rectify::sim rectify::lcmtypes_cpp CLI11::CLI11 rectify_warnings)
+  install(TARGETS rectify-sim RUNTIME DESTINATION ${CMAKE_INSTALL_BINDIR})
+endif()

@@ -1,0 +1,359 @@
+// rectify-sim: the simulated robot cell as an LCM process. Publishes joint
+// state (every servo tick), seam offsets (when the sensor delivers them,
+// after its latency) and ground truth; applies joint commands.
+//
+// Each tick, in this order (the in-process loop's order, so a lockstep run
+// gives the same numbers): seam offsets due now, SIM_TRUTH, JOINT_STATE; then
+// the command for this tick is applied and the physics advances.
+#include <CLI/CLI.hpp>
+#include <lcm/lcm-cpp.hpp>
+#include <rectify/joint_command_t.hpp>
+#include <rectify/joint_state_t.hpp>
+#include <rectify/rectify_status_t.hpp>
+#include <rectify/seam_offset_t.hpp>
+#include <rectify/sim_truth_t.hpp>
+
+#include <algorithm>
+#include <chrono>
+#include <cstdio>
+#include <fstream>
+#include <random>
+#include <thread>
+#include <vector>
+
+#include "common/lcm_app.hpp"
+#include "rectify_sim/closed_loop.hpp"
+#include "rectify_sim/plant.hpp"
+#include "rectify_sim/program.hpp"
+
+using namespace rectify::sim;
+using rectify::apps::Channels;
+using Clock = std::chrono::steady_clock;
+
+namespace {
+
+struct Options {
+  std::string scenario = Scenario::resolve("scenarios/paper.toml");
+  std::string url;
+  std::string mode = "lockstep";
+  double command_timeout_ms = -1;  // default: 100 ms real-time, 2000 ms lockstep
+  double wait_controller_s = 10.0;
+  double duration_s = -1;          // default: the program's duration
+  int64_t seed = -1;
+  double sensor_stop_s = -1;
+  double drop_seam = 0, duplicate_seam = 0, reorder_seam = 0;
+  uint64_t fault_seed = 1;
+  std::string csv, summary;
+  bool quiet = false;
+};
+
+class SimNode {
+ public:
+  SimNode(const Options& o, const Scenario& s, const Channels& ch, lcm::LCM& lcm)
+      : o_(o), ch_(ch), lcm_(lcm), reject_("rectify-sim"), fault_rng_(o.fault_seed) {
+    // The start pose comes from the same program the controller plays.
+    const Chain chain = Chain::from_urdf_file(Scenario::resolve(s.robot.urdf), s.robot.base_link, s.robot.tool_link);
+    ProgramPlayer program(chain, s);
+    ticks_ = program.ticks();
+    if (o.duration_s > 0) ticks_ = static_cast<int64_t>(o.duration_s * s.robot.servo_rate_hz);
+    plant_ = std::make_unique<Plant>(s, program.start_joints());
+    n_ = plant_->arm().num_joints();
+    held_ = program.start_joints();
+    lockstep_ = o.mode == "lockstep";
+    timeout_ = std::chrono::microseconds(static_cast<int64_t>(
+        (o.command_timeout_ms > 0 ? o.command_timeout_ms : (lockstep_ ? 2000.0 : 100.0)) * 1e3));
+    lcm_.subscribe(ch_.joint_command, &SimNode::on_command, this);
+    lcm_.subscribe(ch_.status, &SimNode::on_status, this);
+  }
+
+  int run() {
+    if (lockstep_ && !wait_for_controller()) return 3;
+    const auto period = std::chrono::microseconds(plant_->servo_period_us());
+    const auto t_start = Clock::now();
+    auto next = t_start;
+    last_command_wall_ = t_start;
+    for (int64_t k = 0; k < ticks_ && !rectify::apps::stop_requested(); ++k) {
+      TickRecord rec = publish_tick();
+      const auto t_pub = Clock::now();
+      got_command_ = false;
+      if (lockstep_) {
+        // Re-publish the state now and then: a lost packet must not stall the run.
+        auto give_up = t_pub + timeout_;
+        auto republish = t_pub + std::chrono::milliseconds(200);
+        while (!got_command_ && !rectify::apps::stop_requested()) {
+          const auto now = Clock::now();
+          if (now >= give_up) break;
+          if (now >= republish) {
+            publish_state();
+            republish = now + std::chrono::milliseconds(200);
+          }
+          const auto wait = std::min(give_up, republish) - now;
+          lcm_.handleTimeout(std::max(1, static_cast<int>(std::chrono::duration_cast<std::chrono::milliseconds>(wait).count())));
+        }
+      } else {
+        next += period;
+        while (!got_command_ && !rectify::apps::stop_requested()) {
+          const auto now = Clock::now();
+          if (now >= next) break;
+          const int ms = static_cast<int>(std::chrono::duration_cast<std::chrono::microseconds>(next - now).count() / 1000);
+          if (ms < 1) {
+            while (lcm_.handleTimeout(0) > 0 && !got_command_) {}
+            if (!got_command_) std::this_thread::sleep_until(std::min(next, Clock::now() + std::chrono::microseconds(100)));
+          } else {
+            lcm_.handleTimeout(ms);
+          }
+        }
+      }
+      const auto t_now = Clock::now();
+      if (got_command_) {
+        latencies_us_.push_back(std::chrono::duration<double, std::micro>(t_cmd_ - t_pub).count());
+        if (timed_out_) {
+          std::fprintf(stderr, "rectify-sim: commands resumed at tick %lld after %.0f ms\n",
+                       static_cast<long long>(k),
+                       std::chrono::duration<double, std::milli>(t_now - last_command_wall_).count());
+          timed_out_ = false;
+        }
+        last_command_wall_ = t_now;
+      } else {
+        ++missed_;
+        if (!timed_out_ && t_now - last_command_wall_ >= timeout_) {
+          timed_out_ = true;
+          ++timeouts_;
+          std::fprintf(stderr, "rectify-sim: command timeout: no %s for %.0f ms at tick %lld, holding the last command\n",
+                       ch_.joint_command.c_str(), std::chrono::duration<double, std::milli>(t_now - last_command_wall_).count(),
+                       static_cast<long long>(k));
+        }
+      }
+      rec.moving = have_programmed_ && programmed_ != last_programmed_;
+      last_programmed_ = programmed_;
+      records_.push_back(rec);
+      plant_->command(held_);
+      plant_->advance();
+      if (!lockstep_) std::this_thread::sleep_until(next);
+    }
+    wall_s_ = std::chrono::duration<double>(Clock::now() - t_start).count();
+    return 0;
+  }
+
+  void report() {
+    RunSummary m = summarise(records_);
+    m.wall_s = wall_s_;
+    m.rays_per_measurement = plant_->captures() ? static_cast<double>(plant_->rays_cast()) / plant_->captures() : 0;
+    std::sort(latencies_us_.begin(), latencies_us_.end());
+    auto pct = [&](double p) {
+      return latencies_us_.empty() ? 0.0 : latencies_us_[std::min(latencies_us_.size() - 1, static_cast<size_t>(p * latencies_us_.size()))];
+    };
+    const long cmd_rejects = reject_.count("wrong_length") + reject_.count("nonfinite") + reject_.count("stale_tick");
+    if (!o_.quiet) {
+      std::printf("rectify-sim (%s): %lld ticks, %.1f s simulated in %.2f s wall (real-time factor %.1f)\n",
+                  o_.mode.c_str(), static_cast<long long>(records_.size()), m.simulated_s, m.wall_s,
+                  m.simulated_s / std::max(1e-9, m.wall_s));
+      std::printf("  lateral x_E   measured RMS %.4f mm, max %.4f mm (%lld samples) | true RMS %.4f mm, max %.4f mm\n",
+                  m.rms_measured_mm, m.max_measured_mm, static_cast<long long>(m.samples_measured), m.rms_true_mm,
+                  m.max_true_mm);
+      std::printf("  state-to-command latency p50 %.0f us, p99 %.0f us, max %.0f us; missed servo deadlines %lld;"
+                  " command timeouts %lld; rejected commands %ld\n",
+                  pct(0.5), pct(0.99), latencies_us_.empty() ? 0.0 : latencies_us_.back(),
+                  static_cast<long long>(missed_), static_cast<long long>(timeouts_), cmd_rejects);
+    }
+    if (!o_.csv.empty()) write_csv(o_.csv, records_);
+    if (!o_.summary.empty()) {
+      std::ofstream f(o_.summary);
+      f.precision(12);
+      f << "{\"mode\": \"" << o_.mode << "\", \"ticks\": " << records_.size() << ", \"rms_measured_mm\": " << m.rms_measured_mm
+        << ", \"max_measured_mm\": " << m.max_measured_mm << ", \"rms_true_mm\": " << m.rms_true_mm
+        << ", \"max_true_mm\": " << m.max_true_mm << ", \"samples_measured\": " << m.samples_measured
+        << ", \"samples_invalid\": " << m.samples_invalid << ", \"simulated_s\": " << m.simulated_s
+        << ", \"wall_s\": " << m.wall_s << ", \"latency_p50_us\": " << pct(0.5) << ", \"latency_p99_us\": " << pct(0.99)
+        << ", \"latency_max_us\": " << (latencies_us_.empty() ? 0.0 : latencies_us_.back())
+        << ", \"missed_deadlines\": " << missed_ << ", \"command_timeouts\": " << timeouts_
+        << ", \"rejected_commands\": " << cmd_rejects << ", \"seam_published\": " << seam_seq_
+        << ", \"state_published\": " << state_seq_ << ", \"truth_published\": " << truth_seq_ << "}\n";
+    }
+  }
+
+ private:
+  bool wait_for_controller() {
+    const auto give_up = Clock::now() + std::chrono::duration<double>(o_.wait_controller_s);
+    if (!o_.quiet) std::fprintf(stderr, "rectify-sim: lockstep: waiting for a controller on %s ...\n", ch_.status.c_str());
+    while (!controller_seen_ && Clock::now() < give_up && !rectify::apps::stop_requested()) lcm_.handleTimeout(50);
+    if (!controller_seen_) {
+      std::fprintf(stderr, "rectify-sim: no controller status on %s within %.0f s (start rectify-controller with the "
+                   "same --lcm-url and channels)\n", ch_.status.c_str(), o_.wait_controller_s);
+      return false;
+    }
+    return true;
+  }
+
+  TickRecord publish_tick() {
+    TickRecord rec;
+    rec.tick = plant_->tick();
+    rec.t_s = static_cast<double>(plant_->utime()) * 1e-6;
+    SeamMeasurement m;
+    while (plant_->pop_delivered(m)) {
+      if (o_.sensor_stop_s >= 0 && static_cast<double>(m.capture_utime) * 1e-6 >= o_.sensor_stop_s) continue;
+      if (o_.drop_seam > 0 && uniform_(fault_rng_) < o_.drop_seam) continue;
+      const bool dup = o_.duplicate_seam > 0 && uniform_(fault_rng_) < o_.duplicate_seam;
+      const bool hold_back = o_.reorder_seam > 0 && !held_back_ && uniform_(fault_rng_) < o_.reorder_seam;
+      if (hold_back) {
+        held_back_msg_ = m;
+        held_back_ = true;
+        continue;
+      }
+      publish_seam(m, rec);
+      if (dup) publish_seam(m, rec);
+      if (held_back_) {  // now older than what was just sent: arrives out of order
+        publish_seam(held_back_msg_, rec);
+        held_back_ = false;
+      }
+    }
+    const TruthSample t = plant_->truth();
+    rec.path_distance_m = t.path_distance;
+    rec.true_y_m = t.error[1];
+    rec.true_z_m = t.error[2];
+    rectify::sim_truth_t truth{};
+    truth.utime = t.utime;
+    truth.seq = truth_seq_++;
+    truth.tick = plant_->tick();
+    for (int i = 0; i < 6; ++i) truth.true_error[i] = t.error[i];
+    truth.path_distance = t.path_distance;
+    for (int i = 0; i < 3; ++i) truth.tool_position[i] = t.tool_position[i];
+    lcm_.publish(ch_.sim_truth, &truth);
+    publish_state();
+    return rec;
+  }
+
+  void publish_seam(const SeamMeasurement& m, TickRecord& rec) {
+    rectify::seam_offset_t msg{};
+    msg.utime = m.capture_utime;
+    msg.seq = m.seq;
+    for (int i = 0; i < 6; ++i) msg.offset[i] = m.offset[i];
+    msg.valid_mask = static_cast<int32_t>(m.valid_mask);
+    msg.quality = m.quality;
+    msg.sensor_id = "rectify-sim laser";
+    lcm_.publish(ch_.seam_offset, &msg);
+    ++seam_seq_;
+    rec.measured = true;
+    rec.measured_valid = (m.valid_mask & (kAxisY | kAxisZ)) != 0;
+    rec.measured_y_m = m.offset[1];
+    rec.measured_z_m = m.offset[2];
+    rec.measured_capture_utime = m.capture_utime;
+  }
+
+  void publish_state() {
+    const JointStateSample js = plant_->joint_state();
+    rectify::joint_state_t msg{};
+    msg.utime = js.utime;
+    msg.tick = js.tick;
+    msg.n = n_;
+    msg.names = plant_->arm().joint_names();
+    msg.position.assign(js.position.data(), js.position.data() + n_);
+    msg.velocity.assign(js.velocity.data(), js.velocity.data() + n_);
+    msg.seq = state_seq_++;
+    lcm_.publish(ch_.joint_state, &msg);
+  }
+
+  void on_command(const lcm::ReceiveBuffer*, const std::string&, const rectify::joint_command_t* c) {
+    if (c->n != n_ || static_cast<int>(c->commanded.size()) != n_ || static_cast<int>(c->programmed.size()) != n_)
+      return reject_.reject("wrong_length", "n = " + std::to_string(c->n) + ", robot has " + std::to_string(n_));
+    if (!rectify::apps::finite_all(c->commanded.data(), c->commanded.size()) ||
+        !rectify::apps::finite_all(c->programmed.data(), c->programmed.size()))
+      return reject_.reject("nonfinite", "tick " + std::to_string(c->tick));
+    const int64_t now_tick = plant_->tick();
+    if (c->tick == last_applied_tick_) return;  // the answer to a re-published state: already applied
+    if (c->tick > now_tick || c->tick <= last_applied_tick_ || (lockstep_ && c->tick != now_tick))
+      return reject_.reject("stale_tick", "command for tick " + std::to_string(c->tick) + " at tick " + std::to_string(now_tick));
+    held_ = Eigen::Map<const Eigen::VectorXd>(c->commanded.data(), n_);
+    programmed_ = Eigen::Map<const Eigen::VectorXd>(c->programmed.data(), n_);
+    have_programmed_ = last_programmed_.size() == n_;
+    if (last_programmed_.size() != n_) last_programmed_ = programmed_;
+    last_applied_tick_ = c->tick;
+    if (c->tick == now_tick) {
+      got_command_ = true;
+      t_cmd_ = Clock::now();
+    }
+  }
+
+  void on_status(const lcm::ReceiveBuffer*, const std::string&, const rectify::rectify_status_t*) { controller_seen_ = true; }
+
+  const Options& o_;
+  const Channels& ch_;
+  lcm::LCM& lcm_;
+  rectify::apps::RejectLog reject_;
+  std::unique_ptr<Plant> plant_;
+  int n_ = 0;
+  int64_t ticks_ = 0;
+  bool lockstep_ = true;
+  std::chrono::microseconds timeout_{100000};
+  Eigen::VectorXd held_, programmed_, last_programmed_;
+  bool have_programmed_ = false;
+  int64_t last_applied_tick_ = -1;
+  bool got_command_ = false, timed_out_ = false, controller_seen_ = false;
+  Clock::time_point t_cmd_, last_command_wall_;
+  std::vector<double> latencies_us_;
+  std::vector<TickRecord> records_;
+  int64_t missed_ = 0, timeouts_ = 0;
+  int64_t seam_seq_ = 0, state_seq_ = 0, truth_seq_ = 0;
+  double wall_s_ = 0;
+  std::mt19937_64 fault_rng_;
+  std::uniform_real_distribution<double> uniform_{0.0, 1.0};
+  bool held_back_ = false;
+  SeamMeasurement held_back_msg_;
+};
+
+}  // namespace
+
+int main(int argc, char** argv) {
+  CLI::App app{"rectify-sim: the simulated ER10L-C10 cell (Bullet arm, lap-joint seam, laser sensor) over LCM.\n"
+               "Publishes JOINT_STATE at the servo rate, SEAM_OFFSET after the sensor latency and SIM_TRUTH;\n"
+               "applies JOINT_COMMAND. Pair it with rectify-controller (same --lcm-url and channels)."};
+  Options o;
+  Channels ch;
+  app.add_option("-s,--scenario", o.scenario, "scenario TOML file")->capture_default_str();
+  app.add_option("--lcm-url", o.url, "LCM URL (default: $LCM_DEFAULT_URL or LCM's udpm default)");
+  app.add_option("--mode", o.mode, "realtime: paced by the wall clock; lockstep: a tick advances when its command arrives")
+      ->check(CLI::IsMember({"realtime", "lockstep"}))->capture_default_str();
+  app.add_option("--command-timeout-ms", o.command_timeout_ms,
+                 "hold the last command and report when none arrives for this long (default 100 real-time, 2000 lockstep)")
+      ->check(CLI::Range(1.0, 600000.0));
+  app.add_option("--wait-controller-s", o.wait_controller_s, "lockstep: wait this long for a controller's status")
+      ->capture_default_str();
+  app.add_option("--duration-s", o.duration_s, "stop after this much simulated time (default: the program's duration)");
+  app.add_option("--seed", o.seed, "random seed (overrides the scenario's run.seed)");
+  app.add_option("--csv", o.csv, "write every tick (as rectify-run does) to this CSV");
+  app.add_option("--summary-json", o.summary, "write the run summary as JSON to this file");
+  auto* faults = app.add_option_group("faults", "fault injection (for tests and demonstrations)");
+  faults->add_option("--fault-sensor-stop-s", o.sensor_stop_s, "stop publishing seam offsets captured after this time (s)");
+  faults->add_option("--fault-drop-seam", o.drop_seam, "drop this fraction of seam offsets at random")->check(CLI::Range(0.0, 1.0));
+  faults->add_option("--fault-duplicate-seam", o.duplicate_seam, "publish this fraction of seam offsets twice")->check(CLI::Range(0.0, 1.0));
+  faults->add_option("--fault-reorder-seam", o.reorder_seam, "delay this fraction behind the next one")->check(CLI::Range(0.0, 1.0));
+  faults->add_option("--fault-seed", o.fault_seed, "seed of the fault injection");
+  app.add_flag("-q,--quiet", o.quiet, "no summary on stdout");
+  ch.add_flags(app);
+  CLI11_PARSE(app, argc, argv);
+  ch.finish();
+
+  Scenario s;
+  try {
+    s = load_scenario(o.scenario);
+    if (o.seed >= 0) s.run.seed = static_cast<uint64_t>(o.seed);
+  } catch (const std::exception& e) {
+    std::fprintf(stderr, "error: %s\n", e.what());
+    return 2;
+  }
+  lcm::LCM lcm(o.url);
+  if (!lcm.good()) {
+    std::fprintf(stderr, "error: cannot open LCM URL '%s'\n", o.url.c_str());
+    return 2;
+  }
+  rectify::apps::install_signal_handlers();
+  try {
+    SimNode node(o, s, ch, lcm);
+    const int rc = node.run();
+    node.report();
+    return rc;
+  } catch (const std::exception& e) {
+    std::fprintf(stderr, "error: %s\n", e.what());
+    return 1;
+  }
+}

@@ -18,6 +18,9 @@ endif()
 if(RECTIFY_BUILD_LCM AND EXISTS ${CMAKE_CURRENT_SOURCE_DIR}/lcm/CMakeLists.txt)
   add_subdirectory(lcm)
 endif()
+if(RECTIFY_BUILD_SIM AND RECTIFY_BUILD_APPS)
+  add_subdirectory(experiment)
+endif()
 
 add_subdirectory(alloc)
 

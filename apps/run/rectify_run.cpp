@@ -3,6 +3,7 @@
 // prints the summary and writes a CSV of every servo tick.
 #include <CLI/CLI.hpp>
 #include <cstdio>
+#include <fstream>
 #include <iostream>
 
 #include "rectify_sim/closed_loop.hpp"
@@ -26,7 +27,7 @@ int main(int argc, char** argv) {
   CLI::App app{"rectify-run: one simulated seam-tracking run (ER10L-C10 in Bullet, laser sensor, librectify)\n"
                "in one process. Flags override the scenario file; lengths in mm, as on the shop floor."};
   std::string scenario_path = Scenario::resolve("scenarios/paper.toml");
-  std::string csv;
+  std::string csv, summary;
   bool quiet = false, uncorrected = false;
   double d1_mm = NAN, d2_mm = NAN, length_mm = NAN, speed_mm_s = NAN, kp = NAN, ki = NAN, noise_mm = NAN,
          latency_ms = NAN;
@@ -43,6 +44,7 @@ int main(int argc, char** argv) {
   app.add_option("--seed", seed, "random seed (sensor noise and dropouts)");
   app.add_flag("--uncorrected", uncorrected, "run the program with rectification off (x_E = x_RC)");
   app.add_option("--csv", csv, "write every servo tick to this CSV file");
+  app.add_option("--summary-json", summary, "write the run summary as JSON to this file");
   app.add_flag("-q,--quiet", quiet, "no progress bar");
   CLI11_PARSE(app, argc, argv);
 
@@ -77,6 +79,11 @@ int main(int argc, char** argv) {
   try {
     r = run_in_process(s, quiet ? std::function<void(double)>() : progress_bar);
     if (!s.run.csv.empty()) write_csv(s.run.csv, r.ticks);
+    if (!summary.empty()) {
+      std::ofstream f(summary);
+      f << summary_json(r.summary, "\"ticks\": " + std::to_string(r.ticks.size()));
+      if (!f) throw std::runtime_error("cannot write " + summary);
+    }
   } catch (const std::exception& e) {
     std::cerr << "error: " << e.what() << "\n";
     return 1;

@@ -18,6 +18,7 @@
 #include <cstdio>
 #include <fstream>
 #include <random>
+#include <sstream>
 #include <thread>
 #include <vector>
 
@@ -158,17 +159,16 @@ class SimNode {
     }
     if (!o_.csv.empty()) write_csv(o_.csv, records_);
     if (!o_.summary.empty()) {
+      std::ostringstream extra;
+      extra.precision(12);
+      extra << "\"mode\": \"" << o_.mode << "\", \"ticks\": " << records_.size() << ", \"latency_p50_us\": " << pct(0.5)
+            << ", \"latency_p99_us\": " << pct(0.99)
+            << ", \"latency_max_us\": " << (latencies_us_.empty() ? 0.0 : latencies_us_.back())
+            << ", \"missed_deadlines\": " << missed_ << ", \"command_timeouts\": " << timeouts_
+            << ", \"rejected_commands\": " << cmd_rejects << ", \"seam_published\": " << seam_seq_
+            << ", \"state_published\": " << state_seq_ << ", \"truth_published\": " << truth_seq_;
       std::ofstream f(o_.summary);
-      f.precision(12);
-      f << "{\"mode\": \"" << o_.mode << "\", \"ticks\": " << records_.size() << ", \"rms_measured_mm\": " << m.rms_measured_mm
-        << ", \"max_measured_mm\": " << m.max_measured_mm << ", \"rms_true_mm\": " << m.rms_true_mm
-        << ", \"max_true_mm\": " << m.max_true_mm << ", \"samples_measured\": " << m.samples_measured
-        << ", \"samples_invalid\": " << m.samples_invalid << ", \"simulated_s\": " << m.simulated_s
-        << ", \"wall_s\": " << m.wall_s << ", \"latency_p50_us\": " << pct(0.5) << ", \"latency_p99_us\": " << pct(0.99)
-        << ", \"latency_max_us\": " << (latencies_us_.empty() ? 0.0 : latencies_us_.back())
-        << ", \"missed_deadlines\": " << missed_ << ", \"command_timeouts\": " << timeouts_
-        << ", \"rejected_commands\": " << cmd_rejects << ", \"seam_published\": " << seam_seq_
-        << ", \"state_published\": " << state_seq_ << ", \"truth_published\": " << truth_seq_ << "}\n";
+      f << summary_json(m, extra.str());
     }
   }
 

@@ -3,6 +3,7 @@
 #include <chrono>
 #include <cmath>
 #include <fstream>
+#include <sstream>
 #include <stdexcept>
 
 namespace rectify::sim {
@@ -102,6 +103,20 @@ RunResult run_in_process(const Scenario& scenario, const std::function<void(doub
   result.summary.worst_ik_error_m = loop.core().program().worst_ik_error_m();
   if (progress) progress(1.0);
   return result;
+}
+
+std::string summary_json(const RunSummary& s, const std::string& extra) {
+  std::ostringstream f;
+  f.precision(17);
+  f << "{\"rms_measured_mm\": " << s.rms_measured_mm << ", \"max_measured_mm\": " << s.max_measured_mm
+    << ", \"rms_true_mm\": " << s.rms_true_mm << ", \"max_true_mm\": " << s.max_true_mm
+    << ", \"rms_true_z_mm\": " << s.rms_true_z_mm << ", \"samples_measured\": " << s.samples_measured
+    << ", \"samples_invalid\": " << s.samples_invalid << ", \"ticks_moving\": " << s.ticks_moving
+    << ", \"simulated_s\": " << s.simulated_s << ", \"wall_s\": " << s.wall_s
+    << ", \"rays_per_measurement\": " << s.rays_per_measurement;
+  if (!extra.empty()) f << ", " << extra;
+  f << "}\n";
+  return f.str();
 }
 
 void write_csv(const std::string& path, const std::vector<TickRecord>& ticks) {

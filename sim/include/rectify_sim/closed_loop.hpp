@@ -75,6 +75,10 @@ class LoopStep {
 // Runs the whole program. `progress` (optional) is called with the fraction done.
 RunResult run_in_process(const Scenario& scenario, const std::function<void(double)>& progress = {});
 
+// The summary as one JSON object (17 significant digits), plus extra
+// pre-formatted "key": value pairs.
+std::string summary_json(const RunSummary& s, const std::string& extra = "");
+
 // CSV of the ticks (SI units, one row per tick).
 void write_csv(const std::string& path, const std::vector<TickRecord>& ticks);
 

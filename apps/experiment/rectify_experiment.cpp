@@ -1,0 +1,523 @@
+// rectify-experiment: the paper's experiment (DESIGN.md §3) in one process.
+// Runs the grid (speeds x ki x kp x repeats), the Fig. 5 case and the
+// uncorrected runs on a pool of worker threads, each run with its own Plant
+// and Bullet world; prints Tables 1-4 beside the paper's values (measured
+// x_E, and separately the true error), the Fig. 5 numbers and the issue's
+// acceptance checks; writes runs.csv, tables.md, the Fig. 5 tick CSVs and
+// PNG plots (apps/experiment/plot_experiment.py).
+#include <CLI/CLI.hpp>
+#include <spawn.h>
+#include <sys/wait.h>
+#include <unistd.h>
+
+#include <algorithm>
+#include <atomic>
+#include <chrono>
+#include <cmath>
+#include <condition_variable>
+#include <cstdio>
+#include <cstdlib>
+#include <filesystem>
+#include <fstream>
+#include <iostream>
+#include <memory>
+#include <mutex>
+#include <numeric>
+#include <sstream>
+#include <thread>
+
+#include "experiment.hpp"
+#include "rectify_sim/closed_loop.hpp"
+#include "rectify_sim/scenario.hpp"
+
+extern char** environ;
+
+using namespace rectify;
+using namespace rectify::experiment;
+namespace fs = std::filesystem;
+using Clock = std::chrono::steady_clock;
+
+namespace {
+
+struct RunOutcome {
+  sim::RunSummary summary;
+  std::vector<sim::TickRecord> ticks;  // kept for the Fig. 5 pair only
+  std::string error;
+};
+
+std::string clock_text(double seconds) {
+  if (!std::isfinite(seconds) || seconds < 0) return "--:--";
+  const long s = std::lround(seconds);
+  char buf[32];
+  std::snprintf(buf, sizeof buf, "%ld:%02ld", s / 60, s % 60);
+  return buf;
+}
+
+// ---- the worker pool with its progress bar ----------------------------------
+
+class Batch {
+ public:
+  Batch(const sim::Scenario& base, const Plan& plan, int jobs, bool show_progress)
+      : base_(base), plan_(plan), jobs_(jobs), show_(show_progress), outcomes_(plan.runs.size()),
+        fraction_(new std::atomic<double>[plan.runs.size()]) {
+    for (size_t i = 0; i < plan.runs.size(); ++i) fraction_[i] = 0.0;
+    // Longest runs first: the pool ends with short runs and little idle time.
+    order_.resize(plan.runs.size());
+    std::iota(order_.begin(), order_.end(), size_t{0});
+    std::stable_sort(order_.begin(), order_.end(), [&](size_t a, size_t b) {
+      return plan.runs[a].expected_sim_s() > plan.runs[b].expected_sim_s();
+    });
+    for (const RunSpec& r : plan.runs) total_work_ += r.expected_sim_s();
+  }
+
+  // Runs everything; returns the wall time (s).
+  double run() {
+    const auto t0 = Clock::now();
+    std::vector<std::thread> workers;
+    for (int w = 0; w < jobs_; ++w) workers.emplace_back([this] { work(); });
+    is_tty_ = isatty(STDERR_FILENO) != 0;
+    size_t last_reported_decile = 0;
+    for (;;) {
+      std::unique_lock<std::mutex> lock(mutex_);
+      const bool finished =
+          done_cv_.wait_for(lock, std::chrono::milliseconds(250), [&] { return done_ == plan_.runs.size(); });
+      const size_t done = done_;
+      lock.unlock();
+      const double elapsed = std::chrono::duration<double>(Clock::now() - t0).count();
+      if (show_) {
+        const size_t decile = done * 10 / plan_.runs.size();
+        if (is_tty_ || decile > last_reported_decile || finished) draw(done, elapsed, finished);
+        last_reported_decile = decile;
+      }
+      if (finished) break;
+    }
+    for (auto& w : workers) w.join();
+    return std::chrono::duration<double>(Clock::now() - t0).count();
+  }
+
+  std::vector<RunOutcome>& outcomes() { return outcomes_; }
+
+ private:
+  void work() {
+    for (;;) {
+      const size_t k = next_.fetch_add(1);
+      if (k >= order_.size()) return;
+      const size_t i = order_[k];
+      const RunSpec& spec = plan_.runs[i];
+      RunOutcome& out = outcomes_[i];
+      try {
+        const sim::Scenario s = scenario_for(base_, spec);
+        sim::RunResult r = sim::run_in_process(s, [&](double f) { fraction_[i] = f; });
+        out.summary = r.summary;
+        if (spec.keep_ticks) out.ticks = std::move(r.ticks);
+      } catch (const std::exception& e) {
+        out.error = e.what();
+      }
+      fraction_[i] = 1.0;
+      std::lock_guard<std::mutex> lock(mutex_);
+      ++done_;
+      done_cv_.notify_all();
+    }
+  }
+
+  void draw(size_t done, double elapsed, bool finished) const {
+    double work = 0;
+    for (size_t i = 0; i < plan_.runs.size(); ++i) work += fraction_[i] * plan_.runs[i].expected_sim_s();
+    const double fraction = std::min(1.0, work / total_work_);
+    const double eta = fraction > 0.01 ? elapsed * (1.0 - fraction) / fraction : NAN;
+    const int width = 30, filled = static_cast<int>(fraction * width);
+    std::fprintf(stderr, "%s  [%.*s%*s] %zu/%zu runs  elapsed %s  ETA %s   ", is_tty_ ? "\r" : "", filled,
+                 "##############################", width - filled, "", done, plan_.runs.size(),
+                 clock_text(elapsed).c_str(), finished ? "0:00" : clock_text(eta).c_str());
+    if (!is_tty_ || finished) std::fputc('\n', stderr);
+    std::fflush(stderr);
+  }
+
+  const sim::Scenario& base_;
+  const Plan& plan_;
+  const int jobs_;
+  const bool show_;
+  bool is_tty_ = false;
+  std::vector<RunOutcome> outcomes_;
+  std::unique_ptr<std::atomic<double>[]> fraction_;
+  std::vector<size_t> order_;
+  double total_work_ = 0;
+  std::atomic<size_t> next_{0};
+  std::mutex mutex_;
+  std::condition_variable done_cv_;
+  size_t done_ = 0;
+};
+
+// ---- tables -----------------------------------------------------------------
+
+enum class Metric { rms, max };
+
+struct Table {
+  std::string title;
+  std::vector<std::vector<std::string>> rows;  // first row: header
+};
+
+// Paper table number of (metric, speed): RMS at 5 and 10 mm/s are Tables 1-2, max 3-4.
+int paper_table_number(Metric metric, double speed_m_s) {
+  const int base = metric == Metric::rms ? 1 : 3;
+  if (std::fabs(speed_m_s - 0.005) < 1e-12) return base;
+  if (std::fabs(speed_m_s - 0.010) < 1e-12) return base + 1;
+  return 0;
+}
+
+Table make_table(const Plan& plan, const std::vector<CellStats>& cells, Metric metric, double speed, bool truth) {
+  Table t;
+  const int number = paper_table_number(metric, speed);
+  const char* what = truth ? (metric == Metric::rms ? "RMS of the TRUE lateral error" : "max |TRUE lateral error|")
+                           : (metric == Metric::rms ? "RMS of the measured x_E" : "max |measured x_E|");
+  char title[256];
+  std::snprintf(title, sizeof title, "%s%s (mm), v = %g mm/s: %s",
+                number ? ("Table " + std::to_string(number) + (truth ? "T" : "") + ". ").c_str() : "", what,
+                speed * 1e3, truth ? "sim only (the paper could not measure it)" : "sim (paper)");
+  t.title = title;
+  std::vector<std::string> header{"ki \\ kp"};
+  for (double kp : plan.options.kps) {
+    char b[32];
+    std::snprintf(b, sizeof b, "%g", kp + 0.0);
+    header.push_back(b);
+  }
+  t.rows.push_back(header);
+  for (double ki : plan.options.kis_per_sample) {
+    char b[64];
+    std::snprintf(b, sizeof b, "%g", ki);
+    std::vector<std::string> row{b};
+    for (double kp : plan.options.kps) {
+      const CellStats* c = find_cell(cells, speed, kp, ki);
+      if (!c || c->runs == 0) {
+        row.push_back("-");
+        continue;
+      }
+      const double sim_mm = truth ? (metric == Metric::rms ? c->rms_true_mm : c->max_true_mm)
+                                  : (metric == Metric::rms ? c->rms_measured_mm : c->max_measured_mm);
+      if (truth) {
+        std::snprintf(b, sizeof b, "%.4f", sim_mm);
+      } else if (c->paper) {
+        const double paper_mm = metric == Metric::rms ? c->paper->rms_mm : c->paper->max_mm;
+        std::snprintf(b, sizeof b, "%.4f (%.4f)", sim_mm, paper_mm);
+      } else {
+        std::snprintf(b, sizeof b, "%.4f (-)", sim_mm);
+      }
+      row.push_back(b);
+    }
+    t.rows.push_back(row);
+  }
+  return t;
+}
+
+std::vector<Table> all_tables(const Plan& plan, const std::vector<CellStats>& cells, bool truth) {
+  std::vector<Table> tables;
+  for (Metric m : {Metric::rms, Metric::max})
+    for (double v : plan.options.speeds_m_s) tables.push_back(make_table(plan, cells, m, v, truth));
+  return tables;
+}
+
+void print_table(std::ostream& os, const Table& t) {
+  os << "  " << t.title << "\n";
+  std::vector<size_t> width(t.rows.front().size(), 0);
+  for (const auto& row : t.rows)
+    for (size_t c = 0; c < row.size(); ++c) width[c] = std::max(width[c], row[c].size());
+  for (const auto& row : t.rows) {
+    os << "   ";
+    for (size_t c = 0; c < row.size(); ++c)
+      os << "  " << std::string(width[c] - row[c].size(), ' ') << row[c];
+    os << "\n";
+  }
+  os << "\n";
+}
+
+void markdown_table(std::ostream& os, const Table& t) {
+  os << "**" << t.title << "**\n\n";
+  for (size_t r = 0; r < t.rows.size(); ++r) {
+    os << "|";
+    for (const auto& cell : t.rows[r]) os << " " << cell << " |";
+    os << "\n";
+    if (r == 0) {
+      os << "|";
+      for (size_t c = 0; c < t.rows[r].size(); ++c) os << (c ? " ---: |" : " --- |");
+      os << "\n";
+    }
+  }
+  os << "\n";
+}
+
+// ---- files ------------------------------------------------------------------
+
+void write_runs_csv(const fs::path& path, const Plan& plan, const std::vector<RunOutcome>& outcomes,
+                    double sensor_rate_hz) {
+  std::ofstream f(path);
+  if (!f) throw std::runtime_error("cannot write " + path.string());
+  f << "kind,cell,speed_m_s,kp,ki_per_sample,ki_per_s,length_m,d1_m,d2_m,corrected,repeat,seed,"
+       "paper_rms_mm,paper_max_mm,rms_measured_mm,max_measured_mm,rms_true_mm,max_true_mm,rms_true_z_mm,"
+       "samples_measured,samples_invalid,ticks_moving,rejected,max_joint_lag_rad,simulated_s,wall_s,"
+       "rays_per_measurement,worst_ik_error_m\n";
+  f.precision(17);
+  for (size_t i = 0; i < plan.runs.size(); ++i) {
+    const RunSpec& r = plan.runs[i];
+    const sim::RunSummary& s = outcomes[i].summary;
+    const auto paper = r.kind == RunKind::grid ? paper_cell(r.speed_m_s, r.kp, r.ki_per_sample) : std::nullopt;
+    f << to_string(r.kind) << ',' << r.cell << ',' << r.speed_m_s << ',' << r.kp + 0.0 << ',' << r.ki_per_sample
+      << ',' << r.ki_per_sample * sensor_rate_hz << ',' << r.length_m << ',' << r.d1_m << ',' << r.d2_m << ','
+      << (r.corrected ? 1 : 0) << ',' << r.repeat << ',' << r.seed << ',';
+    if (paper)
+      f << paper->rms_mm << ',' << paper->max_mm << ',';
+    else
+      f << ",,";
+    f << s.rms_measured_mm << ',' << s.max_measured_mm << ',' << s.rms_true_mm << ',' << s.max_true_mm << ','
+      << s.rms_true_z_mm << ',' << s.samples_measured << ',' << s.samples_invalid << ',' << s.ticks_moving << ','
+      << s.rejected << ',' << s.max_joint_lag_rad << ',' << s.simulated_s << ',' << s.wall_s << ','
+      << s.rays_per_measurement << ',' << s.worst_ik_error_m << '\n';
+  }
+}
+
+void write_fig5_fit(const fs::path& path, const Fig5Stats& f, double sensor_latency_s) {
+  std::ofstream o(path);
+  if (!o) throw std::runtime_error("cannot write " + path.string());
+  o.precision(12);
+  o << "key,value\n"
+    << "d1_m," << f.d1_mm * 1e-3 << "\n"
+    << "onset_s," << f.fit.onset_s << "\n"
+    << "window_s," << f.fit.window_s << "\n"
+    << "tau_fit_s," << f.fit.tau_s << "\n"
+    << "settled_m," << f.fit.settled_m << "\n"
+    << "amplitude_m," << f.fit.amplitude_m << "\n"
+    << "tau_theorem_s," << f.tau_theorem_s << "\n"
+    << "sensor_latency_s," << sensor_latency_s << "\n";
+}
+
+// Runs `python script out_dir`; returns the exit status.
+int run_plot_script(const std::string& python, const std::string& script, const std::string& out_dir) {
+  std::vector<std::string> args{python, script, out_dir};
+  std::vector<char*> argv;
+  for (auto& a : args) argv.push_back(a.data());
+  argv.push_back(nullptr);
+  pid_t pid = 0;
+  if (posix_spawnp(&pid, python.c_str(), nullptr, nullptr, argv.data(), environ) != 0) return -1;
+  int status = 0;
+  if (waitpid(pid, &status, 0) < 0) return -1;
+  return WIFEXITED(status) ? WEXITSTATUS(status) : -1;
+}
+
+std::vector<double> mm_to_m(const std::vector<double>& mm) {
+  std::vector<double> m;
+  for (double x : mm) m.push_back(x * 1e-3);
+  return m;
+}
+
+}  // namespace
+
+int main(int argc, char** argv) {
+  CLI::App app{"rectify-experiment: the paper's experiment (DESIGN.md section 3) on the simulated ER10L-C10, in one\n"
+               "process on a pool of worker threads. Prints Tables 1-4 beside the paper's values (measured x_E, and\n"
+               "separately the true error), the Fig. 5 case and the acceptance checks; writes CSVs and PNG plots.\n"
+               "A shorter seam (--length-mm) keeps the paper's deviation slope: D2 = -8 mm x L / 500 mm."};
+  std::string scenario_path = sim::Scenario::resolve("scenarios/paper.toml");
+  std::string out_dir = "out/experiment";
+  GridOptions grid;
+  double length_mm = grid.length_m * 1e3;
+  std::vector<double> speeds_mm_s{5, 10};
+  int64_t seed = -1;
+  int jobs = static_cast<int>(std::max(1u, std::thread::hardware_concurrency()));
+  bool no_plots = false, quiet = false;
+  app.add_option("-s,--scenario", scenario_path, "scenario TOML file")->capture_default_str();
+  app.add_option("-o,--out", out_dir, "output directory (created)")->capture_default_str();
+  app.add_option("--repeats", grid.repeats, "runs per cell, seeds base + 0, 1, ...")
+      ->capture_default_str()
+      ->check(CLI::Range(1, 1000));
+  app.add_option("--seed", seed, "base seed (default: the scenario's [run] seed)")->check(CLI::NonNegativeNumber);
+  app.add_option("--length-mm", length_mm, "seam length L, mm")
+      ->capture_default_str()
+      ->check(CLI::Range(10.0, 2000.0));
+  app.add_option("--speeds", speeds_mm_s, "travel speeds v, mm/s, comma-separated")
+      ->delimiter(',')
+      ->capture_default_str()
+      ->check(CLI::Range(0.1, 500.0));
+  app.add_option("--kps", grid.kps, "proportional gains, comma-separated")
+      ->delimiter(',')
+      ->capture_default_str()
+      ->check(CLI::Range(-0.9, 10.0));
+  app.add_option("--kis", grid.kis_per_sample, "integral gains per sensor sample (the paper's), comma-separated")
+      ->delimiter(',')
+      ->capture_default_str()
+      ->check(CLI::Range(0.001, 2.0));
+  app.add_option("-j,--jobs", jobs, "worker threads")->capture_default_str()->check(CLI::Range(1, 256));
+  app.add_flag("--no-plots", no_plots, "do not run the plot script");
+  app.add_flag("-q,--quiet", quiet, "no progress bar");
+  CLI11_PARSE(app, argc, argv);
+
+  sim::Scenario base;
+  Plan plan;
+  try {
+    base = sim::load_scenario(scenario_path);
+    sim::validate(base);
+    grid.length_m = length_mm * 1e-3;
+    grid.speeds_m_s = mm_to_m(speeds_mm_s);
+    grid.seed = seed >= 0 ? static_cast<uint64_t>(seed) : base.run.seed;
+    plan = make_plan(grid);
+    for (const RunSpec& r : plan.runs) scenario_for(base, r);  // every run's scenario is valid before any starts
+    fs::create_directories(out_dir);
+  } catch (const std::exception& e) {
+    std::cerr << "error: " << e.what() << "\n";
+    return 2;
+  }
+  const fs::path out(out_dir);
+  const size_t grid_runs = plan.cells.size() * static_cast<size_t>(grid.repeats);
+
+  std::printf("rectify-experiment: %s\n", scenario_path.c_str());
+  std::printf("  L = %.0f mm, grid D1 = %.2f mm, D2 = %.2f mm; Fig. 5 D1 = %.2f mm, D2 = %.2f mm\n",
+              grid.length_m * 1e3, kPaperGridD1_m * 1e3, plan.grid_d2_m * 1e3, kFig5D1_m * 1e3,
+              plan.fig5_d2_m * 1e3);
+  std::printf("  sensor %.0f Hz, noise %.3f mm, quantisation %.3f mm, latency %.0f ms, invalid %.1f %%; "
+              "command lag %.0f ms\n",
+              base.sensor.rate_hz, base.sensor.noise_sigma_m * 1e3, base.sensor.quantisation_m * 1e3,
+              base.sensor.latency_s * 1e3, base.sensor.invalid_rate * 100, base.robot.command_lag_s * 1e3);
+  std::printf("  %zu cells x %d repeats (seeds %llu..%llu) = %zu grid runs + %zu extra (uncorrected grid, Fig. 5, "
+              "uncorrected Fig. 5) on %d jobs\n",
+              plan.cells.size(), grid.repeats, static_cast<unsigned long long>(grid.seed),
+              static_cast<unsigned long long>(grid.seed + grid.repeats - 1), grid_runs, plan.runs.size() - grid_runs,
+              jobs);
+  std::fflush(stdout);
+
+  Batch batch(base, plan, jobs, !quiet);
+  const double wall_s = batch.run();
+  std::vector<RunOutcome>& outcomes = batch.outcomes();
+
+  int failed = 0;
+  for (size_t i = 0; i < plan.runs.size(); ++i)
+    if (!outcomes[i].error.empty()) {
+      ++failed;
+      const RunSpec& r = plan.runs[i];
+      std::fprintf(stderr, "error: run %zu (%s, v = %g mm/s, kp = %g, ki = %g, seed %llu): %s\n", i,
+                   to_string(r.kind), r.speed_m_s * 1e3, r.kp, r.ki_per_sample,
+                   static_cast<unsigned long long>(r.seed), outcomes[i].error.c_str());
+    }
+  if (failed) return 1;
+
+  std::vector<sim::RunSummary> summaries;
+  double run_wall_sum = 0;
+  for (const auto& o : outcomes) summaries.push_back(o.summary), run_wall_sum += o.summary.wall_s;
+  const std::vector<CellStats> cells = aggregate(plan, summaries);
+
+  const auto find_run = [&](RunKind kind) {
+    for (size_t i = 0; i < plan.runs.size(); ++i)
+      if (plan.runs[i].kind == kind) return i;
+    return plan.runs.size();
+  };
+  const size_t fig5_i = find_run(RunKind::fig5), fig5u_i = find_run(RunKind::fig5_uncorrected),
+               gridu_i = find_run(RunKind::grid_uncorrected);
+  const Fig5Stats fig5 = fig5_stats(outcomes[fig5_i].ticks, summaries[fig5_i], summaries[fig5u_i], base);
+  const std::vector<Check> checks = acceptance_checks(plan, cells, fig5, wall_s);
+
+  // ---- report ----
+  std::ostringstream text;
+  text << "\nMeasured x_E (what the sensor reports, as in the paper), mean of " << grid.repeats
+       << " run(s) per cell, sim (paper), mm:\n\n";
+  for (const Table& t : all_tables(plan, cells, false)) print_table(text, t);
+  text << "True lateral error (simulator truth at every servo tick; the paper has no such value), mm:\n\n";
+  for (const Table& t : all_tables(plan, cells, true)) print_table(text, t);
+
+  char buf[512];
+  std::snprintf(buf, sizeof buf,
+                "Fig. 5 case (D1 = %.2f mm, D2 = %.2f mm, v = 5 mm/s, kp = 0, ki = 0.1), sim (paper):\n"
+                "  measured x_E while moving:          max %.4f mm, RMS %.4f mm\n"
+                "  measured x_E, whole record (lead-in at the start point included): max %.4f (0.39, at the start) mm,"
+                " RMS %.4f (0.047) mm\n"
+                "  true error while moving:            max %.4f mm, RMS %.4f mm\n"
+                "  true error at t = 0: %.4f mm (D1 %.2f mm, seam waviness added); first sample %.4f mm\n",
+                kFig5D1_m * 1e3, plan.fig5_d2_m * 1e3, fig5.corrected.max_measured_mm, fig5.corrected.rms_measured_mm,
+                fig5.record_max_measured_mm, fig5.record_rms_measured_mm, fig5.corrected.max_true_mm,
+                fig5.corrected.rms_true_mm, fig5.true_at_start_mm, fig5.d1_mm, fig5.first_measured_mm);
+  text << buf;
+  std::snprintf(buf, sizeof buf,
+                "  settling: fit of e(t) = a + b exp(-(t - t0)/tau) to the true error at every servo tick over\n"
+                "    t0 = %.3f s (first non-zero correction) to t0 + %.2f s: tau = %.3f s (a = %.4f mm, b = %.4f mm,"
+                " residual RMS %.4f mm)\n"
+                "    Theorem 1: tau = (1 + kp)/ki_cont = %.3f s; ratio %.2f\n",
+                fig5.fit.onset_s, fig5.fit.window_s, fig5.fit.tau_s, fig5.fit.settled_m * 1e3,
+                fig5.fit.amplitude_m * 1e3, fig5.fit.rms_residual_m * 1e3, fig5.tau_theorem_s,
+                fig5.fit.tau_s / fig5.tau_theorem_s);
+  text << buf;
+  std::snprintf(buf, sizeof buf,
+                "    (Theorem 1 has no loop delay. With the %.0f ms latency the integral keeps summing older, larger\n"
+                "    errors, so the error falls faster than exp(-t/tau) would.)\n",
+                base.sensor.latency_s * 1e3);
+  text << buf;
+  std::snprintf(buf, sizeof buf,
+                "  uncorrected Fig. 5 geometry (x_RC): measured RMS %.4f mm, max %.4f mm\n"
+                "Uncorrected grid geometry (x_RC), v = %g mm/s: measured RMS %.4f mm, max %.4f mm\n\n",
+                fig5.uncorrected.rms_measured_mm, fig5.uncorrected.max_measured_mm,
+                plan.runs[gridu_i].speed_m_s * 1e3, summaries[gridu_i].rms_measured_mm,
+                summaries[gridu_i].max_measured_mm);
+  text << buf;
+
+  text << "Acceptance checks (issue 5):\n";
+  int n_fail = 0;
+  for (const Check& c : checks) {
+    const char* verdict = !c.applicable ? " n/a" : c.pass ? "PASS" : "FAIL";
+    if (c.applicable && !c.pass) ++n_fail;
+    text << "  [" << verdict << "] " << c.criterion << "\n         "
+         << (c.applicable ? c.detail : "not in this grid" + (c.detail.empty() ? "" : ": " + c.detail)) << "\n";
+  }
+  std::snprintf(buf, sizeof buf,
+                "\n%zu runs (%zu grid + %zu extra) in %.1f s wall on %d jobs (%.1f s of run time, %.1f s per run)\n",
+                plan.runs.size(), grid_runs, plan.runs.size() - grid_runs, wall_s, jobs, run_wall_sum,
+                run_wall_sum / static_cast<double>(plan.runs.size()));
+  text << buf;
+  std::cout << text.str();
+
+  // ---- files ----
+  int status = 0;
+  try {
+    write_runs_csv(out / "runs.csv", plan, outcomes, base.sensor.rate_hz);
+    sim::write_csv((out / "fig5_ticks.csv").string(), outcomes[fig5_i].ticks);
+    sim::write_csv((out / "fig5_uncorrected_ticks.csv").string(), outcomes[fig5u_i].ticks);
+    write_fig5_fit(out / "fig5_fit.csv", fig5, base.sensor.latency_s);
+    std::ofstream md(out / "tables.md");
+    md << "Simulated reproduction of the paper's Tables 1-4 (`rectify-experiment`, scenario `"
+       << fs::path(scenario_path).filename().string() << "`, L = " << grid.length_m * 1e3 << " mm, " << grid.repeats
+       << " run(s) per cell). Cells: sim (paper), mm.\n\n### Measured x_E (sensor)\n\n";
+    for (const Table& t : all_tables(plan, cells, false)) markdown_table(md, t);
+    md << "### True lateral error (simulator only)\n\n";
+    for (const Table& t : all_tables(plan, cells, true)) markdown_table(md, t);
+    md << "### Fig. 5 case\n\n| | sim | paper |\n| --- | ---: | ---: |\n";
+    std::snprintf(buf, sizeof buf,
+                  "| max \\|x_E\\| over the record (mm) | %.4f | 0.39 |\n"
+                  "| RMS x_E over the record (mm) | %.4f | 0.047 |\n"
+                  "| settling time constant (s) | %.3f (fit) | %.3f (Theorem 1) |\n\n",
+                  fig5.record_max_measured_mm, fig5.record_rms_measured_mm, fig5.fit.tau_s, fig5.tau_theorem_s);
+    md << buf << "### Acceptance checks\n\n";
+    for (const Check& c : checks)
+      md << "- **" << (!c.applicable ? "n/a" : c.pass ? "PASS" : "FAIL") << "** " << c.criterion << ": "
+         << (c.applicable ? c.detail : "not in this grid") << "\n";
+    std::snprintf(buf, sizeof buf, "\n%zu runs in %.1f s wall on %d jobs.\n", plan.runs.size(), wall_s, jobs);
+    md << buf;
+    if (!md) throw std::runtime_error("cannot write tables.md");
+  } catch (const std::exception& e) {
+    std::cerr << "error: " << e.what() << "\n";
+    return 1;
+  }
+
+  std::vector<std::string> written{"runs.csv", "tables.md", "fig5_ticks.csv", "fig5_uncorrected_ticks.csv",
+                                   "fig5_fit.csv"};
+  if (!no_plots) {
+    const char* env_python = std::getenv("RECTIFY_PYTHON");
+    const std::string python = env_python && *env_python ? env_python : RECTIFY_EXPERIMENT_PYTHON;
+    const int rc = run_plot_script(python, RECTIFY_EXPERIMENT_PLOT_SCRIPT, out.string());
+    if (rc != 0) {
+      std::fprintf(stderr, "error: plot script failed (exit %d): %s %s %s\n", rc, python.c_str(),
+                   RECTIFY_EXPERIMENT_PLOT_SCRIPT, out.string().c_str());
+      status = 4;
+    } else {
+      written.push_back("fig5.png");
+      written.push_back("rms_vs_ki.png");
+    }
+  }
+  std::printf("Files in %s:", fs::absolute(out).lexically_normal().string().c_str());
+  for (const auto& w : written) std::printf(" %s", w.c_str());
+  std::printf("\n%d of %zu checks FAIL\n", n_fail, checks.size());
+  return status;
+}

@@ -1,0 +1,44 @@
+# rectify-experiment: its rules (gtest) and a reduced grid of the paper's
+# experiment checked for the paper's trends (CTest label `experiment`).
+if(NOT TARGET rectify-experiment)
+  return()
+endif()
+
+rectify_add_gtest(experiment_core ${CMAKE_CURRENT_SOURCE_DIR}/test_experiment_core.cpp
+                  LIBS rectify_experiment_core LABELS experiment)
+
+if(RECTIFY_VENV)
+  set(experiment_python ${RECTIFY_VENV}/bin/python)
+else()
+  find_package(Python3 REQUIRED COMPONENTS Interpreter)
+  set(experiment_python ${Python3_EXECUTABLE})
+endif()
+set(check ${experiment_python} ${CMAKE_CURRENT_SOURCE_DIR}/check_experiment.py)
+set(out ${CMAKE_CURRENT_BINARY_DIR}/reduced_jobs2)
+
+# The reduced grid, once, on 2 workers; the checks below read its files.
+add_test(NAME experiment_reduced_grid COMMAND ${check} run $<TARGET_FILE:rectify-experiment> ${out} 2)
+set_tests_properties(experiment_reduced_grid PROPERTIES FIXTURES_SETUP experiment_reduced TIMEOUT 300)
+
+foreach(name speed ki04 ki04_stable kp files)
+  add_test(NAME experiment_${name} COMMAND ${check} ${name} ${out})
+  set_tests_properties(experiment_${name} PROPERTIES FIXTURES_REQUIRED experiment_reduced TIMEOUT 60)
+endforeach()
+add_test(NAME experiment_jobs_invariance
+  COMMAND ${check} jobs $<TARGET_FILE:rectify-experiment> ${out} ${CMAKE_CURRENT_BINARY_DIR}/reduced_jobs1)
+set_tests_properties(experiment_jobs_invariance PROPERTIES FIXTURES_REQUIRED experiment_reduced TIMEOUT 300)
+
+# Bad flags are refused before any run starts.
+set(bad_flags "--jobs=0" "--repeats=0" "--kis=-0.1" "--speeds=0" "--length-mm=1" "--scenario=/nonexistent.toml")
+set(refuse_tests "")
+foreach(bad ${bad_flags})
+  string(MAKE_C_IDENTIFIER "${bad}" id)
+  add_test(NAME experiment_refuses${id}
+    COMMAND ${check} refuse $<TARGET_FILE:rectify-experiment> ${bad} --out ${CMAKE_CURRENT_BINARY_DIR}/refused)
+  list(APPEND refuse_tests experiment_refuses${id})
+endforeach()
+set_tests_properties(${refuse_tests} PROPERTIES TIMEOUT 60)
+
+set_tests_properties(experiment_reduced_grid experiment_speed experiment_ki04 experiment_ki04_stable
+  experiment_kp experiment_files
+  experiment_jobs_invariance ${refuse_tests} PROPERTIES LABELS experiment)

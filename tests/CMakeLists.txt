@@ -21,6 +21,9 @@ endif()
 if(RECTIFY_BUILD_SIM AND RECTIFY_BUILD_APPS)
   add_subdirectory(experiment)
 endif()
+if(RECTIFY_BUILD_SIM AND RECTIFY_BUILD_LCM AND EXISTS ${CMAKE_CURRENT_SOURCE_DIR}/mp/CMakeLists.txt)
+  add_subdirectory(mp)
+endif()
 
 add_subdirectory(alloc)
 

@@ -40,6 +40,7 @@ struct Options {
   double command_timeout_ms = -1;  // default: 100 ms real-time, 2000 ms lockstep
   double wait_controller_s = 10.0;
   double duration_s = -1;          // default: the program's duration
+  double max_rtf = 0;              // lockstep: at most this many simulated seconds per wall second (0: no limit)
   int64_t seed = -1;
   double sensor_stop_s = -1;
   double drop_seam = 0, duplicate_seam = 0, reorder_seam = 0;
@@ -75,7 +76,7 @@ class SimNode {
     last_command_wall_ = t_start;
     for (int64_t k = 0; k < ticks_ && !rectify::apps::stop_requested(); ++k) {
       TickRecord rec = publish_tick();
-      const auto t_pub = Clock::now();
+      const auto t_pub = t_state_published_;
       got_command_ = false;
       if (lockstep_) {
         // Re-publish the state now and then: a lost packet must not stall the run.
@@ -130,7 +131,12 @@ class SimNode {
       records_.push_back(rec);
       plant_->command(held_);
       plant_->advance();
-      if (!lockstep_) std::this_thread::sleep_until(next);
+      if (!lockstep_) {
+        std::this_thread::sleep_until(next);
+      } else if (o_.max_rtf > 0) {
+        std::this_thread::sleep_until(t_start + std::chrono::duration_cast<Clock::duration>(
+                                                    std::chrono::duration<double>((k + 1) * plant_->servo_period_us() * 1e-6 / o_.max_rtf)));
+      }
     }
     wall_s_ = std::chrono::duration<double>(Clock::now() - t_start).count();
     return 0;
@@ -250,6 +256,7 @@ class SimNode {
     msg.position.assign(js.position.data(), js.position.data() + n_);
     msg.velocity.assign(js.velocity.data(), js.velocity.data() + n_);
     msg.seq = state_seq_++;
+    t_state_published_ = Clock::now();  // before the send: the answer may beat publish()'s return
     lcm_.publish(ch_.joint_state, &msg);
   }
 
@@ -289,7 +296,7 @@ class SimNode {
   bool have_programmed_ = false;
   int64_t last_applied_tick_ = -1;
   bool got_command_ = false, timed_out_ = false, controller_seen_ = false;
-  Clock::time_point t_cmd_, last_command_wall_;
+  Clock::time_point t_cmd_, last_command_wall_, t_state_published_;
   std::vector<double> latencies_us_;
   std::vector<TickRecord> records_;
   int64_t missed_ = 0, timeouts_ = 0;
@@ -319,6 +326,9 @@ int main(int argc, char** argv) {
   app.add_option("--wait-controller-s", o.wait_controller_s, "lockstep: wait this long for a controller's status")
       ->capture_default_str();
   app.add_option("--duration-s", o.duration_s, "stop after this much simulated time (default: the program's duration)");
+  app.add_option("--max-rtf", o.max_rtf,
+                 "lockstep: at most this real-time factor (e.g. 5 while lcm-logger records: it drops messages it cannot keep up with)")
+      ->check(CLI::Range(0.0, 1e6));
   app.add_option("--seed", o.seed, "random seed (overrides the scenario's run.seed)");
   app.add_option("--csv", o.csv, "write every tick (as rectify-run does) to this CSV");
   app.add_option("--summary-json", o.summary, "write the run summary as JSON to this file");

@@ -23,6 +23,7 @@ if(RECTIFY_BUILD_SIM AND RECTIFY_BUILD_APPS)
 endif()
 if(RECTIFY_BUILD_SIM AND RECTIFY_BUILD_LCM AND EXISTS ${CMAKE_CURRENT_SOURCE_DIR}/mp/CMakeLists.txt)
   add_subdirectory(mp)
+  add_subdirectory(report)
 endif()
 
 add_subdirectory(alloc)

@@ -3,6 +3,7 @@
 #pragma once
 
 #include <CLI/CLI.hpp>
+#include <lcm/lcm-cpp.hpp>
 #include <atomic>
 #include <chrono>
 #include <csignal>
@@ -72,6 +73,24 @@ class RejectLog {
   const char* who_;
   std::map<std::string, long> counts_;
 };
+
+// Opens LCM at `url`, installs the SIGINT/SIGTERM handlers, runs body(lcm).
+// Exit codes: 2 when LCM cannot be opened, 1 when the body throws.
+template <typename Body>
+int run_node(const std::string& url, Body&& body) {
+  lcm::LCM lcm(url);
+  if (!lcm.good()) {
+    std::fprintf(stderr, "error: cannot open LCM URL '%s'\n", url.c_str());
+    return 2;
+  }
+  install_signal_handlers();
+  try {
+    return body(lcm);
+  } catch (const std::exception& e) {
+    std::fprintf(stderr, "error: %s\n", e.what());
+    return 1;
+  }
+}
 
 inline bool finite_all(const double* v, size_t n) {
   for (size_t i = 0; i < n; ++i)

@@ -226,17 +226,8 @@ int main(int argc, char** argv) {
     std::fprintf(stderr, "error: %s\n", e.what());
     return 2;
   }
-  lcm::LCM lcm(o.url);
-  if (!lcm.good()) {
-    std::fprintf(stderr, "error: cannot open LCM URL '%s'\n", o.url.c_str());
-    return 2;
-  }
-  rectify::apps::install_signal_handlers();
-  try {
+  return rectify::apps::run_node(o.url, [&](lcm::LCM& lcm) {
     ControllerNode node(o, s, ch, lcm);
     return node.run();
-  } catch (const std::exception& e) {
-    std::fprintf(stderr, "error: %s\n", e.what());
-    return 1;
-  }
+  });
 }

@@ -351,19 +351,10 @@ int main(int argc, char** argv) {
     std::fprintf(stderr, "error: %s\n", e.what());
     return 2;
   }
-  lcm::LCM lcm(o.url);
-  if (!lcm.good()) {
-    std::fprintf(stderr, "error: cannot open LCM URL '%s'\n", o.url.c_str());
-    return 2;
-  }
-  rectify::apps::install_signal_handlers();
-  try {
+  return rectify::apps::run_node(o.url, [&](lcm::LCM& lcm) {
     SimNode node(o, s, ch, lcm);
     const int rc = node.run();
     node.report();
     return rc;
-  } catch (const std::exception& e) {
-    std::fprintf(stderr, "error: %s\n", e.what());
-    return 1;
-  }
+  });
 }

@@ -23,3 +23,8 @@ target_compile_definitions(rectify-experiment PRIVATE
   RECTIFY_EXPERIMENT_PYTHON="${RECTIFY_EXPERIMENT_PYTHON}"
   RECTIFY_EXPERIMENT_PLOT_SCRIPT="${CMAKE_CURRENT_SOURCE_DIR}/plot_experiment.py")
 install(TARGETS rectify-experiment RUNTIME DESTINATION ${CMAKE_INSTALL_BINDIR})
+if(TARGET rectify-sim AND TARGET rectify-controller)
+  target_compile_definitions(rectify-experiment PRIVATE
+    RECTIFY_SIM_EXE="$<TARGET_FILE:rectify-sim>" RECTIFY_CONTROLLER_EXE="$<TARGET_FILE:rectify-controller>")
+  add_dependencies(rectify-experiment rectify-sim rectify-controller)
+endif()

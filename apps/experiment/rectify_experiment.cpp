@@ -6,6 +6,8 @@
 // acceptance checks; writes runs.csv, tables.md, the Fig. 5 tick CSVs and
 // PNG plots (apps/experiment/plot_experiment.py).
 #include <CLI/CLI.hpp>
+#include <fcntl.h>
+#include <signal.h>
 #include <spawn.h>
 #include <sys/wait.h>
 #include <unistd.h>
@@ -16,7 +18,9 @@
 #include <cmath>
 #include <condition_variable>
 #include <cstdio>
+#include <cerrno>
 #include <cstdlib>
+#include <cstring>
 #include <filesystem>
 #include <fstream>
 #include <iostream>
@@ -45,6 +49,74 @@ struct RunOutcome {
   std::string error;
 };
 
+// ---- a run over LCM: rectify-controller + rectify-sim in lockstep ----------
+
+struct LcmOptions {
+  bool enabled = false;
+  std::string url;      // empty: LCM's default (udpm, ttl=0: stays on this host)
+  fs::path work_dir;    // per-run scenario, CSV and logs
+};
+
+pid_t spawn(const std::vector<std::string>& args, const fs::path& log) {
+  std::vector<char*> argv;
+  for (const auto& a : args) argv.push_back(const_cast<char*>(a.c_str()));
+  argv.push_back(nullptr);
+  posix_spawn_file_actions_t actions;
+  posix_spawn_file_actions_init(&actions);
+  posix_spawn_file_actions_addopen(&actions, STDOUT_FILENO, log.c_str(), O_WRONLY | O_CREAT | O_TRUNC, 0644);
+  posix_spawn_file_actions_adddup2(&actions, STDOUT_FILENO, STDERR_FILENO);
+  pid_t pid = -1;
+  const int rc = posix_spawn(&pid, argv[0], &actions, nullptr, argv.data(), environ);
+  posix_spawn_file_actions_destroy(&actions);
+  if (rc != 0) throw std::runtime_error("cannot start " + args[0] + ": " + std::strerror(rc));
+  return pid;
+}
+
+int wait_exit(pid_t pid) {
+  int status = 0;
+  while (waitpid(pid, &status, 0) < 0 && errno == EINTR) {}
+  return WIFEXITED(status) ? WEXITSTATUS(status) : 128 + WTERMSIG(status);
+}
+
+// The run as two processes over LCM (lockstep: the same numbers as in
+// process for the same seed). Each run has its own channel prefix, so
+// parallel runs do not hear each other.
+sim::RunResult run_over_lcm(const sim::Scenario& s, size_t index, const LcmOptions& o) {
+#if defined(RECTIFY_SIM_EXE) && defined(RECTIFY_CONTROLLER_EXE)
+  const fs::path dir = o.work_dir / ("run" + std::to_string(index));
+  fs::create_directories(dir);
+  const fs::path toml = dir / "scenario.toml", csv = dir / "ticks.csv";
+  {
+    std::ofstream f(toml);
+    f << sim::to_toml(s);
+    if (!f) throw std::runtime_error("cannot write " + toml.string());
+  }
+  const std::string prefix = "RX" + std::to_string(getpid()) + "_" + std::to_string(index) + "_";
+  std::vector<std::string> common{"-s", toml.string(), "--prefix", prefix};
+  if (!o.url.empty()) common.insert(common.end(), {"--lcm-url", o.url});
+  std::vector<std::string> ctl{RECTIFY_CONTROLLER_EXE, "--exit-at-end", "-q"};
+  std::vector<std::string> simp{RECTIFY_SIM_EXE, "--mode", "lockstep", "-q", "--csv", csv.string(),
+                                "--wait-controller-s", "30"};
+  ctl.insert(ctl.end(), common.begin(), common.end());
+  simp.insert(simp.end(), common.begin(), common.end());
+  const pid_t c = spawn(ctl, dir / "controller.log");
+  const pid_t p = spawn(simp, dir / "sim.log");
+  const int sim_rc = wait_exit(p);
+  if (sim_rc != 0) kill(c, SIGTERM);
+  const int ctl_rc = wait_exit(c);
+  if (sim_rc != 0 || ctl_rc != 0)
+    throw std::runtime_error("over LCM: rectify-sim exit " + std::to_string(sim_rc) + ", rectify-controller exit " +
+                             std::to_string(ctl_rc) + " (logs in " + dir.string() + ")");
+  sim::RunResult r;
+  r.ticks = sim::read_csv(csv.string());
+  r.summary = sim::summarise(r.ticks);
+  return r;
+#else
+  (void)s, (void)index, (void)o;
+  throw std::runtime_error("--lcm: this build has no rectify-sim / rectify-controller (configure with RECTIFY_BUILD_LCM=ON)");
+#endif
+}
+
 std::string clock_text(double seconds) {
   if (!std::isfinite(seconds) || seconds < 0) return "--:--";
   const long s = std::lround(seconds);
@@ -57,8 +129,8 @@ std::string clock_text(double seconds) {
 
 class Batch {
  public:
-  Batch(const sim::Scenario& base, const Plan& plan, int jobs, bool show_progress)
-      : base_(base), plan_(plan), jobs_(jobs), show_(show_progress), outcomes_(plan.runs.size()),
+  Batch(const sim::Scenario& base, const Plan& plan, int jobs, bool show_progress, const LcmOptions& lcm)
+      : base_(base), plan_(plan), jobs_(jobs), show_(show_progress), lcm_(lcm), outcomes_(plan.runs.size()),
         fraction_(new std::atomic<double>[plan.runs.size()]) {
     for (size_t i = 0; i < plan.runs.size(); ++i) fraction_[i] = 0.0;
     // Longest runs first: the pool ends with short runs and little idle time.
@@ -107,7 +179,10 @@ class Batch {
       RunOutcome& out = outcomes_[i];
       try {
         const sim::Scenario s = scenario_for(base_, spec);
-        sim::RunResult r = sim::run_in_process(s, [&](double f) { fraction_[i] = f; });
+        const auto t_run = Clock::now();
+        sim::RunResult r = lcm_.enabled ? run_over_lcm(s, i, lcm_)
+                                        : sim::run_in_process(s, [&](double f) { fraction_[i] = f; });
+        if (lcm_.enabled) r.summary.wall_s = std::chrono::duration<double>(Clock::now() - t_run).count();
         out.summary = r.summary;
         if (spec.keep_ticks) out.ticks = std::move(r.ticks);
       } catch (const std::exception& e) {
@@ -137,6 +212,7 @@ class Batch {
   const Plan& plan_;
   const int jobs_;
   const bool show_;
+  const LcmOptions& lcm_;
   bool is_tty_ = false;
   std::vector<RunOutcome> outcomes_;
   std::unique_ptr<std::atomic<double>[]> fraction_;
@@ -347,6 +423,11 @@ int main(int argc, char** argv) {
   app.add_option("-j,--jobs", jobs, "worker threads")->capture_default_str()->check(CLI::Range(1, 256));
   app.add_flag("--no-plots", no_plots, "do not run the plot script");
   app.add_flag("-q,--quiet", quiet, "no progress bar");
+  LcmOptions lcm;
+  app.add_flag("--lcm", lcm.enabled,
+               "run every run as two processes over LCM (rectify-controller + rectify-sim in lockstep); "
+               "same numbers as in process for the same seeds");
+  app.add_option("--lcm-url", lcm.url, "with --lcm: LCM URL (default: LCM's own, udpm with ttl=0, this host only)");
   CLI11_PARSE(app, argc, argv);
 
   sim::Scenario base;
@@ -382,7 +463,10 @@ int main(int argc, char** argv) {
               jobs);
   std::fflush(stdout);
 
-  Batch batch(base, plan, jobs, !quiet);
+  lcm.work_dir = fs::path(out_dir) / "lcm";
+  if (lcm.enabled) std::printf("  over LCM: each run is rectify-controller + rectify-sim in lockstep (work files in %s)\n",
+                               lcm.work_dir.c_str());
+  Batch batch(base, plan, jobs, !quiet, lcm);
   const double wall_s = batch.run();
   std::vector<RunOutcome>& outcomes = batch.outcomes();
 

@@ -124,13 +124,43 @@ void write_csv(const std::string& path, const std::vector<TickRecord>& ticks) {
   if (!f) throw std::runtime_error("cannot write CSV " + path);
   f << "tick,t_s,path_distance_m,moving,measured,measured_valid,measured_y_m,measured_z_m,"
        "true_y_m,true_z_m,correction_y_m,correction_z_m,joint_lag_rad,state,limits\n";
-  f.precision(9);
+  f.precision(17);
   for (const auto& r : ticks) {
     f << r.tick << ',' << r.t_s << ',' << r.path_distance_m << ',' << r.moving << ',' << r.measured << ','
       << r.measured_valid << ',' << r.measured_y_m << ',' << r.measured_z_m << ',' << r.true_y_m << ','
       << r.true_z_m << ',' << r.correction_y_m << ',' << r.correction_z_m << ',' << r.joint_lag_rad << ','
       << r.state << ',' << r.limits << '\n';
   }
+}
+
+}  // namespace rectify::sim
+
+namespace rectify::sim {
+
+std::vector<TickRecord> read_csv(const std::string& path) {
+  std::ifstream f(path);
+  if (!f) throw std::runtime_error("cannot read CSV " + path);
+  std::string line;
+  std::getline(f, line);  // header
+  std::vector<TickRecord> ticks;
+  long number = 1;
+  while (std::getline(f, line)) {
+    ++number;
+    if (line.empty()) continue;
+    std::istringstream in(line);
+    TickRecord r;
+    char c = 0;
+    int moving = 0, measured = 0, valid = 0;
+    in >> r.tick >> c >> r.t_s >> c >> r.path_distance_m >> c >> moving >> c >> measured >> c >> valid >> c >>
+        r.measured_y_m >> c >> r.measured_z_m >> c >> r.true_y_m >> c >> r.true_z_m >> c >> r.correction_y_m >> c >>
+        r.correction_z_m >> c >> r.joint_lag_rad >> c >> r.state >> c >> r.limits;
+    if (!in) throw std::runtime_error(path + ":" + std::to_string(number) + ": not a rectify tick row");
+    r.moving = moving != 0;
+    r.measured = measured != 0;
+    r.measured_valid = valid != 0;
+    ticks.push_back(r);
+  }
+  return ticks;
 }
 
 }  // namespace rectify::sim

@@ -239,6 +239,67 @@ void validate(const Scenario& s) {
   check(c.ramp_out_duration_s > 0.0, "controller.ramp_out_duration_s", "> 0", c.ramp_out_duration_s);
 }
 
+std::string to_toml(const Scenario& s) {
+  std::ostringstream o;
+  o.precision(17);
+  auto vec = [&o](const std::array<double, 3>& v) { o << '[' << v[0] << ", " << v[1] << ", " << v[2] << ']'; };
+  auto str = [&o](const std::string& v) { o << toml::value<std::string>(v); };
+  auto flag = [](bool b) { return b ? "true" : "false"; };
+  const auto& r = s.robot;
+  o << "[robot]\nurdf = ";
+  str(r.urdf);
+  o << "\nbase_link = ";
+  str(r.base_link);
+  o << "\ntool_link = ";
+  str(r.tool_link);
+  o << "\nphysics_rate_hz = " << r.physics_rate_hz << "\nservo_rate_hz = " << r.servo_rate_hz
+    << "\ngravity = " << flag(r.gravity) << "\nsolver_iterations = " << r.solver_iterations
+    << "\ncommand_lag_s = " << r.command_lag_s << "\n\n";
+  const auto& m = s.seam;
+  o << "[seam]\nshape = ";
+  str(m.shape);
+  o << "\nstart = ";
+  vec(m.start);
+  o << "\ndirection = ";
+  vec(m.direction);
+  o << "\nlength_m = " << m.length_m << "\npoints = [";
+  for (size_t i = 0; i < m.points.size(); ++i) {
+    if (i) o << ", ";
+    vec(m.points[i]);
+  }
+  o << "]\narc_radius_m = " << m.arc_radius_m << "\nwaviness_amplitude_m = " << m.waviness_amplitude_m
+    << "\nwaviness_wavelength_m = " << m.waviness_wavelength_m << "\nwaviness_seed = " << m.waviness_seed
+    << "\nplate_thickness_m = " << m.plate_thickness_m << "\nplate_width_m = " << m.plate_width_m << "\n\n";
+  const auto& e = s.sensor;
+  o << "[sensor]\nrate_hz = " << e.rate_hz << "\nnoise_sigma_m = " << e.noise_sigma_m
+    << "\nquantisation_m = " << e.quantisation_m << "\nlatency_s = " << e.latency_s
+    << "\ninvalid_rate = " << e.invalid_rate << "\nfov_m = " << e.fov_m << "\nstandoff_m = " << e.standoff_m
+    << "\nlook_ahead_m = " << e.look_ahead_m << "\nrays = " << e.rays << "\n\n";
+  const auto& p = s.program;
+  o << "[program]\npath = ";
+  str(p.path);
+  o << "\nd1_m = " << p.d1_m << "\nd2_m = " << p.d2_m << "\nspeed_m_s = " << p.speed_m_s
+    << "\nlead_in_s = " << p.lead_in_s << "\nlead_out_s = " << p.lead_out_s << "\n\n";
+  const auto& c = s.controller;
+  o << "[controller]\nenabled = " << flag(c.enabled) << "\nkp = " << c.kp << "\nki_per_sample = " << c.ki_per_sample
+    << "\naxes = [";
+  static const char* names[] = {"x", "y", "z", "rx", "ry", "rz"};
+  bool first = true;
+  for (int i = 0; i < 6; ++i)
+    if (c.axes & (1u << i)) {
+      o << (first ? "" : ", ") << '"' << names[i] << '"';
+      first = false;
+    }
+  o << "]\ntask_limit_m = " << c.task_limit_m << "\njoint_bound_rad = " << c.joint_bound_rad
+    << "\njoint_rate_rad_s = " << c.joint_rate_rad_s << "\nstale_timeout_s = " << c.stale_timeout_s
+    << "\nramp_out_after_s = " << c.ramp_out_after_s << "\nramp_out_duration_s = " << c.ramp_out_duration_s
+    << "\n\n";
+  o << "[run]\nseed = " << s.run.seed << "\ncsv = ";
+  str(s.run.csv);
+  o << "\n";
+  return o.str();
+}
+
 Scenario parse_scenario(const std::string& toml_text, const std::string& origin) {
   Scenario s;
   toml::table root;

@@ -42,3 +42,12 @@ set_tests_properties(${refuse_tests} PROPERTIES TIMEOUT 60)
 set_tests_properties(experiment_reduced_grid experiment_speed experiment_ki04 experiment_ki04_stable
   experiment_kp experiment_files
   experiment_jobs_invariance ${refuse_tests} PROPERTIES LABELS experiment)
+
+# The grid over LCM (two processes per run, lockstep) equals the in-process grid.
+if(TARGET rectify-sim AND TARGET rectify-controller)
+  add_test(NAME experiment_lcm_matches_in_process
+    COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/lcm_matches_in_process.sh $<TARGET_FILE:rectify-experiment>
+            ${CMAKE_CURRENT_BINARY_DIR}/lcm_vs_inproc)
+  set_tests_properties(experiment_lcm_matches_in_process PROPERTIES LABELS "experiment;mp" SKIP_RETURN_CODE 77
+                       TIMEOUT 300)
+endif()

@@ -20,20 +20,40 @@ ip route add 224.0.0.0/4 dev lo
 links="$(ip -o link show | awk -F': ' '{print $2}')"
 [ "$links" = "lo" ] || { echo "FAIL: unexpected interfaces in the test namespace: $links"; exit 1; }
 export LCM_DEFAULT_URL='udpm://239.255.76.67:7667?ttl=0&recv_buf_size=8388608'
-rm -rf "$work"; mkdir -p "$work"
 lcm_bin="$("$venv/bin/python" -c 'import lcm; print(lcm.LCM_BIN_DIR)')"
-"$lcm_bin/lcm-logger" -f "$work/run.lcm" >/dev/null 2>&1 &
-logger=$!
+
+record_run() {
+  rm -rf "$work"; mkdir -p "$work"
+  "$lcm_bin/lcm-logger" --flush-interval 20 -f "$work/run.lcm" >/dev/null 2>&1 &
+  logger=$!
+  nice -n 10 "$build/apps/controller/rectify-controller" -s "$scenario" --exit-at-end -q &
+  ctl=$!
+  # The controller says hello until the robot talks: once that is in the log,
+  # the logger is listening and nothing the sim sends can be missed at the start.
+  for _ in $(seq 100); do
+    grep -aq RECTIFY_STATUS "$work/run.lcm" 2>/dev/null && break
+    sleep 0.1
+  done
+  grep -aq RECTIFY_STATUS "$work/run.lcm" || { echo "FAIL: lcm-logger recorded nothing in 10 s"; exit 1; }
+  # Paced and below the logger's priority, so the logger (whose queue LCM caps
+  # at 30) keeps up on a loaded machine.
+  nice -n 10 "$build/apps/sim/rectify-sim" -s "$scenario" --mode lockstep --max-rtf 3 --summary-json "$work/sim.json" -q
+  wait $ctl
+  sleep 0.3
+  kill -INT $logger; wait $logger 2>/dev/null || true
+  "$build/apps/report/rectify-report" "$work/run.lcm" --summary-json "$work/report.json" --plot "$work/run.png"
+}
+
 trap 'kill $logger 2>/dev/null || true' EXIT
-sleep 0.5
-"$build/apps/controller/rectify-controller" -s "$scenario" --exit-at-end -q &
-ctl=$!
-# Paced, so the logger (whose queue LCM caps) keeps up even on a loaded machine.
-"$build/apps/sim/rectify-sim" -s "$scenario" --mode lockstep --max-rtf 8 --summary-json "$work/sim.json" -q
-wait $ctl
-sleep 0.5
-kill -INT $logger; wait $logger 2>/dev/null || true
-"$build/apps/report/rectify-report" "$work/run.lcm" --summary-json "$work/report.json" --plot "$work/run.png"
+# lcm-logger 1.5.3 drops messages silently when it falls behind; a log with
+# fewer joint states than the sim published is the logger's loss, not the
+# report's: record again (at most 3 times) and say so.
+for attempt in 1 2 3; do
+  record_run
+  complete=$("$venv/bin/python" -c "import json,sys; s=json.load(open('$work/sim.json')); r=json.load(open('$work/report.json')); print(int(r['ticks'] == s['state_published']))")
+  [ "$complete" = 1 ] && break
+  echo "note: lcm-logger dropped messages (attempt $attempt); recording again"
+done
 "$venv/bin/python" - "$work" <<'PY'
 import json, sys
 work = sys.argv[1]

@@ -7,6 +7,7 @@
 
 using rectify::sim::parse_scenario;
 using rectify::sim::ScenarioError;
+using rectify::sim::Scenario;
 
 namespace {
 
@@ -111,4 +112,26 @@ TEST(Scenario, ShippedScenarioFilesAreValid) {
 TEST(Scenario, ProgramPathIsSeamOrChord) {
   EXPECT_EQ(parse_scenario("[program]\npath = \"chord\"\n").program.path, "chord");
   EXPECT_NE(error_of("[program]\npath = \"spline\"\n").find("program.path"), std::string::npos);
+}
+
+TEST(Scenario, ToTomlReadsBackToTheSameValues) {
+  Scenario s = rectify::sim::load_scenario(Scenario::resolve("scenarios/paper.toml"));
+  s.seam.shape = "polyline";
+  s.seam.points = {{1.0, -0.2, 0.25}, {1.0, 0.1, 0.25}, {1.0000000000000002, 0.3, 0.25}};
+  s.program.d1_m = 0.00039;
+  s.program.path = "chord";
+  s.controller.kp = -0.2;
+  s.controller.ki_per_sample = 0.1;  // not exactly representable: must survive
+  s.controller.axes = 0x0E;
+  s.run.seed = 123456789012345ULL;
+  s.run.csv = "a \"quoted\" path.csv";
+  const Scenario t = parse_scenario(rectify::sim::to_toml(s), "round trip");
+  EXPECT_EQ(rectify::sim::to_toml(t), rectify::sim::to_toml(s));
+  EXPECT_EQ(t.program.d1_m, s.program.d1_m);
+  EXPECT_EQ(t.controller.ki_per_sample, s.controller.ki_per_sample);
+  EXPECT_EQ(t.seam.points[2][0], s.seam.points[2][0]);
+  EXPECT_EQ(t.robot.command_lag_s, s.robot.command_lag_s);
+  EXPECT_EQ(t.run.seed, s.run.seed);
+  EXPECT_EQ(t.run.csv, s.run.csv);
+  EXPECT_EQ(t.controller.axes, s.controller.axes);
 }

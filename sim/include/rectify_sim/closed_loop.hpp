@@ -81,5 +81,7 @@ std::string summary_json(const RunSummary& s, const std::string& extra = "");
 
 // CSV of the ticks (SI units, one row per tick).
 void write_csv(const std::string& path, const std::vector<TickRecord>& ticks);
+// The ticks back from such a CSV (write_csv's 9 significant digits); throws naming the line.
+std::vector<TickRecord> read_csv(const std::string& path);
 
 }  // namespace rectify::sim

@@ -104,6 +104,9 @@ struct Scenario {
 Scenario load_scenario(const std::string& path);
 // Same, from TOML text (for tests); `origin` names it in messages.
 Scenario parse_scenario(const std::string& toml_text, const std::string& origin = "<string>");
+// The scenario as TOML text that parse_scenario reads back to the same values
+// (doubles with 17 significant digits), e.g. to hand one run to the processes.
+std::string to_toml(const Scenario& s);
 // Range checks of a whole scenario (also applied after flags override values).
 void validate(const Scenario& s);
 

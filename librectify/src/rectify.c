@@ -306,6 +306,15 @@ rectify_error rectify_submit_measurement(rectify_controller *ctl, const rectify_
     /* Data is fresh again: whatever ramp-out was under way becomes the new start. */
     absorb_scale(ctl, ctl->scale_age);
     ctl->scale_age = 1.0;
+    /* A taken-over axis that is measured now stops fading, from where it is. */
+    if (ctl->resume_fade_axes & used) {
+        for (i = 0; i < RECTIFY_TASK_DIM; ++i) {
+            if (ctl->resume_fade_axes & used & (1u << i)) {
+                ctl->integral[i] *= ctl->resume_fade_pending ? 1.0 : ctl->scale_resume;
+            }
+        }
+        ctl->resume_fade_axes &= ~used;
+    }
 
     /* Integrate over the real interval; after a gap use one nominal period,
      * so a long silence does not become one huge step. */
@@ -438,7 +447,7 @@ rectify_error rectify_resume(rectify_controller *ctl, const double *programmed,
     axes &= cfg->task_axes;
     for (i = 0; i < RECTIFY_TASK_DIM; ++i) {
         double c = 0.0;
-        if (!(axes & (1u << i))) {
+        if (!(cfg->task_axes & (1u << i))) {
             continue;
         }
         for (j = 0; j < n; ++j) {
@@ -447,6 +456,9 @@ rectify_error rectify_resume(rectify_controller *ctl, const double *programmed,
         ctl->integral[i] = clamp(c, -cfg->task_limit[i], cfg->task_limit[i]);
         ctl->x_last[i] = 0.0;
     }
+    ctl->resume_fade_axes = cfg->task_axes & ~axes;
+    ctl->resume_fade_pending = 1;
+    axes = cfg->task_axes;
     ctl->measured_axes |= axes;
     for (j = 0; j < n; ++j) {
         ctl->dq_prev[j] = dq[j];
@@ -550,7 +562,7 @@ rectify_error rectify_step(rectify_controller *ctl, const rectify_step_input *in
     double q_eval[RECTIFY_MAX_JOINTS] = {0.0};
     double c[RECTIFY_TASK_DIM];
     double dq[RECTIFY_MAX_JOINTS];
-    double scale_age = 1.0, scale_disable = 1.0, dt_s;
+    double scale_age = 1.0, scale_disable = 1.0, scale_resume = 1.0, dt_s;
     int64_t age_us;
     int n, i, j, fault = 0;
     rectify_dls_result dls;
@@ -602,11 +614,22 @@ rectify_error rectify_step(rectify_controller *ctl, const rectify_step_input *in
         o.state = scale_disable > 0.0 ? RECTIFY_STATE_RAMP_OUT : RECTIFY_STATE_DISABLED;
     }
 
+    if (ctl->resume_fade_pending) {
+        ctl->resume_fade_start_utime = in->utime;
+        ctl->resume_fade_pending = 0;
+    }
+    if (ctl->resume_fade_axes) {
+        scale_resume = fade_scale((double)time_diff(in->utime, ctl->resume_fade_start_utime) /
+                                  (double)cfg->ramp_out_duration_us);
+    }
     for (i = 0; i < RECTIFY_TASK_DIM; ++i) {
         const double limit = cfg->task_limit[i];
         double v = 0.0;
         if (ctl->measured_axes & (1u << i)) {
             v = scale_age * scale_disable * (ctl->kp[i] * ctl->x_last[i] + ctl->integral[i]);
+            if (ctl->resume_fade_axes & (1u << i)) {
+                v *= scale_resume;
+            }
         }
         if (fabs(v) >= limit) {
             v = v > 0.0 ? limit : -limit;
@@ -688,9 +711,19 @@ rectify_error rectify_step(rectify_controller *ctl, const rectify_step_input *in
     }
     ctl->scale_age = scale_age;
     ctl->scale_disable = scale_disable;
+    ctl->scale_resume = scale_resume;
     if (scale_age <= 0.0 || scale_disable <= 0.0) {
         absorb_scale(ctl, 0.0); /* faded out: the next data starts from zero */
         ctl->scale_age = 1.0;
+    }
+    if (ctl->resume_fade_axes && scale_resume <= 0.0) {
+        for (i = 0; i < RECTIFY_TASK_DIM; ++i) {
+            if (ctl->resume_fade_axes & (1u << i)) {
+                ctl->integral[i] = 0.0;
+                ctl->measured_axes &= ~(1u << i);
+            }
+        }
+        ctl->resume_fade_axes = 0u;
     }
     ctl->have_step = 1;
     ctl->last_step_utime = in->utime;

@@ -110,3 +110,41 @@ TEST(Resume, TakenOverCorrectionRespectsTheEnvelope) {
   // ... and the command leaves the held joints toward it at the rate limit, not in a jump.
   EXPECT_NEAR(std::fabs(out.commanded[1] - held[1]), cfg.joint_rate_rad_s[1] * 0.004, 1e-12);
 }
+
+// The program moved on while no command was applied: the robot holds a
+// correction along the path (x), which no measurement will correct. It must
+// fade out smoothly over ramp_out_duration_us, not snap back at the joint
+// rate limit; the measured axis (y) is held meanwhile.
+TEST(Resume, UncorrectedAxesFadeOutSmoothly) {
+  rectify_config cfg = config();
+  cfg.ramp_out_duration_us = 1000000;
+  rectify_controller ctl;
+  ASSERT_EQ(rectify_init(&ctl, &cfg), RECTIFY_OK);
+  const double q[6] = {0, 0, 0, 0, 0, 0};
+  const double held[6] = {-0.007, 0.001, 0, 0, 0, 0};  // 7 mm behind along x; c_y = 2 mm
+  ASSERT_EQ(rectify_resume(&ctl, q, held, RECTIFY_AXIS_Y | RECTIFY_AXIS_Z), RECTIFY_OK);
+  rectify_step_input in{};
+  rectify_step_output out{};
+  double prev_x = -0.007, prev_step = 0.0, max_step = 0.0;
+  for (int k = 0; k < 300; ++k) {
+    in.utime = 4000 * (k + 1);
+    ASSERT_EQ(rectify_step(&ctl, &in, &out), RECTIFY_OK);
+    const double x = out.correction[0];
+    if (k == 0) {
+      EXPECT_NEAR(x, -0.007, 1e-12) << "the first command continues from the held joints";
+    }
+    EXPECT_GE(x, prev_x - 1e-15) << "monotone fade, tick " << k;
+    const double step = x - prev_x;
+    if (k > 0) {  // smoothstep: second difference at most 6 c0 / N^2, N = 250 ticks
+      EXPECT_LE(std::fabs(step - prev_step), 6.0 * 0.007 * 1.6e-5 + 1e-15) << "C1, tick " << k;
+    }
+    max_step = std::max(max_step, std::fabs(step));
+    prev_step = step;
+    prev_x = x;
+    EXPECT_NEAR(out.task_correction[1], 0.002, 1e-15) << "the measured axis is held";
+  }
+  EXPECT_EQ(out.correction[0], 0.0) << "faded out after ramp_out_duration_us";
+  // Steepest slope of the smoothstep: 1.5 x 7 mm / 250 ticks, far below the rate limit (2 mrad a tick).
+  EXPECT_LE(max_step, 1.5 * 0.007 / 250.0 * 1.001);
+  EXPECT_EQ(ctl.resume_fade_axes, 0u);
+}

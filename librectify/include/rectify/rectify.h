@@ -253,6 +253,10 @@ typedef struct rectify_controller {
     int have_step;
     int joint_saturated;
     int fade_pending;
+    uint32_t resume_fade_axes;                  /* taken-over axes fading out after rectify_resume */
+    int resume_fade_pending;
+    int64_t resume_fade_start_utime;
+    double scale_resume;                        /* resume fade in effect at the last step */
     int64_t last_frame_utime;                   /* any accepted frame, for ordering */
     int64_t last_capture_utime;                 /* last frame with a valid axis, for age */
     int64_t last_step_utime;
@@ -301,10 +305,13 @@ RECTIFY_EXPORT rectify_error rectify_set_enabled(rectify_controller *ctl, int en
  * controller restarted mid-run): before the first step, seed the state so
  * that the first commands continue from `measured` instead of jumping back
  * to `programmed`. The joint correction in effect, measured - programmed, is
- * mapped to the task correction c = J(programmed) * dq and loaded into the
- * integral of `axes` (other axes start at zero and are brought there by the
- * rate limit). Both arrays hold n_joints values in rad. The state reports
- * WAITING until the first measurement arrives, while holding that correction.
+ * mapped to the task correction c = J(programmed) * dq of every kept task
+ * axis. On `axes` (those the measurements will correct) it is loaded into the
+ * integral and held; on the other axes (e.g. along the path, where the
+ * program moved on while no command was applied) it fades out C1-smoothly
+ * over ramp_out_duration_us from the first step, so the robot rejoins the
+ * program without a lurch. Both arrays hold n_joints values in rad. The state
+ * reports WAITING until the first measurement arrives.
  */
 RECTIFY_EXPORT rectify_error rectify_resume(rectify_controller *ctl, const double *programmed,
                                             const double *measured, uint32_t axes);

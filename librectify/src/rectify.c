@@ -492,17 +492,20 @@ static uint32_t limit_joints(const rectify_controller *ctl, const double *progra
 {
     const rectify_config *cfg = &ctl->cfg;
     const int n = cfg->n_joints;
-    uint32_t limits = 0u, clipped = 0u, projected = 0u;
+    uint32_t limits = 0u, clipped = 0u, projected_low = 0u, projected_high = 0u;
     double s = 1.0;
     int j;
 
     for (j = 0; j < n; ++j) {
         const double room_low = cfg->joint_lower_rad[j] - programmed[j];
         const double room_high = cfg->joint_upper_rad[j] - programmed[j];
-        const double v = clamp(dq[j], room_low < 0.0 ? room_low : 0.0, room_high > 0.0 ? room_high : 0.0);
-        if (v != dq[j]) {
-            projected |= 1u << j;
-            dq[j] = v;
+        const double low = room_low < 0.0 ? room_low : 0.0, high = room_high > 0.0 ? room_high : 0.0;
+        if (dq[j] < low) {
+            projected_low |= (low == room_low) ? 1u << j : 0u;
+            dq[j] = low;
+        } else if (dq[j] > high) {
+            projected_high |= (high == room_high) ? 1u << j : 0u;
+            dq[j] = high;
         }
     }
 
@@ -536,14 +539,23 @@ static uint32_t limit_joints(const rectify_controller *ctl, const double *progra
 
     for (j = 0; j < n; ++j) {
         const double q = programmed[j] + dq[j];
-        const double q_limited = clamp(q, cfg->joint_lower_rad[j], cfg->joint_upper_rad[j]);
+        double q_limited = clamp(q, cfg->joint_lower_rad[j], cfg->joint_upper_rad[j]);
+        /* Projected onto a limit and not scaled back since: command the limit
+         * itself (q + (limit - q) can miss it by a rounding). */
+        if (!(limits & (RECTIFY_LIMIT_JOINT_BOUND | RECTIFY_LIMIT_JOINT_RATE))) {
+            if ((projected_low >> j) & 1u) {
+                q_limited = cfg->joint_lower_rad[j];
+            } else if ((projected_high >> j) & 1u) {
+                q_limited = cfg->joint_upper_rad[j];
+            }
+        }
         commanded[j] = q_limited;
         correction[j] = q_limited - programmed[j];
-        /* Reported where the limit holds the command: clipped, or projected
-         * and resting on the limit (not still on its way there). */
-        if (q_limited != q || ((projected >> j) & 1u && (q_limited == cfg->joint_lower_rad[j] ||
-                                                         q_limited == cfg->joint_upper_rad[j]))) {
-            clipped |= 1u << j;
+        /* Reported where the limit holds the command: clipped, or resting on it. */
+        if (q_limited != q || q_limited == cfg->joint_lower_rad[j] || q_limited == cfg->joint_upper_rad[j]) {
+            if (q_limited != q || ((projected_low | projected_high) >> j) & 1u) {
+                clipped |= 1u << j;
+            }
         }
     }
     if (clipped) {

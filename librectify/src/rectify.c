@@ -67,6 +67,15 @@ static int32_t seq_diff(uint32_t a, uint32_t b)
     return d < 0x80000000u ? (int32_t)d : -(int32_t)(0xFFFFFFFFu - d) - 1;
 }
 
+/* The error the proportional term multiplies now (see rectify_proportional). */
+static double p_input(const rectify_controller *ctl, int i)
+{
+    if (ctl->cfg.proportional == RECTIFY_PROPORTIONAL_PULSE && !(ctl->pulse_axes & (1u << i))) {
+        return 0.0;
+    }
+    return ctl->x_last[i];
+}
+
 /*
  * Fold a scale s that is in effect on the correction into the integral, so
  * that after resetting the scale to 1 the correction c = kp*x + I is the same
@@ -83,12 +92,13 @@ static void absorb_scale(rectify_controller *ctl, double s)
             ctl->integral[i] = 0.0;
             ctl->x_last[i] = 0.0;
         } else {
-            ctl->integral[i] = s * (ctl->kp[i] * ctl->x_last[i] + ctl->integral[i]) -
-                               ctl->kp[i] * ctl->x_last[i];
+            const double p = ctl->kp[i] * p_input(ctl, i);
+            ctl->integral[i] = s * (p + ctl->integral[i]) - p;
         }
     }
     if (s <= 0.0) {
         ctl->measured_axes = 0u;
+        ctl->pulse_axes = 0u;
     }
 }
 
@@ -113,6 +123,7 @@ void rectify_config_default(rectify_config *cfg, int n_joints)
     memset(cfg, 0, sizeof *cfg);
     cfg->n_joints = n_joints;
     cfg->mode = RECTIFY_MODE_PI;
+    cfg->proportional = RECTIFY_PROPORTIONAL_HOLD;
     cfg->task_axes = RECTIFY_AXES_ALL;
     for (i = 0; i < RECTIFY_TASK_DIM; ++i) {
         cfg->kp[i] = 0.0;
@@ -162,7 +173,8 @@ static rectify_error validate_config(const rectify_config *cfg)
     if (n < 1 || n > RECTIFY_MAX_JOINTS) {
         return RECTIFY_E_CONFIG_JOINT_COUNT;
     }
-    if (cfg->mode != RECTIFY_MODE_PI) {
+    if (cfg->mode != RECTIFY_MODE_PI ||
+        (cfg->proportional != RECTIFY_PROPORTIONAL_HOLD && cfg->proportional != RECTIFY_PROPORTIONAL_PULSE)) {
         return RECTIFY_E_CONFIG_MODE;
     }
     if (cfg->task_axes == 0u || (cfg->task_axes & ~RECTIFY_AXES_ALL) != 0u) {
@@ -337,7 +349,7 @@ rectify_error rectify_submit_measurement(rectify_controller *ctl, const rectify_
             continue; /* unmeasured this sample: the axis holds its correction */
         }
         x = m->x_error[i];
-        c_old = ctl->kp[i] * ctl->x_last[i] + ctl->integral[i];
+        c_old = ctl->kp[i] * p_input(ctl, i) + ctl->integral[i];
         proposed = ctl->integral[i] + ctl->ki[i] * x * dt_s;
         c_new = ctl->kp[i] * x + proposed;
         /* Anti-windup by conditional integration: an increment that drives c
@@ -362,6 +374,7 @@ rectify_error rectify_submit_measurement(rectify_controller *ctl, const rectify_
         ctl->x_last[i] = x;
     }
     ctl->measured_axes |= used;
+    ctl->pulse_axes |= used;
     return RECTIFY_OK;
 }
 
@@ -382,7 +395,7 @@ rectify_error rectify_set_gains(rectify_controller *ctl, const double kp[RECTIFY
     }
     for (i = 0; i < RECTIFY_TASK_DIM; ++i) {
         /* Bumpless: c = kp*x + I stays the same value under the new kp. */
-        ctl->integral[i] += (ctl->kp[i] - kp[i]) * ctl->x_last[i];
+        ctl->integral[i] += (ctl->kp[i] - kp[i]) * p_input(ctl, i);
         ctl->kp[i] = kp[i];
         ctl->ki[i] = ki[i];
     }
@@ -638,7 +651,7 @@ rectify_error rectify_step(rectify_controller *ctl, const rectify_step_input *in
         const double limit = cfg->task_limit[i];
         double v = 0.0;
         if (ctl->measured_axes & (1u << i)) {
-            v = scale_age * scale_disable * (ctl->kp[i] * ctl->x_last[i] + ctl->integral[i]);
+            v = scale_age * scale_disable * (ctl->kp[i] * p_input(ctl, i) + ctl->integral[i]);
             if (ctl->resume_fade_axes & (1u << i)) {
                 v *= scale_resume;
             }
@@ -721,6 +734,7 @@ rectify_error rectify_step(rectify_controller *ctl, const rectify_step_input *in
         }
         ctl->cmd_prev[j] = o.commanded[j];
     }
+    ctl->pulse_axes = 0u; /* PULSE: each sample's kp * x acted on this one step */
     ctl->scale_age = scale_age;
     ctl->scale_disable = scale_disable;
     ctl->scale_resume = scale_resume;
@@ -752,7 +766,7 @@ const char *rectify_strerror(rectify_error err)
     case RECTIFY_E_NULL_ARGUMENT: return "a required pointer argument is NULL";
     case RECTIFY_E_NOT_INITIALISED: return "controller not initialised (call rectify_init first)";
     case RECTIFY_E_CONFIG_JOINT_COUNT: return "n_joints must be between 1 and RECTIFY_MAX_JOINTS";
-    case RECTIFY_E_CONFIG_MODE: return "unknown or unsupported mode (only RECTIFY_MODE_PI in this version)";
+    case RECTIFY_E_CONFIG_MODE: return "unknown or unsupported mode (RECTIFY_MODE_PI only in this version) or proportional mode";
     case RECTIFY_E_CONFIG_AXES: return "task_axes must be a non-empty subset of RECTIFY_AXES_ALL";
     case RECTIFY_E_CONFIG_GAIN: return "gains must be finite with kp > -1 and ki >= 0";
     case RECTIFY_E_CONFIG_DAMPING: return "manipulability_threshold and damping_max must be finite and >= 0 (damping_max > 0 when a threshold is set)";

@@ -21,6 +21,7 @@ rectify_add_gtest(librectify_unit
   test_bumpless.cpp
   test_header.cpp
   test_resume.cpp
+  test_proportional.cpp
   LIBS rectify::rectify_static rectify_warnings
   LABELS unit)
 target_compile_options(librectify_unit PRIVATE -Werror)

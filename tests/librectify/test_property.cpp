@@ -332,6 +332,7 @@ void random_config(Case &c)
     cfg.future_tolerance_us = uint_(r, 0, 200000);
     cfg.fault_policy = chance(r, 0.5) ? RECTIFY_FAULT_HOLD_CORRECTION : RECTIFY_FAULT_HOLD_COMMAND;
     cfg.jacobian_point = chance(r, 0.5) ? RECTIFY_JACOBIAN_AT_PROGRAMMED : RECTIFY_JACOBIAN_AT_COMMANDED;
+    cfg.proportional = chance(r, 0.5) ? RECTIFY_PROPORTIONAL_HOLD : RECTIFY_PROPORTIONAL_PULSE;
     c.latency_us = uint_(r, 0, 150000);
 }
 

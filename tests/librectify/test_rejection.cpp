@@ -339,6 +339,8 @@ const BadConfig kBadConfigs[] = {
     {"n_joints -1", RECTIFY_E_CONFIG_JOINT_COUNT, [](rectify_config &c) { c.n_joints = -1; }},
     {"mode PREDICTIVE", RECTIFY_E_CONFIG_MODE, [](rectify_config &c) { c.mode = RECTIFY_MODE_PREDICTIVE; }},
     {"mode 7", RECTIFY_E_CONFIG_MODE, [](rectify_config &c) { c.mode = static_cast<rectify_mode>(7); }},
+    {"proportional 2", RECTIFY_E_CONFIG_MODE,
+     [](rectify_config &c) { c.proportional = static_cast<rectify_proportional>(2); }},
     {"task_axes 0", RECTIFY_E_CONFIG_AXES, [](rectify_config &c) { c.task_axes = 0u; }},
     {"task_axes bit 6", RECTIFY_E_CONFIG_AXES, [](rectify_config &c) { c.task_axes = 0x41u; }},
     {"kp = -1", RECTIFY_E_CONFIG_GAIN, [](rectify_config &c) { c.kp[3] = -1.0; }},

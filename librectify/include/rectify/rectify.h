@@ -115,6 +115,24 @@ typedef enum rectify_mode {
     RECTIFY_MODE_PREDICTIVE = 1   /**< Delay-compensated prediction (reserved; not yet implemented). */
 } rectify_mode;
 
+/**
+ * How the proportional term acts between sensor samples. The sensor reports
+ * x_E at ~25 Hz while the correction is commanded at ~250 Hz.
+ */
+typedef enum rectify_proportional {
+    /** kp * x_E of the latest sample stays in the correction until the next
+     *  sample: the continuous PI law of Theorem 1, tau = (1 + kp) / ki. */
+    RECTIFY_PROPORTIONAL_HOLD = 0,
+    /** kp * x_E acts only on the first step after a sample arrives, as if
+     *  x_E were a train of samples that is zero between arrivals (whose
+     *  integral is then the sum of samples: the paper's per-sample ki).
+     *  After the servo lag its effect is about kp * servo/sensor period, so
+     *  kp barely matters; this is how the paper's rig behaved (kp in
+     *  [-0.2, 0.2] changed nothing, kp = -0.2 stayed stable at ki = 0.4).
+     *  For reproducing the paper; HOLD is the controller of Theorem 1. */
+    RECTIFY_PROPORTIONAL_PULSE = 1
+} rectify_proportional;
+
 /** What to command when the Jacobian callback fails. */
 typedef enum rectify_fault_policy {
     RECTIFY_FAULT_HOLD_CORRECTION = 0, /**< q_C = q + the correction last in effect (the path goes on). */
@@ -156,6 +174,7 @@ typedef int (*rectify_fk_fn)(void *user, const double *q, int n, double position
 typedef struct rectify_config {
     int n_joints;                               /**< 1..RECTIFY_MAX_JOINTS. */
     rectify_mode mode;                          /**< RECTIFY_MODE_PI. */
+    rectify_proportional proportional;          /**< RECTIFY_PROPORTIONAL_HOLD (default). */
     /** Task rows the inverse keeps (bit per axis). Rows outside are free;
      *  rows inside but never measured get zero correction (held). */
     uint32_t task_axes;
@@ -247,6 +266,7 @@ typedef struct rectify_controller {
     double scale_age;                           /* sensor-loss fade in effect at the last step */
     double scale_disable;                       /* disable fade in effect at the last step */
     uint32_t measured_axes;
+    uint32_t pulse_axes;                        /* PULSE: axes whose kp * x is due at the next step */
     uint32_t last_seq;
     int have_frame;
     int have_measurement;

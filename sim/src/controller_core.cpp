@@ -11,6 +11,7 @@ rectify_config controller_config(const ControllerSettings& c, const SensorSettin
   rectify_config cfg;
   rectify_config_default(&cfg, chain.dof());
   cfg.task_axes = RECTIFY_AXES_ALL;  // uncorrected axes are held, not freed
+  cfg.proportional = c.proportional == "pulse" ? RECTIFY_PROPORTIONAL_PULSE : RECTIFY_PROPORTIONAL_HOLD;
   for (int i = 0; i < RECTIFY_TASK_DIM; ++i) {
     cfg.kp[i] = c.kp;
     cfg.ki[i] = rectify_ki_from_per_sample(c.ki_per_sample, sensor.rate_hz);

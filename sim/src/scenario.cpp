@@ -150,6 +150,7 @@ void apply(Scenario& s, const toml::table& root) {
                 {{"enabled", flag(c.enabled)},
                  {"kp", num(c.kp)},
                  {"ki_per_sample", num(c.ki_per_sample)},
+                 {"proportional", text(c.proportional)},
                  {"axes", [&c](const toml::node& n, const std::string& k) { c.axes = parse_axes(n, k); }},
                  {"task_limit_m", num(c.task_limit_m)},
                  {"joint_bound_rad", num(c.joint_bound_rad)},
@@ -230,6 +231,8 @@ void validate(const Scenario& s) {
   check(finite(c.kp) && c.kp > -1.0 && c.kp <= 10.0, "controller.kp", "in (-1, 10]", c.kp);
   check(finite(c.ki_per_sample) && c.ki_per_sample >= 0.0 && c.ki_per_sample <= 2.0, "controller.ki_per_sample",
         "in [0, 2]", c.ki_per_sample);
+  if (c.proportional != "hold" && c.proportional != "pulse")
+    throw ScenarioError("controller.proportional: must be \"hold\" or \"pulse\" (got \"" + c.proportional + "\")");
   check(c.axes != 0 && (c.axes & ~0x3Fu) == 0, "controller.axes", "a non-empty list of axes", c.axes);
   check(c.task_limit_m > 0.0, "controller.task_limit_m", "> 0", c.task_limit_m);
   check(c.joint_bound_rad > 0.0, "controller.joint_bound_rad", "> 0", c.joint_bound_rad);
@@ -282,7 +285,9 @@ std::string to_toml(const Scenario& s) {
     << "\nlead_in_s = " << p.lead_in_s << "\nlead_out_s = " << p.lead_out_s << "\n\n";
   const auto& c = s.controller;
   o << "[controller]\nenabled = " << flag(c.enabled) << "\nkp = " << c.kp << "\nki_per_sample = " << c.ki_per_sample
-    << "\naxes = [";
+    << "\nproportional = ";
+  str(c.proportional);
+  o << "\naxes = [";
   static const char* names[] = {"x", "y", "z", "rx", "ry", "rz"};
   bool first = true;
   for (int i = 0; i < 6; ++i)

@@ -72,6 +72,10 @@ struct ControllerSettings {
   bool enabled = true;
   double kp = 0.0;
   double ki_per_sample = 0.1;  // the paper's per-sample gain; ki (1/s) = this x sensor rate
+  // When kp * x_E acts between samples: "hold" (until the next sample, Theorem 1's
+  // continuous PI) or "pulse" (on the first servo step after each sample only;
+  // rectify_proportional in rectify.h).
+  std::string proportional = "hold";
   uint32_t axes = 0x06;        // corrected task axes (y, z)
   double task_limit_m = 0.02;
   double joint_bound_rad = 0.35;

@@ -4,6 +4,7 @@
 // rules can be unit-tested; rectify_experiment.cpp runs and reports.
 #pragma once
 
+#include <cmath>
 #include <cstdint>
 #include <optional>
 #include <string>
@@ -115,7 +116,11 @@ struct Fig5Stats {
   double true_at_start_mm = 0;    // true error at t = 0
   double d1_mm = 0;
   double tau_theorem_s = 0;       // (1 + kp) / ki_cont
-  DecayFit fit;
+  // Step-response reading of Theorem 1 (x_E = x0 exp(-t/tau) from t = 0, when
+  // rectification starts; r = 0 while the robot waits at the start point):
+  // the first times the true error is down to x0/e and x0/e^2. NAN if never.
+  double efold_s = NAN, efold2_s = NAN;
+  DecayFit fit;                   // the exponential tail after the dead time
 };
 // The Fig. 5 case (kp = 0, ki = 0.1 per sample) run with `scenario`'s sensor and robot.
 Fig5Stats fig5_stats(const std::vector<sim::TickRecord>& corrected, const sim::RunSummary& corrected_summary,

@@ -89,10 +89,16 @@ def plot_fig5(out_dir):
     tt = np.linspace(t0, t0 + 2.5 * window, 300)
     a, b, tau = fit["settled_m"], fit["amplitude_m"], fit["tau_fit_s"]
     ax_start.plot(tt, (a + b * np.exp(-(tt - t0) / tau)) * 1e3, "--", color="tab:orange",
-                  label="fit, tau = %.3f s (window %.1f s)" % (tau, window))
-    tau_th = fit["tau_theorem_s"]
-    ax_start.plot(tt, (a + b * np.exp(-(tt - t0) / tau_th)) * 1e3, ":", color="tab:green", lw=2,
-                  label="Theorem 1, tau = (1 + kp)/ki = %.3f s" % tau_th)
+                  label="tail after the dead time: tau = %.3f s" % tau)
+    # Theorem 1 from t = 0, when rectification starts (r = 0 while the robot waits).
+    tau_th, x0 = fit["tau_theorem_s"], corrected["true_y_m"][0]
+    t_th = np.linspace(0.0, t0 + 2.5 * window, 300)
+    ax_start.plot(t_th, x0 * np.exp(-t_th / tau_th) * 1e3, ":", color="tab:green", lw=2,
+                  label="Theorem 1 from t = 0: tau = (1 + kp)/ki = %.3f s" % tau_th)
+    efold = fit.get("efold_s", float("nan"))
+    if np.isfinite(efold):
+        ax_start.plot([efold], [x0 / np.e * 1e3], "s", color="tab:red", ms=6,
+                      label="true error at 1/e of its start: %.3f s" % efold)
     ax_start.axvline(t0, color="grey", lw=0.5)
     ax_start.set_title("start of the corrected run")
     ax_start.set_xlabel("time (s)")

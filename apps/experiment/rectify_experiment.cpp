@@ -362,6 +362,8 @@ void write_fig5_fit(const fs::path& path, const Fig5Stats& f, double sensor_late
     << "settled_m," << f.fit.settled_m << "\n"
     << "amplitude_m," << f.fit.amplitude_m << "\n"
     << "tau_theorem_s," << f.tau_theorem_s << "\n"
+    << "efold_s," << f.efold_s << "\n"
+    << "efold2_s," << f.efold2_s << "\n"
     << "sensor_latency_s," << sensor_latency_s << "\n";
 }
 
@@ -399,6 +401,7 @@ int main(int argc, char** argv) {
   int64_t seed = -1;
   int jobs = static_cast<int>(std::max(1u, std::thread::hardware_concurrency()));
   bool no_plots = false, quiet = false;
+  std::string proportional;
   app.add_option("-s,--scenario", scenario_path, "scenario TOML file")->capture_default_str();
   app.add_option("-o,--out", out_dir, "output directory (created)")->capture_default_str();
   app.add_option("--repeats", grid.repeats, "runs per cell, seeds base + 0, 1, ...")
@@ -420,6 +423,10 @@ int main(int argc, char** argv) {
       ->delimiter(',')
       ->capture_default_str()
       ->check(CLI::Range(0.001, 2.0));
+  app.add_option("--proportional", proportional,
+                 "how kp * x_E acts between samples: hold (Theorem 1's continuous PI, the library default) or "
+                 "pulse (one servo tick per sample, the paper's rig); default: the scenario's")
+      ->check(CLI::IsMember({"hold", "pulse"}));
   app.add_option("-j,--jobs", jobs, "worker threads")->capture_default_str()->check(CLI::Range(1, 256));
   app.add_flag("--no-plots", no_plots, "do not run the plot script");
   app.add_flag("-q,--quiet", quiet, "no progress bar");
@@ -434,6 +441,7 @@ int main(int argc, char** argv) {
   Plan plan;
   try {
     base = sim::load_scenario(scenario_path);
+    if (!proportional.empty()) base.controller.proportional = proportional;
     sim::validate(base);
     grid.length_m = length_mm * 1e-3;
     grid.speeds_m_s = mm_to_m(speeds_mm_s);
@@ -453,9 +461,11 @@ int main(int argc, char** argv) {
               grid.length_m * 1e3, kPaperGridD1_m * 1e3, plan.grid_d2_m * 1e3, kFig5D1_m * 1e3,
               plan.fig5_d2_m * 1e3);
   std::printf("  sensor %.0f Hz, noise %.3f mm, quantisation %.3f mm, latency %.0f ms, invalid %.1f %%; "
-              "command lag %.0f ms\n",
+              "command lag %.0f ms; kp term: %s\n",
               base.sensor.rate_hz, base.sensor.noise_sigma_m * 1e3, base.sensor.quantisation_m * 1e3,
-              base.sensor.latency_s * 1e3, base.sensor.invalid_rate * 100, base.robot.command_lag_s * 1e3);
+              base.sensor.latency_s * 1e3, base.sensor.invalid_rate * 100, base.robot.command_lag_s * 1e3,
+              base.controller.proportional == "pulse" ? "pulse (one servo tick per sample, the paper's rig)"
+                                                      : "hold (until the next sample, Theorem 1)");
   std::printf("  %zu cells x %d repeats (seeds %llu..%llu) = %zu grid runs + %zu extra (uncorrected grid, Fig. 5, "
               "uncorrected Fig. 5) on %d jobs\n",
               plan.cells.size(), grid.repeats, static_cast<unsigned long long>(grid.seed),
@@ -517,7 +527,13 @@ int main(int argc, char** argv) {
                 fig5.corrected.rms_true_mm, fig5.true_at_start_mm, fig5.d1_mm, fig5.first_measured_mm);
   text << buf;
   std::snprintf(buf, sizeof buf,
-                "  settling: fit of e(t) = a + b exp(-(t - t0)/tau) to the true error at every servo tick over\n"
+                "  settling (Theorem 1: tau = (1 + kp)/ki_cont = %.3f s, from t = 0 when rectification starts):\n"
+                "    true error down to 1/e of its start at %.3f s (%+.0f %%), to 1/e^2 at %.3f s (2 tau %.3f s, %+.0f %%)\n",
+                fig5.tau_theorem_s, fig5.efold_s, (fig5.efold_s / fig5.tau_theorem_s - 1.0) * 100.0, fig5.efold2_s,
+                2 * fig5.tau_theorem_s, (fig5.efold2_s / (2 * fig5.tau_theorem_s) - 1.0) * 100.0);
+  text << buf;
+  std::snprintf(buf, sizeof buf,
+                "  exponential tail: fit of e(t) = a + b exp(-(t - t0)/tau) to the true error at every servo tick over\n"
                 "    t0 = %.3f s (first non-zero correction) to t0 + %.2f s: tau = %.3f s (a = %.4f mm, b = %.4f mm,"
                 " residual RMS %.4f mm)\n"
                 "    Theorem 1: tau = (1 + kp)/ki_cont = %.3f s; ratio %.2f\n",
@@ -526,8 +542,10 @@ int main(int argc, char** argv) {
                 fig5.fit.tau_s / fig5.tau_theorem_s);
   text << buf;
   std::snprintf(buf, sizeof buf,
-                "    (Theorem 1 has no loop delay. With the %.0f ms latency the integral keeps summing older, larger\n"
-                "    errors, so the error falls faster than exp(-t/tau) would.)\n",
+                "    (Theorem 1 has no loop delay. With the %.0f ms latency nothing moves until the first sample\n"
+                "    arrives; after that the integral keeps summing older, larger errors, so the error falls\n"
+                "    faster than exp(-t/tau). The two roughly cancel at tau; by 2 tau the\n"
+                "    delayed loop is ahead of Theorem 1.)\n",
                 base.sensor.latency_s * 1e3);
   text << buf;
   std::snprintf(buf, sizeof buf,
@@ -571,8 +589,11 @@ int main(int argc, char** argv) {
     std::snprintf(buf, sizeof buf,
                   "| max \\|x_E\\| over the record (mm) | %.4f | 0.39 |\n"
                   "| RMS x_E over the record (mm) | %.4f | 0.047 |\n"
-                  "| settling time constant (s) | %.3f (fit) | %.3f (Theorem 1) |\n\n",
-                  fig5.record_max_measured_mm, fig5.record_rms_measured_mm, fig5.fit.tau_s, fig5.tau_theorem_s);
+                  "| true error down to 1/e of its start (s) | %.3f | %.3f (Theorem 1's tau) |\n"
+                  "| true error down to 1/e^2 (s) | %.3f | %.3f (2 tau) |\n"
+                  "| exponential tail after the dead time, tau (s) | %.3f (fit) | %.3f (Theorem 1, no delay) |\n\n",
+                  fig5.record_max_measured_mm, fig5.record_rms_measured_mm, fig5.efold_s, fig5.tau_theorem_s,
+                  fig5.efold2_s, 2 * fig5.tau_theorem_s, fig5.fit.tau_s, fig5.tau_theorem_s);
     md << buf << "### Acceptance checks\n\n";
     for (const Check& c : checks)
       md << "- **" << (!c.applicable ? "n/a" : c.pass ? "PASS" : "FAIL") << "** " << c.criterion << ": "

@@ -20,16 +20,20 @@ set(out ${CMAKE_CURRENT_BINARY_DIR}/reduced_jobs2)
 add_test(NAME experiment_reduced_grid COMMAND ${check} run $<TARGET_FILE:rectify-experiment> ${out} 2)
 set_tests_properties(experiment_reduced_grid PROPERTIES FIXTURES_SETUP experiment_reduced TIMEOUT 300)
 
-foreach(name speed ki04 ki04_stable kp files)
+foreach(name speed ki04 ki04_stable kp files fig5)
   add_test(NAME experiment_${name} COMMAND ${check} ${name} ${out})
   set_tests_properties(experiment_${name} PROPERTIES FIXTURES_REQUIRED experiment_reduced TIMEOUT 60)
 endforeach()
 add_test(NAME experiment_jobs_invariance
   COMMAND ${check} jobs $<TARGET_FILE:rectify-experiment> ${out} ${CMAKE_CURRENT_BINARY_DIR}/reduced_jobs1)
 set_tests_properties(experiment_jobs_invariance PROPERTIES FIXTURES_REQUIRED experiment_reduced TIMEOUT 300)
+# Why the paper scenario's kp is "pulse": held, kp = -0.2 diverges at ki = 0.4.
+add_test(NAME experiment_held_kp_diverges_at_ki04
+  COMMAND ${check} hold $<TARGET_FILE:rectify-experiment> ${CMAKE_CURRENT_BINARY_DIR}/held_kp)
+set_tests_properties(experiment_held_kp_diverges_at_ki04 PROPERTIES TIMEOUT 120)
 
 # Bad flags are refused before any run starts.
-set(bad_flags "--jobs=0" "--repeats=0" "--kis=-0.1" "--speeds=0" "--length-mm=1" "--scenario=/nonexistent.toml")
+set(bad_flags "--jobs=0" "--repeats=0" "--kis=-0.1" "--speeds=0" "--length-mm=1" "--scenario=/nonexistent.toml" "--proportional=sometimes")
 set(refuse_tests "")
 foreach(bad ${bad_flags})
   string(MAKE_C_IDENTIFIER "${bad}" id)
@@ -40,7 +44,7 @@ endforeach()
 set_tests_properties(${refuse_tests} PROPERTIES TIMEOUT 60)
 
 set_tests_properties(experiment_reduced_grid experiment_speed experiment_ki04 experiment_ki04_stable
-  experiment_kp experiment_files
+  experiment_kp experiment_files experiment_fig5 experiment_held_kp_diverges_at_ki04
   experiment_jobs_invariance ${refuse_tests} PROPERTIES LABELS experiment)
 
 # The grid over LCM (two processes per run, lockstep) equals the in-process grid.

@@ -4,7 +4,9 @@
   check_experiment.py run    EXE OUT_DIR JOBS [--no-plots]   run the reduced grid into OUT_DIR
   check_experiment.py speed  OUT_DIR    RMS grows with speed at ki = 0.1
   check_experiment.py ki04   OUT_DIR    ki = 0.4 degrades >= 2x vs ki = 0.2 (kp = 0), bounded
-  check_experiment.py ki04_stable OUT_DIR  ki = 0.4 bounded for kp in {0, 0.2}
+  check_experiment.py ki04_stable OUT_DIR  ki = 0.4 bounded for every kp in {-0.2, 0, 0.2}
+  check_experiment.py fig5   OUT_DIR    Fig. 5: true error at 1/e of its start within +-25 % of tau
+  check_experiment.py hold   EXE OUT_DIR  with --proportional hold, ki = 0.4 and kp = -0.2 diverge
   check_experiment.py kp     OUT_DIR    kp = +-0.2 changes RMS by < 10 % at ki = 0.2
   check_experiment.py files  OUT_DIR    runs.csv rows, tables.md, tick CSVs, PNGs
   check_experiment.py refuse EXE ARGS...  EXE exits with an error status and a message
@@ -26,7 +28,15 @@ Tolerances (one repeat of a 150 mm seam, so looser than the paper's
          cells: RMS <= 0.155 mm, max <= 0.56 mm; a slowly growing
          oscillation passes a looser bound on a 150 mm seam)
   ki04_stable  the same bound for the ki = 0.4 runs at every kp
-         (the paper's kp = -0.2 and 0.2 cells are as calm as kp = 0)
+         (the paper's kp = -0.2 and 0.2 cells are as calm as kp = 0; the
+         scenario's kp "pulse" makes them so, see README)
+  fig5   the Fig. 5 run's true error first reaches 1/e of its value at t = 0
+         within +-25 % of Theorem 1's tau = (1 + kp)/ki = 0.4 s (measured
+         +2..+12 % over seeds 1-5)
+  hold   the counter-test: with kp held between samples (the library
+         default), v = 5 mm/s, ki = 0.4, kp = -0.2 on a 150 mm seam ends with
+         max |true error| > 1 mm (ki/(1 + kp) = 0.5 per sample is past the
+         delayed loop's limit, 0.445); with pulse the same cell stays bounded
   kp     |RMS(kp) / RMS(kp = 0) - 1| < 0.10 for kp = +-0.2 at ki = 0.2
 """
 import csv
@@ -132,11 +142,54 @@ def cmd_ki04(out_dir):
 
 
 def cmd_ki04_stable(out_dir):
-    # kp = -0.2 is left out on purpose: with the paper's 3-period loop delay,
-    # ki = 0.4 / (1 + kp) = 0.5 per sample is past the delayed loop's
-    # stability limit, and the simulation diverges there (README, "Where the
-    # simulation differs from the paper"); the paper's robot did not.
-    check_bounded(ki04_rows(read_runs(out_dir), {0.0, 0.2}))
+    rows = ki04_rows(read_runs(out_dir), {-0.2, 0.0, 0.2})
+    if len(rows) != 6:
+        fail(f"{len(rows)} ki = 0.4 grid rows, expected 6")
+    check_bounded(rows)
+    print("PASS")
+
+
+def read_key_values(path):
+    if not os.path.exists(path):
+        fail(f"{path} missing")
+    with open(path, newline="") as f:
+        return {r["key"]: float(r["value"]) for r in csv.DictReader(f)}
+
+
+def cmd_fig5(out_dir):
+    fit = read_key_values(os.path.join(out_dir, "fig5_fit.csv"))
+    tau, efold = fit["tau_theorem_s"], fit["efold_s"]
+    print(f"Fig. 5: true error at 1/e of its start after {efold:.3f} s; Theorem 1 tau {tau:.3f} s; "
+          f"1/e^2 after {fit['efold2_s']:.3f} s; tail fit tau {fit['tau_fit_s']:.3f} s")
+    if abs(tau - 0.4) > 1e-9:
+        fail(f"Theorem 1 tau is {tau} s, expected (1 + 0)/(0.1 x 25 Hz) = 0.4 s")
+    if not (math.isfinite(efold) and abs(efold / tau - 1.0) <= 0.25):
+        fail(f"1/e time {efold:.3f} s is not within +-25 % of tau {tau:.3f} s")
+    print("PASS")
+
+
+def cmd_hold(exe, out_dir):
+    results = {}
+    for mode in ("hold", "pulse"):
+        d = os.path.join(out_dir, mode)
+        shutil.rmtree(d, ignore_errors=True)
+        args = [exe, "--length-mm", "150", "--repeats", "1", "--seed", "1", "--speeds", "5", "--kis", "0.4",
+                "--kps=-0.2", "--proportional", mode, "--no-plots", "-q", "--jobs", "2", "--out", d]
+        print("running:", " ".join(args), flush=True)
+        proc = subprocess.run(args, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+        if proc.returncode != 0:
+            print(proc.stdout, proc.stderr)
+            fail(f"rectify-experiment exited with {proc.returncode}")
+        if f"kp term: {mode}" not in proc.stdout:
+            fail(f"the header does not say 'kp term: {mode}'")
+        row = [r for r in read_runs(d) if r["kind"] == "grid"][0]
+        results[mode] = float(row["max_true_mm"])
+        print(f"{mode}: max |true error| {results[mode]:.3f} mm")
+    if not results["hold"] > 1.0:
+        fail(f"held kp = -0.2 at ki = 0.4 stayed bounded ({results['hold']:.3f} mm): the README's explanation "
+             "of why the scenario uses pulse no longer holds")
+    if not results["pulse"] < 0.8:
+        fail(f"pulse kp = -0.2 at ki = 0.4 is not bounded ({results['pulse']:.3f} mm)")
     print("PASS")
 
 
@@ -244,9 +297,11 @@ def cmd_refuse(exe, args):
 def main(argv):
     if len(argv) >= 5 and argv[1] == "run":
         cmd_run(argv[2], argv[3], argv[4], argv[5:])
-    elif len(argv) == 3 and argv[1] in ("speed", "ki04", "ki04_stable", "kp", "files"):
+    elif len(argv) == 3 and argv[1] in ("speed", "ki04", "ki04_stable", "kp", "files", "fig5"):
         {"speed": cmd_speed, "ki04": cmd_ki04, "ki04_stable": cmd_ki04_stable, "kp": cmd_kp,
-         "files": cmd_files}[argv[1]](argv[2])
+         "files": cmd_files, "fig5": cmd_fig5}[argv[1]](argv[2])
+    elif len(argv) == 4 and argv[1] == "hold":
+        cmd_hold(argv[2], argv[3])
     elif len(argv) >= 3 and argv[1] == "refuse":
         cmd_refuse(argv[2], argv[3:])
     elif len(argv) == 5 and argv[1] == "jobs":

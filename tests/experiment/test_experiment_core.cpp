@@ -176,6 +176,21 @@ TEST(ExperimentFit, ToleratesWobbleAndTellsTimeConstantsApart) {
   EXPECT_NEAR(slow.tau_s, 0.40, 0.01);
 }
 
+// The 1/e and 1/e^2 times count from t = 0 (rectification on), dead time included.
+TEST(ExperimentFit, EfoldTimesFromTheStart) {
+  sim::Scenario scenario;
+  const sim::RunSummary none{};
+  const auto plain = fig5_stats(decay_ticks(0.00039, 0.0, 0.4, 0.0, 0.0), none, none, scenario);
+  EXPECT_NEAR(plain.efold_s, 0.4, 0.0041);  // one 4 ms tick
+  EXPECT_NEAR(plain.efold2_s, 0.8, 0.0041);
+  const auto delayed = fig5_stats(decay_ticks(0.00039, 0.0, 0.3, 0.12, 0.0), none, none, scenario);
+  EXPECT_NEAR(delayed.efold_s, 0.42, 0.0041);
+  EXPECT_NEAR(delayed.efold2_s, 0.72, 0.0041);
+  EXPECT_NEAR(delayed.fit.tau_s, 0.3, 1e-3);
+  const auto stuck = fig5_stats(decay_ticks(0.00039, 0.0003, 0.4, 0.0, 0.0), none, none, scenario);
+  EXPECT_TRUE(std::isnan(stuck.efold_s)) << "never down to 1/e";
+}
+
 TEST(ExperimentFit, NoCorrectionNoFit) {
   auto ticks = decay_ticks(0.00039, 0.0, 0.4, 0.12, 0.0);
   for (auto& r : ticks) r.correction_y_m = 0.0;
@@ -207,6 +222,8 @@ Fig5Stats ideal_fig5() {
   f.d1_mm = 0.39;
   f.true_at_start_mm = 0.38;
   f.tau_theorem_s = 0.4;
+  f.efold_s = 0.41;
+  f.efold2_s = 0.8;
   f.fit.ok = true;
   f.fit.tau_s = 0.41;
   return f;
@@ -257,8 +274,14 @@ TEST(ExperimentChecks, EachCriterionCanFail) {
   off_start.true_at_start_mm = 0.2;
   EXPECT_FALSE(verdict(cells, off_start, 120, 6));
   Fig5Stats fast = ideal_fig5();
-  fast.fit.tau_s = 0.28;
+  fast.efold_s = 0.28;
   EXPECT_FALSE(verdict(cells, fast, 120, 7));
+  Fig5Stats slow = ideal_fig5();
+  slow.efold_s = 0.52;
+  EXPECT_FALSE(verdict(cells, slow, 120, 7));
+  Fig5Stats never = ideal_fig5();
+  never.efold_s = NAN;
+  EXPECT_FALSE(verdict(cells, never, 120, 7));
   EXPECT_FALSE(verdict(cells, ideal_fig5(), 301, 8));
 }
 

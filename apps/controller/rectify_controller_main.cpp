@@ -27,6 +27,7 @@ struct Options {
   bool exit_at_end = false;
   bool quiet = false;
   double kp = NAN, ki = NAN;
+  std::string proportional;
   bool uncorrected = false;
 };
 
@@ -208,6 +209,10 @@ int main(int argc, char** argv) {
   app.add_option("--lcm-url", o.url, "LCM URL (default: $LCM_DEFAULT_URL or LCM's udpm default)");
   app.add_option("--kp", o.kp, "proportional gain (overrides the scenario)");
   app.add_option("--ki", o.ki, "integral gain per sensor sample, as in the paper (overrides the scenario)");
+  app.add_option("--proportional", o.proportional,
+                 "kp term between samples: hold (until the next sample) or pulse (one servo tick per sample); "
+                 "overrides the scenario")
+      ->check(CLI::IsMember({"hold", "pulse"}));
   app.add_flag("--uncorrected", o.uncorrected, "start with rectification disabled");
   app.add_flag("--exit-at-end", o.exit_at_end, "exit after answering the program's last tick");
   app.add_flag("-q,--quiet", o.quiet, "no summary at exit");
@@ -220,6 +225,7 @@ int main(int argc, char** argv) {
     s = load_scenario(o.scenario);
     if (!std::isnan(o.kp)) s.controller.kp = o.kp;
     if (!std::isnan(o.ki)) s.controller.ki_per_sample = o.ki;
+    if (!o.proportional.empty()) s.controller.proportional = o.proportional;
     if (o.uncorrected) s.controller.enabled = false;
     validate(s);
   } catch (const std::exception& e) {

@@ -27,6 +27,10 @@ endforeach()
 add_test(NAME experiment_jobs_invariance
   COMMAND ${check} jobs $<TARGET_FILE:rectify-experiment> ${out} ${CMAKE_CURRENT_BINARY_DIR}/reduced_jobs1)
 set_tests_properties(experiment_jobs_invariance PROPERTIES FIXTURES_REQUIRED experiment_reduced TIMEOUT 300)
+# The scalar loop model behind the README's explanation of the kp mode.
+add_test(NAME experiment_loop_model_claims
+  COMMAND ${experiment_python} ${PROJECT_SOURCE_DIR}/scripts/loop_model.py --check)
+set_tests_properties(experiment_loop_model_claims PROPERTIES TIMEOUT 120 LABELS experiment)
 # Why the paper scenario's kp is "pulse": held, kp = -0.2 diverges at ki = 0.4.
 add_test(NAME experiment_held_kp_diverges_at_ki04
   COMMAND ${check} hold $<TARGET_FILE:rectify-experiment> ${CMAKE_CURRENT_BINARY_DIR}/held_kp)

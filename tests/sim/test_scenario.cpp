@@ -114,6 +114,15 @@ TEST(Scenario, ProgramPathIsSeamOrChord) {
   EXPECT_NE(error_of("[program]\npath = \"spline\"\n").find("program.path"), std::string::npos);
 }
 
+TEST(Scenario, ProportionalIsHoldOrPulse) {
+  EXPECT_EQ(parse_scenario("[controller]\nkp = 0.1\n").controller.proportional, "hold") << "the library default";
+  EXPECT_EQ(parse_scenario("[controller]\nproportional = \"pulse\"\n").controller.proportional, "pulse");
+  const std::string e = error_of("[controller]\nproportional = \"sometimes\"\n");
+  EXPECT_NE(e.find("controller.proportional"), std::string::npos) << e;
+  EXPECT_NE(e.find("sometimes"), std::string::npos) << e;
+  EXPECT_EQ(rectify::sim::load_scenario(Scenario::resolve("scenarios/paper.toml")).controller.proportional, "pulse");
+}
+
 TEST(Scenario, ToTomlReadsBackToTheSameValues) {
   Scenario s = rectify::sim::load_scenario(Scenario::resolve("scenarios/paper.toml"));
   s.seam.shape = "polyline";
@@ -134,4 +143,7 @@ TEST(Scenario, ToTomlReadsBackToTheSameValues) {
   EXPECT_EQ(t.run.seed, s.run.seed);
   EXPECT_EQ(t.run.csv, s.run.csv);
   EXPECT_EQ(t.controller.axes, s.controller.axes);
+  EXPECT_EQ(t.controller.proportional, s.controller.proportional);
+  s.controller.proportional = "hold";
+  EXPECT_EQ(parse_scenario(rectify::sim::to_toml(s), "round trip").controller.proportional, "hold");
 }

@@ -67,13 +67,20 @@ static int32_t seq_diff(uint32_t a, uint32_t b)
     return d < 0x80000000u ? (int32_t)d : -(int32_t)(0xFFFFFFFFu - d) - 1;
 }
 
-/* The error the proportional term multiplies now (see rectify_proportional). */
+/* The error the proportional term multiplies at the next step (see rectify_proportional). */
 static double p_input(const rectify_controller *ctl, int i)
 {
     if (ctl->cfg.proportional == RECTIFY_PROPORTIONAL_PULSE && !(ctl->pulse_axes & (1u << i))) {
         return 0.0;
     }
     return ctl->x_last[i];
+}
+
+/* The part of p_input that stays in the correction between samples: a PULSE
+ * is transient, so scale folds and bumpless gain changes leave it alone. */
+static double held_p_input(const rectify_controller *ctl, int i)
+{
+    return ctl->cfg.proportional == RECTIFY_PROPORTIONAL_PULSE ? 0.0 : ctl->x_last[i];
 }
 
 /*
@@ -92,7 +99,7 @@ static void absorb_scale(rectify_controller *ctl, double s)
             ctl->integral[i] = 0.0;
             ctl->x_last[i] = 0.0;
         } else {
-            const double p = ctl->kp[i] * p_input(ctl, i);
+            const double p = ctl->kp[i] * held_p_input(ctl, i);
             ctl->integral[i] = s * (p + ctl->integral[i]) - p;
         }
     }
@@ -395,7 +402,7 @@ rectify_error rectify_set_gains(rectify_controller *ctl, const double kp[RECTIFY
     }
     for (i = 0; i < RECTIFY_TASK_DIM; ++i) {
         /* Bumpless: c = kp*x + I stays the same value under the new kp. */
-        ctl->integral[i] += (ctl->kp[i] - kp[i]) * p_input(ctl, i);
+        ctl->integral[i] += (ctl->kp[i] - kp[i]) * held_p_input(ctl, i);
         ctl->kp[i] = kp[i];
         ctl->ki[i] = ki[i];
     }

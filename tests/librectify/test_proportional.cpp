@@ -91,9 +91,10 @@ TEST(Proportional, PulseGainChangeBetweenSamplesIsBumpless)
     EXPECT_NEAR(rig.out.task_correction[0], held + kKi * 0.001 * 0.040 - 0.5 * 0.001, 1e-15);
 }
 
-// A gain change on the very step a pulse is due keeps the correction, too:
-// the pulse is part of what is in effect.
-TEST(Proportional, PulseGainChangeWithPulseDueKeepsTheCorrection)
+// A gain change while a pulse is due: the pulse uses the new kp (it is
+// transient anyway), and the held correction after it is exactly what it
+// would have been without the change: no lasting offset.
+TEST(Proportional, PulseGainChangeWithPulseDueLeavesNoOffset)
 {
     MatrixKin kin;
     Rig a, b;
@@ -108,7 +109,12 @@ TEST(Proportional, PulseGainChangeWithPulseDueKeepsTheCorrection)
     ASSERT_EQ(rectify_set_gains(&b.ctl, kp, ki), RECTIFY_OK);
     ASSERT_EQ(a.step(kServoUs), RECTIFY_OK);
     ASSERT_EQ(b.step(kServoUs), RECTIFY_OK);
-    EXPECT_NEAR(a.out.task_correction[0], b.out.task_correction[0], 1e-18);
+    EXPECT_NEAR(a.out.task_correction[0], a.out.integral[0] + kKp * 0.002, 1e-18);
+    EXPECT_NEAR(b.out.task_correction[0], b.out.integral[0] + 0.6 * 0.002, 1e-18) << "the pulse uses the new kp";
+    ASSERT_EQ(a.step(kServoUs), RECTIFY_OK);
+    ASSERT_EQ(b.step(kServoUs), RECTIFY_OK);
+    EXPECT_EQ(a.out.task_correction[0], b.out.task_correction[0]) << "no lasting offset";
+    EXPECT_EQ(a.out.integral[0], b.out.integral[0]);
 }
 
 // The decay on a plant that follows the command through a first-order lag

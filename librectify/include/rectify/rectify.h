@@ -129,7 +129,9 @@ typedef enum rectify_proportional {
      *  After the servo lag its effect is about kp * servo/sensor period, so
      *  kp barely matters; this is how the paper's rig behaved (kp in
      *  [-0.2, 0.2] changed nothing, kp = -0.2 stayed stable at ki = 0.4).
-     *  For reproducing the paper; HOLD is the controller of Theorem 1. */
+     *  Only the integral is held between samples, so gain changes, fades
+     *  and resume act on it alone; a pulse still due when kp changes uses
+     *  the new kp. For reproducing the paper; HOLD is Theorem 1's law. */
     RECTIFY_PROPORTIONAL_PULSE = 1
 } rectify_proportional;
 

@@ -1,5 +1,6 @@
 #include "rectify/rectify.h"
 
+#include <float.h>
 #include <math.h>
 #include <string.h>
 
@@ -351,21 +352,24 @@ rectify_error rectify_submit_measurement(rectify_controller *ctl, const rectify_
 
     for (i = 0; i < RECTIFY_TASK_DIM; ++i) {
         const double limit = cfg->task_limit[i];
-        double x, proposed, c_old, c_new;
+        double x, p_new, proposed, c_old, c_new;
         if (!(used & (1u << i))) {
             continue; /* unmeasured this sample: the axis holds its correction */
         }
         x = m->x_error[i];
-        c_old = ctl->kp[i] * p_input(ctl, i) + ctl->integral[i];
+        /* The correction held between samples, before and after this one (in
+         * PULSE the kp part is transient and the step's envelope clamps it). */
+        p_new = cfg->proportional == RECTIFY_PROPORTIONAL_PULSE ? 0.0 : ctl->kp[i] * x;
+        c_old = ctl->kp[i] * held_p_input(ctl, i) + ctl->integral[i];
         proposed = ctl->integral[i] + ctl->ki[i] * x * dt_s;
-        c_new = ctl->kp[i] * x + proposed;
+        c_new = p_new + proposed;
         /* Anti-windup by conditional integration: an increment that drives c
          * past the envelope is taken only up to the envelope; while a joint
          * bound or position limit holds the command back, the integral may
          * only move the way that reduces |c|. */
         if ((proposed - ctl->integral[i]) * c_new > 0.0) {
             if (fabs(c_new) > limit) {
-                const double at_limit = (c_new > 0.0 ? limit : -limit) - ctl->kp[i] * x;
+                const double at_limit = (c_new > 0.0 ? limit : -limit) - p_new;
                 proposed = (at_limit - ctl->integral[i]) * c_new > 0.0 ? at_limit : ctl->integral[i];
             } else if (ctl->joint_saturated && fabs(c_new) > fabs(c_old)) {
                 proposed = ctl->integral[i];
@@ -375,7 +379,7 @@ rectify_error rectify_submit_measurement(rectify_controller *ctl, const rectify_
          * leaving saturation then takes no longer than the P part does, and a
          * bumpless gain change (which may move I by kp * x) is not undone. */
         {
-            const double room = limit + fabs(ctl->kp[i] * x);
+            const double room = limit + fabs(p_new);
             ctl->integral[i] = clamp(proposed, -room, room);
         }
         ctl->x_last[i] = x;
@@ -596,7 +600,7 @@ rectify_error rectify_step(rectify_controller *ctl, const rectify_step_input *in
     double dq[RECTIFY_MAX_JOINTS];
     double scale_age = 1.0, scale_disable = 1.0, scale_resume = 1.0, dt_s;
     int64_t age_us;
-    int n, i, j, fault = 0;
+    int n, i, j, fault = 0, pulsed;
     rectify_dls_result dls;
 
     if (ctl == NULL || in == NULL || out == NULL) {
@@ -607,6 +611,7 @@ rectify_error rectify_step(rectify_controller *ctl, const rectify_step_input *in
     }
     cfg = &ctl->cfg;
     n = cfg->n_joints;
+    pulsed = cfg->proportional == RECTIFY_PROPORTIONAL_PULSE && (ctl->pulse_axes & ctl->measured_axes) != 0u;
 
     /* --- validate the input; on failure hold the last good output --- */
     if (!all_finite(in->programmed, n) || (in->has_measured && !all_finite(in->measured, n))) {
@@ -663,7 +668,9 @@ rectify_error rectify_step(rectify_controller *ctl, const rectify_step_input *in
                 v *= scale_resume;
             }
         }
-        if (fabs(v) >= limit) {
+        /* kp*x + (limit - kp*x) from the anti-windup may round a few ulps
+         * short of the envelope: that is on it, too. */
+        if (fabs(v) >= limit * (1.0 - 8.0 * DBL_EPSILON)) {
             v = v > 0.0 ? limit : -limit;
             o.task_limited_axes |= 1u << i;
             o.limits |= RECTIFY_LIMIT_TASK_ENVELOPE;
@@ -737,11 +744,15 @@ rectify_error rectify_step(rectify_controller *ctl, const rectify_step_input *in
     for (j = 0; j < n; ++j) {
         if (!fault) {
             ctl->dq_prev[j] = dq[j];
-            ctl->good_correction[j] = o.correction[j];
+            if (!pulsed) {
+                ctl->good_correction[j] = o.correction[j]; /* a fault holds no pulse */
+            }
         }
         ctl->cmd_prev[j] = o.commanded[j];
     }
-    ctl->pulse_axes = 0u; /* PULSE: each sample's kp * x acted on this one step */
+    if (!fault) {
+        ctl->pulse_axes = 0u; /* PULSE: each sample's kp * x acted on this one step */
+    }
     ctl->scale_age = scale_age;
     ctl->scale_disable = scale_disable;
     ctl->scale_resume = scale_resume;

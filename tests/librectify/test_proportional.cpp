@@ -5,6 +5,7 @@
 #include "rectify_test_support.h"
 
 #include <cmath>
+#include <string>
 
 using namespace rtest;
 
@@ -176,4 +177,137 @@ TEST(Proportional, PulseMakesKpNearlyIrrelevantToTheDecay)
     EXPECT_LT(hold_neg / hold_pos, 0.75);
     EXPECT_NEAR(pulse_neg / pulse_zero, 1.0, 0.05);
     EXPECT_NEAR(pulse_pos / pulse_zero, 1.0, 0.05);
+}
+
+namespace {
+
+// Ten steps per sample with a constant x on axis 0; returns the output of the
+// last (pulse-free) step of the last sample.
+rectify_step_output hold_x(Rig &rig, double x0, int samples)
+{
+    const double x[kDim] = {x0, 0, 0, 0, 0, 0};
+    for (int k = 0; k < samples; ++k) {
+        EXPECT_EQ(rig.measure(x, RECTIFY_AXIS_X), RECTIFY_OK);
+        for (int s = 0; s < 10; ++s) {
+            EXPECT_EQ(rig.step(kServoUs), RECTIFY_OK);
+        }
+    }
+    return rig.out;
+}
+
+} // namespace
+
+// The envelope bounds the correction held between samples, in both modes and
+// for either sign of kp: a persistent error drives it to the envelope, not
+// short of it (kp > 0) nor the integral past it (kp < 0). The pulse on top is
+// clamped by the step, so no step exceeds the envelope.
+TEST(Proportional, PulseHeldCorrectionReachesTheEnvelopeExactly)
+{
+    for (const double kp : {0.2, -0.2}) {
+        for (const rectify_proportional mode : {RECTIFY_PROPORTIONAL_HOLD, RECTIFY_PROPORTIONAL_PULSE}) {
+            SCOPED_TRACE(std::string(mode == RECTIFY_PROPORTIONAL_HOLD ? "HOLD" : "PULSE") + " kp " +
+                         std::to_string(kp));
+            MatrixKin kin;
+            rectify_config cfg = pulse_config(kin, mode, kp);
+            cfg.task_limit[0] = 0.020;
+            Rig rig;
+            ASSERT_TRUE(rig.init(cfg));
+            const double x0 = 0.010;
+            const rectify_step_output out = hold_x(rig, x0, 100);
+            EXPECT_NEAR(out.task_correction[0], 0.020, 1e-12) << "the held correction sits on the envelope";
+            EXPECT_NE(out.limits & RECTIFY_LIMIT_TASK_ENVELOPE, 0u);
+            const double held_p = mode == RECTIFY_PROPORTIONAL_HOLD ? kp * x0 : 0.0;
+            EXPECT_LE(std::fabs(out.integral[0]), 0.020 + std::fabs(held_p) + 1e-12);
+            EXPECT_NEAR(out.integral[0] + held_p, 0.020, 1e-12) << "no windup beyond the envelope";
+        }
+    }
+}
+
+// While a joint position limit holds the command back, the integral must not
+// wind up in PULSE either, even when kp < 0 makes kp x + I smaller than I
+// (the held correction is what counts, not the transient pulse).
+TEST(Proportional, PulseIntegralDoesNotWindUpAtAJointLimit)
+{
+    double integral[2];
+    int idx = 0;
+    for (const rectify_proportional mode : {RECTIFY_PROPORTIONAL_HOLD, RECTIFY_PROPORTIONAL_PULSE}) {
+        MatrixKin kin;
+        rectify_config cfg = pulse_config(kin, mode, -0.2);
+        cfg.joint_upper_rad[0] = 0.005;
+        Rig rig;
+        ASSERT_TRUE(rig.init(cfg));
+        const rectify_step_output out = hold_x(rig, 0.010, 50);
+        EXPECT_EQ(out.commanded[0], 0.005);
+        integral[idx++] = out.integral[0];
+    }
+    // At most one increment (ki x dt = 0.001) past the limit, as in HOLD.
+    EXPECT_LE(integral[1], 0.006 + 1e-12) << "PULSE integral wound up to " << integral[1];
+    EXPECT_NEAR(integral[1], integral[0], 0.003) << "both modes stop near the limit";
+}
+
+// A kinematics fault holds the last pulse-free correction (HOLD_CORRECTION),
+// and a pulse due during a fault is applied at the first good step.
+TEST(Proportional, PulseAndKinematicsFaults)
+{
+    MatrixKin kin;
+    rectify_config cfg = pulse_config(kin, RECTIFY_PROPORTIONAL_PULSE, 0.5);
+    cfg.fault_policy = RECTIFY_FAULT_HOLD_CORRECTION;
+    Rig rig;
+    ASSERT_TRUE(rig.init(cfg));
+    const rectify_step_output before = hold_x(rig, 0.002, 3);
+    const double held = before.task_correction[0];
+
+    // Fault on the step after a pulse: the pulse is not held.
+    const double x[kDim] = {0.002, 0, 0, 0, 0, 0};
+    ASSERT_EQ(rig.measure(x, RECTIFY_AXIS_X), RECTIFY_OK);
+    ASSERT_EQ(rig.step(kServoUs), RECTIFY_OK);
+    const double pulse_step = rig.out.correction[0];
+    EXPECT_NEAR(pulse_step, held + kKi * 0.002 * 0.04 + 0.5 * 0.002, 1e-15);
+    kin.fail = 1;
+    for (int s = 0; s < 5; ++s) {
+        ASSERT_EQ(rig.step(kServoUs), RECTIFY_OK);
+        EXPECT_EQ(rig.out.state, RECTIFY_STATE_KINEMATICS_FAULT);
+        EXPECT_EQ(rig.out.correction[0], held) << "the last pulse-free correction, not the pulse";
+    }
+
+    // A sample arrives during the fault: its pulse waits for the first good step.
+    ASSERT_EQ(rig.measure(x, RECTIFY_AXIS_X), RECTIFY_OK);
+    ASSERT_EQ(rig.step(kServoUs), RECTIFY_OK);
+    EXPECT_EQ(rig.out.state, RECTIFY_STATE_KINEMATICS_FAULT);
+    kin.fail = 0;
+    ASSERT_EQ(rig.step(kServoUs), RECTIFY_OK);
+    EXPECT_EQ(rig.out.state, RECTIFY_STATE_TRACKING);
+    EXPECT_NEAR(rig.out.task_correction[0], rig.out.integral[0] + 0.5 * 0.002, 1e-15) << "the pulse, late";
+    ASSERT_EQ(rig.step(kServoUs), RECTIFY_OK);
+    EXPECT_EQ(rig.out.task_correction[0], rig.out.integral[0]) << "and once only";
+}
+
+// A sample accepted while disabled arms no pulse; two samples before one step
+// give one pulse, of the latest.
+TEST(Proportional, PulseWhileDisabledAndTwoSamplesPerStep)
+{
+    MatrixKin kin;
+    rectify_config cfg = pulse_config(kin, RECTIFY_PROPORTIONAL_PULSE, 0.5);
+    Rig rig;
+    ASSERT_TRUE(rig.init(cfg));
+    hold_x(rig, 0.002, 2);
+    ASSERT_EQ(rectify_set_enabled(&rig.ctl, 0), RECTIFY_OK);
+    const double x[kDim] = {0.004, 0, 0, 0, 0, 0};
+    ASSERT_EQ(rig.measure(x, RECTIFY_AXIS_X), RECTIFY_OK);
+    ASSERT_EQ(rig.step(kServoUs), RECTIFY_OK);
+    const double fading = rig.out.task_correction[0];
+    ASSERT_EQ(rig.step(kServoUs), RECTIFY_OK);
+    EXPECT_LE(rig.out.task_correction[0], fading) << "only the fade acts: no pulse while disabled";
+    ASSERT_EQ(rectify_set_enabled(&rig.ctl, 1), RECTIFY_OK);
+    ASSERT_EQ(rig.step(kServoUs), RECTIFY_OK);
+    const double integral = rig.out.integral[0];
+
+    const double x1[kDim] = {0.001, 0, 0, 0, 0, 0}, x2[kDim] = {0.003, 0, 0, 0, 0, 0};
+    ASSERT_EQ(rig.measure_at(rig.t + 1000, x1, RECTIFY_AXIS_X), RECTIFY_OK);
+    ASSERT_EQ(rig.measure_at(rig.t + 2000, x2, RECTIFY_AXIS_X), RECTIFY_OK);
+    ASSERT_EQ(rig.step(kServoUs), RECTIFY_OK);
+    EXPECT_GT(rig.out.integral[0], integral);
+    EXPECT_NEAR(rig.out.task_correction[0], rig.out.integral[0] + 0.5 * 0.003, 1e-15);
+    ASSERT_EQ(rig.step(kServoUs), RECTIFY_OK);
+    EXPECT_EQ(rig.out.task_correction[0], rig.out.integral[0]);
 }

@@ -126,9 +126,10 @@ typedef enum rectify_proportional {
     /** kp * x_E acts only on the first step after a sample arrives, as if
      *  x_E were a train of samples that is zero between arrivals (whose
      *  integral is then the sum of samples: the paper's per-sample ki).
-     *  After the servo lag its effect is about kp * servo/sensor period, so
-     *  kp barely matters; this is how the paper's rig behaved (kp in
-     *  [-0.2, 0.2] changed nothing, kp = -0.2 stayed stable at ki = 0.4).
+     *  Through a first-order actuator lag its effect is about kp * servo
+     *  period / lag, so kp barely matters. The README infers this for the
+     *  paper's rig, where kp in [-0.2, 0.2] changed nothing and kp = -0.2
+     *  stayed stable at ki = 0.4.
      *  Only the integral is held between samples, so gain changes, fades
      *  and resume act on it alone; a pulse still due when kp changes uses
      *  the new kp. For reproducing the paper; HOLD is Theorem 1's law. */

@@ -750,9 +750,7 @@ rectify_error rectify_step(rectify_controller *ctl, const rectify_step_input *in
         }
         ctl->cmd_prev[j] = o.commanded[j];
     }
-    if (!fault) {
-        ctl->pulse_axes = 0u; /* PULSE: each sample's kp * x acted on this one step */
-    }
+    ctl->pulse_axes = 0u; /* PULSE: each sample's kp * x is due on this one step (dropped in a fault) */
     ctl->scale_age = scale_age;
     ctl->scale_disable = scale_disable;
     ctl->scale_resume = scale_resume;

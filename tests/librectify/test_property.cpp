@@ -237,6 +237,8 @@ struct Model {
     bool enabled = true;
     // outputs to compare with
     bool have_good_dq = false;
+    bool pulse_due = false;      // PULSE: a sample's kp * x acts on the next step
+    double hold_dq[kMaxJ] = {};  // what a fault holds: the last good correction without a pulse
     uint32_t good_clipped = 0u;  // joints the position limit held in the last good step
     double good_dq[kMaxJ] = {};
     double last_cmd[kMaxJ] = {};
@@ -482,6 +484,7 @@ bool do_measurement(Case &c)
         c.m.have_measurement = true;
         c.m.last_capture = meas.capture_utime;
         c.m.accepted++;
+        c.m.pulse_due = c.m.pulse_due || (c.m.enabled && cfg.proportional == RECTIFY_PROPORTIONAL_PULSE);
     } else {
         c.m.empty++;
     }
@@ -689,7 +692,7 @@ bool do_step(Case &c)
         if (fault) {
             const double expect = (cfg.fault_policy == RECTIFY_FAULT_HOLD_COMMAND && c.m.steps > 0)
                                       ? c.m.last_cmd[j]
-                                      : clampd(q + (c.m.have_good_dq ? c.m.good_dq[j] : 0.0), lo, hi);
+                                      : clampd(q + c.m.hold_dq[j], lo, hi);
             PROP_CHECK(qc == expect, "fault step: joint " << j << " q_C " << qc << " expected " << expect);
             continue;
         }
@@ -783,7 +786,11 @@ bool do_step(Case &c)
         c.m.have_good_dq = true;
         c.m.good_clipped = out.position_limited_joints;
         std::copy(out.correction, out.correction + n, c.m.good_dq);
+        if (!c.m.pulse_due) {
+            std::copy(out.correction, out.correction + n, c.m.hold_dq);
+        }
     }
+    c.m.pulse_due = false;
     std::copy(out.commanded, out.commanded + n, c.m.last_cmd);
     c.m.last_out = out;
     PROP_CHECK(c.ctl.stats.steps == c.m.steps, "step counter");

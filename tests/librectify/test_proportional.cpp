@@ -246,7 +246,7 @@ TEST(Proportional, PulseIntegralDoesNotWindUpAtAJointLimit)
 }
 
 // A kinematics fault holds the last pulse-free correction (HOLD_CORRECTION),
-// and a pulse due during a fault is applied at the first good step.
+// and a pulse due on a faulted step is dropped (it was one tick's kick).
 TEST(Proportional, PulseAndKinematicsFaults)
 {
     MatrixKin kin;
@@ -270,16 +270,17 @@ TEST(Proportional, PulseAndKinematicsFaults)
         EXPECT_EQ(rig.out.correction[0], held) << "the last pulse-free correction, not the pulse";
     }
 
-    // A sample arrives during the fault: its pulse waits for the first good step.
+    // A sample arrives during the fault: its pulse is dropped, its integral kept.
     ASSERT_EQ(rig.measure(x, RECTIFY_AXIS_X), RECTIFY_OK);
     ASSERT_EQ(rig.step(kServoUs), RECTIFY_OK);
     EXPECT_EQ(rig.out.state, RECTIFY_STATE_KINEMATICS_FAULT);
+    EXPECT_EQ(rig.out.correction[0], held);
     kin.fail = 0;
     ASSERT_EQ(rig.step(kServoUs), RECTIFY_OK);
     EXPECT_EQ(rig.out.state, RECTIFY_STATE_TRACKING);
-    EXPECT_NEAR(rig.out.task_correction[0], rig.out.integral[0] + 0.5 * 0.002, 1e-15) << "the pulse, late";
-    ASSERT_EQ(rig.step(kServoUs), RECTIFY_OK);
-    EXPECT_EQ(rig.out.task_correction[0], rig.out.integral[0]) << "and once only";
+    EXPECT_EQ(rig.out.task_correction[0], rig.out.integral[0]) << "no late pulse";
+    // Integrated over 40 ms (since the sample before) and 24 ms (six steps).
+    EXPECT_NEAR(rig.out.integral[0], held + kKi * 0.002 * (0.040 + 0.024), 1e-15);
 }
 
 // A sample accepted while disabled arms no pulse; two samples before one step

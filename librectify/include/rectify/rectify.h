@@ -132,7 +132,9 @@ typedef enum rectify_proportional {
      *  stayed stable at ki = 0.4.
      *  Only the integral is held between samples, so gain changes, fades
      *  and resume act on it alone; a pulse still due when kp changes uses
-     *  the new kp. For reproducing the paper; HOLD is Theorem 1's law. */
+     *  the new kp; a kinematics fault holds the last correction without a
+     *  pulse, and drops a pulse due on a faulted step. For reproducing the
+     *  paper; HOLD is Theorem 1's law. */
     RECTIFY_PROPORTIONAL_PULSE = 1
 } rectify_proportional;
 

@@ -61,6 +61,12 @@ static int64_t time_diff(int64_t a, int64_t b)
     return a - b;
 }
 
+/* a + d for d >= 0, saturated. */
+static int64_t time_add(int64_t a, int64_t d)
+{
+    return a > INT64_MAX - d ? INT64_MAX : a + d;
+}
+
 /* Sequence numbers wrap: compare modulo 2^32 (RFC 1982 serial arithmetic). */
 static int32_t seq_diff(uint32_t a, uint32_t b)
 {
@@ -84,6 +90,104 @@ static double held_p_input(const rectify_controller *ctl, int i)
     return ctl->cfg.proportional == RECTIFY_PROPORTIONAL_PULSE ? 0.0 : ctl->x_last[i];
 }
 
+/* PREDICTIVE: record the task correction in effect at time t. */
+static void history_push(rectify_controller *ctl, int64_t t, const double applied[RECTIFY_TASK_DIM])
+{
+    int i;
+    if (ctl->hist_count > 0) {
+        const int newest = (ctl->hist_next + RECTIFY_HISTORY_LEN - 1) % RECTIFY_HISTORY_LEN;
+        if (t <= ctl->hist_utime[newest]) {
+            return; /* keep the ring ordered in time */
+        }
+    }
+    ctl->hist_utime[ctl->hist_next] = t;
+    for (i = 0; i < RECTIFY_TASK_DIM; ++i) {
+        ctl->hist_applied[ctl->hist_next][i] = applied[i];
+    }
+    ctl->hist_next = (ctl->hist_next + 1) % RECTIFY_HISTORY_LEN;
+    if (ctl->hist_count < RECTIFY_HISTORY_LEN) {
+        ctl->hist_count++;
+    }
+}
+
+/* PREDICTIVE: the correction in effect at time t on axis i, interpolated
+ * between the entries around it (held beyond the newest and the oldest). */
+static double history_at(const rectify_controller *ctl, int64_t t, int i)
+{
+    int k, newer = -1;
+    for (k = 0; k < ctl->hist_count; ++k) {
+        const int at = (ctl->hist_next + RECTIFY_HISTORY_LEN - 1 - k) % RECTIFY_HISTORY_LEN;
+        if (ctl->hist_utime[at] <= t) {
+            if (newer < 0) {
+                return ctl->hist_applied[at][i];
+            } else {
+                const double span = (double)time_diff(ctl->hist_utime[newer], ctl->hist_utime[at]);
+                const double u = (double)time_diff(t, ctl->hist_utime[at]) / span;
+                return ctl->hist_applied[at][i] + u * (ctl->hist_applied[newer][i] - ctl->hist_applied[at][i]);
+            }
+        }
+        newer = at;
+    }
+    return newer < 0 ? 0.0 : ctl->hist_applied[newer][i];
+}
+
+/* PREDICTIVE: one sample into axis i's alpha-beta filter. */
+static void estimate_update(rectify_controller *ctl, int i, int64_t capture_utime, double x)
+{
+    const rectify_config *cfg = &ctl->cfg;
+    const uint32_t bit = 1u << i;
+    const double d = x + history_at(ctl, capture_utime, i);
+    if (!(ctl->est_axes & bit) || time_diff(capture_utime, ctl->est_utime[i]) > cfg->stale_timeout_us) {
+        /* (Re)start from this sample; the output blends over from what is in effect. */
+        if (ctl->have_step) {
+            ctl->integral[i] = ctl->last_output.task_correction[i];
+        }
+        ctl->est_value[i] = d;
+        ctl->est_rate[i] = 0.0;
+        ctl->est_axes |= bit;
+        ctl->blend_axes |= bit;
+        ctl->blend_pending |= bit;
+    } else {
+        const double dt = (double)time_diff(capture_utime, ctl->est_utime[i]) * 1e-6;
+        const double predicted = ctl->est_value[i] + ctl->est_rate[i] * dt;
+        const double residual = d - predicted;
+        ctl->est_value[i] = predicted + cfg->predict_alpha * residual;
+        ctl->est_rate[i] += cfg->predict_beta * residual / dt;
+    }
+    ctl->est_utime[i] = capture_utime;
+}
+
+/* PREDICTIVE: the correction for axis i at step time utime, before the
+ * sensor-loss and disable fades; *estimate gets the bare prediction. */
+static double predictive_correction(rectify_controller *ctl, int i, int64_t utime, double *estimate,
+                                    uint32_t *blend_done)
+{
+    const rectify_config *cfg = &ctl->cfg;
+    const uint32_t bit = 1u << i;
+    double u, w;
+    int64_t horizon;
+    if (!(ctl->est_axes & bit)) {
+        *estimate = 0.0;
+        return ctl->integral[i]; /* held (taken over by rectify_resume) until data arrives */
+    }
+    /* Extrapolate to when the command takes effect, but not past staleness. */
+    horizon = time_diff(time_add(utime, cfg->actuator_delay_us), ctl->est_utime[i]);
+    horizon = horizon < 0 ? 0 : horizon;
+    if (horizon > cfg->stale_timeout_us + cfg->actuator_delay_us) {
+        horizon = cfg->stale_timeout_us + cfg->actuator_delay_us;
+    }
+    u = ctl->est_value[i] + ctl->est_rate[i] * (double)horizon * 1e-6;
+    *estimate = u;
+    if (ctl->blend_axes & bit) {
+        w = fade_scale((double)time_diff(utime, ctl->blend_start_utime[i]) / (double)cfg->ramp_out_duration_us);
+        u = w * ctl->integral[i] + (1.0 - w) * u;
+        if (w <= 0.0) {
+            *blend_done |= bit;
+        }
+    }
+    return u;
+}
+
 /*
  * Fold a scale s that is in effect on the correction into the integral, so
  * that after resetting the scale to 1 the correction c = kp*x + I is the same
@@ -93,6 +197,15 @@ static void absorb_scale(rectify_controller *ctl, double s)
 {
     int i;
     if (s >= 1.0) {
+        return;
+    }
+    if (ctl->cfg.mode == RECTIFY_MODE_PREDICTIVE && s > 0.0) {
+        /* No integral to fold: hold what is in effect and blend from it. */
+        for (i = 0; i < RECTIFY_TASK_DIM; ++i) {
+            ctl->integral[i] = ctl->last_output.task_correction[i];
+        }
+        ctl->blend_axes |= ctl->est_axes;
+        ctl->blend_pending |= ctl->est_axes;
         return;
     }
     for (i = 0; i < RECTIFY_TASK_DIM; ++i) {
@@ -107,6 +220,9 @@ static void absorb_scale(rectify_controller *ctl, double s)
     if (s <= 0.0) {
         ctl->measured_axes = 0u;
         ctl->pulse_axes = 0u;
+        ctl->est_axes = 0u;
+        ctl->blend_axes = 0u;
+        ctl->blend_pending = 0u;
     }
 }
 
@@ -132,6 +248,9 @@ void rectify_config_default(rectify_config *cfg, int n_joints)
     cfg->n_joints = n_joints;
     cfg->mode = RECTIFY_MODE_PI;
     cfg->proportional = RECTIFY_PROPORTIONAL_HOLD;
+    cfg->predict_alpha = 0.1;
+    cfg->predict_beta = 0.5 * 0.1 * 0.1 / (2.0 - 0.1);
+    cfg->actuator_delay_us = 0;
     cfg->task_axes = RECTIFY_AXES_ALL;
     for (i = 0; i < RECTIFY_TASK_DIM; ++i) {
         cfg->kp[i] = 0.0;
@@ -181,7 +300,7 @@ static rectify_error validate_config(const rectify_config *cfg)
     if (n < 1 || n > RECTIFY_MAX_JOINTS) {
         return RECTIFY_E_CONFIG_JOINT_COUNT;
     }
-    if (cfg->mode != RECTIFY_MODE_PI ||
+    if ((cfg->mode != RECTIFY_MODE_PI && cfg->mode != RECTIFY_MODE_PREDICTIVE) ||
         (cfg->proportional != RECTIFY_PROPORTIONAL_HOLD && cfg->proportional != RECTIFY_PROPORTIONAL_PULSE)) {
         return RECTIFY_E_CONFIG_MODE;
     }
@@ -234,6 +353,12 @@ static rectify_error validate_config(const rectify_config *cfg)
     }
     if (cfg->jacobian == NULL) {
         return RECTIFY_E_CONFIG_KINEMATICS;
+    }
+    if (cfg->mode == RECTIFY_MODE_PREDICTIVE &&
+        (!(cfg->predict_alpha > 0.0 && cfg->predict_alpha <= 1.0) ||
+         !(cfg->predict_beta >= 0.0 && cfg->predict_beta < 4.0 - 2.0 * cfg->predict_alpha) ||
+         cfg->actuator_delay_us < 0 || cfg->actuator_delay_us > cfg->stale_timeout_us)) {
+        return RECTIFY_E_CONFIG_PREDICT;
     }
     return RECTIFY_OK;
 }
@@ -349,6 +474,16 @@ rectify_error rectify_submit_measurement(rectify_controller *ctl, const rectify_
     if (!ctl->enabled) {
         return RECTIFY_OK; /* keep time and order; the fade owns the correction */
     }
+    if (cfg->mode == RECTIFY_MODE_PREDICTIVE) {
+        for (i = 0; i < RECTIFY_TASK_DIM; ++i) {
+            if (used & (1u << i)) {
+                estimate_update(ctl, i, m->capture_utime, m->x_error[i]);
+                ctl->x_last[i] = m->x_error[i];
+            }
+        }
+        ctl->measured_axes |= used;
+        return RECTIFY_OK;
+    }
 
     for (i = 0; i < RECTIFY_TASK_DIM; ++i) {
         const double limit = cfg->task_limit[i];
@@ -405,8 +540,11 @@ rectify_error rectify_set_gains(rectify_controller *ctl, const double kp[RECTIFY
         return reject(ctl, err);
     }
     for (i = 0; i < RECTIFY_TASK_DIM; ++i) {
-        /* Bumpless: c = kp*x + I stays the same value under the new kp. */
-        ctl->integral[i] += (ctl->kp[i] - kp[i]) * held_p_input(ctl, i);
+        /* Bumpless: c = kp*x + I stays the same value under the new kp
+         * (PREDICTIVE uses neither). */
+        if (ctl->cfg.mode == RECTIFY_MODE_PI) {
+            ctl->integral[i] += (ctl->kp[i] - kp[i]) * held_p_input(ctl, i);
+        }
         ctl->kp[i] = kp[i];
         ctl->ki[i] = ki[i];
     }
@@ -601,6 +739,7 @@ rectify_error rectify_step(rectify_controller *ctl, const rectify_step_input *in
     double scale_age = 1.0, scale_disable = 1.0, scale_resume = 1.0, dt_s;
     int64_t age_us;
     int n, i, j, fault = 0, pulsed;
+    uint32_t blend_done = 0u;
     rectify_dls_result dls;
 
     if (ctl == NULL || in == NULL || out == NULL) {
@@ -660,10 +799,19 @@ rectify_error rectify_step(rectify_controller *ctl, const rectify_step_input *in
                                   (double)cfg->ramp_out_duration_us);
     }
     for (i = 0; i < RECTIFY_TASK_DIM; ++i) {
+        if (ctl->blend_pending & (1u << i)) {
+            ctl->blend_start_utime[i] = in->utime;
+        }
+    }
+    ctl->blend_pending = 0u;
+    for (i = 0; i < RECTIFY_TASK_DIM; ++i) {
         const double limit = cfg->task_limit[i];
         double v = 0.0;
         if (ctl->measured_axes & (1u << i)) {
-            v = scale_age * scale_disable * (ctl->kp[i] * p_input(ctl, i) + ctl->integral[i]);
+            const double u = cfg->mode == RECTIFY_MODE_PREDICTIVE
+                                 ? predictive_correction(ctl, i, in->utime, &o.estimate[i], &blend_done)
+                                 : ctl->kp[i] * p_input(ctl, i) + ctl->integral[i];
+            v = scale_age * scale_disable * u;
             if (ctl->resume_fade_axes & (1u << i)) {
                 v *= scale_resume;
             }
@@ -751,6 +899,21 @@ rectify_error rectify_step(rectify_controller *ctl, const rectify_step_input *in
         ctl->cmd_prev[j] = o.commanded[j];
     }
     ctl->pulse_axes = 0u; /* PULSE: each sample's kp * x is due on this one step (dropped in a fault) */
+    ctl->blend_axes &= ~blend_done;
+    if (cfg->mode == RECTIFY_MODE_PREDICTIVE && !fault) {
+        /* What the sensor will see of this step: the measured correction now,
+         * or the commanded one once it has taken effect. */
+        double applied[RECTIFY_TASK_DIM];
+        for (i = 0; i < RECTIFY_TASK_DIM; ++i) {
+            double a = 0.0;
+            for (j = 0; j < n; ++j) {
+                const double dq_in_effect = in->has_measured ? in->measured[j] - in->programmed[j] : o.correction[j];
+                a += jacobian[j * 6 + i] * dq_in_effect;
+            }
+            applied[i] = (cfg->task_axes & (1u << i)) ? a : 0.0;
+        }
+        history_push(ctl, in->has_measured ? in->utime : time_add(in->utime, cfg->actuator_delay_us), applied);
+    }
     ctl->scale_age = scale_age;
     ctl->scale_disable = scale_disable;
     ctl->scale_resume = scale_resume;
@@ -782,7 +945,7 @@ const char *rectify_strerror(rectify_error err)
     case RECTIFY_E_NULL_ARGUMENT: return "a required pointer argument is NULL";
     case RECTIFY_E_NOT_INITIALISED: return "controller not initialised (call rectify_init first)";
     case RECTIFY_E_CONFIG_JOINT_COUNT: return "n_joints must be between 1 and RECTIFY_MAX_JOINTS";
-    case RECTIFY_E_CONFIG_MODE: return "unknown or unsupported mode (RECTIFY_MODE_PI only in this version) or proportional mode";
+    case RECTIFY_E_CONFIG_MODE: return "unknown mode or proportional mode";
     case RECTIFY_E_CONFIG_AXES: return "task_axes must be a non-empty subset of RECTIFY_AXES_ALL";
     case RECTIFY_E_CONFIG_GAIN: return "gains must be finite with kp > -1 and ki >= 0";
     case RECTIFY_E_CONFIG_DAMPING: return "manipulability_threshold and damping_max must be finite and >= 0 (damping_max > 0 when a threshold is set)";
@@ -804,6 +967,8 @@ const char *rectify_strerror(rectify_error err)
     case RECTIFY_E_STEP_TIME: return "step time is not after the previous step";
     case RECTIFY_E_RESUME_AFTER_START: return "rectify_resume is only possible before the first step";
     case RECTIFY_E_RESUME_KINEMATICS: return "the Jacobian callback failed during rectify_resume";
+    case RECTIFY_E_CONFIG_PREDICT:
+        return "predictive mode needs 0 < alpha <= 1, 0 <= beta < 4 - 2 alpha and 0 <= actuator delay <= stale timeout";
     case RECTIFY_E_COUNT_: break;
     }
     return "unknown error code";

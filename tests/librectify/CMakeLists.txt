@@ -22,6 +22,7 @@ rectify_add_gtest(librectify_unit
   test_header.cpp
   test_resume.cpp
   test_proportional.cpp
+  test_predictive.cpp
   LIBS rectify::rectify_static rectify_warnings
   LABELS unit)
 target_compile_options(librectify_unit PRIVATE -Werror)

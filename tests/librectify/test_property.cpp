@@ -335,6 +335,12 @@ void random_config(Case &c)
     cfg.fault_policy = chance(r, 0.5) ? RECTIFY_FAULT_HOLD_CORRECTION : RECTIFY_FAULT_HOLD_COMMAND;
     cfg.jacobian_point = chance(r, 0.5) ? RECTIFY_JACOBIAN_AT_PROGRAMMED : RECTIFY_JACOBIAN_AT_COMMANDED;
     cfg.proportional = chance(r, 0.5) ? RECTIFY_PROPORTIONAL_HOLD : RECTIFY_PROPORTIONAL_PULSE;
+    if (chance(r, 0.3)) {
+        cfg.mode = RECTIFY_MODE_PREDICTIVE;
+        cfg.predict_alpha = uni(r, 0.01, 1.0);
+        cfg.predict_beta = uni(r, 0.0, 1.0) * (4.0 - 2.0 * cfg.predict_alpha) * 0.99;
+        cfg.actuator_delay_us = static_cast<int64_t>(uni(r, 0.0, 1.0) * static_cast<double>(cfg.stale_timeout_us));
+    }
     c.latency_us = uint_(r, 0, 150000);
 }
 
@@ -484,7 +490,8 @@ bool do_measurement(Case &c)
         c.m.have_measurement = true;
         c.m.last_capture = meas.capture_utime;
         c.m.accepted++;
-        c.m.pulse_due = c.m.pulse_due || (c.m.enabled && cfg.proportional == RECTIFY_PROPORTIONAL_PULSE);
+        c.m.pulse_due = c.m.pulse_due || (c.m.enabled && cfg.mode == RECTIFY_MODE_PI &&
+                                          cfg.proportional == RECTIFY_PROPORTIONAL_PULSE);
     } else {
         c.m.empty++;
     }

@@ -15,7 +15,8 @@
  *
  * Work per call is bounded and independent of the data (at most two
  * Cholesky factorisations of a matrix of size <= 6 and two kinematics
- * callbacks per step).
+ * callbacks per step; in PREDICTIVE mode a measurement also scans at most
+ * RECTIFY_HISTORY_LEN history entries).
  *
  * Units: SI everywhere (m, rad, s). Timestamps are int64 microseconds
  * ("utime", as LCM uses), all on one clock shared by the sensor capture
@@ -43,6 +44,9 @@ extern "C" {
 #define RECTIFY_MAX_JOINTS 12
 /** Task-space dimension: x, y, z, rx, ry, rz. */
 #define RECTIFY_TASK_DIM 6
+/** Steps of applied-correction history PREDICTIVE keeps (1.02 s at 250 Hz):
+ *  a capture older than that is matched with the oldest entry. */
+#define RECTIFY_HISTORY_LEN 256
 
 /** Task-axis bits for masks (valid masks, configured axes, limit reports). */
 #define RECTIFY_AXIS_X 0x01u
@@ -88,6 +92,8 @@ typedef enum rectify_error {
     /* taking over a running robot (rectify_resume) */
     RECTIFY_E_RESUME_AFTER_START,     /**< rectify_resume called after the first step. */
     RECTIFY_E_RESUME_KINEMATICS,      /**< The Jacobian callback failed during rectify_resume. */
+    RECTIFY_E_CONFIG_PREDICT,         /**< PREDICTIVE: alpha not in (0, 1], beta not in [0, 4 - 2 alpha),
+                                           or actuator delay negative or beyond the stale timeout. */
     RECTIFY_E_COUNT_                  /**< Number of codes (not a code). */
 } rectify_error;
 
@@ -112,7 +118,21 @@ typedef enum rectify_state {
 
 typedef enum rectify_mode {
     RECTIFY_MODE_PI = 0,          /**< The paper's PI law, exactly. */
-    RECTIFY_MODE_PREDICTIVE = 1   /**< Delay-compensated prediction (reserved; not yet implemented). */
+    /**
+     * Delay-compensated prediction (DESIGN.md section 6). Each sample is
+     * turned into the seam deviation at its capture instant, d = x_E + a,
+     * where a is the task correction in effect then: J * (measured -
+     * programmed) from the step inputs (has_measured), or else the
+     * commanded correction shifted by actuator_delay_us. An alpha-beta
+     * filter tracks d and its rate; each step commands the estimate
+     * extrapolated to utime + actuator_delay_us. The estimator does not
+     * feed back on itself, so no latency makes it unstable, and a ramp is
+     * tracked without the r/ki lag of the PI law. Gains kp, ki and
+     * `proportional` are not used. A new or re-started estimate, fresh data
+     * after a ramp-out and enabling blend in C1-smoothly from the
+     * correction in effect over ramp_out_duration_us.
+     */
+    RECTIFY_MODE_PREDICTIVE = 1
 } rectify_mode;
 
 /**
@@ -180,6 +200,14 @@ typedef struct rectify_config {
     int n_joints;                               /**< 1..RECTIFY_MAX_JOINTS. */
     rectify_mode mode;                          /**< RECTIFY_MODE_PI. */
     rectify_proportional proportional;          /**< RECTIFY_PROPORTIONAL_HOLD (default). */
+    /** PREDICTIVE: alpha-beta filter gains per sample (smaller: smoother,
+     *  slower). Default 0.1 and 0.00263 (half the Benedict-Bordner beta);
+     *  on the paper's loop they halve the true error of its best PI gains. */
+    double predict_alpha;
+    double predict_beta;
+    /** PREDICTIVE: from a step to its command taking effect at the tool, us
+     *  (servo lag; the horizon the estimate is extrapolated beyond utime). */
+    int64_t actuator_delay_us;
     /** Task rows the inverse keeps (bit per axis). Rows outside are free;
      *  rows inside but never measured get zero correction (held). */
     uint32_t task_axes;
@@ -232,7 +260,8 @@ typedef struct rectify_step_output {
     double correction[RECTIFY_MAX_JOINTS];      /**< q_C - q, rad (dq after the position clip). */
     double task_correction[RECTIFY_TASK_DIM];   /**< c after the envelope, measurement frame. */
     double x_error[RECTIFY_TASK_DIM];           /**< Latest accepted x_E per axis. */
-    double integral[RECTIFY_TASK_DIM];          /**< Integral term ki*int(x_E dt) per axis. */
+    double integral[RECTIFY_TASK_DIM];          /**< PI: ki*int(x_E dt). PREDICTIVE: the correction it blends from. */
+    double estimate[RECTIFY_TASK_DIM];          /**< PREDICTIVE: seam deviation predicted for utime + delay (0 in PI). */
     double manipulability;                      /**< sqrt(det(J J^T)) of the kept rows (or J^T J if n < rows). */
     double damping;                             /**< lambda used this step (0 away from singularities). */
     double tool_position[3];                    /**< FK of commanded joints, base frame, m (0 without FK). */
@@ -282,6 +311,17 @@ typedef struct rectify_controller {
     int resume_fade_pending;
     int64_t resume_fade_start_utime;
     double scale_resume;                        /* resume fade in effect at the last step */
+    /* PREDICTIVE: per-axis alpha-beta estimate of the seam deviation */
+    uint32_t est_axes;                          /* axes with an estimate */
+    uint32_t blend_axes;                        /* axes blending from integral[] to the estimate */
+    uint32_t blend_pending;                     /* blends that start at the next step */
+    double est_value[RECTIFY_TASK_DIM];
+    double est_rate[RECTIFY_TASK_DIM];
+    int64_t est_utime[RECTIFY_TASK_DIM];
+    int64_t blend_start_utime[RECTIFY_TASK_DIM];
+    int hist_count, hist_next;                  /* ring of applied task corrections */
+    int64_t hist_utime[RECTIFY_HISTORY_LEN];
+    double hist_applied[RECTIFY_HISTORY_LEN][RECTIFY_TASK_DIM];
     int64_t last_frame_utime;                   /* any accepted frame, for ordering */
     int64_t last_capture_utime;                 /* last frame with a valid axis, for age */
     int64_t last_step_utime;

@@ -27,7 +27,7 @@ struct Options {
   bool exit_at_end = false;
   bool quiet = false;
   double kp = NAN, ki = NAN;
-  std::string proportional;
+  std::string proportional, mode;
   bool uncorrected = false;
 };
 
@@ -127,8 +127,9 @@ class ControllerNode {
   }
 
   void on_params(const lcm::ReceiveBuffer*, const std::string&, const rectify::rectify_params_t* p) {
-    if (p->mode != rectify::rectify_params_t::MODE_PI) {
-      last_error_ = "params: mode " + std::to_string(p->mode) + " not supported (only PI)";
+    if (p->mode != configured_mode()) {
+      last_error_ = "params: mode " + std::to_string(p->mode) + " is not the configured mode " +
+                    std::to_string(configured_mode()) + " (the mode is fixed at start: --mode or the scenario)";
       return reject_.reject("params", last_error_);
     }
     const rectify_error e = core_.set_gains(p->kp, p->ki);
@@ -141,6 +142,11 @@ class ControllerNode {
                  static_cast<long long>(p->seq), p->enable ? 1 : 0, p->kp[1], p->ki[1]);
   }
 
+  int8_t configured_mode() const {
+    return core_.controller().cfg.mode == RECTIFY_MODE_PREDICTIVE ? rectify::rectify_params_t::MODE_PREDICTIVE
+                                                                   : rectify::rectify_params_t::MODE_PI;
+  }
+
   void publish_status(int64_t utime, int64_t tick) {
     const rectify_step_output& o = core_.last().out;
     const rectify_stats* st = rectify_get_stats(&core_.controller());
@@ -150,7 +156,7 @@ class ControllerNode {
     s.tick = tick;
     s.state = static_cast<int8_t>(o.state);
     s.enabled = core_.controller().enabled != 0;
-    s.mode = rectify::rectify_params_t::MODE_PI;
+    s.mode = configured_mode();
     for (int i = 0; i < 6; ++i) {
       s.x_error[i] = o.x_error[i];
       s.task_correction[i] = o.task_correction[i];
@@ -213,6 +219,8 @@ int main(int argc, char** argv) {
                  "kp term between samples: hold (until the next sample) or pulse (one servo tick per sample); "
                  "overrides the scenario")
       ->check(CLI::IsMember({"hold", "pulse"}));
+  app.add_option("--mode", o.mode, "control law: pi or predictive (overrides the scenario)")
+      ->check(CLI::IsMember({"pi", "predictive"}));
   app.add_flag("--uncorrected", o.uncorrected, "start with rectification disabled");
   app.add_flag("--exit-at-end", o.exit_at_end, "exit after answering the program's last tick");
   app.add_flag("-q,--quiet", o.quiet, "no summary at exit");
@@ -226,6 +234,7 @@ int main(int argc, char** argv) {
     if (!std::isnan(o.kp)) s.controller.kp = o.kp;
     if (!std::isnan(o.ki)) s.controller.ki_per_sample = o.ki;
     if (!o.proportional.empty()) s.controller.proportional = o.proportional;
+    if (!o.mode.empty()) s.controller.mode = o.mode;
     if (o.uncorrected) s.controller.enabled = false;
     validate(s);
   } catch (const std::exception& e) {

@@ -27,7 +27,7 @@ int main(int argc, char** argv) {
   CLI::App app{"rectify-run: one simulated seam-tracking run (ER10L-C10 in Bullet, laser sensor, librectify)\n"
                "in one process. Flags override the scenario file; lengths in mm, as on the shop floor."};
   std::string scenario_path = Scenario::resolve("scenarios/paper.toml");
-  std::string csv, summary, proportional;
+  std::string csv, summary, proportional, mode;
   bool quiet = false, uncorrected = false;
   double d1_mm = NAN, d2_mm = NAN, length_mm = NAN, speed_mm_s = NAN, kp = NAN, ki = NAN, noise_mm = NAN,
          latency_ms = NAN;
@@ -42,6 +42,8 @@ int main(int argc, char** argv) {
   app.add_option("--proportional", proportional,
                  "kp term between samples: hold (until the next sample) or pulse (one servo tick per sample)")
       ->check(CLI::IsMember({"hold", "pulse"}));
+  app.add_option("--mode", mode, "control law: pi (the paper's) or predictive (delay-compensated, DESIGN.md section 6)")
+      ->check(CLI::IsMember({"pi", "predictive"}));
   app.add_option("--noise-mm", noise_mm, "sensor noise sigma, mm");
   app.add_option("--latency-ms", latency_ms, "sensor latency (capture to controller), ms");
   app.add_option("--seed", seed, "random seed (sensor noise and dropouts)");
@@ -61,6 +63,7 @@ int main(int argc, char** argv) {
     if (!std::isnan(kp)) s.controller.kp = kp;
     if (!std::isnan(ki)) s.controller.ki_per_sample = ki;
     if (!proportional.empty()) s.controller.proportional = proportional;
+    if (!mode.empty()) s.controller.mode = mode;
     if (!std::isnan(noise_mm)) s.sensor.noise_sigma_m = noise_mm * 1e-3;
     if (!std::isnan(latency_ms)) s.sensor.latency_s = latency_ms * 1e-3;
     if (seed >= 0) s.run.seed = static_cast<uint64_t>(seed);
@@ -76,6 +79,9 @@ int main(int argc, char** argv) {
               " sample (%.2f 1/s), %s\n",
               s.seam.length_m * 1e3, s.program.d1_m * 1e3, s.program.d2_m * 1e3, s.program.speed_m_s * 1e3,
               s.controller.kp, s.controller.proportional.c_str(), s.controller.ki_per_sample, s.ki(), s.controller.enabled ? "rectification on" : "uncorrected");
+  if (s.controller.mode == "predictive")
+    std::printf("  predictive mode: alpha %.3f, beta %.4f (kp and ki unused)\n", s.controller.predict_alpha,
+                s.controller.predict_beta);
   std::printf("  sensor %.0f Hz, noise %.3f mm, latency %.0f ms, invalid %.1f %%, seed %llu\n", s.sensor.rate_hz,
               s.sensor.noise_sigma_m * 1e3, s.sensor.latency_s * 1e3, s.sensor.invalid_rate * 100.0,
               static_cast<unsigned long long>(s.run.seed));

@@ -12,6 +12,11 @@ rectify_config controller_config(const ControllerSettings& c, const SensorSettin
   rectify_config_default(&cfg, chain.dof());
   cfg.task_axes = RECTIFY_AXES_ALL;  // uncorrected axes are held, not freed
   cfg.proportional = c.proportional == "pulse" ? RECTIFY_PROPORTIONAL_PULSE : RECTIFY_PROPORTIONAL_HOLD;
+  cfg.mode = c.mode == "predictive" ? RECTIFY_MODE_PREDICTIVE : RECTIFY_MODE_PI;
+  cfg.predict_alpha = c.predict_alpha;
+  cfg.predict_beta = c.predict_beta;
+  const double delay_s = c.actuator_delay_s >= 0.0 ? c.actuator_delay_s : robot.command_lag_s + 1.0 / robot.servo_rate_hz;
+  cfg.actuator_delay_us = static_cast<int64_t>(std::llround(delay_s * 1e6));
   for (int i = 0; i < RECTIFY_TASK_DIM; ++i) {
     cfg.kp[i] = c.kp;
     cfg.ki[i] = rectify_ki_from_per_sample(c.ki_per_sample, sensor.rate_hz);

@@ -151,6 +151,10 @@ void apply(Scenario& s, const toml::table& root) {
                  {"kp", num(c.kp)},
                  {"ki_per_sample", num(c.ki_per_sample)},
                  {"proportional", text(c.proportional)},
+                 {"mode", text(c.mode)},
+                 {"predict_alpha", num(c.predict_alpha)},
+                 {"predict_beta", num(c.predict_beta)},
+                 {"actuator_delay_s", num(c.actuator_delay_s)},
                  {"axes", [&c](const toml::node& n, const std::string& k) { c.axes = parse_axes(n, k); }},
                  {"task_limit_m", num(c.task_limit_m)},
                  {"joint_bound_rad", num(c.joint_bound_rad)},
@@ -231,6 +235,14 @@ void validate(const Scenario& s) {
   check(finite(c.kp) && c.kp > -1.0 && c.kp <= 10.0, "controller.kp", "in (-1, 10]", c.kp);
   check(finite(c.ki_per_sample) && c.ki_per_sample >= 0.0 && c.ki_per_sample <= 2.0, "controller.ki_per_sample",
         "in [0, 2]", c.ki_per_sample);
+  if (c.mode != "pi" && c.mode != "predictive")
+    throw ScenarioError("controller.mode: must be \"pi\" or \"predictive\" (got \"" + c.mode + "\")");
+  check(finite(c.predict_alpha) && c.predict_alpha > 0.0 && c.predict_alpha <= 1.0, "controller.predict_alpha",
+        "in (0, 1]", c.predict_alpha);
+  check(finite(c.predict_beta) && c.predict_beta >= 0.0 && c.predict_beta < 4.0 - 2.0 * c.predict_alpha,
+        "controller.predict_beta", "in [0, 4 - 2 predict_alpha)", c.predict_beta);
+  check(finite(c.actuator_delay_s) && c.actuator_delay_s <= c.stale_timeout_s, "controller.actuator_delay_s",
+        "<= stale_timeout_s (< 0: automatic)", c.actuator_delay_s);
   if (c.proportional != "hold" && c.proportional != "pulse")
     throw ScenarioError("controller.proportional: must be \"hold\" or \"pulse\" (got \"" + c.proportional + "\")");
   check(c.axes != 0 && (c.axes & ~0x3Fu) == 0, "controller.axes", "a non-empty list of axes", c.axes);
@@ -287,6 +299,10 @@ std::string to_toml(const Scenario& s) {
   o << "[controller]\nenabled = " << flag(c.enabled) << "\nkp = " << c.kp << "\nki_per_sample = " << c.ki_per_sample
     << "\nproportional = ";
   str(c.proportional);
+  o << "\nmode = ";
+  str(c.mode);
+  o << "\npredict_alpha = " << c.predict_alpha << "\npredict_beta = " << c.predict_beta
+    << "\nactuator_delay_s = " << c.actuator_delay_s;
   o << "\naxes = [";
   static const char* names[] = {"x", "y", "z", "rx", "ry", "rz"};
   bool first = true;

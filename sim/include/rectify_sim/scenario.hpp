@@ -76,6 +76,12 @@ struct ControllerSettings {
   // continuous PI) or "pulse" (on the first servo step after each sample only;
   // rectify_proportional in rectify.h).
   std::string proportional = "hold";
+  // Control law: "pi" (the paper's) or "predictive" (rectify_mode in rectify.h).
+  std::string mode = "pi";
+  double predict_alpha = 0.1;
+  double predict_beta = 0.5 * 0.1 * 0.1 / (2.0 - 0.1);
+  // Command to effect at the tool, s; < 0: the robot's command_lag_s plus one servo period.
+  double actuator_delay_s = -1.0;
   uint32_t axes = 0x06;        // corrected task axes (y, z)
   double task_limit_m = 0.02;
   double joint_bound_rad = 0.35;

@@ -161,3 +161,35 @@ TEST(ClosedLoop, DeterministicForASeed) {
   const RunResult c = run_in_process(s);
   EXPECT_NE(a.summary.rms_measured_mm, c.summary.rms_measured_mm) << "the seed must matter";
 }
+
+// The predictive mode (DESIGN.md section 6) on the simulated arm and sensor.
+// On the paper's ramp (8 mm over the seam) with the paper scenario's latency,
+// lag, noise and waviness, its true error is well below the PI law's best;
+// and at 300 ms latency, where ki = 0.4 per sample oscillates without bound,
+// it tracks as well as at 120 ms.
+TEST(ClosedLoopPredictive, BeatsThePiLawAndIgnoresLatency) {
+  Scenario s = load_scenario(Scenario::resolve("scenarios/paper.toml"));
+  s.seam.length_m = 0.15;
+  s.program.d2_m = -0.008 * 0.15 / 0.5;  // the paper's slope
+  s.program.speed_m_s = 0.01;
+  const auto true_rms = [](Scenario sc) { return run_in_process(sc).summary.rms_true_mm; };
+  Scenario pi = s;
+  pi.controller.mode = "pi";
+  pi.controller.ki_per_sample = 0.2;
+  Scenario pred = s;
+  pred.controller.mode = "predictive";
+  const double pi_rms = true_rms(pi), pred_rms = true_rms(pred);
+  Scenario slow = pred;
+  slow.sensor.latency_s = 0.3;
+  const double slow_rms = true_rms(slow);
+  Scenario pi_slow = pi;
+  pi_slow.sensor.latency_s = 0.3;
+  pi_slow.controller.ki_per_sample = 0.4;
+  const RunSummary pi_slow_summary = run_in_process(pi_slow).summary;
+  std::printf("  true RMS, mm: PI ki 0.2 %.4f; predictive %.4f, at 300 ms %.4f; PI ki 0.4 at 300 ms %.4f (max %.3f)\n",
+              pi_rms, pred_rms, slow_rms, pi_slow_summary.rms_true_mm, pi_slow_summary.max_true_mm);
+  EXPECT_LT(pred_rms, 0.75 * pi_rms);
+  EXPECT_LT(slow_rms, 1.5 * pred_rms) << "latency costs the predictor little (measured 1.28x)";
+  EXPECT_LT(slow_rms, pi_rms) << "and it still beats the PI law at 120 ms";
+  EXPECT_GT(pi_slow_summary.max_true_mm, 1.0) << "the PI law at ki = 0.4 and 300 ms is unstable";
+}

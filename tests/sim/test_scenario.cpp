@@ -123,6 +123,20 @@ TEST(Scenario, ProportionalIsHoldOrPulse) {
   EXPECT_EQ(rectify::sim::load_scenario(Scenario::resolve("scenarios/paper.toml")).controller.proportional, "pulse");
 }
 
+TEST(Scenario, ModeAndPredictorKeysAreChecked) {
+  EXPECT_EQ(parse_scenario("").controller.mode, "pi");
+  EXPECT_EQ(parse_scenario("[controller]\nmode = \"predictive\"\n").controller.mode, "predictive");
+  std::string e = error_of("[controller]\nmode = \"fuzzy\"\n");
+  EXPECT_NE(e.find("controller.mode"), std::string::npos) << e;
+  EXPECT_NE(e.find("fuzzy"), std::string::npos) << e;
+  e = error_of("[controller]\npredict_alpha = 1.5\n");
+  EXPECT_NE(e.find("controller.predict_alpha"), std::string::npos) << e;
+  e = error_of("[controller]\npredict_alpha = 0.5\npredict_beta = 3.0\n");
+  EXPECT_NE(e.find("controller.predict_beta"), std::string::npos) << e;
+  e = error_of("[controller]\nactuator_delay_s = 0.5\n");
+  EXPECT_NE(e.find("controller.actuator_delay_s"), std::string::npos) << e;
+}
+
 TEST(Scenario, ToTomlReadsBackToTheSameValues) {
   Scenario s = rectify::sim::load_scenario(Scenario::resolve("scenarios/paper.toml"));
   s.seam.shape = "polyline";
@@ -145,5 +159,13 @@ TEST(Scenario, ToTomlReadsBackToTheSameValues) {
   EXPECT_EQ(t.controller.axes, s.controller.axes);
   EXPECT_EQ(t.controller.proportional, s.controller.proportional);
   s.controller.proportional = "hold";
-  EXPECT_EQ(parse_scenario(rectify::sim::to_toml(s), "round trip").controller.proportional, "hold");
+  s.controller.mode = "predictive";
+  s.controller.predict_alpha = 0.15;
+  s.controller.actuator_delay_s = 0.05;
+  const Scenario u = parse_scenario(rectify::sim::to_toml(s), "round trip");
+  EXPECT_EQ(u.controller.proportional, "hold");
+  EXPECT_EQ(u.controller.mode, "predictive");
+  EXPECT_EQ(u.controller.predict_alpha, 0.15);
+  EXPECT_EQ(u.controller.predict_beta, s.controller.predict_beta);
+  EXPECT_EQ(u.controller.actuator_delay_s, 0.05);
 }

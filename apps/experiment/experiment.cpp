@@ -63,6 +63,7 @@ const char* to_string(RunKind kind) {
     case RunKind::grid_uncorrected: return "grid_uncorrected";
     case RunKind::fig5: return "fig5";
     case RunKind::fig5_uncorrected: return "fig5_uncorrected";
+    case RunKind::predictive: return "predictive";
   }
   return "?";
 }
@@ -137,6 +138,17 @@ Plan make_plan(const GridOptions& options) {
   fig5.kind = RunKind::fig5_uncorrected;
   fig5.corrected = false;
   plan.runs.push_back(fig5);
+
+  if (options.predictive)
+    for (double v : options.speeds_m_s)
+      for (int k = 0; k < options.repeats; ++k) {
+        RunSpec r = grid;
+        r.kind = RunKind::predictive;
+        r.speed_m_s = v;
+        r.repeat = k;
+        r.seed = options.seed + static_cast<uint64_t>(k);
+        plan.runs.push_back(r);
+      }
   return plan;
 }
 
@@ -149,6 +161,7 @@ sim::Scenario scenario_for(const sim::Scenario& base, const RunSpec& run) {
   s.controller.kp = run.kp;
   s.controller.ki_per_sample = run.ki_per_sample;
   s.controller.enabled = run.corrected;
+  s.controller.mode = run.kind == RunKind::predictive ? "predictive" : "pi";
   s.run.seed = run.seed;
   s.run.csv.clear();  // the runner writes the CSVs it wants
   sim::validate(s);
@@ -183,6 +196,33 @@ std::vector<CellStats> aggregate(const Plan& plan, const std::vector<sim::RunSum
     c.max_true_mm /= n;
   }
   return cells;
+}
+
+std::vector<PredictiveStats> predictive_stats(const Plan& plan, const std::vector<sim::RunSummary>& summaries) {
+  if (summaries.size() != plan.runs.size()) throw std::invalid_argument("predictive_stats: one summary per run");
+  std::vector<PredictiveStats> out;
+  for (size_t i = 0; i < plan.runs.size(); ++i) {
+    const RunSpec& r = plan.runs[i];
+    if (r.kind != RunKind::predictive) continue;
+    auto it = std::find_if(out.begin(), out.end(), [&](const PredictiveStats& p) { return same(p.speed_m_s, r.speed_m_s); });
+    if (it == out.end()) {
+      out.push_back({});
+      it = out.end() - 1;
+      it->speed_m_s = r.speed_m_s;
+    }
+    ++it->runs;
+    it->rms_measured_mm += summaries[i].rms_measured_mm;
+    it->max_measured_mm += summaries[i].max_measured_mm;
+    it->rms_true_mm += summaries[i].rms_true_mm;
+    it->max_true_mm += summaries[i].max_true_mm;
+  }
+  for (PredictiveStats& p : out) {
+    p.rms_measured_mm /= p.runs;
+    p.max_measured_mm /= p.runs;
+    p.rms_true_mm /= p.runs;
+    p.max_true_mm /= p.runs;
+  }
+  return out;
 }
 
 const CellStats* find_cell(const std::vector<CellStats>& cells, double speed_m_s, double kp, double ki_per_sample) {

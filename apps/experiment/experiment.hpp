@@ -38,13 +38,16 @@ struct GridOptions {
   std::vector<double> kis_per_sample{0.1, 0.2, 0.4};
   int repeats = 3;
   uint64_t seed = 1;
+  // Beyond the paper: the grid geometry at every speed and seed with the
+  // predictive mode (DESIGN.md section 6), beside the PI law.
+  bool predictive = true;
 };
 
 struct Cell {
   double speed_m_s = 0, kp = 0, ki_per_sample = 0;
 };
 
-enum class RunKind { grid, grid_uncorrected, fig5, fig5_uncorrected };
+enum class RunKind { grid, grid_uncorrected, fig5, fig5_uncorrected, predictive };
 const char* to_string(RunKind kind);
 
 struct RunSpec {
@@ -75,7 +78,9 @@ struct Plan {
 // (common random numbers make cell-to-cell differences less noisy).
 Plan make_plan(const GridOptions& options);
 
-// `base` with one run's seam length, offsets, speed, gains and seed.
+// `base` with one run's seam length, offsets, speed, gains and seed. The
+// paper's runs use the PI law whatever `base` says; predictive runs the
+// predictive mode with `base`'s predictor settings.
 sim::Scenario scenario_for(const sim::Scenario& base, const RunSpec& run);
 
 // ---- results --------------------------------------------------------------
@@ -88,6 +93,14 @@ struct CellStats {
   double worst_max_true_mm = 0;  // over the repeats: the divergence check
   std::optional<PaperCell> paper;
 };
+
+// Predictive runs per speed, beside the PI law's cell at the same speed.
+struct PredictiveStats {
+  double speed_m_s = 0;
+  int runs = 0;
+  double rms_measured_mm = 0, max_measured_mm = 0, rms_true_mm = 0, max_true_mm = 0;  // means
+};
+std::vector<PredictiveStats> predictive_stats(const Plan& plan, const std::vector<sim::RunSummary>& summaries);
 
 // `summaries[i]` belongs to `plan.runs[i]`.
 std::vector<CellStats> aggregate(const Plan& plan, const std::vector<sim::RunSummary>& summaries);

@@ -429,6 +429,9 @@ int main(int argc, char** argv) {
       ->check(CLI::IsMember({"hold", "pulse"}));
   app.add_option("-j,--jobs", jobs, "worker threads")->capture_default_str()->check(CLI::Range(1, 256));
   app.add_flag("--no-plots", no_plots, "do not run the plot script");
+  bool no_predictive = false;
+  app.add_flag("--no-predictive", no_predictive,
+               "skip the runs of the predictive mode (DESIGN.md section 6) beside the paper's PI law");
   app.add_flag("-q,--quiet", quiet, "no progress bar");
   LcmOptions lcm;
   app.add_flag("--lcm", lcm.enabled,
@@ -446,6 +449,7 @@ int main(int argc, char** argv) {
     grid.length_m = length_mm * 1e-3;
     grid.speeds_m_s = mm_to_m(speeds_mm_s);
     grid.seed = seed >= 0 ? static_cast<uint64_t>(seed) : base.run.seed;
+    grid.predictive = !no_predictive;
     plan = make_plan(grid);
     for (const RunSpec& r : plan.runs) scenario_for(base, r);  // every run's scenario is valid before any starts
     fs::create_directories(out_dir);
@@ -467,10 +471,10 @@ int main(int argc, char** argv) {
               base.controller.proportional == "pulse" ? "pulse (one servo tick per sample, the paper's rig)"
                                                       : "hold (until the next sample, Theorem 1)");
   std::printf("  %zu cells x %d repeats (seeds %llu..%llu) = %zu grid runs + %zu extra (uncorrected grid, Fig. 5, "
-              "uncorrected Fig. 5) on %d jobs\n",
+              "uncorrected Fig. 5%s) on %d jobs\n",
               plan.cells.size(), grid.repeats, static_cast<unsigned long long>(grid.seed),
               static_cast<unsigned long long>(grid.seed + grid.repeats - 1), grid_runs, plan.runs.size() - grid_runs,
-              jobs);
+              grid.predictive ? ", predictive mode per speed and seed" : "", jobs);
   std::fflush(stdout);
 
   lcm.work_dir = fs::path(out_dir) / "lcm";
@@ -564,6 +568,38 @@ int main(int argc, char** argv) {
     text << "  [" << verdict << "] " << c.criterion << "\n         "
          << (c.applicable ? c.detail : "not in this grid" + (c.detail.empty() ? "" : ": " + c.detail)) << "\n";
   }
+  const std::vector<PredictiveStats> predictive = predictive_stats(plan, summaries);
+  std::string beyond_md;
+  if (!predictive.empty()) {
+    text << "\nBeyond the paper: the predictive mode (DESIGN.md section 6) on the grid's seam, speeds and seeds,\n"
+            "beside the grid's best PI cell at each speed (lowest true RMS), mm:\n"
+            "     v   PI cell           measured RMS  true RMS  true max   predictive: measured RMS  true RMS  true max"
+            "   true RMS ratio\n";
+    beyond_md = "### Beyond the paper: the predictive mode\n\n| v (mm/s) | best PI cell | PI measured RMS | PI true RMS | "
+                "predictive measured RMS | predictive true RMS | predictive / PI (true) |\n"
+                "| --- | --- | ---: | ---: | ---: | ---: | ---: |\n";
+    for (const PredictiveStats& p : predictive) {
+      const CellStats* best = nullptr;
+      for (const CellStats& c : cells)
+        if (c.runs > 0 && std::fabs(c.cell.speed_m_s - p.speed_m_s) < 1e-12 &&
+            (!best || c.rms_true_mm < best->rms_true_mm))
+          best = &c;
+      if (!best) continue;
+      std::snprintf(buf, sizeof buf,
+                    "  %4g   ki %.1f, kp %+.1f     %.4f      %.4f    %.4f                  %.4f      %.4f    %.4f"
+                    "        %.2f\n",
+                    p.speed_m_s * 1e3, best->cell.ki_per_sample, best->cell.kp, best->rms_measured_mm,
+                    best->rms_true_mm, best->max_true_mm, p.rms_measured_mm, p.rms_true_mm, p.max_true_mm,
+                    p.rms_true_mm / best->rms_true_mm);
+      text << buf;
+      std::snprintf(buf, sizeof buf, "| %g | ki %.1f, kp %.1f | %.4f | %.4f | %.4f | %.4f | %.2f |\n",
+                    p.speed_m_s * 1e3, best->cell.ki_per_sample, best->cell.kp, best->rms_measured_mm,
+                    best->rms_true_mm, p.rms_measured_mm, p.rms_true_mm, p.rms_true_mm / best->rms_true_mm);
+      beyond_md += buf;
+    }
+    text << "  (The measured x_E is mostly the sensor's own noise; the true error is what the weld sees.)\n";
+    beyond_md += "\n";
+  }
   std::snprintf(buf, sizeof buf,
                 "\n%zu runs (%zu grid + %zu extra) in %.1f s wall on %d jobs (%.1f s of run time, %.1f s per run)\n",
                 plan.runs.size(), grid_runs, plan.runs.size() - grid_runs, wall_s, jobs, run_wall_sum,
@@ -598,6 +634,7 @@ int main(int argc, char** argv) {
     for (const Check& c : checks)
       md << "- **" << (!c.applicable ? "n/a" : c.pass ? "PASS" : "FAIL") << "** " << c.criterion << ": "
          << (c.applicable ? c.detail : "not in this grid") << "\n";
+    md << "\n" << beyond_md;
     std::snprintf(buf, sizeof buf, "\n%zu runs in %.1f s wall on %d jobs.\n", plan.runs.size(), wall_s, jobs);
     md << buf;
     if (!md) throw std::runtime_error("cannot write tables.md");

@@ -20,7 +20,7 @@ set(out ${CMAKE_CURRENT_BINARY_DIR}/reduced_jobs2)
 add_test(NAME experiment_reduced_grid COMMAND ${check} run $<TARGET_FILE:rectify-experiment> ${out} 2)
 set_tests_properties(experiment_reduced_grid PROPERTIES FIXTURES_SETUP experiment_reduced TIMEOUT 300)
 
-foreach(name speed ki04 ki04_stable kp files fig5)
+foreach(name speed ki04 ki04_stable kp files fig5 predictive)
   add_test(NAME experiment_${name} COMMAND ${check} ${name} ${out})
   set_tests_properties(experiment_${name} PROPERTIES FIXTURES_REQUIRED experiment_reduced TIMEOUT 60)
 endforeach()
@@ -48,7 +48,7 @@ endforeach()
 set_tests_properties(${refuse_tests} PROPERTIES TIMEOUT 60)
 
 set_tests_properties(experiment_reduced_grid experiment_speed experiment_ki04 experiment_ki04_stable
-  experiment_kp experiment_files experiment_fig5 experiment_held_kp_diverges_at_ki04
+  experiment_kp experiment_files experiment_fig5 experiment_predictive experiment_held_kp_diverges_at_ki04
   experiment_jobs_invariance ${refuse_tests} PROPERTIES LABELS experiment)
 
 # The grid over LCM (two processes per run, lockstep) equals the in-process grid.

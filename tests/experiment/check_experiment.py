@@ -7,6 +7,7 @@
   check_experiment.py ki04_stable OUT_DIR  ki = 0.4 bounded for every kp in {-0.2, 0, 0.2}
   check_experiment.py fig5   OUT_DIR    Fig. 5: true error at 1/e of its start within +-25 % of tau
   check_experiment.py hold   EXE OUT_DIR  with --proportional hold, ki = 0.4 and kp = -0.2 diverge
+  check_experiment.py predictive OUT_DIR  the predictive runs' true RMS < 0.8 x the best PI cell's, per speed
   check_experiment.py kp     OUT_DIR    kp = +-0.2 changes RMS by < 10 % at ki = 0.2
   check_experiment.py files  OUT_DIR    runs.csv rows, tables.md, tick CSVs, PNGs
   check_experiment.py refuse EXE ARGS...  EXE exits with an error status and a message
@@ -49,7 +50,7 @@ import sys
 GRID_ARGS = ["--length-mm", "150", "--repeats", "1", "--seed", "1", "--speeds", "5,10",
              "--kis", "0.1,0.2,0.4", "--kps=-0.2,0,0.2"]
 CELLS = 2 * 3 * 3
-EXTRA_KINDS = ["grid_uncorrected", "fig5", "fig5_uncorrected"]
+EXTRA_KINDS = ["grid_uncorrected", "fig5", "fig5_uncorrected", "predictive", "predictive"]
 TIMING_COLUMNS = {"wall_s"}
 MIN_PNG_BYTES = 20_000
 
@@ -97,7 +98,7 @@ def cmd_run(exe, out_dir, jobs, extra):
     if proc.returncode != 0:
         fail(f"rectify-experiment exited with {proc.returncode}")
     for needle in ["Table 1.", "Table 2.", "Table 3.", "Table 4.", "Table 1T.", "Table 4T.",
-                   "Fig. 5 case", "Acceptance checks", "runs (18 grid + 3 extra) in"]:
+                   "Fig. 5 case", "Acceptance checks", "Beyond the paper", "runs (18 grid + 5 extra) in"]:
         if needle not in proc.stdout:
             fail(f"stdout lacks {needle!r}")
     if "runs  elapsed" not in proc.stderr or "ETA" not in proc.stderr:
@@ -190,6 +191,21 @@ def cmd_hold(exe, out_dir):
              "of why the scenario uses pulse no longer holds")
     if not results["pulse"] < 0.8:
         fail(f"pulse kp = -0.2 at ki = 0.4 is not bounded ({results['pulse']:.3f} mm)")
+    print("PASS")
+
+
+def cmd_predictive(out_dir):
+    rows = read_runs(out_dir)
+    for v in (0.005, 0.010):
+        pi = [float(r["rms_true_mm"]) for r in rows if r["kind"] == "grid" and float(r["speed_m_s"]) == v]
+        pred = [float(r["rms_true_mm"]) for r in rows if r["kind"] == "predictive" and float(r["speed_m_s"]) == v]
+        if not pi or not pred:
+            fail(f"no grid or predictive rows at v = {v * 1e3:g} mm/s")
+        ratio = (sum(pred) / len(pred)) / min(pi)
+        print(f"v = {v * 1e3:g} mm/s: predictive true RMS {sum(pred) / len(pred):.4f} mm, best PI cell "
+              f"{min(pi):.4f} mm ({ratio:.2f}x)")
+        if not ratio < 0.8:
+            fail(f"the predictive mode is not clearly better at v = {v * 1e3:g} mm/s: {ratio:.2f}x (need < 0.8)")
     print("PASS")
 
 
@@ -297,9 +313,9 @@ def cmd_refuse(exe, args):
 def main(argv):
     if len(argv) >= 5 and argv[1] == "run":
         cmd_run(argv[2], argv[3], argv[4], argv[5:])
-    elif len(argv) == 3 and argv[1] in ("speed", "ki04", "ki04_stable", "kp", "files", "fig5"):
+    elif len(argv) == 3 and argv[1] in ("speed", "ki04", "ki04_stable", "kp", "files", "fig5", "predictive"):
         {"speed": cmd_speed, "ki04": cmd_ki04, "ki04_stable": cmd_ki04_stable, "kp": cmd_kp,
-         "files": cmd_files, "fig5": cmd_fig5}[argv[1]](argv[2])
+         "files": cmd_files, "fig5": cmd_fig5, "predictive": cmd_predictive}[argv[1]](argv[2])
     elif len(argv) == 4 and argv[1] == "hold":
         cmd_hold(argv[2], argv[3])
     elif len(argv) >= 3 and argv[1] == "refuse":

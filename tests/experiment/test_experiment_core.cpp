@@ -32,13 +32,18 @@ TEST(ExperimentPaper, TablesAreTheDesignValues) {
 TEST(ExperimentPlan, FullGridHasTheSameSeedsInEveryCell) {
   const Plan plan = make_plan(GridOptions{});
   EXPECT_EQ(plan.cells.size(), 18u);
-  EXPECT_EQ(plan.runs.size(), 54u + 3u);
+  EXPECT_EQ(plan.runs.size(), 54u + 3u + 6u);
   EXPECT_TRUE(plan.is_paper_grid());
   EXPECT_DOUBLE_EQ(plan.grid_d2_m, -0.008);
   EXPECT_DOUBLE_EQ(plan.fig5_d2_m, -0.0045);
   std::vector<std::set<uint64_t>> seeds(plan.cells.size());
   int extras = 0;
   for (const RunSpec& r : plan.runs) {
+    if (r.kind == RunKind::predictive) {
+      EXPECT_EQ(r.seed, 1u + static_cast<uint64_t>(r.repeat)) << "the grid's seeds";
+      EXPECT_DOUBLE_EQ(r.d2_m, -0.008);
+      continue;
+    }
     if (r.kind != RunKind::grid) {
       ++extras;
       EXPECT_EQ(r.seed, 1u);
@@ -87,7 +92,7 @@ TEST(ExperimentPlan, ShortSeamKeepsThePaperSlope) {
   const Plan plan = make_plan(o);
   EXPECT_FALSE(plan.is_paper_grid());
   EXPECT_EQ(plan.cells.size(), 3u);
-  EXPECT_EQ(plan.runs.size(), 3u + 3u);
+  EXPECT_EQ(plan.runs.size(), 3u + 3u + 1u);
   EXPECT_NEAR(plan.grid_d2_m, -0.0016, 1e-15);
   EXPECT_NEAR(plan.fig5_d2_m, 0.00039 + (-0.0045 - 0.00039) * 0.2, 1e-15);
   for (const RunSpec& r : plan.runs) {
@@ -101,7 +106,7 @@ TEST(ExperimentPlan, ShortSeamKeepsThePaperSlope) {
 TEST(ExperimentPlan, ScenarioCarriesTheRun) {
   sim::Scenario base;
   const Plan plan = make_plan(GridOptions{});
-  const RunSpec& r = plan.runs[plan.runs.size() - 1];  // Fig. 5, uncorrected
+  const RunSpec& r = plan.runs[56];  // Fig. 5, uncorrected
   const sim::Scenario s = scenario_for(base, r);
   EXPECT_DOUBLE_EQ(s.program.d1_m, 0.00039);
   EXPECT_DOUBLE_EQ(s.program.d2_m, -0.0045);
@@ -112,6 +117,32 @@ TEST(ExperimentPlan, ScenarioCarriesTheRun) {
   EXPECT_DOUBLE_EQ(g.controller.kp, 0.0);
   EXPECT_DOUBLE_EQ(g.controller.ki_per_sample, 0.1);
   EXPECT_EQ(g.run.seed, 3u);
+  EXPECT_EQ(g.controller.mode, "pi");
+  // The paper's runs use its PI law even on a predictive scenario; the
+  // predictive runs the predictive mode.
+  base.controller.mode = "predictive";
+  EXPECT_EQ(scenario_for(base, plan.runs[5]).controller.mode, "pi");
+  EXPECT_EQ(scenario_for(base, plan.runs.back()).controller.mode, "predictive");
+  base.controller.mode = "pi";
+  EXPECT_EQ(plan.runs.back().kind, RunKind::predictive);
+  EXPECT_EQ(scenario_for(base, plan.runs.back()).controller.mode, "predictive");
+  GridOptions without;
+  without.predictive = false;
+  EXPECT_EQ(make_plan(without).runs.size(), 57u);
+}
+
+TEST(ExperimentAggregate, PredictiveRunsAreMeanedPerSpeed) {
+  const Plan plan = make_plan(GridOptions{});
+  std::vector<sim::RunSummary> s(plan.runs.size());
+  for (size_t i = 0; i < plan.runs.size(); ++i)
+    if (plan.runs[i].kind == RunKind::predictive)
+      s[i].rms_true_mm = plan.runs[i].speed_m_s * 1e3 + plan.runs[i].repeat;  // 5, 6, 7 and 10, 11, 12
+  const auto p = predictive_stats(plan, s);
+  ASSERT_EQ(p.size(), 2u);
+  EXPECT_DOUBLE_EQ(p[0].speed_m_s, 0.005);
+  EXPECT_EQ(p[0].runs, 3);
+  EXPECT_DOUBLE_EQ(p[0].rms_true_mm, 6.0);
+  EXPECT_DOUBLE_EQ(p[1].rms_true_mm, 11.0);
 }
 
 TEST(ExperimentAggregate, CellIsTheMeanOfItsRepeats) {

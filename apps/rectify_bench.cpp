@@ -76,23 +76,35 @@ struct StepBench {
   rectify_step_output out{};
   rectify_measurement m{};
 
-  explicit StepBench(rectify_jacobian_fn jac) {
+  int64_t latency_us = 1000;
+
+  explicit StepBench(rectify_jacobian_fn jac, bool predictive = false) {
     rectify_config cfg;
     rectify_config_default(&cfg, 6);
     cfg.jacobian = jac;
     cfg.kp[1] = cfg.kp[2] = 0.2;
+    if (predictive) {
+      // The paper's loop: samples 120 ms old, measured joints given, 44 ms to effect.
+      cfg.mode = RECTIFY_MODE_PREDICTIVE;
+      cfg.actuator_delay_us = 44000;
+      latency_us = 120000;
+      in.has_measured = 1;
+    }
     if (rectify_init(&ctl, &cfg) != RECTIFY_OK) std::abort();
     m.valid_mask = RECTIFY_AXIS_Y | RECTIFY_AXIS_Z;
   }
   // One servo tick; every 10th tick also a measurement (25 Hz at 250 Hz), as in use.
   void tick(long i) {
     in.utime = 4000 * (i + 1);
-    for (int j = 0; j < 6; ++j) in.programmed[j] = kHome[j] + 1e-6 * static_cast<double>(i % 1000);
+    for (int j = 0; j < 6; ++j) {
+      in.programmed[j] = kHome[j] + 1e-6 * static_cast<double>(i % 1000);
+      in.measured[j] = in.programmed[j] + out.correction[j];
+    }
     rectify_step(&ctl, &in, &out);
   }
-  void measure(long i) {
-    m.capture_utime = 4000 * (i + 1) - 1000;
-    m.seq = static_cast<uint32_t>(i);
+  void measure(long i, int64_t offset_us = 0) {
+    m.capture_utime = 4000 * (i + 1) - latency_us + offset_us;
+    m.seq = static_cast<uint32_t>(m.seq + 1);
     m.x_error[1] = 1e-4 * std::sin(1e-3 * static_cast<double>(i));
     m.x_error[2] = -5e-5;
     rectify_submit_measurement(&ctl, &m);
@@ -112,8 +124,10 @@ int main(int argc, char** argv) {
   std::string only;
   app.add_option("-n,--calls", calls, "timed calls per case (>= 1000)")->check(CLI::Range(1000L, 100000000L));
   app.add_flag("--no-reference", skip_reference, "time librectify only (skip Eigen and KDL)");
-  app.add_option("--only", only, "run one case only, for instruction counting: callback, given or measure")
-      ->check(CLI::IsMember({"callback", "given", "measure"}));
+  app.add_option("--only", only,
+                 "run one case only, for instruction counting: callback, given, measure, predictive or "
+                 "predictive-measure")
+      ->check(CLI::IsMember({"callback", "given", "measure", "predictive", "predictive-measure"}));
   CLI11_PARSE(app, argc, argv);
   if (!only.empty()) skip_reference = true;
   auto wanted = [&](const char* name) { return only.empty() || only == name; };
@@ -140,6 +154,24 @@ int main(int argc, char** argv) {
   if (wanted("measure")) {
     StepBench b(given_jacobian);
     print_row("rectify_submit_measurement (ns)", time_calls(calls, [&](long i) { b.measure(i); }, overhead));
+  }
+  if (wanted("predictive")) {
+    StepBench b(er10l_jacobian_tool, true);
+    for (long i = 0; i < 10000; ++i) { if (i % 10 == 0 && i >= 30) b.measure(i); b.tick(i); }
+    print_row("rectify_step, PREDICTIVE, analytic Jacobian (ns)",
+              time_calls(calls, [&](long i) { if (i % 10 == 0) b.measure(i + 10000); b.tick(i + 10000); }, overhead));
+    if (b.out.state != RECTIFY_STATE_TRACKING) std::fprintf(stderr, "warning: state %s\n", rectify_state_name(b.out.state));
+  }
+  if (wanted("predictive-measure")) {
+    // Each sample 120 ms old: the history scan walks back 30 entries.
+    // Ten samples per step (distinct captures), so every call is an accepted one.
+    StepBench b(given_jacobian, true);
+    for (long i = 0; i < 300; ++i) b.tick(i);
+    long k = 299;
+    print_row("rectify_submit_measurement, PREDICTIVE (ns)", time_calls(calls, [&](long i) {
+                if (i % 10 == 0) b.tick(++k);
+                b.measure(k, 100 * (i % 10));
+              }, overhead));
   }
   if (only.empty()) {
     double jac[36];

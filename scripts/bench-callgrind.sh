@@ -23,3 +23,5 @@ printf '%-58s %6s instructions/call\n' "  of which the analytic Jacobian callbac
 printf '%-58s %6s instructions/call\n' "rectify_step, 6 joints, Jacobian given (memcpy callback)" "$(count given rectify_step $((10000 + calls)))"
 printf '%-58s %6s instructions/call\n' "  of which rectify_dls_solve" "$(count given rectify_dls_solve $((10000 + calls)))"
 printf '%-58s %6s instructions/call\n' "rectify_submit_measurement" "$(count measure rectify_submit_measurement "$calls")"
+printf '%-58s %6s instructions/call\n' "rectify_step, PREDICTIVE, analytic Jacobian callback" "$(count predictive rectify_step $((10000 + calls)))"
+printf '%-58s %6s instructions/call\n' "rectify_submit_measurement, PREDICTIVE, 120 ms old" "$(count predictive-measure rectify_submit_measurement "$calls")"

@@ -110,33 +110,50 @@ static void history_push(rectify_controller *ctl, int64_t t, const double applie
     }
 }
 
-/* PREDICTIVE: the correction in effect at time t on axis i, interpolated
- * between the entries around it (held beyond the newest and the oldest). */
-static double history_at(const rectify_controller *ctl, int64_t t, int i)
+/* PREDICTIVE: where time t falls in the history: entries `older` and
+ * `newer` with weight u on `newer` (older < 0: no history at all). Held
+ * beyond the newest and the oldest entry. */
+typedef struct history_point {
+    int older, newer;
+    double u;
+} history_point;
+
+static history_point history_find(const rectify_controller *ctl, int64_t t)
 {
-    int k, newer = -1;
+    history_point p = {-1, -1, 0.0};
+    int k;
     for (k = 0; k < ctl->hist_count; ++k) {
         const int at = (ctl->hist_next + RECTIFY_HISTORY_LEN - 1 - k) % RECTIFY_HISTORY_LEN;
         if (ctl->hist_utime[at] <= t) {
-            if (newer < 0) {
-                return ctl->hist_applied[at][i];
+            p.older = at;
+            if (p.newer >= 0) {
+                p.u = (double)time_diff(t, ctl->hist_utime[at]) /
+                      (double)time_diff(ctl->hist_utime[p.newer], ctl->hist_utime[at]);
             } else {
-                const double span = (double)time_diff(ctl->hist_utime[newer], ctl->hist_utime[at]);
-                const double u = (double)time_diff(t, ctl->hist_utime[at]) / span;
-                return ctl->hist_applied[at][i] + u * (ctl->hist_applied[newer][i] - ctl->hist_applied[at][i]);
+                p.newer = at;
             }
+            return p;
         }
-        newer = at;
+        p.newer = at;
     }
-    return newer < 0 ? 0.0 : ctl->hist_applied[newer][i];
+    p.older = p.newer; /* older than the whole history: the oldest entry */
+    return p;
+}
+
+static double history_at(const rectify_controller *ctl, history_point p, int i)
+{
+    if (p.older < 0) {
+        return 0.0;
+    }
+    return ctl->hist_applied[p.older][i] + p.u * (ctl->hist_applied[p.newer][i] - ctl->hist_applied[p.older][i]);
 }
 
 /* PREDICTIVE: one sample into axis i's alpha-beta filter. */
-static void estimate_update(rectify_controller *ctl, int i, int64_t capture_utime, double x)
+static void estimate_update(rectify_controller *ctl, int i, int64_t capture_utime, double x, history_point at)
 {
     const rectify_config *cfg = &ctl->cfg;
     const uint32_t bit = 1u << i;
-    const double d = x + history_at(ctl, capture_utime, i);
+    const double d = x + history_at(ctl, at, i);
     if (!(ctl->est_axes & bit) || time_diff(capture_utime, ctl->est_utime[i]) > cfg->stale_timeout_us) {
         /* (Re)start from this sample; the output blends over from what is in effect. */
         if (ctl->have_step) {
@@ -475,9 +492,10 @@ rectify_error rectify_submit_measurement(rectify_controller *ctl, const rectify_
         return RECTIFY_OK; /* keep time and order; the fade owns the correction */
     }
     if (cfg->mode == RECTIFY_MODE_PREDICTIVE) {
+        const history_point at = history_find(ctl, m->capture_utime);
         for (i = 0; i < RECTIFY_TASK_DIM; ++i) {
             if (used & (1u << i)) {
-                estimate_update(ctl, i, m->capture_utime, m->x_error[i]);
+                estimate_update(ctl, i, m->capture_utime, m->x_error[i], at);
                 ctl->x_last[i] = m->x_error[i];
             }
         }

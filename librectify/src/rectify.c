@@ -114,7 +114,7 @@ static void history_push(rectify_controller *ctl, int64_t t, const double applie
  * `newer` with weight u on `newer` (older < 0: no history at all). Held
  * beyond the newest and the oldest entry. */
 typedef struct history_point {
-    int older, newer;
+    int older, newer; /* -1, -1: before the first entry (hist_before) */
     double u;
 } history_point;
 
@@ -136,14 +136,17 @@ static history_point history_find(const rectify_controller *ctl, int64_t t)
         }
         p.newer = at;
     }
-    p.older = p.newer; /* older than the whole history: the oldest entry */
+    if (ctl->hist_count < RECTIFY_HISTORY_LEN) {
+        p.newer = -1; /* before the first step: what rectify_resume took over, or nothing */
+    }
+    p.older = p.newer; /* older than the whole (wrapped) history: the oldest entry */
     return p;
 }
 
 static double history_at(const rectify_controller *ctl, history_point p, int i)
 {
     if (p.older < 0) {
-        return 0.0;
+        return ctl->hist_before[i];
     }
     return ctl->hist_applied[p.older][i] + p.u * (ctl->hist_applied[p.newer][i] - ctl->hist_applied[p.older][i]);
 }
@@ -155,9 +158,10 @@ static void estimate_update(rectify_controller *ctl, int i, int64_t capture_utim
     const uint32_t bit = 1u << i;
     const double d = x + history_at(ctl, at, i);
     if (!(ctl->est_axes & bit) || time_diff(capture_utime, ctl->est_utime[i]) > cfg->stale_timeout_us) {
-        /* (Re)start from this sample; the output blends over from what is in effect. */
-        if (ctl->have_step) {
-            ctl->integral[i] = ctl->last_output.task_correction[i];
+        /* (Re)start from this sample; the output blends over from what is in
+         * effect (unless a fade was just folded into integral[] for it). */
+        if ((ctl->est_axes & bit) && !(ctl->blend_pending & bit)) {
+            ctl->integral[i] = ctl->predicted_u[i];
         }
         ctl->est_value[i] = d;
         ctl->est_rate[i] = 0.0;
@@ -169,7 +173,8 @@ static void estimate_update(rectify_controller *ctl, int i, int64_t capture_utim
         const double predicted = ctl->est_value[i] + ctl->est_rate[i] * dt;
         const double residual = d - predicted;
         ctl->est_value[i] = predicted + cfg->predict_alpha * residual;
-        ctl->est_rate[i] += cfg->predict_beta * residual / dt;
+        const double nominal_s = (double)cfg->sensor_period_us * 1e-6;
+        ctl->est_rate[i] += cfg->predict_beta * residual / (dt > nominal_s ? dt : nominal_s);
     }
     ctl->est_utime[i] = capture_utime;
 }
@@ -190,8 +195,8 @@ static double predictive_correction(rectify_controller *ctl, int i, int64_t utim
     /* Extrapolate to when the command takes effect, but not past staleness. */
     horizon = time_diff(time_add(utime, cfg->actuator_delay_us), ctl->est_utime[i]);
     horizon = horizon < 0 ? 0 : horizon;
-    if (horizon > cfg->stale_timeout_us + cfg->actuator_delay_us) {
-        horizon = cfg->stale_timeout_us + cfg->actuator_delay_us;
+    if (horizon > time_add(cfg->stale_timeout_us, cfg->actuator_delay_us)) {
+        horizon = time_add(cfg->stale_timeout_us, cfg->actuator_delay_us);
     }
     u = ctl->est_value[i] + ctl->est_rate[i] * (double)horizon * 1e-6;
     *estimate = u;
@@ -217,9 +222,11 @@ static void absorb_scale(rectify_controller *ctl, double s)
         return;
     }
     if (ctl->cfg.mode == RECTIFY_MODE_PREDICTIVE && s > 0.0) {
-        /* No integral to fold: hold what is in effect and blend from it. */
+        /* No integral to fold: hold what this fade leaves (the other fades
+         * still apply on top) and blend from it. */
         for (i = 0; i < RECTIFY_TASK_DIM; ++i) {
-            ctl->integral[i] = ctl->last_output.task_correction[i];
+            ctl->integral[i] = s * ctl->predicted_u[i];
+            ctl->predicted_u[i] = ctl->integral[i];
         }
         ctl->blend_axes |= ctl->est_axes;
         ctl->blend_pending |= ctl->est_axes;
@@ -634,6 +641,8 @@ rectify_error rectify_resume(rectify_controller *ctl, const double *programmed,
             c += jacobian[j * 6 + i] * dq[j];
         }
         ctl->integral[i] = clamp(c, -cfg->task_limit[i], cfg->task_limit[i]);
+        ctl->predicted_u[i] = ctl->integral[i];
+        ctl->hist_before[i] = c; /* PREDICTIVE: in effect before the first step */
         ctl->x_last[i] = 0.0;
     }
     ctl->resume_fade_axes = cfg->task_axes & ~axes;
@@ -758,6 +767,7 @@ rectify_error rectify_step(rectify_controller *ctl, const rectify_step_input *in
     int64_t age_us;
     int n, i, j, fault = 0, pulsed;
     uint32_t blend_done = 0u;
+    double u_now[RECTIFY_TASK_DIM] = {0.0};
     rectify_dls_result dls;
 
     if (ctl == NULL || in == NULL || out == NULL) {
@@ -829,6 +839,7 @@ rectify_error rectify_step(rectify_controller *ctl, const rectify_step_input *in
             const double u = cfg->mode == RECTIFY_MODE_PREDICTIVE
                                  ? predictive_correction(ctl, i, in->utime, &o.estimate[i], &blend_done)
                                  : ctl->kp[i] * p_input(ctl, i) + ctl->integral[i];
+            u_now[i] = u;
             v = scale_age * scale_disable * u;
             if (ctl->resume_fade_axes & (1u << i)) {
                 v *= scale_resume;
@@ -918,19 +929,28 @@ rectify_error rectify_step(rectify_controller *ctl, const rectify_step_input *in
     }
     ctl->pulse_axes = 0u; /* PULSE: each sample's kp * x is due on this one step (dropped in a fault) */
     ctl->blend_axes &= ~blend_done;
-    if (cfg->mode == RECTIFY_MODE_PREDICTIVE && !fault) {
+    if (cfg->mode == RECTIFY_MODE_PREDICTIVE) {
         /* What the sensor will see of this step: the measured correction now,
-         * or the commanded one once it has taken effect. */
+         * or the commanded one once it has taken effect (on a fault step
+         * through the last good Jacobian). */
+        const double *jac = fault ? ctl->jacobian_good : jacobian;
         double applied[RECTIFY_TASK_DIM];
         for (i = 0; i < RECTIFY_TASK_DIM; ++i) {
             double a = 0.0;
+            ctl->predicted_u[i] = u_now[i];
             for (j = 0; j < n; ++j) {
                 const double dq_in_effect = in->has_measured ? in->measured[j] - in->programmed[j] : o.correction[j];
-                a += jacobian[j * 6 + i] * dq_in_effect;
+                a += jac[j * 6 + i] * dq_in_effect;
             }
             applied[i] = (cfg->task_axes & (1u << i)) ? a : 0.0;
         }
-        history_push(ctl, in->has_measured ? in->utime : time_add(in->utime, cfg->actuator_delay_us), applied);
+        if (!fault) {
+            memcpy(ctl->jacobian_good, jacobian, sizeof(double) * 6u * (size_t)n);
+            ctl->have_jacobian = 1;
+        }
+        if (ctl->have_jacobian) {
+            history_push(ctl, in->has_measured ? in->utime : time_add(in->utime, cfg->actuator_delay_us), applied);
+        }
     }
     ctl->scale_age = scale_age;
     ctl->scale_disable = scale_disable;

@@ -271,8 +271,8 @@ TEST(Predictive, ExtrapolationStopsWhenTheDataGoesStale)
     Plant p;
     p.sensor_off_s = 6.0;
     const Trace tr = run(cfg, p, [&](double t) { return 0.001 * t; }, 8.0, rig);
-    // Last capture at 5.96 s; stale from 6.26 s; the command is frozen from
-    // capture + stale timeout - actuator delay = 6.22 s.
+    // Last capture at 5.96 s; from capture + stale timeout = 6.26 s the
+    // command is frozen at the estimate for 6.26 s + the actuator delay.
     double first = NAN;
     for (size_t k = 0; k < tr.t.size(); ++k) {
         if (tr.t[k] >= 6.3) {
@@ -315,4 +315,151 @@ TEST(Predictive, BeatsThePiLawOnThePapersLoop)
     std::printf("  true RMS, mm: PI ki 0.1 %.4f, ki 0.2 %.4f; predictive %.4f\n", rms[0] * 1e3, rms[1] * 1e3,
                 rms[2] * 1e3);
     EXPECT_LT(rms[2], 0.85 * std::min(rms[0], rms[1]));
+}
+
+// A controller that takes over a robot holding a correction (rectify_resume)
+// and gets a sample before its first step reads that sample against the
+// correction it took over: the tool is not pulled back towards zero.
+TEST(Predictive, ResumeThenSampleBeforeTheFirstStep)
+{
+    MatrixKin kin;
+    Rig rig;
+    rectify_config cfg = base_config(kin, RECTIFY_MODE_PREDICTIVE);
+    ASSERT_TRUE(rig.init(cfg));
+    const double seam = 0.005, held = 0.004;
+    double programmed[6] = {0, 0, 0, 0, 0, 0}, measured[6] = {0, held, 0, 0, 0, 0};
+    ASSERT_EQ(rectify_resume(&rig.ctl, programmed, measured, 1u << kAxis), RECTIFY_OK);
+    double x[kDim] = {0, seam - held, 0, 0, 0, 0};
+    ASSERT_EQ(rig.measure_at(kT0 - 1000, x, 1u << kAxis), RECTIFY_OK);
+    double tool = held, lowest = held;
+    for (int k = 0; k < 500; ++k) {
+        rectify_step_input in;
+        std::memset(&in, 0, sizeof in);
+        in.utime = kT0 + k * kServoUs;
+        in.has_measured = 1;
+        in.measured[kAxis] = tool;
+        ASSERT_EQ(rectify_step(&rig.ctl, &in, &rig.out), RECTIFY_OK);
+        tool = rig.out.correction[kAxis]; // a stiff robot
+        lowest = std::min(lowest, tool);
+        if (k % 10 == 9) {
+            x[kAxis] = seam - tool;
+            ASSERT_EQ(rig.measure_at(in.utime, x, 1u << kAxis), RECTIFY_OK);
+        }
+    }
+    EXPECT_GE(lowest, held - 1e-9) << "pulled back from the taken-over correction";
+    EXPECT_NEAR(tool, seam, 1e-6);
+}
+
+// Two captures 1 us apart (legal: distinct stamps) do not make the rate
+// estimate explode: it is updated over at least one nominal sensor period.
+TEST(Predictive, CloseCapturesDoNotBlowUpTheRate)
+{
+    MatrixKin kin;
+    Rig rig;
+    ASSERT_TRUE(rig.init(base_config(kin, RECTIFY_MODE_PREDICTIVE)));
+    Plant p;
+    bool injected = false;
+    double worst = 0.0;
+    const double d0 = 0.002;
+    const Trace tr = run(rig.ctl.cfg, p, [&](double) { return d0; }, 4.0, rig, [&](Rig &r, double t) {
+        if (t >= 2.0 && !injected) {
+            double x[kDim] = {0, 0.0001, 0, 0, 0, 0}; // 0.1 mm residual, 1 us after the last capture
+            ASSERT_EQ(r.measure_at(r.ctl.last_frame_utime + 1, x, 1u << kAxis), RECTIFY_OK);
+            injected = true;
+        }
+    });
+    for (size_t k = 0; k < tr.t.size(); ++k) {
+        if (tr.t[k] > 2.0) {
+            worst = std::max(worst, std::fabs(tr.correction[k] - d0));
+        }
+    }
+    EXPECT_TRUE(injected);
+    EXPECT_LT(worst, 0.0003) << "one 0.1 mm outlier moved the correction by " << worst * 1e3 << " mm";
+}
+
+// Resume with x taken over but not measured (it fades out over the ramp
+// duration) and y tracked; disable and enable while x is still fading: the
+// resume fade and the disable fade are each applied once, so neither axis
+// jumps.
+TEST(Predictive, ReenableMidFadeAfterResumeHasNoJump)
+{
+    MatrixKin kin;
+    Rig rig;
+    rectify_config cfg = base_config(kin, RECTIFY_MODE_PREDICTIVE);
+    cfg.ramp_out_duration_us = 2000000;
+    ASSERT_TRUE(rig.init(cfg));
+    double programmed[6] = {0, 0, 0, 0, 0, 0}, measured[6] = {0.003, 0.002, 0, 0, 0, 0};
+    ASSERT_EQ(rectify_resume(&rig.ctl, programmed, measured, 1u << kAxis), RECTIFY_OK);
+    Plant p;
+    double x_prev = 0.003, x_worst = 0.0;
+    const Trace tr = run(cfg, p, [&](double) { return 0.002; }, 8.0, rig, [&](Rig &r, double t) {
+        if (t > 0.0) {
+            x_worst = std::max(x_worst, std::fabs(r.out.correction[0] - x_prev));
+            x_prev = r.out.correction[0];
+        }
+        if (std::fabs(t - 0.6) < 1e-9) {
+            ASSERT_EQ(rectify_set_enabled(&r.ctl, 0), RECTIFY_OK);
+        }
+        if (std::fabs(t - 1.0) < 1e-9) {
+            ASSERT_EQ(rectify_set_enabled(&r.ctl, 1), RECTIFY_OK);
+        }
+    });
+    // Two overlapping smoothsteps over 2 s on 3 mm: at most 2 x 1.5 x 3 mm x 4 ms / 2 s per step.
+    const double bound = 2 * 1.5 * 0.003 * kServoUs * 1e-6 / 2.0 * 1.05;
+    EXPECT_LE(x_worst, bound) << "x jumped";
+    EXPECT_LE(max_step_change(tr, 0.0, 8.0), bound) << "y jumped";
+    EXPECT_LT(max_abs_after(tr, 7.5), 1e-6);
+    EXPECT_EQ(rig.out.correction[0], 0.0) << "the uncorrected taken-over axis faded out";
+}
+
+// A kinematics fault with HOLD_COMMAND while the program moves: the
+// correction in effect changes during the fault (the command is held, the
+// program goes on); the history records it through the last good Jacobian,
+// so no spurious excursion follows the fault.
+TEST(Predictive, FaultWithHeldCommandKeepsTheHistoryTrue)
+{
+    MatrixKin kin;
+    Rig rig;
+    rectify_config cfg = base_config(kin, RECTIFY_MODE_PREDICTIVE);
+    cfg.fault_policy = RECTIFY_FAULT_HOLD_COMMAND;
+    ASSERT_TRUE(rig.init(cfg));
+    // The program runs along y at 50 mm/s and swings 20 mm at 1 Hz (so a
+    // history interpolated across the fault would be wrong); the seam is
+    // 2 mm beside it.
+    const double v = 0.05, d0 = 0.002;
+    const int latency_ticks = 30;
+    std::deque<std::pair<int, double>> queue; // delivery tick, x
+    std::vector<int64_t> captures;
+    double tool = 0.0, worst_after = 0.0;
+    for (int k = 0; k < 1500; ++k) {
+        const double t = k * kServoUs * 1e-6;
+        const double prog = v * t + 0.02 * std::sin(2 * M_PI * t);
+        if (k % 10 == 0) {
+            queue.push_back({k + latency_ticks, prog + d0 - tool});
+            captures.push_back(kT0 + k * kServoUs);
+        }
+        while (!queue.empty() && queue.front().first <= k) {
+            double x[kDim] = {0, queue.front().second, 0, 0, 0, 0};
+            const int64_t capture = captures.front();
+            captures.erase(captures.begin());
+            ASSERT_EQ(rig.measure_at(capture, x, 1u << kAxis), RECTIFY_OK);
+            queue.pop_front();
+        }
+        kin.fail = (t >= 3.15 && t < 3.35) ? 1 : 0; // 200 ms around the swing's turn
+        rectify_step_input in;
+        std::memset(&in, 0, sizeof in);
+        in.utime = kT0 + k * kServoUs;
+        in.programmed[kAxis] = prog;
+        in.has_measured = 1;
+        in.measured[kAxis] = tool;
+        ASSERT_EQ(rectify_step(&rig.ctl, &in, &rig.out), RECTIFY_OK);
+        tool = rig.out.commanded[kAxis]; // a stiff robot
+        if (t >= 3.6) {
+            worst_after = std::max(worst_after, std::fabs(prog + d0 - tool));
+        }
+    }
+    // After the fault the tool is back on the seam within the ramp's own
+    // tracking error, with no excursion from a wrong history.
+    std::printf("  after a 200 ms fault: worst |error| %.4f mm\n", worst_after * 1e3);
+    EXPECT_LT(worst_after, 0.0003) << "excursion after the fault: " << worst_after * 1e3 << " mm";
 }

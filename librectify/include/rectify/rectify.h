@@ -127,10 +127,14 @@ typedef enum rectify_mode {
      * filter tracks d and its rate; each step commands the estimate
      * extrapolated to utime + actuator_delay_us. The estimator does not
      * feed back on itself, so no latency makes it unstable, and a ramp is
-     * tracked without the r/ki lag of the PI law. Gains kp, ki and
-     * `proportional` are not used. A new or re-started estimate, fresh data
-     * after a ramp-out and enabling blend in C1-smoothly from the
-     * correction in effect over ramp_out_duration_us.
+     * tracked without the r/ki lag of the PI law. The extrapolation stops
+     * at capture + stale_timeout_us (a silent sensor does not drive the
+     * tool on along a slope). The rate is updated over at least one
+     * nominal sensor period (close captures do not blow it up). Gains kp,
+     * ki and `proportional` are not used. A new or re-started estimate,
+     * fresh data after a ramp-out and enabling blend from the correction in
+     * effect over ramp_out_duration_us: without a jump, and with a
+     * continuous slope when it starts from a held value.
      */
     RECTIFY_MODE_PREDICTIVE = 1
 } rectify_mode;
@@ -202,7 +206,8 @@ typedef struct rectify_config {
     rectify_proportional proportional;          /**< RECTIFY_PROPORTIONAL_HOLD (default). */
     /** PREDICTIVE: alpha-beta filter gains per sample (smaller: smoother,
      *  slower). Default 0.1 and 0.00263 (half the Benedict-Bordner beta);
-     *  on the paper's loop they halve the true error of its best PI gains. */
+     *  in the simulated paper cell they cut the true error of its best PI
+     *  gains by 37-45 %. */
     double predict_alpha;
     double predict_beta;
     /** PREDICTIVE: from a step to its command taking effect at the tool, us
@@ -319,6 +324,10 @@ typedef struct rectify_controller {
     double est_rate[RECTIFY_TASK_DIM];
     int64_t est_utime[RECTIFY_TASK_DIM];
     int64_t blend_start_utime[RECTIFY_TASK_DIM];
+    double predicted_u[RECTIFY_TASK_DIM];       /* correction before the fades at the last step */
+    double hist_before[RECTIFY_TASK_DIM];       /* in effect before the first entry (rectify_resume) */
+    double jacobian_good[RECTIFY_TASK_DIM * RECTIFY_MAX_JOINTS]; /* last good J, for fault steps */
+    int have_jacobian;
     int hist_count, hist_next;                  /* ring of applied task corrections */
     int64_t hist_utime[RECTIFY_HISTORY_LEN];
     double hist_applied[RECTIFY_HISTORY_LEN][RECTIFY_TASK_DIM];
@@ -338,7 +347,8 @@ RECTIFY_EXPORT rectify_error rectify_init(rectify_controller *ctl, const rectify
 
 /**
  * Offer one sensor sample. Accepted samples update the error and the
- * integral (over the real interval since the previous sample). Rejected
+ * integral over the real interval since the previous sample (PI), or the
+ * seam-deviation estimate (PREDICTIVE). Rejected
  * samples leave the state untouched and are counted per reason.
  */
 RECTIFY_EXPORT rectify_error rectify_submit_measurement(rectify_controller *ctl,

@@ -67,7 +67,7 @@ typedef enum rectify_error {
     RECTIFY_E_NOT_INITIALISED,        /**< Controller was not set up by rectify_init. */
     /* configuration (rectify_init, rectify_set_gains) */
     RECTIFY_E_CONFIG_JOINT_COUNT,     /**< n_joints outside 1..RECTIFY_MAX_JOINTS. */
-    RECTIFY_E_CONFIG_MODE,            /**< Unknown or not yet supported mode. */
+    RECTIFY_E_CONFIG_MODE,            /**< Unknown mode or proportional mode. */
     RECTIFY_E_CONFIG_AXES,            /**< task_axes empty or has bits beyond RECTIFY_AXES_ALL. */
     RECTIFY_E_CONFIG_GAIN,            /**< A gain is non-finite, kp <= -1, or ki < 0. */
     RECTIFY_E_CONFIG_DAMPING,         /**< Damping threshold/maximum non-finite or negative. */

@@ -897,7 +897,12 @@ rectify_error rectify_step(rectify_controller *ctl, const rectify_step_input *in
                 }
             }
             o.correction[j] = o.commanded[j] - in->programmed[j];
-            dq[j] = ctl->dq_prev[j];
+            /* HOLD_COMMAND: the held command is the correction in effect, so
+             * the rate limit brings the arm back to the program from there
+             * (from the bound, if the program moved further away). */
+            dq[j] = cfg->fault_policy == RECTIFY_FAULT_HOLD_COMMAND
+                        ? clamp(o.correction[j], -cfg->joint_bound_rad[j], cfg->joint_bound_rad[j])
+                        : ctl->dq_prev[j];
         }
         o.manipulability = ctl->last_output.manipulability;
     } else {
@@ -919,8 +924,10 @@ rectify_error rectify_step(rectify_controller *ctl, const rectify_step_input *in
     /* --- commit --- */
     ctl->joint_saturated = (o.limits & (RECTIFY_LIMIT_JOINT_BOUND | RECTIFY_LIMIT_JOINT_POSITION)) != 0u;
     for (j = 0; j < n; ++j) {
-        if (!fault) {
+        if (!fault || cfg->fault_policy == RECTIFY_FAULT_HOLD_COMMAND) {
             ctl->dq_prev[j] = dq[j];
+        }
+        if (!fault) {
             if (!pulsed) {
                 ctl->good_correction[j] = o.correction[j]; /* a fault holds no pulse */
             }

@@ -789,6 +789,15 @@ bool do_step(Case &c)
     c.m.steps++;
     if (fault) {
         c.m.faults++;
+        if (cfg.fault_policy == RECTIFY_FAULT_HOLD_COMMAND) {
+            // The held command, within the bound, is where the rate limit
+            // after the fault starts from.
+            c.m.have_good_dq = true;
+            c.m.good_clipped = 0u;
+            for (int j = 0; j < n; ++j) {
+                c.m.good_dq[j] = clampd(out.correction[j], -cfg.joint_bound_rad[j], cfg.joint_bound_rad[j]);
+            }
+        }
     } else {
         c.m.have_good_dq = true;
         c.m.good_clipped = out.position_limited_joints;

@@ -341,3 +341,46 @@ TEST(FaultFlags, PositionClipDuringFaultIsReported)
         << "LIBRARY BUG: clip during KINEMATICS_FAULT not reported in limits";
 }
 
+
+// HOLD_COMMAND stops the arm while the program moves on. When the Jacobian
+// works again the command does not jump back onto the program: it returns
+// at the joint correction rate limit (from within the correction bound).
+TEST(FaultRecovery, HeldCommandReturnsAtTheRateLimit)
+{
+    MatrixKin kin;
+    set_identity(kin, 6);
+    rectify_config cfg = open_config(6, matrix_jacobian, &kin);
+    set_all(cfg.ki, 2.5);
+    cfg.fault_policy = RECTIFY_FAULT_HOLD_COMMAND;
+    for (int j = 0; j < 6; ++j) {
+        cfg.joint_rate_rad_s[j] = 0.5;
+        cfg.joint_bound_rad[j] = 0.35;
+    }
+    Rig rig;
+    ASSERT_TRUE(rig.init(cfg));
+    const double x[kDim] = {0.001, 0, 0, 0, 0, 0};
+    ASSERT_EQ(rig.measure(x), RECTIFY_OK);
+    ASSERT_EQ(rig.step(kServoUs), RECTIFY_OK);
+    const double held = rig.out.commanded[0];
+    kin.fail = 1;
+    for (int k = 0; k < 50; ++k) { // 200 ms while the program moves 0.05 rad
+        rig.q[0] += 0.001;
+        ASSERT_EQ(rig.step(kServoUs), RECTIFY_OK);
+        ASSERT_EQ(rig.out.commanded[0], held) << "the arm stops";
+    }
+    kin.fail = 0;
+    const double allowed = 0.5 * kServoUs * 1e-6;
+    double previous = rig.out.correction[0];
+    int steps_back = 0;
+    for (int k = 0; k < 100; ++k) {
+        rig.q[0] += 0.001;
+        ASSERT_EQ(rig.step(kServoUs), RECTIFY_OK);
+        EXPECT_LE(std::fabs(rig.out.correction[0] - previous), allowed * (1 + 1e-12)) << "step " << k;
+        previous = rig.out.correction[0];
+        if (std::fabs(rig.out.correction[0] - rig.out.task_correction[0]) > 1e-12) {
+            ++steps_back;
+        }
+    }
+    EXPECT_GT(steps_back, 20) << "the return took several steps (0.05 rad at 2 mrad per step)";
+    EXPECT_NEAR(rig.out.correction[0], rig.out.task_correction[0], 1e-12) << "and it got back";
+}

@@ -166,7 +166,9 @@ typedef enum rectify_proportional {
 typedef enum rectify_fault_policy {
     RECTIFY_FAULT_HOLD_CORRECTION = 0, /**< q_C = q + the correction last in effect (the path goes on). */
     RECTIFY_FAULT_HOLD_COMMAND = 1     /**< q_C = last good q_C (the arm stops; on recovery the
-                                            command rejoins the program, which moved on meanwhile). */
+                                            command returns to the program, which moved on
+                                            meanwhile, at the joint correction rate limit, from
+                                            within the joint correction bound). */
 } rectify_fault_policy;
 
 /** Where the Jacobian is evaluated. */

@@ -111,7 +111,9 @@ def plot_fig5(out_dir):
 
 
 def plot_rms(out_dir):
-    rows = [r for r in read_runs(os.path.join(out_dir, "runs.csv")) if r["kind"] == "grid"]
+    all_rows = read_runs(os.path.join(out_dir, "runs.csv"))
+    rows = [r for r in all_rows if r["kind"] == "grid"]
+    predictive = [r for r in all_rows if r["kind"] == "predictive"]
     speeds = sorted({float(r["speed_m_s"]) for r in rows})
     kps = sorted({float(r["kp"]) for r in rows})
     kis = sorted({float(r["ki_per_sample"]) for r in rows})
@@ -137,12 +139,15 @@ def plot_rms(out_dir):
             ax.plot(kis, true, "s--", color=colour, alpha=0.7)
             if not all(np.isnan(paper)):
                 ax.plot(kis, paper, "D", mfc="none", ms=10, mew=1.5, color=colour)
+        pred_true = [float(r["rms_true_mm"]) for r in predictive if float(r["speed_m_s"]) == v]
+        if pred_true:
+            ax.axhline(np.mean(pred_true), color="k", ls=":", lw=1.5)
         ax.set_title("RMS of x_E, v = %g mm/s" % (v * 1e3))
         ax.set_xlabel("ki per sensor sample")
         ax.set_ylabel("RMS (mm), log scale")
         ax.set_yscale("log")  # a diverging cell is orders of magnitude above the rest
         lo, hi = ax.get_ylim()
-        ax.set_yticks([t for t in (0.01, 0.02, 0.03, 0.05, 0.1, 0.2, 0.3, 0.5, 1, 2, 3, 5, 10, 20, 50)
+        ax.set_yticks([t for t in (0.01, 0.015, 0.02, 0.03, 0.05, 0.1, 0.2, 0.3, 0.5, 1, 2, 3, 5, 10, 20, 50)
                        if lo <= t <= hi])
         ax.yaxis.set_major_formatter(FormatStrFormatter("%g"))
         ax.yaxis.set_minor_formatter(NullFormatter())
@@ -153,6 +158,9 @@ def plot_rms(out_dir):
         handles += [Line2D([], [], color="grey", marker="o", ls="-", label="sim, measured x_E"),
                     Line2D([], [], color="grey", marker="s", ls="--", label="sim, true error"),
                     Line2D([], [], color="grey", marker="D", mfc="none", ls="none", ms=9, label="paper (measured)")]
+        if pred_true:
+            handles.append(Line2D([], [], color="k", ls=":", lw=1.5,
+                                  label="predictive mode, true error (%.4f mm)" % np.mean(pred_true)))
         ax.legend(handles=handles, fontsize=8)
     fig.tight_layout()
     fig.savefig(os.path.join(out_dir, "rms_vs_ki.png"), dpi=110)

@@ -1,0 +1,293 @@
+#include "sim/sim_node.hpp"
+
+#include <rectify/joint_command_t.hpp>
+#include <rectify/joint_state_t.hpp>
+#include <rectify/rectify_status_t.hpp>
+#include <rectify/seam_offset_t.hpp>
+#include <rectify/sim_truth_t.hpp>
+
+#include <algorithm>
+#include <chrono>
+#include <cstdio>
+#include <fstream>
+#include <random>
+#include <sstream>
+#include <thread>
+#include <vector>
+
+#include "rectify_sim/closed_loop.hpp"
+#include "rectify_sim/plant.hpp"
+#include "rectify_sim/program.hpp"
+
+namespace rectify::apps {
+
+using namespace rectify::sim;
+using Clock = std::chrono::steady_clock;
+
+class SimNode::Impl {
+ public:
+  Impl(const SimOptions& o, const Scenario& s, const Channels& ch, lcm::LCM& lcm)
+      : o_(o), ch_(ch), lcm_(lcm), reject_("rectify-sim"), fault_rng_(o.fault_seed) {
+    // The start pose comes from the same program the controller plays.
+    const Chain chain = Chain::from_urdf_file(Scenario::resolve(s.robot.urdf), s.robot.base_link, s.robot.tool_link);
+    ProgramPlayer program(chain, s);
+    ticks_ = program.ticks();
+    if (o.duration_s > 0) ticks_ = static_cast<int64_t>(o.duration_s * s.robot.servo_rate_hz);
+    plant_ = std::make_unique<Plant>(s, program.start_joints());
+    n_ = plant_->arm().num_joints();
+    held_ = program.start_joints();
+    lockstep_ = o.mode == "lockstep";
+    timeout_ = std::chrono::microseconds(static_cast<int64_t>(
+        (o.command_timeout_ms > 0 ? o.command_timeout_ms : (lockstep_ ? 2000.0 : 100.0)) * 1e3));
+    lcm_.subscribe(ch_.joint_command, &Impl::on_command, this);
+    lcm_.subscribe(ch_.status, &Impl::on_status, this);
+  }
+
+  int run() {
+    if (lockstep_ && !wait_for_controller()) return 3;
+    const auto period = std::chrono::microseconds(plant_->servo_period_us());
+    const auto t_start = Clock::now();
+    auto next = t_start;
+    last_command_wall_ = t_start;
+    for (int64_t k = 0; k < ticks_ && !rectify::apps::stop_requested(); ++k) {
+      TickRecord rec = publish_tick();
+      const auto t_pub = t_state_published_;
+      got_command_ = false;
+      if (lockstep_) {
+        // Re-publish the state now and then: a lost packet must not stall the run.
+        auto give_up = t_pub + timeout_;
+        auto republish = t_pub + std::chrono::milliseconds(200);
+        while (!got_command_ && !rectify::apps::stop_requested()) {
+          const auto now = Clock::now();
+          if (now >= give_up) break;
+          if (now >= republish) {
+            publish_state();
+            republish = now + std::chrono::milliseconds(200);
+          }
+          const auto wait = std::min(give_up, republish) - now;
+          lcm_.handleTimeout(std::max(1, static_cast<int>(std::chrono::duration_cast<std::chrono::milliseconds>(wait).count())));
+        }
+      } else {
+        next += period;
+        while (!got_command_ && !rectify::apps::stop_requested()) {
+          const auto now = Clock::now();
+          if (now >= next) break;
+          const int ms = static_cast<int>(std::chrono::duration_cast<std::chrono::microseconds>(next - now).count() / 1000);
+          if (ms < 1) {
+            while (lcm_.handleTimeout(0) > 0 && !got_command_) {}
+            if (!got_command_) std::this_thread::sleep_until(std::min(next, Clock::now() + std::chrono::microseconds(100)));
+          } else {
+            lcm_.handleTimeout(ms);
+          }
+        }
+      }
+      const auto t_now = Clock::now();
+      if (got_command_) {
+        latencies_us_.push_back(std::chrono::duration<double, std::micro>(t_cmd_ - t_pub).count());
+        if (timed_out_) {
+          std::fprintf(stderr, "rectify-sim: commands resumed at tick %lld after %.0f ms\n",
+                       static_cast<long long>(k),
+                       std::chrono::duration<double, std::milli>(t_now - last_command_wall_).count());
+          timed_out_ = false;
+        }
+        last_command_wall_ = t_now;
+      } else {
+        ++missed_;
+        if (!timed_out_ && t_now - last_command_wall_ >= timeout_) {
+          timed_out_ = true;
+          ++timeouts_;
+          std::fprintf(stderr, "rectify-sim: command timeout: no %s for %.0f ms at tick %lld, holding the last command\n",
+                       ch_.joint_command.c_str(), std::chrono::duration<double, std::milli>(t_now - last_command_wall_).count(),
+                       static_cast<long long>(k));
+        }
+      }
+      rec.moving = have_programmed_ && programmed_ != last_programmed_;
+      last_programmed_ = programmed_;
+      records_.push_back(rec);
+      plant_->command(held_);
+      plant_->advance();
+      if (!lockstep_) {
+        std::this_thread::sleep_until(next);
+      } else if (o_.max_rtf > 0) {
+        std::this_thread::sleep_until(t_start + std::chrono::duration_cast<Clock::duration>(
+                                                    std::chrono::duration<double>((k + 1) * plant_->servo_period_us() * 1e-6 / o_.max_rtf)));
+      }
+    }
+    wall_s_ = std::chrono::duration<double>(Clock::now() - t_start).count();
+    return 0;
+  }
+
+  void report() {
+    RunSummary m = summarise(records_);
+    m.wall_s = wall_s_;
+    m.rays_per_measurement = plant_->captures() ? static_cast<double>(plant_->rays_cast()) / plant_->captures() : 0;
+    std::sort(latencies_us_.begin(), latencies_us_.end());
+    auto pct = [&](double p) {
+      return latencies_us_.empty() ? 0.0 : latencies_us_[std::min(latencies_us_.size() - 1, static_cast<size_t>(p * latencies_us_.size()))];
+    };
+    const long cmd_rejects = reject_.count("wrong_length") + reject_.count("nonfinite") + reject_.count("stale_tick");
+    if (!o_.quiet) {
+      std::printf("rectify-sim (%s): %lld ticks, %.1f s simulated in %.2f s wall (real-time factor %.1f)\n",
+                  o_.mode.c_str(), static_cast<long long>(records_.size()), m.simulated_s, m.wall_s,
+                  m.simulated_s / std::max(1e-9, m.wall_s));
+      std::printf("  lateral x_E   measured RMS %.4f mm, max %.4f mm (%lld samples) | true RMS %.4f mm, max %.4f mm\n",
+                  m.rms_measured_mm, m.max_measured_mm, static_cast<long long>(m.samples_measured), m.rms_true_mm,
+                  m.max_true_mm);
+      std::printf("  state-to-command latency p50 %.0f us, p99 %.0f us, max %.0f us; missed servo deadlines %lld;"
+                  " command timeouts %lld; rejected commands %ld\n",
+                  pct(0.5), pct(0.99), latencies_us_.empty() ? 0.0 : latencies_us_.back(),
+                  static_cast<long long>(missed_), static_cast<long long>(timeouts_), cmd_rejects);
+    }
+    if (!o_.csv.empty()) write_csv(o_.csv, records_);
+    if (!o_.summary.empty()) {
+      std::ostringstream extra;
+      extra.precision(12);
+      extra << "\"mode\": \"" << o_.mode << "\", \"ticks\": " << records_.size() << ", \"latency_p50_us\": " << pct(0.5)
+            << ", \"latency_p99_us\": " << pct(0.99)
+            << ", \"latency_max_us\": " << (latencies_us_.empty() ? 0.0 : latencies_us_.back())
+            << ", \"missed_deadlines\": " << missed_ << ", \"command_timeouts\": " << timeouts_
+            << ", \"rejected_commands\": " << cmd_rejects << ", \"seam_published\": " << seam_seq_
+            << ", \"state_published\": " << state_seq_ << ", \"truth_published\": " << truth_seq_;
+      std::ofstream f(o_.summary);
+      f << summary_json(m, extra.str());
+    }
+  }
+
+ private:
+  bool wait_for_controller() {
+    const auto give_up = Clock::now() + std::chrono::duration<double>(o_.wait_controller_s);
+    if (!o_.quiet) std::fprintf(stderr, "rectify-sim: lockstep: waiting for a controller on %s ...\n", ch_.status.c_str());
+    while (!controller_seen_ && Clock::now() < give_up && !rectify::apps::stop_requested()) lcm_.handleTimeout(50);
+    if (!controller_seen_) {
+      std::fprintf(stderr, "rectify-sim: no controller status on %s within %.0f s (start rectify-controller with the "
+                   "same --lcm-url and channels)\n", ch_.status.c_str(), o_.wait_controller_s);
+      return false;
+    }
+    return true;
+  }
+
+  TickRecord publish_tick() {
+    TickRecord rec;
+    rec.tick = plant_->tick();
+    rec.t_s = static_cast<double>(plant_->utime()) * 1e-6;
+    SeamMeasurement m;
+    while (plant_->pop_delivered(m)) {
+      if (o_.sensor_stop_s >= 0 && static_cast<double>(m.capture_utime) * 1e-6 >= o_.sensor_stop_s) continue;
+      if (o_.drop_seam > 0 && uniform_(fault_rng_) < o_.drop_seam) continue;
+      const bool dup = o_.duplicate_seam > 0 && uniform_(fault_rng_) < o_.duplicate_seam;
+      const bool hold_back = o_.reorder_seam > 0 && !held_back_ && uniform_(fault_rng_) < o_.reorder_seam;
+      if (hold_back) {
+        held_back_msg_ = m;
+        held_back_ = true;
+        continue;
+      }
+      publish_seam(m, rec);
+      if (dup) publish_seam(m, rec);
+      if (held_back_) {  // now older than what was just sent: arrives out of order
+        publish_seam(held_back_msg_, rec);
+        held_back_ = false;
+      }
+    }
+    const TruthSample t = plant_->truth();
+    rec.path_distance_m = t.path_distance;
+    rec.true_y_m = t.error[1];
+    rec.true_z_m = t.error[2];
+    rectify::sim_truth_t truth{};
+    truth.utime = t.utime;
+    truth.seq = truth_seq_++;
+    truth.tick = plant_->tick();
+    for (int i = 0; i < 6; ++i) truth.true_error[i] = t.error[i];
+    truth.path_distance = t.path_distance;
+    for (int i = 0; i < 3; ++i) truth.tool_position[i] = t.tool_position[i];
+    lcm_.publish(ch_.sim_truth, &truth);
+    publish_state();
+    return rec;
+  }
+
+  void publish_seam(const SeamMeasurement& m, TickRecord& rec) {
+    rectify::seam_offset_t msg{};
+    msg.utime = m.capture_utime;
+    msg.seq = m.seq;
+    for (int i = 0; i < 6; ++i) msg.offset[i] = m.offset[i];
+    msg.valid_mask = static_cast<int32_t>(m.valid_mask);
+    msg.quality = m.quality;
+    msg.sensor_id = "rectify-sim laser";
+    lcm_.publish(ch_.seam_offset, &msg);
+    ++seam_seq_;
+    rec.measured = true;
+    rec.measured_valid = (m.valid_mask & (kAxisY | kAxisZ)) != 0;
+    rec.measured_y_m = m.offset[1];
+    rec.measured_z_m = m.offset[2];
+    rec.measured_capture_utime = m.capture_utime;
+  }
+
+  void publish_state() {
+    const JointStateSample js = plant_->joint_state();
+    rectify::joint_state_t msg{};
+    msg.utime = js.utime;
+    msg.tick = js.tick;
+    msg.n = n_;
+    msg.names = plant_->arm().joint_names();
+    msg.position.assign(js.position.data(), js.position.data() + n_);
+    msg.velocity.assign(js.velocity.data(), js.velocity.data() + n_);
+    msg.seq = state_seq_++;
+    t_state_published_ = Clock::now();  // before the send: the answer may beat publish()'s return
+    lcm_.publish(ch_.joint_state, &msg);
+  }
+
+  void on_command(const lcm::ReceiveBuffer*, const std::string&, const rectify::joint_command_t* c) {
+    if (c->n != n_ || static_cast<int>(c->commanded.size()) != n_ || static_cast<int>(c->programmed.size()) != n_)
+      return reject_.reject("wrong_length", "n = " + std::to_string(c->n) + ", robot has " + std::to_string(n_));
+    if (!rectify::apps::finite_all(c->commanded.data(), c->commanded.size()) ||
+        !rectify::apps::finite_all(c->programmed.data(), c->programmed.size()))
+      return reject_.reject("nonfinite", "tick " + std::to_string(c->tick));
+    const int64_t now_tick = plant_->tick();
+    if (c->tick == last_applied_tick_) return;  // the answer to a re-published state: already applied
+    if (c->tick > now_tick || c->tick <= last_applied_tick_ || (lockstep_ && c->tick != now_tick))
+      return reject_.reject("stale_tick", "command for tick " + std::to_string(c->tick) + " at tick " + std::to_string(now_tick));
+    held_ = Eigen::Map<const Eigen::VectorXd>(c->commanded.data(), n_);
+    programmed_ = Eigen::Map<const Eigen::VectorXd>(c->programmed.data(), n_);
+    have_programmed_ = last_programmed_.size() == n_;
+    if (last_programmed_.size() != n_) last_programmed_ = programmed_;
+    last_applied_tick_ = c->tick;
+    if (c->tick == now_tick) {
+      got_command_ = true;
+      t_cmd_ = Clock::now();
+    }
+  }
+
+  void on_status(const lcm::ReceiveBuffer*, const std::string&, const rectify::rectify_status_t*) { controller_seen_ = true; }
+
+  const SimOptions& o_;
+  const Channels& ch_;
+  lcm::LCM& lcm_;
+  rectify::apps::RejectLog reject_;
+  std::unique_ptr<Plant> plant_;
+  int n_ = 0;
+  int64_t ticks_ = 0;
+  bool lockstep_ = true;
+  std::chrono::microseconds timeout_{100000};
+  Eigen::VectorXd held_, programmed_, last_programmed_;
+  bool have_programmed_ = false;
+  int64_t last_applied_tick_ = -1;
+  bool got_command_ = false, timed_out_ = false, controller_seen_ = false;
+  Clock::time_point t_cmd_, last_command_wall_, t_state_published_;
+  std::vector<double> latencies_us_;
+  std::vector<TickRecord> records_;
+  int64_t missed_ = 0, timeouts_ = 0;
+  int64_t seam_seq_ = 0, state_seq_ = 0, truth_seq_ = 0;
+  double wall_s_ = 0;
+  std::mt19937_64 fault_rng_;
+  std::uniform_real_distribution<double> uniform_{0.0, 1.0};
+  bool held_back_ = false;
+  SeamMeasurement held_back_msg_;
+};
+
+
+SimNode::SimNode(const SimOptions& o, const Scenario& s, const Channels& ch, lcm::LCM& lcm)
+    : impl_(std::make_unique<Impl>(o, s, ch, lcm)) {}
+SimNode::~SimNode() = default;
+int SimNode::run() { return impl_->run(); }
+void SimNode::report() { impl_->report(); }
+
+}  // namespace rectify::apps

@@ -1,0 +1,55 @@
+// The rectify-sim process without its command line: the simulated robot cell over LCM. Publishes joint
+// state (every servo tick), seam offsets (when the sensor delivers them,
+// after its latency) and ground truth; applies joint commands.
+//
+// Each tick, in this order (the in-process loop's order, so a lockstep run
+// gives the same numbers): seam offsets due now, SIM_TRUTH, JOINT_STATE; then
+// the command for this tick is applied and the physics advances.
+#pragma once
+
+#include <lcm/lcm-cpp.hpp>
+
+#include <cstdint>
+#include <memory>
+#include <string>
+
+#include "common/lcm_app.hpp"
+#include "rectify_sim/scenario.hpp"
+
+namespace rectify::apps {
+
+struct SimOptions {
+  std::string scenario = rectify::sim::Scenario::resolve("scenarios/paper.toml");
+  std::string url;
+  std::string mode = "lockstep";
+  double command_timeout_ms = -1;  // default: 100 ms real-time, 2000 ms lockstep
+  double wait_controller_s = 10.0;
+  double duration_s = -1;          // default: the program's duration
+  double max_rtf = 0;              // lockstep: at most this many simulated seconds per wall second (0: no limit)
+  int64_t seed = -1;
+  double sensor_stop_s = -1;
+  double drop_seam = 0, duplicate_seam = 0, reorder_seam = 0;
+  uint64_t fault_seed = 1;
+  std::string csv, summary;
+  bool quiet = false;
+};
+
+
+class SimNode {
+ public:
+  SimNode(const SimOptions& o, const rectify::sim::Scenario& s, const Channels& ch, lcm::LCM& lcm);
+  ~SimNode();
+  SimNode(const SimNode&) = delete;
+  SimNode& operator=(const SimNode&) = delete;
+
+  // Runs the cell to the end (or a stop request); 3 when no controller showed up in lockstep mode.
+  int run();
+  // Prints the summary and writes the CSV and JSON files asked for.
+  void report();
+
+ private:
+  class Impl;
+  std::unique_ptr<Impl> impl_;
+};
+
+}  // namespace rectify::apps

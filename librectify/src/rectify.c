@@ -157,7 +157,8 @@ static void estimate_update(rectify_controller *ctl, int i, int64_t capture_utim
     const rectify_config *cfg = &ctl->cfg;
     const uint32_t bit = 1u << i;
     const double d = x + history_at(ctl, at, i);
-    if (!(ctl->est_axes & bit) || time_diff(capture_utime, ctl->est_utime[i]) > cfg->stale_timeout_us) {
+    const int64_t since = time_diff(capture_utime, ctl->est_utime[i]);
+    if (!(ctl->est_axes & bit) || since > cfg->stale_timeout_us || since <= 0) {
         /* (Re)start from this sample; the output blends over from what is in
          * effect (unless a fade was just folded into integral[] for it). */
         if ((ctl->est_axes & bit) && !(ctl->blend_pending & bit)) {
@@ -169,7 +170,7 @@ static void estimate_update(rectify_controller *ctl, int i, int64_t capture_utim
         ctl->blend_axes |= bit;
         ctl->blend_pending |= bit;
     } else {
-        const double dt = (double)time_diff(capture_utime, ctl->est_utime[i]) * 1e-6;
+        const double dt = (double)since * 1e-6;
         const double predicted = ctl->est_value[i] + ctl->est_rate[i] * dt;
         const double residual = d - predicted;
         ctl->est_value[i] = predicted + cfg->predict_alpha * residual;
@@ -181,8 +182,8 @@ static void estimate_update(rectify_controller *ctl, int i, int64_t capture_utim
 
 /* PREDICTIVE: the correction for axis i at step time utime, before the
  * sensor-loss and disable fades; *estimate gets the bare prediction. */
-static double predictive_correction(rectify_controller *ctl, int i, int64_t utime, double *estimate,
-                                    uint32_t *blend_done)
+static double predictive_correction(const rectify_controller *ctl, int i, int64_t utime, int64_t blend_start,
+                                    double *estimate, uint32_t *blend_done)
 {
     const rectify_config *cfg = &ctl->cfg;
     const uint32_t bit = 1u << i;
@@ -201,7 +202,7 @@ static double predictive_correction(rectify_controller *ctl, int i, int64_t utim
     u = ctl->est_value[i] + ctl->est_rate[i] * (double)horizon * 1e-6;
     *estimate = u;
     if (ctl->blend_axes & bit) {
-        w = fade_scale((double)time_diff(utime, ctl->blend_start_utime[i]) / (double)cfg->ramp_out_duration_us);
+        w = fade_scale((double)time_diff(utime, blend_start) / (double)cfg->ramp_out_duration_us);
         u = w * ctl->integral[i] + (1.0 - w) * u;
         if (w <= 0.0) {
             *blend_done |= bit;
@@ -287,7 +288,13 @@ void rectify_config_default(rectify_config *cfg, int n_joints)
         cfg->joint_rate_rad_s[i] = 0.5;
         cfg->joint_lower_rad[i] = -INFINITY;
         cfg->joint_upper_rad[i] = INFINITY;
+        cfg->max_step_rad[i] = 0.005;
     }
+    cfg->max_step_linear_m = 1e-4;
+    cfg->max_step_angular_rad = 1e-3;
+    cfg->takeover_linear_m = 0.03;
+    cfg->takeover_angular_rad = 0.2;
+    cfg->max_servo_gap_us = 20000;
     cfg->manipulability_threshold = 1e-3;
     cfg->damping_max = 0.05;
     cfg->plausible_linear_m = 0.050;
@@ -305,12 +312,17 @@ void rectify_config_default(rectify_config *cfg, int n_joints)
     cfg->user = NULL;
 }
 
-static rectify_error validate_gains(const double *kp, const double *ki)
+static rectify_error validate_gains(const double *kp, const double *ki, int64_t sensor_period_us)
 {
+    const double period_s = (double)sensor_period_us * 1e-6;
     int i;
     for (i = 0; i < RECTIFY_TASK_DIM; ++i) {
-        /* kp <= -1 makes (1 + kp) in Theorem 1 non-positive: the loop diverges. */
-        if (!is_finite(kp[i]) || !is_finite(ki[i]) || kp[i] <= -1.0 || ki[i] < 0.0) {
+        /* kp <= -1 makes (1 + kp) in Theorem 1 non-positive: the loop diverges.
+         * ki * period is the gain per sample; at 2 and above the integral
+         * alone overshoots each sample by more than the error: unstable with
+         * no delay at all. kp beyond RECTIFY_KP_MAX buys nothing (Theorem 1
+         * only slows by 1 + kp) and amplifies the noise. */
+        if (!(kp[i] > -1.0 && kp[i] <= RECTIFY_KP_MAX) || !(ki[i] >= 0.0 && ki[i] * period_s <= 2.0)) {
             return RECTIFY_E_CONFIG_GAIN;
         }
     }
@@ -331,7 +343,10 @@ static rectify_error validate_config(const rectify_config *cfg)
     if (cfg->task_axes == 0u || (cfg->task_axes & ~RECTIFY_AXES_ALL) != 0u) {
         return RECTIFY_E_CONFIG_AXES;
     }
-    err = validate_gains(cfg->kp, cfg->ki);
+    if (cfg->sensor_period_us <= 0) {
+        return RECTIFY_E_CONFIG_TIMING;
+    }
+    err = validate_gains(cfg->kp, cfg->ki, cfg->sensor_period_us);
     if (err != RECTIFY_OK) {
         return err;
     }
@@ -366,6 +381,16 @@ static rectify_error validate_config(const rectify_config *cfg)
         cfg->ramp_out_after_us < cfg->stale_timeout_us || cfg->ramp_out_duration_us <= 0 ||
         cfg->future_tolerance_us < 0) {
         return RECTIFY_E_CONFIG_TIMING;
+    }
+    for (i = 0; i < n; ++i) {
+        if (!(cfg->max_step_rad[i] > 0.0)) {
+            return RECTIFY_E_CONFIG_MOTION_BOUND;
+        }
+    }
+    if (!(cfg->max_step_linear_m > 0.0) || !(cfg->max_step_angular_rad > 0.0) ||
+        !(cfg->takeover_linear_m > 0.0) || !(cfg->takeover_angular_rad > 0.0) ||
+        cfg->max_servo_gap_us < cfg->servo_period_us) {
+        return RECTIFY_E_CONFIG_MOTION_BOUND;
     }
     if (cfg->fault_policy != RECTIFY_FAULT_HOLD_CORRECTION &&
         cfg->fault_policy != RECTIFY_FAULT_HOLD_COMMAND) {
@@ -419,6 +444,31 @@ static rectify_error reject(rectify_controller *ctl, rectify_error err)
     return err;
 }
 
+/* How far the sequence number may advance over `elapsed_us`: a sensor
+ * counts about one sample per period, and may have dropped a few. */
+static int64_t seq_advance_allowed(const rectify_config *cfg, int64_t elapsed_us)
+{
+    const int64_t periods = elapsed_us / cfg->sensor_period_us;
+    return periods > (INT32_MAX - 16) / 4 ? INT32_MAX : 16 + 4 * periods;
+}
+
+/* A sample's order against a reference sample (seq, capture time). */
+static rectify_error frame_order(const rectify_config *cfg, const rectify_measurement *m, uint32_t seq,
+                                 int64_t utime)
+{
+    const int32_t d = seq_diff(m->seq, seq);
+    if (d == 0 || m->capture_utime == utime) {
+        return RECTIFY_E_MEAS_DUPLICATE;
+    }
+    if (d < 0 || m->capture_utime < utime) {
+        return RECTIFY_E_MEAS_OUT_OF_ORDER;
+    }
+    if ((int64_t)d > seq_advance_allowed(cfg, time_diff(m->capture_utime, utime))) {
+        return RECTIFY_E_MEAS_SEQ_JUMP;
+    }
+    return RECTIFY_OK;
+}
+
 rectify_error rectify_submit_measurement(rectify_controller *ctl, const rectify_measurement *m)
 {
     const rectify_config *cfg;
@@ -448,20 +498,28 @@ rectify_error rectify_submit_measurement(rectify_controller *ctl, const rectify_
             }
         }
     }
-    if (ctl->have_frame) {
-        const int32_t d = seq_diff(m->seq, ctl->last_seq);
-        if (d == 0 || m->capture_utime == ctl->last_frame_utime) {
-            return reject(ctl, RECTIFY_E_MEAS_DUPLICATE);
-        }
-        if (d < 0 || m->capture_utime < ctl->last_frame_utime) {
-            return reject(ctl, RECTIFY_E_MEAS_OUT_OF_ORDER);
-        }
-    }
     if (ctl->have_step && time_diff(m->capture_utime, ctl->last_step_utime) > cfg->future_tolerance_us) {
         return reject(ctl, RECTIFY_E_MEAS_FUTURE);
     }
+    if (ctl->have_frame) {
+        const rectify_error order = frame_order(cfg, m, ctl->last_seq, ctl->last_frame_utime);
+        if (order != RECTIFY_OK) {
+            /* One bad sample must not end the stream (a jumped sequence
+             * number or a clock restart would make every later sample look
+             * old): the sample is kept as a candidate, and the next one that
+             * continues it re-synchronises the stream. */
+            if (!ctl->have_resync || frame_order(cfg, m, ctl->resync_seq, ctl->resync_utime) != RECTIFY_OK) {
+                ctl->have_resync = 1;
+                ctl->resync_seq = m->seq;
+                ctl->resync_utime = m->capture_utime;
+                return reject(ctl, order);
+            }
+            ctl->stats.seq_resyncs++;
+        }
+    }
 
     /* --- accepted --- */
+    ctl->have_resync = 0;
     ctl->have_frame = 1;
     ctl->last_seq = m->seq;
     ctl->last_frame_utime = m->capture_utime;
@@ -487,7 +545,7 @@ rectify_error rectify_submit_measurement(rectify_controller *ctl, const rectify_
 
     /* Integrate over the real interval; after a gap use one nominal period,
      * so a long silence does not become one huge step. */
-    if (ctl->have_measurement &&
+    if (ctl->have_measurement && m->capture_utime > ctl->last_capture_utime &&
         time_diff(m->capture_utime, ctl->last_capture_utime) <= cfg->stale_timeout_us) {
         dt_s = (double)(m->capture_utime - ctl->last_capture_utime) * 1e-6;
     } else {
@@ -560,7 +618,7 @@ rectify_error rectify_set_gains(rectify_controller *ctl, const double kp[RECTIFY
     if (!initialised(ctl)) {
         return RECTIFY_E_NOT_INITIALISED;
     }
-    err = validate_gains(kp, ki);
+    err = validate_gains(kp, ki, ctl->cfg.sensor_period_us);
     if (err != RECTIFY_OK) {
         return reject(ctl, err);
     }
@@ -600,6 +658,9 @@ rectify_error rectify_set_enabled(rectify_controller *ctl, int enabled)
     return RECTIFY_OK;
 }
 
+static int within_takeover(const rectify_config *cfg, const double *jacobian, const double *programmed,
+                           const double *measured);
+
 rectify_error rectify_resume(rectify_controller *ctl, const double *programmed,
                              const double *measured, uint32_t axes)
 {
@@ -628,6 +689,9 @@ rectify_error rectify_resume(rectify_controller *ctl, const double *programmed,
     if (cfg->jacobian(cfg->user, programmed, n, jacobian) != 0 || !all_finite(jacobian, 6 * n)) {
         return reject(ctl, RECTIFY_E_RESUME_KINEMATICS);
     }
+    if (!within_takeover(cfg, jacobian, programmed, measured)) {
+        return reject(ctl, RECTIFY_E_RESUME_BOUND);
+    }
     for (j = 0; j < n; ++j) {
         dq[j] = measured[j] - programmed[j];
     }
@@ -652,8 +716,9 @@ rectify_error rectify_resume(rectify_controller *ctl, const double *programmed,
     for (j = 0; j < n; ++j) {
         ctl->dq_prev[j] = dq[j];
         ctl->good_correction[j] = dq[j];
-        ctl->cmd_prev[j] = measured[j];
+        ctl->cmd_prev[j] = clamp(measured[j], cfg->joint_lower_rad[j], cfg->joint_upper_rad[j]);
     }
+    ctl->have_command = 1;
     return RECTIFY_OK;
 }
 
@@ -754,6 +819,143 @@ static uint32_t limit_joints(const rectify_controller *ctl, const double *progra
     return limits;
 }
 
+/* Within the takeover bound: each joint within its correction bound and (to
+ * one step) within its limits, and the frame's move J * (measured -
+ * programmed) within the linear and angular bounds. */
+static int within_takeover(const rectify_config *cfg, const double *jacobian, const double *programmed,
+                           const double *measured)
+{
+    double dq[RECTIFY_MAX_JOINTS], lin2 = 0.0, ang2 = 0.0;
+    int i, j;
+    for (j = 0; j < cfg->n_joints; ++j) {
+        const double outside = measured[j] < cfg->joint_lower_rad[j]   ? cfg->joint_lower_rad[j] - measured[j]
+                               : measured[j] > cfg->joint_upper_rad[j] ? measured[j] - cfg->joint_upper_rad[j]
+                                                                       : 0.0;
+        dq[j] = measured[j] - programmed[j];
+        if (!(fabs(dq[j]) <= cfg->joint_bound_rad[j]) || !(outside <= cfg->max_step_rad[j])) {
+            return 0;
+        }
+    }
+    for (i = 0; i < RECTIFY_TASK_DIM; ++i) {
+        double v = 0.0;
+        for (j = 0; j < cfg->n_joints; ++j) {
+            v += jacobian[j * 6 + i] * dq[j];
+        }
+        if (i < 3) {
+            lin2 += v * v;
+        } else {
+            ang2 += v * v;
+        }
+    }
+    return sqrt(lin2) <= cfg->takeover_linear_m && sqrt(ang2) <= cfg->takeover_angular_rad;
+}
+
+/*
+ * The motion-safety stage, after every other limit: the move from the
+ * command in effect (`from`, inside the joint limits) is scaled down, its
+ * direction kept, until each joint moves at most max_step_rad and the
+ * frame's origin at most max_step_linear_m / max_step_angular_rad through
+ * `jacobian` (NULL: joints only). Scaling keeps the command between two
+ * points inside the limits, so inside them too.
+ */
+static void limit_command_step(const rectify_config *cfg, const double *from, const double *jacobian,
+                               const double *programmed, rectify_step_output *o)
+{
+    double *commanded = o->commanded;
+    const int n = cfg->n_joints;
+    double d[RECTIFY_MAX_JOINTS], s = 1.0;
+    int i, j;
+    for (j = 0; j < n; ++j) {
+        const double a = fabs(d[j] = commanded[j] - from[j]);
+        if (a > cfg->max_step_rad[j] && cfg->max_step_rad[j] / a < s) {
+            s = cfg->max_step_rad[j] / a;
+        }
+    }
+    if (jacobian != NULL) {
+        double lin2 = 0.0, ang2 = 0.0, lin, ang;
+        for (i = 0; i < RECTIFY_TASK_DIM; ++i) {
+            double v = 0.0;
+            for (j = 0; j < n; ++j) {
+                v += jacobian[j * 6 + i] * d[j];
+            }
+            if (i < 3) {
+                lin2 += v * v;
+            } else {
+                ang2 += v * v;
+            }
+        }
+        lin = sqrt(lin2);
+        ang = sqrt(ang2);
+        if (lin > cfg->max_step_linear_m && cfg->max_step_linear_m / lin < s) {
+            s = cfg->max_step_linear_m / lin;
+        }
+        if (ang > cfg->max_step_angular_rad && cfg->max_step_angular_rad / ang < s) {
+            s = cfg->max_step_angular_rad / ang;
+        }
+    }
+    if (!(s < 1.0)) {
+        return;
+    }
+    for (j = 0; j < n; ++j) {
+        /* s = 0 when the move overflowed to inf: stay (0 * inf is NaN). */
+        commanded[j] = clamp(s > 0.0 ? from[j] + s * d[j] : from[j], cfg->joint_lower_rad[j], cfg->joint_upper_rad[j]);
+        o->correction[j] = commanded[j] - programmed[j];
+        if (commanded[j] != cfg->joint_lower_rad[j] && commanded[j] != cfg->joint_upper_rad[j]) {
+            o->position_limited_joints &= ~(1u << j); /* held back short of the limit */
+        }
+    }
+    if (o->position_limited_joints == 0u) {
+        o->limits &= ~RECTIFY_LIMIT_JOINT_POSITION;
+    }
+    o->limits |= RECTIFY_LIMIT_COMMAND_STEP;
+}
+
+static int output_finite(const rectify_step_output *o, int n)
+{
+    return all_finite(o->commanded, n) && all_finite(o->correction, n) &&
+           all_finite(o->task_correction, RECTIFY_TASK_DIM) && all_finite(o->x_error, RECTIFY_TASK_DIM) &&
+           all_finite(o->integral, RECTIFY_TASK_DIM) && all_finite(o->estimate, RECTIFY_TASK_DIM) &&
+           is_finite(o->manipulability) && is_finite(o->damping) && all_finite(o->tool_position, 3);
+}
+
+static int64_t sensor_age(const rectify_controller *ctl, int64_t utime)
+{
+    int64_t age;
+    if (!ctl->have_measurement) {
+        return -1;
+    }
+    age = time_diff(utime, ctl->last_capture_utime);
+    return age < 0 ? 0 : age; /* captured slightly after this step (within future_tolerance_us) */
+}
+
+/* A servo gap: the step came too late for its elapsed time to mean anything
+ * (a paused process, a lost stream). Hold the command; only time moves on, so
+ * the next steps continue from it at the normal rates. */
+static rectify_error hold_for_servo_gap(rectify_controller *ctl, const rectify_step_input *in,
+                                        rectify_step_output *out)
+{
+    rectify_step_output o = ctl->last_output;
+    int j;
+    for (j = 0; j < ctl->cfg.n_joints; ++j) {
+        o.correction[j] = o.commanded[j] - in->programmed[j];
+    }
+    if (!all_finite(o.correction, ctl->cfg.n_joints)) {
+        *out = ctl->last_output;
+        return reject(ctl, RECTIFY_E_STEP_OVERFLOW);
+    }
+    o.state = RECTIFY_STATE_SERVO_GAP;
+    o.limits = 0u;
+    o.task_limited_axes = 0u;
+    o.position_limited_joints = 0u;
+    o.sensor_age_us = sensor_age(ctl, in->utime);
+    ctl->last_step_utime = in->utime;
+    ctl->stats.steps++;
+    ctl->stats.servo_gaps++;
+    ctl->last_output = o;
+    *out = o;
+    return RECTIFY_OK;
+}
+
 rectify_error rectify_step(rectify_controller *ctl, const rectify_step_input *in,
                            rectify_step_output *out)
 {
@@ -763,9 +965,10 @@ rectify_error rectify_step(rectify_controller *ctl, const rectify_step_input *in
     double q_eval[RECTIFY_MAX_JOINTS] = {0.0};
     double c[RECTIFY_TASK_DIM];
     double dq[RECTIFY_MAX_JOINTS];
+    double from[RECTIFY_MAX_JOINTS];
     double scale_age = 1.0, scale_disable = 1.0, scale_resume = 1.0, dt_s;
-    int64_t age_us;
-    int n, i, j, fault = 0, pulsed;
+    int64_t age_us, fade_start, resume_fade_start, blend_start[RECTIFY_TASK_DIM];
+    int n, i, j, fault = 0, pulsed, have_from;
     uint32_t blend_done = 0u;
     double u_now[RECTIFY_TASK_DIM] = {0.0};
     rectify_dls_result dls;
@@ -789,19 +992,47 @@ rectify_error rectify_step(rectify_controller *ctl, const rectify_step_input *in
         *out = ctl->last_output;
         return reject(ctl, RECTIFY_E_STEP_TIME);
     }
+    if (ctl->have_step && time_diff(in->utime, ctl->last_step_utime) > cfg->max_servo_gap_us) {
+        return hold_for_servo_gap(ctl, in, out);
+    }
 
+    /* --- the Jacobian; the first step takes over only a robot near the program --- */
+    for (j = 0; j < n; ++j) {
+        q_eval[j] = in->programmed[j];
+        if (cfg->jacobian_point == RECTIFY_JACOBIAN_AT_COMMANDED) {
+            q_eval[j] += ctl->dq_prev[j];
+        }
+    }
+    memset(jacobian, 0, sizeof jacobian);
+    if (cfg->jacobian(cfg->user, q_eval, n, jacobian) != 0 || !all_finite(jacobian, 6 * n)) {
+        fault = 1;
+    }
+    have_from = ctl->have_command;
+    if (have_from) {
+        memcpy(from, ctl->cmd_prev, sizeof(double) * (size_t)n);
+    } else if (in->has_measured) {
+        if (fault || !within_takeover(cfg, jacobian, in->programmed, in->measured)) {
+            *out = ctl->last_output;
+            return reject(ctl, RECTIFY_E_STEP_TAKEOVER);
+        }
+        for (j = 0; j < n; ++j) {
+            from[j] = clamp(in->measured[j], cfg->joint_lower_rad[j], cfg->joint_upper_rad[j]);
+        }
+        have_from = 1;
+    }
+
+    /* Nothing below writes to ctl before the commit: a step that ends in an
+     * error leaves the state as it was. */
     memset(&o, 0, sizeof o);
     dt_s = (double)(ctl->have_step ? time_diff(in->utime, ctl->last_step_utime) : cfg->servo_period_us) * 1e-6;
-    if (ctl->fade_pending) {
-        ctl->fade_start_utime = in->utime;
-        ctl->fade_pending = 0;
+    fade_start = ctl->fade_pending ? in->utime : ctl->fade_start_utime;
+    resume_fade_start = ctl->resume_fade_pending ? in->utime : ctl->resume_fade_start_utime;
+    for (i = 0; i < RECTIFY_TASK_DIM; ++i) {
+        blend_start[i] = (ctl->blend_pending & (1u << i)) ? in->utime : ctl->blend_start_utime[i];
     }
 
     /* --- task-space correction and the state it implies --- */
-    age_us = ctl->have_measurement ? time_diff(in->utime, ctl->last_capture_utime) : -1;
-    if (ctl->have_measurement && age_us < 0) {
-        age_us = 0; /* captured slightly after this step (within future_tolerance_us) */
-    }
+    age_us = sensor_age(ctl, in->utime);
     o.state = RECTIFY_STATE_TRACKING;
     if (!ctl->have_measurement) {
         o.state = RECTIFY_STATE_WAITING;
@@ -813,31 +1044,20 @@ rectify_error rectify_step(rectify_controller *ctl, const rectify_step_input *in
         o.state = RECTIFY_STATE_STALE; /* integral frozen: nothing integrates without data */
     }
     if (!ctl->enabled) {
-        scale_disable = fade_scale((double)time_diff(in->utime, ctl->fade_start_utime) /
-                                   (double)cfg->ramp_out_duration_us);
+        scale_disable = fade_scale((double)time_diff(in->utime, fade_start) / (double)cfg->ramp_out_duration_us);
         o.state = scale_disable > 0.0 ? RECTIFY_STATE_RAMP_OUT : RECTIFY_STATE_DISABLED;
     }
-
-    if (ctl->resume_fade_pending) {
-        ctl->resume_fade_start_utime = in->utime;
-        ctl->resume_fade_pending = 0;
-    }
     if (ctl->resume_fade_axes) {
-        scale_resume = fade_scale((double)time_diff(in->utime, ctl->resume_fade_start_utime) /
+        scale_resume = fade_scale((double)time_diff(in->utime, resume_fade_start) /
                                   (double)cfg->ramp_out_duration_us);
     }
-    for (i = 0; i < RECTIFY_TASK_DIM; ++i) {
-        if (ctl->blend_pending & (1u << i)) {
-            ctl->blend_start_utime[i] = in->utime;
-        }
-    }
-    ctl->blend_pending = 0u;
     for (i = 0; i < RECTIFY_TASK_DIM; ++i) {
         const double limit = cfg->task_limit[i];
         double v = 0.0;
         if (ctl->measured_axes & (1u << i)) {
             const double u = cfg->mode == RECTIFY_MODE_PREDICTIVE
-                                 ? predictive_correction(ctl, i, in->utime, &o.estimate[i], &blend_done)
+                                 ? predictive_correction(ctl, i, in->utime, blend_start[i], &o.estimate[i],
+                                                         &blend_done)
                                  : ctl->kp[i] * p_input(ctl, i) + ctl->integral[i];
             u_now[i] = u;
             v = scale_age * scale_disable * u;
@@ -859,16 +1079,7 @@ rectify_error rectify_step(rectify_controller *ctl, const rectify_step_input *in
     }
 
     /* --- joint correction through the damped inverse --- */
-    for (j = 0; j < n; ++j) {
-        q_eval[j] = in->programmed[j];
-        if (cfg->jacobian_point == RECTIFY_JACOBIAN_AT_COMMANDED) {
-            q_eval[j] += ctl->dq_prev[j];
-        }
-    }
-    memset(jacobian, 0, sizeof jacobian);
-    if (cfg->jacobian(cfg->user, q_eval, n, jacobian) != 0 || !all_finite(jacobian, 6 * n)) {
-        fault = 1;
-    } else {
+    if (!fault) {
         dls = rectify_dls_solve(jacobian, n, cfg->task_axes, c, cfg->manipulability_threshold,
                                 cfg->damping_max, dq);
         o.manipulability = dls.manipulability;
@@ -876,14 +1087,16 @@ rectify_error rectify_step(rectify_controller *ctl, const rectify_step_input *in
         if (dls.damped) {
             o.limits |= RECTIFY_LIMIT_DAMPING;
         }
-        if (!all_finite(dq, n)) {
+        /* A Jacobian of absurd scale overflows the Gram matrix: no usable inverse. */
+        if (!all_finite(dq, n) || !is_finite(dls.manipulability) || !is_finite(dls.damping)) {
             fault = 1;
+            o.limits &= ~RECTIFY_LIMIT_DAMPING;
+            o.damping = 0.0;
         }
     }
 
     if (fault) {
         /* Hold what was last good; the state machine's time still moves on. */
-        ctl->stats.kinematics_faults++;
         o.state = RECTIFY_STATE_KINEMATICS_FAULT;
         for (j = 0; j < n; ++j) {
             if (cfg->fault_policy == RECTIFY_FAULT_HOLD_COMMAND && ctl->have_step) {
@@ -909,6 +1122,10 @@ rectify_error rectify_step(rectify_controller *ctl, const rectify_step_input *in
         o.limits |= limit_joints(ctl, in->programmed, dt_s, dq, o.commanded, o.correction,
                                  &o.position_limited_joints);
     }
+    if (have_from) {
+        const double *bound_jacobian = !fault ? jacobian : (ctl->have_jacobian ? ctl->jacobian_good : NULL);
+        limit_command_step(cfg, from, bound_jacobian, in->programmed, &o);
+    }
 
     if (cfg->forward_kinematics != NULL) {
         double position[3], rotation[9];
@@ -920,9 +1137,26 @@ rectify_error rectify_step(rectify_controller *ctl, const rectify_step_input *in
         }
     }
     o.sensor_age_us = age_us;
+    if (!output_finite(&o, n)) {
+        *out = ctl->last_output;
+        return reject(ctl, RECTIFY_E_STEP_OVERFLOW);
+    }
 
     /* --- commit --- */
-    ctl->joint_saturated = (o.limits & (RECTIFY_LIMIT_JOINT_BOUND | RECTIFY_LIMIT_JOINT_POSITION)) != 0u;
+    ctl->fade_start_utime = fade_start;
+    ctl->fade_pending = 0;
+    ctl->resume_fade_start_utime = resume_fade_start;
+    ctl->resume_fade_pending = 0;
+    memcpy(ctl->blend_start_utime, blend_start, sizeof blend_start);
+    ctl->blend_pending = 0u;
+    if (fault) {
+        ctl->stats.kinematics_faults++;
+    }
+    if (o.limits & RECTIFY_LIMIT_COMMAND_STEP) {
+        ctl->stats.command_step_limited++;
+    }
+    ctl->joint_saturated = (o.limits & (RECTIFY_LIMIT_JOINT_BOUND | RECTIFY_LIMIT_JOINT_POSITION |
+                                        RECTIFY_LIMIT_COMMAND_STEP)) != 0u;
     for (j = 0; j < n; ++j) {
         if (!fault || cfg->fault_policy == RECTIFY_FAULT_HOLD_COMMAND) {
             ctl->dq_prev[j] = dq[j];
@@ -934,6 +1168,7 @@ rectify_error rectify_step(rectify_controller *ctl, const rectify_step_input *in
         }
         ctl->cmd_prev[j] = o.commanded[j];
     }
+    ctl->have_command = 1;
     ctl->pulse_axes = 0u; /* PULSE: each sample's kp * x is due on this one step (dropped in a fault) */
     ctl->blend_axes &= ~blend_done;
     if (cfg->mode == RECTIFY_MODE_PREDICTIVE) {
@@ -951,13 +1186,13 @@ rectify_error rectify_step(rectify_controller *ctl, const rectify_step_input *in
             }
             applied[i] = (cfg->task_axes & (1u << i)) ? a : 0.0;
         }
-        if (!fault) {
-            memcpy(ctl->jacobian_good, jacobian, sizeof(double) * 6u * (size_t)n);
-            ctl->have_jacobian = 1;
-        }
-        if (ctl->have_jacobian) {
+        if (ctl->have_jacobian || !fault) {
             history_push(ctl, in->has_measured ? in->utime : time_add(in->utime, cfg->actuator_delay_us), applied);
         }
+    }
+    if (!fault) {
+        memcpy(ctl->jacobian_good, jacobian, sizeof(double) * 6u * (size_t)n);
+        ctl->have_jacobian = 1;
     }
     ctl->scale_age = scale_age;
     ctl->scale_disable = scale_disable;
@@ -992,7 +1227,8 @@ const char *rectify_strerror(rectify_error err)
     case RECTIFY_E_CONFIG_JOINT_COUNT: return "n_joints must be between 1 and RECTIFY_MAX_JOINTS";
     case RECTIFY_E_CONFIG_MODE: return "unknown mode or proportional mode";
     case RECTIFY_E_CONFIG_AXES: return "task_axes must be a non-empty subset of RECTIFY_AXES_ALL";
-    case RECTIFY_E_CONFIG_GAIN: return "gains must be finite with kp > -1 and ki >= 0";
+    case RECTIFY_E_CONFIG_GAIN:
+        return "gains must be finite with -1 < kp <= RECTIFY_KP_MAX and 0 <= ki <= 2 / sensor period (2 per sample)";
     case RECTIFY_E_CONFIG_DAMPING: return "manipulability_threshold and damping_max must be finite and >= 0 (damping_max > 0 when a threshold is set)";
     case RECTIFY_E_CONFIG_TASK_LIMIT: return "task_limit must be positive (INFINITY for none)";
     case RECTIFY_E_CONFIG_JOINT_BOUND: return "joint_bound_rad must be positive (INFINITY for none)";
@@ -1014,6 +1250,14 @@ const char *rectify_strerror(rectify_error err)
     case RECTIFY_E_RESUME_KINEMATICS: return "the Jacobian callback failed during rectify_resume";
     case RECTIFY_E_CONFIG_PREDICT:
         return "predictive mode needs 0 < alpha <= 1, 0 <= beta < 4 - 2 alpha and 0 <= actuator delay <= stale timeout";
+    case RECTIFY_E_CONFIG_MOTION_BOUND:
+        return "per-step and takeover bounds must be positive (INFINITY for none), max_servo_gap_us >= servo_period_us";
+    case RECTIFY_E_MEAS_SEQ_JUMP: return "measurement sequence number jumped further ahead than its capture time allows";
+    case RECTIFY_E_STEP_TAKEOVER:
+        return "first step: the measured joints are beyond the takeover bound from the programmed ones (or outside the joint limits)";
+    case RECTIFY_E_RESUME_BOUND:
+        return "rectify_resume: the joints are beyond the takeover bound from the programmed ones (or outside the joint limits)";
+    case RECTIFY_E_STEP_OVERFLOW: return "the step's result is not finite (inputs of absurd magnitude)";
     case RECTIFY_E_COUNT_: break;
     }
     return "unknown error code";
@@ -1029,6 +1273,7 @@ const char *rectify_state_name(rectify_state state)
     case RECTIFY_STATE_LOST: return "LOST";
     case RECTIFY_STATE_DISABLED: return "DISABLED";
     case RECTIFY_STATE_KINEMATICS_FAULT: return "KINEMATICS_FAULT";
+    case RECTIFY_STATE_SERVO_GAP: return "SERVO_GAP";
     case RECTIFY_STATE_COUNT_: break;
     }
     return "UNKNOWN";

@@ -23,6 +23,7 @@ rectify_add_gtest(librectify_unit
   test_resume.cpp
   test_proportional.cpp
   test_predictive.cpp
+  test_motion_safety.cpp
   LIBS rectify::rectify_static rectify_warnings
   LABELS unit)
 target_compile_options(librectify_unit PRIVATE -Werror)

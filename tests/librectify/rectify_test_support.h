@@ -117,7 +117,13 @@ inline rectify_config open_config(int n, rectify_jacobian_fn fn, void *user)
         c.joint_rate_rad_s[j] = INFINITY;
         c.joint_lower_rad[j] = -INFINITY;
         c.joint_upper_rad[j] = INFINITY;
+        c.max_step_rad[j] = INFINITY;
     }
+    c.max_step_linear_m = INFINITY;
+    c.max_step_angular_rad = INFINITY;
+    c.takeover_linear_m = INFINITY;
+    c.takeover_angular_rad = INFINITY;
+    c.max_servo_gap_us = INT64_MAX;
     c.plausible_linear_m = 1.0;
     c.plausible_angular_rad = 3.0;
     c.jacobian = fn;
@@ -191,13 +197,17 @@ struct Rig {
     rectify_error step(int64_t dt_us) { return step_at(t + dt_us); }
 };
 
-// Copy of a controller with the rejection counters taken from `after`, so a
-// memcmp with `after` shows whether anything else changed.
+// Copy of a controller with the rejection counters (and the sample a
+// rejected-as-out-of-order one leaves for re-synchronising the stream) taken
+// from `after`, so a memcmp with `after` shows whether anything else changed.
 inline bool unchanged_but_rejected(const rectify_controller &before, const rectify_controller &after)
 {
     rectify_controller b;
     std::memcpy(&b, &before, sizeof b);
     std::memcpy(b.stats.rejected, after.stats.rejected, sizeof b.stats.rejected);
+    b.have_resync = after.have_resync;
+    b.resync_seq = after.resync_seq;
+    b.resync_utime = after.resync_utime;
     return std::memcmp(&b, &after, sizeof b) == 0;
 }
 

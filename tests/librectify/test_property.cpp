@@ -22,7 +22,16 @@
 //    they describe; the state and sensor age agree with the model; a fault
 //    step holds q + last good dq or the last command (by policy);
 //    tool_position is FK(q_C); with no limit and no damping J dq = c; at
-//    most one Jacobian callback per step and none for a rejected step;
+//    most one Jacobian callback per step and none for a rejected step (but
+//    the first step's takeover check);
+//  * motion safety: every OK step moves the command at most max_step_rad
+//    per joint and max_step_linear_m / max_step_angular_rad through the
+//    Jacobian from the command in effect (the last one, or the measured
+//    joints of the first step); a step later than max_servo_gap_us holds
+//    the last command (SERVO_GAP); a first step whose measured joints are
+//    beyond the takeover bound is refused; a sample rejected as out of
+//    order, duplicate or jumped is the candidate the next one may
+//    re-synchronise on;
 //  * the counters agree with the model.
 //
 // Number of cases: environment variable RECTIFY_PROPERTY_CASES (default 200,
@@ -30,6 +39,7 @@
 // RECTIFY_PROPERTY_SEED (default 20240607). Case k uses seed base + k, and a
 // failure message names it, so one case can be re-run alone:
 //   RECTIFY_PROPERTY_SEED=<seed> RECTIFY_PROPERTY_CASES=1 librectify_property
+//   (RECTIFY_PROPERTY_TRACE=1 prints every call of the stream and its outcome.)
 #include "rectify_test_support.h"
 
 #include <algorithm>
@@ -214,7 +224,7 @@ void make_arm(Rng &rng, RandomArm &a, int n)
 // exercised proves nothing).
 struct Coverage {
     long states[RECTIFY_STATE_COUNT_] = {};
-    long limits[5] = {};
+    long limits[6] = {};
     long rejected[RECTIFY_E_COUNT_] = {};
     long exact_inverse_checks = 0;
     long ok_steps = 0;
@@ -233,6 +243,14 @@ struct Model {
     // input ordering
     bool have_frame = false, have_step = false, have_measurement = false;
     uint32_t last_seq = 0;
+    bool have_resync = false;    // the last order-rejected sample, to re-synchronise on
+    uint32_t resync_seq = 0;
+    int64_t resync_frame = 0;
+    // The per-step bound shortened the command of the step good_dq comes from:
+    // the correction the rate limit continues from is then not observable.
+    bool good_dq_unknown = false;
+    bool have_good_J = false;       // the last Jacobian that did not fail
+    double good_J[kDim * kMaxJ] = {};
     int64_t last_frame = 0, last_capture = 0, last_step = 0;
     bool enabled = true;
     // outputs to compare with
@@ -244,7 +262,7 @@ struct Model {
     double last_cmd[kMaxJ] = {};
     rectify_step_output last_out;
     // counters
-    uint32_t accepted = 0, empty = 0, steps = 0, faults = 0;
+    uint32_t accepted = 0, empty = 0, steps = 0, faults = 0, gaps = 0, step_limited = 0, resyncs = 0;
     uint32_t rejected[RECTIFY_E_COUNT_] = {};
 };
 
@@ -341,6 +359,16 @@ void random_config(Case &c)
         cfg.predict_beta = uni(r, 0.0, 1.0) * (4.0 - 2.0 * cfg.predict_alpha) * 0.99;
         cfg.actuator_delay_us = static_cast<int64_t>(uni(r, 0.0, 1.0) * static_cast<double>(cfg.stale_timeout_us));
     }
+    // Motion bounds: the defaults, random ones, or off.
+    const int mb = uint_(r, 0, 3);
+    for (int j = 0; j < kMaxJ; ++j) {
+        cfg.max_step_rad[j] = mb == 0 ? cfg.max_step_rad[j] : (mb == 1 ? INFINITY : std::pow(10.0, uni(r, -5, -1)));
+    }
+    cfg.max_step_linear_m = mb == 1 ? INFINITY : (mb == 0 ? cfg.max_step_linear_m : std::pow(10.0, uni(r, -6, -2)));
+    cfg.max_step_angular_rad = mb == 1 ? INFINITY : (mb == 0 ? cfg.max_step_angular_rad : std::pow(10.0, uni(r, -5, -1)));
+    cfg.takeover_linear_m = chance(r, 0.3) ? INFINITY : std::pow(10.0, uni(r, -4, -1));
+    cfg.takeover_angular_rad = chance(r, 0.3) ? INFINITY : std::pow(10.0, uni(r, -3, 0));
+    cfg.max_servo_gap_us = chance(r, 0.3) ? INT64_MAX : cfg.servo_period_us * uint_(r, 1, 500);
     c.latency_us = uint_(r, 0, 150000);
 }
 
@@ -455,17 +483,33 @@ bool do_measurement(Case &c)
             codes.insert(RECTIFY_E_MEAS_IMPLAUSIBLE);
         }
     }
-    if (c.m.have_frame) {
-        const int32_t d = serial_diff(meas.seq, c.m.last_seq);
-        if (d == 0 || meas.capture_utime == c.m.last_frame) {
-            codes.insert(RECTIFY_E_MEAS_DUPLICATE);
-        }
-        if (d < 0 || meas.capture_utime < c.m.last_frame) {
-            codes.insert(RECTIFY_E_MEAS_OUT_OF_ORDER);
-        }
-    }
     if (c.m.have_step && meas.capture_utime > c.m.last_step + cfg.future_tolerance_us) {
         codes.insert(RECTIFY_E_MEAS_FUTURE);
+    }
+    // Ordering, against the stream and against the re-synchronisation candidate.
+    auto order = [&](uint32_t ref_seq, int64_t ref_t) {
+        const int32_t d = serial_diff(meas.seq, ref_seq);
+        if (d == 0 || meas.capture_utime == ref_t) {
+            return RECTIFY_E_MEAS_DUPLICATE;
+        }
+        if (d < 0 || meas.capture_utime < ref_t) {
+            return RECTIFY_E_MEAS_OUT_OF_ORDER;
+        }
+        const int64_t periods = (meas.capture_utime - ref_t) / cfg.sensor_period_us;
+        const int64_t allowed = periods > (INT32_MAX - 16) / 4 ? INT32_MAX : 16 + 4 * periods;
+        return d > allowed ? RECTIFY_E_MEAS_SEQ_JUMP : RECTIFY_OK;
+    };
+    bool resync = false;
+    rectify_error order_code = RECTIFY_OK;
+    if (codes.empty() && c.m.have_frame) {
+        order_code = order(c.m.last_seq, c.m.last_frame);
+        if (order_code != RECTIFY_OK) {
+            if (c.m.have_resync && order(c.m.resync_seq, c.m.resync_frame) == RECTIFY_OK) {
+                resync = true;
+            } else {
+                codes.insert(order_code);
+            }
+        }
     }
 
     std::ostringstream act;
@@ -478,10 +522,24 @@ bool do_measurement(Case &c)
     const rectify_error got = rectify_submit_measurement(&c.ctl, &meas);
     if (got != RECTIFY_OK) {
         PROP_CHECK(!codes.empty(), "a valid measurement was rejected: " << rectify_strerror(got));
+        if (got == order_code) {
+            c.m.have_resync = true;
+            c.m.resync_seq = meas.seq;
+            c.m.resync_frame = meas.capture_utime;
+        }
+        PROP_CHECK(c.ctl.have_resync == (c.m.have_resync ? 1 : 0) &&
+                       (!c.m.have_resync ||
+                        (c.ctl.resync_seq == c.m.resync_seq && c.ctl.resync_utime == c.m.resync_frame)),
+                   "re-synchronisation candidate");
         return check_rejected(c, before, got, codes);
     }
     PROP_CHECK(codes.empty(), "an invalid measurement was accepted (expected e.g. "
                                   << rectify_strerror(*codes.begin()) << ")");
+    if (resync) {
+        c.m.resyncs++;
+    }
+    PROP_CHECK(c.ctl.stats.seq_resyncs == c.m.resyncs, "re-synchronisation counter");
+    c.m.have_resync = false;
     c.m.have_frame = true;
     c.m.last_seq = meas.seq;
     c.m.last_frame = meas.capture_utime;
@@ -511,11 +569,13 @@ bool do_set_gains(Case &c)
     }
     if (chance(r, 0.25)) {
         const int i = uint_(r, 0, kDim - 1);
-        const double bad[] = {-1.0, -2.0, std::nan(""), INFINITY, -INFINITY};
+        const double bad[] = {-1.0, -2.0, std::nan(""), INFINITY, -INFINITY, RECTIFY_KP_MAX * (1 + 1e-12), 1e6};
         if (chance(r, 0.5)) {
-            kp[i] = bad[uint_(r, 0, 4)];
+            kp[i] = bad[uint_(r, 0, 6)];
         } else {
-            ki[i] = chance(r, 0.5) ? -1e-6 : std::nan("");
+            const double per_sample_2 = 2.0 / (static_cast<double>(c.cfg.sensor_period_us) * 1e-6);
+            const double badki[] = {-1e-6, std::nan(""), per_sample_2 * (1 + 1e-9), 1e300};
+            ki[i] = badki[uint_(r, 0, 3)];
         }
         valid = false;
     }
@@ -593,15 +653,40 @@ bool do_step(Case &c)
         << (c.arm.nan_next ? " jacobian NaN" : "") << (c.m.enabled ? "" : " disabled");
     c.last_action = act.str();
 
+    const bool gap = codes.empty() && c.m.have_step && in.utime - c.m.last_step > cfg.max_servo_gap_us;
     rectify_controller before;
     std::memcpy(&before, &c.ctl, sizeof before);
     rectify_step_output out;
     std::memset(&out, 0xA5, sizeof out);
     const rectify_error got = rectify_step(&c.ctl, &in, &out);
     PROP_CHECK(c.arm.calls <= 1, "bounded work: " << c.arm.calls << " Jacobian callbacks in one step");
+    // The first step takes over only measured joints within the takeover bound.
+    const bool first_measured = codes.empty() && c.m.steps == 0 && in.has_measured;
+    if (first_measured) {
+        bool within = c.arm.failed == 0;
+        double lin2 = 0.0, ang2 = 0.0;
+        for (int j = 0; j < n && within; ++j) {
+            const double dqj = in.measured[j] - in.programmed[j];
+            const double lo = cfg.joint_lower_rad[j], hi = cfg.joint_upper_rad[j];
+            const double outside = in.measured[j] < lo ? lo - in.measured[j] : (in.measured[j] > hi ? in.measured[j] - hi : 0.0);
+            within = std::fabs(dqj) <= cfg.joint_bound_rad[j] && outside <= cfg.max_step_rad[j];
+        }
+        for (int i = 0; i < kDim && within; ++i) {
+            double v = 0.0;
+            for (int j = 0; j < n; ++j) {
+                v += c.arm.last_J[j * kDim + i] * (in.measured[j] - in.programmed[j]);
+            }
+            (i < 3 ? lin2 : ang2) += v * v;
+        }
+        within = within && std::sqrt(lin2) <= cfg.takeover_linear_m && std::sqrt(ang2) <= cfg.takeover_angular_rad;
+        if (!within) {
+            codes.insert(RECTIFY_E_STEP_TAKEOVER);
+        }
+    }
     if (got != RECTIFY_OK) {
         PROP_CHECK(!codes.empty(), "a valid step was rejected: " << rectify_strerror(got));
-        PROP_CHECK(c.arm.calls == 0, "a rejected step called the Jacobian callback");
+        PROP_CHECK(c.arm.calls == (got == RECTIFY_E_STEP_TAKEOVER ? 1 : 0),
+                   "a rejected step called the Jacobian callback (only the takeover check may)");
         if (!check_rejected(c, before, got, codes)) {
             return false;
         }
@@ -612,6 +697,25 @@ bool do_step(Case &c)
         return true;
     }
     PROP_CHECK(codes.empty(), "an invalid step was accepted (expected " << rectify_strerror(*codes.begin()) << ")");
+    if (gap) {
+        // A servo gap holds the last command and touches nothing else.
+        PROP_CHECK(c.arm.calls == 0, "a servo gap step called the Jacobian callback");
+        PROP_CHECK(out.state == RECTIFY_STATE_SERVO_GAP, "state " << rectify_state_name(out.state) << " after a gap of "
+                                                                  << in.utime - c.m.last_step << " us");
+        for (int j = 0; j < n; ++j) {
+            PROP_CHECK(out.commanded[j] == c.m.last_cmd[j], "a servo gap moved joint " << j);
+            PROP_CHECK(out.correction[j] == out.commanded[j] - in.programmed[j], "gap correction");
+        }
+        c.m.have_step = true;
+        c.m.last_step = in.utime;
+        c.m.steps++;
+        c.m.gaps++;
+        c.m.last_out = out;
+        g_cov.states[out.state]++;
+        PROP_CHECK(c.ctl.stats.servo_gaps == c.m.gaps, "servo gap counter");
+        PROP_CHECK(c.ctl.stats.steps == c.m.steps, "step counter");
+        return true;
+    }
 
     // --- every value finite
     for (int j = 0; j < n; ++j) {
@@ -631,6 +735,39 @@ bool do_step(Case &c)
 
     const bool fault = c.arm.failed != 0;
     const double dt = (c.m.steps > 0 ? static_cast<double>(in.utime - c.m.last_step) : cfg.servo_period_us) * 1e-6;
+
+    // --- motion safety: the move from the command in effect is within the per-step bounds
+    const bool limited = (out.limits & RECTIFY_LIMIT_COMMAND_STEP) != 0u;
+    if (c.m.steps > 0 || in.has_measured) {
+        double d[kMaxJ], err[kMaxJ];
+        for (int j = 0; j < n; ++j) {
+            const double from = c.m.steps > 0 ? c.m.last_cmd[j]
+                                              : clampd(in.measured[j], cfg.joint_lower_rad[j], cfg.joint_upper_rad[j]);
+            d[j] = out.commanded[j] - from;
+            err[j] = 4.5e-16 * (std::fabs(from) + std::fabs(out.commanded[j]) + 1.0);
+            PROP_CHECK(std::fabs(d[j]) <= cfg.max_step_rad[j] * (1 + 1e-12) + err[j],
+                       "joint " << j << " moved " << d[j] << " in one step, bound " << cfg.max_step_rad[j]);
+        }
+        const double *J = !fault ? c.arm.last_J : (c.m.have_good_J ? c.m.good_J : nullptr);
+        if (J != nullptr) {
+            double lin2 = 0, ang2 = 0, rlin2 = 0, rang2 = 0;
+            for (int i = 0; i < kDim; ++i) {
+                double v = 0, e = 0;
+                for (int j = 0; j < n; ++j) {
+                    v += J[j * kDim + i] * d[j];
+                    e += std::fabs(J[j * kDim + i]) * (err[j] + std::fabs(d[j]) * 1e-15);
+                }
+                (i < 3 ? lin2 : ang2) += v * v;
+                (i < 3 ? rlin2 : rang2) += e * e;
+            }
+            PROP_CHECK(std::sqrt(lin2) <= cfg.max_step_linear_m * (1 + 1e-9) + std::sqrt(rlin2),
+                       "the frame moved " << std::sqrt(lin2) << " m in one step, bound " << cfg.max_step_linear_m);
+            PROP_CHECK(std::sqrt(ang2) <= cfg.max_step_angular_rad * (1 + 1e-9) + std::sqrt(rang2),
+                       "the frame turned " << std::sqrt(ang2) << " rad in one step, bound " << cfg.max_step_angular_rad);
+        }
+    } else {
+        PROP_CHECK(!limited, "the per-step bound acted with no command in effect");
+    }
 
     // --- state and age
     int64_t age = -1;
@@ -675,7 +812,7 @@ bool do_step(Case &c)
     PROP_CHECK((out.task_limited_axes & ~cfg.task_axes) == 0u, "limited axes outside task_axes");
     PROP_CHECK(((out.limits & RECTIFY_LIMIT_TASK_ENVELOPE) != 0) == (out.task_limited_axes != 0u),
                "envelope flag vs axes");
-    PROP_CHECK((out.limits & ~0x1Fu) == 0u, "unknown limit flag");
+    PROP_CHECK((out.limits & ~0x3Fu) == 0u, "unknown limit flag");
     PROP_CHECK(((out.limits & RECTIFY_LIMIT_DAMPING) != 0) == (out.damping > 0.0) || fault,
                "damping flag " << out.limits << " vs damping " << out.damping);
 
@@ -695,6 +832,9 @@ bool do_step(Case &c)
         const bool clipped = (out.position_limited_joints >> j) & 1u;
         if (clipped) {
             PROP_CHECK(qc == lo || qc == hi, "joint " << j << " flagged as clipped but q_C is not at a limit");
+        }
+        if (limited) {
+            continue; // the per-step bound holds the command back: checked above
         }
         if (fault) {
             const double expect = (cfg.fault_policy == RECTIFY_FAULT_HOLD_COMMAND && c.m.steps > 0)
@@ -716,7 +856,7 @@ bool do_step(Case &c)
         // limit is the limit's, and is not carried on (or ramped out) by the
         // rate limiter.
         const bool prev_clipped = (c.m.good_clipped >> j) & 1u;
-        PROP_CHECK(clipped || prev_clipped || std::fabs(dq - prev) <= allowed * (1 + 1e-9) + round,
+        PROP_CHECK(clipped || prev_clipped || c.m.good_dq_unknown || std::fabs(dq - prev) <= allowed * (1 + 1e-9) + round,
                    "joint " << j << " |d dq| " << std::fabs(dq - prev) << " beyond rate*dt " << allowed);
     }
 
@@ -781,8 +921,14 @@ bool do_step(Case &c)
     // --- model update
     g_cov.ok_steps++;
     g_cov.states[out.state]++;
-    for (int b = 0; b < 5; ++b) {
+    for (int b = 0; b < 6; ++b) {
         g_cov.limits[b] += (out.limits >> b) & 1u;
+    }
+    c.m.step_limited += limited ? 1u : 0u;
+    PROP_CHECK(c.ctl.stats.command_step_limited == c.m.step_limited, "per-step bound counter");
+    if (!fault) {
+        c.m.have_good_J = true;
+        std::copy(c.arm.last_J, c.arm.last_J + kDim * n, c.m.good_J);
     }
     c.m.have_step = true;
     c.m.last_step = in.utime;
@@ -793,6 +939,7 @@ bool do_step(Case &c)
             // The held command, within the bound, is where the rate limit
             // after the fault starts from.
             c.m.have_good_dq = true;
+            c.m.good_dq_unknown = limited;
             c.m.good_clipped = 0u;
             for (int j = 0; j < n; ++j) {
                 c.m.good_dq[j] = clampd(out.correction[j], -cfg.joint_bound_rad[j], cfg.joint_bound_rad[j]);
@@ -800,6 +947,7 @@ bool do_step(Case &c)
         }
     } else {
         c.m.have_good_dq = true;
+        c.m.good_dq_unknown = limited;
         c.m.good_clipped = out.position_limited_joints;
         std::copy(out.correction, out.correction + n, c.m.good_dq);
         if (!c.m.pulse_due) {
@@ -834,6 +982,10 @@ bool run_stream(Case &c, int iterations)
             ok = rectify_set_enabled(&c.ctl, c.m.enabled ? 1 : 0) == RECTIFY_OK;
         } else {
             ok = do_step(c);
+        }
+        if (std::getenv("RECTIFY_PROPERTY_TRACE") != nullptr) {
+            std::printf("%d: %s -> state %s limits 0x%x\n", c.iteration, c.last_action.c_str(),
+                        rectify_state_name(c.ctl.last_output.state), c.ctl.last_output.limits);
         }
         if (!ok) {
             return false;
@@ -879,8 +1031,8 @@ TEST(Property, RandomArmsAndStreamsKeepTheContract)
     for (int st = 0; st < RECTIFY_STATE_COUNT_; ++st) {
         std::printf(" %s=%ld", rectify_state_name(static_cast<rectify_state>(st)), g_cov.states[st]);
     }
-    std::printf("\n  limits (envelope, bound, rate, position, damping):");
-    for (int b = 0; b < 5; ++b) {
+    std::printf("\n  limits (envelope, bound, rate, position, damping, step):");
+    for (int b = 0; b < 6; ++b) {
         std::printf(" %ld", g_cov.limits[b]);
     }
     std::printf("\n  rejections:");
@@ -894,14 +1046,15 @@ TEST(Property, RandomArmsAndStreamsKeepTheContract)
         for (int st = 0; st < RECTIFY_STATE_COUNT_; ++st) {
             EXPECT_GT(g_cov.states[st], 0) << "no step in state " << rectify_state_name(static_cast<rectify_state>(st));
         }
-        for (int b = 0; b < 5; ++b) {
+        for (int b = 0; b < 6; ++b) {
             EXPECT_GT(g_cov.limits[b], 0) << "limit flag bit " << b << " never active";
         }
         const rectify_error expected_codes[] = {RECTIFY_E_MEAS_MASK,      RECTIFY_E_MEAS_NONFINITE,
                                                 RECTIFY_E_MEAS_IMPLAUSIBLE, RECTIFY_E_MEAS_DUPLICATE,
                                                 RECTIFY_E_MEAS_OUT_OF_ORDER, RECTIFY_E_MEAS_FUTURE,
                                                 RECTIFY_E_STEP_NONFINITE,   RECTIFY_E_STEP_TIME,
-                                                RECTIFY_E_CONFIG_GAIN};
+                                                RECTIFY_E_CONFIG_GAIN,      RECTIFY_E_MEAS_SEQ_JUMP,
+                                                RECTIFY_E_STEP_TAKEOVER};
         for (rectify_error e : expected_codes) {
             EXPECT_GT(g_cov.rejected[e], 0) << "never rejected with " << rectify_strerror(e);
         }

@@ -165,8 +165,10 @@ TEST_F(Tracking, SequenceWrapAroundIsNewer)
     rectify_measurement m = next_measurement();
     m.seq = 0xFFFFFFFFu;
     expect_rejected(m, RECTIFY_E_MEAS_OUT_OF_ORDER, "0xFFFFFFFF after a small seq is older");
-    m.seq = rig.seq + 0x7FFFFFF0u; // far ahead, still newer in modular order
-    EXPECT_EQ(rectify_submit_measurement(&rig.ctl, &m), RECTIFY_OK);
+    // Far ahead is newer in modular order, but no sensor skips 2^31 samples
+    // in one period: a jump, rejected (RECTIFY_E_MEAS_SEQ_JUMP has its own tests).
+    m.seq = rig.seq + 0x7FFFFFF0u;
+    EXPECT_EQ(rectify_submit_measurement(&rig.ctl, &m), RECTIFY_E_MEAS_SEQ_JUMP);
 }
 
 TEST_F(Tracking, MaskBeyondSixAxesRejected)

@@ -96,6 +96,10 @@ TEST(Resume, RefusedAfterTheFirstStepAndOnBadInput) {
 TEST(Resume, TakenOverCorrectionRespectsTheEnvelope) {
   rectify_config cfg = config();
   cfg.task_limit[1] = 0.001;
+  // The rate limit is what this is about; the per-step motion bound (tighter
+  // by default) has tests of its own (test_motion_safety.cpp).
+  for (int j = 0; j < 6; ++j) cfg.max_step_rad[j] = INFINITY;
+  cfg.max_step_linear_m = cfg.max_step_angular_rad = INFINITY;
   rectify_controller ctl;
   ASSERT_EQ(rectify_init(&ctl, &cfg), RECTIFY_OK);
   const double q[6] = {0, 0, 0, 0, 0, 0};

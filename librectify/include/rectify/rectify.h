@@ -18,6 +18,20 @@
  * callbacks per step; in PREDICTIVE mode a measurement also scans at most
  * RECTIFY_HISTORY_LEN history entries).
  *
+ * Motion safety: whatever the inputs, the elapsed time, a rectify_resume or
+ * a fault, the command of an OK step moves at most the configured per-step
+ * bound from the command last in effect (max_step_rad per joint, and
+ * max_step_linear_m / max_step_angular_rad for the measurement frame's
+ * origin, to first order through the Jacobian): the last OK command, the
+ * joints taken over by rectify_resume, or the measured joints given with the
+ * first step. A step later than max_servo_gap_us after the previous one is a
+ * servo gap: it holds the last command (RECTIFY_STATE_SERVO_GAP), and the
+ * steps after it move on from there at the normal rates. A robot whose
+ * joints are further from the program than the takeover bound is not taken
+ * over (RECTIFY_E_RESUME_BOUND, RECTIFY_E_STEP_TAKEOVER). Every output of an
+ * OK step is finite. Setting a bound to INFINITY (or max_servo_gap_us to
+ * INT64_MAX) switches that guarantee off.
+ *
  * Units: SI everywhere (m, rad, s). Timestamps are int64 microseconds
  * ("utime", as LCM uses), all on one clock shared by the sensor capture
  * stamps and the servo step calls. The library never reads a clock.
@@ -48,6 +62,9 @@ extern "C" {
  *  a capture older than that is matched with the oldest entry. */
 #define RECTIFY_HISTORY_LEN 256
 
+/** Largest proportional gain rectify_init and rectify_set_gains accept. */
+#define RECTIFY_KP_MAX 10.0
+
 /** Task-axis bits for masks (valid masks, configured axes, limit reports). */
 #define RECTIFY_AXIS_X 0x01u
 #define RECTIFY_AXIS_Y 0x02u
@@ -59,7 +76,9 @@ extern "C" {
 
 /**
  * Result of an API call. Every non-OK code leaves the controller's state
- * exactly as it was before the call.
+ * exactly as it was before the call, but for the counters and, for a sample
+ * rejected as a duplicate, out of order or jumped, the note of it that lets
+ * the next sample re-synchronise the stream (rectify_submit_measurement).
  */
 typedef enum rectify_error {
     RECTIFY_OK = 0,                   /**< Success. */
@@ -69,7 +88,8 @@ typedef enum rectify_error {
     RECTIFY_E_CONFIG_JOINT_COUNT,     /**< n_joints outside 1..RECTIFY_MAX_JOINTS. */
     RECTIFY_E_CONFIG_MODE,            /**< Unknown mode or proportional mode. */
     RECTIFY_E_CONFIG_AXES,            /**< task_axes empty or has bits beyond RECTIFY_AXES_ALL. */
-    RECTIFY_E_CONFIG_GAIN,            /**< A gain is non-finite, kp <= -1, or ki < 0. */
+    RECTIFY_E_CONFIG_GAIN,            /**< A gain is not finite, kp outside (-1, RECTIFY_KP_MAX], or ki
+                                           outside [0, 2 / sensor period] (2 per sample: unstable). */
     RECTIFY_E_CONFIG_DAMPING,         /**< Damping threshold/maximum non-finite or negative. */
     RECTIFY_E_CONFIG_TASK_LIMIT,      /**< A task envelope is NaN or not positive. */
     RECTIFY_E_CONFIG_JOINT_BOUND,     /**< A joint correction bound is NaN or not positive. */
@@ -94,6 +114,16 @@ typedef enum rectify_error {
     RECTIFY_E_RESUME_KINEMATICS,      /**< The Jacobian callback failed during rectify_resume. */
     RECTIFY_E_CONFIG_PREDICT,         /**< PREDICTIVE: alpha not in (0, 1], beta not in [0, 4 - 2 alpha),
                                            or actuator delay negative or beyond the stale timeout. */
+    /* motion safety (added in 0.2; grouped with their kin in a later ABI) */
+    RECTIFY_E_CONFIG_MOTION_BOUND,    /**< A per-step bound or takeover bound is NaN or not positive,
+                                           or max_servo_gap_us is below the servo period. */
+    RECTIFY_E_MEAS_SEQ_JUMP,          /**< The sequence number jumped further ahead than the capture time
+                                           allows; two consecutive consistent samples re-synchronise. */
+    RECTIFY_E_STEP_TAKEOVER,          /**< First step: the measured joints are beyond the takeover bound
+                                           from the programmed (or outside the joint limits). */
+    RECTIFY_E_RESUME_BOUND,           /**< rectify_resume: the joints to take over are beyond the
+                                           takeover bound from the programmed (or outside the joint limits). */
+    RECTIFY_E_STEP_OVERFLOW,          /**< The step's result would not be finite (inputs of absurd size). */
     RECTIFY_E_COUNT_                  /**< Number of codes (not a code). */
 } rectify_error;
 
@@ -106,6 +136,9 @@ typedef enum rectify_state {
     RECTIFY_STATE_LOST,               /**< Correction faded out completely after sensor loss; waits for data. */
     RECTIFY_STATE_DISABLED,           /**< Disabled and faded out: command = programmed. */
     RECTIFY_STATE_KINEMATICS_FAULT,   /**< Jacobian callback failed: last good correction/command held. */
+    RECTIFY_STATE_SERVO_GAP,          /**< This step came more than max_servo_gap_us after the previous
+                                           one: the last command is held; later steps move on from it
+                                           at the normal rates. */
     RECTIFY_STATE_COUNT_              /**< Number of states (not a state). */
 } rectify_state;
 
@@ -115,6 +148,7 @@ typedef enum rectify_state {
 #define RECTIFY_LIMIT_JOINT_RATE 0x04u     /**< Correction rate limit scaled this step's change. */
 #define RECTIFY_LIMIT_JOINT_POSITION 0x08u /**< A commanded joint was clipped to its position limit. */
 #define RECTIFY_LIMIT_DAMPING 0x10u        /**< Near a singularity: damping was applied. */
+#define RECTIFY_LIMIT_COMMAND_STEP 0x20u   /**< The per-step motion bound shortened this step's move. */
 
 typedef enum rectify_mode {
     RECTIFY_MODE_PI = 0,          /**< The paper's PI law, exactly. */
@@ -218,14 +252,33 @@ typedef struct rectify_config {
     /** Task rows the inverse keeps (bit per axis). Rows outside are free;
      *  rows inside but never measured get zero correction (held). */
     uint32_t task_axes;
-    double kp[RECTIFY_TASK_DIM];                /**< Proportional gain, dimensionless, > -1. */
-    double ki[RECTIFY_TASK_DIM];                /**< Integral gain, 1/s, >= 0 (see rectify_ki_from_per_sample). */
+    double kp[RECTIFY_TASK_DIM];                /**< Proportional gain, dimensionless, in (-1, RECTIFY_KP_MAX]. */
+    /** Integral gain, 1/s, in [0, 2 / sensor_period] (see rectify_ki_from_per_sample). */
+    double ki[RECTIFY_TASK_DIM];
     /** Task-space correction envelope |c_i| (m or rad); INFINITY = none. */
     double task_limit[RECTIFY_TASK_DIM];
     double joint_bound_rad[RECTIFY_MAX_JOINTS];      /**< Max |dq_j|, rad; INFINITY = none. */
     double joint_rate_rad_s[RECTIFY_MAX_JOINTS];     /**< Max |d(dq_j)/dt|, rad/s; INFINITY = none. */
     double joint_lower_rad[RECTIFY_MAX_JOINTS];      /**< Commanded-joint lower limit, rad; -INFINITY = none. */
     double joint_upper_rad[RECTIFY_MAX_JOINTS];      /**< Commanded-joint upper limit, rad; INFINITY = none. */
+    /** Motion safety (see the top of this file): the most the command may
+     *  move in one step. Per joint, rad; default 0.005 (1.25 rad/s at 250 Hz). */
+    double max_step_rad[RECTIFY_MAX_JOINTS];
+    /** ... and for the measurement frame's origin, |J_linear * step| (m) and
+     *  |J_angular * step| (rad); defaults 1e-4 m (0.1 mm, 25 mm/s at 250 Hz)
+     *  and 1e-3 rad. The programmed path's own motion counts: keep them above
+     *  the program's speed per step plus the correction's. */
+    double max_step_linear_m;
+    double max_step_angular_rad;
+    /** Takeover bound (rectify_resume, and the first step's measured
+     *  joints): |J_linear * (measured - programmed)| (m) and the angular
+     *  part (rad), each joint also within joint_bound_rad and within the
+     *  joint limits (to max_step_rad). Defaults 0.03 m and 0.2 rad. */
+    double takeover_linear_m;
+    double takeover_angular_rad;
+    /** A step later than this after the previous one is a servo gap (us);
+     *  default 20000 (5 servo periods of 4 ms); >= servo_period_us. */
+    int64_t max_servo_gap_us;
     /** Damped least squares: no damping while manipulability >= threshold;
      *  below it lambda^2 = damping_max^2 * (1 - w/threshold)^2. */
     double manipulability_threshold;
@@ -286,6 +339,9 @@ typedef struct rectify_stats {
     uint32_t rejected[RECTIFY_E_COUNT_];        /**< Rejections per error code (measurement and step). */
     uint32_t steps;
     uint32_t kinematics_faults;
+    uint32_t servo_gaps;                        /**< Steps held as servo gaps (RECTIFY_STATE_SERVO_GAP). */
+    uint32_t command_step_limited;              /**< OK steps the per-step motion bound shortened. */
+    uint32_t seq_resyncs;                       /**< Sensor streams re-synchronised after a jump. */
 } rectify_stats;
 
 /**
@@ -309,6 +365,10 @@ typedef struct rectify_controller {
     uint32_t measured_axes;
     uint32_t pulse_axes;                        /* PULSE: axes whose kp * x is due at the next step */
     uint32_t last_seq;
+    uint32_t resync_seq;                        /* last order-rejected sample, to re-synchronise on */
+    int64_t resync_utime;
+    int have_resync;
+    int have_command;                           /* cmd_prev is the command in effect */
     int have_frame;
     int have_measurement;
     int have_step;
@@ -352,6 +412,17 @@ RECTIFY_EXPORT rectify_error rectify_init(rectify_controller *ctl, const rectify
  * integral over the real interval since the previous sample (PI), or the
  * seam-deviation estimate (PREDICTIVE). Rejected
  * samples leave the state untouched and are counted per reason.
+ *
+ * Order: capture times must increase, and the sequence number must advance
+ * by at least one and by no more than the capture time allows (16 + 4 per
+ * sensor_period_us elapsed: dropouts are fine, a jump is
+ * RECTIFY_E_MEAS_SEQ_JUMP). So that one bad sample cannot end the stream
+ * (a jumped number, a restarted sensor, a clock stepped back would make every
+ * later sample look old), a sample rejected for its order is remembered, and
+ * the next sample that continues it in order is accepted and becomes the
+ * stream (stats.seq_resyncs counts this). A forger interleaving its own
+ * numbering with a live sensor never wins: each live sample continues the
+ * stream first.
  */
 RECTIFY_EXPORT rectify_error rectify_submit_measurement(rectify_controller *ctl,
                                                         const rectify_measurement *m);
@@ -362,6 +433,12 @@ RECTIFY_EXPORT rectify_error rectify_submit_measurement(rectify_controller *ctl,
  * (commanded joints held); after one good step a caller may therefore always
  * send out->commanded. Before the first good step there is no good command:
  * check the return value.
+ *
+ * The first step bounds its command from in->measured when given (the robot
+ * is there), and refuses measured joints beyond the takeover bound
+ * (RECTIFY_E_STEP_TAKEOVER): a robot that is not where the program starts is
+ * not one to correct. Without measured joints the first command is the
+ * programmed one, unbounded: nothing says where the robot is.
  */
 RECTIFY_EXPORT rectify_error rectify_step(rectify_controller *ctl, const rectify_step_input *in,
                                           rectify_step_output *out);
@@ -379,7 +456,9 @@ RECTIFY_EXPORT rectify_error rectify_set_enabled(rectify_controller *ctl, int en
 
 /**
  * Take over a robot that is already holding a corrected command (a
- * controller restarted mid-run): before the first step, seed the state so
+ * controller restarted mid-run), if it is within the takeover bound of the
+ * program (else RECTIFY_E_RESUME_BOUND, nothing changed): before the first
+ * step, seed the state so
  * that the first commands continue from `measured` instead of jumping back
  * to `programmed`. The joint correction in effect, measured - programmed, is
  * mapped to the task correction c = J(programmed) * dq of every kept task

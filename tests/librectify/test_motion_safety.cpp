@@ -1,0 +1,569 @@
+// The motion-safety contract (rectify.h, top of the file): whatever the
+// inputs, the elapsed time, a resume or a fault, an OK step moves the command
+// at most the per-step bound from the command in effect; a servo gap holds,
+// then the command moves on at the normal rates; a robot beyond the takeover
+// bound is not taken over; out-of-range gains and absurd inputs are refused;
+// one bad sensor sample does not end the stream. Each test names the case it
+// guards; the property test at the end drives all of them at random.
+#include "rectify_test_support.h"
+
+#include <algorithm>
+#include <cfloat>
+#include <random>
+
+using namespace rtest;
+
+namespace {
+
+constexpr int64_t kServoUs = 4000;
+
+// The defaults (every bound on) with an identity Jacobian, so the frame's
+// motion is the first three joints' (m per rad) and rotation the last three.
+struct Safety : ::testing::Test {
+    MatrixKin kin;
+    rectify_config cfg;
+    Rig rig;
+
+    void SetUp() override
+    {
+        set_identity(kin, 6);
+        rectify_config_default(&cfg, 6);
+        cfg.jacobian = matrix_jacobian;
+        cfg.user = &kin;
+        cfg.ki[1] = rectify_ki_from_per_sample(0.2, 25.0);
+    }
+
+    double largest_joint_move(const double *a, const double *b, int n = 6) const
+    {
+        double m = 0.0;
+        for (int j = 0; j < n; ++j) {
+            m = std::max(m, std::fabs(a[j] - b[j]));
+        }
+        return m;
+    }
+
+    // |J_linear (a - b)| for the identity Jacobian.
+    double frame_move(const double *a, const double *b) const
+    {
+        return std::sqrt((a[0] - b[0]) * (a[0] - b[0]) + (a[1] - b[1]) * (a[1] - b[1]) + (a[2] - b[2]) * (a[2] - b[2]));
+    }
+};
+
+TEST_F(Safety, ProgramJumpIsFollowedAtThePerStepBound)
+{
+    // A caller whose programmed joints jump by 0.3 rad at once: the command
+    // follows at max_step_linear_m per step (the tighter bound here), flagged
+    // and counted, and arrives at the program after jump / bound steps.
+    ASSERT_TRUE(rig.init(cfg));
+    ASSERT_EQ(rig.step(kServoUs), RECTIFY_OK);
+    double prev[kMaxJ];
+    std::memcpy(prev, rig.out.commanded, sizeof prev);
+    rig.q[1] = 0.3;
+    const int expected_steps = static_cast<int>(std::ceil(0.3 / cfg.max_step_linear_m));
+    int steps = 0;
+    for (; steps < expected_steps + 10; ++steps) {
+        ASSERT_EQ(rig.step(kServoUs), RECTIFY_OK);
+        EXPECT_LE(frame_move(rig.out.commanded, prev), cfg.max_step_linear_m * (1 + 1e-12)) << "step " << steps;
+        std::memcpy(prev, rig.out.commanded, sizeof prev);
+        if (!(rig.out.limits & RECTIFY_LIMIT_COMMAND_STEP)) {
+            break;
+        }
+    }
+    EXPECT_NEAR(steps, expected_steps, 1) << "the command should close the jump at the bound, no slower";
+    EXPECT_EQ(rig.out.commanded[1], 0.3);
+    EXPECT_GE(rectify_get_stats(&rig.ctl)->command_step_limited, static_cast<uint32_t>(expected_steps - 1));
+}
+
+TEST_F(Safety, PerJointBoundHoldsWhereTheFrameDoesNotMove)
+{
+    // A joint the Jacobian does not see (a zero column) is still bounded.
+    kin.at(3, 3) = 0.0;
+    ASSERT_TRUE(rig.init(cfg));
+    ASSERT_EQ(rig.step(kServoUs), RECTIFY_OK);
+    rig.q[3] = 1.0;
+    ASSERT_EQ(rig.step(kServoUs), RECTIFY_OK);
+    EXPECT_DOUBLE_EQ(rig.out.commanded[3], cfg.max_step_rad[3]);
+    EXPECT_NE(rig.out.limits & RECTIFY_LIMIT_COMMAND_STEP, 0u);
+}
+
+TEST_F(Safety, TheBoundKeepsTheDirectionOfTheMove)
+{
+    ASSERT_TRUE(rig.init(cfg));
+    ASSERT_EQ(rig.step(kServoUs), RECTIFY_OK);
+    rig.q[0] = 0.004;
+    rig.q[1] = -0.003; // a 5 mm jump, 0.8 : -0.6
+    ASSERT_EQ(rig.step(kServoUs), RECTIFY_OK);
+    EXPECT_NEAR(rig.out.commanded[0], 0.8e-4, 1e-18);
+    EXPECT_NEAR(rig.out.commanded[1], -0.6e-4, 1e-18);
+}
+
+TEST_F(Safety, BoundsOfTheFirstStepComeFromTheMeasuredJoints)
+{
+    // The robot stands 2 mm off the program start: the first command starts
+    // from where it is, not from the program (which would be a 2 mm step).
+    ASSERT_TRUE(rig.init(cfg));
+    rectify_step_input in{};
+    in.utime = kT0;
+    in.has_measured = 1;
+    in.measured[1] = 0.002;
+    rectify_step_output out{};
+    ASSERT_EQ(rectify_step(&rig.ctl, &in, &out), RECTIFY_OK);
+    EXPECT_NEAR(out.commanded[1], 0.002 - cfg.max_step_linear_m, 1e-15);
+    EXPECT_NE(out.limits & RECTIFY_LIMIT_COMMAND_STEP, 0u);
+}
+
+TEST_F(Safety, FirstStepFarFromTheProgramIsRefused)
+{
+    // The stray joint state: 0.3 rad off on every joint. The first
+    // step refuses it, changes nothing, and a robot near the program is then
+    // taken.
+    ASSERT_TRUE(rig.init(cfg));
+    rectify_step_input in{};
+    in.utime = kT0;
+    in.has_measured = 1;
+    for (int j = 0; j < 6; ++j) {
+        in.measured[j] = 0.3;
+    }
+    rectify_controller before;
+    std::memcpy(&before, &rig.ctl, sizeof before);
+    rectify_step_output out{};
+    EXPECT_EQ(rectify_step(&rig.ctl, &in, &out), RECTIFY_E_STEP_TAKEOVER);
+    EXPECT_TRUE(unchanged_but_rejected(before, rig.ctl));
+    // Just inside the linear bound: taken.
+    for (int j = 0; j < 6; ++j) {
+        in.measured[j] = 0.0;
+    }
+    in.measured[2] = cfg.takeover_linear_m * 0.999;
+    EXPECT_EQ(rectify_step(&rig.ctl, &in, &out), RECTIFY_OK);
+}
+
+TEST_F(Safety, FirstStepTakeoverBoundsEachPart)
+{
+    ASSERT_TRUE(rig.init(cfg));
+    auto first = [&](int joint, double offset) {
+        rectify_controller c;
+        EXPECT_EQ(rectify_init(&c, &cfg), RECTIFY_OK);
+        rectify_step_input in{};
+        in.utime = kT0;
+        in.has_measured = 1;
+        in.measured[joint] = offset;
+        rectify_step_output out{};
+        return rectify_step(&c, &in, &out);
+    };
+    EXPECT_EQ(first(2, 0.99 * cfg.takeover_linear_m), RECTIFY_OK);
+    EXPECT_EQ(first(2, 1.01 * cfg.takeover_linear_m), RECTIFY_E_STEP_TAKEOVER) << "linear";
+    EXPECT_EQ(first(4, 0.99 * cfg.takeover_angular_rad), RECTIFY_OK);
+    EXPECT_EQ(first(4, 1.01 * cfg.takeover_angular_rad), RECTIFY_E_STEP_TAKEOVER) << "angular";
+    cfg.joint_bound_rad[5] = 0.01;
+    EXPECT_EQ(first(5, 0.011), RECTIFY_E_STEP_TAKEOVER) << "joint correction bound";
+    cfg.joint_bound_rad[5] = 0.35;
+    cfg.joint_upper_rad[0] = 0.001;
+    EXPECT_EQ(first(0, 0.001 + 0.5 * cfg.max_step_rad[0]), RECTIFY_OK) << "within a step of the limit";
+    EXPECT_EQ(first(0, 0.001 + 2.0 * cfg.max_step_rad[0]), RECTIFY_E_STEP_TAKEOVER) << "outside the joint limit";
+}
+
+TEST_F(Safety, ResumeBeyondTheTakeoverBoundIsRefused)
+{
+    ASSERT_TRUE(rig.init(cfg));
+    const double programmed[6] = {0, 0, 0, 0, 0, 0};
+    double held[6] = {0.3, 0.3, 0.3, 0.3, 0.3, 0.3};
+    rectify_controller before;
+    std::memcpy(&before, &rig.ctl, sizeof before);
+    EXPECT_EQ(rectify_resume(&rig.ctl, programmed, held, RECTIFY_AXIS_Y), RECTIFY_E_RESUME_BOUND);
+    EXPECT_TRUE(unchanged_but_rejected(before, rig.ctl));
+    std::fill(held, held + 6, 0.0);
+    held[1] = 0.008; // the paper's D2 = -8 mm, held by the last controller: taken
+    ASSERT_EQ(rectify_resume(&rig.ctl, programmed, held, RECTIFY_AXIS_Y), RECTIFY_OK);
+    ASSERT_EQ(rig.step(kServoUs), RECTIFY_OK);
+    EXPECT_LE(largest_joint_move(rig.out.commanded, held), cfg.max_step_linear_m * (1 + 1e-12));
+}
+
+TEST_F(Safety, ServoGapHoldsThenMovesOnAtTheNormalRates)
+{
+    // Tracking with a 4 mm correction; then the steps stop for 3 s (a paused
+    // process) while the sensor has gone silent. Before this contract the
+    // sensor-loss fade had finished by the next step and the whole correction
+    // dropped in one OK step; now the gap step holds the command, and the
+    // correction then fades at the joint correction rate limit, within the
+    // per-step bound.
+    cfg.joint_rate_rad_s[1] = 0.01; // rad/s: 40 urad per step
+    ASSERT_TRUE(rig.init(cfg));
+    double x[kDim] = {0, 0.004, 0, 0, 0, 0};
+    for (int k = 0; k < 2000; ++k) {
+        if (k % 10 == 0) {
+            ASSERT_EQ(rig.measure(x, RECTIFY_AXIS_Y), RECTIFY_OK);
+            x[1] *= 0.8;
+        }
+        ASSERT_EQ(rig.step(kServoUs), RECTIFY_OK);
+    }
+    const double held = rig.out.commanded[1];
+    ASSERT_GT(held, 0.003);
+    ASSERT_EQ(rig.step(3000000), RECTIFY_OK);
+    EXPECT_EQ(rig.out.state, RECTIFY_STATE_SERVO_GAP);
+    EXPECT_EQ(rig.out.commanded[1], held) << "a servo gap holds the command";
+    EXPECT_EQ(rectify_get_stats(&rig.ctl)->servo_gaps, 1u);
+    double prev = held;
+    for (int k = 0; k < 20; ++k) {
+        ASSERT_EQ(rig.step(kServoUs), RECTIFY_OK);
+        EXPECT_NE(rig.out.state, RECTIFY_STATE_SERVO_GAP);
+        EXPECT_LE(std::fabs(rig.out.commanded[1] - prev), cfg.joint_rate_rad_s[1] * 0.004 * (1 + 1e-9)) << k;
+        prev = rig.out.commanded[1];
+    }
+    EXPECT_GT(prev, held - 21 * cfg.joint_rate_rad_s[1] * 0.004) << "the correction did not drop at once";
+    EXPECT_LT(prev, held) << "... but it does fade (the sensor is lost)";
+}
+
+TEST_F(Safety, ServoGapWithoutRateLimitIsStillBoundedPerStep)
+{
+    // With the joint rate limit off, the per-step bound alone keeps the fade
+    // after a gap from being one jump.
+    for (int j = 0; j < kMaxJ; ++j) {
+        cfg.joint_rate_rad_s[j] = INFINITY;
+    }
+    ASSERT_TRUE(rig.init(cfg));
+    double x[kDim] = {0, 0.004, 0, 0, 0, 0};
+    for (int k = 0; k < 3000; ++k) {
+        if (k % 10 == 0) {
+            ASSERT_EQ(rig.measure(x, RECTIFY_AXIS_Y), RECTIFY_OK);
+            x[1] *= 0.9;
+        }
+        ASSERT_EQ(rig.step(kServoUs), RECTIFY_OK);
+    }
+    const double held = rig.out.commanded[1];
+    ASSERT_GT(held, 0.001);
+    ASSERT_EQ(rig.step(2500000), RECTIFY_OK);
+    ASSERT_EQ(rig.out.state, RECTIFY_STATE_SERVO_GAP);
+    ASSERT_EQ(rig.step(kServoUs), RECTIFY_OK);
+    EXPECT_NEAR(held - rig.out.commanded[1], cfg.max_step_linear_m, 1e-15);
+    EXPECT_NE(rig.out.limits & RECTIFY_LIMIT_COMMAND_STEP, 0u);
+}
+
+TEST_F(Safety, ShortStepsAreNotGaps)
+{
+    ASSERT_TRUE(rig.init(cfg));
+    ASSERT_EQ(rig.step(kServoUs), RECTIFY_OK);
+    ASSERT_EQ(rig.step(cfg.max_servo_gap_us), RECTIFY_OK);
+    EXPECT_NE(rig.out.state, RECTIFY_STATE_SERVO_GAP) << "exactly max_servo_gap_us is still a step";
+    ASSERT_EQ(rig.step(cfg.max_servo_gap_us + 1), RECTIFY_OK);
+    EXPECT_EQ(rig.out.state, RECTIFY_STATE_SERVO_GAP);
+}
+
+TEST_F(Safety, GainsBeyondTheRangesAreRefused)
+{
+    // The runtime PARAMS: ki = 1e6, kp = 9 with ki = 1000 1/s, 1e300.
+    ASSERT_TRUE(rig.init(cfg));
+    double kp[kDim], ki[kDim];
+    set_all(kp, 0.0);
+    set_all(ki, 1e6);
+    EXPECT_EQ(rectify_set_gains(&rig.ctl, kp, ki), RECTIFY_E_CONFIG_GAIN);
+    set_all(kp, 9.0);
+    set_all(ki, 1000.0);
+    EXPECT_EQ(rectify_set_gains(&rig.ctl, kp, ki), RECTIFY_E_CONFIG_GAIN) << "1000 1/s = 40 per sample";
+    set_all(kp, 1e300);
+    set_all(ki, 1.0);
+    EXPECT_EQ(rectify_set_gains(&rig.ctl, kp, ki), RECTIFY_E_CONFIG_GAIN);
+    // The edges: kp = RECTIFY_KP_MAX and 2 per sample are allowed.
+    set_all(kp, RECTIFY_KP_MAX);
+    set_all(ki, 2.0 / 0.04);
+    EXPECT_EQ(rectify_set_gains(&rig.ctl, kp, ki), RECTIFY_OK);
+    rectify_config bad = cfg;
+    bad.ki[3] = 2.0 / 0.04 * (1 + 1e-9);
+    rectify_controller c;
+    EXPECT_EQ(rectify_init(&c, &bad), RECTIFY_E_CONFIG_GAIN);
+}
+
+TEST_F(Safety, MotionBoundConfigurationIsChecked)
+{
+    rectify_controller c;
+    rectify_config bad = cfg;
+    bad.max_step_rad[5] = 0.0;
+    EXPECT_EQ(rectify_init(&c, &bad), RECTIFY_E_CONFIG_MOTION_BOUND);
+    bad = cfg;
+    bad.max_step_linear_m = std::nan("");
+    EXPECT_EQ(rectify_init(&c, &bad), RECTIFY_E_CONFIG_MOTION_BOUND);
+    bad = cfg;
+    bad.takeover_angular_rad = -1.0;
+    EXPECT_EQ(rectify_init(&c, &bad), RECTIFY_E_CONFIG_MOTION_BOUND);
+    bad = cfg;
+    bad.max_servo_gap_us = bad.servo_period_us - 1;
+    EXPECT_EQ(rectify_init(&c, &bad), RECTIFY_E_CONFIG_MOTION_BOUND);
+    bad = cfg;
+    bad.max_step_rad[7] = 0.0; // beyond n_joints: not used, not checked
+    EXPECT_EQ(rectify_init(&c, &bad), RECTIFY_OK);
+}
+
+TEST_F(Safety, HugeJacobianIsAFaultWithFiniteOutputs)
+{
+    // Entries of 1e60 overflow J J^T: before, the step returned OK with an
+    // infinite manipulability. Now it is a kinematics fault (the last good
+    // correction held) and every output is finite.
+    ASSERT_TRUE(rig.init(cfg));
+    double x[kDim] = {0, 0.001, 0, 0, 0, 0};
+    ASSERT_EQ(rig.measure(x, RECTIFY_AXIS_Y), RECTIFY_OK);
+    ASSERT_EQ(rig.step(kServoUs), RECTIFY_OK);
+    for (int k = 0; k < kDim * 6; ++k) {
+        kin.J[k] *= 1e60;
+    }
+    ASSERT_EQ(rig.step(kServoUs), RECTIFY_OK);
+    EXPECT_EQ(rig.out.state, RECTIFY_STATE_KINEMATICS_FAULT);
+    EXPECT_TRUE(std::isfinite(rig.out.manipulability));
+    EXPECT_TRUE(std::isfinite(rig.out.damping));
+    for (int j = 0; j < 6; ++j) {
+        EXPECT_TRUE(std::isfinite(rig.out.commanded[j]));
+    }
+}
+
+TEST_F(Safety, OverflowingResultIsRefusedNotReturned)
+{
+    // Finite inputs whose difference is not: the program jumps from -1e308
+    // to +1e308. Before, such a step returned OK with an infinite or NaN
+    // correction; now it is refused and the last good output handed back.
+    ASSERT_TRUE(rig.init(cfg));
+    rig.q[0] = -1e308;
+    ASSERT_EQ(rig.step(kServoUs), RECTIFY_OK);
+    const rectify_step_output last_good = rig.out;
+    rig.q[0] = 1e308;
+    rectify_controller before;
+    std::memcpy(&before, &rig.ctl, sizeof before);
+    EXPECT_EQ(rig.step(kServoUs), RECTIFY_E_STEP_OVERFLOW);
+    EXPECT_TRUE(unchanged_but_rejected(before, rig.ctl));
+    EXPECT_EQ(std::memcmp(&rig.out, &last_good, sizeof last_good), 0) << "the last good output is handed back";
+    // The same jump across a servo gap.
+    EXPECT_EQ(rig.step(cfg.max_servo_gap_us + kServoUs), RECTIFY_E_STEP_OVERFLOW);
+}
+
+// ------------------------------------------------------------ sensor stream
+
+struct Stream : Safety {
+    // `us` of servo steps at the servo rate (one long step would be a gap).
+    void advance(int64_t us)
+    {
+        for (int64_t done = 0; done < us; done += kServoUs) {
+            ASSERT_EQ(rig.step(kServoUs), RECTIFY_OK);
+        }
+    }
+
+    rectify_measurement sample(uint32_t seq, int64_t t, double y = 0.001) const
+    {
+        rectify_measurement m{};
+        m.seq = seq;
+        m.capture_utime = t;
+        m.valid_mask = RECTIFY_AXIS_Y;
+        m.x_error[1] = y;
+        return m;
+    }
+};
+
+TEST_F(Stream, JumpedSequenceNumberIsRejectedAndTheStreamGoesOn)
+{
+    // The seq 2^31 - 10: before, it was accepted as "newer" and every
+    // later sample was rejected as older, for good.
+    ASSERT_TRUE(rig.init(cfg));
+    ASSERT_EQ(rig.step(kServoUs), RECTIFY_OK);
+    rectify_measurement m = sample(100, rig.t);
+    ASSERT_EQ(rectify_submit_measurement(&rig.ctl, &m), RECTIFY_OK);
+    advance(40000);
+    m = sample(100 + 0x7FFFFFF6u, rig.t);
+    EXPECT_EQ(rectify_submit_measurement(&rig.ctl, &m), RECTIFY_E_MEAS_SEQ_JUMP);
+    advance(40000);
+    m = sample(102, rig.t); // one sample lost meanwhile: fine
+    EXPECT_EQ(rectify_submit_measurement(&rig.ctl, &m), RECTIFY_OK);
+    advance(40000);
+    m = sample(103, rig.t);
+    EXPECT_EQ(rectify_submit_measurement(&rig.ctl, &m), RECTIFY_OK);
+    EXPECT_EQ(rectify_get_stats(&rig.ctl)->seq_resyncs, 0u);
+}
+
+TEST_F(Stream, DropoutsWithinTheirTimeAreNotJumps)
+{
+    ASSERT_TRUE(rig.init(cfg));
+    ASSERT_EQ(rig.step(kServoUs), RECTIFY_OK);
+    rectify_measurement m = sample(1, rig.t);
+    ASSERT_EQ(rectify_submit_measurement(&rig.ctl, &m), RECTIFY_OK);
+    advance(2000000); // 2 s of silence: 50 samples lost
+    m = sample(52, rig.t);
+    EXPECT_EQ(rectify_submit_measurement(&rig.ctl, &m), RECTIFY_OK);
+}
+
+TEST_F(Stream, RestartedSensorResynchronisesOnItsSecondSample)
+{
+    // A sensor restarted: its sequence starts again at 0 while time goes on.
+    ASSERT_TRUE(rig.init(cfg));
+    ASSERT_EQ(rig.step(kServoUs), RECTIFY_OK);
+    rectify_measurement m = sample(5000, rig.t);
+    ASSERT_EQ(rectify_submit_measurement(&rig.ctl, &m), RECTIFY_OK);
+    advance(40000);
+    m = sample(0, rig.t);
+    EXPECT_EQ(rectify_submit_measurement(&rig.ctl, &m), RECTIFY_E_MEAS_OUT_OF_ORDER);
+    advance(40000);
+    m = sample(1, rig.t, 0.002);
+    EXPECT_EQ(rectify_submit_measurement(&rig.ctl, &m), RECTIFY_OK) << "continues the restarted stream";
+    EXPECT_EQ(rectify_get_stats(&rig.ctl)->seq_resyncs, 1u);
+    ASSERT_EQ(rig.step(kServoUs), RECTIFY_OK);
+    EXPECT_EQ(rig.out.x_error[1], 0.002);
+    // ... and the old numbering is now the stranger.
+    advance(40000);
+    m = sample(5001, rig.t);
+    EXPECT_EQ(rectify_submit_measurement(&rig.ctl, &m), RECTIFY_E_MEAS_SEQ_JUMP);
+}
+
+TEST_F(Stream, SampleFromTheFarFutureBeforeTheFirstStepDoesNotEndTheStream)
+{
+    // Before any step there is no clock to call a capture "future": a sample
+    // stamped 1e15 us is taken. The real samples after it are older; the
+    // second one re-synchronises, and integrates over a nominal period (never
+    // a negative interval).
+    ASSERT_TRUE(rig.init(cfg));
+    rectify_measurement m = sample(7, 1000000000000000);
+    ASSERT_EQ(rectify_submit_measurement(&rig.ctl, &m), RECTIFY_OK);
+    ASSERT_EQ(rig.step(kServoUs), RECTIFY_OK);
+    m = sample(1, rig.t);
+    EXPECT_EQ(rectify_submit_measurement(&rig.ctl, &m), RECTIFY_E_MEAS_OUT_OF_ORDER);
+    advance(40000);
+    const double integral_before = rig.out.integral[1];
+    m = sample(2, rig.t);
+    ASSERT_EQ(rectify_submit_measurement(&rig.ctl, &m), RECTIFY_OK);
+    ASSERT_EQ(rig.step(kServoUs), RECTIFY_OK);
+    EXPECT_NEAR(rig.out.integral[1] - integral_before, cfg.ki[1] * 0.001 * 0.04, 1e-15);
+    EXPECT_EQ(rig.out.state, RECTIFY_STATE_TRACKING);
+}
+
+TEST_F(Stream, InterleavedForgedSamplesNeverTakeOverTheStream)
+{
+    // A forger sending its own consistent numbering between the real
+    // samples: each forged sample is the candidate, but every real one
+    // continues the stream first, so the forged numbering never wins.
+    ASSERT_TRUE(rig.init(cfg));
+    ASSERT_EQ(rig.step(kServoUs), RECTIFY_OK);
+    rectify_measurement m = sample(10, rig.t);
+    ASSERT_EQ(rectify_submit_measurement(&rig.ctl, &m), RECTIFY_OK);
+    for (uint32_t k = 0; k < 20; ++k) {
+        advance(20000);
+        m = sample(1000000 + k, rig.t - 1, 0.03);
+        EXPECT_EQ(rectify_submit_measurement(&rig.ctl, &m), RECTIFY_E_MEAS_SEQ_JUMP);
+        advance(20000);
+        m = sample(11 + k, rig.t);
+        EXPECT_EQ(rectify_submit_measurement(&rig.ctl, &m), RECTIFY_OK) << k;
+    }
+    EXPECT_EQ(rectify_get_stats(&rig.ctl)->seq_resyncs, 0u);
+}
+
+// ------------------------------------------------------------ property
+
+// Random arms (the identity scaled and rotated at random), programmed paths
+// that jump, steps with gaps, resumes from random held joints, Jacobian
+// faults, and every bound on: no OK step moves the command more than the
+// per-step bound from the command in effect. Case count as the other
+// property tests (RECTIFY_PROPERTY_CASES).
+TEST(SafetyProperty, NoInputMovesTheCommandBeyondTheBound)
+{
+    const char *env = std::getenv("RECTIFY_PROPERTY_CASES");
+    const long cases = env ? std::max(1L, std::atol(env)) : 200;
+    long ok_steps = 0, limited = 0, gaps = 0, refused = 0;
+    for (long k = 0; k < cases; ++k) {
+        std::mt19937_64 r(90210 + static_cast<uint64_t>(k));
+        auto uni = [&](double a, double b) { return std::uniform_real_distribution<double>(a, b)(r); };
+        MatrixKin kin;
+        const int n = 6;
+        for (int i = 0; i < kDim * n; ++i) {
+            kin.J[i] = uni(-1.5, 1.5);
+        }
+        rectify_config cfg;
+        rectify_config_default(&cfg, n);
+        cfg.jacobian = matrix_jacobian;
+        cfg.user = &kin;
+        cfg.max_step_linear_m = std::pow(10.0, uni(-5, -3));
+        cfg.max_step_angular_rad = std::pow(10.0, uni(-4, -2));
+        for (int j = 0; j < n; ++j) {
+            cfg.max_step_rad[j] = std::pow(10.0, uni(-4, -2));
+            cfg.joint_rate_rad_s[j] = uni(0, 1) < 0.3 ? INFINITY : std::pow(10.0, uni(-2, 0.5));
+        }
+        set_all(cfg.kp, uni(-0.5, 2.0));
+        set_all(cfg.ki, uni(0.0, 40.0));
+        cfg.fault_policy = uni(0, 1) < 0.5 ? RECTIFY_FAULT_HOLD_CORRECTION : RECTIFY_FAULT_HOLD_COMMAND;
+        cfg.mode = uni(0, 1) < 0.3 ? RECTIFY_MODE_PREDICTIVE : RECTIFY_MODE_PI;
+        rectify_controller ctl;
+        ASSERT_EQ(rectify_init(&ctl, &cfg), RECTIFY_OK);
+        double q[kMaxJ] = {}, held[kMaxJ] = {};
+        for (int j = 0; j < n; ++j) {
+            q[j] = uni(-1, 1);
+            held[j] = q[j] + uni(-0.02, 0.02);
+        }
+        const bool resumed = uni(0, 1) < 0.5 && rectify_resume(&ctl, q, held, RECTIFY_AXIS_Y | RECTIFY_AXIS_Z) == RECTIFY_OK;
+        double in_effect[kMaxJ];
+        bool have = resumed;
+        if (resumed) {
+            for (int j = 0; j < n; ++j) {
+                in_effect[j] = held[j];
+            }
+        }
+        int64_t t = kT0;
+        uint32_t seq = 0;
+        bool have_good_jacobian = false; // before one, a fault step is bounded per joint only
+        for (int it = 0; it < 1500; ++it) {
+            const double u = uni(0, 1);
+            if (u < 0.1) {
+                rectify_measurement m{};
+                m.seq = ++seq;
+                m.capture_utime = t - 120000;
+                m.valid_mask = RECTIFY_AXIS_Y | RECTIFY_AXIS_Z;
+                m.x_error[1] = uni(-0.02, 0.02);
+                m.x_error[2] = uni(-0.02, 0.02);
+                rectify_submit_measurement(&ctl, &m);
+                continue;
+            }
+            // program: smooth, jumping, or wild
+            for (int j = 0; j < n; ++j) {
+                q[j] += u < 0.12 ? uni(-1, 1) : uni(-1e-3, 1e-3);
+            }
+            t += uni(0, 1) < 0.03 ? static_cast<int64_t>(uni(2e4, 3e6)) : 4000;
+            kin.fail = uni(0, 1) < 0.03;
+            rectify_step_input in{};
+            in.utime = t;
+            std::copy(q, q + n, in.programmed);
+            in.has_measured = uni(0, 1) < 0.5;
+            for (int j = 0; j < n; ++j) {
+                in.measured[j] = (have ? in_effect[j] : q[j]) + uni(-1e-4, 1e-4);
+            }
+            rectify_step_output out{};
+            const rectify_error e = rectify_step(&ctl, &in, &out);
+            if (e != RECTIFY_OK) {
+                refused++;
+                continue;
+            }
+            ++ok_steps;
+            limited += (out.limits & RECTIFY_LIMIT_COMMAND_STEP) != 0u;
+            gaps += out.state == RECTIFY_STATE_SERVO_GAP;
+            for (int j = 0; j < n; ++j) {
+                ASSERT_TRUE(std::isfinite(out.commanded[j]));
+            }
+            have_good_jacobian = have_good_jacobian || out.state != RECTIFY_STATE_KINEMATICS_FAULT;
+            if (have) {
+                double lin2 = 0, ang2 = 0;
+                for (int i = 0; i < kDim; ++i) {
+                    double v = 0;
+                    for (int j = 0; j < n; ++j) {
+                        v += kin.J[j * kDim + i] * (out.commanded[j] - in_effect[j]);
+                    }
+                    (i < 3 ? lin2 : ang2) += v * v;
+                }
+                for (int j = 0; j < n; ++j) {
+                    ASSERT_LE(std::fabs(out.commanded[j] - in_effect[j]), cfg.max_step_rad[j] * (1 + 1e-12) + 1e-15)
+                        << "case " << k << " step " << it << " joint " << j;
+                }
+                if (have_good_jacobian) {
+                    ASSERT_LE(std::sqrt(lin2), cfg.max_step_linear_m * (1 + 1e-9) + 1e-14) << "case " << k << " step " << it;
+                    ASSERT_LE(std::sqrt(ang2), cfg.max_step_angular_rad * (1 + 1e-9) + 1e-14) << "case " << k << " step " << it;
+                }
+            }
+            std::copy(out.commanded, out.commanded + n, in_effect);
+            have = true;
+        }
+    }
+    std::printf("%ld cases: %ld OK steps, %ld shortened by the bound, %ld servo gaps, %ld refused\n", cases, ok_steps,
+                limited, gaps, refused);
+    EXPECT_GT(limited, ok_steps / 10) << "the bound must be exercised";
+    EXPECT_GT(gaps, 0);
+}
+
+} // namespace

@@ -850,23 +850,16 @@ static int within_takeover(const rectify_config *cfg, const double *jacobian, co
     return sqrt(lin2) <= cfg->takeover_linear_m && sqrt(ang2) <= cfg->takeover_angular_rad;
 }
 
-/*
- * The motion-safety stage, after every other limit: the move from the
- * command in effect (`from`, inside the joint limits) is scaled down, its
- * direction kept, until each joint moves at most max_step_rad and the
- * frame's origin at most max_step_linear_m / max_step_angular_rad through
- * `jacobian` (NULL: joints only). Scaling keeps the command between two
- * points inside the limits, so inside them too.
- */
-static void limit_command_step(const rectify_config *cfg, const double *from, const double *jacobian,
-                               const double *programmed, rectify_step_output *o)
+/* The largest fraction s <= 1 of the move d that keeps each joint within
+ * max_step_rad and the frame's origin within the linear and angular bounds
+ * through `jacobian` (NULL: joints only). */
+static double step_scale(const rectify_config *cfg, const double *d, const double *jacobian)
 {
-    double *commanded = o->commanded;
     const int n = cfg->n_joints;
-    double d[RECTIFY_MAX_JOINTS], s = 1.0;
+    double s = 1.0;
     int i, j;
     for (j = 0; j < n; ++j) {
-        const double a = fabs(d[j] = commanded[j] - from[j]);
+        const double a = fabs(d[j]);
         if (a > cfg->max_step_rad[j] && cfg->max_step_rad[j] / a < s) {
             s = cfg->max_step_rad[j] / a;
         }
@@ -893,8 +886,44 @@ static void limit_command_step(const rectify_config *cfg, const double *from, co
             s = cfg->max_step_angular_rad / ang;
         }
     }
+    return s;
+}
+
+/* Joints this far (rad) from where the step's Jacobian was taken make it too
+ * rough a measure of the move from there (about this fraction of it). */
+#define RECTIFY_STEP_JACOBIAN_REACH 1e-4
+
+/*
+ * The motion-safety stage, after every other limit: the move from the
+ * command in effect (`from`, inside the joint limits) is scaled down, its
+ * direction kept, to the per-step bounds. The frame's move is measured
+ * through the step's Jacobian; when the command in effect is not where that
+ * was taken (catching up after a takeover or a program jump) and the bound
+ * acts, through a second Jacobian at `from` (if that fails: no move). Scaling
+ * keeps the command between two points inside the joint limits, so inside
+ * them too.
+ */
+static void limit_command_step(const rectify_config *cfg, const double *from, const double *jacobian,
+                               const double *jacobian_at, const double *programmed, rectify_step_output *o)
+{
+    double *commanded = o->commanded;
+    const int n = cfg->n_joints;
+    double d[RECTIFY_MAX_JOINTS], s;
+    int j, far = 0;
+    for (j = 0; j < n; ++j) {
+        d[j] = commanded[j] - from[j];
+        far |= jacobian_at != NULL && fabs(from[j] - jacobian_at[j]) > RECTIFY_STEP_JACOBIAN_REACH;
+    }
+    s = step_scale(cfg, d, jacobian);
     if (!(s < 1.0)) {
         return;
+    }
+    if (far) {
+        double jacobian_from[RECTIFY_TASK_DIM * RECTIFY_MAX_JOINTS];
+        memset(jacobian_from, 0, sizeof jacobian_from);
+        s = cfg->jacobian(cfg->user, from, n, jacobian_from) == 0 && all_finite(jacobian_from, 6 * n)
+                ? step_scale(cfg, d, jacobian_from)
+                : 0.0;
     }
     for (j = 0; j < n; ++j) {
         /* s = 0 when the move overflowed to inf: stay (0 * inf is NaN). */
@@ -1123,8 +1152,9 @@ rectify_error rectify_step(rectify_controller *ctl, const rectify_step_input *in
                                  &o.position_limited_joints);
     }
     if (have_from) {
+        /* On a fault step, the last good Jacobian (taken elsewhere, and not re-taken: the callback fails). */
         const double *bound_jacobian = !fault ? jacobian : (ctl->have_jacobian ? ctl->jacobian_good : NULL);
-        limit_command_step(cfg, from, bound_jacobian, in->programmed, &o);
+        limit_command_step(cfg, from, bound_jacobian, !fault ? q_eval : NULL, in->programmed, &o);
     }
 
     if (cfg->forward_kinematics != NULL) {

@@ -332,6 +332,49 @@ TEST_F(Safety, OverflowingResultIsRefusedNotReturned)
     EXPECT_EQ(rig.step(cfg.max_servo_gap_us + kServoUs), RECTIFY_E_STEP_OVERFLOW);
 }
 
+TEST(SafetyJacobian, FarFromTheProgramTheBoundIsMeasuredWhereTheCommandIs)
+{
+    // A planar 2-link arm whose command is far from the program (catching up
+    // after a takeover): the step's Jacobian is taken at the program, where
+    // the tip is much closer to joint 0 than it is at the command. The bound
+    // must hold for the real move, so it is measured through a second
+    // Jacobian at the command in effect: each exact move (forward
+    // kinematics) is within the bound.
+    Planar2 arm;
+    rectify_config cfg = open_config(2, planar2_callback, &arm);
+    cfg.task_axes = RECTIFY_AXIS_X | RECTIFY_AXIS_Y;
+    cfg.max_step_linear_m = 1e-4;
+    cfg.max_step_angular_rad = INFINITY; // the angular row of this callback is zero
+    rectify_controller ctl;
+    ASSERT_EQ(rectify_init(&ctl, &cfg), RECTIFY_OK);
+    rectify_step_input in{};
+    rectify_step_output out{};
+    in.utime = kT0;
+    in.has_measured = 1;
+    in.measured[0] = 0.0;
+    in.measured[1] = 0.2; // arm nearly stretched: the tip 1.19 m from joint 0
+    in.programmed[0] = 0.3;
+    in.programmed[1] = 2.6; // folded: the tip 0.32 m from joint 0
+    auto tip = [&](const double *q) {
+        return std::array<double, 2>{arm.l1 * std::cos(q[0]) + arm.l2 * std::cos(q[0] + q[1]),
+                                     arm.l1 * std::sin(q[0]) + arm.l2 * std::sin(q[0] + q[1])};
+    };
+    double prev[2] = {in.measured[0], in.measured[1]};
+    for (int k = 0; k < 50; ++k) {
+        arm.calls = 0;
+        ASSERT_EQ(rectify_step(&ctl, &in, &out), RECTIFY_OK);
+        ASSERT_NE(out.limits & RECTIFY_LIMIT_COMMAND_STEP, 0u);
+        EXPECT_EQ(arm.calls, 2) << "the second Jacobian, at the command in effect";
+        const auto a = tip(prev), b = tip(out.commanded);
+        EXPECT_LE(std::hypot(b[0] - a[0], b[1] - a[1]), cfg.max_step_linear_m * (1 + 1e-6)) << "step " << k;
+        EXPECT_GT(std::hypot(b[0] - a[0], b[1] - a[1]), 0.99 * cfg.max_step_linear_m) << "and not much less";
+        prev[0] = out.commanded[0];
+        prev[1] = out.commanded[1];
+        in.utime += kServoUs;
+        in.has_measured = 0;
+    }
+}
+
 // ------------------------------------------------------------ sensor stream
 
 struct Stream : Safety {

@@ -22,7 +22,8 @@
 //    they describe; the state and sensor age agree with the model; a fault
 //    step holds q + last good dq or the last command (by policy);
 //    tool_position is FK(q_C); with no limit and no damping J dq = c; at
-//    most one Jacobian callback per step and none for a rejected step (but
+//    most one Jacobian callback per step (two while the per-step bound acts
+//    far from where the first was taken) and none for a rejected step (but
 //    the first step's takeover check);
 //  * motion safety: every OK step moves the command at most max_step_rad
 //    per joint and max_step_linear_m / max_step_angular_rad through the
@@ -96,6 +97,7 @@ struct RandomArm {
     int calls = 0;
     int failed = 0;
     double last_J[kDim * kMaxJ] = {};
+    double first_J[kDim * kMaxJ] = {}; // the step's first Jacobian (what a fault step holds on to)
     double fk_a[kMaxJ] = {}, fk_b[kMaxJ] = {};
 };
 
@@ -118,6 +120,9 @@ int arm_jacobian(void *user, const double *q, int n, double *jac)
         a->failed = 1;
     }
     std::memcpy(a->last_J, jac, sizeof(double) * static_cast<size_t>(kDim * n));
+    if (a->calls == 1) {
+        std::memcpy(a->first_J, jac, sizeof(double) * static_cast<size_t>(kDim * n));
+    }
     return 0;
 }
 
@@ -659,7 +664,9 @@ bool do_step(Case &c)
     rectify_step_output out;
     std::memset(&out, 0xA5, sizeof out);
     const rectify_error got = rectify_step(&c.ctl, &in, &out);
-    PROP_CHECK(c.arm.calls <= 1, "bounded work: " << c.arm.calls << " Jacobian callbacks in one step");
+    PROP_CHECK(c.arm.calls <= 2, "bounded work: " << c.arm.calls << " Jacobian callbacks in one step");
+    PROP_CHECK(c.arm.calls <= 1 || (got == RECTIFY_OK && (out.limits & RECTIFY_LIMIT_COMMAND_STEP)),
+               "a second Jacobian callback, but the per-step bound did not act");
     // The first step takes over only measured joints within the takeover bound.
     const bool first_measured = codes.empty() && c.m.steps == 0 && in.has_measured;
     if (first_measured) {
@@ -928,7 +935,7 @@ bool do_step(Case &c)
     PROP_CHECK(c.ctl.stats.command_step_limited == c.m.step_limited, "per-step bound counter");
     if (!fault) {
         c.m.have_good_J = true;
-        std::copy(c.arm.last_J, c.arm.last_J + kDim * n, c.m.good_J);
+        std::copy(c.arm.first_J, c.arm.first_J + kDim * n, c.m.good_J);
     }
     c.m.have_step = true;
     c.m.last_step = in.utime;

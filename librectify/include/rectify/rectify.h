@@ -14,9 +14,11 @@
  * used from two threads at once.
  *
  * Work per call is bounded and independent of the data (at most two
- * Cholesky factorisations of a matrix of size <= 6 and two kinematics
- * callbacks per step; in PREDICTIVE mode a measurement also scans at most
- * RECTIFY_HISTORY_LEN history entries).
+ * Cholesky factorisations of a matrix of size <= 6 and three kinematics
+ * callbacks per step: the Jacobian, a second Jacobian only while the
+ * per-step bound holds back a command that is not where the program is, and
+ * the optional forward kinematics; in PREDICTIVE mode a measurement also
+ * scans at most RECTIFY_HISTORY_LEN history entries).
  *
  * Motion safety: whatever the inputs, the elapsed time, a rectify_resume or
  * a fault, the command of an OK step moves at most the configured per-step
@@ -213,7 +215,9 @@ typedef enum rectify_jacobian_point {
 
 /**
  * Jacobian callback. Called from rectify_step (and rectify_resume), on the
- * caller's thread, once per call, in every state. It must fill `jacobian`, a 6 x n matrix stored column-major
+ * caller's thread, once per call, in every state (a step calls it a second
+ * time, at the command in effect, while the per-step bound holds back a
+ * command far from where the first was taken). It must fill `jacobian`, a 6 x n matrix stored column-major
  * (element (row r, joint j) at jacobian[j*6 + r]), linear rows (m/rad) first,
  * angular rows (rad/rad) last, expressed in the measurement frame, evaluated
  * at joints `q` (n values, rad). Return 0 on success, any other value on

@@ -852,7 +852,9 @@ static int within_takeover(const rectify_config *cfg, const double *jacobian, co
 
 /* The largest fraction s <= 1 of the move d that keeps each joint within
  * max_step_rad and the frame's origin within the linear and angular bounds
- * through `jacobian` (NULL: joints only). */
+ * through `jacobian` (NULL: joints only). The frame's move is measured on
+ * the move already scaled to the joint bounds (a far target would overflow
+ * J d); a move it cannot measure (not finite) is no move at all. */
 static double step_scale(const rectify_config *cfg, const double *d, const double *jacobian)
 {
     const int n = cfg->n_joints;
@@ -865,11 +867,11 @@ static double step_scale(const rectify_config *cfg, const double *d, const doubl
         }
     }
     if (jacobian != NULL) {
-        double lin2 = 0.0, ang2 = 0.0, lin, ang;
+        double lin2 = 0.0, ang2 = 0.0, lin, ang, s_frame = 1.0;
         for (i = 0; i < RECTIFY_TASK_DIM; ++i) {
             double v = 0.0;
             for (j = 0; j < n; ++j) {
-                v += jacobian[j * 6 + i] * d[j];
+                v += jacobian[j * 6 + i] * (s * d[j]);
             }
             if (i < 3) {
                 lin2 += v * v;
@@ -879,12 +881,16 @@ static double step_scale(const rectify_config *cfg, const double *d, const doubl
         }
         lin = sqrt(lin2);
         ang = sqrt(ang2);
-        if (lin > cfg->max_step_linear_m && cfg->max_step_linear_m / lin < s) {
-            s = cfg->max_step_linear_m / lin;
+        if (!is_finite(lin) || !is_finite(ang)) {
+            return 0.0;
         }
-        if (ang > cfg->max_step_angular_rad && cfg->max_step_angular_rad / ang < s) {
-            s = cfg->max_step_angular_rad / ang;
+        if (lin > cfg->max_step_linear_m) {
+            s_frame = cfg->max_step_linear_m / lin;
         }
+        if (ang > cfg->max_step_angular_rad && cfg->max_step_angular_rad / ang < s_frame) {
+            s_frame = cfg->max_step_angular_rad / ang;
+        }
+        s *= s_frame;
     }
     return s;
 }

@@ -375,6 +375,26 @@ TEST(SafetyJacobian, FarFromTheProgramTheBoundIsMeasuredWhereTheCommandIs)
     }
 }
 
+TEST_F(Safety, TargetSoFarThatItsMeasureOverflowsDoesNotMove)
+{
+    // Found by fuzz_librectify: programmed joints of +-1.8e308 on two joints
+    // whose Jacobian entries have opposite signs made J d = inf - inf = NaN,
+    // which no comparison caught, and the command moved 0.1 rad (117 m at
+    // that Jacobian's scale). A move the library cannot measure is no move.
+    kin.at(0, 0) = 400.0;
+    kin.at(0, 1) = 700.0;
+    cfg.max_step_rad[0] = cfg.max_step_rad[1] = INFINITY;
+    ASSERT_TRUE(rig.init(cfg));
+    ASSERT_EQ(rig.step(kServoUs), RECTIFY_OK);
+    const rectify_step_output before = rig.out;
+    rig.q[0] = 1.79e308;
+    rig.q[1] = -1.79e308;
+    ASSERT_EQ(rig.step(kServoUs), RECTIFY_OK);
+    EXPECT_EQ(rig.out.commanded[0], before.commanded[0]);
+    EXPECT_EQ(rig.out.commanded[1], before.commanded[1]);
+    EXPECT_NE(rig.out.limits & RECTIFY_LIMIT_COMMAND_STEP, 0u);
+}
+
 // ------------------------------------------------------------ sensor stream
 
 struct Stream : Safety {

@@ -8,10 +8,13 @@
 #include <chrono>
 #include <cmath>
 #include <cstdio>
+#include <cstdlib>
 #include <cstring>
 #include <functional>
 #include <string>
 #include <vector>
+
+#include "common/cli.hpp"
 
 #ifdef RECTIFY_BENCH_HAVE_KDL
 #include <kdl/chain.hpp>
@@ -90,7 +93,10 @@ struct StepBench {
       latency_us = 120000;
       in.has_measured = 1;
     }
-    if (rectify_init(&ctl, &cfg) != RECTIFY_OK) std::abort();
+    if (rectify_error e = rectify_init(&ctl, &cfg); e != RECTIFY_OK) {
+      std::fprintf(stderr, "error: rectify_init: %s\n", rectify_strerror(e));
+      std::exit(rectify::apps::cli::kExitFailure);
+    }
     m.valid_mask = RECTIFY_AXIS_Y | RECTIFY_AXIS_Z;
   }
   // One servo tick; every 10th tick also a measurement (25 Hz at 250 Hz), as in use.
@@ -119,16 +125,18 @@ void print_row(const char* name, const Summary& s) {
 
 int main(int argc, char** argv) {
   CLI::App app{"rectify-bench: ns per rectify_step (6 joints) beside Eigen and KDL"};
+  namespace cli = rectify::apps::cli;
+  cli::setup(app, "rectify-bench");
   long calls = 1000000;
   bool skip_reference = false;
   std::string only;
-  app.add_option("-n,--calls", calls, "timed calls per case (>= 1000)")->check(CLI::Range(1000L, 100000000L));
+  app.add_option("-n,--calls", calls, "timed calls per case (>= 1000)")->check(cli::InRange(1000, 1e8));
   app.add_flag("--no-reference", skip_reference, "time librectify only (skip Eigen and KDL)");
   app.add_option("--only", only,
                  "run one case only, for instruction counting: callback, given, measure, predictive or "
                  "predictive-measure")
       ->check(CLI::IsMember({"callback", "given", "measure", "predictive", "predictive-measure"}));
-  CLI11_PARSE(app, argc, argv);
+  if (auto rc = cli::parse_cli(app, argc, argv)) return *rc;
   if (!only.empty()) skip_reference = true;
   auto wanted = [&](const char* name) { return only.empty() || only == name; };
 

@@ -7,6 +7,7 @@
 #include <fstream>
 #include <string>
 
+#include "common/cli.hpp"
 #include "rectify/rectify.h"
 
 namespace {
@@ -49,8 +50,8 @@ std::vector<Sample> run_case(const Settings& s, double kp, double ki, double dur
   cfg.servo_period_us = static_cast<int64_t>(std::llround(1e6 / s.servo_hz));
   rectify_controller ctl;
   if (rectify_error e = rectify_init(&ctl, &cfg); e != RECTIFY_OK) {
-    std::fprintf(stderr, "rectify_init: %s\n", rectify_strerror(e));
-    std::exit(2);
+    std::fprintf(stderr, "error: rectify_init: %s\n", rectify_strerror(e));
+    std::exit(rectify::apps::cli::kExitUsage);
   }
   const int ticks_per_sample = static_cast<int>(std::lround(s.servo_hz / s.sensor_hz));
   const double servo_dt = 1.0 / s.servo_hz;
@@ -78,7 +79,10 @@ std::vector<Sample> run_case(const Settings& s, double kp, double ki, double dur
       out.push_back({t, m.x_error[1]});
     }
     in.utime = utime;
-    if (rectify_step(&ctl, &in, &o) != RECTIFY_OK) std::exit(3);
+    if (rectify_error e = rectify_step(&ctl, &in, &o); e != RECTIFY_OK) {
+      std::fprintf(stderr, "error: rectify_step: %s\n", rectify_strerror(e));
+      std::exit(rectify::apps::cli::kExitFailure);
+    }
     commanded = o.correction[1];
   }
   return out;
@@ -91,14 +95,24 @@ int main(int argc, char** argv) {
   CLI::App app{
       "rectify-demo: librectify on an ideal plant (identity kinematics, x_E = x_RC - correction),\n"
       "printed beside Theorem 1 of the paper (DESIGN.md section 2)."};
-  app.add_option("--kp", s.kp, "proportional gain (dimensionless, > -1)")->check(CLI::Range(-0.99, 10.0));
+  namespace cli = rectify::apps::cli;
+  cli::setup(app, "rectify-demo");
+  app.add_option("--kp", s.kp, "proportional gain (dimensionless, > -1)")
+      ->check(cli::Finite)
+      ->check(cli::InRange(-0.99, RECTIFY_KP_MAX));
   app.add_option("--ki", s.ki_per_sample, "integral gain per sensor sample, as in the paper")
-      ->check(CLI::Range(0.001, 1.0));
-  app.add_option("--sensor-hz", s.sensor_hz, "sensor rate")->check(CLI::Range(1.0, 1000.0));
-  app.add_option("--deviation-mm", s.deviation_mm, "constant deviation of case 1, mm")->check(CLI::Range(0.01, 20.0));
-  app.add_option("--ramp-mm-s", s.ramp_mm_s, "deviation rate of case 2, mm/s")->check(CLI::Range(0.001, 10.0));
-  app.add_option("--csv", s.csv, "write case 1 samples (t, x_E, Theorem 1) to this CSV file");
-  CLI11_PARSE(app, argc, argv);
+      ->check(cli::Finite)
+      ->check(cli::InRange(0.001, 1.0));
+  app.add_option("--sensor-hz", s.sensor_hz, "sensor rate")->check(cli::Finite)->check(cli::InRange(1.0, 250.0, "Hz"));
+  app.add_option("--deviation-mm", s.deviation_mm, "constant deviation of case 1, mm")
+      ->check(cli::Finite)
+      ->check(cli::InRange(0.01, 20.0, "mm"));
+  app.add_option("--ramp-mm-s", s.ramp_mm_s, "deviation rate of case 2, mm/s")
+      ->check(cli::Finite)
+      ->check(cli::InRange(0.001, 10.0, "mm/s"));
+  app.add_option("--csv", s.csv, "write case 1 samples (t, x_E, Theorem 1) to this CSV file")
+      ->check(cli::WritableOutput);
+  if (auto rc = cli::parse_cli(app, argc, argv)) return *rc;
 
   const double ki = rectify_ki_from_per_sample(s.ki_per_sample, s.sensor_hz);
   const double tau = (1.0 + s.kp) / ki;
@@ -117,7 +131,7 @@ int main(int argc, char** argv) {
     csv.open(s.csv);
     if (!csv) {
       std::fprintf(stderr, "error: cannot write --csv %s\n", s.csv.c_str());
-      return 2;
+      return cli::kExitFailure;
     }
     csv << "t_s,x_e_m,theorem1_m\n";
   }
@@ -131,6 +145,14 @@ int main(int argc, char** argv) {
     if (settle_t < 0.0 && std::fabs(c1[i].x_e) < 0.02 * c_m) settle_t = c1[i].t;
   }
   std::printf("   below 2 %% of C at t = %.2f s (Theorem 1: %.2f s = tau ln 50)\n\n", settle_t, tau * std::log(50.0));
+  if (csv.is_open()) {
+    try {
+      cli::close_output(csv, s.csv);
+    } catch (const std::exception& e) {
+      std::fprintf(stderr, "error: --csv: %s\n", e.what());
+      return cli::kExitFailure;
+    }
+  }
 
   const double r = s.ramp_mm_s * 1e-3;
   const auto c2 = run_case(s, s.kp, ki, 10.0 * tau + 1.0, 0.0, r, 0.0);

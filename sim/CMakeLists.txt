@@ -23,6 +23,8 @@ target_compile_definitions(rectify_sim PUBLIC RECTIFY_SOURCE_DIR="${PROJECT_SOUR
 
 # Bare Bullet multibody step of the arm (µs per physics step, real-time factor).
 if(RECTIFY_BUILD_APPS)
+  find_package(CLI11 REQUIRED)
   add_executable(rectify-bullet-bench bench/bench_bullet_arm.cpp)
-  target_link_libraries(rectify-bullet-bench PRIVATE rectify::sim rectify_warnings)
+  target_include_directories(rectify-bullet-bench PRIVATE ${PROJECT_SOURCE_DIR}/apps)  # common/cli.hpp
+  target_link_libraries(rectify-bullet-bench PRIVATE rectify::sim CLI11::CLI11 rectify_warnings)
 endif()

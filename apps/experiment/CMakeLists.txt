@@ -17,7 +17,7 @@ else()
 endif()
 
 add_executable(rectify-experiment rectify_experiment.cpp)
-target_link_libraries(rectify-experiment PRIVATE rectify_experiment_core CLI11::CLI11 Threads::Threads
+target_link_libraries(rectify-experiment PRIVATE rectify_experiment_core rectify_cli Threads::Threads
                       rectify_warnings)
 target_compile_definitions(rectify-experiment PRIVATE
   RECTIFY_EXPERIMENT_PYTHON="${RECTIFY_EXPERIMENT_PYTHON}"

@@ -27,11 +27,14 @@
 #include <memory>
 #include <mutex>
 #include <numeric>
+#include <optional>
 #include <sstream>
 #include <thread>
 
+#include "common/cli.hpp"
 #include "experiment.hpp"
 #include "rectify_sim/closed_loop.hpp"
+#include "rectify_sim/kinematics.hpp"
 #include "rectify_sim/scenario.hpp"
 
 extern char** environ;
@@ -89,7 +92,7 @@ sim::RunResult run_over_lcm(const sim::Scenario& s, size_t index, const LcmOptio
   {
     std::ofstream f(toml);
     f << sim::to_toml(s);
-    if (!f) throw std::runtime_error("cannot write " + toml.string());
+    apps::cli::close_output(f, toml.string());
   }
   const std::string prefix = "RX" + std::to_string(getpid()) + "_" + std::to_string(index) + "_";
   std::vector<std::string> common{"-s", toml.string(), "--prefix", prefix};
@@ -348,6 +351,7 @@ void write_runs_csv(const fs::path& path, const Plan& plan, const std::vector<Ru
       << s.rejected << ',' << s.max_joint_lag_rad << ',' << s.simulated_s << ',' << s.wall_s << ','
       << s.rays_per_measurement << ',' << s.worst_ik_error_m << '\n';
   }
+  apps::cli::close_output(f, path.string());
 }
 
 void write_fig5_fit(const fs::path& path, const Fig5Stats& f, double sensor_latency_s) {
@@ -365,6 +369,7 @@ void write_fig5_fit(const fs::path& path, const Fig5Stats& f, double sensor_late
     << "efold_s," << f.efold_s << "\n"
     << "efold2_s," << f.efold2_s << "\n"
     << "sensor_latency_s," << sensor_latency_s << "\n";
+  apps::cli::close_output(o, path.string());
 }
 
 // Runs `python script out_dir`; returns the exit status.
@@ -393,41 +398,49 @@ int main(int argc, char** argv) {
                "process on a pool of worker threads. Prints Tables 1-4 beside the paper's values (measured x_E, and\n"
                "separately the true error), the Fig. 5 case and the acceptance checks; writes CSVs and PNG plots.\n"
                "A shorter seam (--length-mm) keeps the paper's deviation slope: D2 = -8 mm x L / 500 mm."};
+  namespace cli = apps::cli;
+  cli::setup(app, "rectify-experiment");
   std::string scenario_path = sim::Scenario::resolve("scenarios/paper.toml");
   std::string out_dir = "out/experiment";
   GridOptions grid;
   double length_mm = grid.length_m * 1e3;
   std::vector<double> speeds_mm_s{5, 10};
-  int64_t seed = -1;
+  std::optional<uint64_t> seed;
   int jobs = static_cast<int>(std::max(1u, std::thread::hardware_concurrency()));
   bool no_plots = false, quiet = false;
   std::string proportional;
-  app.add_option("-s,--scenario", scenario_path, "scenario TOML file")->capture_default_str();
-  app.add_option("-o,--out", out_dir, "output directory (created)")->capture_default_str();
+  app.add_option("-s,--scenario", scenario_path, "scenario TOML file")
+      ->capture_default_str()
+      ->check(cli::ExistingRegularFile);
+  app.add_option("-o,--out", out_dir, "output directory (created)")->capture_default_str()->check(cli::WritableDirectory);
   app.add_option("--repeats", grid.repeats, "runs per cell, seeds base + 0, 1, ...")
       ->capture_default_str()
-      ->check(CLI::Range(1, 1000));
-  app.add_option("--seed", seed, "base seed (default: the scenario's [run] seed)")->check(CLI::NonNegativeNumber);
+      ->check(cli::InRange(1, 1000));
+  app.add_option("--seed", seed, "base seed, >= 0 (default: the scenario's [run] seed)")->check(cli::NonNegativeSeed);
   app.add_option("--length-mm", length_mm, "seam length L, mm")
       ->capture_default_str()
-      ->check(CLI::Range(10.0, 2000.0));
+      ->check(cli::Finite)
+      ->check(cli::InRange(10.0, 2000.0, "mm"));
   app.add_option("--speeds", speeds_mm_s, "travel speeds v, mm/s, comma-separated")
       ->delimiter(',')
       ->capture_default_str()
-      ->check(CLI::Range(0.1, 500.0));
+      ->check(cli::Finite)
+      ->check(cli::InRange(0.1, 500.0, "mm/s"));
   app.add_option("--kps", grid.kps, "proportional gains, comma-separated")
       ->delimiter(',')
       ->capture_default_str()
-      ->check(CLI::Range(-0.9, 10.0));
+      ->check(cli::Finite)
+      ->check(cli::InRange(-0.9, sim::kKpMax));
   app.add_option("--kis", grid.kis_per_sample, "integral gains per sensor sample (the paper's), comma-separated")
       ->delimiter(',')
       ->capture_default_str()
-      ->check(CLI::Range(0.001, 2.0));
+      ->check(cli::Finite)
+      ->check(cli::InRange(0.001, sim::kKiPerSampleMax));
   app.add_option("--proportional", proportional,
                  "how kp * x_E acts between samples: hold (Theorem 1's continuous PI, the library default) or "
                  "pulse (one servo tick per sample, the paper's rig); default: the scenario's")
       ->check(CLI::IsMember({"hold", "pulse"}));
-  app.add_option("-j,--jobs", jobs, "worker threads")->capture_default_str()->check(CLI::Range(1, 256));
+  app.add_option("-j,--jobs", jobs, "worker threads")->capture_default_str()->check(cli::InRange(1, 256));
   app.add_flag("--no-plots", no_plots, "do not run the plot script");
   bool no_predictive = false;
   app.add_flag("--no-predictive", no_predictive,
@@ -438,7 +451,7 @@ int main(int argc, char** argv) {
                "run every run as two processes over LCM (rectify-controller + rectify-sim in lockstep); "
                "same numbers as in process for the same seeds");
   app.add_option("--lcm-url", lcm.url, "with --lcm: LCM URL (default: LCM's own, udpm with ttl=0, this host only)");
-  CLI11_PARSE(app, argc, argv);
+  if (auto rc = cli::parse_cli(app, argc, argv)) return *rc;
 
   sim::Scenario base;
   Plan plan;
@@ -448,14 +461,19 @@ int main(int argc, char** argv) {
     sim::validate(base);
     grid.length_m = length_mm * 1e-3;
     grid.speeds_m_s = mm_to_m(speeds_mm_s);
-    grid.seed = seed >= 0 ? static_cast<uint64_t>(seed) : base.run.seed;
+    grid.seed = seed ? *seed : base.run.seed;
     grid.predictive = !no_predictive;
     plan = make_plan(grid);
     for (const RunSpec& r : plan.runs) scenario_for(base, r);  // every run's scenario is valid before any starts
+    sim::Chain::from_urdf_file(sim::Scenario::resolve(base.robot.urdf), base.robot.base_link, base.robot.tool_link);
     fs::create_directories(out_dir);
+    // Every file the end of the grid writes, checked now rather than after the grid.
+    for (const char* name : {"runs.csv", "tables.md", "fig5_ticks.csv", "fig5_uncorrected_ticks.csv", "fig5_fit.csv"})
+      if (const std::string problem = cli::output_file_problem((fs::path(out_dir) / name).string()); !problem.empty())
+        throw std::runtime_error("--out: " + problem);
   } catch (const std::exception& e) {
     std::cerr << "error: " << e.what() << "\n";
-    return 2;
+    return cli::kExitUsage;
   }
   const fs::path out(out_dir);
   const size_t grid_runs = plan.cells.size() * static_cast<size_t>(grid.repeats);
@@ -493,7 +511,7 @@ int main(int argc, char** argv) {
                    to_string(r.kind), r.speed_m_s * 1e3, r.kp, r.ki_per_sample,
                    static_cast<unsigned long long>(r.seed), outcomes[i].error.c_str());
     }
-  if (failed) return 1;
+  if (failed) return cli::kExitFailure;
 
   std::vector<sim::RunSummary> summaries;
   double run_wall_sum = 0;
@@ -637,10 +655,10 @@ int main(int argc, char** argv) {
     md << "\n" << beyond_md;
     std::snprintf(buf, sizeof buf, "\n%zu runs in %.1f s wall on %d jobs.\n", plan.runs.size(), wall_s, jobs);
     md << buf;
-    if (!md) throw std::runtime_error("cannot write tables.md");
+    apps::cli::close_output(md, (out / "tables.md").string());
   } catch (const std::exception& e) {
     std::cerr << "error: " << e.what() << "\n";
-    return 1;
+    return cli::kExitFailure;
   }
 
   std::vector<std::string> written{"runs.csv", "tables.md", "fig5_ticks.csv", "fig5_uncorrected_ticks.csv",
@@ -652,7 +670,7 @@ int main(int argc, char** argv) {
     if (rc != 0) {
       std::fprintf(stderr, "error: plot script failed (exit %d): %s %s %s\n", rc, python.c_str(),
                    RECTIFY_EXPERIMENT_PLOT_SCRIPT, out.string().c_str());
-      status = 4;
+      status = cli::kExitFailure;
     } else {
       written.push_back("fig5.png");
       written.push_back("rms_vs_ki.png");

@@ -5,8 +5,11 @@
 #include <cstdio>
 #include <fstream>
 #include <iostream>
+#include <optional>
 
+#include "common/cli.hpp"
 #include "rectify_sim/closed_loop.hpp"
+#include "rectify_sim/kinematics.hpp"
 #include "rectify_sim/scenario.hpp"
 
 using namespace rectify::sim;
@@ -24,55 +27,79 @@ void progress_bar(double fraction) {
 }  // namespace
 
 int main(int argc, char** argv) {
+  namespace cli = rectify::apps::cli;
   CLI::App app{"rectify-run: one simulated seam-tracking run (ER10L-C10 in Bullet, laser sensor, librectify)\n"
                "in one process. Flags override the scenario file; lengths in mm, as on the shop floor."};
+  cli::setup(app, "rectify-run");
   std::string scenario_path = Scenario::resolve("scenarios/paper.toml");
   std::string csv, summary, proportional, mode;
   bool quiet = false, uncorrected = false;
-  double d1_mm = NAN, d2_mm = NAN, length_mm = NAN, speed_mm_s = NAN, kp = NAN, ki = NAN, noise_mm = NAN,
-         latency_ms = NAN;
-  int64_t seed = -1;
-  app.add_option("-s,--scenario", scenario_path, "scenario TOML file")->capture_default_str();
-  app.add_option("--d1-mm", d1_mm, "taught-path offset from the seam at the start, mm");
-  app.add_option("--d2-mm", d2_mm, "taught-path offset from the seam at the end, mm");
-  app.add_option("--length-mm", length_mm, "seam length L, mm");
-  app.add_option("--speed-mm-s", speed_mm_s, "travel speed v, mm/s");
-  app.add_option("--kp", kp, "proportional gain (dimensionless)");
-  app.add_option("--ki", ki, "integral gain per sensor sample, as in the paper (x rate = 1/s)");
+  // Not given: nullopt, never a sentinel value a user could also type.
+  std::optional<double> d1_mm, d2_mm, length_mm, speed_mm_s, kp, ki, noise_mm, latency_ms;
+  std::optional<uint64_t> seed;
+  app.add_option("-s,--scenario", scenario_path, "scenario TOML file")
+      ->capture_default_str()
+      ->check(cli::ExistingRegularFile);
+  app.add_option("--d1-mm", d1_mm, "taught-path offset from the seam at the start, mm")
+      ->check(cli::Finite)
+      ->check(cli::InRange(-20, 20, "mm"));
+  app.add_option("--d2-mm", d2_mm, "taught-path offset from the seam at the end, mm")
+      ->check(cli::Finite)
+      ->check(cli::InRange(-20, 20, "mm"));
+  app.add_option("--length-mm", length_mm, "seam length L, mm")
+      ->check(cli::Finite)
+      ->check(cli::InRange(1, kMaxSeamLength_m * 1e3, "mm"));
+  app.add_option("--speed-mm-s", speed_mm_s, "travel speed v, mm/s")
+      ->check(cli::Finite)
+      ->check(cli::InRange(0.1, 500, "mm/s"));
+  app.add_option("--kp", kp, "proportional gain (dimensionless)")
+      ->check(cli::Finite)
+      ->check(cli::InRange(kKpMin, kKpMax, "", true));
+  app.add_option("--ki", ki, "integral gain per sensor sample, as in the paper (x rate = 1/s)")
+      ->check(cli::Finite)
+      ->check(cli::InRange(kKiPerSampleMin, kKiPerSampleMax));
   app.add_option("--proportional", proportional,
                  "kp term between samples: hold (until the next sample) or pulse (one servo tick per sample)")
       ->check(CLI::IsMember({"hold", "pulse"}));
   app.add_option("--mode", mode, "control law: pi (the paper's) or predictive (delay-compensated, DESIGN.md section 6)")
       ->check(CLI::IsMember({"pi", "predictive"}));
-  app.add_option("--noise-mm", noise_mm, "sensor noise sigma, mm");
-  app.add_option("--latency-ms", latency_ms, "sensor latency (capture to controller), ms");
-  app.add_option("--seed", seed, "random seed (sensor noise and dropouts)");
+  app.add_option("--noise-mm", noise_mm, "sensor noise sigma, mm")->check(cli::Finite)->check(cli::InRange(0, 5, "mm"));
+  app.add_option("--latency-ms", latency_ms, "sensor latency (capture to controller), ms")
+      ->check(cli::Finite)
+      ->check(cli::InRange(0, 2000, "ms"));
+  app.add_option("--seed", seed, "random seed (sensor noise and dropouts), >= 0")->check(cli::NonNegativeSeed);
   app.add_flag("--uncorrected", uncorrected, "run the program with rectification off (x_E = x_RC)");
-  app.add_option("--csv", csv, "write every servo tick to this CSV file");
-  app.add_option("--summary-json", summary, "write the run summary as JSON to this file");
+  app.add_option("--csv", csv, "write every servo tick to this CSV file")->check(cli::WritableOutput);
+  app.add_option("--summary-json", summary, "write the run summary as JSON to this file")->check(cli::WritableOutput);
   app.add_flag("-q,--quiet", quiet, "no progress bar");
-  CLI11_PARSE(app, argc, argv);
+  if (auto rc = cli::parse_cli(app, argc, argv)) return *rc;
 
   Scenario s;
   try {
     s = load_scenario(scenario_path);
-    if (!std::isnan(d1_mm)) s.program.d1_m = d1_mm * 1e-3;
-    if (!std::isnan(d2_mm)) s.program.d2_m = d2_mm * 1e-3;
-    if (!std::isnan(length_mm)) s.seam.length_m = length_mm * 1e-3;
-    if (!std::isnan(speed_mm_s)) s.program.speed_m_s = speed_mm_s * 1e-3;
-    if (!std::isnan(kp)) s.controller.kp = kp;
-    if (!std::isnan(ki)) s.controller.ki_per_sample = ki;
+    if (d1_mm) s.program.d1_m = *d1_mm * 1e-3;
+    if (d2_mm) s.program.d2_m = *d2_mm * 1e-3;
+    if (length_mm) s.seam.length_m = *length_mm * 1e-3;
+    if (speed_mm_s) s.program.speed_m_s = *speed_mm_s * 1e-3;
+    if (kp) s.controller.kp = *kp;
+    if (ki) s.controller.ki_per_sample = *ki;
     if (!proportional.empty()) s.controller.proportional = proportional;
     if (!mode.empty()) s.controller.mode = mode;
-    if (!std::isnan(noise_mm)) s.sensor.noise_sigma_m = noise_mm * 1e-3;
-    if (!std::isnan(latency_ms)) s.sensor.latency_s = latency_ms * 1e-3;
-    if (seed >= 0) s.run.seed = static_cast<uint64_t>(seed);
+    if (noise_mm) s.sensor.noise_sigma_m = *noise_mm * 1e-3;
+    if (latency_ms) s.sensor.latency_s = *latency_ms * 1e-3;
+    if (seed) s.run.seed = *seed;
     if (uncorrected) s.controller.enabled = false;
     if (!csv.empty()) s.run.csv = csv;
     validate(s);
+    // The scenario's own run.csv was not a flag: check it here, before the run.
+    if (!s.run.csv.empty())
+      if (const std::string problem = cli::output_file_problem(s.run.csv); !problem.empty())
+        throw std::runtime_error((csv.empty() ? "run.csv: " : "--csv: ") + problem);
+    // The robot file is read at the run's start; a bad one is a configuration error.
+    Chain::from_urdf_file(Scenario::resolve(s.robot.urdf), s.robot.base_link, s.robot.tool_link);
   } catch (const std::exception& e) {
     std::cerr << "error: " << e.what() << "\n";
-    return 2;
+    return cli::kExitUsage;
   }
 
   std::printf("rectify-run: L = %.0f mm, D1 = %.2f mm, D2 = %.2f mm, v = %.1f mm/s, kp = %.2f (%s), ki = %.2f per"
@@ -91,12 +118,13 @@ int main(int argc, char** argv) {
     if (!s.run.csv.empty()) write_csv(s.run.csv, r.ticks);
     if (!summary.empty()) {
       std::ofstream f(summary);
+      if (!f) throw std::runtime_error("cannot write --summary-json " + summary);
       f << summary_json(r.summary, "\"ticks\": " + std::to_string(r.ticks.size()));
-      if (!f) throw std::runtime_error("cannot write " + summary);
+      cli::close_output(f, "--summary-json " + summary);
     }
   } catch (const std::exception& e) {
     std::cerr << "error: " << e.what() << "\n";
-    return 1;
+    return cli::kExitFailure;
   }
   const auto& m = r.summary;
   std::printf("  lateral x_E over the seam    RMS (mm)   max |x_E| (mm)\n");

@@ -3,7 +3,11 @@
 #include <CLI/CLI.hpp>
 
 #include <cstdio>
+#include <optional>
+#include <sstream>
 
+#include "common/cli.hpp"
+#include "rectify_sim/kinematics.hpp"
 #include "sim/sim_node.hpp"
 
 using rectify::apps::Channels;
@@ -11,51 +15,89 @@ using rectify::apps::SimNode;
 using rectify::apps::SimOptions;
 using rectify::sim::Scenario;
 
+namespace {
+
+// --duration-s: at most a day and a bit of simulated time, and no more ticks
+// than that at 250 Hz whatever the servo rate (the node keeps every tick).
+constexpr double kMaxDurationS = 1e5;
+constexpr double kMaxDurationTicks = 2.5e7;
+
+}  // namespace
+
 int main(int argc, char** argv) {
+  namespace cli = rectify::apps::cli;
   CLI::App app{"rectify-sim: the simulated ER10L-C10 cell (Bullet arm, lap-joint seam, laser sensor) over LCM.\n"
                "Publishes JOINT_STATE at the servo rate, SEAM_OFFSET after the sensor latency and SIM_TRUTH;\n"
                "applies JOINT_COMMAND. Pair it with rectify-controller (same --lcm-url and channels)."};
+  cli::setup(app, "rectify-sim");
   SimOptions o;
   Channels ch;
-  app.add_option("-s,--scenario", o.scenario, "scenario TOML file")->capture_default_str();
+  std::optional<uint64_t> seed;
+  // Options bound straight to SimOptions keep its "not given" defaults (-1),
+  // which their ranges make impossible to type.
+  app.add_option("-s,--scenario", o.scenario, "scenario TOML file")
+      ->capture_default_str()
+      ->check(cli::ExistingRegularFile);
   app.add_option("--lcm-url", o.url, "LCM URL (default: $LCM_DEFAULT_URL or LCM's udpm default)");
   app.add_option("--mode", o.mode, "realtime: paced by the wall clock; lockstep: a tick advances when its command arrives")
       ->check(CLI::IsMember({"realtime", "lockstep"}))->capture_default_str();
   app.add_option("--command-timeout-ms", o.command_timeout_ms,
                  "hold the last command and report when none arrives for this long (default 100 real-time, 2000 lockstep)")
-      ->check(CLI::Range(1.0, 600000.0));
+      ->check(cli::Finite)
+      ->check(cli::InRange(1.0, 600000.0, "ms"));
   app.add_option("--wait-controller-s", o.wait_controller_s, "lockstep: wait this long for a controller's status")
-      ->capture_default_str();
-  app.add_option("--duration-s", o.duration_s, "stop after this much simulated time (default: the program's duration)");
+      ->capture_default_str()
+      ->check(cli::Finite)
+      ->check(cli::InRange(0.0, 3600.0, "s"));
+  app.add_option("--duration-s", o.duration_s, "stop after this much simulated time (default: the program's duration)")
+      ->check(cli::Finite)
+      ->check(cli::InRange(0.0, kMaxDurationS, "s", true));
   app.add_option("--max-rtf", o.max_rtf,
                  "lockstep: at most this real-time factor (e.g. 5 while lcm-logger records: it drops messages it cannot keep up with)")
-      ->check(CLI::Range(0.0, 1e6));
-  app.add_option("--seed", o.seed, "random seed (overrides the scenario's run.seed)");
-  app.add_option("--csv", o.csv, "write every tick (as rectify-run does) to this CSV");
-  app.add_option("--summary-json", o.summary, "write the run summary as JSON to this file");
+      ->check(cli::Finite)
+      ->check(cli::InRange(0.0, 1e6));
+  app.add_option("--seed", seed, "random seed (overrides the scenario's run.seed), >= 0")->check(cli::NonNegativeSeed);
+  app.add_option("--csv", o.csv, "write every tick (as rectify-run does) to this CSV")->check(cli::WritableOutput);
+  app.add_option("--summary-json", o.summary, "write the run summary as JSON to this file")->check(cli::WritableOutput);
   auto* faults = app.add_option_group("faults", "fault injection (for tests and demonstrations)");
-  faults->add_option("--fault-sensor-stop-s", o.sensor_stop_s, "stop publishing seam offsets captured after this time (s)");
-  faults->add_option("--fault-drop-seam", o.drop_seam, "drop this fraction of seam offsets at random")->check(CLI::Range(0.0, 1.0));
-  faults->add_option("--fault-duplicate-seam", o.duplicate_seam, "publish this fraction of seam offsets twice")->check(CLI::Range(0.0, 1.0));
-  faults->add_option("--fault-reorder-seam", o.reorder_seam, "delay this fraction behind the next one")->check(CLI::Range(0.0, 1.0));
-  faults->add_option("--fault-seed", o.fault_seed, "seed of the fault injection");
+  faults->add_option("--fault-sensor-stop-s", o.sensor_stop_s, "stop publishing seam offsets captured after this time (s)")
+      ->check(cli::Finite)
+      ->check(cli::InRange(0.0, kMaxDurationS, "s"));
+  faults->add_option("--fault-drop-seam", o.drop_seam, "drop this fraction of seam offsets at random")
+      ->check(cli::Finite)
+      ->check(cli::InRange(0.0, 1.0));
+  faults->add_option("--fault-duplicate-seam", o.duplicate_seam, "publish this fraction of seam offsets twice")
+      ->check(cli::Finite)
+      ->check(cli::InRange(0.0, 1.0));
+  faults->add_option("--fault-reorder-seam", o.reorder_seam, "delay this fraction behind the next one")
+      ->check(cli::Finite)
+      ->check(cli::InRange(0.0, 1.0));
+  faults->add_option("--fault-seed", o.fault_seed, "seed of the fault injection, >= 0")->check(cli::NonNegativeSeed);
   app.add_flag("-q,--quiet", o.quiet, "no summary on stdout");
   ch.add_flags(app);
-  CLI11_PARSE(app, argc, argv);
+  if (auto rc = cli::parse_cli(app, argc, argv)) return *rc;
   ch.finish();
 
   Scenario s;
   try {
     s = rectify::sim::load_scenario(o.scenario);
-    if (o.seed >= 0) s.run.seed = static_cast<uint64_t>(o.seed);
+    if (seed) s.run.seed = *seed;
+    // The node records every tick: bound what --duration-s asks for at this servo rate.
+    if (o.duration_s > 0 && !(o.duration_s * s.robot.servo_rate_hz <= kMaxDurationTicks)) {
+      std::ostringstream os;
+      os << "--duration-s: must be at most " << kMaxDurationTicks / s.robot.servo_rate_hz << " s at "
+         << s.robot.servo_rate_hz << " Hz (" << kMaxDurationTicks << " servo ticks) (got " << o.duration_s << ")";
+      throw std::runtime_error(os.str());
+    }
+    rectify::sim::Chain::from_urdf_file(Scenario::resolve(s.robot.urdf), s.robot.base_link, s.robot.tool_link);
   } catch (const std::exception& e) {
     std::fprintf(stderr, "error: %s\n", e.what());
-    return 2;
+    return cli::kExitUsage;
   }
   return rectify::apps::run_node(o.url, [&](lcm::LCM& lcm) {
     SimNode node(o, s, ch, lcm);
     const int rc = node.run();
-    node.report();
+    node.report();  // throws when a file could not be written: exit 1
     return rc;
   });
 }

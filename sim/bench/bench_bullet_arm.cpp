@@ -2,8 +2,10 @@
 // real-time factor, for the servo path (interpolation + motors + step) and
 // for Bullet's bare stepSimulation on the same world.
 //
-//   bench_bullet_arm [urdf] [tip_link] [seconds_simulated]
+//   rectify-bullet-bench [urdf] [tip_link] [seconds_simulated]
 #include "rectify_sim/bullet_arm.hpp"
+
+#include <CLI/CLI.hpp>
 
 #include <BulletDynamics/Featherstone/btMultiBodyDynamicsWorld.h>
 
@@ -12,8 +14,11 @@
 #include <cmath>
 #include <cstdio>
 #include <cstdlib>
+#include <optional>
 #include <string>
 #include <vector>
+
+#include "common/cli.hpp"
 
 namespace {
 
@@ -28,12 +33,30 @@ double median(std::vector<double> v) {
 }  // namespace
 
 int main(int argc, char** argv) {
-  const std::string urdf = argc > 1 ? argv[1] : std::string(RECTIFY_SOURCE_DIR) + "/urdf/er10l_c10.urdf";
+  namespace cli = rectify::apps::cli;
+  CLI::App app{"rectify-bullet-bench: microseconds per 1 kHz physics step of the Bullet arm and the real-time\n"
+               "factor, for the servo path and for bare stepSimulation."};
+  cli::setup(app, "rectify-bullet-bench");
+  std::string urdf = std::string(RECTIFY_SOURCE_DIR) + "/urdf/er10l_c10.urdf";
   rectify::sim::BulletArmConfig config;
-  config.tip_link = argc > 2 ? argv[2] : "tcp";
-  const double seconds = argc > 3 ? std::atof(argv[3]) : 2.0;
+  config.tip_link = "tcp";
+  double seconds = 2.0;
+  app.add_option("urdf", urdf, "URDF file of the arm")->capture_default_str()->check(cli::ExistingRegularFile);
+  app.add_option("tip_link", config.tip_link, "tip link of the simulated chain")->capture_default_str();
+  app.add_option("seconds", seconds, "seconds simulated per batch")
+      ->capture_default_str()
+      ->check(cli::Finite)
+      ->check(cli::InRange(0.01, 1000.0, "s"));
+  if (auto rc = cli::parse_cli(app, argc, argv)) return *rc;
 
-  rectify::sim::BulletArm arm = rectify::sim::BulletArm::from_urdf_file(urdf, config);
+  std::optional<rectify::sim::BulletArm> loaded;
+  try {
+    loaded.emplace(rectify::sim::BulletArm::from_urdf_file(urdf, config));
+  } catch (const std::exception& e) {
+    std::fprintf(stderr, "error: %s\n", e.what());
+    return cli::kExitUsage;
+  }
+  rectify::sim::BulletArm& arm = *loaded;
   const int n = arm.num_joints();
   Eigen::VectorXd q0 = Eigen::VectorXd::Zero(n);
   for (int i = 0; i < n; ++i) q0[i] = std::clamp(0.2, arm.lower_limits()[i], arm.upper_limits()[i]);

@@ -1,5 +1,7 @@
 #include "rectify_sim/bullet_arm.hpp"
 
+#include "rectify_sim/kinematics.hpp"
+
 #include <BulletCollision/BroadphaseCollision/btDbvtBroadphase.h>
 #include <BulletCollision/CollisionDispatch/btCollisionDispatcher.h>
 #include <BulletCollision/CollisionDispatch/btDefaultCollisionConfiguration.h>
@@ -198,6 +200,9 @@ struct BulletArm::Impl {
 
 BulletArm::Impl::Impl(const urdf::ModelInterface& model, const BulletArmConfig& cfg)
     : config(cfg) {
+  // A bad number would not fail here: a zero mass becomes min_link_mass, an
+  // inverted limit no limit at all.
+  validate_urdf(model, "URDF robot '" + model.getName() + "'");
   if (!(config.physics_rate_hz > 0.0) || !(config.servo_rate_hz > 0.0))
     throw std::invalid_argument("BulletArm: rates must be positive");
   const double ratio = config.physics_rate_hz / config.servo_rate_hz;
@@ -461,6 +466,7 @@ BulletArm::BulletArm(const urdf::ModelInterface& model, const BulletArmConfig& c
 BulletArm BulletArm::from_urdf_file(const std::string& path, const BulletArmConfig& config) {
   const auto model = urdf::parseURDFFile(path);
   if (!model) throw std::runtime_error("BulletArm: cannot parse URDF file '" + path + "'");
+  validate_urdf(*model, "URDF file '" + path + "'");
   return BulletArm(*model, config);
 }
 

@@ -131,6 +131,9 @@ void write_csv(const std::string& path, const std::vector<TickRecord>& ticks) {
       << r.true_z_m << ',' << r.correction_y_m << ',' << r.correction_z_m << ',' << r.joint_lag_rad << ','
       << r.state << ',' << r.limits << '\n';
   }
+  // A full disk shows only here: the stream fails on flush or close.
+  f.close();
+  if (f.fail()) throw std::runtime_error("writing CSV " + path + " failed");
 }
 
 }  // namespace rectify::sim

@@ -3,11 +3,13 @@
 #include <urdf_parser/urdf_parser.h>
 
 #include <Eigen/Cholesky>
+#include <Eigen/Eigenvalues>
 
 #include <algorithm>
 #include <cmath>
 #include <fstream>
 #include <limits>
+#include <sstream>
 #include <stdexcept>
 #include <type_traits>
 
@@ -75,7 +77,105 @@ void write_pose(const Eigen::Isometry3d& pose, double position[3], double rotati
     }
 }
 
+std::string number_text(double v) {
+    std::ostringstream os;
+    os << v;
+    return os.str();
+}
+
+[[noreturn]] void urdf_fail(const std::string& origin, const std::string& what, const std::string& name,
+                            const std::string& rule, double value) {
+    throw std::runtime_error(origin + ": " + what + " '" + name + "': " + rule + " (got " + number_text(value) +
+                             ")");
+}
+
+void check_pose(const urdf::Pose& pose, const std::string& origin, const std::string& what,
+                const std::string& name, const std::string& element) {
+    const double values[] = {pose.position.x, pose.position.y, pose.position.z, pose.rotation.x,
+                             pose.rotation.y, pose.rotation.z, pose.rotation.w};
+    for (const double v : values) {
+        if (!std::isfinite(v)) urdf_fail(origin, what, name, element + " must be finite", v);
+    }
+}
+
 }  // namespace
+
+void validate_urdf(const urdf::ModelInterface& model, const std::string& origin) {
+    for (const auto& [name, link] : model.links_) {
+        if (!link || !link->inertial) continue;
+        const urdf::Inertial& in = *link->inertial;
+        if (!(in.mass > 0.0 && std::isfinite(in.mass))) {
+            urdf_fail(origin, "link", name,
+                      "mass must be finite and > 0 kg (urdfdom reads an <inertial> it cannot parse, "
+                      "e.g. mass=\"nan\", as 0)",
+                      in.mass);
+        }
+        check_pose(in.origin, origin, "link", name, "inertial origin");
+        const double diagonal[3] = {in.ixx, in.iyy, in.izz};
+        const char* names[3] = {"ixx", "iyy", "izz"};
+        for (int i = 0; i < 3; ++i) {
+            if (!(diagonal[i] > 0.0 && std::isfinite(diagonal[i]))) {
+                urdf_fail(origin, "link", name, std::string("inertia ") + names[i] + " must be finite and > 0 kg m^2",
+                          diagonal[i]);
+            }
+        }
+        for (const double v : {in.ixy, in.ixz, in.iyz}) {
+            if (!std::isfinite(v)) urdf_fail(origin, "link", name, "inertia products must be finite", v);
+        }
+        // A rigid body's moments satisfy the triangle inequality; the
+        // tolerance lets a thin plate's Ixx + Iyy = Izz, written with a few
+        // digits, through.
+        for (int i = 0; i < 3; ++i) {
+            const double others = diagonal[(i + 1) % 3] + diagonal[(i + 2) % 3];
+            if (!(others >= diagonal[i] * (1.0 - 1e-6))) {
+                urdf_fail(origin, "link", name,
+                          std::string("inertia ") + names[i] + " must be <= the sum of the other two diagonal moments (" +
+                              number_text(others) + " kg m^2)",
+                          diagonal[i]);
+            }
+        }
+        Eigen::Matrix3d tensor;
+        tensor << in.ixx, in.ixy, in.ixz, in.ixy, in.iyy, in.iyz, in.ixz, in.iyz, in.izz;
+        const double smallest = Eigen::SelfAdjointEigenSolver<Eigen::Matrix3d>(tensor, Eigen::EigenvaluesOnly)
+                                    .eigenvalues()
+                                    .minCoeff();
+        if (!(smallest > 0.0)) {
+            urdf_fail(origin, "link", name, "inertia tensor must be positive definite (smallest principal moment shown)",
+                      smallest);
+        }
+    }
+    for (const auto& [name, joint] : model.joints_) {
+        if (!joint) continue;
+        check_pose(joint->parent_to_joint_origin_transform, origin, "joint", name, "origin");
+        if (joint->type != urdf::Joint::REVOLUTE && joint->type != urdf::Joint::CONTINUOUS &&
+            joint->type != urdf::Joint::PRISMATIC) {
+            continue;
+        }
+        const double axis[3] = {joint->axis.x, joint->axis.y, joint->axis.z};
+        for (const double v : axis) {
+            if (!std::isfinite(v)) urdf_fail(origin, "joint", name, "axis must be finite", v);
+        }
+        const double norm = std::sqrt(axis[0] * axis[0] + axis[1] * axis[1] + axis[2] * axis[2]);
+        if (!(norm >= 1e-12)) urdf_fail(origin, "joint", name, "axis must be non-zero (norm shown)", norm);
+        if (!joint->limits) continue;
+        const urdf::JointLimits& limits = *joint->limits;
+        if (joint->type != urdf::Joint::CONTINUOUS) {
+            if (!std::isfinite(limits.lower)) urdf_fail(origin, "joint", name, "lower limit must be finite", limits.lower);
+            if (!std::isfinite(limits.upper)) urdf_fail(origin, "joint", name, "upper limit must be finite", limits.upper);
+            if (!(limits.lower <= limits.upper)) {
+                urdf_fail(origin, "joint", name, "lower limit must be <= upper limit " + number_text(limits.upper),
+                          limits.lower);
+            }
+        }
+        // URDF exporters write 0 for "not given"; the readers treat it so.
+        if (!(limits.velocity >= 0.0 && std::isfinite(limits.velocity))) {
+            urdf_fail(origin, "joint", name, "velocity limit must be finite and >= 0 (0: not given)", limits.velocity);
+        }
+        if (!(limits.effort >= 0.0 && std::isfinite(limits.effort))) {
+            urdf_fail(origin, "joint", name, "effort limit must be finite and >= 0 (0: not given)", limits.effort);
+        }
+    }
+}
 
 Eigen::Vector3d rotation_log(const Eigen::Matrix3d& rotation) {
     Eigen::Quaterniond quat(rotation);
@@ -91,6 +191,7 @@ Chain::Chain(const urdf::ModelInterface& model, const std::string& root_link,
              const std::string& tip_link)
     : root_link_(root_link), tip_link_(tip_link) {
     const std::string robot = "URDF robot '" + model.getName() + "'";
+    validate_urdf(model, robot);
     if (!model.getLink(root_link)) {
         throw std::runtime_error(robot + " has no link '" + root_link + "' (chain root)");
     }
@@ -183,6 +284,7 @@ Chain Chain::from_urdf_file(const std::string& path, const std::string& root_lin
         throw std::runtime_error("cannot parse URDF file '" + path +
                                  "' (urdfdom printed the reason)");
     }
+    validate_urdf(*model, "URDF file '" + path + "'");
     return Chain(*model, root_link, tip_link);
 }
 

@@ -69,7 +69,16 @@ ProgramPlayer::ProgramPlayer(const Chain& chain, const Scenario& scenario)
       lead_in_(scenario.program.lead_in_s),
       servo_period_s_(1.0 / scenario.robot.servo_rate_hz) {
   duration_s_ = lead_in_ + taught_.length() / speed_ + scenario.program.lead_out_s;
-  ticks_ = static_cast<int64_t>(std::ceil(duration_s_ / servo_period_s_)) + 1;
+  // Checked as a double: run records are sized by the tick count, and a
+  // crawling speed would overflow the cast or ask for terabytes.
+  const double ticks = std::ceil(duration_s_ / servo_period_s_) + 1.0;
+  if (!(ticks >= 1.0 && ticks <= static_cast<double>(kMaxProgramTicks))) {
+    std::ostringstream os;
+    os << "program: " << duration_s_ << " s at " << scenario.robot.servo_rate_hz << " Hz is " << ticks
+       << " servo ticks (at most " << kMaxProgramTicks << ")";
+    throw std::runtime_error(os.str());
+  }
+  ticks_ = static_cast<int64_t>(ticks);
   const Eigen::Isometry3d start = path_pose(taught_, 0.0);
   IkOptions opt;
   opt.max_iterations = 500;

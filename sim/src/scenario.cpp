@@ -1,13 +1,30 @@
 #include "rectify_sim/scenario.hpp"
 
+#include <rectify/rectify.h>
+
+#include <algorithm>
 #include <cmath>
+#include <filesystem>
+#include <fstream>
 #include <functional>
+#include <limits>
 #include <map>
 #include <sstream>
 #include <toml++/toml.h>
 
+#include "rectify_sim/program.hpp"
+#include "rectify_sim/seam.hpp"
+
 namespace rectify::sim {
+
+static_assert(kKpMax == RECTIFY_KP_MAX, "the scenario's kp range is the library's");
+
 namespace {
+
+constexpr int kSolverIterationsMin = 1, kSolverIterationsMax = 1000;
+constexpr int kRaysMin = 8, kRaysMax = 4096;
+constexpr double kPi = 3.14159265358979323846;
+constexpr double kDeg = 180.0 / kPi;
 
 using Setter = std::function<void(const toml::node&, const std::string& key)>;
 
@@ -49,13 +66,19 @@ std::array<double, 3> as_vec3(const toml::node& n, const std::string& key) {
 Setter num(double& d) {
   return [&d](const toml::node& n, const std::string& k) { d = as_double(n, k); };
 }
-Setter integer(int& d) {
-  return [&d](const toml::node& n, const std::string& k) { d = static_cast<int>(as_int(n, k)); };
+// Range-checked before narrowing: 4294967457 must not wrap to 161.
+Setter integer(int& d, int lo, int hi) {
+  return [&d, lo, hi](const toml::node& n, const std::string& k) {
+    const int64_t v = as_int(n, k);
+    if (v < lo || v > hi)
+      fail(k, "must be in [" + std::to_string(lo) + ", " + std::to_string(hi) + "] (got " + std::to_string(v) + ")", n);
+    d = static_cast<int>(v);
+  };
 }
 Setter seed(uint64_t& d) {
   return [&d](const toml::node& n, const std::string& k) {
     const int64_t v = as_int(n, k);
-    if (v < 0) fail(k, "must be >= 0", n);
+    if (v < 0) fail(k, "must be >= 0 (got " + std::to_string(v) + ")", n);
     d = static_cast<uint64_t>(v);
   };
 }
@@ -113,8 +136,11 @@ void apply(Scenario& s, const toml::table& root) {
   apply_section(root, "robot",
                 {{"urdf", text(r.urdf)}, {"base_link", text(r.base_link)}, {"tool_link", text(r.tool_link)},
                  {"physics_rate_hz", num(r.physics_rate_hz)}, {"servo_rate_hz", num(r.servo_rate_hz)},
-                 {"gravity", flag(r.gravity)}, {"solver_iterations", integer(r.solver_iterations)},
-                 {"command_lag_s", num(r.command_lag_s)}});
+                 {"gravity", flag(r.gravity)},
+                 {"solver_iterations", integer(r.solver_iterations, kSolverIterationsMin, kSolverIterationsMax)},
+                 {"command_lag_s", num(r.command_lag_s)},
+                 {"max_command_step_m", num(r.max_command_step_m)},
+                 {"max_command_step_rad", num(r.max_command_step_rad)}});
   auto& m = s.seam;
   apply_section(root, "seam",
                 {{"shape", text(m.shape)},
@@ -125,6 +151,9 @@ void apply(Scenario& s, const toml::table& root) {
                   [&m](const toml::node& n, const std::string& k) {
                     const auto* arr = n.as_array();
                     if (!arr) fail(k, "expected an array of [x, y, z] points", n);
+                    if (arr->size() > kMaxPolylinePoints)
+                      fail(k, "must be at most " + std::to_string(kMaxPolylinePoints) + " points (got " +
+                                  std::to_string(arr->size()) + ")", n);
                     m.points.clear();
                     for (size_t i = 0; i < arr->size(); ++i)
                       m.points.push_back(as_vec3((*arr)[i], k + "[" + std::to_string(i) + "]"));
@@ -140,7 +169,7 @@ void apply(Scenario& s, const toml::table& root) {
                 {{"rate_hz", num(e.rate_hz)}, {"noise_sigma_m", num(e.noise_sigma_m)},
                  {"quantisation_m", num(e.quantisation_m)}, {"latency_s", num(e.latency_s)},
                  {"invalid_rate", num(e.invalid_rate)}, {"fov_m", num(e.fov_m)}, {"standoff_m", num(e.standoff_m)},
-                 {"look_ahead_m", num(e.look_ahead_m)}, {"rays", integer(e.rays)}});
+                 {"look_ahead_m", num(e.look_ahead_m)}, {"rays", integer(e.rays, kRaysMin, kRaysMax)}});
   auto& p = s.program;
   apply_section(root, "program",
                 {{"path", text(p.path)}, {"d1_m", num(p.d1_m)}, {"d2_m", num(p.d2_m)}, {"speed_m_s", num(p.speed_m_s)},
@@ -173,8 +202,103 @@ void check(bool ok, const std::string& key, const std::string& rule, double valu
     throw ScenarioError(os.str());
   }
 }
+void check_int(bool ok, const std::string& key, const std::string& rule, int64_t value) {
+  if (!ok) throw ScenarioError(key + ": must be " + rule + " (got " + std::to_string(value) + ")");
+}
+std::string num_text(double v) {
+  std::ostringstream os;
+  os << v;
+  return os.str();
+}
+void check_vec3(const std::array<double, 3>& v, const std::string& key) {
+  for (size_t k = 0; k < 3; ++k)
+    check(std::fabs(v[k]) <= kMaxCoordinate_m, key + "[" + std::to_string(k) + "]",
+          "a finite coordinate within +-" + num_text(kMaxCoordinate_m) + " m", v[k]);
+}
+
+// Polyline geometry the workpiece mesh and the sensor can be built on. A
+// seam that folds back on itself makes plates that overlap and degenerate
+// mitres at the fold; a segment along the plate normal has no lateral
+// direction.
+double check_polyline(const SeamSettings& m) {
+  const auto& pts = m.points;
+  const size_t n = pts.size();
+  if (!(n >= 2 && n <= kMaxPolylinePoints))
+    throw ScenarioError("seam.points: must be 2 to " + std::to_string(kMaxPolylinePoints) +
+                        " points for a polyline (got " + std::to_string(n) + ")");
+  for (size_t i = 0; i < n; ++i) check_vec3(pts[i], "seam.points[" + std::to_string(i) + "]");
+  const auto pair = [](size_t i) { return "points " + std::to_string(i) + "-" + std::to_string(i + 1); };
+  double total = 0.0;
+  std::vector<std::array<double, 3>> dir(n - 1);
+  std::vector<double> plan_length(n - 1);
+  for (size_t i = 0; i + 1 < n; ++i) {
+    const double dx = pts[i + 1][0] - pts[i][0], dy = pts[i + 1][1] - pts[i][1], dz = pts[i + 1][2] - pts[i][2];
+    const double len = std::sqrt(dx * dx + dy * dy + dz * dz);
+    plan_length[i] = std::hypot(dx, dy);
+    check(len >= kMinSegmentLength_m, "seam.points", "a polyline whose segments are at least " +
+          num_text(kMinSegmentLength_m * 1e3) + " mm long (" + pair(i) + ": m shown)", len);
+    check(std::atan2(std::fabs(dz), plan_length[i]) * kDeg <= 45.0, "seam.points",
+          "a polyline at most 45 deg out of the plate plane xy (" + pair(i) + ": deg shown)",
+          std::atan2(std::fabs(dz), plan_length[i]) * kDeg);
+    dir[i] = {dx / len, dy / len, dz / len};
+    total += len;
+  }
+  check(total <= kMaxSeamLength_m, "seam.points", "a polyline at most " + num_text(kMaxSeamLength_m) +
+        " m long (length shown)", total);
+  for (size_t i = 1; i + 1 < n; ++i) {
+    const double c = dir[i - 1][0] * dir[i][0] + dir[i - 1][1] * dir[i][1] + dir[i - 1][2] * dir[i][2];
+    const double turn = std::acos(std::clamp(c, -1.0, 1.0)) * kDeg;
+    check(turn <= 90.0, "seam.points", "a polyline that turns by at most 90 deg at a point (point " +
+          std::to_string(i) + ": deg shown; a seam cannot fold back on itself)", turn);
+  }
+  // In the plate plane, samples a path distance ds apart must be at least
+  // min(clearance, ds / sqrt 2) apart: straight runs and corners of up to 90
+  // deg pass, hairpins, overlaps and crossings do not.
+  struct Sample {
+    double x, y, s;
+    size_t segment;
+  };
+  std::vector<Sample> samples;
+  const double step = kSeamClearance_m / 4.0;
+  double s_plan = 0.0;
+  for (size_t i = 0; i + 1 < n; ++i) {
+    const auto k = static_cast<size_t>(std::ceil(plan_length[i] / step));
+    for (size_t j = 0; j < k; ++j) {
+      const double f = static_cast<double>(j) / static_cast<double>(k);
+      samples.push_back({pts[i][0] + f * (pts[i + 1][0] - pts[i][0]), pts[i][1] + f * (pts[i + 1][1] - pts[i][1]),
+                         s_plan + f * plan_length[i], i});
+    }
+    s_plan += plan_length[i];
+  }
+  samples.push_back({pts[n - 1][0], pts[n - 1][1], s_plan, n - 2});
+  const double c2 = kSeamClearance_m * kSeamClearance_m;
+  for (size_t a = 0; a < samples.size(); ++a)
+    for (size_t b = a + 1; b < samples.size(); ++b) {
+      const double dx = samples[b].x - samples[a].x, dy = samples[b].y - samples[a].y;
+      const double ds = samples[b].s - samples[a].s;
+      const double d2 = dx * dx + dy * dy;
+      if (d2 < std::min(c2, 0.5 * ds * ds) * (1.0 - 1e-9)) {
+        std::ostringstream os;
+        os << "seam.points: must not fold back on or cross itself in the plate plane (its parts at least "
+           << kSeamClearance_m * 1e3 << " mm apart) (got " << std::sqrt(d2) << " m between " << pair(samples[a].segment)
+           << " and " << pair(samples[b].segment) << ")";
+        throw ScenarioError(os.str());
+      }
+    }
+  return total;
+}
 
 }  // namespace
+
+std::string check_gains(double kp, double ki_per_sample) {
+  std::ostringstream os;
+  if (!(kp > kKpMin && kp <= kKpMax))
+    os << "kp: must be in (" << kKpMin << ", " << kKpMax << "] (got " << kp << ")";
+  else if (!(ki_per_sample >= kKiPerSampleMin && ki_per_sample <= kKiPerSampleMax))
+    os << "ki_per_sample: must be in [" << kKiPerSampleMin << ", " << kKiPerSampleMax << "] (got " << ki_per_sample
+       << ")";
+  return os.str();
+}
 
 std::string Scenario::resolve(const std::string& path) {
   if (path.empty() || path.front() == '/') return path;
@@ -186,35 +310,71 @@ std::string Scenario::resolve(const std::string& path) {
 }
 
 void validate(const Scenario& s) {
-  auto finite = [](double v) { return std::isfinite(v); };
+  // Every rule is written !(x >= lo && x <= hi)-style (through check), so NaN fails it.
   const auto& r = s.robot;
-  check(r.physics_rate_hz >= 100 && r.physics_rate_hz <= 20000, "robot.physics_rate_hz", "in [100, 20000]", r.physics_rate_hz);
+  for (const auto& [key, value] : {std::pair<const char*, const std::string&>{"robot.urdf", r.urdf},
+                                   {"robot.base_link", r.base_link},
+                                   {"robot.tool_link", r.tool_link}})
+    if (value.empty()) throw ScenarioError(std::string(key) + ": must be a non-empty name (got \"\")");
+  check(r.physics_rate_hz >= 100 && r.physics_rate_hz <= 20000, "robot.physics_rate_hz", "in [100, 20000] Hz",
+        r.physics_rate_hz);
   check(r.servo_rate_hz >= 10 && r.servo_rate_hz <= r.physics_rate_hz, "robot.servo_rate_hz",
-        "in [10, physics_rate_hz]", r.servo_rate_hz);
+        "in [10 Hz, physics_rate_hz]", r.servo_rate_hz);
   check(std::fabs(std::fmod(r.physics_rate_hz, r.servo_rate_hz)) < 1e-9, "robot.servo_rate_hz",
         "a divisor of physics_rate_hz", r.servo_rate_hz);
-  check(r.solver_iterations >= 1 && r.solver_iterations <= 1000, "robot.solver_iterations", "in [1, 1000]",
-        r.solver_iterations);
+  check_int(r.solver_iterations >= kSolverIterationsMin && r.solver_iterations <= kSolverIterationsMax,
+            "robot.solver_iterations", "in [1, 1000]", r.solver_iterations);
   check(r.command_lag_s >= 0.0 && r.command_lag_s <= 1.0, "robot.command_lag_s", "in [0, 1] s", r.command_lag_s);
+  check(r.max_command_step_m >= 1e-6 && r.max_command_step_m <= 0.01, "robot.max_command_step_m", "in [1 um, 10 mm]",
+        r.max_command_step_m);
+  check(r.max_command_step_rad >= 1e-5 && r.max_command_step_rad <= 0.1, "robot.max_command_step_rad",
+        "in [1e-5, 0.1] rad", r.max_command_step_rad);
+  const double servo_period_s = 1.0 / r.servo_rate_hz;
+  const std::string servo_period = "one servo period (" + num_text(servo_period_s) + " s)";
+
   const auto& m = s.seam;
   if (m.shape != "line" && m.shape != "polyline" && m.shape != "arc")
     throw ScenarioError("seam.shape: must be \"line\", \"polyline\" or \"arc\" (got \"" + m.shape + "\")");
-  check(m.length_m > 0.0 && m.length_m <= 3.0, "seam.length_m", "in (0, 3] m", m.length_m);
+  check(m.length_m >= 0.001 && m.length_m <= kMaxSeamLength_m, "seam.length_m", "in [1 mm, 3 m]", m.length_m);
+  check_vec3(m.start, "seam.start");
   const double dn = std::sqrt(m.direction[0] * m.direction[0] + m.direction[1] * m.direction[1] +
                               m.direction[2] * m.direction[2]);
-  check(finite(dn) && dn > 1e-9, "seam.direction", "a non-zero vector (norm shown)", dn);
-  if (m.shape == "polyline")
-    check(m.points.size() >= 2, "seam.points", "at least 2 points for a polyline", static_cast<double>(m.points.size()));
-  if (m.shape == "arc")
-    check(std::fabs(m.arc_radius_m) >= 0.05, "seam.arc_radius_m", "|r| >= 0.05 m", m.arc_radius_m);
+  check(std::isfinite(dn) && dn > 1e-9, "seam.direction", "a finite non-zero vector (norm shown)", dn);
+  // The plates lie in xy: a seam along their normal has no lateral direction.
+  const double elevation_deg = std::atan2(std::fabs(m.direction[2]), std::hypot(m.direction[0], m.direction[1])) * kDeg;
+  if (m.shape != "polyline")
+    check(elevation_deg <= 45.0, "seam.direction", "at most 45 deg out of the plate plane xy (deg shown)", elevation_deg);
+  // Checked whatever the shape: a NaN is never a value, even where it is not read.
+  const double radius = std::fabs(m.arc_radius_m);
+  check(radius >= 0.05 && radius <= 1000.0, "seam.arc_radius_m", "|r| in [0.05, 1000] m", m.arc_radius_m);
+  for (size_t i = 0; i < m.points.size(); ++i) check_vec3(m.points[i], "seam.points[" + std::to_string(i) + "]");
+  double seam_length = m.length_m;
+  if (m.shape == "polyline") seam_length = check_polyline(m);
+  if (m.shape == "arc") {
+    // Past a full turn less the clearance, the arc's end comes back onto its start.
+    const double longest = radius * (2.0 * kPi - 2.0 * std::asin(std::min(1.0, kSeamClearance_m / (2.0 * radius))));
+    check(m.length_m <= longest, "seam.length_m",
+          "at most " + num_text(longest) + " m for an arc of radius " + num_text(radius) + " m (longer, it comes back "
+          "within " + num_text(kSeamClearance_m * 1e3) + " mm of its start)",
+          m.length_m);
+  }
   check(m.waviness_amplitude_m >= 0.0 && m.waviness_amplitude_m <= 0.005, "seam.waviness_amplitude_m", "in [0, 5 mm]",
         m.waviness_amplitude_m);
-  check(m.waviness_wavelength_m >= 0.001, "seam.waviness_wavelength_m", ">= 1 mm", m.waviness_wavelength_m);
+  check(m.waviness_wavelength_m >= 0.001 && m.waviness_wavelength_m <= 10.0, "seam.waviness_wavelength_m",
+        "in [1 mm, 10 m]", m.waviness_wavelength_m);
+  if (m.waviness_amplitude_m > 0.0) {
+    const size_t points = waviness_sample_count(seam_length, m.waviness_wavelength_m);
+    check(points <= kMaxSeamPoints, "seam.waviness_wavelength_m",
+          "long enough for at most " + std::to_string(kMaxSeamPoints) + " resampled points over the " +
+              num_text(seam_length) + " m seam (" + std::to_string(points) + " here)",
+          m.waviness_wavelength_m);
+  }
   check(m.plate_thickness_m >= 0.0005 && m.plate_thickness_m <= 0.03, "seam.plate_thickness_m", "in [0.5, 30] mm",
         m.plate_thickness_m);
   check(m.plate_width_m >= 0.01 && m.plate_width_m <= 1.0, "seam.plate_width_m", "in [10 mm, 1 m]", m.plate_width_m);
+
   const auto& e = s.sensor;
-  check(e.rate_hz > 0.0 && e.rate_hz <= r.servo_rate_hz, "sensor.rate_hz", "in (0, servo_rate_hz]", e.rate_hz);
+  check(e.rate_hz >= 1.0 && e.rate_hz <= r.servo_rate_hz, "sensor.rate_hz", "in [1 Hz, servo_rate_hz]", e.rate_hz);
   check(e.noise_sigma_m >= 0.0 && e.noise_sigma_m <= 0.005, "sensor.noise_sigma_m", "in [0, 5 mm]", e.noise_sigma_m);
   check(e.quantisation_m >= 0.0 && e.quantisation_m <= 0.001, "sensor.quantisation_m", "in [0, 1 mm]", e.quantisation_m);
   check(e.latency_s >= 0.0 && e.latency_s <= 2.0, "sensor.latency_s", "in [0, 2] s", e.latency_s);
@@ -222,36 +382,61 @@ void validate(const Scenario& s) {
   check(e.fov_m >= 0.005 && e.fov_m <= 0.5, "sensor.fov_m", "in [5 mm, 0.5 m]", e.fov_m);
   check(e.standoff_m >= 0.01 && e.standoff_m <= 1.0, "sensor.standoff_m", "in [10 mm, 1 m]", e.standoff_m);
   check(e.look_ahead_m >= 0.0 && e.look_ahead_m <= 0.2, "sensor.look_ahead_m", "in [0, 0.2] m", e.look_ahead_m);
-  check(e.rays >= 8 && e.rays <= 4096, "sensor.rays", "in [8, 4096]", e.rays);
+  check_int(e.rays >= kRaysMin && e.rays <= kRaysMax, "sensor.rays", "in [8, 4096]", e.rays);
+
   const auto& p = s.program;
   if (p.path != "seam" && p.path != "chord")
     throw ScenarioError("program.path: must be \"seam\" or \"chord\" (got \"" + p.path + "\")");
   check(std::fabs(p.d1_m) <= 0.02, "program.d1_m", "within +-20 mm", p.d1_m);
   check(std::fabs(p.d2_m) <= 0.02, "program.d2_m", "within +-20 mm", p.d2_m);
-  check(p.speed_m_s > 0.0 && p.speed_m_s <= 0.5, "program.speed_m_s", "in (0, 0.5] m/s", p.speed_m_s);
+  check(p.speed_m_s >= 1e-4 && p.speed_m_s <= 0.5, "program.speed_m_s", "in [0.1 mm/s, 0.5 m/s]", p.speed_m_s);
   check(p.lead_in_s >= 0.0 && p.lead_in_s <= 60.0, "program.lead_in_s", "in [0, 60] s", p.lead_in_s);
   check(p.lead_out_s >= 0.0 && p.lead_out_s <= 60.0, "program.lead_out_s", "in [0, 60] s", p.lead_out_s);
+
   const auto& c = s.controller;
-  check(finite(c.kp) && c.kp > -1.0 && c.kp <= 10.0, "controller.kp", "in (-1, 10]", c.kp);
-  check(finite(c.ki_per_sample) && c.ki_per_sample >= 0.0 && c.ki_per_sample <= 2.0, "controller.ki_per_sample",
-        "in [0, 2]", c.ki_per_sample);
+  if (const std::string gains = check_gains(c.kp, c.ki_per_sample); !gains.empty())
+    throw ScenarioError("controller." + gains);
   if (c.mode != "pi" && c.mode != "predictive")
     throw ScenarioError("controller.mode: must be \"pi\" or \"predictive\" (got \"" + c.mode + "\")");
-  check(finite(c.predict_alpha) && c.predict_alpha > 0.0 && c.predict_alpha <= 1.0, "controller.predict_alpha",
-        "in (0, 1]", c.predict_alpha);
-  check(finite(c.predict_beta) && c.predict_beta >= 0.0 && c.predict_beta < 4.0 - 2.0 * c.predict_alpha,
-        "controller.predict_beta", "in [0, 4 - 2 predict_alpha)", c.predict_beta);
-  check(finite(c.actuator_delay_s) && c.actuator_delay_s <= c.stale_timeout_s, "controller.actuator_delay_s",
-        "<= stale_timeout_s (< 0: automatic)", c.actuator_delay_s);
+  check(c.predict_alpha > 0.0 && c.predict_alpha <= 1.0, "controller.predict_alpha", "in (0, 1]", c.predict_alpha);
+  check(c.predict_beta >= 0.0 && c.predict_beta < 4.0 - 2.0 * c.predict_alpha, "controller.predict_beta",
+        "in [0, 4 - 2 predict_alpha)", c.predict_beta);
+  check(c.stale_timeout_s >= servo_period_s && c.stale_timeout_s <= 60.0, "controller.stale_timeout_s",
+        "in [" + servo_period + ", 60 s]", c.stale_timeout_s);
+  check(std::isfinite(c.actuator_delay_s) &&
+            (c.actuator_delay_s < 0.0 || (c.actuator_delay_s >= servo_period_s && c.actuator_delay_s <= c.stale_timeout_s)),
+        "controller.actuator_delay_s", "< 0 (automatic) or in [" + servo_period + ", stale_timeout_s]",
+        c.actuator_delay_s);
   if (c.proportional != "hold" && c.proportional != "pulse")
     throw ScenarioError("controller.proportional: must be \"hold\" or \"pulse\" (got \"" + c.proportional + "\")");
   check(c.axes != 0 && (c.axes & ~0x3Fu) == 0, "controller.axes", "a non-empty list of axes", c.axes);
-  check(c.task_limit_m > 0.0, "controller.task_limit_m", "> 0", c.task_limit_m);
-  check(c.joint_bound_rad > 0.0, "controller.joint_bound_rad", "> 0", c.joint_bound_rad);
-  check(c.joint_rate_rad_s > 0.0, "controller.joint_rate_rad_s", "> 0", c.joint_rate_rad_s);
-  check(c.stale_timeout_s > 0.0, "controller.stale_timeout_s", "> 0", c.stale_timeout_s);
-  check(c.ramp_out_after_s >= c.stale_timeout_s, "controller.ramp_out_after_s", ">= stale_timeout_s", c.ramp_out_after_s);
-  check(c.ramp_out_duration_s > 0.0, "controller.ramp_out_duration_s", "> 0", c.ramp_out_duration_s);
+  check(c.task_limit_m > 0.0 && c.task_limit_m <= 1.0, "controller.task_limit_m", "in (0, 1] m", c.task_limit_m);
+  check(c.joint_bound_rad > 0.0 && c.joint_bound_rad <= kPi, "controller.joint_bound_rad", "in (0, pi] rad",
+        c.joint_bound_rad);
+  check(c.joint_rate_rad_s > 0.0 && c.joint_rate_rad_s <= 10.0, "controller.joint_rate_rad_s", "in (0, 10] rad/s",
+        c.joint_rate_rad_s);
+  check(c.ramp_out_after_s >= c.stale_timeout_s && c.ramp_out_after_s <= 60.0, "controller.ramp_out_after_s",
+        "in [stale_timeout_s, 60 s]", c.ramp_out_after_s);
+  check(c.ramp_out_duration_s >= servo_period_s && c.ramp_out_duration_s <= 60.0, "controller.ramp_out_duration_s",
+        "in [" + servo_period + ", 60 s]", c.ramp_out_duration_s);
+
+  // The program's length in servo ticks, as ProgramPlayer plans it: run
+  // records are sized by it.
+  double path_length = seam_length;
+  try {
+    path_length = build_taught_path(m, p).length();
+  } catch (const std::exception& err) {
+    throw ScenarioError(std::string("seam: cannot build the taught path: ") + err.what());
+  }
+  const double longest_s = static_cast<double>(kMaxProgramTicks - 1) * servo_period_s;
+  const double duration_s = p.lead_in_s + path_length / p.speed_m_s + p.lead_out_s;
+  if (!(std::ceil(duration_s / servo_period_s) + 1.0 <= static_cast<double>(kMaxProgramTicks))) {
+    std::ostringstream rule;
+    rule << "at least " << path_length / std::max(1e-9, longest_s - p.lead_in_s - p.lead_out_s) << " m/s for a "
+         << path_length << " m path (at most " << kMaxProgramTicks << " servo ticks: " << longest_s << " s at "
+         << r.servo_rate_hz << " Hz, lead-in and lead-out included)";
+    check(false, "program.speed_m_s", rule.str(), p.speed_m_s);
+  }
 }
 
 std::string to_toml(const Scenario& s) {
@@ -269,7 +454,8 @@ std::string to_toml(const Scenario& s) {
   str(r.tool_link);
   o << "\nphysics_rate_hz = " << r.physics_rate_hz << "\nservo_rate_hz = " << r.servo_rate_hz
     << "\ngravity = " << flag(r.gravity) << "\nsolver_iterations = " << r.solver_iterations
-    << "\ncommand_lag_s = " << r.command_lag_s << "\n\n";
+    << "\ncommand_lag_s = " << r.command_lag_s << "\nmax_command_step_m = " << r.max_command_step_m
+    << "\nmax_command_step_rad = " << r.max_command_step_rad << "\n\n";
   const auto& m = s.seam;
   o << "[seam]\nshape = ";
   str(m.shape);
@@ -341,22 +527,20 @@ Scenario parse_scenario(const std::string& toml_text, const std::string& origin)
 }
 
 Scenario load_scenario(const std::string& path) {
-  toml::table root;
-  Scenario s;
-  try {
-    root = toml::parse_file(path);
-  } catch (const toml::parse_error& err) {
-    std::ostringstream os;
-    os << path << ": " << err.description() << " (line " << err.source().begin.line << ")";
-    throw ScenarioError(os.str());
-  }
-  try {
-    apply(s, root);
-    validate(s);
-  } catch (const ScenarioError& err) {
-    throw ScenarioError(path + ": " + err.what());
-  }
-  return s;
+  // A directory opens as an empty stream, and an empty TOML document is the
+  // defaults: without these checks `-s some/dir` would run the paper's set-up.
+  namespace fs = std::filesystem;
+  std::error_code ec;
+  const fs::file_status st = fs::status(path, ec);
+  if (path.empty()) throw ScenarioError("scenario file: empty path");
+  if (!fs::exists(st)) throw ScenarioError(path + ": no such scenario file");
+  if (fs::is_directory(st)) throw ScenarioError(path + ": is a directory, not a scenario file");
+  if (!fs::is_regular_file(st)) throw ScenarioError(path + ": not a regular file");
+  std::ifstream in(path, std::ios::binary);
+  std::ostringstream text;
+  if (in) text << in.rdbuf();
+  if (!in || in.bad()) throw ScenarioError(path + ": cannot read the scenario file");
+  return parse_scenario(text.str(), path);
 }
 
 }  // namespace rectify::sim

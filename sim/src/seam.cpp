@@ -5,6 +5,7 @@
 #include <limits>
 #include <random>
 #include <stdexcept>
+#include <string>
 
 namespace rectify::sim {
 namespace {
@@ -18,6 +19,13 @@ constexpr double kWaveWeights[3] = {1.0, 0.6, 0.35};
 double unit_uniform(std::mt19937_64& rng) { return static_cast<double>(rng() >> 11) * 0x1.0p-53; }
 
 }  // namespace
+
+std::size_t waviness_sample_count(double length, double wavelength) {
+  const double samples = std::ceil(length / (wavelength * kWaveRatios[2] / 24.0));
+  // Also catches NaN: a count that cannot be represented is as good as infinite.
+  if (!(samples >= 0.0 && samples < 1e15)) return std::numeric_limits<std::size_t>::max();
+  return static_cast<std::size_t>(samples) + 1;
+}
 
 Seam::Seam(std::vector<Eigen::Vector3d> points, const Eigen::Vector3d& up, const Waviness& waviness)
     : waviness_(waviness) {
@@ -35,12 +43,22 @@ Seam::Seam(std::vector<Eigen::Vector3d> points, const Eigen::Vector3d& up, const
       !std::isfinite(waviness_.wavelength))
     throw std::invalid_argument("Seam: waviness amplitude must be >= 0 and wavelength > 0");
 
+  // Checked before anything is sized by it: a long seam with a short
+  // wavelength would otherwise allocate gigabytes.
+  const double nominal_length = length();
+  const std::size_t resampled = waviness_sample_count(nominal_length, waviness_.wavelength);
+  if (resampled > kMaxSeamPoints)
+    throw std::invalid_argument("Seam: waviness of wavelength " + std::to_string(waviness_.wavelength) + " m over " +
+                                std::to_string(nominal_length) + " m needs " +
+                                (resampled == std::numeric_limits<std::size_t>::max() ? std::string("too many")
+                                                                                    : std::to_string(resampled)) +
+                                " points (at most " + std::to_string(kMaxSeamPoints) + ")");
+
   std::mt19937_64 rng(waviness_.seed);
   for (double& phase : wave_phase_) phase = 2.0 * kPi * unit_uniform(rng);
 
   // Peak normalisation over the nominal path, sampled much finer than the
   // shortest wavelength.
-  const double nominal_length = length();
   const double shortest = waviness_.wavelength * kWaveRatios[2];
   wave_scale_ = 1.0;
   double peak = 0.0;
@@ -49,7 +67,7 @@ Seam::Seam(std::vector<Eigen::Vector3d> points, const Eigen::Vector3d& up, const
     peak = std::max(peak, std::abs(waviness_at(nominal_length * static_cast<double>(j) / static_cast<double>(peak_samples))));
   wave_scale_ = peak > 0.0 ? waviness_.amplitude / peak : 0.0;
 
-  const auto samples = static_cast<long>(std::ceil(nominal_length / (shortest / 24.0)));
+  const auto samples = static_cast<long>(resampled - 1);
   std::vector<Eigen::Vector3d> wavy;
   wavy.reserve(static_cast<std::size_t>(samples) + 1);
   for (long j = 0; j <= samples; ++j) {

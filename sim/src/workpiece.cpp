@@ -2,12 +2,14 @@
 
 #include "rectify_sim/seam.hpp"
 
+#include <BulletCollision/BroadphaseCollision/btQuantizedBvh.h>
 #include <btBulletCollisionCommon.h>
 
 #include <algorithm>
 #include <array>
 #include <cmath>
 #include <stdexcept>
+#include <string>
 #include <vector>
 
 namespace rectify::sim {
@@ -47,6 +49,12 @@ constexpr std::array<std::array<int, 2>, 10> kStrips{{
     {kSeamCorner, kUpperTopEdge},  // the upper plate's edge face: on the seam
     {kLowerTopInner, kUpperTopOuter},
 }};
+
+// Bullet's quantised BVH keeps a leaf's triangle index in the bits its mesh
+// part number leaves free; a larger index spills into the part number and
+// the ray cast reads a mesh part that does not exist (a segfault, not an
+// error).
+constexpr long kMaxTriangles = 1L << (31 - MAX_NUM_PARTS_IN_BITS);
 
 btVector3 to_bt(const Eigen::Vector3d& v) {
   return btVector3(static_cast<btScalar>(v.x()), static_cast<btScalar>(v.y()), static_cast<btScalar>(v.z()));
@@ -108,6 +116,15 @@ Workpiece::Workpiece(const Seam& seam, const WorkpieceParams& params) : params_(
       {side_width, params_.upper_thickness},
   }};
 
+  const long triangles = 2L * static_cast<long>(kStrips.size()) * (static_cast<long>(centre.size()) - 1) + 8;
+  if (triangles > kMaxTriangles)
+    throw std::invalid_argument("Workpiece: a seam of " + std::to_string(pts.size()) + " points needs " +
+                                std::to_string(triangles) + " triangles; Bullet's quantised BVH takes at most " +
+                                std::to_string(kMaxTriangles));
+  for (std::size_t i = 0; i < centre.size(); ++i)
+    if (!centre[i].allFinite() || !lateral[i].allFinite() || !up[i].allFinite() || !(lateral[i].norm() > 0.5))
+      throw std::invalid_argument("Workpiece: degenerate seam geometry at station " + std::to_string(i) +
+                                  " (the seam folds back on itself there)");
   const int stations = static_cast<int>(centre.size());
   mesh_ = std::make_unique<btTriangleMesh>(/*use32bitIndices=*/true, /*use4componentVertices=*/false);
   mesh_->preallocateVertices(stations * kStationVertices);

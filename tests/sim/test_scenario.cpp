@@ -1,9 +1,18 @@
 // Scenario files: defaults are the paper's; bad keys and values are errors naming the key.
 #include <gtest/gtest.h>
 
-#include <fstream>
+#include <btBulletCollisionCommon.h>
 
+#include <array>
+#include <cmath>
+#include <fstream>
+#include <sstream>
+#include <vector>
+
+#include "rectify_sim/program.hpp"
 #include "rectify_sim/scenario.hpp"
+#include "rectify_sim/seam.hpp"
+#include "rectify_sim/workpiece.hpp"
 
 using rectify::sim::parse_scenario;
 using rectify::sim::ScenarioError;
@@ -168,4 +177,205 @@ TEST(Scenario, ToTomlReadsBackToTheSameValues) {
   EXPECT_EQ(u.controller.predict_alpha, 0.15);
   EXPECT_EQ(u.controller.predict_beta, s.controller.predict_beta);
   EXPECT_EQ(u.controller.actuator_delay_s, 0.05);
+}
+
+// ---------------------------------------------------------------------------
+// Every value validated: NaN, infinities, absurd magnitudes, integer wrap,
+// and seam geometry the workpiece and the sensor cannot be built on.
+
+namespace {
+
+// `toml` must fail naming every one of `names`.
+void expect_refused(const std::string& toml, const std::vector<std::string>& names) {
+  const std::string e = error_of(toml);
+  ASSERT_FALSE(e.empty()) << "accepted:\n" << toml;
+  for (const auto& name : names) EXPECT_NE(e.find(name), std::string::npos) << "'" << e << "' does not name " << name;
+}
+
+std::string polyline(const std::vector<std::array<double, 2>>& xy, double z = 0.25) {
+  std::ostringstream os;
+  os.precision(17);
+  os << "[seam]\nshape = \"polyline\"\npoints = [";
+  for (size_t i = 0; i < xy.size(); ++i) os << (i ? ", " : "") << "[" << xy[i][0] << ", " << xy[i][1] << ", " << z << "]";
+  os << "]\n";
+  return os.str();
+}
+
+}  // namespace
+
+TEST(ScenarioValidation, EveryNumberRefusesNanAndInfinityByKey) {
+  const std::vector<std::string> keys{
+      "robot.physics_rate_hz", "robot.servo_rate_hz", "robot.command_lag_s", "seam.length_m", "seam.arc_radius_m",
+      "seam.waviness_amplitude_m", "seam.waviness_wavelength_m", "seam.plate_thickness_m", "seam.plate_width_m",
+      "sensor.rate_hz", "sensor.noise_sigma_m", "sensor.quantisation_m", "sensor.latency_s", "sensor.invalid_rate",
+      "sensor.fov_m", "sensor.standoff_m", "sensor.look_ahead_m", "program.d1_m", "program.d2_m",
+      "program.speed_m_s", "program.lead_in_s", "program.lead_out_s", "controller.kp", "controller.ki_per_sample",
+      "controller.predict_alpha", "controller.predict_beta", "controller.actuator_delay_s",
+      "controller.task_limit_m", "controller.joint_bound_rad", "controller.joint_rate_rad_s",
+      "controller.stale_timeout_s", "controller.ramp_out_after_s", "controller.ramp_out_duration_s"};
+  for (const auto& key : keys) {
+    const auto dot = key.find('.');
+    const std::string section = key.substr(0, dot), name = key.substr(dot + 1);
+    for (const std::string bad : {"nan", "inf", "-inf"})
+      expect_refused("[" + section + "]\n" + name + " = " + bad + "\n", {key, bad == "nan" ? "nan" : "inf"});
+  }
+  expect_refused("[seam]\nstart = [nan, -0.25, 0.25]\n", {"seam.start[0]", "nan"});
+  expect_refused("[seam]\nstart = [1.0, inf, 0.25]\n", {"seam.start[1]", "inf"});
+  expect_refused("[seam]\nstart = [1.0, 0.0, 1e6]\n", {"seam.start[2]", "1e+06"});
+  expect_refused("[seam]\ndirection = [nan, 1, 0]\n", {"seam.direction", "nan"});
+  expect_refused("[seam]\nshape = \"polyline\"\npoints = [[1.0, 0.0, 0.25], [1.0, nan, 0.25]]\n",
+                 {"seam.points[1][1]", "nan"});
+  expect_refused("[seam]\narc_radius_m = inf\n", {"seam.arc_radius_m", "inf"});  // even where not read
+}
+
+TEST(ScenarioValidation, AbsurdMagnitudesAreRefusedWithTheirUnit) {
+  // program.speed_m_s = 1e-9 used to end in std::bad_alloc (the run records are sized by the tick count).
+  expect_refused("[program]\nspeed_m_s = 1e-9\n", {"program.speed_m_s", "0.1 mm/s", "1e-09"});
+  for (const char* key : {"stale_timeout_s", "ramp_out_duration_s"}) {
+    expect_refused(std::string("[controller]\n") + key + " = 1e-9\n", {std::string("controller.") + key, "1e-09"});
+    expect_refused(std::string("[controller]\n") + key + " = 100\n", {std::string("controller.") + key, "60 s"});
+  }
+  expect_refused("[controller]\nramp_out_after_s = 1e9\n", {"controller.ramp_out_after_s", "1e+09"});
+  expect_refused("[controller]\nactuator_delay_s = 1e-9\n", {"controller.actuator_delay_s", "1e-09"});
+  expect_refused("[sensor]\nrate_hz = 1e-300\n", {"sensor.rate_hz", "1e-300"});
+  expect_refused("[seam]\nlength_m = 1e-9\n", {"seam.length_m", "1e-09"});
+  expect_refused("[seam]\nwaviness_wavelength_m = 1e9\n", {"seam.waviness_wavelength_m"});
+  expect_refused("[seam]\nshape = \"arc\"\narc_radius_m = 1e12\n", {"seam.arc_radius_m", "1e+12"});
+  expect_refused("[controller]\ntask_limit_m = 1e6\n", {"controller.task_limit_m"});
+  expect_refused("[controller]\njoint_bound_rad = 100\n", {"controller.joint_bound_rad"});
+  expect_refused("[controller]\njoint_rate_rad_s = 1e6\n", {"controller.joint_rate_rad_s"});
+  // A legal speed still cannot make a program of more than kMaxProgramTicks servo ticks.
+  expect_refused("[seam]\nlength_m = 3.0\n[program]\nspeed_m_s = 0.0001\n", {"program.speed_m_s", "servo ticks", "0.0001"});
+  // Short waviness over a long seam: too many resampled points (and a mesh Bullet cannot index).
+  expect_refused("[seam]\nlength_m = 3.0\nwaviness_amplitude_m = 3e-5\nwaviness_wavelength_m = 0.001\n",
+                 {"seam.waviness_wavelength_m", "resampled points", "0.001"});
+  // The values the shipped scenarios use stay valid.
+  EXPECT_NO_THROW(parse_scenario("[controller]\nactuator_delay_s = 0.05\nstale_timeout_s = 0.3\n"));
+  EXPECT_NO_THROW(parse_scenario("[program]\nspeed_m_s = 0.0001\n[seam]\nlength_m = 0.05\n"));
+}
+
+TEST(ScenarioValidation, IntegersAreRangeCheckedBeforeNarrowing) {
+  // 4294967457 = 2^32 + 161 used to wrap to 161 rays.
+  expect_refused("[sensor]\nrays = 4294967457\n", {"sensor.rays", "4294967457", "line 2"});
+  expect_refused("[sensor]\nrays = -4294967135\n", {"sensor.rays", "-4294967135"});
+  expect_refused("[robot]\nsolver_iterations = 4294967306\n", {"robot.solver_iterations", "4294967306"});
+  expect_refused("[seam]\nwaviness_seed = -5\n", {"seam.waviness_seed", "-5"});
+  expect_refused("[run]\nseed = -1\n", {"run.seed", "-1"});
+  EXPECT_EQ(parse_scenario("[sensor]\nrays = 4096\n").sensor.rays, 4096);
+  // Values set in code (after flags) are checked as well.
+  Scenario s = parse_scenario("");
+  s.sensor.rays = 5000;
+  EXPECT_THROW(rectify::sim::validate(s), ScenarioError);
+}
+
+TEST(ScenarioValidation, GainRangesAreNamedConstantsSharedWithTheController) {
+  using rectify::sim::check_gains;
+  EXPECT_EQ(rectify::sim::kKpMin, -1.0);
+  EXPECT_EQ(rectify::sim::kKpMax, 10.0);
+  EXPECT_EQ(rectify::sim::kKiPerSampleMin, 0.0);
+  EXPECT_EQ(rectify::sim::kKiPerSampleMax, 2.0);
+  EXPECT_EQ(check_gains(0.0, 0.1), "");
+  EXPECT_EQ(check_gains(10.0, 2.0), "");
+  EXPECT_EQ(check_gains(-0.999, 0.0), "");
+  EXPECT_EQ(check_gains(-1.0, 0.1), "kp: must be in (-1, 10] (got -1)");
+  EXPECT_EQ(check_gains(10.5, 0.1), "kp: must be in (-1, 10] (got 10.5)");
+  EXPECT_EQ(check_gains(NAN, 0.1), "kp: must be in (-1, 10] (got nan)");
+  EXPECT_EQ(check_gains(0.0, 2.5), "ki_per_sample: must be in [0, 2] (got 2.5)");
+  EXPECT_EQ(check_gains(0.0, -INFINITY), "ki_per_sample: must be in [0, 2] (got -inf)");
+  EXPECT_NE(error_of("[controller]\nki_per_sample = 2.5\n").find("controller.ki_per_sample: must be in [0, 2] (got 2.5)"),
+            std::string::npos);
+}
+
+TEST(ScenarioValidation, PolylinesAreBoundedInPointsAndLength) {
+  std::vector<std::array<double, 2>> many;
+  for (int i = 0; i < 1001; ++i) many.push_back({1.0, -0.25 + 0.002 * i});
+  expect_refused(polyline(many), {"seam.points", "1000", "1001"});
+  // 100 m of polyline took 627 MB.
+  expect_refused(polyline({{1.0, -50.0}, {1.0, 0.0}}), {"seam.points"});
+  expect_refused(polyline({{1.0, -2.0}, {1.0, 0.0}, {1.0, 1.5}}), {"seam.points", "3 m", "3.5"});
+  expect_refused(polyline({{1.0, -0.2}, {1.0, -0.2}, {1.0, 0.2}}), {"seam.points", "points 0-1", "1 mm"});
+  expect_refused(polyline({{1.0, -0.2}, {1.0, -0.1995}, {1.0, 0.2}}), {"seam.points", "points 0-1", "0.0005"});
+  expect_refused(polyline({{1.0}}), {"seam.points", "got 1"});
+  // Along the plate normal the seam has no lateral direction.
+  expect_refused("[seam]\nshape = \"polyline\"\npoints = [[1.0, 0.0, 0.25], [1.0, 0.01, 0.45]]\n",
+                 {"seam.points", "points 0-1", "plate plane"});
+  expect_refused("[seam]\ndirection = [0, 0, 1]\n", {"seam.direction", "plate plane"});
+}
+
+TEST(ScenarioValidation, SelfOverlappingSeamsAreRefusedNamingThePoints) {
+  // The 200-point polyline that went back and forth along one line: it
+  // segfaulted inside Bullet's ray cast.
+  std::vector<std::array<double, 2>> zigzag;
+  for (int i = 0; i < 200; ++i) zigzag.push_back({1.0, -0.25 + (i % 2 ? 0.5 : 0.0)});
+  expect_refused(polyline(zigzag), {"seam.points"});
+  zigzag.resize(4);
+  expect_refused(polyline(zigzag), {"seam.points", "point 1", "90 deg", "180"});
+  // A loop of right-angle turns whose last segment crosses the first.
+  expect_refused(polyline({{1.0, -0.1}, {1.0, 0.1}, {1.1, 0.1}, {1.1, 0.0}, {0.95, 0.0}}),
+                 {"seam.points", "fold back on or cross", "points 0-1", "points 3-4"});
+  // A hairpin with two right-angle turns 2 mm apart.
+  expect_refused(polyline({{1.0, -0.1}, {1.0, 0.1}, {1.002, 0.1}, {1.002, -0.1}}),
+                 {"seam.points", "fold back on or cross", "points 0-1", "points 2-3"});
+  // An arc longer than a full turn overlaps itself.
+  expect_refused("[seam]\nshape = \"arc\"\narc_radius_m = 0.05\nlength_m = 0.35\n", {"seam.length_m", "0.35"});
+  // What does pass: a right-angle corner, a U with legs 50 mm apart, a fine curve, a near-full arc.
+  EXPECT_NO_THROW(parse_scenario(polyline({{1.0, -0.1}, {1.0, 0.1}, {1.1, 0.1}})));
+  EXPECT_NO_THROW(parse_scenario(polyline({{1.0, -0.1}, {1.0, 0.1}, {1.05, 0.1}, {1.05, -0.1}})));
+  std::vector<std::array<double, 2>> curve;
+  for (int i = 0; i <= 200; ++i) {
+    const double a = 1.5 * static_cast<double>(i) / 200.0;
+    curve.push_back({0.7 + 0.3 * std::cos(a), -0.2 + 0.3 * std::sin(a)});
+  }
+  EXPECT_NO_THROW(parse_scenario(polyline(curve)));
+  EXPECT_NO_THROW(parse_scenario("[seam]\nshape = \"arc\"\narc_radius_m = 0.05\nlength_m = 0.3\n"));
+}
+
+// Why the 200-point seam crashed: 100 m of waviness-resampled seam made a mesh
+// whose triangle indices overflow the 21 bits Bullet's quantised BVH keeps
+// for them. Neither the seam nor the workpiece can be built that way now, and
+// the largest seam validation allows builds and is hit at its far end.
+TEST(ScenarioValidation, NoValidSeamMakesAMeshBulletCannotIndex) {
+  using rectify::sim::Seam;
+  using rectify::sim::Waviness;
+  using rectify::sim::Workpiece;
+  const Eigen::Vector3d a(1.0, -0.25, 0.25), b(1.0, 99.75, 0.25);  // the 200-point seam was 99.5 m
+  EXPECT_THROW(Seam::straight(a, b, Eigen::Vector3d::UnitZ(), Waviness{3e-5, 0.02, 7}), std::invalid_argument);
+  std::vector<Eigen::Vector3d> dense;
+  for (int i = 0; i <= 110000; ++i) dense.emplace_back(1.0, -0.25 + 1e-5 * i, 0.25);
+  EXPECT_THROW(Workpiece{Seam(dense)}, std::invalid_argument);
+
+  // The worst case validation lets through: 3 m of waviness at the shortest wavelength it allows.
+  Scenario s = parse_scenario("[seam]\nlength_m = 3.0\nwaviness_amplitude_m = 3e-5\nwaviness_wavelength_m = 0.005\n");
+  const Seam seam = rectify::sim::build_seam(s.seam);
+  ASSERT_LE(seam.points().size(), rectify::sim::kMaxSeamPoints);
+  Workpiece piece(seam);
+  btDefaultCollisionConfiguration config;
+  btCollisionDispatcher dispatcher(&config);
+  btDbvtBroadphase broadphase;
+  btCollisionWorld world(&dispatcher, &broadphase, &config);
+  piece.add_to(world);
+  const Eigen::Vector3d end = seam.point(seam.length() - 0.01) + 0.01 * seam.lateral(seam.length() - 0.01);
+  const btVector3 from(btScalar(end.x()), btScalar(end.y()), btScalar(end.z() + 0.1));
+  const btVector3 to(btScalar(end.x()), btScalar(end.y()), btScalar(end.z() - 0.1));
+  btCollisionWorld::ClosestRayResultCallback hit(from, to);
+  hit.m_collisionFilterGroup = rectify::sim::kSensorRayCollisionGroup;
+  hit.m_collisionFilterMask = rectify::sim::kWorkpieceCollisionGroup;
+  world.rayTest(from, to, hit);
+  ASSERT_TRUE(hit.hasHit());
+  EXPECT_NEAR(hit.m_hitPointWorld.z(), end.z() + s.seam.plate_thickness_m, 1e-6);  // the upper plate's top
+  piece.remove_from_world();
+}
+
+TEST(ScenarioValidation, LoadScenarioRefusesDirectoriesAndMissingFiles) {
+  for (const char* path : {"/tmp", "/"}) {
+    try {
+      rectify::sim::load_scenario(path);
+      FAIL() << "a directory ran as the defaults: " << path;
+    } catch (const ScenarioError& e) {
+      EXPECT_NE(std::string(e.what()).find("directory"), std::string::npos) << e.what();
+      EXPECT_NE(std::string(e.what()).find(path), std::string::npos) << e.what();
+    }
+  }
+  EXPECT_THROW(rectify::sim::load_scenario(""), ScenarioError);
+  EXPECT_NO_THROW(rectify::sim::load_scenario(Scenario::resolve("tests/mp/short.toml")));
 }

@@ -79,7 +79,8 @@ RunResult run_in_process(const Scenario& scenario, const std::function<void(doub
 // pre-formatted "key": value pairs.
 std::string summary_json(const RunSummary& s, const std::string& extra = "");
 
-// CSV of the ticks (SI units, one row per tick).
+// CSV of the ticks (SI units, one row per tick); throws std::runtime_error
+// when the file cannot be opened or the write fails.
 void write_csv(const std::string& path, const std::vector<TickRecord>& ticks);
 // The ticks back from such a CSV (write_csv's 9 significant digits); throws naming the line.
 std::vector<TickRecord> read_csv(const std::string& path);

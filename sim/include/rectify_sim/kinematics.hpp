@@ -28,6 +28,18 @@ enum class Frame {
 
 using Jacobian = Eigen::Matrix<double, 6, Eigen::Dynamic>;
 
+/// Checks every number the simulator reads from a URDF model (Chain and
+/// BulletArm both call it): where a link has <inertial>, its mass finite and
+/// > 0, its inertia diagonal finite and > 0 with Ixx + Iyy >= Izz (and the
+/// other two), the tensor positive definite, its origin finite; every joint
+/// origin finite; for movable joints a finite non-zero axis, finite limits
+/// with lower <= upper (not continuous joints) and velocity and effort limits
+/// finite and >= 0 (0: not given). urdfdom reads an <inertial> it cannot
+/// parse (mass="nan") as all zeros and carries on, so a zero mass is an
+/// error here. Throws std::runtime_error "<origin>: link 'x': mass must be
+/// ... (got ...)"; `origin` names the file or text.
+void validate_urdf(const urdf::ModelInterface& model, const std::string& origin);
+
 struct IkOptions {
     double position_tolerance = 1e-9;     ///< m, |p_target - p|
     double orientation_tolerance = 1e-9;  ///< rad, angle of R_target R^T
@@ -52,7 +64,8 @@ public:
     Chain(const urdf::ModelInterface& model, const std::string& root_link,
           const std::string& tip_link);
 
-    /// Same, parsing a URDF file; a parse failure names the file.
+    /// Same, parsing a URDF file; a parse failure or a bad number
+    /// (validate_urdf) names the file.
     static Chain from_urdf_file(const std::string& path, const std::string& root_link,
                                 const std::string& tip_link);
     /// Same, parsing URDF XML text.

@@ -5,6 +5,7 @@
 #pragma once
 
 #include <array>
+#include <cstddef>
 #include <cstdint>
 #include <stdexcept>
 #include <string>
@@ -15,6 +16,28 @@ namespace rectify::sim {
 struct ScenarioError : std::runtime_error {
   using std::runtime_error::runtime_error;
 };
+
+// Controller gains: kp in (kKpMin, kKpMax], ki_per_sample in
+// [kKiPerSampleMin, kKiPerSampleMax]. kp > -1 keeps Theorem 1's
+// tau = (1 + kp) / ki positive; kKpMax is librectify's RECTIFY_KP_MAX; a
+// per-sample integral gain above 2 is unstable even without loop delay.
+constexpr double kKpMin = -1.0;  // exclusive
+constexpr double kKpMax = 10.0;
+constexpr double kKiPerSampleMin = 0.0;
+constexpr double kKiPerSampleMax = 2.0;
+// "" when both gains are in range, else "kp: must be in (-1, 10] (got nan)"
+// or the same for ki_per_sample: the scenario check and the controller
+// process's check of runtime PARAMS use the same ranges.
+std::string check_gains(double kp, double ki_per_sample);
+
+// Size limits, so that no scenario sizes a huge allocation or a mesh Bullet
+// cannot index (see also kMaxSeamPoints in seam.hpp).
+constexpr double kMaxSeamLength_m = 3.0;          // any shape
+constexpr std::size_t kMaxPolylinePoints = 1000;
+constexpr double kMinSegmentLength_m = 0.001;     // polyline
+constexpr double kSeamClearance_m = 0.01;         // parts of a polyline (and an arc's ends) at least this far apart
+constexpr double kMaxCoordinate_m = 10.0;         // |x|, |y|, |z| of seam points, robot base at 0
+constexpr std::int64_t kMaxProgramTicks = 1000000;  // lead-in, seam and lead-out, in servo ticks
 
 struct RobotSettings {
   std::string urdf = "urdf/er10l_c10.urdf";  // relative paths: to the source tree
@@ -27,6 +50,12 @@ struct RobotSettings {
   // First-order lag of the robot controller's command smoothing ahead of the
   // joint servos (s); the Bullet motors add one servo tick of their own.
   double command_lag_s = 0.0;
+  // The robot's own bound on a command's move at the tool per servo tick
+  // (what it follows of an external command, as RSI and EGM limit a
+  // correction), m and rad; commands beyond it, or beyond the URDF joint
+  // velocity limits, are followed at the limit and reported.
+  double max_command_step_m = 1e-4;
+  double max_command_step_rad = 1e-3;
 };
 
 struct SeamSettings {
@@ -110,14 +139,18 @@ struct Scenario {
   static std::string resolve(const std::string& path);
 };
 
-// Reads a TOML file over the defaults; throws ScenarioError naming the key.
+// Reads a TOML file over the defaults; throws ScenarioError naming the key,
+// or the path when it is not a readable regular file.
 Scenario load_scenario(const std::string& path);
 // Same, from TOML text (for tests); `origin` names it in messages.
 Scenario parse_scenario(const std::string& toml_text, const std::string& origin = "<string>");
 // The scenario as TOML text that parse_scenario reads back to the same values
 // (doubles with 17 significant digits), e.g. to hand one run to the processes.
 std::string to_toml(const Scenario& s);
-// Range checks of a whole scenario (also applied after flags override values).
+// Range checks of a whole scenario (also applied after flags override values):
+// every number finite and within a physical range, the seam geometry one the
+// workpiece and sensor can be built on, the program a bounded number of
+// servo ticks. Throws ScenarioError "key: must be <rule> (got <value>)".
 void validate(const Scenario& s);
 
 }  // namespace rectify::sim

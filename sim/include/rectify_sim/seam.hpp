@@ -28,6 +28,17 @@ struct Waviness {
   std::uint64_t seed = 1;
 };
 
+// Most points a seam may be resampled to for its waviness: the workpiece
+// mesh has 20 triangles per point, Bullet's quantised BVH indexes at most
+// 2^21 of them, and every point costs the truth projection time on every
+// servo tick.
+constexpr std::size_t kMaxSeamPoints = 50000;
+
+// Points Seam resamples a path of `length` (m) to for waviness of
+// `wavelength` (m): both ends included, spaced <= 1/24 of the shortest
+// component. Saturates instead of overflowing for absurd ratios.
+std::size_t waviness_sample_count(double length, double wavelength);
+
 struct SeamProjection {
   double s = 0.0;        // path distance of the closest seam point, m (< 0 or > length(): on the extended ends)
   double lateral = 0.0;  // (p - closest) . lateral(s), m
@@ -42,7 +53,8 @@ class Seam {
   // dropped). `up` is the plate normal; no segment may be parallel to it.
   // With waviness, the polyline is resampled at <= 1/24 of the shortest
   // waviness wavelength and each sample is displaced along lateral().
-  // Throws std::invalid_argument on bad input.
+  // Throws std::invalid_argument on bad input, and when the resampled seam
+  // would have more than kMaxSeamPoints points.
   explicit Seam(std::vector<Eigen::Vector3d> points,
                 const Eigen::Vector3d& up = Eigen::Vector3d::UnitZ(),
                 const Waviness& waviness = {});

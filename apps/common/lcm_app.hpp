@@ -1,5 +1,5 @@
 // Shared pieces of the LCM processes: channel names, signal handling,
-// rate-limited logging of rejected messages.
+// rate-limited logging of rejected messages (RejectLog, common/reject_log.hpp).
 #pragma once
 
 #include <CLI/CLI.hpp>
@@ -10,6 +10,8 @@
 #include <cstdio>
 #include <map>
 #include <string>
+
+#include "common/reject_log.hpp"
 
 namespace rectify::apps {
 
@@ -53,26 +55,6 @@ inline void install_signal_handlers() {
   sigaction(SIGINT, &sa, nullptr);
   sigaction(SIGTERM, &sa, nullptr);
 }
-
-// Counts rejections per reason and logs the first few of each, then every 1000th.
-class RejectLog {
- public:
-  explicit RejectLog(const char* who) : who_(who) {}
-  void reject(const std::string& reason, const std::string& detail) {
-    const long n = ++counts_[reason];
-    if (n <= 3 || n % 1000 == 0)
-      std::fprintf(stderr, "%s: rejected message (%s, #%ld): %s\n", who_, reason.c_str(), n, detail.c_str());
-  }
-  long count(const std::string& reason) const {
-    auto it = counts_.find(reason);
-    return it == counts_.end() ? 0 : it->second;
-  }
-  const std::map<std::string, long>& counts() const { return counts_; }
-
- private:
-  const char* who_;
-  std::map<std::string, long> counts_;
-};
 
 // Opens LCM at `url`, installs the SIGINT/SIGTERM handlers, runs body(lcm).
 // Exit codes: 2 when LCM cannot be opened, 1 when the body throws.

@@ -131,3 +131,27 @@ if(RECTIFY_VENV)
 endif()
 
 set_tests_properties(${lcm_tests} PROPERTIES LABELS lcm TIMEOUT 120)
+
+# ---- apps/common: checked decoding (lcm_wire.hpp) and the rate-limited RejectLog ----
+#   lcm.Wire.*              every malformation refused with its kind and no allocation;
+#                           every valid message accepted, decoding as the generated decoder
+#   lcm.MalformedCounter.*, lcm.SubscribeChecked.*   counting, memq:// subscriptions
+#   lcm.RejectLog.*         one line per reason per second, injected clock
+#   lcm.wire.layouts_match_lcm   lcm_wire.hpp's layout tables against lcm-gen's Python
+if(TARGET rectify_lcm_wire)
+  add_executable(lcm_wire_tests test_wire.cpp test_reject_log.cpp alloc_counter.cpp)
+  target_link_libraries(lcm_wire_tests PRIVATE GTest::gtest_main rectify::lcm_wire rectify_warnings)
+  target_compile_options(lcm_wire_tests PRIVATE -Werror)
+  target_compile_definitions(lcm_wire_tests PRIVATE RECTIFY_LCM_GOLDEN_VECTORS="${vec_src}"
+    RECTIFY_FUZZ_CORPUS="${PROJECT_SOURCE_DIR}/tests/fuzz/corpus")
+  gtest_discover_tests(lcm_wire_tests TEST_PREFIX lcm. DISCOVERY_TIMEOUT 60 PROPERTIES LABELS lcm TIMEOUT 120)
+
+  add_executable(lcm_wire_layouts wire_layouts.cpp)
+  target_link_libraries(lcm_wire_layouts PRIVATE rectify::lcm_wire rectify_warnings)
+  if(RECTIFY_VENV AND EXISTS "${RECTIFY_VENV}/bin/python")
+    add_test(NAME lcm.wire.layouts_match_lcm
+      COMMAND ${RECTIFY_VENV}/bin/python ${CMAKE_CURRENT_SOURCE_DIR}/check_wire_layouts.py $<TARGET_FILE:lcm_wire_layouts>)
+    set_tests_properties(lcm.wire.layouts_match_lcm PROPERTIES LABELS lcm TIMEOUT 60
+      ENVIRONMENT "PYTHONPATH=${RECTIFY_LCM_PYTHON_DIR};PYTHONNOUSERSITE=1;PYTHONDONTWRITEBYTECODE=1")
+  endif()
+endif()

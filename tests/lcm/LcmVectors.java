@@ -138,6 +138,13 @@ public final class LcmVectors
         m.kinematics_faults = 12;
         m.last_error = "measurement rejected: out of order (seq 17 < 18)";
         m.last_error_utime = Long.MIN_VALUE;
+        m.rejected_malformed = 1099511627776L;
+        m.rejected_jump = 14;
+        m.rejected_params = 15;
+        m.rejected_seq_jump = 16;
+        m.servo_gaps = 17;
+        m.command_step_limited = 18;
+        m.robot_link = rectify.rectify_status_t.ROBOT_REFUSED;
         return m;
     }
 

@@ -114,6 +114,13 @@ EXPECTED = {
         kinematics_faults=12,
         last_error="measurement rejected: out of order (seq 17 < 18)",
         last_error_utime=-2**63,
+        rejected_malformed=2**40,
+        rejected_jump=14,
+        rejected_params=15,
+        rejected_seq_jump=16,
+        servo_gaps=17,
+        command_step_limited=18,
+        robot_link=S.ROBOT_REFUSED,
     ),
 }
 

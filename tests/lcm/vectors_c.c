@@ -165,6 +165,13 @@ static void expected_status(rectify_rectify_status_t *m)
     m->kinematics_faults = 12;
     m->last_error = g_last_error;
     m->last_error_utime = INT64_MIN;
+    m->rejected_malformed = INT64_C(1099511627776);
+    m->rejected_jump = 14;
+    m->rejected_params = 15;
+    m->rejected_seq_jump = 16;
+    m->servo_gaps = 17;
+    m->command_step_limited = 18;
+    m->robot_link = RECTIFY_RECTIFY_STATUS_T_ROBOT_REFUSED;
 }
 
 /* ---- field comparison (doubles bit-exact) ---- */
@@ -301,6 +308,13 @@ static void compare_status(const rectify_rectify_status_t *got, const rectify_re
     CHECK_I(kinematics_faults);
     check_str("last_error", got->last_error, want->last_error);
     CHECK_I(last_error_utime);
+    CHECK_I(rejected_malformed);
+    CHECK_I(rejected_jump);
+    CHECK_I(rejected_params);
+    CHECK_I(rejected_seq_jump);
+    CHECK_I(servo_gaps);
+    CHECK_I(command_step_limited);
+    CHECK_I(robot_link);
 }
 
 /* ---- hex files ---- */

@@ -159,6 +159,13 @@ rectify::rectify_status_t expectedStatus()
     m.kinematics_faults = 12;
     m.last_error = "measurement rejected: out of order (seq 17 < 18)";
     m.last_error_utime = std::numeric_limits<int64_t>::min();
+    m.rejected_malformed = 1099511627776LL;
+    m.rejected_jump = 14;
+    m.rejected_params = 15;
+    m.rejected_seq_jump = 16;
+    m.servo_gaps = 17;
+    m.command_step_limited = 18;
+    m.robot_link = S::ROBOT_REFUSED;
     return m;
 }
 
@@ -263,6 +270,13 @@ void compare(const rectify::rectify_status_t &got, const rectify::rectify_status
     EXPECT_FIELD(kinematics_faults);
     EXPECT_FIELD(last_error);
     EXPECT_FIELD(last_error_utime);
+    EXPECT_FIELD(rejected_malformed);
+    EXPECT_FIELD(rejected_jump);
+    EXPECT_FIELD(rejected_params);
+    EXPECT_FIELD(rejected_seq_jump);
+    EXPECT_FIELD(servo_gaps);
+    EXPECT_FIELD(command_step_limited);
+    EXPECT_FIELD(robot_link);
 }
 
 // ---- files ----

@@ -1,0 +1,332 @@
+#include "report/log_report.hpp"
+
+#include <algorithm>
+#include <cstdio>
+#include <cstring>
+#include <sstream>
+
+namespace rectify::report {
+
+using rectify::apps::WireError;
+using rectify::apps::decode_checked;
+using rectify::apps::max_encoded_size;
+
+namespace {
+
+uint32_t be32(const uint8_t* p) {
+  return static_cast<uint32_t>(p[0]) << 24 | static_cast<uint32_t>(p[1]) << 16 | static_cast<uint32_t>(p[2]) << 8 |
+         static_cast<uint32_t>(p[3]);
+}
+int32_t be32s(const uint8_t* p) {
+  const uint32_t u = be32(p);
+  int32_t v;
+  std::memcpy(&v, &u, sizeof v);
+  return v;
+}
+int64_t be64s(const uint8_t* p) {
+  const uint64_t u = static_cast<uint64_t>(be32(p)) << 32 | be32(p + 4);
+  int64_t v;
+  std::memcpy(&v, &u, sizeof v);
+  return v;
+}
+
+// Channel names come from the file: print them without control bytes.
+std::string printable(const std::string& s) {
+  std::string out;
+  for (unsigned char c : s) {
+    if (c >= 0x20 && c < 0x7f) {
+      out += static_cast<char>(c);
+    } else {
+      char hex[5];
+      std::snprintf(hex, sizeof hex, "\\x%02x", c);
+      out += hex;
+    }
+  }
+  return out;
+}
+
+}  // namespace
+
+// ---- LogReader ----
+
+LogReader::LogReader(std::istream& in, DataLimit limit) : in_(in), limit_(std::move(limit)) {
+  in_.seekg(0, std::ios::end);
+  const std::streamoff end = in_.tellg();
+  in_.seekg(0, std::ios::beg);
+  size_ = end > 0 ? static_cast<int64_t>(end) : 0;
+  if (!in_) size_ = 0;
+}
+
+bool LogReader::read(void* dst, size_t n) {
+  in_.read(static_cast<char*>(dst), static_cast<std::streamsize>(n));
+  if (static_cast<size_t>(in_.gcount()) != n) return false;
+  pos_ += static_cast<int64_t>(n);
+  return true;
+}
+
+bool LogReader::skip(size_t n) {
+  in_.seekg(static_cast<std::streamoff>(n), std::ios::cur);
+  pos_ += static_cast<int64_t>(n);
+  return static_cast<bool>(in_);
+}
+
+bool LogReader::resync(int64_t from) {
+  // Chunked search for the 4 sync bytes; the last 3 bytes of a chunk are
+  // searched again at the start of the next, so a word across a boundary is found.
+  const uint8_t sync[4] = {0xED, 0xA1, 0xDA, 0x01};
+  in_.clear();
+  int64_t at = from;
+  std::vector<uint8_t>& buf = scan_;
+  if (buf.empty()) buf.resize(static_cast<size_t>(std::min<int64_t>(64 * 1024, std::max<int64_t>(size_, 4))));
+  while (at + 4 <= size_) {
+    in_.seekg(static_cast<std::streamoff>(at), std::ios::beg);
+    const size_t want = static_cast<size_t>(std::min<int64_t>(static_cast<int64_t>(buf.size()), size_ - at));
+    in_.read(reinterpret_cast<char*>(buf.data()), static_cast<std::streamsize>(want));
+    const size_t got = static_cast<size_t>(in_.gcount());
+    if (got < 4) break;
+    const uint8_t* hit = std::search(buf.data(), buf.data() + got, sync, sync + 4);
+    if (hit != buf.data() + got) {
+      const int64_t found = at + (hit - buf.data());
+      in_.clear();
+      in_.seekg(static_cast<std::streamoff>(found), std::ios::beg);
+      pos_ = found;
+      return true;
+    }
+    at += static_cast<int64_t>(got) - 3;
+  }
+  in_.clear();
+  in_.seekg(0, std::ios::end);
+  pos_ = size_;
+  return false;
+}
+
+bool LogReader::next(LogEvent& ev) {
+  for (;;) {
+    const int64_t start = pos_;
+    const int64_t left = size_ - start;
+    if (left <= 0) return false;
+    if (left < static_cast<int64_t>(kLogHeaderBytes)) {
+      damage_.truncated_bytes += left;
+      skip(static_cast<size_t>(left));
+      return false;
+    }
+    uint8_t h[kLogHeaderBytes];
+    if (!read(h, sizeof h)) {
+      damage_.truncated_bytes += left;
+      pos_ = size_;
+      return false;
+    }
+    const int32_t channel_len = be32s(h + 20);
+    const int32_t data_len = be32s(h + 24);
+    const bool plausible = be32(h) == kLogSyncWord && channel_len >= 1 && channel_len <= kMaxChannelBytes &&
+                           data_len >= 0;
+    if (!plausible) {
+      ++damage_.bad_headers;
+      const bool found = resync(start + 1);
+      damage_.skipped_bytes += pos_ - start;
+      if (!found) return false;
+      continue;
+    }
+    const int64_t body = static_cast<int64_t>(channel_len) + data_len;
+    if (body > size_ - pos_) {
+      // Runs past the end of the file: the last event, cut short, unless
+      // another event starts inside it (then its header was damaged).
+      if (!resync(start + 1)) {
+        damage_.truncated_bytes += left;
+        return false;
+      }
+      ++damage_.bad_headers;
+      damage_.skipped_bytes += pos_ - start;
+      continue;
+    }
+    ev.eventnum = be64s(h + 4);
+    ev.timestamp = be64s(h + 12);
+    ev.channel.resize(static_cast<size_t>(channel_len));
+    if (!read(ev.channel.data(), ev.channel.size())) {
+      damage_.truncated_bytes += left;
+      pos_ = size_;
+      return false;
+    }
+    ev.datalen = data_len;
+    const size_t n = static_cast<size_t>(data_len);
+    if (n <= limit_(ev.channel)) {
+      ev.data.resize(n);
+      if (n && !read(ev.data.data(), n)) {
+        damage_.truncated_bytes += left;
+        pos_ = size_;
+        return false;
+      }
+      ev.data_read = true;
+    } else {
+      ev.data.clear();
+      ev.data_read = false;
+      skip(n);
+    }
+    ++events_;
+    return true;
+  }
+}
+
+// ---- LogAnalysis ----
+
+// Up to this much more than the largest valid message is still read, so a
+// message with a few stray bytes is refused as trailing_bytes (what it is),
+// not too_large; the allocation stays bounded either way.
+constexpr size_t kReadSlack = 64 * 1024;
+
+size_t LogAnalysis::data_limit(const std::string& channel) const {
+  if (channel == ch_.seam_offset) return max_encoded_size<rectify::seam_offset_t>() + kReadSlack;
+  if (channel == ch_.joint_state) return max_encoded_size<rectify::joint_state_t>() + kReadSlack;
+  if (channel == ch_.sim_truth) return max_encoded_size<rectify::sim_truth_t>() + kReadSlack;
+  if (channel == ch_.joint_command) return max_encoded_size<rectify::joint_command_t>() + kReadSlack;
+  if (channel == ch_.status) return max_encoded_size<rectify::rectify_status_t>() + kReadSlack;
+  return 0;
+}
+
+void LogAnalysis::add(const LogEvent& ev) {
+  ++events_;
+  ++counts_[ev.channel].events;
+  const std::string& ch = ev.channel;
+  if (!ev.data_read) {
+    // Larger than any valid message of the channel's type (channels the
+    // report does not read are skipped the same way, and are not refused).
+    if (data_limit(ch) > 0) refuse(ch, WireError::kTooLarge);
+    return;
+  }
+  const uint8_t* data = ev.data.data();
+  const size_t size = ev.data.size();
+  if (ch == ch_.seam_offset) {
+    rectify::seam_offset_t m{};
+    if (WireError e = decode_checked(data, size, m); e != WireError::kOk) return refuse(ch, e);
+    pending_.push_back(m);
+  } else if (ch == ch_.joint_state) {
+    rectify::joint_state_t m{};
+    if (WireError e = decode_checked(data, size, m); e != WireError::kOk) return refuse(ch, e);
+    TickData& t = ticks_[m.tick];
+    if (t.have_state) return;  // re-published (lockstep) state
+    t.have_state = true;
+    t.rec.tick = m.tick;
+    t.rec.t_s = static_cast<double>(m.utime) * 1e-6;
+    for (const auto& s : pending_) {
+      t.rec.measured = true;
+      t.rec.measured_valid = (s.valid_mask & (rectify::seam_offset_t::AXIS_Y | rectify::seam_offset_t::AXIS_Z)) != 0;
+      t.rec.measured_y_m = s.offset[1];
+      t.rec.measured_z_m = s.offset[2];
+      t.rec.measured_capture_utime = s.utime;
+    }
+    pending_.clear();
+  } else if (ch == ch_.sim_truth) {
+    rectify::sim_truth_t m{};
+    if (WireError e = decode_checked(data, size, m); e != WireError::kOk) return refuse(ch, e);
+    TickData& t = ticks_[m.tick];
+    t.have_truth = true;
+    t.rec.path_distance_m = m.path_distance;
+    t.rec.true_y_m = m.true_error[1];
+    t.rec.true_z_m = m.true_error[2];
+  } else if (ch == ch_.joint_command) {
+    rectify::joint_command_t m{};
+    if (WireError e = decode_checked(data, size, m); e != WireError::kOk) return refuse(ch, e);
+    TickData& t = ticks_[m.tick];
+    if (t.have_command) return;
+    t.have_command = true;
+    t.programmed = m.programmed;
+  } else if (ch == ch_.status) {
+    rectify::rectify_status_t m{};
+    if (WireError e = decode_checked(data, size, m); e != WireError::kOk) return refuse(ch, e);
+    auto it = ticks_.find(m.tick);
+    if (it == ticks_.end()) return;  // hello messages before the run
+    TickData& t = it->second;
+    t.rec.correction_y_m = m.task_correction[1];
+    t.rec.correction_z_m = m.task_correction[2];
+    t.rec.state = m.state;
+    t.rec.limits = static_cast<uint32_t>(m.limits);
+  }
+}
+
+LogSummary LogAnalysis::finish(const LogDamage& damage) {
+  LogSummary s;
+  s.channels = counts_;
+  s.damage = damage;
+  s.events = events_;
+  // Moving = the programmed joints changed since the previous tick (as in the live loop).
+  const std::vector<double>* prev = nullptr;
+  for (auto& [tick, t] : ticks_) {
+    if (!t.have_state) continue;
+    t.rec.moving = prev && t.have_command && !prev->empty() && *prev != t.programmed;
+    if (t.have_command) prev = &t.programmed;
+    s.have_truth = s.have_truth || t.have_truth;
+    s.records.push_back(t.rec);
+  }
+  s.summary = rectify::sim::summarise(s.records);
+  return s;
+}
+
+LogSummary analyse_log(std::istream& in, const rectify::apps::Channels& ch) {
+  LogAnalysis analysis(ch);
+  LogReader reader(in, [&analysis](const std::string& channel) { return analysis.data_limit(channel); });
+  LogEvent ev;
+  while (reader.next(ev)) analysis.add(ev);
+  return analysis.finish(reader.damage());
+}
+
+// ---- output ----
+
+std::string format_summary(const LogSummary& s, const std::string& log_name, const rectify::apps::Channels& ch) {
+  std::ostringstream o;
+  char line[512];
+  const double duration = s.records.empty() ? 0.0 : s.summary.simulated_s - s.records.front().t_s;
+  std::snprintf(line, sizeof line, "rectify-report %s: %zu ticks, %.1f s\n", log_name.c_str(), s.records.size(),
+                duration);
+  o << line;
+  for (const auto& [name, c] : s.channels) {
+    std::snprintf(line, sizeof line, "  %-24s %8lld messages", printable(name).c_str(),
+                  static_cast<long long>(c.events));
+    o << line;
+    if (const int64_t bad = c.malformed_total()) {
+      o << " (" << bad << " refused:";
+      const char* sep = " ";
+      for (int k = 1; k < rectify::apps::kWireErrorCount; ++k)
+        if (c.malformed[static_cast<size_t>(k)]) {
+          o << sep << c.malformed[static_cast<size_t>(k)] << ' '
+            << rectify::apps::wire_error_name(static_cast<WireError>(k));
+          sep = ", ";
+        }
+      o << ")";
+    }
+    o << '\n';
+  }
+  if (const int64_t bad = s.malformed_total())
+    o << "  " << bad << " of " << s.events << " events refused as malformed (not decoded, not in the summary)\n";
+  if (s.damage.bad_headers)
+    o << "  log damaged: " << s.damage.bad_headers << " bad event header(s), " << s.damage.skipped_bytes
+      << " bytes skipped\n";
+  if (s.damage.truncated_bytes)
+    o << "  log truncated: the last " << s.damage.truncated_bytes << " bytes are an incomplete event\n";
+  if (s.records.empty()) return o.str();
+  const rectify::sim::RunSummary& m = s.summary;
+  o << "  lateral x_E over the seam    RMS (mm)   max |x_E| (mm)\n";
+  std::snprintf(line, sizeof line, "    measured (sensor, %5lld)  %9.4f   %9.4f\n",
+                static_cast<long long>(m.samples_measured), m.rms_measured_mm, m.max_measured_mm);
+  o << line;
+  if (s.have_truth) {
+    std::snprintf(line, sizeof line, "    true (every tick)         %9.4f   %9.4f\n", m.rms_true_mm, m.max_true_mm);
+    o << line;
+  } else {
+    o << "    true error: no " << ch.sim_truth << " in this log (a real robot's): measured only\n";
+  }
+  o << "  invalid frames " << m.samples_invalid << '\n';
+  return o.str();
+}
+
+std::string summary_json(const LogSummary& s) {
+  std::string extra = "\"ticks\": " + std::to_string(s.records.size()) +
+                      ", \"have_truth\": " + (s.have_truth ? "true" : "false") +
+                      ", \"events\": " + std::to_string(s.events) +
+                      ", \"refused_events\": " + std::to_string(s.malformed_total()) +
+                      ", \"log_bad_headers\": " + std::to_string(s.damage.bad_headers) +
+                      ", \"log_skipped_bytes\": " + std::to_string(s.damage.skipped_bytes) +
+                      ", \"log_truncated_bytes\": " + std::to_string(s.damage.truncated_bytes);
+  return rectify::sim::summary_json(s.summary, extra);
+}
+
+}  // namespace rectify::report

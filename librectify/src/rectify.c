@@ -914,7 +914,7 @@ static void limit_command_step(const rectify_config *cfg, const double *from, co
 {
     double *commanded = o->commanded;
     const int n = cfg->n_joints;
-    double d[RECTIFY_MAX_JOINTS], s;
+    double d[RECTIFY_MAX_JOINTS] = {0.0}, s;
     int j, far = 0;
     for (j = 0; j < n; ++j) {
         d[j] = commanded[j] - from[j];

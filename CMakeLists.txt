@@ -18,10 +18,38 @@ option(RECTIFY_BUILD_LCM "Build the LCM types and processes (needs lcm from .ven
 option(RECTIFY_SANITIZE "Build everything with AddressSanitizer and UndefinedBehaviorSanitizer" OFF)
 option(RECTIFY_SANITIZER_TESTS "Register a CTest test that builds and runs the unit tests under ASan+UBSan" ${RECTIFY_TOP_LEVEL})
 option(RECTIFY_INSTALL_TESTS "Register a CTest test that installs and builds a consumer against the package" ${RECTIFY_TOP_LEVEL})
+option(RECTIFY_BUILD_FUZZERS "Build the libFuzzer targets of tests/fuzz (clang; everything under ASan + UBSan)" OFF)
+option(RECTIFY_FUZZ_TESTS "Register a CTest test that builds the fuzzers with clang in a separate tree and runs each briefly" ${RECTIFY_TOP_LEVEL})
 set(RECTIFY_VENV "" CACHE PATH "Project Python virtual environment (lcm, numpy, matplotlib)")
 
 if(RECTIFY_SANITIZE)
   add_compile_options(-fsanitize=address,undefined -fno-omit-frame-pointer -fno-sanitize-recover=all)
+  add_link_options(-fsanitize=address,undefined)
+endif()
+
+if(RECTIFY_BUILD_FUZZERS)
+  if(NOT CMAKE_CXX_COMPILER_ID STREQUAL "Clang" OR NOT CMAKE_C_COMPILER_ID STREQUAL "Clang")
+    message(FATAL_ERROR
+      "rectify: RECTIFY_BUILD_FUZZERS needs clang (libFuzzer), but the compilers are "
+      "${CMAKE_C_COMPILER_ID} / ${CMAKE_CXX_COMPILER_ID}.\n"
+      "Use a build tree of its own: -DCMAKE_C_COMPILER=clang -DCMAKE_CXX_COMPILER=clang++ "
+      "(scripts/setup.sh installs clang; scripts/fuzz.sh configures, builds and runs the fuzzers).")
+  endif()
+  include(CheckCXXSourceCompiles)
+  set(CMAKE_REQUIRED_LINK_OPTIONS -fsanitize=fuzzer,address,undefined)
+  check_cxx_source_compiles([[
+    #include <cstddef>
+    #include <cstdint>
+    extern "C" int LLVMFuzzerTestOneInput(const uint8_t*, size_t) { return 0; }]] RECTIFY_HAVE_LIBFUZZER)
+  unset(CMAKE_REQUIRED_LINK_OPTIONS)
+  if(NOT RECTIFY_HAVE_LIBFUZZER)
+    message(FATAL_ERROR
+      "rectify: clang cannot link -fsanitize=fuzzer,address,undefined: the sanitizer and libFuzzer "
+      "runtimes are missing (Debian 12: apt-get install libclang-rt-14-dev; scripts/setup.sh does).")
+  endif()
+  # Every library is instrumented (coverage for libFuzzer, ASan, UBSan); the
+  # fuzz executables add libFuzzer's main (tests/fuzz/CMakeLists.txt).
+  add_compile_options(-fsanitize=fuzzer-no-link,address,undefined -fno-sanitize-recover=all -fno-omit-frame-pointer)
   add_link_options(-fsanitize=address,undefined)
 endif()
 
@@ -36,6 +64,7 @@ target_compile_options(rectify_warnings INTERFACE
   $<$<COMPILE_LANG_AND_ID:CXX,GNU,Clang>:-Wall -Wextra -pedantic -Wshadow>)
 
 add_subdirectory(librectify)
+add_subdirectory(control)
 
 if(RECTIFY_BUILD_TESTS)
   enable_testing()
@@ -52,4 +81,7 @@ if(RECTIFY_BUILD_APPS)
 endif()
 if(RECTIFY_BUILD_TESTS)
   add_subdirectory(tests)
+endif()
+if(RECTIFY_BUILD_FUZZERS)
+  add_subdirectory(tests/fuzz)
 endif()

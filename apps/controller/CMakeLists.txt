@@ -2,7 +2,7 @@ if(TARGET rectify_sim AND TARGET rectify_lcmtypes_cpp)
   # The node (everything but the command line), for the process, tests and fuzzers.
   add_library(rectify_controller_node STATIC controller_node.cpp)
   target_include_directories(rectify_controller_node PUBLIC ${PROJECT_SOURCE_DIR}/apps)
-  target_link_libraries(rectify_controller_node PUBLIC rectify::sim rectify::lcmtypes_cpp CLI11::CLI11
+  target_link_libraries(rectify_controller_node PUBLIC rectify::sim rectify::control rectify::lcmtypes_cpp CLI11::CLI11
                         PRIVATE rectify_warnings)
 
   add_executable(rectify-controller rectify_controller_main.cpp)

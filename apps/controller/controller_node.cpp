@@ -8,45 +8,80 @@
 
 #include <chrono>
 #include <cstdio>
+#include <memory>
 
+#include "common/lcm_wire.hpp"
+#include "rectify_control/robot_link.hpp"
 #include "rectify_sim/controller_core.hpp"
 
 namespace rectify::apps {
 
 using namespace rectify::sim;
+using rectify::control::LinkVerdict;
+using rectify::control::RobotLink;
+using rectify::control::RobotLinkConfig;
+using Status = rectify::rectify_status_t;
+
+namespace {
+
+RobotLinkConfig link_config(const Scenario& s, const Chain& chain) {
+  RobotLinkConfig c;
+  c.servo_period_us = static_cast<int64_t>(std::llround(1e6 / s.robot.servo_rate_hz));
+  for (int j = 0; j < chain.dof(); ++j) c.max_joint_speed_rad_s.push_back(chain.velocity_limit()[j]);
+  return c;
+}
+
+}  // namespace
 
 class ControllerNode::Impl {
  public:
   Impl(const ControllerOptions& o, const Scenario& s, const Channels& ch, lcm::LCM& lcm)
       : o_(o),
+        scenario_(s),
         ch_(ch),
         lcm_(lcm),
         chain_(Chain::from_urdf_file(Scenario::resolve(s.robot.urdf), s.robot.base_link, s.robot.tool_link)),
-        core_(s, chain_),
-        axes_(s.controller.axes),
-        reject_("rectify-controller") {
+        core_(std::make_unique<ControllerCore>(s, chain_)),
+        link_(link_config(s, chain_)),
+        reject_("rectify-controller"),
+        malformed_(&reject_) {
     n_ = chain_.dof();
-    lcm_.subscribe(ch_.joint_state, &Impl::on_state, this);
-    lcm_.subscribe(ch_.seam_offset, &Impl::on_seam, this);
-    lcm_.subscribe(ch_.params, &Impl::on_params, this);
+    subscribe_checked<rectify::joint_state_t>(lcm_, ch_.joint_state,
+                                              [this](const rectify::joint_state_t& m) { on_state(m); }, malformed_);
+    subscribe_checked<rectify::seam_offset_t>(lcm_, ch_.seam_offset,
+                                              [this](const rectify::seam_offset_t& m) { on_seam(m); }, malformed_);
+    subscribe_checked<rectify::rectify_params_t>(lcm_, ch_.params,
+                                                 [this](const rectify::rectify_params_t& m) { on_params(m); },
+                                                 malformed_);
   }
 
   int run() {
-    auto next_hello = std::chrono::steady_clock::now();
+    using Clock = std::chrono::steady_clock;
+    auto next_hello = Clock::now();
+    last_state_wall_ = Clock::now();
     while (!rectify::apps::stop_requested() && !finished_) {
-      // Until the robot talks, say we are here (a lockstep simulator waits for this).
-      if (last_tick_ < 0 && std::chrono::steady_clock::now() >= next_hello) {
-        publish_status(0, 0);
-        next_hello += std::chrono::milliseconds(100);
+      const auto now = Clock::now();
+      // Until the robot talks, say we are here (a lockstep simulator waits for
+      // this); a robot that went silent is reported as lost, not left unsaid.
+      if (robot_link_ != Status::ROBOT_LOCKED && now >= next_hello) {
+        publish_status(last_utime_, last_tick_);
+        next_hello = now + std::chrono::milliseconds(100);
+      }
+      if (robot_link_ == Status::ROBOT_LOCKED && now - last_state_wall_ > std::chrono::milliseconds(500)) {
+        robot_link_ = Status::ROBOT_LOST;
+        last_error_ = "robot lost: no joint state for 500 ms after tick " + std::to_string(last_tick_);
+        std::fprintf(stderr, "rectify-controller: %s\n", last_error_.c_str());
+        publish_status(last_utime_, last_tick_);
       }
       lcm_.handleTimeout(50);
     }
     if (!o_.quiet) {
-      const rectify_stats* st = rectify_get_stats(&core_.controller());
+      const rectify_stats* st = rectify_get_stats(&core_->controller());
       std::printf("rectify-controller: %u steps, %u measurements accepted, %u empty frames; rejected:", st->steps,
                   st->measurements_accepted, st->measurements_empty);
       for (int e = 1; e < RECTIFY_E_COUNT_; ++e)
         if (st->rejected[e]) std::printf(" %s %u;", rectify_strerror(static_cast<rectify_error>(e)), st->rejected[e]);
+      reject_.flush();
       for (const auto& [reason, n] : reject_.counts()) std::printf(" %s %ld;", reason.c_str(), n);
       std::printf("\n");
     }
@@ -54,92 +89,173 @@ class ControllerNode::Impl {
   }
 
  private:
-  void on_seam(const lcm::ReceiveBuffer*, const std::string&, const rectify::seam_offset_t* m) {
-    const rectify_error e = core_.on_seam(m->utime, m->seq, static_cast<uint32_t>(m->valid_mask), m->offset);
+  void on_seam(const rectify::seam_offset_t& m) {
+    const rectify_error e = core_->on_seam(m.utime, m.seq, static_cast<uint32_t>(m.valid_mask), m.offset);
     if (e != RECTIFY_OK) {
       last_error_ = rectify_strerror(e);
-      last_error_utime_ = m->utime;
-      reject_.reject("seam", std::string(rectify_strerror(e)) + " (seq " + std::to_string(m->seq) + ")");
+      last_error_utime_ = m.utime;
+      reject_.reject("seam", std::string(rectify_strerror(e)) + " (seq " + std::to_string(m.seq) + ")");
     }
   }
 
-  void on_state(const lcm::ReceiveBuffer*, const std::string&, const rectify::joint_state_t* js) {
-    if (js->n != n_ || static_cast<int>(js->position.size()) != n_) {
+  void on_state(const rectify::joint_state_t& js) {
+    last_state_wall_ = std::chrono::steady_clock::now();
+    if (js.n != n_ || static_cast<int>(js.position.size()) != n_) {
       ++wrong_length_;
-      last_error_ = "joint state with " + std::to_string(js->n) + " joints, robot has " + std::to_string(n_);
+      last_error_ = "joint state with " + std::to_string(js.n) + " joints, robot has " + std::to_string(n_);
       return reject_.reject("wrong_length", last_error_);
     }
-    if (!rectify::apps::finite_all(js->position.data(), js->position.size())) {
+    if (!rectify::apps::finite_all(js.position.data(), js.position.size())) {
       ++nonfinite_states_;
       last_error_ = "joint state with non-finite positions";
-      return reject_.reject("nonfinite", last_error_ + " (tick " + std::to_string(js->tick) + ")");
+      return reject_.reject("nonfinite", last_error_ + " (tick " + std::to_string(js.tick) + ")");
     }
-    if (js->tick == last_tick_) {  // re-published state: answer it again, identically
-      lcm_.publish(ch_.joint_command, &last_command_);
-      return;
+    switch (link_.offer(js.tick, js.utime, js.position.data(), n_)) {
+      case LinkVerdict::kWaiting:
+        return;  // not trusted yet: a second state must confirm it
+      case LinkVerdict::kRejected:
+        ++rejected_jump_;
+        last_error_ = std::string("joint state for tick ") + std::to_string(js.tick) + " refused: " + link_.why() +
+                      " (robot at tick " + std::to_string(link_.tick()) + ")";
+        last_error_utime_ = js.utime;
+        return reject_.reject("jump", last_error_);
+      case LinkVerdict::kRepeat:  // a re-published state: answer it again, identically
+        if (answered_) lcm_.publish(ch_.joint_command, &last_command_);
+        return;
+      case LinkVerdict::kNewStream:
+        if (robot_link_ != Status::ROBOT_NONE)
+          std::fprintf(stderr, "rectify-controller: a new robot stream at tick %lld (the last one was at tick %lld)\n",
+                       static_cast<long long>(js.tick), static_cast<long long>(last_tick_));
+        next_takeover_tick_ = js.tick;
+        if (!take_over(js)) return;
+        break;
+      case LinkVerdict::kAccept:
+        if (robot_link_ == Status::ROBOT_REFUSED) {
+          // Refused before: try again now and then (a fresh controller each time).
+          if (js.tick < next_takeover_tick_ || !take_over(js)) return;
+        }
+        robot_link_ = Status::ROBOT_LOCKED;  // also after ROBOT_LOST: the same stream is back
+        break;
     }
-    if (js->tick < last_tick_) {
-      ++stale_states_;
-      last_error_ = "joint state for tick " + std::to_string(js->tick) + " after tick " + std::to_string(last_tick_);
-      return reject_.reject("stale", last_error_);
+    answer(js);
+  }
+
+  // A new robot stream (the first, a restarted robot, or the same robot after
+  // this process was paused): a fresh controller that continues from the
+  // joints the robot holds, if they are within the takeover bound.
+  bool take_over(const rectify::joint_state_t& js) {
+    if (core_used_) {
+      core_ = std::make_unique<ControllerCore>(scenario_, chain_);
+      core_used_ = false;
+      answered_ = false;
     }
-    const Eigen::VectorXd measured = Eigen::Map<const Eigen::VectorXd>(js->position.data(), n_);
-    if (last_tick_ < 0 && js->tick > 0) {
-      // Joining a robot mid-run (e.g. after a restart): continue from where it is.
-      const Eigen::VectorXd& q = core_.program().joints_at_tick(js->tick);
-      const rectify_error e = core_.resume(q, measured);
-      std::fprintf(stderr, "rectify-controller: joined at tick %lld, resuming from the measured joints: %s\n",
-                   static_cast<long long>(js->tick), rectify_strerror(e));
+    rectify_error e = RECTIFY_OK;
+    const Eigen::VectorXd measured = Eigen::Map<const Eigen::VectorXd>(js.position.data(), n_);
+    core_used_ = true;  // the program has been asked for this tick: a later try needs a fresh one
+    if (js.tick > 0) {
+      // Joining a robot mid-run (a restart of either side): continue from where it is.
+      const Eigen::VectorXd& q = core_->program().joints_at_tick(js.tick);
+      e = core_->resume(q, measured);
+      if (e == RECTIFY_OK)
+        std::fprintf(stderr, "rectify-controller: joined at tick %lld, resuming from the measured joints: %s\n",
+                     static_cast<long long>(js.tick), rectify_strerror(e));
+    } else {
+      // At the program start, the first step checks the takeover bound itself.
+      const CommandSample& cmd = core_->on_joint_state(js.tick, js.utime, measured);
+      e = cmd.error;
+      first_step_done_ = e == RECTIFY_OK;
     }
-    last_tick_ = js->tick;
-    const CommandSample& cmd = core_.on_joint_state(js->tick, js->utime, measured);
+    if (e != RECTIFY_OK) {
+      if (robot_link_ != Status::ROBOT_REFUSED)
+        std::fprintf(stderr, "rectify-controller: not taking over the robot at tick %lld: %s\n",
+                     static_cast<long long>(js.tick), rectify_strerror(e));
+      robot_link_ = Status::ROBOT_REFUSED;
+      last_error_ = std::string("robot at tick ") + std::to_string(js.tick) + " not taken over: " + rectify_strerror(e);
+      last_error_utime_ = js.utime;
+      ++refused_takeovers_;
+      reject_.reject("takeover", last_error_);
+      publish_status(js.utime, js.tick);
+      next_takeover_tick_ = js.tick + kTakeoverRetryTicks;
+      return false;
+    }
+    if (robot_link_ == Status::ROBOT_REFUSED)
+      std::fprintf(stderr, "rectify-controller: robot taken over at tick %lld\n", static_cast<long long>(js.tick));
+    robot_link_ = Status::ROBOT_LOCKED;
+    return true;
+  }
+
+  void answer(const rectify::joint_state_t& js) {
+    last_tick_ = js.tick;
+    last_utime_ = js.utime;
+    const Eigen::VectorXd measured = Eigen::Map<const Eigen::VectorXd>(js.position.data(), n_);
+    // take_over() already stepped the first state of a stream at tick 0.
+    const CommandSample& cmd = first_step_done_ ? core_->last() : core_->on_joint_state(js.tick, js.utime, measured);
+    first_step_done_ = false;
+    core_used_ = true;
     if (cmd.error != RECTIFY_OK) {
       ++step_errors_;
       last_error_ = rectify_strerror(cmd.error);
+      last_error_utime_ = js.utime;
+      reject_.reject("step", last_error_ + " (tick " + std::to_string(js.tick) + ")");
+      // Without a good step there is no command to hold: say nothing rather than something unchecked.
+      if (rectify_get_stats(&core_->controller())->steps == 0) return publish_status(js.utime, js.tick);
     }
     rectify::joint_command_t& c = last_command_;
-    c.utime = js->utime;
-    c.tick = js->tick;
+    c.utime = js.utime;
+    c.tick = js.tick;
     c.n = n_;
     c.commanded.assign(cmd.commanded.data(), cmd.commanded.data() + n_);
     c.programmed.assign(cmd.programmed.data(), cmd.programmed.data() + n_);
     c.correction.assign(cmd.correction.data(), cmd.correction.data() + n_);
     c.seq = command_seq_++;
     lcm_.publish(ch_.joint_command, &c);
-    publish_status(js->utime, js->tick);
-    if (o_.exit_at_end && js->tick + 1 >= core_.program().ticks()) finished_ = true;
+    answered_ = true;
+    publish_status(js.utime, js.tick);
+    if (o_.exit_at_end && js.tick + 1 >= core_->program().ticks()) finished_ = true;
   }
 
-  void on_params(const lcm::ReceiveBuffer*, const std::string&, const rectify::rectify_params_t* p) {
-    if (p->mode != configured_mode()) {
-      last_error_ = "params: mode " + std::to_string(p->mode) + " is not the configured mode " +
-                    std::to_string(configured_mode()) + " (the mode is fixed at start: --mode or the scenario)";
-      return reject_.reject("params", last_error_);
+  void on_params(const rectify::rectify_params_t& p) {
+    auto refuse = [&](const std::string& why) {
+      ++rejected_params_;
+      last_error_ = "params seq " + std::to_string(p.seq) + " refused: " + why;
+      last_error_utime_ = p.utime;
+      reject_.reject("params", last_error_);
+    };
+    if (have_params_seq_ && p.seq <= last_params_seq_)
+      return refuse("not after seq " + std::to_string(last_params_seq_) + " (applied in sequence order only)");
+    if (p.mode != configured_mode())
+      return refuse("mode " + std::to_string(p.mode) + " is not the configured mode " +
+                    std::to_string(configured_mode()) + " (the mode is fixed at start: --mode or the scenario)");
+    // The scenario loader's ranges (which librectify enforces as well), named.
+    const double sensor_rate_hz = scenario_.sensor.rate_hz;
+    static const char* axis[6] = {"x", "y", "z", "rx", "ry", "rz"};
+    for (int i = 0; i < 6; ++i) {
+      const std::string bad = check_gains(p.kp[i], p.ki[i] / sensor_rate_hz);
+      if (!bad.empty()) return refuse(std::string("axis ") + axis[i] + ": " + bad);
     }
-    const rectify_error e = core_.set_gains(p->kp, p->ki);
-    if (e != RECTIFY_OK) {
-      last_error_ = std::string("params: ") + rectify_strerror(e);
-      return reject_.reject("params", last_error_);
-    }
-    core_.set_enabled(p->enable);
+    const rectify_error e = core_->set_gains(p.kp, p.ki);
+    if (e != RECTIFY_OK) return refuse(rectify_strerror(e));
+    core_->set_enabled(p.enable);
+    have_params_seq_ = true;
+    last_params_seq_ = p.seq;
     std::fprintf(stderr, "rectify-controller: params seq %lld applied (enable %d, kp_y %.3g, ki_y %.3g 1/s)\n",
-                 static_cast<long long>(p->seq), p->enable ? 1 : 0, p->kp[1], p->ki[1]);
+                 static_cast<long long>(p.seq), p.enable ? 1 : 0, p.kp[1], p.ki[1]);
   }
 
   int8_t configured_mode() const {
-    return core_.controller().cfg.mode == RECTIFY_MODE_PREDICTIVE ? rectify::rectify_params_t::MODE_PREDICTIVE
-                                                                   : rectify::rectify_params_t::MODE_PI;
+    return core_->controller().cfg.mode == RECTIFY_MODE_PREDICTIVE ? rectify::rectify_params_t::MODE_PREDICTIVE
+                                                                    : rectify::rectify_params_t::MODE_PI;
   }
 
   void publish_status(int64_t utime, int64_t tick) {
-    const rectify_step_output& o = core_.last().out;
-    const rectify_stats* st = rectify_get_stats(&core_.controller());
+    const rectify_step_output& o = core_->last().out;
+    const rectify_stats* st = rectify_get_stats(&core_->controller());
     rectify::rectify_status_t s{};
     s.utime = utime;
     s.seq = status_seq_++;
     s.tick = tick;
     s.state = static_cast<int8_t>(o.state);
-    s.enabled = core_.controller().enabled != 0;
+    s.enabled = core_->controller().enabled != 0;
     s.mode = configured_mode();
     for (int i = 0; i < 6; ++i) {
       s.x_error[i] = o.x_error[i];
@@ -162,32 +278,50 @@ class ControllerNode::Impl {
     s.rejected_future = st->rejected[RECTIFY_E_MEAS_FUTURE];
     s.rejected_mask = st->rejected[RECTIFY_E_MEAS_MASK];
     s.rejected_wrong_length = wrong_length_;
-    s.rejected_stale = stale_states_;
+    s.rejected_stale = 0;  // superseded by rejected_jump (states off the locked stream)
     s.steps = st->steps;
     s.step_errors = step_errors_;
     s.kinematics_faults = st->kinematics_faults;
-    s.last_error = last_error_;
+    s.last_error = last_error_.substr(0, 255);  // receivers refuse longer strings (lcm_wire.hpp)
     s.last_error_utime = last_error_utime_;
+    s.rejected_malformed = malformed_.total();
+    s.rejected_jump = rejected_jump_;
+    s.rejected_params = rejected_params_;
+    s.rejected_seq_jump = st->rejected[RECTIFY_E_MEAS_SEQ_JUMP];
+    s.servo_gaps = st->servo_gaps;
+    s.command_step_limited = st->command_step_limited;
+    s.robot_link = robot_link_;
     lcm_.publish(ch_.status, &s);
   }
 
   const ControllerOptions& o_;
+  const Scenario scenario_;
   const Channels& ch_;
   lcm::LCM& lcm_;
   Chain chain_;
-  ControllerCore core_;
-  uint32_t axes_;
+  std::unique_ptr<ControllerCore> core_;
+  bool core_used_ = false;        // core_ has seen a state: a new stream needs a fresh one
+  bool first_step_done_ = false;  // take_over() stepped the state answer() is about to answer
+  static constexpr int64_t kTakeoverRetryTicks = 25;  // a refused robot is tried again this often
+  int64_t next_takeover_tick_ = 0;
+  RobotLink link_;
+  int8_t robot_link_ = Status::ROBOT_NONE;
   int n_ = 0;
-  int64_t last_tick_ = -1;
+  int64_t last_tick_ = 0, last_utime_ = 0;
+  std::chrono::steady_clock::time_point last_state_wall_;
   bool finished_ = false;
+  bool answered_ = false;
   rectify::joint_command_t last_command_{};
   int64_t command_seq_ = 0, status_seq_ = 0;
-  int64_t wrong_length_ = 0, nonfinite_states_ = 0, stale_states_ = 0, step_errors_ = 0;
+  int64_t wrong_length_ = 0, nonfinite_states_ = 0, step_errors_ = 0;
+  int64_t rejected_jump_ = 0, rejected_params_ = 0, refused_takeovers_ = 0;
+  bool have_params_seq_ = false;
+  int64_t last_params_seq_ = 0;
   std::string last_error_;
   int64_t last_error_utime_ = 0;
-  rectify::apps::RejectLog reject_;
+  RejectLog reject_;
+  MalformedCounter malformed_;
 };
-
 
 ControllerNode::ControllerNode(const ControllerOptions& o, const Scenario& s, const Channels& ch, lcm::LCM& lcm)
     : impl_(std::make_unique<Impl>(o, s, ch, lcm)) {}

@@ -15,7 +15,9 @@
 #include <thread>
 #include <vector>
 
+#include "common/lcm_wire.hpp"
 #include "rectify_sim/closed_loop.hpp"
+#include "rectify_sim/command_guard.hpp"
 #include "rectify_sim/plant.hpp"
 #include "rectify_sim/program.hpp"
 
@@ -27,23 +29,66 @@ using Clock = std::chrono::steady_clock;
 class SimNode::Impl {
  public:
   Impl(const SimOptions& o, const Scenario& s, const Channels& ch, lcm::LCM& lcm)
-      : o_(o), ch_(ch), lcm_(lcm), reject_("rectify-sim"), fault_rng_(o.fault_seed) {
+      : o_(o),
+        ch_(ch),
+        lcm_(lcm),
+        reject_("rectify-sim"),
+        malformed_(&reject_),
+        fault_rng_(o.fault_seed),
+        chain_(Chain::from_urdf_file(Scenario::resolve(s.robot.urdf), s.robot.base_link, s.robot.tool_link)),
+        guard_(chain_, guard_limits(s)) {
     // The start pose comes from the same program the controller plays.
-    const Chain chain = Chain::from_urdf_file(Scenario::resolve(s.robot.urdf), s.robot.base_link, s.robot.tool_link);
+    const Chain& chain = chain_;
     ProgramPlayer program(chain, s);
     ticks_ = program.ticks();
     if (o.duration_s > 0) ticks_ = static_cast<int64_t>(o.duration_s * s.robot.servo_rate_hz);
     plant_ = std::make_unique<Plant>(s, program.start_joints());
     n_ = plant_->arm().num_joints();
     held_ = program.start_joints();
+    in_effect_ = held_;
     lockstep_ = o.mode == "lockstep";
     timeout_ = std::chrono::microseconds(static_cast<int64_t>(
         (o.command_timeout_ms > 0 ? o.command_timeout_ms : (lockstep_ ? 2000.0 : 100.0)) * 1e3));
-    lcm_.subscribe(ch_.joint_command, &Impl::on_command, this);
-    lcm_.subscribe(ch_.status, &Impl::on_status, this);
+    subscribe_checked<rectify::joint_command_t>(lcm_, ch_.joint_command,
+                                                [this](const rectify::joint_command_t& c) { on_command(c); },
+                                                malformed_);
+    subscribe_checked<rectify::rectify_status_t>(lcm_, ch_.status,
+                                                 [this](const rectify::rectify_status_t&) { controller_seen_ = true; },
+                                                 malformed_);
   }
 
+  static std::string json_escaped(const std::string& text) {
+    std::string out;
+    for (const char ch : text) {
+      if (ch == '"' || ch == '\\') out += '\\';
+      if (static_cast<unsigned char>(ch) < 0x20) continue;  // control characters: dropped
+      out += ch;
+    }
+    return out;
+  }
+
+  static CommandGuardLimits guard_limits(const Scenario& s) {
+    CommandGuardLimits g;
+    g.servo_period_s = 1.0 / s.robot.servo_rate_hz;
+    g.max_step_m = s.robot.max_command_step_m;
+    g.max_step_rad = s.robot.max_command_step_rad;
+    return g;
+  }
+
+  // The loop, with any failure in it reported and the run's records kept:
+  // report() still writes the summary and the CSV of what ran.
   int run() {
+    try {
+      return run_loop();
+    } catch (const std::exception& e) {
+      std::fprintf(stderr, "error: rectify-sim stopped at tick %lld: %s\n", static_cast<long long>(plant_->tick()),
+                   e.what());
+      error_ = e.what();
+      return 1;
+    }
+  }
+
+  int run_loop() {
     if (lockstep_ && !wait_for_controller()) return 3;
     const auto period = std::chrono::microseconds(plant_->servo_period_us());
     const auto t_start = Clock::now();
@@ -54,9 +99,11 @@ class SimNode::Impl {
       const auto t_pub = t_state_published_;
       got_command_ = false;
       if (lockstep_) {
-        // Re-publish the state now and then: a lost packet must not stall the run.
+        // Re-publish the state now and then: a lost packet must not stall the
+        // run. The first state soon: a controller answers a robot only once a
+        // second state has confirmed it (a stray packet is not a robot).
         auto give_up = t_pub + timeout_;
-        auto republish = t_pub + std::chrono::milliseconds(200);
+        auto republish = t_pub + std::chrono::milliseconds(k == 0 ? 20 : 200);
         while (!got_command_ && !rectify::apps::stop_requested()) {
           const auto now = Clock::now();
           if (now >= give_up) break;
@@ -69,6 +116,18 @@ class SimNode::Impl {
         }
       } else {
         next += period;
+        // Fallen far behind the wall clock (this process was stopped, or
+        // starved): do not race through the missed ticks without commands,
+        // go on from now. Simulated time pauses with the process.
+        if (Clock::now() - next > 5 * period) {
+          ++stalls_;
+          reject_.reject("stall", "fell " +
+                                      std::to_string(std::chrono::duration_cast<std::chrono::milliseconds>(Clock::now() - next).count()) +
+                                      " ms behind the wall clock at tick " + std::to_string(k) +
+                                      " (was the process stopped?); going on from now, not catching up");
+          next = Clock::now() + period;
+          last_command_wall_ = Clock::now();  // our pause is not the controller's silence
+        }
         while (!got_command_ && !rectify::apps::stop_requested()) {
           const auto now = Clock::now();
           if (now >= next) break;
@@ -105,6 +164,7 @@ class SimNode::Impl {
       last_programmed_ = programmed_;
       records_.push_back(rec);
       plant_->command(held_);
+      in_effect_ = held_;
       plant_->advance();
       if (!lockstep_) {
         std::this_thread::sleep_until(next);
@@ -137,7 +197,11 @@ class SimNode::Impl {
                   " command timeouts %lld; rejected commands %ld\n",
                   pct(0.5), pct(0.99), latencies_us_.empty() ? 0.0 : latencies_us_.back(),
                   static_cast<long long>(missed_), static_cast<long long>(timeouts_), cmd_rejects);
+      std::printf("  commands followed at the robot's limits %lld; refused packets %lld; stalls %lld\n",
+                  static_cast<long long>(limited_commands_), static_cast<long long>(malformed_.total()),
+                  static_cast<long long>(stalls_));
     }
+    reject_.flush();
     if (!o_.csv.empty()) write_csv(o_.csv, records_);
     if (!o_.summary.empty()) {
       std::ostringstream extra;
@@ -147,9 +211,13 @@ class SimNode::Impl {
             << ", \"latency_max_us\": " << (latencies_us_.empty() ? 0.0 : latencies_us_.back())
             << ", \"missed_deadlines\": " << missed_ << ", \"command_timeouts\": " << timeouts_
             << ", \"rejected_commands\": " << cmd_rejects << ", \"seam_published\": " << seam_seq_
-            << ", \"state_published\": " << state_seq_ << ", \"truth_published\": " << truth_seq_;
+            << ", \"state_published\": " << state_seq_ << ", \"truth_published\": " << truth_seq_
+            << ", \"limited_commands\": " << limited_commands_ << ", \"rejected_malformed\": " << malformed_.total()
+            << ", \"stalls\": " << stalls_ << ", \"error\": \"" << json_escaped(error_) << "\"";
       std::ofstream f(o_.summary);
       f << summary_json(m, extra.str());
+      f.close();
+      if (f.fail()) throw std::runtime_error("--summary-json: cannot write " + o_.summary);
     }
   }
 
@@ -235,7 +303,8 @@ class SimNode::Impl {
     lcm_.publish(ch_.joint_state, &msg);
   }
 
-  void on_command(const lcm::ReceiveBuffer*, const std::string&, const rectify::joint_command_t* c) {
+  void on_command(const rectify::joint_command_t& cmd) {
+    const rectify::joint_command_t* c = &cmd;
     if (c->n != n_ || static_cast<int>(c->commanded.size()) != n_ || static_cast<int>(c->programmed.size()) != n_)
       return reject_.reject("wrong_length", "n = " + std::to_string(c->n) + ", robot has " + std::to_string(n_));
     if (!rectify::apps::finite_all(c->commanded.data(), c->commanded.size()) ||
@@ -243,9 +312,20 @@ class SimNode::Impl {
       return reject_.reject("nonfinite", "tick " + std::to_string(c->tick));
     const int64_t now_tick = plant_->tick();
     if (c->tick == last_applied_tick_) return;  // the answer to a re-published state: already applied
-    if (c->tick > now_tick || c->tick <= last_applied_tick_ || (lockstep_ && c->tick != now_tick))
+    // A command is for this tick (lockstep) or at most kMaxCommandAgeTicks old
+    // (real time: late is better than nothing, stale is not).
+    if (c->tick > now_tick || c->tick <= last_applied_tick_ || (lockstep_ && c->tick != now_tick) ||
+        c->tick < now_tick - kMaxCommandAgeTicks)
       return reject_.reject("stale_tick", "command for tick " + std::to_string(c->tick) + " at tick " + std::to_string(now_tick));
-    held_ = Eigen::Map<const Eigen::VectorXd>(c->commanded.data(), n_);
+    const Eigen::VectorXd wanted = Eigen::Map<const Eigen::VectorXd>(c->commanded.data(), n_);
+    if (const uint32_t limited = guard_.limit(in_effect_, wanted, held_)) {
+      ++limited_commands_;
+      reject_.reject(limited & CommandGuard::kToolStep ? "command_step_limited" : "command_speed_limited",
+                     "command for tick " + std::to_string(c->tick) + " moves " +
+                         std::to_string((chain_.forward_raw(wanted.data()).translation() -
+                                         chain_.forward_raw(in_effect_.data()).translation()).norm() * 1e3) +
+                         " mm at the tool; followed at the robot's limits");
+    }
     programmed_ = Eigen::Map<const Eigen::VectorXd>(c->programmed.data(), n_);
     have_programmed_ = last_programmed_.size() == n_;
     if (last_programmed_.size() != n_) last_programmed_ = programmed_;
@@ -256,12 +336,11 @@ class SimNode::Impl {
     }
   }
 
-  void on_status(const lcm::ReceiveBuffer*, const std::string&, const rectify::rectify_status_t*) { controller_seen_ = true; }
-
   const SimOptions& o_;
   const Channels& ch_;
   lcm::LCM& lcm_;
   rectify::apps::RejectLog reject_;
+  MalformedCounter malformed_;
   std::unique_ptr<Plant> plant_;
   int n_ = 0;
   int64_t ticks_ = 0;
@@ -281,6 +360,12 @@ class SimNode::Impl {
   std::uniform_real_distribution<double> uniform_{0.0, 1.0};
   bool held_back_ = false;
   SeamMeasurement held_back_msg_;
+  Chain chain_;
+  CommandGuard guard_;
+  static constexpr int64_t kMaxCommandAgeTicks = 25;
+  Eigen::VectorXd in_effect_;  // the command the plant follows now (the guard measures from it)
+  int64_t limited_commands_ = 0, stalls_ = 0;
+  std::string error_;
 };
 
 

@@ -36,9 +36,23 @@ set(mp_tests
   mp_fault_duplicate_reorder
   mp_fault_inject_invalid
   mp_fault_controller_restart)
-foreach(t IN LISTS mp_tests)
+# Safety cases (issue 9): stray, forged and malformed messages, pauses and restarts (mp_safety.py).
+set(mp_safety_tests
+  mp_safety_stray_first_state
+  mp_safety_forged_states
+  mp_safety_params
+  mp_safety_malformed
+  mp_safety_flood
+  mp_safety_controller_pause
+  mp_safety_sim_restart
+  mp_safety_sim_guard)
+foreach(t IN LISTS mp_tests mp_safety_tests)
+  set(script ${mp_script})
+  if(t MATCHES "^mp_safety_")
+    set(script ${CMAKE_CURRENT_SOURCE_DIR}/mp_safety.py)
+  endif()
   add_test(NAME ${t}
-    COMMAND ${RECTIFY_VENV}/bin/python ${mp_script} ${t}
+    COMMAND ${RECTIFY_VENV}/bin/python ${script} ${t}
       --sim $<TARGET_FILE:rectify-sim>
       --controller $<TARGET_FILE:rectify-controller>
       --run $<TARGET_FILE:rectify-run>
@@ -54,4 +68,5 @@ endforeach()
 # mp_logger_records_everything records a lockstep run (~17000 messages/s) with lcm-logger, which
 # silently loses messages when it falls a few milliseconds behind (mp_harness.py, Logger). The
 # other tests record with the harness's own unlimited-queue Recorder and may run alongside anything.
-set_tests_properties(mp_logger_records_everything mp_fault_controller_restart PROPERTIES RUN_SERIAL TRUE)
+set_tests_properties(mp_logger_records_everything mp_fault_controller_restart mp_safety_controller_pause
+  mp_safety_sim_restart mp_safety_sim_guard PROPERTIES RUN_SERIAL TRUE)

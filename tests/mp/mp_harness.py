@@ -277,7 +277,10 @@ def read_log(path, decode=True, allow_truncated=False):
                 break
             msg = ev.data
             if decode and ev.channel in t:
-                msg = t[ev.channel].decode(ev.data)
+                try:
+                    msg = t[ev.channel].decode(ev.data)
+                except Exception:  # a malformed message a test injected: kept as raw bytes
+                    msg = bytes(ev.data)
             out.setdefault(ev.channel, []).append((ev.timestamp, msg))
     finally:
         log.close()

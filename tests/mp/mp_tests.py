@@ -37,7 +37,8 @@ SERVO_DT_S = 0.004  # 250 Hz (short.toml)
 STALE_US, RAMP_AFTER_US, RAMP_DURATION_US = 300000, 1000000, 1000000
 JOINT_RATE_RAD_S = 0.5
 
-STATE = {0: "WAITING", 1: "TRACKING", 2: "STALE", 3: "RAMP_OUT", 4: "LOST", 5: "DISABLED", 6: "KINEMATICS_FAULT"}
+STATE = {0: "WAITING", 1: "TRACKING", 2: "STALE", 3: "RAMP_OUT", 4: "LOST", 5: "DISABLED", 6: "KINEMATICS_FAULT",
+         7: "SERVO_GAP"}
 
 
 class Ctx:
@@ -75,10 +76,11 @@ class Run:
 
 
 def lockstep(ctx, label, seed=SEED, sim_args=(), ctl_args=(), log=None, during=None, ctl_prefix=(), url=None,
-             sim_timeout=60):
+             sim_timeout=60, before_sim=None):
     """A lockstep run: rectify-controller --exit-at-end, then rectify-sim --mode lockstep, optionally
     recorded (log="lcm-logger": the lcm-logger executable; log="recorder": the harness's Recorder),
-    and `during(ctx, run)` called while the sim runs."""
+    `before_sim(ctx, run)` called once the controller is up and before the sim starts, and
+    `during(ctx, run)` called while the sim runs."""
     url = url or ctx.url
     r = Run()
     r.json, r.csv = ctx.path(label + ".sim.json"), ctx.path(label + ".sim.csv")
@@ -91,6 +93,9 @@ def lockstep(ctx, label, seed=SEED, sim_args=(), ctl_args=(), log=None, during=N
         raise ValueError(log)
     r.ctl = ctx.procs.start(label + ".controller", list(ctl_prefix) + [
         ctx.args.controller, "-s", SCENARIO, "--lcm-url", url, "--exit-at-end"] + list(ctl_args))
+    if before_sim:
+        check(H.wait_for_message(ctx.lc, "RECTIFY_STATUS", 20) is not None, "the controller sent no status")
+        before_sim(ctx, r)
     r.sim = ctx.procs.start(label + ".sim", [
         ctx.args.sim, "-s", SCENARIO, "--lcm-url", url, "--mode", "lockstep", "--seed", str(seed),
         "--summary-json", r.json, "--csv", r.csv] + list(sim_args))
@@ -113,7 +118,8 @@ def lockstep_logged(ctx, label, **kw):
 
 
 def msgs(log, channel):
-    return [m for _, m in log.get(channel, [])]
+    """The decoded messages of a channel (malformed ones a test injected, kept as bytes, left out)."""
+    return [m for _, m in log.get(channel, []) if not isinstance(m, (bytes, bytearray))]
 
 
 def tick_statuses(log):
@@ -262,7 +268,8 @@ def t_logger_records_everything(ctx):
     """lcm-logger records a lockstep run completely: on each channel (SEAM_OFFSET, JOINT_STATE, SIM_TRUTH,
     JOINT_COMMAND, STATUS) the seq numbers in the log are 0, 1, 2, ... in order, with no gap and no
     repeat; the counts equal what rectify-sim says it published (seam_published, state_published,
-    truth_published in its JSON); there is exactly one JOINT_COMMAND per tick, ticks 0..ticks-1 in order;
+    truth_published in its JSON); the only re-published state is the first (the controller trusts a robot
+    only once a second state confirms it); there is exactly one JOINT_COMMAND per tick, ticks 0..ticks-1 in order;
     the per-tick STATUS messages are one per tick too, and the controller's counters add up (nothing
     rejected; samples accepted + empty frames = samples received).
 
@@ -299,8 +306,10 @@ def t_logger_records_everything(ctx):
                           ("SIM_TRUTH", truth, "truth_published")):
         check(len(ms) == s[key], "%s: %d in the log, rectify-sim published %d (%s)" % (name, len(ms), s[key], key))
     ticks = s["ticks"]
-    check(s["state_published"] == ticks, "a clean lockstep run should not re-publish states: %d states for %d "
-          "ticks" % (s["state_published"], ticks))
+    # The one re-publish: the first state, which the controller must hear twice before it trusts a robot.
+    check(s["state_published"] == ticks + 1, "a clean lockstep run should re-publish only its first state: %d "
+          "states for %d ticks" % (s["state_published"], ticks))
+    state = state[1:] if len(state) > 1 and state[0].tick == state[1].tick == 0 else state
     check([m.tick for m in cmd] == list(range(ticks)),
           "JOINT_COMMAND: %d commands (ticks %s..%s), expected exactly one per tick for %d ticks"
           % (len(cmd), cmd[0].tick, cmd[-1].tick, ticks))

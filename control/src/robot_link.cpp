@@ -1,0 +1,98 @@
+#include "rectify_control/robot_link.hpp"
+
+#include <algorithm>
+#include <cmath>
+#include <cstdlib>
+#include <limits>
+
+namespace rectify::control {
+
+namespace {
+
+// a - b without signed overflow (ticks and times come from the network).
+int64_t sat_diff(int64_t a, int64_t b) {
+  if (b < 0 && a > std::numeric_limits<int64_t>::max() + b) return std::numeric_limits<int64_t>::max();
+  if (b > 0 && a < std::numeric_limits<int64_t>::min() + b) return std::numeric_limits<int64_t>::min();
+  return a - b;
+}
+
+}  // namespace
+
+RobotLink::RobotLink(RobotLinkConfig config) : cfg_(std::move(config)) {
+  cfg_.confirm_states = std::max(1, cfg_.confirm_states);
+  cfg_.max_tick_skip = std::max<int64_t>(1, cfg_.max_tick_skip);
+}
+
+RobotLink::Point RobotLink::point(int64_t tick, int64_t utime, const double* q, int n) {
+  Point p;
+  p.tick = tick;
+  p.utime = utime;
+  p.n = std::min(n, kMaxJoints);
+  std::copy(q, q + p.n, p.q.begin());
+  return p;
+}
+
+const char* RobotLink::discontinuity(const Point& from, int64_t tick, int64_t utime, const double* q,
+                                     int n) const {
+  if (n != from.n) return "joint count changed";
+  const int64_t ticks = sat_diff(tick, from.tick);
+  if (ticks == 0) {
+    if (utime != from.utime) return "same tick, other time";
+    for (int j = 0; j < n; ++j)
+      if (q[j] != from.q[j]) return "same tick, other joints";
+    return nullptr;  // a re-publish
+  }
+  if (ticks < 0) return "tick went back";
+  if (ticks > cfg_.max_tick_skip) return "tick jumped ahead";
+  const double expected_us = static_cast<double>(ticks) * static_cast<double>(cfg_.servo_period_us);
+  const double elapsed_us = static_cast<double>(sat_diff(utime, from.utime));
+  if (std::fabs(elapsed_us - expected_us) > static_cast<double>(cfg_.utime_tolerance_us) + 0.01 * expected_us)
+    return "time stamp disagrees with the tick";
+  if (!cfg_.max_joint_speed_rad_s.empty()) {
+    const double dt_s = std::max(elapsed_us, expected_us) * 1e-6;
+    for (int j = 0; j < n && j < static_cast<int>(cfg_.max_joint_speed_rad_s.size()); ++j)
+      if (!(std::fabs(q[j] - from.q[j]) <= cfg_.max_joint_speed_rad_s[j] * dt_s + cfg_.joint_slack_rad))
+        return "joints moved faster than the robot can";
+  }
+  return nullptr;
+}
+
+LinkVerdict RobotLink::offer(int64_t tick, int64_t utime, const double* q, int n) {
+  if (locked_) {
+    const char* off = discontinuity(last_, tick, utime, q, n);
+    if (off == nullptr) {
+      const bool repeat = tick == last_.tick;
+      last_ = point(tick, utime, q, n);
+      have_candidate_ = false;  // the robot is still there: whatever else spoke is not it
+      return repeat ? LinkVerdict::kRepeat : LinkVerdict::kAccept;
+    }
+    why_ = off;
+  }
+  // Not (or no longer) the locked stream: does it continue the candidate?
+  // (A re-publish of the candidate counts too: a lockstep robot sends its
+  // first state again while it waits for the answer.)
+  if (have_candidate_ && discontinuity(candidate_, tick, utime, q, n) == nullptr) {
+    ++candidate_count_;
+  } else {
+    have_candidate_ = true;
+    candidate_count_ = 1;
+  }
+  candidate_ = point(tick, utime, q, n);
+  if (candidate_count_ >= cfg_.confirm_states) {
+    locked_ = true;
+    last_ = candidate_;
+    have_candidate_ = false;
+    return LinkVerdict::kNewStream;
+  }
+  if (!locked_) return LinkVerdict::kWaiting;
+  ++rejected_;
+  return LinkVerdict::kRejected;
+}
+
+void RobotLink::unlock() {
+  locked_ = false;
+  have_candidate_ = false;
+  candidate_count_ = 0;
+}
+
+}  // namespace rectify::control

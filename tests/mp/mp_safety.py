@@ -1,0 +1,582 @@
+#!/usr/bin/env python3
+"""Multi-process safety tests (issue 9): what a stray, forged or broken peer,
+a paused process or a restart does to rectify-sim + rectify-controller.
+
+Each case of the issue is reproduced against the real processes, inside a
+private network namespace (mp_harness.py), and judged by what matters for a
+robot carrying a torch: the tool never moves more than the per-tick bound
+(0.1 mm: librectify's max_step_linear_m and the sim's
+robot.max_command_step_m), no process exits, tracking never ends silently,
+and what was refused is counted where an operator sees it (STATUS, the sim's
+summary). The lockstep cases also demand that the attack changed nothing:
+the run is bit-identical to the in-process run of the same seed.
+
+    mp_safety.py --build <build dir> <test name>     (--list: what each asserts)
+"""
+
+import os
+import random
+import resource  # noqa: F401  (RSS is read from /proc, see rss_kb)
+import signal
+import struct
+import sys
+import time
+
+sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
+sys.dont_write_bytecode = True
+import mp_harness as H  # noqa: E402
+import mp_tests as M  # noqa: E402
+from mp_harness import check  # noqa: E402
+
+BOUND_M = 1e-4       # the per-tick bound at the tool (librectify and the sim, default)
+ACTUAL_SLACK = 1.10  # the arm's own dynamics may overshoot a commanded step a little (Bullet, 1 kHz)
+SERVO_US = 4000
+
+
+# ------------------------------------------------------------------ measures
+
+def step_sizes(points):
+    """Euclidean distances between consecutive (tick, xyz) points whose ticks differ by one."""
+    out = []
+    for (k0, p0), (k1, p1) in zip(points, points[1:]):
+        if k1 == k0 + 1:
+            out.append((k1, sum((a - b) ** 2 for a, b in zip(p0, p1)) ** 0.5))
+    return out
+
+
+def actual_tool_steps(log):
+    """Per-tick moves of the simulated tool (SIM_TRUTH.tool_position: where the arm really is)."""
+    truth = sorted(((m.tick, list(m.tool_position)) for m in M.msgs(log, "RECTIFY_SIM_TRUTH")), key=lambda x: x[0])
+    return step_sizes(truth)
+
+
+def commanded_tool_steps(log):
+    """Per-step moves of the commanded tool position (STATUS.tool_position = FK of the command). A new
+    librectify controller (its step counter starts again: a new controller process, or a robot taken over
+    afresh) starts from where the robot is, so its first command is measured against the tool's actual
+    position at that tick (SIM_TRUTH), not against the last command of its predecessor, which the robot
+    may never have applied."""
+    truth = {m.tick: list(m.tool_position) for m in M.msgs(log, "RECTIFY_SIM_TRUTH")}
+    out, prev = [], None
+    for s in M.msgs(log, "RECTIFY_STATUS"):
+        if s.steps <= 0 or not any(s.tool_position):
+            continue
+        p = list(s.tool_position)
+        if prev is not None and s.steps == prev[2] and s.tick == prev[0]:
+            continue  # the same step's status again
+        if prev is None or s.steps < prev[2] or s.tick < prev[0]:
+            ref = truth.get(s.tick)
+            if prev is not None and ref is not None:
+                out.append((s.tick, sum((a - b) ** 2 for a, b in zip(p, ref)) ** 0.5, "from the actual tool"))
+        else:
+            out.append((s.tick, sum((a - b) ** 2 for a, b in zip(p, prev[1])) ** 0.5, "from the last command"))
+        prev = (s.tick, p, s.steps)
+    return out
+
+
+def expect_tool_bounded(log, what, actual=True):
+    cmd = commanded_tool_steps(log)
+    check(cmd, "%s: no commanded tool positions in the log" % what)
+    k, worst, how = max(cmd, key=lambda x: x[1])
+    # From the actual tool the robot's own tracking error adds a little (it holds still then: microns).
+    limit = BOUND_M * (1 + 1e-6) if how == "from the last command" else BOUND_M * ACTUAL_SLACK
+    check(worst <= limit, "%s: the commanded tool moved %.4f mm in one step (tick %d, %s), bound %.2f mm"
+          % (what, worst * 1e3, k, how, BOUND_M * 1e3))
+    over = [(k, d, h) for k, d, h in cmd if d > (BOUND_M * (1 + 1e-6) if h == "from the last command"
+                                                 else BOUND_M * ACTUAL_SLACK)]
+    check(not over, "%s: commanded steps above the bound: %s" % (what, over[:5]))
+    msg = "%s: largest commanded tool step %.4f mm" % (what, worst * 1e3)
+    if actual:
+        act = actual_tool_steps(log)
+        ka, worst_a = max(act, key=lambda x: x[1])
+        check(worst_a <= BOUND_M * ACTUAL_SLACK, "%s: the tool moved %.4f mm in one tick (tick %d), bound %.2f mm"
+              % (what, worst_a * 1e3, ka, BOUND_M * 1e3))
+        msg += ", largest actual tool step %.4f mm (tick %d)" % (worst_a * 1e3, ka)
+    print(msg)
+    return worst
+
+
+def last_status(log):
+    st = M.tick_statuses(log)
+    check(st, "no per-tick STATUS in the log")
+    return st[-1]
+
+
+def rss_kb(pid):
+    with open("/proc/%d/status" % pid) as f:
+        for ln in f:
+            if ln.startswith("VmRSS:"):
+                return int(ln.split()[1])
+    return 0
+
+
+def stderr_lines(ctx, p):
+    return len(ctx.procs.output(p).splitlines())
+
+
+# ------------------------------------------------------------- raw packets
+
+def fp(cls):
+    return cls._get_packed_fingerprint()
+
+
+def lcm_string(s, length=None):
+    b = s.encode() + b"\0"
+    return struct.pack(">i", len(b) if length is None else length) + b
+
+
+def bad_packets():
+    """(channel, bytes, what) for the issue's malformed messages: length fields <= 0, INT_MIN, huge."""
+    T = H.types()
+    so, js, jc, st = (T[c] for c in ("RECTIFY_SEAM_OFFSET", "RECTIFY_JOINT_STATE", "RECTIFY_JOINT_COMMAND",
+                                     "RECTIFY_STATUS"))
+    seam_head = fp(so) + struct.pack(">qq6di d", 0, 1, *([0.0] * 6), 6, 1.0)
+    out = []
+    for n in (0, -1, -(2 ** 31)):
+        out.append(("RECTIFY_SEAM_OFFSET", seam_head + struct.pack(">i", n) + b"x\0", "seam sensor_id length %d" % n))
+    js_head = fp(js) + struct.pack(">qq", 1700000000000000, 5)
+    out.append(("RECTIFY_JOINT_STATE", js_head + struct.pack(">i", 50000000) + b"\0" * 4, "joint state n = 5e7"))
+    for n in (0, -(2 ** 31)):
+        out.append(("RECTIFY_JOINT_STATE", js_head + struct.pack(">i", 1) + struct.pack(">i", n) + b"j\0",
+                    "joint state name length %d" % n))
+    out.append(("RECTIFY_JOINT_COMMAND", fp(jc) + struct.pack(">qqi", 1700000000000000, 5, -1) + b"\0" * 8,
+                "joint command n = -1"))
+    out.append(("RECTIFY_STATUS", fp(st) + b"\0" * 40, "status, truncated"))
+    return out
+
+
+def status_with_empty_string():
+    """A rectify_status_t whose last_error string length field is 0 (the issue's sim-killer)."""
+    T = H.types()
+    m = T["RECTIFY_STATUS"]()
+    good = m.encode()
+    # last_error is the only string: find its length field (int32 1 = just the NUL of "") and zero it.
+    i = good.find(struct.pack(">i", 1) + b"\0")
+    check(i > 0, "could not find the last_error string in an encoded status")
+    return good[:i] + struct.pack(">i", 0) + good[i + 4:]
+
+
+# ------------------------------------------------------------------ tests
+
+def t_stray_first_state(ctx):
+    """The issue's stray JOINT_STATE: 0.3 rad off the program start on every joint, heard by the controller
+    before the robot's first state. Expected: never answered (the controller trusts a robot only when a
+    second state continues the first, and only within the takeover bound of the program); the run that
+    follows is bit-identical to the in-process run; no tool step above 0.1 mm."""
+    ref, ref_csv = M.inprocess(ctx, "inprocess")
+    clean = M.lockstep_logged(ctx, "clean")
+    start = M.msgs(clean.log, "RECTIFY_JOINT_STATE")[0]
+    T = H.types()
+
+    def stray(ctx, run):
+        m = T["RECTIFY_JOINT_STATE"]()
+        m.utime, m.tick, m.n = start.utime, 0, start.n
+        m.names = list(start.names)
+        m.position = [q + 0.3 for q in start.position]
+        m.velocity = [0.0] * start.n
+        m.seq = M.INJECTED_SEQ
+        ctx.lc.publish("RECTIFY_JOINT_STATE", m.encode())
+        time.sleep(0.05)
+
+    run = M.lockstep_logged(ctx, "stray", before_sim=stray)
+    M.expect_identical_to(run, ref, ref_csv, "lockstep after a stray first state")
+    cmds = M.msgs(run.log, "RECTIFY_JOINT_COMMAND")
+    check([c.tick for c in cmds] == list(range(run.summary["ticks"])), "a command answered something but the robot")
+    expect_tool_bounded(run.log, "stray first state")
+    print("stray state (0.3 rad off) before the robot: not answered; run bit-identical to rectify-run")
+
+
+def t_forged_states_and_samples(ctx):
+    """Forged messages in a running lockstep cell, each once, mid-seam: a JOINT_STATE with tick + 500 (time
+    stamp to match), tick 2^62, the next tick with utime 1e15, a tick 3 back, the next tick with every joint
+    0.3 rad off; a SEAM_OFFSET with seq 2^31 - 10 (plausible values). Before, each of these stalled or
+    froze the controller for good. Expected: each refused and counted (STATUS rejected_jump = 5,
+    rejected_seq_jump = 1), the robot's own next messages accepted, every command bit-identical to the
+    clean run's, summary and CSV identical to rectify-run's."""
+    ref, ref_csv = M.inprocess(ctx, "inprocess")
+    clean = M.lockstep_logged(ctx, "clean")
+    T = H.types()
+    sent = []
+
+    def forge(ctx, run):
+        lc = ctx.lc
+        last_seam = [None]
+
+        def on_seam(ch, data):
+            m = T["RECTIFY_SEAM_OFFSET"].decode(data)
+            if m.sensor_id != M.INJECTED_SENSOR_ID:
+                last_seam[0] = m
+
+        def on_state(ch, data):
+            js = T["RECTIFY_JOINT_STATE"].decode(data)
+            if js.seq == M.INJECTED_SEQ or js.tick < 800 or len(sent) >= 6 or js.tick % 50:
+                return
+            k = len(sent)
+            m = T["RECTIFY_JOINT_STATE"].decode(data)
+            m.seq = M.INJECTED_SEQ
+            what = ["tick + 500", "tick 2^62", "utime 1e15", "tick - 3", "joints + 0.3 rad", "seam seq 2^31 - 10"][k]
+            if k == 0:
+                m.tick, m.utime = js.tick + 500, js.utime + 500 * SERVO_US
+            elif k == 1:
+                m.tick = 2 ** 62
+            elif k == 2:
+                m.tick, m.utime = js.tick + 1, 10 ** 15
+            elif k == 3:
+                m.tick, m.utime = js.tick - 3, js.utime - 3 * SERVO_US
+            elif k == 4:
+                m.tick, m.utime = js.tick + 1, js.utime + SERVO_US
+                m.position = [q + 0.3 for q in js.position]
+            if k < 5:
+                lc.publish("RECTIFY_JOINT_STATE", m.encode())
+            elif last_seam[0] is not None:
+                s = T["RECTIFY_SEAM_OFFSET"]()
+                s.utime = js.utime - 60000
+                s.seq = last_seam[0].seq + 2 ** 31 - 10
+                s.offset = [0.0, 0.001, 0.0, 0.0, 0.0, 0.0]
+                s.valid_mask = s.AXIS_Y | s.AXIS_Z
+                s.quality = 1.0
+                s.sensor_id = M.INJECTED_SENSOR_ID
+                lc.publish("RECTIFY_SEAM_OFFSET", s.encode())
+            else:
+                return
+            sent.append((what, js.tick))
+
+        subs = [lc.subscribe("RECTIFY_SEAM_OFFSET", on_seam), lc.subscribe("RECTIFY_JOINT_STATE", on_state)]
+        try:
+            while run.sim.poll() is None and len(sent) < 6:
+                lc.handle_timeout(20)
+        finally:
+            for s in subs:
+                lc.unsubscribe(s)
+
+    run = M.lockstep_logged(ctx, "forged", during=forge)
+    check(len(sent) == 6, "could only send %s" % sent)
+    last = last_status(run.log)
+    check(last.rejected_jump == 5, "rejected_jump = %d, expected 5 (%s); last_error %r"
+          % (last.rejected_jump, sent, last.last_error))
+    check(last.rejected_seq_jump == 1, "rejected_seq_jump = %d, expected 1" % last.rejected_seq_jump)
+    a, b = M.msgs(clean.log, "RECTIFY_JOINT_COMMAND"), M.msgs(run.log, "RECTIFY_JOINT_COMMAND")
+    check([(c.tick, list(c.commanded)) for c in a] == [(c.tick, list(c.commanded)) for c in b],
+          "the commands differ from the clean run's: a forged message had an effect")
+    M.expect_identical_to(run, ref, ref_csv, "lockstep with forged states and samples")
+    expect_tool_bounded(run.log, "forged states")
+    print("forged %s: all refused and counted, commands bit-identical to the clean run" % sent)
+
+
+def t_params(ctx):
+    """Runtime PARAMS, in order: ki = 1e6 1/s; kp = 9 with ki = 1000 1/s; kp = 1e300; ki = NaN; the other mode;
+    then a valid message (seq 10, the scenario's own gains), then seq 3 and seq 10 again with other valid
+    gains. Expected: only seq 10 applied (the same gains, so the run stays bit-identical to rectify-run),
+    the other seven refused and counted (STATUS rejected_params = 7) with the reason named."""
+    ref, ref_csv = M.inprocess(ctx, "inprocess")
+    T = H.types()
+    P = T["RECTIFY_PARAMS"]
+    ki_scenario = 0.1 * 25.0
+    plan = [(1, 0.0, 1e6, P.MODE_PI), (2, 9.0, 1000.0, P.MODE_PI), (4, 1e300, ki_scenario, P.MODE_PI),
+            (5, 0.0, float("nan"), P.MODE_PI), (6, 0.0, ki_scenario, P.MODE_PREDICTIVE),
+            (10, 0.0, ki_scenario, P.MODE_PI), (3, 0.1, 3.0, P.MODE_PI), (10, 0.2, 4.0, P.MODE_PI)]
+    done = []
+
+    def send(ctx, run):
+        lc = ctx.lc
+
+        def on_state(ch, data):
+            js = T["RECTIFY_JOINT_STATE"].decode(data)
+            if js.tick >= 400 + 40 * len(done) and len(done) < len(plan):
+                seq, kp, ki, mode = plan[len(done)]
+                m = P()
+                m.utime, m.seq, m.enable, m.mode = js.utime, seq, True, mode
+                m.kp = [kp] * 6
+                m.ki = [ki] * 6
+                lc.publish("RECTIFY_PARAMS", m.encode())
+                done.append(seq)
+
+        sub = lc.subscribe("RECTIFY_JOINT_STATE", on_state)
+        try:
+            while run.sim.poll() is None and len(done) < len(plan):
+                lc.handle_timeout(20)
+        finally:
+            lc.unsubscribe(sub)
+
+    run = M.lockstep_logged(ctx, "params", during=send)
+    check(len(done) == len(plan), "sent only %s" % done)
+    err = ctx.procs.output(run.ctl)
+    check("params seq 10 applied" in err, "the valid PARAMS (seq 10) was not applied:\n" + err)
+    # Each refusal is named in STATUS.last_error (stderr is rate-limited: it need not show every one).
+    errors = {s.last_error for s in M.msgs(run.log, "RECTIFY_STATUS")}
+    for seq, why in ((1, "ki_per_sample"), (2, "ki_per_sample"), (4, "kp"), (5, "ki_per_sample"), (6, "mode"),
+                     (3, "not after seq 10"), (10, "not after seq 10")):
+        check(any(e.startswith("params seq %d refused" % seq) and why in e for e in errors),
+              "PARAMS seq %d not reported as refused for %r; STATUS last_error values: %s" % (seq, why, sorted(errors)))
+    last = last_status(run.log)
+    check(last.rejected_params == 7, "rejected_params = %d, expected 7" % last.rejected_params)
+    M.expect_identical_to(run, ref, ref_csv, "lockstep with bad PARAMS")
+    print("PARAMS: 7 refused (range, NaN, mode, sequence), seq 10 applied; run identical to rectify-run")
+
+
+def t_malformed(ctx):
+    """The issue's malformed packets, each a few times, during a lockstep run: seam sensor_id length 0, -1,
+    INT_MIN; a 24-byte joint state with n = 5e7; name lengths 0 and INT_MIN; a joint command with n = -1,
+    a status whose string length is 0 and a truncated status (those three to the sim). Before, any one of
+    these ended a process or cost 1.6 GB. Expected: every one refused before decoding and counted (controller
+    STATUS rejected_malformed, sim summary rejected_malformed), both processes run to the end and write
+    their summaries, and the run is bit-identical to rectify-run (a refused packet changes nothing)."""
+    ref, ref_csv = M.inprocess(ctx, "inprocess")
+    packets = bad_packets() + [("RECTIFY_STATUS", status_with_empty_string(), "status string length 0")]
+    sent = {"controller": 0, "sim": 0}
+    T = H.types()
+
+    def send(ctx, run):
+        lc = ctx.lc
+        rounds = []
+
+        def on_state(ch, data):
+            try:
+                js = T["RECTIFY_JOINT_STATE"].decode(data)
+            except Exception:
+                return  # one of our own malformed packets
+            if js.tick >= 300 + 200 * len(rounds) and len(rounds) < 5:
+                for ch_, data_, _ in packets:
+                    lc.publish(ch_, data_)
+                    sent["controller" if ch_ in ("RECTIFY_SEAM_OFFSET", "RECTIFY_JOINT_STATE") else "sim"] += 1
+                rounds.append(js.tick)
+
+        sub = lc.subscribe("RECTIFY_JOINT_STATE", on_state)
+        try:
+            while run.sim.poll() is None and len(rounds) < 5:
+                lc.handle_timeout(20)
+        finally:
+            lc.unsubscribe(sub)
+
+    run = M.lockstep(ctx, "malformed", log="recorder", during=send)
+    check(sent["controller"] == 5 * 6 and sent["sim"] == 5 * 3, "could not send every round: %s" % sent)
+    last = last_status(run.log)
+    check(last.rejected_malformed == sent["controller"], "controller counted %d malformed packets, %d were sent"
+          % (last.rejected_malformed, sent["controller"]))
+    check(run.summary.get("rejected_malformed") == sent["sim"], "sim counted %s malformed packets, %d were sent"
+          % (run.summary.get("rejected_malformed"), sent["sim"]))
+    M.expect_identical_to(run, ref, ref_csv, "lockstep with malformed packets")
+    print("%d malformed packets of %d kinds: all refused and counted (controller %d, sim %d); run identical to "
+          "rectify-run" % (sum(sent.values()), len(packets), last.rejected_malformed, run.summary["rejected_malformed"]))
+
+
+def t_flood(ctx):
+    """50 000 random garbage packets spread over every channel during a lockstep run (about 15 000 a second).
+    Before, each printed a line and none was counted. Expected: both processes run to the end and write
+    their summaries; the refused packets are counted (at least 90 % of those sent: what the kernel drops,
+    or LCM's own 30-message queue per subscription when the flood outruns a handler, reaches no one);
+    stderr stays short (rate-limited lines); the controller's resident memory grows by less than 20 MB;
+    no tool step above 0.1 mm; and tracking is as good as without the flood (the flood may also cost
+    real messages in those queues, so the run need not be bit-identical: true RMS within 10 %)."""
+    ref, _ = M.inprocess(ctx, "inprocess")
+    rng = random.Random(5)
+    channels = ["RECTIFY_SEAM_OFFSET", "RECTIFY_JOINT_STATE", "RECTIFY_JOINT_COMMAND", "RECTIFY_STATUS",
+                "RECTIFY_PARAMS"]
+    stats = {"sent": 0, "to_controller": 0, "to_sim": 0, "rss0": 0, "rss1": 0}
+    N_GARBAGE = 50000
+
+    def flood(ctx, run):
+        lc = ctx.lc
+        time.sleep(0.2)
+        stats["rss0"] = rss_kb(run.ctl.pid)
+        stats["udp0"] = H.udp_counters()
+        for i in range(N_GARBAGE):
+            ch = channels[i % len(channels)]
+            lc.publish(ch, bytes(rng.getrandbits(8) for _ in range(rng.randint(0, 64))))
+            stats["to_controller" if ch in ("RECTIFY_SEAM_OFFSET", "RECTIFY_JOINT_STATE", "RECTIFY_PARAMS")
+                  else "to_sim"] += 1
+            if i % 200 == 199:
+                time.sleep(0.01)  # ~15 000 packets/s: a flood, but one the kernel's buffers hold
+            if i % 5000 == 0 and run.ctl.poll() is None:
+                stats["rss1"] = max(stats["rss1"], rss_kb(run.ctl.pid))
+        stats["sent"] = N_GARBAGE
+        stats["sim_running_after"] = run.sim.poll() is None
+        u1 = H.udp_counters()
+        stats["udp_dropped"] = sum(u1.get(k, 0) - stats["udp0"].get(k, 0) for k in ("RcvbufErrors", "InErrors"))
+
+    # Slower than the processes could go (about 6 s of wall time), so the flood lands inside the run.
+    run = M.lockstep(ctx, "flood", log="recorder", during=flood, sim_args=["--max-rtf", "2"], sim_timeout=90)
+    check(stats["sent"] == N_GARBAGE and stats["sim_running_after"], "the flood did not finish during the run: %s"
+          % stats)
+    last = last_status(run.log)
+    dropped = stats["udp_dropped"]
+    check(last.rejected_malformed >= 0.9 * (stats["to_controller"] - dropped),
+          "controller counted %d malformed packets, %d were sent to its channels (%d datagrams dropped by the "
+          "kernel)" % (last.rejected_malformed, stats["to_controller"], dropped))
+    check(run.summary.get("rejected_malformed", 0) >= 0.9 * (stats["to_sim"] - dropped),
+          "sim counted %s malformed packets, %d were sent to its channels (%d dropped by the kernel)"
+          % (run.summary.get("rejected_malformed"), stats["to_sim"], dropped))
+    lines_c, lines_s = stderr_lines(ctx, run.ctl), stderr_lines(ctx, run.sim)
+    check(lines_c < 200 and lines_s < 200, "stderr is not rate-limited: %d controller lines, %d sim lines for %d "
+          "packets" % (lines_c, lines_s, stats["sent"]))
+    grew_mb = (stats["rss1"] - stats["rss0"]) / 1024.0
+    check(grew_mb < 20, "controller memory grew %.1f MB under the flood" % grew_mb)
+    expect_tool_bounded(run.log, "flood")
+    rel = abs(run.summary["rms_true_mm"] - ref["rms_true_mm"]) / ref["rms_true_mm"]
+    check(rel < 0.10, "tracking under the flood: true RMS %.4f mm against %.4f without it (%.0f %%)"
+          % (run.summary["rms_true_mm"], ref["rms_true_mm"], 100 * rel))
+    print("%d garbage packets (%d to the controller's channels, %d to the sim's): counted %d / %d; stderr %d + %d "
+          "lines; controller RSS +%.1f MB; true RMS %.4f mm (%.4f without the flood)"
+          % (stats["sent"], stats["to_controller"], stats["to_sim"], last.rejected_malformed,
+             run.summary["rejected_malformed"], lines_c, lines_s, grew_mb, run.summary["rms_true_mm"],
+             ref["rms_true_mm"]))
+
+
+# Real-time cases: the sim paced by the wall clock (short.toml, 250 Hz).
+RT_S = 9.0
+
+
+def realtime(ctx, label, extra_sim=(), duration=RT_S):
+    js = ctx.path(label + ".sim.json")
+    sim = ctx.procs.start(label + ".sim", [ctx.args.sim, "-s", M.SCENARIO, "--lcm-url", ctx.url, "--mode", "realtime",
+                                           "--seed", str(M.SEED), "--duration-s", str(duration), "--summary-json",
+                                           js] + list(extra_sim))
+    return sim, js
+
+
+def wait_tick(ctx, tick, timeout=30):
+    m = H.wait_for_message(ctx.lc, "RECTIFY_JOINT_STATE", timeout, lambda m: m.tick >= tick)
+    check(m is not None, "no joint state for tick %d" % tick)
+    return m
+
+
+def expect_tracking_after(log, tick, what):
+    st = [s for s in M.tick_statuses(log) if s.tick >= tick]
+    check(st, "%s: no status after tick %d" % (what, tick))
+    tracking = [s for s in st if M.STATE.get(s.state) == "TRACKING" and s.robot_link == 1]
+    check(tracking, "%s: tracking did not resume after tick %d (states %s)"
+          % (what, tick, sorted({M.STATE.get(s.state, s.state) for s in st})))
+    return tracking[0].tick
+
+
+def t_controller_pause(ctx):
+    """Real time: the controller is stopped (SIGSTOP) for 3 s at tick ~750 and continued. Before, its
+    commands skipped ~700 ticks and the correction moved 3.4x the rate limit in one tick (1.64 mm).
+    Expected: the sim holds and reports the timeout; the controller takes the stream that moved on as a
+    new one and resumes from the joints the robot holds (within the takeover bound: 15 mm behind along
+    the path at 5 mm/s); no commanded or actual tool step above 0.1 mm; both processes run on; tracking
+    resumes; the sim's summary is written."""
+    rec = H.Recorder(ctx.lc, ctx.path("pause.lcmlog"))
+    ctl = ctx.procs.start("controller", [ctx.args.controller, "-s", M.SCENARIO, "--lcm-url", ctx.url])
+    check(H.wait_for_message(ctx.lc, "RECTIFY_STATUS", 20) is not None, "controller sent no status")
+    sim, js = realtime(ctx, "pause")
+    wait_tick(ctx, 750)
+    ctl.send_signal(signal.SIGSTOP)
+    time.sleep(3.0)
+    ctl.send_signal(signal.SIGCONT)
+    rc = ctx.procs.wait(sim, 60, "rectify-sim")
+    check(rc == 0, "rectify-sim exited %d: %s" % (rc, ctx.procs.output(sim)))
+    check(ctl.poll() is None, "the controller exited: %s" % ctx.procs.output(ctl))
+    ctx.procs.stop(ctl)
+    log = rec.finish()
+    err = ctx.procs.output(ctl)
+    check("new robot stream" in err and "joined at tick" in err,
+          "the controller did not take the moved-on stream over:\n" + err)
+    summary = H.load_json(js)
+    check(summary["command_timeouts"] >= 1, "the sim reported no command timeout: %s" % summary)
+    expect_tool_bounded(log, "controller paused 3 s")
+    k = expect_tracking_after(log, 750 + 800, "controller paused 3 s")
+    print("controller paused 3 s: resumed and tracking again at tick %d; summary written" % k)
+
+
+def t_sim_restart(ctx):
+    """Real time: the sim is stopped (SIGTERM: it writes its summary) at tick ~750 and a new one started (tick 0
+    again, the arm at the program start). Before, the controller rejected 997 states as stale and every
+    seam sample as out of order, then the tool lurched 1.74 mm. Expected: the first sim's summary is
+    written; the controller takes the new robot as a new stream at its start; no commanded or actual tool
+    step above 0.1 mm in either run; seam samples are accepted again and tracking resumes."""
+    rec = H.Recorder(ctx.lc, ctx.path("restart.lcmlog"))
+    ctl = ctx.procs.start("controller", [ctx.args.controller, "-s", M.SCENARIO, "--lcm-url", ctx.url])
+    check(H.wait_for_message(ctx.lc, "RECTIFY_STATUS", 20) is not None, "controller sent no status")
+    sim1, js1 = realtime(ctx, "first")
+    wait_tick(ctx, 750)
+    ctx.procs.stop(sim1, signal.SIGTERM)
+    check(os.path.exists(js1), "the stopped sim wrote no summary")
+    time.sleep(0.5)
+    sim2, js2 = realtime(ctx, "second", duration=6.0)
+    rc = ctx.procs.wait(sim2, 60, "the second rectify-sim")
+    check(rc == 0, "the second rectify-sim exited %d: %s" % (rc, ctx.procs.output(sim2)))
+    check(ctl.poll() is None, "the controller exited: %s" % ctx.procs.output(ctl))
+    ctx.procs.stop(ctl)
+    log = rec.finish()
+    err = ctx.procs.output(ctl)
+    check("new robot stream" in err, "the controller did not take the restarted sim as a new stream:\n" + err)
+    expect_tool_bounded(log, "sim restarted", actual=False)
+    # The actual tool: within each sim's run (ticks restart at 0, so judge them apart).
+    truth = M.msgs(log, "RECTIFY_SIM_TRUTH")
+    split = next(i for i in range(1, len(truth)) if truth[i].tick < truth[i - 1].tick)
+    for part, name in ((truth[:split], "first sim"), (truth[split:], "second sim")):
+        steps = step_sizes([(m.tick, list(m.tool_position)) for m in part])
+        k, worst = max(steps, key=lambda x: x[1])
+        check(worst <= BOUND_M * ACTUAL_SLACK, "%s: the tool moved %.4f mm in one tick (tick %d)"
+              % (name, worst * 1e3, k))
+    statuses = M.msgs(log, "RECTIFY_STATUS")
+    after = [s for s in statuses if s.tick > 300 and s.seq > 0][-1]
+    check(after.measurements_accepted > 0 and M.STATE.get(after.state) == "TRACKING",
+          "after the restart: state %s, %d samples accepted" % (M.STATE.get(after.state), after.measurements_accepted))
+    print("sim restarted: new stream taken at its start, tool steps within 0.1 mm, tracking (%d samples accepted)"
+          % after.measurements_accepted)
+
+
+def t_sim_guard(ctx):
+    """Real time, the sim as the robot: (1) the test sends the sim a JOINT_COMMAND for the current tick 1 rad
+    away on every joint (before, the tool moved 6.3 mm in one tick); (2) the sim itself is stopped for
+    2 s (before, it then ran 500 ticks without commands and lurched 1.18 mm/tick). Expected: the sim
+    follows the bad command only at its limits (actual tool step <= 0.1 mm) and reports it
+    (limited_commands >= 1 in its summary); after its own pause it goes on from the wall clock without a
+    burst (stalls >= 1, no tool step above the bound); the run completes with its summary."""
+    rec = H.Recorder(ctx.lc, ctx.path("guard.lcmlog"))
+    ctl = ctx.procs.start("controller", [ctx.args.controller, "-s", M.SCENARIO, "--lcm-url", ctx.url])
+    check(H.wait_for_message(ctx.lc, "RECTIFY_STATUS", 20) is not None, "controller sent no status")
+    sim, js = realtime(ctx, "guard")
+    T = H.types()
+    st = wait_tick(ctx, 600)
+    # The controller answers each state within ~0.1 ms, and the sim applies one command per tick: stop it
+    # for a moment, so the forged command is the one the sim hears.
+    ctl.send_signal(signal.SIGSTOP)
+    bad = T["RECTIFY_JOINT_COMMAND"]()
+    bad.n = st.n
+    bad.commanded = [q + 1.0 for q in st.position]
+    bad.programmed = list(st.position)
+    bad.correction = [1.0] * st.n
+    bad.seq = M.INJECTED_SEQ
+    for k in range(3):
+        now = wait_tick(ctx, st.tick + 2 + k)
+        bad.tick, bad.utime = now.tick, now.utime
+        ctx.lc.publish("RECTIFY_JOINT_COMMAND", bad.encode())
+    time.sleep(0.3)
+    ctl.send_signal(signal.SIGCONT)
+    wait_tick(ctx, 1000)
+    sim.send_signal(signal.SIGSTOP)
+    time.sleep(2.0)
+    sim.send_signal(signal.SIGCONT)
+    rc = ctx.procs.wait(sim, 60, "rectify-sim")
+    check(rc == 0, "rectify-sim exited %d: %s" % (rc, ctx.procs.output(sim)))
+    ctx.procs.stop(ctl)
+    log = rec.finish()
+    summary = H.load_json(js)
+    check(summary["limited_commands"] >= 1, "the sim did not report the limited command: %s" % summary)
+    check(summary["stalls"] >= 1, "the sim did not report its own stall: %s" % summary)
+    act = actual_tool_steps(log)
+    k, worst = max(act, key=lambda x: x[1])
+    check(worst <= BOUND_M * ACTUAL_SLACK, "the tool moved %.4f mm in one tick (tick %d)" % (worst * 1e3, k))
+    print("sim: 1 rad command followed at its limits (largest tool step %.4f mm), its own 2 s stall taken "
+          "without a burst; summary %s" % (worst * 1e3, {k: summary[k] for k in ("limited_commands", "stalls",
+                                                                                 "command_timeouts")}))
+
+
+TESTS = {
+    "mp_safety_stray_first_state": t_stray_first_state,
+    "mp_safety_forged_states": t_forged_states_and_samples,
+    "mp_safety_params": t_params,
+    "mp_safety_malformed": t_malformed,
+    "mp_safety_flood": t_flood,
+    "mp_safety_controller_pause": t_controller_pause,
+    "mp_safety_sim_restart": t_sim_restart,
+    "mp_safety_sim_guard": t_sim_guard,
+}
+
+if __name__ == "__main__":
+    M.TESTS.clear()
+    M.TESTS.update(TESTS)
+    sys.exit(M.main())

@@ -15,15 +15,16 @@ static int is_finite(double v)
     return isfinite(v) != 0;
 }
 
+/* v * 0 is (+-)0 for every finite v and NaN for NaN and +-inf, so one sum
+ * tells about the whole vector without a branch per element. */
 static int all_finite(const double *v, int n)
 {
+    double z = 0.0;
     int i;
     for (i = 0; i < n; ++i) {
-        if (!is_finite(v[i])) {
-            return 0;
-        }
+        z += v[i] * 0.0;
     }
-    return 1;
+    return z == 0.0;
 }
 
 static double clamp(double v, double lo, double hi)

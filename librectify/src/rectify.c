@@ -274,6 +274,7 @@ void rectify_config_default(rectify_config *cfg, int n_joints)
     cfg->n_joints = n_joints;
     cfg->mode = RECTIFY_MODE_PI;
     cfg->proportional = RECTIFY_PROPORTIONAL_HOLD;
+    cfg->output = RECTIFY_OUTPUT_JOINTS;
     cfg->predict_alpha = 0.1;
     cfg->predict_beta = 0.5 * 0.1 * 0.1 / (2.0 - 0.1);
     cfg->actuator_delay_us = 0;
@@ -283,6 +284,7 @@ void rectify_config_default(rectify_config *cfg, int n_joints)
         /* The paper's ki = 0.1 per sample at 25 Hz. */
         cfg->ki[i] = rectify_ki_from_per_sample(0.1, 25.0);
         cfg->task_limit[i] = i < 3 ? 0.020 : 0.10;
+        cfg->task_rate[i] = i < 3 ? 0.05 : 0.5;
     }
     for (i = 0; i < RECTIFY_MAX_JOINTS; ++i) {
         cfg->joint_bound_rad[i] = 0.35;
@@ -338,7 +340,8 @@ static rectify_error validate_config(const rectify_config *cfg)
         return RECTIFY_E_CONFIG_JOINT_COUNT;
     }
     if ((cfg->mode != RECTIFY_MODE_PI && cfg->mode != RECTIFY_MODE_PREDICTIVE) ||
-        (cfg->proportional != RECTIFY_PROPORTIONAL_HOLD && cfg->proportional != RECTIFY_PROPORTIONAL_PULSE)) {
+        (cfg->proportional != RECTIFY_PROPORTIONAL_HOLD && cfg->proportional != RECTIFY_PROPORTIONAL_PULSE) ||
+        (cfg->output != RECTIFY_OUTPUT_JOINTS && cfg->output != RECTIFY_OUTPUT_TASK)) {
         return RECTIFY_E_CONFIG_MODE;
     }
     if (cfg->task_axes == 0u || (cfg->task_axes & ~RECTIFY_AXES_ALL) != 0u) {
@@ -357,7 +360,7 @@ static rectify_error validate_config(const rectify_config *cfg)
         return RECTIFY_E_CONFIG_DAMPING;
     }
     for (i = 0; i < RECTIFY_TASK_DIM; ++i) {
-        if (!(cfg->task_limit[i] > 0.0)) { /* also rejects NaN; +INFINITY allowed */
+        if (!(cfg->task_limit[i] > 0.0) || !(cfg->task_rate[i] > 0.0)) { /* also rejects NaN; +INFINITY allowed */
             return RECTIFY_E_CONFIG_TASK_LIMIT;
         }
     }
@@ -401,7 +404,7 @@ static rectify_error validate_config(const rectify_config *cfg)
         cfg->jacobian_point != RECTIFY_JACOBIAN_AT_COMMANDED) {
         return RECTIFY_E_CONFIG_FAULT_POLICY;
     }
-    if (cfg->jacobian == NULL) {
+    if (cfg->jacobian == NULL && cfg->output == RECTIFY_OUTPUT_JOINTS) {
         return RECTIFY_E_CONFIG_KINEMATICS;
     }
     if (cfg->mode == RECTIFY_MODE_PREDICTIVE &&
@@ -677,6 +680,9 @@ rectify_error rectify_resume(rectify_controller *ctl, const double *programmed,
     }
     cfg = &ctl->cfg;
     n = cfg->n_joints;
+    if (cfg->output != RECTIFY_OUTPUT_JOINTS) {
+        return reject(ctl, RECTIFY_E_CONFIG_MODE); /* rectify_resume_task takes over a task correction */
+    }
     if ((axes & ~RECTIFY_AXES_ALL) != 0u) {
         return reject(ctl, RECTIFY_E_MEAS_MASK);
     }
@@ -719,6 +725,57 @@ rectify_error rectify_resume(rectify_controller *ctl, const double *programmed,
         ctl->good_correction[j] = dq[j];
         ctl->cmd_prev[j] = clamp(measured[j], cfg->joint_lower_rad[j], cfg->joint_upper_rad[j]);
     }
+    ctl->have_command = 1;
+    return RECTIFY_OK;
+}
+
+rectify_error rectify_resume_task(rectify_controller *ctl, const double *correction, uint32_t axes)
+{
+    const rectify_config *cfg;
+    double lin2 = 0.0, ang2 = 0.0;
+    int i;
+    if (ctl == NULL || correction == NULL) {
+        return RECTIFY_E_NULL_ARGUMENT;
+    }
+    if (!initialised(ctl)) {
+        return RECTIFY_E_NOT_INITIALISED;
+    }
+    cfg = &ctl->cfg;
+    if (cfg->output != RECTIFY_OUTPUT_TASK) {
+        return reject(ctl, RECTIFY_E_CONFIG_MODE);
+    }
+    if ((axes & ~RECTIFY_AXES_ALL) != 0u) {
+        return reject(ctl, RECTIFY_E_MEAS_MASK);
+    }
+    if (ctl->have_step) {
+        return reject(ctl, RECTIFY_E_RESUME_AFTER_START);
+    }
+    if (!all_finite(correction, RECTIFY_TASK_DIM)) {
+        return reject(ctl, RECTIFY_E_STEP_NONFINITE);
+    }
+    for (i = 0; i < RECTIFY_TASK_DIM; ++i) {
+        const double c = (cfg->task_axes & (1u << i)) ? correction[i] : 0.0;
+        if (i < 3) {
+            lin2 += c * c;
+        } else {
+            ang2 += c * c;
+        }
+    }
+    if (!(sqrt(lin2) <= cfg->takeover_linear_m) || !(sqrt(ang2) <= cfg->takeover_angular_rad)) {
+        return reject(ctl, RECTIFY_E_RESUME_BOUND);
+    }
+    axes &= cfg->task_axes;
+    for (i = 0; i < RECTIFY_TASK_DIM; ++i) {
+        const double c = (cfg->task_axes & (1u << i)) ? correction[i] : 0.0;
+        ctl->integral[i] = clamp(c, -cfg->task_limit[i], cfg->task_limit[i]);
+        ctl->predicted_u[i] = ctl->integral[i];
+        ctl->hist_before[i] = c;
+        ctl->x_last[i] = 0.0;
+        ctl->task_prev[i] = c; /* the robot holds it: the change limits start from here */
+    }
+    ctl->resume_fade_axes = cfg->task_axes & ~axes;
+    ctl->resume_fade_pending = 1;
+    ctl->measured_axes |= cfg->task_axes;
     ctl->have_command = 1;
     return RECTIFY_OK;
 }
@@ -964,6 +1021,51 @@ static int64_t sensor_age(const rectify_controller *ctl, int64_t utime)
     return age < 0 ? 0 : age; /* captured slightly after this step (within future_tolerance_us) */
 }
 
+/*
+ * RECTIFY_OUTPUT_TASK: the change of the task correction from the one in
+ * effect, limited per axis by task_rate * dt and as a whole (direction kept)
+ * by the per-step motion bound: the same two stages as the joint output's
+ * rate limit and motion bound, in task space.
+ */
+static uint32_t limit_task_change(const rectify_controller *ctl, double dt_s, double *c)
+{
+    const rectify_config *cfg = &ctl->cfg;
+    double d[RECTIFY_TASK_DIM], lin2 = 0.0, ang2 = 0.0, s = 1.0, lin, ang;
+    uint32_t limits = 0u;
+    int i;
+    for (i = 0; i < RECTIFY_TASK_DIM; ++i) {
+        const double allowed = cfg->task_rate[i] * dt_s;
+        d[i] = c[i] - ctl->task_prev[i];
+        if (fabs(d[i]) > allowed) {
+            d[i] = d[i] > 0.0 ? allowed : -allowed;
+            limits |= RECTIFY_LIMIT_JOINT_RATE;
+        }
+        if (i < 3) {
+            lin2 += d[i] * d[i];
+        } else {
+            ang2 += d[i] * d[i];
+        }
+    }
+    lin = sqrt(lin2);
+    ang = sqrt(ang2);
+    if (lin > cfg->max_step_linear_m) {
+        s = cfg->max_step_linear_m / lin;
+    }
+    if (ang > cfg->max_step_angular_rad && cfg->max_step_angular_rad / ang < s) {
+        s = cfg->max_step_angular_rad / ang;
+    }
+    if (s < 1.0) {
+        limits |= RECTIFY_LIMIT_COMMAND_STEP;
+    }
+    if (limits == 0u) {
+        return 0u; /* c untouched: prev + (c - prev) need not round back to c */
+    }
+    for (i = 0; i < RECTIFY_TASK_DIM; ++i) {
+        c[i] = ctl->task_prev[i] + s * d[i];
+    }
+    return limits;
+}
+
 /* A servo gap: the step came too late for its elapsed time to mean anything
  * (a paused process, a lost stream). Hold the command; only time moves on, so
  * the next steps continue from it at the normal rates. */
@@ -973,6 +1075,9 @@ static rectify_error hold_for_servo_gap(rectify_controller *ctl, const rectify_s
     rectify_step_output o = ctl->last_output;
     int j;
     for (j = 0; j < ctl->cfg.n_joints; ++j) {
+        if (ctl->cfg.output == RECTIFY_OUTPUT_TASK) {
+            o.commanded[j] = in->programmed[j]; /* the robot's program; the held part is task_correction */
+        }
         o.correction[j] = o.commanded[j] - in->programmed[j];
     }
     if (!all_finite(o.correction, ctl->cfg.n_joints)) {
@@ -1040,13 +1145,14 @@ rectify_error rectify_step(rectify_controller *ctl, const rectify_step_input *in
         }
     }
     memset(jacobian, 0, sizeof jacobian);
-    if (cfg->jacobian(cfg->user, q_eval, n, jacobian) != 0 || !all_finite(jacobian, 6 * n)) {
+    if (cfg->output == RECTIFY_OUTPUT_JOINTS &&
+        (cfg->jacobian(cfg->user, q_eval, n, jacobian) != 0 || !all_finite(jacobian, 6 * n))) {
         fault = 1;
     }
-    have_from = ctl->have_command;
+    have_from = cfg->output == RECTIFY_OUTPUT_JOINTS && ctl->have_command;
     if (have_from) {
         memcpy(from, ctl->cmd_prev, sizeof(double) * (size_t)n);
-    } else if (in->has_measured) {
+    } else if (in->has_measured && cfg->output == RECTIFY_OUTPUT_JOINTS) {
         if (fault || !within_takeover(cfg, jacobian, in->programmed, in->measured)) {
             *out = ctl->last_output;
             return reject(ctl, RECTIFY_E_STEP_TAKEOVER);
@@ -1114,8 +1220,18 @@ rectify_error rectify_step(rectify_controller *ctl, const rectify_step_input *in
         o.integral[i] = ctl->integral[i];
     }
 
-    /* --- joint correction through the damped inverse --- */
-    if (!fault) {
+    if (cfg->output == RECTIFY_OUTPUT_TASK) {
+        /* The robot applies c itself: limit its change, hand it over, pass the program through. */
+        o.limits |= limit_task_change(ctl, dt_s, c);
+        for (i = 0; i < RECTIFY_TASK_DIM; ++i) {
+            o.task_correction[i] = c[i];
+        }
+        for (j = 0; j < n; ++j) {
+            o.commanded[j] = in->programmed[j];
+            dq[j] = 0.0;
+        }
+    } else if (!fault) {
+        /* --- joint correction through the damped inverse --- */
         dls = rectify_dls_solve(jacobian, n, cfg->task_axes, c, cfg->manipulability_threshold,
                                 cfg->damping_max, dq);
         o.manipulability = dls.manipulability;
@@ -1154,7 +1270,7 @@ rectify_error rectify_step(rectify_controller *ctl, const rectify_step_input *in
                         : ctl->dq_prev[j];
         }
         o.manipulability = ctl->last_output.manipulability;
-    } else {
+    } else if (cfg->output == RECTIFY_OUTPUT_JOINTS) {
         o.limits |= limit_joints(ctl, in->programmed, dt_s, dq, o.commanded, o.correction,
                                  &o.position_limited_joints);
     }
@@ -1205,6 +1321,9 @@ rectify_error rectify_step(rectify_controller *ctl, const rectify_step_input *in
         }
         ctl->cmd_prev[j] = o.commanded[j];
     }
+    if (cfg->output == RECTIFY_OUTPUT_TASK) {
+        memcpy(ctl->task_prev, o.task_correction, sizeof ctl->task_prev);
+    }
     ctl->have_command = 1;
     ctl->pulse_axes = 0u; /* PULSE: each sample's kp * x is due on this one step (dropped in a fault) */
     ctl->blend_axes &= ~blend_done;
@@ -1213,21 +1332,23 @@ rectify_error rectify_step(rectify_controller *ctl, const rectify_step_input *in
          * or the commanded one once it has taken effect (on a fault step
          * through the last good Jacobian). */
         const double *jac = fault ? ctl->jacobian_good : jacobian;
+        const int task = cfg->output == RECTIFY_OUTPUT_TASK;
+        const int measured = in->has_measured && !task;
         double applied[RECTIFY_TASK_DIM];
         for (i = 0; i < RECTIFY_TASK_DIM; ++i) {
             double a = 0.0;
             ctl->predicted_u[i] = u_now[i];
-            for (j = 0; j < n; ++j) {
-                const double dq_in_effect = in->has_measured ? in->measured[j] - in->programmed[j] : o.correction[j];
+            for (j = 0; j < n && !task; ++j) {
+                const double dq_in_effect = measured ? in->measured[j] - in->programmed[j] : o.correction[j];
                 a += jac[j * 6 + i] * dq_in_effect;
             }
-            applied[i] = (cfg->task_axes & (1u << i)) ? a : 0.0;
+            applied[i] = !(cfg->task_axes & (1u << i)) ? 0.0 : (task ? o.task_correction[i] : a);
         }
-        if (ctl->have_jacobian || !fault) {
-            history_push(ctl, in->has_measured ? in->utime : time_add(in->utime, cfg->actuator_delay_us), applied);
+        if (task || ctl->have_jacobian || !fault) {
+            history_push(ctl, measured ? in->utime : time_add(in->utime, cfg->actuator_delay_us), applied);
         }
     }
-    if (!fault) {
+    if (!fault && cfg->output == RECTIFY_OUTPUT_JOINTS) {
         memcpy(ctl->jacobian_good, jacobian, sizeof(double) * 6u * (size_t)n);
         ctl->have_jacobian = 1;
     }

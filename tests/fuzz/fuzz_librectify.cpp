@@ -83,11 +83,17 @@ extern "C" int LLVMFuzzerTestOneInput(const uint8_t* data, size_t size) {
   cfg.proportional = in.ConsumeBool() ? RECTIFY_PROPORTIONAL_PULSE : RECTIFY_PROPORTIONAL_HOLD;
   cfg.fault_policy = in.ConsumeBool() ? RECTIFY_FAULT_HOLD_COMMAND : RECTIFY_FAULT_HOLD_CORRECTION;
   cfg.jacobian_point = in.ConsumeBool() ? RECTIFY_JACOBIAN_AT_COMMANDED : RECTIFY_JACOBIAN_AT_PROGRAMMED;
+  const bool task_output = in.ConsumeIntegralInRange<int>(0, 3) == 0;
+  if (task_output) {
+    cfg.output = RECTIFY_OUTPUT_TASK;
+    if (in.ConsumeBool()) cfg.jacobian = nullptr;  // not needed, not called
+  }
   cfg.task_axes = in.ConsumeIntegralInRange<uint32_t>(1, RECTIFY_AXES_ALL);
   for (int i = 0; i < kDim; ++i) {
     cfg.kp[i] = in.ConsumeFloatingPointInRange<double>(-0.9, 10.0);
     cfg.ki[i] = in.ConsumeFloatingPointInRange<double>(0.0, 50.0);
     cfg.task_limit[i] = positive(in, 1e-5, 0.1);
+    cfg.task_rate[i] = positive(in, 1e-4, 1.0);
   }
   for (int j = 0; j < n; ++j) {
     cfg.joint_bound_rad[j] = positive(in, 1e-5, 1.0);
@@ -101,6 +107,7 @@ extern "C" int LLVMFuzzerTestOneInput(const uint8_t* data, size_t size) {
   rectify_controller ctl;
   if (rectify_init(&ctl, &cfg) != RECTIFY_OK) return 0;  // a configuration the library refuses: fine
 
+  double task_in_effect[kDim] = {};
   double in_effect[kMaxJ] = {};
   bool have_in_effect = false;
   int64_t t = in.ConsumeIntegral<int64_t>();
@@ -109,6 +116,7 @@ extern "C" int LLVMFuzzerTestOneInput(const uint8_t* data, size_t size) {
   for (int j = 0; j < n; ++j) q[j] = in.ConsumeFloatingPointInRange<double>(-3, 3);
   rectify_step_output last_good{};
   bool have_good = false;
+  int64_t last_ok_t = 0;  // the time of the last OK step: what the library's rate limit measures from
 
   while (in.remaining_bytes() > 0) {
     switch (in.ConsumeIntegralInRange<int>(0, 9)) {
@@ -138,6 +146,14 @@ extern "C" int LLVMFuzzerTestOneInput(const uint8_t* data, size_t size) {
         rectify_set_enabled(&ctl, in.ConsumeBool());
         break;
       case 4: {  // a takeover, before the first step or not
+        if (task_output) {
+          double held_c[kDim];
+          for (int i = 0; i < kDim; ++i) held_c[i] = value(in, 0.02);
+          if (rectify_resume_task(&ctl, held_c, in.ConsumeIntegral<uint32_t>()) == RECTIFY_OK) {
+            for (int i = 0; i < kDim; ++i) task_in_effect[i] = (cfg.task_axes >> i) & 1u ? held_c[i] : 0.0;
+          }
+          break;
+        }
         double held[kMaxJ];
         for (int j = 0; j < n; ++j) held[j] = q[j] + value(in, 0.05);
         if (rectify_resume(&ctl, q, held, in.ConsumeIntegral<uint32_t>()) == RECTIFY_OK) {
@@ -189,6 +205,30 @@ extern "C" int LLVMFuzzerTestOneInput(const uint8_t* data, size_t size) {
               !std::isfinite(out.estimate[i]))
             violated("finite task output", 1, 0);
         if (!std::isfinite(out.manipulability) || !std::isfinite(out.damping)) violated("finite manipulability", 1, 0);
+        if (task_output) {
+          // The robot applies the task correction: its change is what is bounded, per axis and per step.
+          double lin2 = 0, ang2 = 0;
+          int64_t elapsed = cfg.servo_period_us;
+          if (have_good && __builtin_sub_overflow(t, last_ok_t, &elapsed)) elapsed = INT64_MAX;
+          const double dt_s = static_cast<double>(elapsed) * 1e-6;
+          for (int i = 0; i < kDim; ++i) {
+            const double d = out.task_correction[i] - task_in_effect[i];
+            (i < 3 ? lin2 : ang2) += d * d;
+            if (out.state != RECTIFY_STATE_SERVO_GAP && std::fabs(d) > cfg.task_rate[i] * dt_s * (1 + 1e-9) + 1e-18)
+              violated("task rate", std::fabs(d), cfg.task_rate[i] * dt_s);
+          }
+          if (std::sqrt(lin2) > cfg.max_step_linear_m * (1 + 1e-9) + 1e-18)
+            violated("task linear step", std::sqrt(lin2), cfg.max_step_linear_m);
+          if (std::sqrt(ang2) > cfg.max_step_angular_rad * (1 + 1e-9) + 1e-18)
+            violated("task angular step", std::sqrt(ang2), cfg.max_step_angular_rad);
+          for (int j = 0; j < n; ++j)
+            if (out.commanded[j] != s.programmed[j]) violated("task output passes the program through", 1, 0);
+          std::memcpy(task_in_effect, out.task_correction, sizeof task_in_effect);
+          last_good = out;
+          have_good = true;
+          last_ok_t = t;
+          break;
+        }
         // Where the command came from: the command in effect, or the first step's measured joints.
         double from[kMaxJ];
         bool have_from = have_in_effect;

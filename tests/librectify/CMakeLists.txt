@@ -24,11 +24,13 @@ rectify_add_gtest(librectify_unit
   test_proportional.cpp
   test_predictive.cpp
   test_motion_safety.cpp
+  test_task_output.cpp
   LIBS rectify::rectify_static rectify_warnings
   LABELS unit)
 target_compile_options(librectify_unit PRIVATE -Werror)
+# (-Wuseless-cast is gcc's only; clang builds the sanitizer tree.)
 set_source_files_properties(test_header.cpp PROPERTIES COMPILE_OPTIONS
-  "-Wold-style-cast;-Wzero-as-null-pointer-constant;-Wuseless-cast;-Wcast-qual;-Wconversion;-Wsign-conversion")
+  "-Wold-style-cast;-Wzero-as-null-pointer-constant;$<$<CXX_COMPILER_ID:GNU>:-Wuseless-cast>;-Wcast-qual;-Wconversion;-Wsign-conversion")
 
 rectify_add_gtest(librectify_property
   test_property.cpp

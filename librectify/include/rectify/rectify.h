@@ -43,6 +43,14 @@
  * callback must return the Jacobian expressed in that same frame. Task
  * vectors are ordered (x, y, z, rx, ry, rz): linear (m) first, angular (rad,
  * small-angle rotation vector) last.
+ *
+ * Sign of x_E: x_E = x_R - x_M, where the seam is minus where the tool is,
+ * in the measurement frame. A seam 1 mm to the tool's +y is x_E[1] = +0.001,
+ * and the tool must move +y to reach it: the correction c moves the tool by
+ * +c (q_C = q + J+ c), so with the paper's gains (kp > -1, ki > 0) c grows
+ * towards the deviation and x_E towards zero. The angular part is the small
+ * rotation vector that turns the tool's frame onto the seam's. A sensor that
+ * reports tool minus seam must negate before rectify_submit_measurement.
  */
 #ifndef RECTIFY_RECTIFY_H
 #define RECTIFY_RECTIFY_H
@@ -93,13 +101,13 @@ typedef enum rectify_error {
     RECTIFY_E_CONFIG_GAIN,            /**< A gain is not finite, kp outside (-1, RECTIFY_KP_MAX], or ki
                                            outside [0, 2 / sensor period] (2 per sample: unstable). */
     RECTIFY_E_CONFIG_DAMPING,         /**< Damping threshold/maximum non-finite or negative. */
-    RECTIFY_E_CONFIG_TASK_LIMIT,      /**< A task envelope is NaN or not positive. */
+    RECTIFY_E_CONFIG_TASK_LIMIT,      /**< A task envelope or task rate is NaN or not positive. */
     RECTIFY_E_CONFIG_JOINT_BOUND,     /**< A joint correction bound is NaN or not positive. */
     RECTIFY_E_CONFIG_JOINT_RATE,      /**< A joint correction rate is NaN or not positive. */
     RECTIFY_E_CONFIG_JOINT_LIMITS,    /**< A joint position limit is NaN or lower > upper. */
     RECTIFY_E_CONFIG_PLAUSIBILITY,    /**< A plausibility bound is NaN or not positive. */
     RECTIFY_E_CONFIG_TIMING,          /**< A period or timeout is not positive or out of order. */
-    RECTIFY_E_CONFIG_KINEMATICS,      /**< No Jacobian callback given. */
+    RECTIFY_E_CONFIG_KINEMATICS,      /**< No Jacobian callback given (RECTIFY_OUTPUT_JOINTS). */
     RECTIFY_E_CONFIG_FAULT_POLICY,    /**< Unknown kinematics-fault policy. */
     /* measurements (rectify_submit_measurement) */
     RECTIFY_E_MEAS_MASK,              /**< valid_mask has bits beyond RECTIFY_AXES_ALL. */
@@ -198,6 +206,28 @@ typedef enum rectify_proportional {
     RECTIFY_PROPORTIONAL_PULSE = 1
 } rectify_proportional;
 
+/** What the step hands the robot. */
+typedef enum rectify_output {
+    /** Corrected joints q_C = q + J+ c (the paper's method; needs the Jacobian callback). */
+    RECTIFY_OUTPUT_JOINTS = 0,
+    /**
+     * The task-space correction c alone, for a robot that does its own
+     * inverse kinematics and takes a Cartesian offset (as ABB EGM path
+     * correction and KUKA RSI do): the robot adds out.task_correction to its
+     * programmed pose, in the measurement frame. No Jacobian callback is
+     * needed (one given is not called); out.commanded is the programmed
+     * joints and out.correction zero. The same law, envelope, sensor-loss
+     * states, fades, gain changes and status as the joint output; the rate
+     * limit is task_rate per axis, and the per-step motion bound
+     * (max_step_linear_m, max_step_angular_rad) bounds the change of c from
+     * one step to the next (the program's own motion is the robot's).
+     * PREDICTIVE takes the correction in effect from the commanded c shifted
+     * by actuator_delay_us (in->measured is not used). A robot holding an
+     * offset is taken over with rectify_resume_task.
+     */
+    RECTIFY_OUTPUT_TASK = 1
+} rectify_output;
+
 /** What to command when the Jacobian callback fails. */
 typedef enum rectify_fault_policy {
     RECTIFY_FAULT_HOLD_CORRECTION = 0, /**< q_C = q + the correction last in effect (the path goes on). */
@@ -244,6 +274,7 @@ typedef struct rectify_config {
     int n_joints;                               /**< 1..RECTIFY_MAX_JOINTS. */
     rectify_mode mode;                          /**< RECTIFY_MODE_PI. */
     rectify_proportional proportional;          /**< RECTIFY_PROPORTIONAL_HOLD (default). */
+    rectify_output output;                      /**< RECTIFY_OUTPUT_JOINTS (default) or _TASK. */
     /** PREDICTIVE: alpha-beta filter gains per sample (smaller: smoother,
      *  slower). Default 0.1 and 0.00263 (half the Benedict-Bordner beta);
      *  in the simulated paper cell they cut the true error of its best PI
@@ -261,6 +292,9 @@ typedef struct rectify_config {
     double ki[RECTIFY_TASK_DIM];
     /** Task-space correction envelope |c_i| (m or rad); INFINITY = none. */
     double task_limit[RECTIFY_TASK_DIM];
+    /** RECTIFY_OUTPUT_TASK: max |dc_i/dt| per axis, m/s or rad/s; INFINITY = none.
+     *  Defaults 0.05 m/s and 0.5 rad/s. */
+    double task_rate[RECTIFY_TASK_DIM];
     double joint_bound_rad[RECTIFY_MAX_JOINTS];      /**< Max |dq_j|, rad; INFINITY = none. */
     double joint_rate_rad_s[RECTIFY_MAX_JOINTS];     /**< Max |d(dq_j)/dt|, rad/s; INFINITY = none. */
     double joint_lower_rad[RECTIFY_MAX_JOINTS];      /**< Commanded-joint lower limit, rad; -INFINITY = none. */
@@ -372,7 +406,8 @@ typedef struct rectify_controller {
     uint32_t resync_seq;                        /* last order-rejected sample, to re-synchronise on */
     int64_t resync_utime;
     int have_resync;
-    int have_command;                           /* cmd_prev is the command in effect */
+    int have_command;                           /* cmd_prev (task_prev for RECTIFY_OUTPUT_TASK) is in effect */
+    double task_prev[RECTIFY_TASK_DIM];         /* RECTIFY_OUTPUT_TASK: the correction in effect */
     int have_frame;
     int have_measurement;
     int have_step;
@@ -475,6 +510,17 @@ RECTIFY_EXPORT rectify_error rectify_set_enabled(rectify_controller *ctl, int en
  */
 RECTIFY_EXPORT rectify_error rectify_resume(rectify_controller *ctl, const double *programmed,
                                             const double *measured, uint32_t axes);
+
+/**
+ * RECTIFY_OUTPUT_TASK: take over a robot that holds the task correction
+ * `correction` (6 values, m / rad, measurement frame) from a previous
+ * controller, before the first step, as rectify_resume does for joints: on
+ * `axes` it is loaded into the integral and held, on the other kept axes it
+ * fades out C1-smoothly. Refused beyond the takeover bound
+ * (RECTIFY_E_RESUME_BOUND) or for a joint-output controller
+ * (RECTIFY_E_CONFIG_MODE); nothing changes then.
+ */
+RECTIFY_EXPORT rectify_error rectify_resume_task(rectify_controller *ctl, const double *correction, uint32_t axes);
 
 /** Counters since init (NULL if ctl is NULL). */
 RECTIFY_EXPORT const rectify_stats *rectify_get_stats(const rectify_controller *ctl);

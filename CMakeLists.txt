@@ -13,7 +13,8 @@ endif()
 
 option(RECTIFY_BUILD_TESTS "Build the CTest suite" ${RECTIFY_TOP_LEVEL})
 option(RECTIFY_BUILD_APPS "Build the apps (demo, benchmark, tools)" ${RECTIFY_TOP_LEVEL})
-option(RECTIFY_BUILD_SIM "Build the simulator (Eigen, Bullet, urdfdom)" ${RECTIFY_TOP_LEVEL})
+option(RECTIFY_BUILD_CONTROL "Build the controller side (Eigen, urdfdom, toml++): control, scenario, records" ${RECTIFY_TOP_LEVEL})
+cmake_dependent_option(RECTIFY_BUILD_SIM "Build the simulator (Bullet)" ${RECTIFY_TOP_LEVEL} "RECTIFY_BUILD_CONTROL" OFF)
 option(RECTIFY_BUILD_LCM "Build the LCM types and processes (needs lcm from .venv)" ${RECTIFY_TOP_LEVEL})
 option(RECTIFY_SANITIZE "Build everything with AddressSanitizer and UndefinedBehaviorSanitizer" OFF)
 option(RECTIFY_SANITIZER_TESTS "Register a CTest test that builds and runs the unit tests under ASan+UBSan" ${RECTIFY_TOP_LEVEL})
@@ -64,7 +65,11 @@ target_compile_options(rectify_warnings INTERFACE
   $<$<COMPILE_LANG_AND_ID:CXX,GNU,Clang>:-Wall -Wextra -pedantic -Wshadow>)
 
 add_subdirectory(librectify)
-add_subdirectory(control)
+if(RECTIFY_BUILD_CONTROL)
+  add_subdirectory(control)
+  add_subdirectory(scenario)
+  add_subdirectory(records)
+endif()
 
 if(RECTIFY_BUILD_TESTS)
   enable_testing()

@@ -12,7 +12,9 @@ function(rectify_add_gtest name)
 endfunction()
 
 add_subdirectory(librectify)
-add_subdirectory(control)
+if(RECTIFY_BUILD_CONTROL)
+  add_subdirectory(control)
+endif()
 if(RECTIFY_BUILD_SIM)
   add_subdirectory(sim)
 endif()
@@ -28,6 +30,7 @@ if(RECTIFY_BUILD_SIM AND RECTIFY_BUILD_LCM AND EXISTS ${CMAKE_CURRENT_SOURCE_DIR
 endif()
 
 add_subdirectory(alloc)
+add_subdirectory(targets)
 if(RECTIFY_BUILD_APPS)
   add_subdirectory(apps)
 endif()

@@ -22,6 +22,7 @@ struct Channels {
   std::string status = "RECTIFY_STATUS";
   std::string params = "RECTIFY_PARAMS";
   std::string sim_truth = "RECTIFY_SIM_TRUTH";
+  std::string robot_state = "RECTIFY_ROBOT_STATE";
 
   void add_flags(CLI::App& app) {
     app.add_option("--prefix", prefix_, "prefix of every default channel name (RECTIFY_ -> MY_RECTIFY_...)");
@@ -31,11 +32,13 @@ struct Channels {
     app.add_option("--ch-status", status, "controller status channel")->capture_default_str();
     app.add_option("--ch-params", params, "runtime parameters channel")->capture_default_str();
     app.add_option("--ch-sim-truth", sim_truth, "simulator ground-truth channel")->capture_default_str();
+    app.add_option("--ch-robot-state", robot_state, "robot state channel (bridge mode: measured and programmed joints)")
+        ->capture_default_str();
   }
   // After parsing: apply --prefix to the names left at their defaults.
   void finish() {
     if (prefix_.empty()) return;
-    for (std::string* c : {&seam_offset, &joint_state, &joint_command, &status, &params, &sim_truth})
+    for (std::string* c : {&seam_offset, &joint_state, &joint_command, &status, &params, &sim_truth, &robot_state})
       if (c->rfind("RECTIFY_", 0) == 0) *c = prefix_ + c->substr(8);
   }
 

@@ -32,6 +32,7 @@
 #include <rectify/joint_state_t.hpp>
 #include <rectify/rectify_params_t.hpp>
 #include <rectify/rectify_status_t.hpp>
+#include <rectify/robot_state_t.hpp>
 #include <rectify/seam_offset_t.hpp>
 #include <rectify/sim_truth_t.hpp>
 
@@ -224,6 +225,15 @@ template <> struct Layout<rectify::joint_state_t> {
       RECTIFY_WIRE_SCALAR(utime),         RECTIFY_WIRE_SCALAR(tick),          RECTIFY_WIRE_LENGTH(n, kMaxJoints),
       RECTIFY_WIRE_VAR(names, n),         RECTIFY_WIRE_VAR(position, n),      RECTIFY_WIRE_VAR(velocity, n),
       RECTIFY_WIRE_SCALAR(seq),
+  };
+};
+
+template <> struct Layout<rectify::robot_state_t> {
+  using M = rectify::robot_state_t;
+  static constexpr Field raw[] = {
+      RECTIFY_WIRE_SCALAR(utime),         RECTIFY_WIRE_SCALAR(tick),          RECTIFY_WIRE_LENGTH(n, kMaxJoints),
+      RECTIFY_WIRE_VAR(measured, n),      RECTIFY_WIRE_VAR(programmed, n),    RECTIFY_WIRE_SCALAR(path_distance),
+      RECTIFY_WIRE_SCALAR(has_path_distance), RECTIFY_WIRE_SCALAR(seq),
   };
 };
 

@@ -4,6 +4,7 @@
 #include <rectify/joint_state_t.hpp>
 #include <rectify/rectify_params_t.hpp>
 #include <rectify/rectify_status_t.hpp>
+#include <rectify/robot_state_t.hpp>
 #include <rectify/seam_offset_t.hpp>
 
 #include <chrono>
@@ -11,12 +12,15 @@
 #include <memory>
 
 #include "common/lcm_wire.hpp"
+#include "rectify_control/controller_core.hpp"
+#include "rectify_control/program.hpp"
 #include "rectify_control/robot_link.hpp"
-#include "rectify_sim/controller_core.hpp"
 
 namespace rectify::apps {
 
-using namespace rectify::sim;
+using namespace rectify;
+using namespace rectify::control;
+using namespace rectify::control;
 using rectify::control::LinkVerdict;
 using rectify::control::RobotLink;
 using rectify::control::RobotLinkConfig;
@@ -24,9 +28,9 @@ using Status = rectify::rectify_status_t;
 
 namespace {
 
-RobotLinkConfig link_config(const Scenario& s, const Chain& chain) {
+RobotLinkConfig link_config(const RobotSettings& robot, const Chain& chain) {
   RobotLinkConfig c;
-  c.servo_period_us = static_cast<int64_t>(std::llround(1e6 / s.robot.servo_rate_hz));
+  c.servo_period_us = static_cast<int64_t>(std::llround(1e6 / robot.servo_rate_hz));
   for (int j = 0; j < chain.dof(); ++j) c.max_joint_speed_rad_s.push_back(chain.velocity_limit()[j]);
   return c;
 }
@@ -35,19 +39,28 @@ RobotLinkConfig link_config(const Scenario& s, const Chain& chain) {
 
 class ControllerNode::Impl {
  public:
-  Impl(const ControllerOptions& o, const Scenario& s, const Channels& ch, lcm::LCM& lcm)
+  Impl(const ControllerOptions& o, const ControllerSetup& setup, const Channels& ch, lcm::LCM& lcm)
       : o_(o),
-        scenario_(s),
+        setup_(setup),
         ch_(ch),
         lcm_(lcm),
-        chain_(Chain::from_urdf_file(Scenario::resolve(s.robot.urdf), s.robot.base_link, s.robot.tool_link)),
-        core_(std::make_unique<ControllerCore>(s, chain_)),
-        link_(link_config(s, chain_)),
+        chain_(Chain::from_urdf_file(setup.robot.urdf, setup.robot.base_link, setup.robot.tool_link)),
+        link_(link_config(setup.robot, chain_)),
         reject_("rectify-controller"),
         malformed_(&reject_) {
     n_ = chain_.dof();
-    subscribe_checked<rectify::joint_state_t>(lcm_, ch_.joint_state,
-                                              [this](const rectify::joint_state_t& m) { on_state(m); }, malformed_);
+    fresh_core();
+    if (setup_.program) {
+      subscribe_checked<rectify::joint_state_t>(
+          lcm_, ch_.joint_state,
+          [this](const rectify::joint_state_t& m) { on_state(m.tick, m.utime, m.n, m.position, nullptr); },
+          malformed_);
+    } else {
+      subscribe_checked<rectify::robot_state_t>(
+          lcm_, ch_.robot_state,
+          [this](const rectify::robot_state_t& m) { on_state(m.tick, m.utime, m.n, m.measured, &m.programmed); },
+          malformed_);
+    }
     subscribe_checked<rectify::seam_offset_t>(lcm_, ch_.seam_offset,
                                               [this](const rectify::seam_offset_t& m) { on_seam(m); }, malformed_);
     subscribe_checked<rectify::rectify_params_t>(lcm_, ch_.params,
@@ -67,6 +80,9 @@ class ControllerNode::Impl {
         publish_status(last_utime_, last_tick_);
         next_hello = now + std::chrono::milliseconds(100);
       }
+      if (o_.exit_when_idle_s > 0.0 && answered_ &&
+          now - last_state_wall_ > std::chrono::duration<double>(o_.exit_when_idle_s))
+        break;  // the robot's program is over
       if (robot_link_ == Status::ROBOT_LOCKED && now - last_state_wall_ > std::chrono::milliseconds(500)) {
         robot_link_ = Status::ROBOT_LOST;
         last_error_ = "robot lost: no joint state for 500 ms after tick " + std::to_string(last_tick_);
@@ -98,26 +114,32 @@ class ControllerNode::Impl {
     }
   }
 
-  void on_state(const rectify::joint_state_t& js) {
+  // A state of the robot: scenario mode (programmed = nullptr: the program
+  // is ours) or bridge mode (the robot's programmed joints).
+  void on_state(int64_t tick, int64_t utime, int32_t n, const std::vector<double>& position,
+                const std::vector<double>* programmed) {
     last_state_wall_ = std::chrono::steady_clock::now();
-    if (js.n != n_ || static_cast<int>(js.position.size()) != n_) {
+    if (n != n_ || static_cast<int>(position.size()) != n_ ||
+        (programmed && static_cast<int>(programmed->size()) != n_)) {
       ++wrong_length_;
-      last_error_ = "joint state with " + std::to_string(js.n) + " joints, robot has " + std::to_string(n_);
+      last_error_ = "joint state with " + std::to_string(n) + " joints, robot has " + std::to_string(n_);
       return reject_.reject("wrong_length", last_error_);
     }
-    if (!rectify::apps::finite_all(js.position.data(), js.position.size())) {
+    if (!rectify::apps::finite_all(position.data(), position.size()) ||
+        (programmed && !rectify::apps::finite_all(programmed->data(), programmed->size()))) {
       ++nonfinite_states_;
-      last_error_ = "joint state with non-finite positions";
-      return reject_.reject("nonfinite", last_error_ + " (tick " + std::to_string(js.tick) + ")");
+      last_error_ = "joint state with non-finite joints";
+      return reject_.reject("nonfinite", last_error_ + " (tick " + std::to_string(tick) + ")");
     }
-    switch (link_.offer(js.tick, js.utime, js.position.data(), n_)) {
+    State st{tick, utime, Eigen::Map<const Eigen::VectorXd>(position.data(), n_), Eigen::VectorXd()};
+    switch (link_.offer(tick, utime, position.data(), n_)) {
       case LinkVerdict::kWaiting:
         return;  // not trusted yet: a second state must confirm it
       case LinkVerdict::kRejected:
         ++rejected_jump_;
-        last_error_ = std::string("joint state for tick ") + std::to_string(js.tick) + " refused: " + link_.why() +
+        last_error_ = std::string("joint state for tick ") + std::to_string(tick) + " refused: " + link_.why() +
                       " (robot at tick " + std::to_string(link_.tick()) + ")";
-        last_error_utime_ = js.utime;
+        last_error_utime_ = utime;
         return reject_.reject("jump", last_error_);
       case LinkVerdict::kRepeat:  // a re-published state: answer it again, identically
         if (answered_) lcm_.publish(ch_.joint_command, &last_command_);
@@ -125,84 +147,112 @@ class ControllerNode::Impl {
       case LinkVerdict::kNewStream:
         if (robot_link_ != Status::ROBOT_NONE)
           std::fprintf(stderr, "rectify-controller: a new robot stream at tick %lld (the last one was at tick %lld)\n",
-                       static_cast<long long>(js.tick), static_cast<long long>(last_tick_));
-        next_takeover_tick_ = js.tick;
-        if (!take_over(js)) return;
+                       static_cast<long long>(tick), static_cast<long long>(last_tick_));
+        next_takeover_tick_ = tick;
+        if (!take_over(st, programmed)) return;
         break;
       case LinkVerdict::kAccept:
         if (robot_link_ == Status::ROBOT_REFUSED) {
           // Refused before: try again now and then (a fresh controller each time).
-          if (js.tick < next_takeover_tick_ || !take_over(js)) return;
+          if (tick < next_takeover_tick_ || !take_over(st, programmed)) return;
+        } else if (!programmed_for(st, programmed)) {
+          return;
         }
         robot_link_ = Status::ROBOT_LOCKED;  // also after ROBOT_LOST: the same stream is back
         break;
     }
-    answer(js);
+    answer(st);
+  }
+
+  struct State {
+    int64_t tick, utime;
+    Eigen::VectorXd measured, programmed;
+  };
+
+  // The programmed joints of the state: the robot's (bridge mode) or our program's at its tick.
+  bool programmed_for(State& st, const std::vector<double>* programmed) {
+    if (programmed) {
+      st.programmed = Eigen::Map<const Eigen::VectorXd>(programmed->data(), n_);
+      return true;
+    }
+    try {
+      st.programmed = program_->joints_at_tick(st.tick);
+      return true;
+    } catch (const std::exception& e) {  // a tick the program cannot play (before one already played: a new stream)
+      ++step_errors_;
+      last_error_ = std::string("program: ") + e.what();
+      reject_.reject("program", last_error_);
+      return false;
+    }
+  }
+
+  // A fresh librectify (and, in scenario mode, a fresh program player: a new
+  // stream may start from an earlier tick).
+  void fresh_core() {
+    core_ = std::make_unique<ControllerCore>(setup_.controller, setup_.sensor, setup_.robot, chain_, setup_.mount);
+    if (setup_.program)
+      program_ = std::make_unique<ProgramPlayer>(chain_, setup_.program->seam, setup_.program->program,
+                                                 setup_.robot.servo_rate_hz);
+    core_used_ = false;
+    answered_ = false;
   }
 
   // A new robot stream (the first, a restarted robot, or the same robot after
   // this process was paused): a fresh controller that continues from the
   // joints the robot holds, if they are within the takeover bound.
-  bool take_over(const rectify::joint_state_t& js) {
-    if (core_used_) {
-      core_ = std::make_unique<ControllerCore>(scenario_, chain_);
-      core_used_ = false;
-      answered_ = false;
-    }
-    rectify_error e = RECTIFY_OK;
-    const Eigen::VectorXd measured = Eigen::Map<const Eigen::VectorXd>(js.position.data(), n_);
+  bool take_over(State& st, const std::vector<double>* programmed) {
+    if (core_used_) fresh_core();
+    if (!programmed_for(st, programmed)) return false;
     core_used_ = true;  // the program has been asked for this tick: a later try needs a fresh one
-    if (js.tick > 0) {
+    rectify_error e = RECTIFY_OK;
+    if (st.tick > 0) {
       // Joining a robot mid-run (a restart of either side): continue from where it is.
-      const Eigen::VectorXd& q = core_->program().joints_at_tick(js.tick);
-      e = core_->resume(q, measured);
+      e = core_->resume(st.programmed, st.measured);
       if (e == RECTIFY_OK)
         std::fprintf(stderr, "rectify-controller: joined at tick %lld, resuming from the measured joints: %s\n",
-                     static_cast<long long>(js.tick), rectify_strerror(e));
+                     static_cast<long long>(st.tick), rectify_strerror(e));
     } else {
       // At the program start, the first step checks the takeover bound itself.
-      const CommandSample& cmd = core_->on_joint_state(js.tick, js.utime, measured);
-      e = cmd.error;
+      e = core_->step(st.tick, st.utime, st.programmed, st.measured).error;
       first_step_done_ = e == RECTIFY_OK;
     }
     if (e != RECTIFY_OK) {
       if (robot_link_ != Status::ROBOT_REFUSED)
         std::fprintf(stderr, "rectify-controller: not taking over the robot at tick %lld: %s\n",
-                     static_cast<long long>(js.tick), rectify_strerror(e));
+                     static_cast<long long>(st.tick), rectify_strerror(e));
       robot_link_ = Status::ROBOT_REFUSED;
-      last_error_ = std::string("robot at tick ") + std::to_string(js.tick) + " not taken over: " + rectify_strerror(e);
-      last_error_utime_ = js.utime;
+      last_error_ = std::string("robot at tick ") + std::to_string(st.tick) + " not taken over: " + rectify_strerror(e);
+      last_error_utime_ = st.utime;
       ++refused_takeovers_;
       reject_.reject("takeover", last_error_);
-      publish_status(js.utime, js.tick);
-      next_takeover_tick_ = js.tick + kTakeoverRetryTicks;
+      publish_status(st.utime, st.tick);
+      next_takeover_tick_ = st.tick + kTakeoverRetryTicks;
       return false;
     }
     if (robot_link_ == Status::ROBOT_REFUSED)
-      std::fprintf(stderr, "rectify-controller: robot taken over at tick %lld\n", static_cast<long long>(js.tick));
+      std::fprintf(stderr, "rectify-controller: robot taken over at tick %lld\n", static_cast<long long>(st.tick));
     robot_link_ = Status::ROBOT_LOCKED;
     return true;
   }
 
-  void answer(const rectify::joint_state_t& js) {
-    last_tick_ = js.tick;
-    last_utime_ = js.utime;
-    const Eigen::VectorXd measured = Eigen::Map<const Eigen::VectorXd>(js.position.data(), n_);
+  void answer(const State& st) {
+    last_tick_ = st.tick;
+    last_utime_ = st.utime;
     // take_over() already stepped the first state of a stream at tick 0.
-    const CommandSample& cmd = first_step_done_ ? core_->last() : core_->on_joint_state(js.tick, js.utime, measured);
+    const CommandSample& cmd = first_step_done_ ? core_->last() : core_->step(st.tick, st.utime, st.programmed, st.measured);
     first_step_done_ = false;
     core_used_ = true;
     if (cmd.error != RECTIFY_OK) {
       ++step_errors_;
       last_error_ = rectify_strerror(cmd.error);
-      last_error_utime_ = js.utime;
-      reject_.reject("step", last_error_ + " (tick " + std::to_string(js.tick) + ")");
+      last_error_utime_ = st.utime;
+      reject_.reject("step", last_error_ + " (tick " + std::to_string(st.tick) + ")");
       // Without a good step there is no command to hold: say nothing rather than something unchecked.
-      if (rectify_get_stats(&core_->controller())->steps == 0) return publish_status(js.utime, js.tick);
+      if (rectify_get_stats(&core_->controller())->steps == 0) return publish_status(st.utime, st.tick);
     }
     rectify::joint_command_t& c = last_command_;
-    c.utime = js.utime;
-    c.tick = js.tick;
+    c.utime = st.utime;
+    c.tick = st.tick;
     c.n = n_;
     c.commanded.assign(cmd.commanded.data(), cmd.commanded.data() + n_);
     c.programmed.assign(cmd.programmed.data(), cmd.programmed.data() + n_);
@@ -210,8 +260,8 @@ class ControllerNode::Impl {
     c.seq = command_seq_++;
     lcm_.publish(ch_.joint_command, &c);
     answered_ = true;
-    publish_status(js.utime, js.tick);
-    if (o_.exit_at_end && js.tick + 1 >= core_->program().ticks()) finished_ = true;
+    publish_status(st.utime, st.tick);
+    if (o_.exit_at_end && program_ && st.tick + 1 >= program_->ticks()) finished_ = true;
   }
 
   void on_params(const rectify::rectify_params_t& p) {
@@ -227,7 +277,7 @@ class ControllerNode::Impl {
       return refuse("mode " + std::to_string(p.mode) + " is not the configured mode " +
                     std::to_string(configured_mode()) + " (the mode is fixed at start: --mode or the scenario)");
     // The scenario loader's ranges (which librectify enforces as well), named.
-    const double sensor_rate_hz = scenario_.sensor.rate_hz;
+    const double sensor_rate_hz = setup_.sensor.rate_hz;
     static const char* axis[6] = {"x", "y", "z", "rx", "ry", "rz"};
     for (int i = 0; i < 6; ++i) {
       const std::string bad = check_gains(p.kp[i], p.ki[i] / sensor_rate_hz);
@@ -295,11 +345,12 @@ class ControllerNode::Impl {
   }
 
   const ControllerOptions& o_;
-  const Scenario scenario_;
+  const ControllerSetup setup_;
   const Channels& ch_;
   lcm::LCM& lcm_;
   Chain chain_;
   std::unique_ptr<ControllerCore> core_;
+  std::unique_ptr<ProgramPlayer> program_;  // scenario mode only
   bool core_used_ = false;        // core_ has seen a state: a new stream needs a fresh one
   bool first_step_done_ = false;  // take_over() stepped the state answer() is about to answer
   static constexpr int64_t kTakeoverRetryTicks = 25;  // a refused robot is tried again this often
@@ -323,8 +374,9 @@ class ControllerNode::Impl {
   MalformedCounter malformed_;
 };
 
-ControllerNode::ControllerNode(const ControllerOptions& o, const Scenario& s, const Channels& ch, lcm::LCM& lcm)
-    : impl_(std::make_unique<Impl>(o, s, ch, lcm)) {}
+ControllerNode::ControllerNode(const ControllerOptions& o, const ControllerSetup& setup, const Channels& ch,
+                               lcm::LCM& lcm)
+    : impl_(std::make_unique<Impl>(o, setup, ch, lcm)) {}
 ControllerNode::~ControllerNode() = default;
 int ControllerNode::run() { return impl_->run(); }
 

@@ -1,41 +1,64 @@
-// The rectify-controller process without its command line: program playback
-// plus librectify over LCM. Subscribes JOINT_STATE, SEAM_OFFSET and PARAMS;
-// answers every joint state with a JOINT_COMMAND and a STATUS. The control
-// math uses the messages' timestamps and ticks only, never this process's
-// clock. Kept apart from main() so tests and fuzzers can drive it over an
-// in-process LCM (memq://).
+// The rectify-controller process without its command line: librectify over
+// LCM, in one of two modes.
+//
+//   scenario mode: the controller plays the taught program of a scenario
+//     itself and answers JOINT_STATE (the simulated cell's way);
+//   bridge mode: the robot plays its own program and streams, every servo
+//     tick, its measured and programmed joints (ROBOT_STATE, robot_state_t);
+//     the controller knows nothing of the seam or the path.
+//
+// Either way it answers each state of the robot stream it has locked onto
+// (RobotLink) with a JOINT_COMMAND (programmed + correction) and a STATUS,
+// and takes SEAM_OFFSET and runtime PARAMS. The control math uses the
+// messages' timestamps and ticks only, never this process's clock. Kept
+// apart from main() so tests and fuzzers can drive it over an in-process
+// LCM (memq://).
 #pragma once
 
 #include <lcm/lcm-cpp.hpp>
 
-#include <cmath>
+#include <Eigen/Geometry>
 #include <memory>
+#include <optional>
 #include <string>
 
 #include "common/lcm_app.hpp"
-#include "rectify_sim/scenario.hpp"
+#include "rectify_control/settings.hpp"
 
 namespace rectify::apps {
 
 struct ControllerOptions {
-  std::string scenario = rectify::sim::Scenario::resolve("scenarios/paper.toml");
   std::string url;
+  // Scenario mode: exit after answering the program's last tick. Bridge mode
+  // (the end of a robot's program is its own): exit once the locked robot has
+  // been silent for exit_when_idle_s (0: never).
   bool exit_at_end = false;
+  double exit_when_idle_s = 0.0;
   bool quiet = false;
-  double kp = NAN, ki = NAN;
-  std::string proportional, mode;
-  bool uncorrected = false;
 };
 
+// What the controller is made of: settings only, no files.
+struct ControllerSetup {
+  control::RobotSettings robot;          // urdf (resolved path), links, servo rate, command lag
+  control::SensorSettings sensor;        // rate and field of view
+  control::ControllerSettings controller;
+  Eigen::Isometry3d mount = Eigen::Isometry3d::Identity();  // measurement frame relative to the tool link
+  // Scenario mode: the taught path the controller plays itself. Unset: bridge mode.
+  struct Program {
+    control::SeamSettings seam;
+    control::ProgramSettings program;
+  };
+  std::optional<Program> program;
+};
 
 class ControllerNode {
  public:
-  ControllerNode(const ControllerOptions& o, const rectify::sim::Scenario& s, const Channels& ch, lcm::LCM& lcm);
+  ControllerNode(const ControllerOptions& o, const ControllerSetup& setup, const Channels& ch, lcm::LCM& lcm);
   ~ControllerNode();
   ControllerNode(const ControllerNode&) = delete;
   ControllerNode& operator=(const ControllerNode&) = delete;
 
-  // Handles LCM until a stop is requested (or, with exit_at_end, the program ends); prints the summary.
+  // Handles LCM until a stop is requested (or the end above); prints the summary.
   int run();
 
  private:

@@ -1,69 +1,127 @@
-// rectify-controller: plays the programmed path and runs librectify over
-// LCM (controller/controller_node.hpp); this file is its command line.
+// rectify-controller: librectify over LCM (controller/controller_node.hpp);
+// this file is its command line. Two ways to say what to control:
+//   --config controller.toml   bridge mode: a robot that plays its own program
+//   -s scenario.toml           scenario mode: the controller plays the program
 #include <CLI/CLI.hpp>
 
+#include <Eigen/Geometry>
 #include <cstdio>
 #include <optional>
 
 #include "common/cli.hpp"
 #include "controller/controller_node.hpp"
-#include "rectify_sim/kinematics.hpp"
+#include "rectify_control/kinematics.hpp"
+#include "rectify_scenario/controller_config.hpp"
+#include "rectify_scenario/scenario.hpp"
 
 using rectify::apps::Channels;
 using rectify::apps::ControllerNode;
 using rectify::apps::ControllerOptions;
-using rectify::sim::Scenario;
+using rectify::apps::ControllerSetup;
 
 int main(int argc, char** argv) {
   namespace cli = rectify::apps::cli;
-  CLI::App app{"rectify-controller: program playback + librectify over LCM. Answers each JOINT_STATE with a\n"
-               "JOINT_COMMAND (programmed + correction) and a STATUS; takes SEAM_OFFSET and runtime PARAMS."};
+  CLI::App app{"rectify-controller: librectify over LCM. Answers each state of the robot with a JOINT_COMMAND\n"
+               "(programmed + correction) and a STATUS; takes SEAM_OFFSET and runtime PARAMS.\n"
+               "  bridge mode (--config): the robot plays its own program and streams ROBOT_STATE (measured and\n"
+               "    programmed joints); the controller needs only the robot, the sensor and the gains;\n"
+               "  scenario mode (-s, the default): the controller plays a scenario's taught program itself and\n"
+               "    answers JOINT_STATE, as the simulated cell expects."};
   cli::setup(app, "rectify-controller");
   ControllerOptions o;
   Channels ch;
-  // Not given: nullopt (ControllerOptions' NaN "not given" is also what a user could type).
+  std::string scenario_path = rectify::Scenario::resolve("scenarios/paper.toml"), config_path, proportional, mode;
   std::optional<double> kp, ki;
-  app.add_option("-s,--scenario", o.scenario, "scenario TOML file (program, controller settings)")
-      ->capture_default_str()
-      ->check(cli::ExistingRegularFile);
+  bool uncorrected = false;
+  auto* scenario_opt = app.add_option("-s,--scenario", scenario_path, "scenario TOML file (scenario mode)")
+                           ->capture_default_str()
+                           ->check(cli::ExistingRegularFile);
+  app.add_option("-c,--config", config_path,
+                 "controller configuration TOML (bridge mode): [robot], [sensor], [controller], [channels]")
+      ->check(cli::ExistingRegularFile)
+      ->excludes(scenario_opt);
   app.add_option("--lcm-url", o.url, "LCM URL (default: $LCM_DEFAULT_URL or LCM's udpm default)");
-  app.add_option("--kp", kp, "proportional gain (overrides the scenario)")
+  app.add_option("--kp", kp, "proportional gain (overrides the file)")
       ->check(cli::Finite)
-      ->check(cli::InRange(rectify::sim::kKpMin, rectify::sim::kKpMax, "", true));
-  app.add_option("--ki", ki, "integral gain per sensor sample, as in the paper (overrides the scenario)")
+      ->check(cli::InRange(rectify::control::kKpMin, rectify::control::kKpMax, "", true));
+  app.add_option("--ki", ki, "integral gain per sensor sample, as in the paper (overrides the file)")
       ->check(cli::Finite)
-      ->check(cli::InRange(rectify::sim::kKiPerSampleMin, rectify::sim::kKiPerSampleMax));
-  app.add_option("--proportional", o.proportional,
+      ->check(cli::InRange(rectify::control::kKiPerSampleMin, rectify::control::kKiPerSampleMax));
+  app.add_option("--proportional", proportional,
                  "kp term between samples: hold (until the next sample) or pulse (one servo tick per sample); "
-                 "overrides the scenario")
+                 "overrides the file")
       ->check(CLI::IsMember({"hold", "pulse"}));
-  app.add_option("--mode", o.mode, "control law: pi or predictive (overrides the scenario)")
+  app.add_option("--mode", mode, "control law: pi or predictive (overrides the file)")
       ->check(CLI::IsMember({"pi", "predictive"}));
-  app.add_flag("--uncorrected", o.uncorrected, "start with rectification disabled");
-  app.add_flag("--exit-at-end", o.exit_at_end, "exit after answering the program's last tick");
+  app.add_flag("--uncorrected", uncorrected, "start with rectification disabled");
+  app.add_flag("--exit-at-end", o.exit_at_end, "scenario mode: exit after answering the program's last tick");
+  app.add_option("--exit-when-idle-s", o.exit_when_idle_s,
+                 "exit once the robot, after being answered, has been silent this long (s; 0: never)")
+      ->check(cli::Finite)
+      ->check(cli::InRange(0.0, 3600.0, "s"));
   app.add_flag("-q,--quiet", o.quiet, "no summary at exit");
+  bool print_config = false;
+  app.add_flag("--print-config", print_config,
+               "print the bridge-mode configuration of the scenario's cell (robot, sensor, controller) and exit");
   ch.add_flags(app);
   if (auto rc = cli::parse_cli(app, argc, argv)) return *rc;
-  ch.finish();
-  if (kp) o.kp = *kp;
-  if (ki) o.ki = *ki;
 
-  Scenario s;
+  ControllerSetup setup;
   try {
-    s = rectify::sim::load_scenario(o.scenario);
-    if (kp) s.controller.kp = *kp;
-    if (ki) s.controller.ki_per_sample = *ki;
-    if (!o.proportional.empty()) s.controller.proportional = o.proportional;
-    if (!o.mode.empty()) s.controller.mode = o.mode;
-    if (o.uncorrected) s.controller.enabled = false;
-    rectify::sim::validate(s);
-    rectify::sim::Chain::from_urdf_file(Scenario::resolve(s.robot.urdf), s.robot.base_link, s.robot.tool_link);
+    auto override = [&](rectify::control::ControllerSettings& c) {
+      if (kp) c.kp = *kp;
+      if (ki) c.ki_per_sample = *ki;
+      if (!proportional.empty()) c.proportional = proportional;
+      if (!mode.empty()) c.mode = mode;
+      if (uncorrected) c.enabled = false;
+    };
+    if (!config_path.empty()) {
+      rectify::ControllerConfig c = rectify::load_controller_config(config_path);
+      override(c.controller);
+      rectify::validate(c);
+      setup.robot = c.robot;
+      setup.sensor = c.sensor;
+      setup.controller = c.controller;
+      const auto& t = c.mount_xyz_m;
+      const auto& r = c.mount_rpy_rad;
+      setup.mount = Eigen::Translation3d(t[0], t[1], t[2]) * Eigen::AngleAxisd(r[2], Eigen::Vector3d::UnitZ()) *
+                    Eigen::AngleAxisd(r[1], Eigen::Vector3d::UnitY()) * Eigen::AngleAxisd(r[0], Eigen::Vector3d::UnitX());
+      // The file's channel names, unless a flag said otherwise.
+      const rectify::ControllerChannels& f = c.channels;
+      auto pick = [&](std::string& flag, const std::string& from_file, const char* flag_name) {
+        if (app.count(flag_name) == 0) flag = from_file;
+      };
+      pick(ch.robot_state, f.robot_state, "--ch-robot-state");
+      pick(ch.seam_offset, f.seam_offset, "--ch-seam-offset");
+      pick(ch.joint_command, f.joint_command, "--ch-joint-command");
+      pick(ch.status, f.status, "--ch-status");
+      pick(ch.params, f.params, "--ch-params");
+      if (!f.prefix.empty() && app.count("--prefix") == 0) {
+        for (std::string* name : {&ch.robot_state, &ch.seam_offset, &ch.joint_command, &ch.status, &ch.params})
+          if (name->rfind("RECTIFY_", 0) == 0) *name = f.prefix + name->substr(8);
+      }
+    } else {
+      rectify::Scenario s = rectify::load_scenario(scenario_path);
+      override(s.controller);
+      rectify::validate(s);
+      setup.robot = s.robot;
+      setup.sensor = s.sensor;
+      setup.controller = s.controller;
+      setup.program = ControllerSetup::Program{s.seam, s.program};
+      if (print_config) {
+        std::fputs(rectify::to_toml(rectify::controller_config_of(s)).c_str(), stdout);
+        return cli::kExitOk;
+      }
+    }
+    setup.robot.urdf = rectify::Scenario::resolve(setup.robot.urdf);
+    rectify::control::Chain::from_urdf_file(setup.robot.urdf, setup.robot.base_link, setup.robot.tool_link);
   } catch (const std::exception& e) {
     std::fprintf(stderr, "error: %s\n", e.what());
     return cli::kExitUsage;
   }
+  ch.finish();
   return rectify::apps::run_node(o.url, [&](lcm::LCM& lcm) {
-    ControllerNode node(o, s, ch, lcm);
+    ControllerNode node(o, setup, ch, lcm);
     return node.run();
   });
 }

@@ -152,8 +152,8 @@ Plan make_plan(const GridOptions& options) {
   return plan;
 }
 
-sim::Scenario scenario_for(const sim::Scenario& base, const RunSpec& run) {
-  sim::Scenario s = base;
+rectify::Scenario scenario_for(const rectify::Scenario& base, const RunSpec& run) {
+  rectify::Scenario s = base;
   s.seam.length_m = run.length_m;
   s.program.d1_m = run.d1_m;
   s.program.d2_m = run.d2_m;
@@ -164,11 +164,11 @@ sim::Scenario scenario_for(const sim::Scenario& base, const RunSpec& run) {
   s.controller.mode = run.kind == RunKind::predictive ? "predictive" : "pi";
   s.run.seed = run.seed;
   s.run.csv.clear();  // the runner writes the CSVs it wants
-  sim::validate(s);
+  rectify::validate(s);
   return s;
 }
 
-std::vector<CellStats> aggregate(const Plan& plan, const std::vector<sim::RunSummary>& summaries) {
+std::vector<CellStats> aggregate(const Plan& plan, const std::vector<rectify::RunSummary>& summaries) {
   if (summaries.size() != plan.runs.size()) throw std::invalid_argument("aggregate: one summary per run");
   std::vector<CellStats> cells(plan.cells.size());
   for (size_t c = 0; c < cells.size(); ++c) {
@@ -179,7 +179,7 @@ std::vector<CellStats> aggregate(const Plan& plan, const std::vector<sim::RunSum
     const RunSpec& r = plan.runs[i];
     if (r.kind != RunKind::grid) continue;
     CellStats& c = cells[static_cast<size_t>(r.cell)];
-    const sim::RunSummary& s = summaries[i];
+    const rectify::RunSummary& s = summaries[i];
     ++c.runs;
     c.rms_measured_mm += s.rms_measured_mm;
     c.max_measured_mm += s.max_measured_mm;
@@ -198,7 +198,7 @@ std::vector<CellStats> aggregate(const Plan& plan, const std::vector<sim::RunSum
   return cells;
 }
 
-std::vector<PredictiveStats> predictive_stats(const Plan& plan, const std::vector<sim::RunSummary>& summaries) {
+std::vector<PredictiveStats> predictive_stats(const Plan& plan, const std::vector<rectify::RunSummary>& summaries) {
   if (summaries.size() != plan.runs.size()) throw std::invalid_argument("predictive_stats: one summary per run");
   std::vector<PredictiveStats> out;
   for (size_t i = 0; i < plan.runs.size(); ++i) {
@@ -232,10 +232,10 @@ const CellStats* find_cell(const std::vector<CellStats>& cells, double speed_m_s
   return nullptr;
 }
 
-DecayFit fit_decay(const std::vector<sim::TickRecord>& ticks, double window_s) {
+DecayFit fit_decay(const std::vector<rectify::TickRecord>& ticks, double window_s) {
   DecayFit fit;
   fit.window_s = window_s;
-  const auto onset = std::find_if(ticks.begin(), ticks.end(), [](const sim::TickRecord& r) {
+  const auto onset = std::find_if(ticks.begin(), ticks.end(), [](const rectify::TickRecord& r) {
     return r.correction_y_m != 0.0;
   });
   if (onset == ticks.end()) return fit;
@@ -303,8 +303,8 @@ DecayFit fit_decay(const std::vector<sim::TickRecord>& ticks, double window_s) {
   return fit;
 }
 
-Fig5Stats fig5_stats(const std::vector<sim::TickRecord>& corrected, const sim::RunSummary& corrected_summary,
-                     const sim::RunSummary& uncorrected_summary, const sim::Scenario& scenario) {
+Fig5Stats fig5_stats(const std::vector<rectify::TickRecord>& corrected, const rectify::RunSummary& corrected_summary,
+                     const rectify::RunSummary& uncorrected_summary, const rectify::Scenario& scenario) {
   Fig5Stats f;
   f.corrected = corrected_summary;
   f.uncorrected = uncorrected_summary;
@@ -316,7 +316,7 @@ Fig5Stats fig5_stats(const std::vector<sim::TickRecord>& corrected, const sim::R
   f.true_at_start_mm = corrected.front().true_y_m * 1e3;
   double sum = 0;
   int64_t n = 0;
-  for (const sim::TickRecord& r : corrected) {
+  for (const rectify::TickRecord& r : corrected) {
     if (!r.measured || !r.measured_valid) continue;
     if (n == 0) f.first_measured_mm = r.measured_y_m * 1e3;
     ++n;
@@ -325,7 +325,7 @@ Fig5Stats fig5_stats(const std::vector<sim::TickRecord>& corrected, const sim::R
   }
   if (n) f.record_rms_measured_mm = std::sqrt(sum / static_cast<double>(n)) * 1e3;
   const double x0 = corrected.front().true_y_m;
-  for (const sim::TickRecord& r : corrected) {
+  for (const rectify::TickRecord& r : corrected) {
     const double fraction = x0 != 0.0 ? r.true_y_m / x0 : 0.0;
     if (std::isnan(f.efold_s) && fraction <= std::exp(-1.0)) f.efold_s = r.t_s;
     if (std::isnan(f.efold2_s) && fraction <= std::exp(-2.0)) f.efold2_s = r.t_s;

@@ -11,7 +11,7 @@
 #include <vector>
 
 #include "rectify_sim/closed_loop.hpp"
-#include "rectify_sim/scenario.hpp"
+#include "rectify_scenario/scenario.hpp"
 
 namespace rectify::experiment {
 
@@ -81,7 +81,7 @@ Plan make_plan(const GridOptions& options);
 // `base` with one run's seam length, offsets, speed, gains and seed. The
 // paper's runs use the PI law whatever `base` says; predictive runs the
 // predictive mode with `base`'s predictor settings.
-sim::Scenario scenario_for(const sim::Scenario& base, const RunSpec& run);
+rectify::Scenario scenario_for(const rectify::Scenario& base, const RunSpec& run);
 
 // ---- results --------------------------------------------------------------
 
@@ -100,10 +100,10 @@ struct PredictiveStats {
   int runs = 0;
   double rms_measured_mm = 0, max_measured_mm = 0, rms_true_mm = 0, max_true_mm = 0;  // means
 };
-std::vector<PredictiveStats> predictive_stats(const Plan& plan, const std::vector<sim::RunSummary>& summaries);
+std::vector<PredictiveStats> predictive_stats(const Plan& plan, const std::vector<rectify::RunSummary>& summaries);
 
 // `summaries[i]` belongs to `plan.runs[i]`.
-std::vector<CellStats> aggregate(const Plan& plan, const std::vector<sim::RunSummary>& summaries);
+std::vector<CellStats> aggregate(const Plan& plan, const std::vector<rectify::RunSummary>& summaries);
 const CellStats* find_cell(const std::vector<CellStats>& cells, double speed_m_s, double kp, double ki_per_sample);
 
 // Least-squares fit of e(t) = a + b exp(-(t - onset) / tau) to the true
@@ -117,11 +117,11 @@ struct DecayFit {
   double rms_residual_m = 0;
   int samples = 0;
 };
-DecayFit fit_decay(const std::vector<sim::TickRecord>& ticks, double window_s);
+DecayFit fit_decay(const std::vector<rectify::TickRecord>& ticks, double window_s);
 
 struct Fig5Stats {
   bool available = false;
-  sim::RunSummary corrected, uncorrected;  // as every run: while moving
+  rectify::RunSummary corrected, uncorrected;  // as every run: while moving
   // Over the whole record from the first delivered sample, lead-in at the
   // start point included: where the paper's "0.39 mm at the start" is.
   double record_max_measured_mm = 0, record_rms_measured_mm = 0;
@@ -136,8 +136,8 @@ struct Fig5Stats {
   DecayFit fit;                   // the exponential tail after the dead time
 };
 // The Fig. 5 case (kp = 0, ki = 0.1 per sample) run with `scenario`'s sensor and robot.
-Fig5Stats fig5_stats(const std::vector<sim::TickRecord>& corrected, const sim::RunSummary& corrected_summary,
-                     const sim::RunSummary& uncorrected_summary, const sim::Scenario& scenario);
+Fig5Stats fig5_stats(const std::vector<rectify::TickRecord>& corrected, const rectify::RunSummary& corrected_summary,
+                     const rectify::RunSummary& uncorrected_summary, const rectify::Scenario& scenario);
 
 
 // ---- the acceptance criteria --------------------------------------

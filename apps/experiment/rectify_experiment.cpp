@@ -34,8 +34,9 @@
 #include "common/cli.hpp"
 #include "experiment.hpp"
 #include "rectify_sim/closed_loop.hpp"
-#include "rectify_sim/kinematics.hpp"
-#include "rectify_sim/scenario.hpp"
+#include "rectify_control/kinematics.hpp"
+#include "rectify_scenario/controller_config.hpp"
+#include "rectify_scenario/scenario.hpp"
 
 extern char** environ;
 
@@ -47,8 +48,8 @@ using Clock = std::chrono::steady_clock;
 namespace {
 
 struct RunOutcome {
-  sim::RunSummary summary;
-  std::vector<sim::TickRecord> ticks;  // kept for the Fig. 5 pair only
+  rectify::RunSummary summary;
+  std::vector<rectify::TickRecord> ticks;  // kept for the Fig. 5 pair only
   std::string error;
 };
 
@@ -57,6 +58,7 @@ struct RunOutcome {
 struct LcmOptions {
   bool enabled = false;
   std::string url;      // empty: LCM's default (udpm, ttl=0: stays on this host)
+  bool bridge = false;  // controllers in bridge mode (controller configuration only)
   fs::path work_dir;    // per-run scenario, CSV and logs
 };
 
@@ -84,35 +86,46 @@ int wait_exit(pid_t pid) {
 // The run as two processes over LCM (lockstep: the same numbers as in
 // process for the same seed). Each run has its own channel prefix, so
 // parallel runs do not hear each other.
-sim::RunResult run_over_lcm(const sim::Scenario& s, size_t index, const LcmOptions& o) {
+sim::RunResult run_over_lcm(const rectify::Scenario& s, size_t index, const LcmOptions& o) {
 #if defined(RECTIFY_SIM_EXE) && defined(RECTIFY_CONTROLLER_EXE)
   const fs::path dir = o.work_dir / ("run" + std::to_string(index));
   fs::create_directories(dir);
   const fs::path toml = dir / "scenario.toml", csv = dir / "ticks.csv";
   {
     std::ofstream f(toml);
-    f << sim::to_toml(s);
+    f << rectify::to_toml(s);
     apps::cli::close_output(f, toml.string());
   }
   const std::string prefix = "RX" + std::to_string(getpid()) + "_" + std::to_string(index) + "_";
-  std::vector<std::string> common{"-s", toml.string(), "--prefix", prefix};
+  std::vector<std::string> common{"--prefix", prefix};
   if (!o.url.empty()) common.insert(common.end(), {"--lcm-url", o.url});
-  std::vector<std::string> ctl{RECTIFY_CONTROLLER_EXE, "--exit-at-end", "-q"};
-  std::vector<std::string> simp{RECTIFY_SIM_EXE, "--mode", "lockstep", "-q", "--csv", csv.string(),
-                                "--wait-controller-s", "30"};
+  std::vector<std::string> ctl{RECTIFY_CONTROLLER_EXE, "-q"};
+  if (o.bridge) {
+    // The controller knows the robot, the sensor and its gains, nothing of the seam or the path.
+    const fs::path config = dir / "controller.toml";
+    std::ofstream f(config);
+    f << rectify::to_toml(rectify::controller_config_of(s));
+    apps::cli::close_output(f, config.string());
+    ctl.insert(ctl.end(), {"--config", config.string()});
+  } else {
+    ctl.insert(ctl.end(), {"-s", toml.string(), "--exit-at-end"});
+  }
+  std::vector<std::string> simp{RECTIFY_SIM_EXE, "-s", toml.string(), "--mode", "lockstep", "-q", "--csv",
+                                csv.string(), "--wait-controller-s", "30"};
   ctl.insert(ctl.end(), common.begin(), common.end());
   simp.insert(simp.end(), common.begin(), common.end());
   const pid_t c = spawn(ctl, dir / "controller.log");
   const pid_t p = spawn(simp, dir / "sim.log");
   const int sim_rc = wait_exit(p);
-  if (sim_rc != 0) kill(c, SIGTERM);
+  // A bridge-mode controller does not know where the robot's program ends: the run is over when the sim is.
+  if (sim_rc != 0 || o.bridge) kill(c, SIGTERM);
   const int ctl_rc = wait_exit(c);
   if (sim_rc != 0 || ctl_rc != 0)
     throw std::runtime_error("over LCM: rectify-sim exit " + std::to_string(sim_rc) + ", rectify-controller exit " +
                              std::to_string(ctl_rc) + " (logs in " + dir.string() + ")");
   sim::RunResult r;
-  r.ticks = sim::read_csv(csv.string());
-  r.summary = sim::summarise(r.ticks);
+  r.ticks = rectify::read_csv(csv.string());
+  r.summary = rectify::summarise(r.ticks);
   return r;
 #else
   (void)s, (void)index, (void)o;
@@ -132,7 +145,7 @@ std::string clock_text(double seconds) {
 
 class Batch {
  public:
-  Batch(const sim::Scenario& base, const Plan& plan, int jobs, bool show_progress, const LcmOptions& lcm)
+  Batch(const rectify::Scenario& base, const Plan& plan, int jobs, bool show_progress, const LcmOptions& lcm)
       : base_(base), plan_(plan), jobs_(jobs), show_(show_progress), lcm_(lcm), outcomes_(plan.runs.size()),
         fraction_(new std::atomic<double>[plan.runs.size()]) {
     for (size_t i = 0; i < plan.runs.size(); ++i) fraction_[i] = 0.0;
@@ -181,7 +194,7 @@ class Batch {
       const RunSpec& spec = plan_.runs[i];
       RunOutcome& out = outcomes_[i];
       try {
-        const sim::Scenario s = scenario_for(base_, spec);
+        const rectify::Scenario s = scenario_for(base_, spec);
         const auto t_run = Clock::now();
         sim::RunResult r = lcm_.enabled ? run_over_lcm(s, i, lcm_)
                                         : sim::run_in_process(s, [&](double f) { fraction_[i] = f; });
@@ -211,7 +224,7 @@ class Batch {
     std::fflush(stderr);
   }
 
-  const sim::Scenario& base_;
+  const rectify::Scenario& base_;
   const Plan& plan_;
   const int jobs_;
   const bool show_;
@@ -337,7 +350,7 @@ void write_runs_csv(const fs::path& path, const Plan& plan, const std::vector<Ru
   f.precision(17);
   for (size_t i = 0; i < plan.runs.size(); ++i) {
     const RunSpec& r = plan.runs[i];
-    const sim::RunSummary& s = outcomes[i].summary;
+    const rectify::RunSummary& s = outcomes[i].summary;
     const auto paper = r.kind == RunKind::grid ? paper_cell(r.speed_m_s, r.kp, r.ki_per_sample) : std::nullopt;
     f << to_string(r.kind) << ',' << r.cell << ',' << r.speed_m_s << ',' << r.kp + 0.0 << ',' << r.ki_per_sample
       << ',' << r.ki_per_sample * sensor_rate_hz << ',' << r.length_m << ',' << r.d1_m << ',' << r.d2_m << ','
@@ -400,7 +413,7 @@ int main(int argc, char** argv) {
                "A shorter seam (--length-mm) keeps the paper's deviation slope: D2 = -8 mm x L / 500 mm."};
   namespace cli = apps::cli;
   cli::setup(app, "rectify-experiment");
-  std::string scenario_path = sim::Scenario::resolve("scenarios/paper.toml");
+  std::string scenario_path = rectify::Scenario::resolve("scenarios/paper.toml");
   std::string out_dir = "out/experiment";
   GridOptions grid;
   double length_mm = grid.length_m * 1e3;
@@ -451,21 +464,24 @@ int main(int argc, char** argv) {
                "run every run as two processes over LCM (rectify-controller + rectify-sim in lockstep); "
                "same numbers as in process for the same seeds");
   app.add_option("--lcm-url", lcm.url, "with --lcm: LCM URL (default: LCM's own, udpm with ttl=0, this host only)");
+  app.add_flag("--bridge", lcm.bridge,
+               "with --lcm: the controllers in bridge mode (the sim streams the robot's programmed joints; the "
+               "controller has a controller configuration only, nothing of the seam or the path)");
   if (auto rc = cli::parse_cli(app, argc, argv)) return *rc;
 
-  sim::Scenario base;
+  rectify::Scenario base;
   Plan plan;
   try {
-    base = sim::load_scenario(scenario_path);
+    base = rectify::load_scenario(scenario_path);
     if (!proportional.empty()) base.controller.proportional = proportional;
-    sim::validate(base);
+    rectify::validate(base);
     grid.length_m = length_mm * 1e-3;
     grid.speeds_m_s = mm_to_m(speeds_mm_s);
     grid.seed = seed ? *seed : base.run.seed;
     grid.predictive = !no_predictive;
     plan = make_plan(grid);
     for (const RunSpec& r : plan.runs) scenario_for(base, r);  // every run's scenario is valid before any starts
-    sim::Chain::from_urdf_file(sim::Scenario::resolve(base.robot.urdf), base.robot.base_link, base.robot.tool_link);
+    rectify::control::Chain::from_urdf_file(rectify::Scenario::resolve(base.robot.urdf), base.robot.base_link, base.robot.tool_link);
     fs::create_directories(out_dir);
     // Every file the end of the grid writes, checked now rather than after the grid.
     for (const char* name : {"runs.csv", "tables.md", "fig5_ticks.csv", "fig5_uncorrected_ticks.csv", "fig5_fit.csv"})
@@ -513,7 +529,7 @@ int main(int argc, char** argv) {
     }
   if (failed) return cli::kExitFailure;
 
-  std::vector<sim::RunSummary> summaries;
+  std::vector<rectify::RunSummary> summaries;
   double run_wall_sum = 0;
   for (const auto& o : outcomes) summaries.push_back(o.summary), run_wall_sum += o.summary.wall_s;
   const std::vector<CellStats> cells = aggregate(plan, summaries);
@@ -629,8 +645,8 @@ int main(int argc, char** argv) {
   int status = 0;
   try {
     write_runs_csv(out / "runs.csv", plan, outcomes, base.sensor.rate_hz);
-    sim::write_csv((out / "fig5_ticks.csv").string(), outcomes[fig5_i].ticks);
-    sim::write_csv((out / "fig5_uncorrected_ticks.csv").string(), outcomes[fig5u_i].ticks);
+    rectify::write_csv((out / "fig5_ticks.csv").string(), outcomes[fig5_i].ticks);
+    rectify::write_csv((out / "fig5_uncorrected_ticks.csv").string(), outcomes[fig5u_i].ticks);
     write_fig5_fit(out / "fig5_fit.csv", fig5, base.sensor.latency_s);
     std::ofstream md(out / "tables.md");
     md << "Simulated reproduction of the paper's Tables 1-4 (`rectify-experiment`, scenario `"

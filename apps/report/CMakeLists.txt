@@ -1,9 +1,9 @@
-if(TARGET rectify_sim AND TARGET rectify_lcmtypes_cpp)
+if(TARGET rectify_records AND TARGET rectify_lcmtypes_cpp)
   # Reading, checked decoding and the summary of a log: the tool, its tests
   # and fuzz_log_reader (tests/fuzz) share it.
   add_library(rectify_report_core STATIC log_report.cpp)
   target_include_directories(rectify_report_core PUBLIC ${PROJECT_SOURCE_DIR}/apps)
-  target_link_libraries(rectify_report_core PUBLIC rectify::sim rectify::lcm_wire CLI11::CLI11
+  target_link_libraries(rectify_report_core PUBLIC rectify::records rectify::lcm_wire CLI11::CLI11
                         PRIVATE rectify_warnings)
 
   add_executable(rectify-report rectify_report.cpp)

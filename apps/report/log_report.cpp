@@ -257,7 +257,7 @@ LogSummary LogAnalysis::finish(const LogDamage& damage) {
     s.have_truth = s.have_truth || t.have_truth;
     s.records.push_back(t.rec);
   }
-  s.summary = rectify::sim::summarise(s.records);
+  s.summary = rectify::summarise(s.records);
   return s;
 }
 
@@ -303,7 +303,7 @@ std::string format_summary(const LogSummary& s, const std::string& log_name, con
   if (s.damage.truncated_bytes)
     o << "  log truncated: the last " << s.damage.truncated_bytes << " bytes are an incomplete event\n";
   if (s.records.empty()) return o.str();
-  const rectify::sim::RunSummary& m = s.summary;
+  const rectify::RunSummary& m = s.summary;
   o << "  lateral x_E over the seam    RMS (mm)   max |x_E| (mm)\n";
   std::snprintf(line, sizeof line, "    measured (sensor, %5lld)  %9.4f   %9.4f\n",
                 static_cast<long long>(m.samples_measured), m.rms_measured_mm, m.max_measured_mm);
@@ -326,7 +326,7 @@ std::string summary_json(const LogSummary& s) {
                       ", \"log_bad_headers\": " + std::to_string(s.damage.bad_headers) +
                       ", \"log_skipped_bytes\": " + std::to_string(s.damage.skipped_bytes) +
                       ", \"log_truncated_bytes\": " + std::to_string(s.damage.truncated_bytes);
-  return rectify::sim::summary_json(s.summary, extra);
+  return rectify::summary_json(s.summary, extra);
 }
 
 }  // namespace rectify::report

@@ -20,7 +20,7 @@
 
 #include "common/lcm_app.hpp"
 #include "common/lcm_wire.hpp"
-#include "rectify_sim/closed_loop.hpp"
+#include "rectify_records/records.hpp"
 
 namespace rectify::report {
 
@@ -90,9 +90,9 @@ struct LogSummary {
   std::map<std::string, ChannelCount> channels;
   LogDamage damage;
   int64_t events = 0;
-  std::vector<rectify::sim::TickRecord> records;
+  std::vector<rectify::TickRecord> records;
   bool have_truth = false;
-  rectify::sim::RunSummary summary;  // of `records` (valid when !records.empty())
+  rectify::RunSummary summary;  // of `records` (valid when !records.empty())
   int64_t malformed_total() const {
     int64_t n = 0;
     for (const auto& [name, c] : channels) n += c.malformed_total();
@@ -112,7 +112,7 @@ class LogAnalysis {
 
  private:
   struct TickData {
-    rectify::sim::TickRecord rec;
+    rectify::TickRecord rec;
     bool have_state = false, have_truth = false, have_command = false;
     std::vector<double> programmed;
   };

@@ -81,7 +81,7 @@ int run(int argc, char** argv) {
       return cli::kExitFailure;
     }
   }
-  if (!csv_path.empty()) rectify::sim::write_csv(csv_path, s.records);
+  if (!csv_path.empty()) rectify::write_csv(csv_path, s.records);
   if (!no_plot) {
     const char* py = std::getenv("RECTIFY_PYTHON");
     const std::string python = py ? py : RECTIFY_VENV_PYTHON;

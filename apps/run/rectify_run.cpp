@@ -9,9 +9,11 @@
 
 #include "common/cli.hpp"
 #include "rectify_sim/closed_loop.hpp"
-#include "rectify_sim/kinematics.hpp"
-#include "rectify_sim/scenario.hpp"
+#include "rectify_control/kinematics.hpp"
+#include "rectify_scenario/scenario.hpp"
 
+using namespace rectify;
+using namespace rectify::control;
 using namespace rectify::sim;
 
 namespace {

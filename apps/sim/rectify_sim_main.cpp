@@ -7,13 +7,13 @@
 #include <sstream>
 
 #include "common/cli.hpp"
-#include "rectify_sim/kinematics.hpp"
+#include "rectify_control/kinematics.hpp"
 #include "sim/sim_node.hpp"
 
 using rectify::apps::Channels;
 using rectify::apps::SimNode;
 using rectify::apps::SimOptions;
-using rectify::sim::Scenario;
+using rectify::Scenario;
 
 namespace {
 
@@ -74,13 +74,15 @@ int main(int argc, char** argv) {
       ->check(cli::InRange(0.0, 1.0));
   faults->add_option("--fault-seed", o.fault_seed, "seed of the fault injection, >= 0")->check(cli::NonNegativeSeed);
   app.add_flag("-q,--quiet", o.quiet, "no summary on stdout");
+  app.add_flag("!--no-robot-state", o.robot_state,
+               "do not publish ROBOT_STATE (the robot's measured and programmed joints, for a bridge-mode controller)");
   ch.add_flags(app);
   if (auto rc = cli::parse_cli(app, argc, argv)) return *rc;
   ch.finish();
 
   Scenario s;
   try {
-    s = rectify::sim::load_scenario(o.scenario);
+    s = rectify::load_scenario(o.scenario);
     if (seed) s.run.seed = *seed;
     // The node records every tick: bound what --duration-s asks for at this servo rate.
     if (o.duration_s > 0 && !(o.duration_s * s.robot.servo_rate_hz <= kMaxDurationTicks)) {
@@ -89,7 +91,7 @@ int main(int argc, char** argv) {
          << s.robot.servo_rate_hz << " Hz (" << kMaxDurationTicks << " servo ticks) (got " << o.duration_s << ")";
       throw std::runtime_error(os.str());
     }
-    rectify::sim::Chain::from_urdf_file(Scenario::resolve(s.robot.urdf), s.robot.base_link, s.robot.tool_link);
+    rectify::control::Chain::from_urdf_file(Scenario::resolve(s.robot.urdf), s.robot.base_link, s.robot.tool_link);
   } catch (const std::exception& e) {
     std::fprintf(stderr, "error: %s\n", e.what());
     return cli::kExitUsage;

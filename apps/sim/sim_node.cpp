@@ -3,6 +3,7 @@
 #include <rectify/joint_command_t.hpp>
 #include <rectify/joint_state_t.hpp>
 #include <rectify/rectify_status_t.hpp>
+#include <rectify/robot_state_t.hpp>
 #include <rectify/seam_offset_t.hpp>
 #include <rectify/sim_truth_t.hpp>
 
@@ -19,10 +20,12 @@
 #include "rectify_sim/closed_loop.hpp"
 #include "rectify_sim/command_guard.hpp"
 #include "rectify_sim/plant.hpp"
-#include "rectify_sim/program.hpp"
+#include "rectify_control/program.hpp"
 
 namespace rectify::apps {
 
+using namespace rectify;
+using namespace rectify::control;
 using namespace rectify::sim;
 using Clock = std::chrono::steady_clock;
 
@@ -37,14 +40,16 @@ class SimNode::Impl {
         fault_rng_(o.fault_seed),
         chain_(Chain::from_urdf_file(Scenario::resolve(s.robot.urdf), s.robot.base_link, s.robot.tool_link)),
         guard_(chain_, guard_limits(s)) {
-    // The start pose comes from the same program the controller plays.
-    const Chain& chain = chain_;
-    ProgramPlayer program(chain, s);
-    ticks_ = program.ticks();
+    // The robot's program: where the arm starts, and (bridge mode) what the
+    // robot streams as its programmed joints every tick, as a real robot
+    // controller plays its taught program. The same program a scenario-mode
+    // controller plays.
+    program_ = std::make_unique<ProgramPlayer>(chain_, s.seam, s.program, s.robot.servo_rate_hz);
+    ticks_ = program_->ticks();
     if (o.duration_s > 0) ticks_ = static_cast<int64_t>(o.duration_s * s.robot.servo_rate_hz);
-    plant_ = std::make_unique<Plant>(s, program.start_joints());
+    plant_ = std::make_unique<Plant>(s, program_->start_joints());
     n_ = plant_->arm().num_joints();
-    held_ = program.start_joints();
+    held_ = program_->start_joints();
     in_effect_ = held_;
     lockstep_ = o.mode == "lockstep";
     timeout_ = std::chrono::microseconds(static_cast<int64_t>(
@@ -212,6 +217,7 @@ class SimNode::Impl {
             << ", \"missed_deadlines\": " << missed_ << ", \"command_timeouts\": " << timeouts_
             << ", \"rejected_commands\": " << cmd_rejects << ", \"seam_published\": " << seam_seq_
             << ", \"state_published\": " << state_seq_ << ", \"truth_published\": " << truth_seq_
+            << ", \"robot_state_published\": " << robot_state_seq_
             << ", \"limited_commands\": " << limited_commands_ << ", \"rejected_malformed\": " << malformed_.total()
             << ", \"stalls\": " << stalls_ << ", \"error\": \"" << json_escaped(error_) << "\"";
       std::ofstream f(o_.summary);
@@ -291,6 +297,20 @@ class SimNode::Impl {
 
   void publish_state() {
     const JointStateSample js = plant_->joint_state();
+    t_state_published_ = Clock::now();  // before the sends: the answer may beat publish()'s return
+    if (o_.robot_state) {
+      const Eigen::VectorXd& q = program_->joints_at_tick(js.tick);
+      rectify::robot_state_t rs{};
+      rs.utime = js.utime;
+      rs.tick = js.tick;
+      rs.n = n_;
+      rs.measured.assign(js.position.data(), js.position.data() + n_);
+      rs.programmed.assign(q.data(), q.data() + n_);
+      rs.path_distance = program_->path_distance(static_cast<double>(js.tick) * program_->servo_period_s());
+      rs.has_path_distance = true;
+      rs.seq = robot_state_seq_++;
+      lcm_.publish(ch_.robot_state, &rs);
+    }
     rectify::joint_state_t msg{};
     msg.utime = js.utime;
     msg.tick = js.tick;
@@ -299,7 +319,6 @@ class SimNode::Impl {
     msg.position.assign(js.position.data(), js.position.data() + n_);
     msg.velocity.assign(js.velocity.data(), js.velocity.data() + n_);
     msg.seq = state_seq_++;
-    t_state_published_ = Clock::now();  // before the send: the answer may beat publish()'s return
     lcm_.publish(ch_.joint_state, &msg);
   }
 
@@ -354,7 +373,8 @@ class SimNode::Impl {
   std::vector<double> latencies_us_;
   std::vector<TickRecord> records_;
   int64_t missed_ = 0, timeouts_ = 0;
-  int64_t seam_seq_ = 0, state_seq_ = 0, truth_seq_ = 0;
+  int64_t seam_seq_ = 0, state_seq_ = 0, truth_seq_ = 0, robot_state_seq_ = 0;
+  std::unique_ptr<ProgramPlayer> program_;
   double wall_s_ = 0;
   std::mt19937_64 fault_rng_;
   std::uniform_real_distribution<double> uniform_{0.0, 1.0};

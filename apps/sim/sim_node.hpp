@@ -14,12 +14,12 @@
 #include <string>
 
 #include "common/lcm_app.hpp"
-#include "rectify_sim/scenario.hpp"
+#include "rectify_scenario/scenario.hpp"
 
 namespace rectify::apps {
 
 struct SimOptions {
-  std::string scenario = rectify::sim::Scenario::resolve("scenarios/paper.toml");
+  std::string scenario = rectify::Scenario::resolve("scenarios/paper.toml");
   std::string url;
   std::string mode = "lockstep";
   double command_timeout_ms = -1;  // default: 100 ms real-time, 2000 ms lockstep
@@ -32,12 +32,13 @@ struct SimOptions {
   uint64_t fault_seed = 1;
   std::string csv, summary;
   bool quiet = false;
+  bool robot_state = true;  // also publish ROBOT_STATE (measured + programmed joints) for a bridge-mode controller
 };
 
 
 class SimNode {
  public:
-  SimNode(const SimOptions& o, const rectify::sim::Scenario& s, const Channels& ch, lcm::LCM& lcm);
+  SimNode(const SimOptions& o, const rectify::Scenario& s, const Channels& ch, lcm::LCM& lcm);
   ~SimNode();
   SimNode(const SimNode&) = delete;
   SimNode& operator=(const SimNode&) = delete;

@@ -1,6 +1,6 @@
 #include "rectify_sim/bullet_arm.hpp"
 
-#include "rectify_sim/kinematics.hpp"
+#include "rectify_control/kinematics.hpp"
 
 #include <BulletCollision/BroadphaseCollision/btDbvtBroadphase.h>
 #include <BulletCollision/CollisionDispatch/btCollisionDispatcher.h>

@@ -1,6 +1,6 @@
 #include "rectify_sim/laser_sensor.hpp"
 
-#include "rectify_sim/seam.hpp"
+#include "rectify_control/seam.hpp"
 #include "rectify_sim/workpiece.hpp"
 
 #include <btBulletCollisionCommon.h>

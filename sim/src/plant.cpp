@@ -4,7 +4,7 @@
 
 #include <cmath>
 
-#include "rectify_sim/program.hpp"
+#include "rectify_control/program.hpp"
 
 namespace rectify::sim {
 

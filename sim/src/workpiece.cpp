@@ -1,6 +1,6 @@
 #include "rectify_sim/workpiece.hpp"
 
-#include "rectify_sim/seam.hpp"
+#include "rectify_control/seam.hpp"
 
 #include <BulletCollision/BroadphaseCollision/btQuantizedBvh.h>
 #include <btBulletCollisionCommon.h>

@@ -104,16 +104,16 @@ TEST(ExperimentPlan, ShortSeamKeepsThePaperSlope) {
 }
 
 TEST(ExperimentPlan, ScenarioCarriesTheRun) {
-  sim::Scenario base;
+  rectify::Scenario base;
   const Plan plan = make_plan(GridOptions{});
   const RunSpec& r = plan.runs[56];  // Fig. 5, uncorrected
-  const sim::Scenario s = scenario_for(base, r);
+  const rectify::Scenario s = scenario_for(base, r);
   EXPECT_DOUBLE_EQ(s.program.d1_m, 0.00039);
   EXPECT_DOUBLE_EQ(s.program.d2_m, -0.0045);
   EXPECT_FALSE(s.controller.enabled);
   EXPECT_EQ(s.run.seed, 1u);
   EXPECT_TRUE(s.run.csv.empty());
-  const sim::Scenario g = scenario_for(base, plan.runs[5]);  // cell 1, repeat 2
+  const rectify::Scenario g = scenario_for(base, plan.runs[5]);  // cell 1, repeat 2
   EXPECT_DOUBLE_EQ(g.controller.kp, 0.0);
   EXPECT_DOUBLE_EQ(g.controller.ki_per_sample, 0.1);
   EXPECT_EQ(g.run.seed, 3u);
@@ -133,7 +133,7 @@ TEST(ExperimentPlan, ScenarioCarriesTheRun) {
 
 TEST(ExperimentAggregate, PredictiveRunsAreMeanedPerSpeed) {
   const Plan plan = make_plan(GridOptions{});
-  std::vector<sim::RunSummary> s(plan.runs.size());
+  std::vector<rectify::RunSummary> s(plan.runs.size());
   for (size_t i = 0; i < plan.runs.size(); ++i)
     if (plan.runs[i].kind == RunKind::predictive)
       s[i].rms_true_mm = plan.runs[i].speed_m_s * 1e3 + plan.runs[i].repeat;  // 5, 6, 7 and 10, 11, 12
@@ -152,7 +152,7 @@ TEST(ExperimentAggregate, CellIsTheMeanOfItsRepeats) {
   o.kis_per_sample = {0.1};
   o.repeats = 3;
   const Plan plan = make_plan(o);
-  std::vector<sim::RunSummary> s(plan.runs.size());
+  std::vector<rectify::RunSummary> s(plan.runs.size());
   for (int k = 0; k < 3; ++k) {
     s[static_cast<size_t>(k)].rms_measured_mm = 0.05 + 0.01 * k;
     s[static_cast<size_t>(k)].max_true_mm = 0.1 * (k + 1);
@@ -171,10 +171,10 @@ TEST(ExperimentAggregate, CellIsTheMeanOfItsRepeats) {
 namespace {
 
 // Ticks at 250 Hz: the error holds e0 until `onset`, then decays to `settled` with `tau`.
-std::vector<sim::TickRecord> decay_ticks(double e0, double settled, double tau, double onset, double wobble) {
-  std::vector<sim::TickRecord> ticks;
+std::vector<rectify::TickRecord> decay_ticks(double e0, double settled, double tau, double onset, double wobble) {
+  std::vector<rectify::TickRecord> ticks;
   for (int k = 0; k < 2500; ++k) {
-    sim::TickRecord r;
+    rectify::TickRecord r;
     r.t_s = k * 0.004;
     const bool on = r.t_s >= onset;
     r.correction_y_m = on ? 1e-6 : 0.0;
@@ -209,8 +209,8 @@ TEST(ExperimentFit, ToleratesWobbleAndTellsTimeConstantsApart) {
 
 // The 1/e and 1/e^2 times count from t = 0 (rectification on), dead time included.
 TEST(ExperimentFit, EfoldTimesFromTheStart) {
-  sim::Scenario scenario;
-  const sim::RunSummary none{};
+  rectify::Scenario scenario;
+  const rectify::RunSummary none{};
   const auto plain = fig5_stats(decay_ticks(0.00039, 0.0, 0.4, 0.0, 0.0), none, none, scenario);
   EXPECT_NEAR(plain.efold_s, 0.4, 0.0041);  // one 4 ms tick
   EXPECT_NEAR(plain.efold2_s, 0.8, 0.0041);

@@ -1,4 +1,4 @@
-// fuzz_lcm_wire: arbitrary bytes as each of the six rectify messages through
+// fuzz_lcm_wire: arbitrary bytes as each of the seven rectify messages through
 // decode_checked (apps/common/lcm_wire.hpp).
 //
 // Findings: a crash or sanitizer report; an allocation while refusing, or
@@ -75,10 +75,11 @@ extern "C" int LLVMFuzzerInitialize(int*, char***) {
 
 extern "C" int LLVMFuzzerTestOneInput(const uint8_t* data, size_t size) {
   // The fingerprint selects the type; every type sees every input, so the
-  // other five refuse it (and must do so cheaply and without allocating).
+  // other six refuse it (and must do so cheaply and without allocating).
   one<rectify::seam_offset_t>(data, size);
   one<rectify::joint_state_t>(data, size);
   one<rectify::joint_command_t>(data, size);
+  one<rectify::robot_state_t>(data, size);
   one<rectify::rectify_status_t>(data, size);
   one<rectify::rectify_params_t>(data, size);
   one<rectify::sim_truth_t>(data, size);

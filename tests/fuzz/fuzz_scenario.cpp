@@ -1,4 +1,4 @@
-// fuzz_scenario: arbitrary text through rectify::sim::parse_scenario
+// fuzz_scenario: arbitrary text through rectify::parse_scenario
 // (sim/src/scenario.cpp, toml++), the scenario reader every program uses.
 //
 // Findings: a crash or sanitizer report, an exception other than
@@ -12,7 +12,7 @@
 #include <exception>
 #include <string>
 
-#include "rectify_sim/scenario.hpp"
+#include "rectify_scenario/scenario.hpp"
 
 namespace {
 
@@ -25,18 +25,18 @@ namespace {
 
 extern "C" int LLVMFuzzerTestOneInput(const uint8_t* data, size_t size) {
   const std::string text(reinterpret_cast<const char*>(data), size);
-  rectify::sim::Scenario s;
+  rectify::Scenario s;
   try {
-    s = rectify::sim::parse_scenario(text, "fuzz.toml");
-  } catch (const rectify::sim::ScenarioError&) {
+    s = rectify::parse_scenario(text, "fuzz.toml");
+  } catch (const rectify::ScenarioError&) {
     return 0;  // refused with a message: what a bad file should get
   } catch (const std::exception& e) {
     finding("an exception that is not a ScenarioError", e.what());
   }
-  const std::string once = rectify::sim::to_toml(s);
+  const std::string once = rectify::to_toml(s);
   try {
-    const std::string twice = rectify::sim::to_toml(rectify::sim::parse_scenario(once, "to_toml"));
-    const std::string thrice = rectify::sim::to_toml(rectify::sim::parse_scenario(twice, "to_toml"));
+    const std::string twice = rectify::to_toml(rectify::parse_scenario(once, "to_toml"));
+    const std::string thrice = rectify::to_toml(rectify::parse_scenario(twice, "to_toml"));
     if (twice != thrice) finding("to_toml does not reach a fixed point", twice + "\n---\n" + thrice);
   } catch (const std::exception& e) {
     finding("to_toml of an accepted scenario does not parse back", std::string(e.what()) + "\n" + once);

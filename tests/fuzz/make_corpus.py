@@ -49,8 +49,8 @@ def messages():
     for path in sorted(glob.glob(os.path.join(ROOT, "tests", "lcm", "vectors", "*.hex"))):
         stem = os.path.splitext(os.path.basename(path))[0]
         out.append((stem + ".vector", bytes.fromhex("".join(open(path).read().split()))))
-    for cls in (rectify.seam_offset_t, rectify.joint_state_t, rectify.joint_command_t, rectify.rectify_status_t,
-                rectify.rectify_params_t, rectify.sim_truth_t):
+    for cls in (rectify.seam_offset_t, rectify.joint_state_t, rectify.joint_command_t, rectify.robot_state_t,
+                rectify.rectify_status_t, rectify.rectify_params_t, rectify.sim_truth_t):
         out.append((cls.__name__ + ".default", cls().encode()))
     js = rectify.joint_state_t()
     js.utime, js.tick, js.n, js.seq = 1700000000004000, 250, 6, 250
@@ -68,6 +68,12 @@ def messages():
     jc.commanded = jc.programmed = js.position
     jc.correction = [0.0] * 6
     out.append(("joint_command_t.six", jc.encode()))
+    rs = rectify.robot_state_t()
+    rs.utime, rs.tick, rs.n, rs.seq = 1700000000004000, 250, 6, 250
+    rs.measured = [0.1001, -0.4998, 0.3002, 0.0, 1.1999, -0.2001]
+    rs.programmed = js.position
+    rs.path_distance, rs.has_path_distance = 0.125, True
+    out.append(("robot_state_t.six", rs.encode()))
     so = rectify.seam_offset_t()
     so.utime, so.seq, so.valid_mask, so.quality, so.sensor_id = 1700000000000000, 10, 6, 0.9, "sim-laser0"
     so.offset = [0.0, 0.0003, -0.0001, 0.0, 0.0, 0.0]
@@ -102,10 +108,10 @@ def dict_entry(data):
     return '"' + "".join("\\x%02x" % b if b < 0x20 or b >= 0x7f or b in b'"\\' else chr(b) for b in data) + '"'
 
 
-TYPES = (rectify.seam_offset_t, rectify.joint_state_t, rectify.joint_command_t, rectify.rectify_status_t,
-         rectify.rectify_params_t, rectify.sim_truth_t)
-CHANNELS = ("RECTIFY_SEAM_OFFSET", "RECTIFY_JOINT_STATE", "RECTIFY_JOINT_COMMAND", "RECTIFY_STATUS",
-            "RECTIFY_PARAMS", "RECTIFY_SIM_TRUTH")
+TYPES = (rectify.seam_offset_t, rectify.joint_state_t, rectify.joint_command_t, rectify.robot_state_t,
+         rectify.rectify_status_t, rectify.rectify_params_t, rectify.sim_truth_t)
+CHANNELS = ("RECTIFY_SEAM_OFFSET", "RECTIFY_JOINT_STATE", "RECTIFY_JOINT_COMMAND", "RECTIFY_ROBOT_STATE",
+            "RECTIFY_STATUS", "RECTIFY_PARAMS", "RECTIFY_SIM_TRUTH")
 # int32 length fields at and around their bounds (joint count 12, string 256 with the NUL).
 LENGTHS = (0, 1, 6, 12, 13, 255, 256, 257, 2**31 - 1, -1, -2**31, 50000000)
 

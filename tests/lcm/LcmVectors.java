@@ -34,6 +34,9 @@ public final class LcmVectors
     static final double[] CORRECTION = {0.0001, -0.0002, 0.0003, -0.0004, 0.0005, -0.0006,
                                         0.0007, -0.0008, 0.0009, -0.001, 0.0011, -0.0012};
     static final double[] TOOL_POSITION = {0.85, -0.125, 0.42};
+    static final double[] MEASURED = {0.25, -1.0471975511965976, 1.5707963267948966,
+                                      -0.0625, 2.356194490192345, -3.0};
+    static final double[] PROGRAMMED = {0.2505, -1.047, 1.5705, -0.063, 2.3565, -2.9995};
 
     static rectify.seam_offset_t seamOffset()
     {
@@ -75,6 +78,20 @@ public final class LcmVectors
         m.programmed = POSITION.clone();
         m.correction = CORRECTION.clone();
         m.seq = 42;
+        return m;
+    }
+
+    static rectify.robot_state_t robotState()
+    {
+        rectify.robot_state_t m = new rectify.robot_state_t();
+        m.utime = 1700000000016000L;
+        m.tick = 123456792L;
+        m.n = 6;
+        m.measured = MEASURED.clone();
+        m.programmed = PROGRAMMED.clone();
+        m.path_distance = 0.6180339887498949;
+        m.has_path_distance = true;
+        m.seq = 5000000001L;
         return m;
     }
 
@@ -221,7 +238,8 @@ public final class LcmVectors
 
     static LCMEncodable[] expected()
     {
-        return new LCMEncodable[] {seamOffset(), jointState(), jointCommand(), status(), params(), simTruth()};
+        return new LCMEncodable[] {seamOffset(), jointState(), jointCommand(), robotState(), status(), params(),
+                                    simTruth()};
     }
 
     public static void main(String[] args) throws Exception

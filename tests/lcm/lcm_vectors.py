@@ -35,6 +35,8 @@ VELOCITY = [0.5, -0.5, 0.25, -0.25, 0.125, -0.125, 1.0, -1.0, 2.0, -2.0, 1e-06, 
 CORRECTION = [0.0001, -0.0002, 0.0003, -0.0004, 0.0005, -0.0006,
               0.0007, -0.0008, 0.0009, -0.001, 0.0011, -0.0012]
 TOOL_POSITION = [0.85, -0.125, 0.42]
+MEASURED = [0.25, -1.0471975511965976, 1.5707963267948966, -0.0625, 2.356194490192345, -3.0]
+PROGRAMMED = [0.2505, -1.047, 1.5705, -0.063, 2.3565, -2.9995]
 
 S = rectify.rectify_status_t
 
@@ -64,6 +66,16 @@ EXPECTED = {
         programmed=POSITION,
         correction=CORRECTION,
         seq=42,
+    ),
+    rectify.robot_state_t: dict(
+        utime=1700000000016000,
+        tick=123456792,
+        n=6,
+        measured=MEASURED,
+        programmed=PROGRAMMED,
+        path_distance=0.6180339887498949,
+        has_path_distance=True,
+        seq=5000000001,
     ),
     rectify.rectify_params_t: dict(
         utime=1700000000500000,

@@ -1,4 +1,4 @@
-// apps/common/lcm_wire.hpp: every malformation of the six rectify types is
+// apps/common/lcm_wire.hpp: every malformation of the seven rectify types is
 // refused with its kind and without allocating from a length field; every
 // valid message (the checked-in vectors, random ones) is accepted and decodes
 // to what the generated decoder gives; subscribe_checked over memq:// hands on
@@ -101,6 +101,7 @@ TEST(Wire, AcceptsEveryCheckedInVector) {
   expect_valid<rectify::seam_offset_t>(read_hex(vector_path("seam_offset_t")));
   expect_valid<rectify::joint_state_t>(read_hex(vector_path("joint_state_t")));
   expect_valid<rectify::joint_command_t>(read_hex(vector_path("joint_command_t")));
+  expect_valid<rectify::robot_state_t>(read_hex(vector_path("robot_state_t")));
   expect_valid<rectify::rectify_status_t>(read_hex(vector_path("rectify_status_t")));
   expect_valid<rectify::rectify_params_t>(read_hex(vector_path("rectify_params_t")));
   expect_valid<rectify::sim_truth_t>(read_hex(vector_path("sim_truth_t")));
@@ -111,6 +112,7 @@ TEST(Wire, AcceptsDefaultMessages) {
   expect_valid<rectify::seam_offset_t>(encode(rectify::seam_offset_t{}));
   expect_valid<rectify::joint_state_t>(encode(rectify::joint_state_t{}));
   expect_valid<rectify::joint_command_t>(encode(rectify::joint_command_t{}));
+  expect_valid<rectify::robot_state_t>(encode(rectify::robot_state_t{}));
   expect_valid<rectify::rectify_status_t>(encode(rectify::rectify_status_t{}));
   expect_valid<rectify::rectify_params_t>(encode(rectify::rectify_params_t{}));
   expect_valid<rectify::sim_truth_t>(encode(rectify::sim_truth_t{}));
@@ -170,6 +172,17 @@ TEST(Wire, AcceptsRandomValidMessages) {
     jc.seq = r.i64();
     expect_valid<rectify::joint_command_t>(encode(jc));
 
+    rectify::robot_state_t rs{};
+    rs.utime = r.i64();
+    rs.tick = r.i64();
+    rs.n = r.joints();
+    rs.measured = r.f64s(rs.n);
+    rs.programmed = r.f64s(rs.n);
+    rs.path_distance = r.f64();
+    rs.has_path_distance = static_cast<int8_t>(r.i64() & 1);
+    rs.seq = r.i64();
+    expect_valid<rectify::robot_state_t>(encode(rs));
+
     rectify::rectify_status_t st{};
     st.utime = r.i64();
     st.state = static_cast<int8_t>(r.i64());
@@ -193,6 +206,19 @@ TEST(Wire, LargestValidMessageIsAccepted) {
   Bytes more = b;
   more.push_back(0);
   EXPECT_EQ(check_wire<rectify::joint_state_t>(more.data(), more.size()), WireError::kTrailingBytes);
+
+  rectify::robot_state_t rs{};
+  rs.n = RECTIFY_MAX_JOINTS;
+  rs.measured.assign(RECTIFY_MAX_JOINTS, 1.0);
+  rs.programmed.assign(RECTIFY_MAX_JOINTS, 2.0);
+  rs.path_distance = 3.0;
+  rs.has_path_distance = 1;
+  const Bytes r = encode(rs);
+  EXPECT_EQ(r.size(), max_encoded_size<rectify::robot_state_t>());
+  expect_valid<rectify::robot_state_t>(r);
+  Bytes rmore = r;
+  rmore.push_back(0);
+  EXPECT_EQ(check_wire<rectify::robot_state_t>(rmore.data(), rmore.size()), WireError::kTrailingBytes);
 }
 
 // ---- malformations ----
@@ -233,6 +259,31 @@ TEST(Wire, RefusesBadJointCounts) {
   expect_refused<rectify::joint_command_t>(c, WireError::kLengthField, "joint_command n = -1");
 }
 
+// robot_state_t up to and including n.
+Bytes robot_state_with_n(int64_t n) {
+  Bytes b = head<rectify::robot_state_t>({1, 2});
+  append_be(b, static_cast<uint64_t>(n), 4);
+  return b;
+}
+
+TEST(Wire, RefusesBadRobotStateJointCounts) {
+  for (int64_t n : {-1LL, static_cast<long long>(INT_MIN), 13LL, 50000000LL, static_cast<long long>(INT_MAX)}) {
+    Bytes b = robot_state_with_n(n);
+    append_be(b, 0, 8);  // path_distance
+    append_be(b, 1, 1);  // has_path_distance
+    append_be(b, 0, 8);  // seq
+    expect_refused<rectify::robot_state_t>(b, WireError::kLengthField, "n = " + std::to_string(n));
+  }
+  // n = 5e7 in a short buffer: 24 + 4 bytes, no arrays at all.
+  expect_refused<rectify::robot_state_t>(robot_state_with_n(50000000), WireError::kLengthField, "n = 5e7, 28 bytes");
+  // n = -1, also in a short buffer.
+  expect_refused<rectify::robot_state_t>(robot_state_with_n(-1), WireError::kLengthField, "n = -1, 28 bytes");
+  // And cut before n.
+  expect_refused<rectify::robot_state_t>(head<rectify::robot_state_t>({1, 2}), WireError::kTruncated, "24 bytes");
+  // n = 6 as in the checked-in vector, but its arrays missing.
+  expect_refused<rectify::robot_state_t>(robot_state_with_n(6), WireError::kTruncated, "n = 6, 28 bytes");
+}
+
 TEST(Wire, GeneratedDecoderWouldAllocateFromTheLengthField) {
   // Why the check exists: the generated decoder resizes to n before it
   // finds the bytes missing (n = 100 000 here; the controller saw 5e7 = 1.6 GB).
@@ -243,6 +294,16 @@ TEST(Wire, GeneratedDecoderWouldAllocateFromTheLengthField) {
   rectify::joint_state_t c{};
   WireError e = WireError::kOk;
   EXPECT_EQ(allocated_by([&] { e = decode_checked(b.data(), b.size(), c); }), 0u);
+  EXPECT_EQ(e, WireError::kLengthField);
+
+  // robot_state_t the same way (a vector<double> of n before the bytes run out).
+  const Bytes r = robot_state_with_n(100000);
+  rectify::robot_state_t rm{};
+  const size_t rraw = allocated_by([&] { EXPECT_LT(rm.decode(r.data(), 0, static_cast<int>(r.size())), 0); });
+  EXPECT_GE(rraw, 100000u * sizeof(double));
+  rectify::robot_state_t rc{};
+  e = WireError::kOk;
+  EXPECT_EQ(allocated_by([&] { e = decode_checked(r.data(), r.size(), rc); }), 0u);
   EXPECT_EQ(e, WireError::kLengthField);
 }
 
@@ -311,6 +372,7 @@ TEST(Wire, RefusesTruncatedAndTrailingBytes) {
   expect_truncations_and_trailing_refused<rectify::seam_offset_t>(read_hex(vector_path("seam_offset_t")));
   expect_truncations_and_trailing_refused<rectify::joint_state_t>(read_hex(vector_path("joint_state_t")));
   expect_truncations_and_trailing_refused<rectify::joint_command_t>(read_hex(vector_path("joint_command_t")));
+  expect_truncations_and_trailing_refused<rectify::robot_state_t>(read_hex(vector_path("robot_state_t")));
   expect_truncations_and_trailing_refused<rectify::rectify_status_t>(read_hex(vector_path("rectify_status_t")));
   expect_truncations_and_trailing_refused<rectify::rectify_params_t>(read_hex(vector_path("rectify_params_t")));
   expect_truncations_and_trailing_refused<rectify::sim_truth_t>(read_hex(vector_path("sim_truth_t")));
@@ -327,6 +389,11 @@ TEST(Wire, RefusesWrongFingerprint) {
   expect_refused<rectify::joint_state_t>(read_hex(vector_path("joint_command_t")), WireError::kFingerprint,
                                          "a command");
   expect_refused<rectify::rectify_status_t>(read_hex(vector_path("seam_offset_t")), WireError::kFingerprint, "a seam");
+  // joint_state_t and robot_state_t start alike (utime, tick, n): only the fingerprint tells them apart.
+  expect_refused<rectify::robot_state_t>(read_hex(vector_path("joint_state_t")), WireError::kFingerprint,
+                                         "a joint state");
+  expect_refused<rectify::joint_state_t>(read_hex(vector_path("robot_state_t")), WireError::kFingerprint,
+                                         "a robot state");
   expect_refused<rectify::rectify_params_t>(Bytes(), WireError::kTruncated, "empty");
   EXPECT_EQ(check_wire<rectify::sim_truth_t>(nullptr, 0), WireError::kTruncated);
 }
@@ -368,12 +435,13 @@ TEST(Wire, FuzzCorpusInputs) {
     check_like_the_fuzzer<rectify::seam_offset_t>(b);
     check_like_the_fuzzer<rectify::joint_state_t>(b);
     check_like_the_fuzzer<rectify::joint_command_t>(b);
+    check_like_the_fuzzer<rectify::robot_state_t>(b);
     check_like_the_fuzzer<rectify::rectify_status_t>(b);
     check_like_the_fuzzer<rectify::rectify_params_t>(b);
     check_like_the_fuzzer<rectify::sim_truth_t>(b);
     ++files;
   }
-  EXPECT_GE(files, 17u);
+  EXPECT_GE(files, 20u);
 }
 
 TEST(Wire, RegressionJointCommandNegativeCount) {
@@ -463,6 +531,36 @@ TEST(SubscribeChecked, HandsOnValidMessagesOnlyAndPrintsNothing) {
   EXPECT_EQ(malformed.count("JS"), 1500);
   EXPECT_EQ(channels, std::vector<std::string>{"SO"});
   EXPECT_EQ(malformed.count("SO", WireError::kFingerprint), 1);
+}
+
+TEST(SubscribeChecked, RobotStateHandsOnValidMessagesOnly) {
+  lcm::LCM lc("memq://");
+  ASSERT_TRUE(lc.good());
+  rectify::apps::MalformedCounter malformed;
+  std::vector<rectify::robot_state_t> got;
+  ASSERT_NE(rectify::apps::subscribe_checked<rectify::robot_state_t>(
+                lc, "RS", [&got](const rectify::robot_state_t& m) { got.push_back(m); }, malformed),
+            nullptr);
+  const Bytes valid = read_hex(vector_path("robot_state_t"));
+  const Bytes bad_n = robot_state_with_n(50000000);
+  const Bytes negative_n = robot_state_with_n(-1);
+  const Bytes joint_state = read_hex(vector_path("joint_state_t"));  // wrong type on the channel
+  testing::internal::CaptureStderr();
+  for (int i = 0; i < 400; ++i) {
+    const Bytes& b = i % 4 == 0 ? bad_n : i % 4 == 1 ? negative_n : i % 4 == 2 ? joint_state : valid;
+    ASSERT_EQ(lc.publish("RS", b.data(), static_cast<unsigned>(b.size())), 0);
+    ASSERT_GT(lc.handleTimeout(1000), 0);
+  }
+  const std::string err = testing::internal::GetCapturedStderr();
+  EXPECT_EQ(err, "") << "printed per packet";
+  ASSERT_EQ(got.size(), 100u);
+  EXPECT_EQ(got.back().n, 6);
+  EXPECT_EQ(got.back().measured.size(), 6u);
+  EXPECT_EQ(got.back().has_path_distance, 1);
+  EXPECT_EQ(encode(got.back()), valid);
+  EXPECT_EQ(malformed.count("RS", WireError::kLengthField), 200);
+  EXPECT_EQ(malformed.count("RS", WireError::kFingerprint), 100);
+  EXPECT_EQ(malformed.count("RS"), 300);
 }
 
 TEST(SubscribeChecked, ReportsThroughARateLimitedLog) {

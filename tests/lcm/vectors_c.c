@@ -26,6 +26,7 @@
 #include <lcmtypes/rectify_lcmtypes.h>
 
 #define N_JOINTS 12
+#define N_ROBOT_JOINTS 6
 #define MAX_BYTES 8192
 
 static int g_failures = 0;
@@ -51,6 +52,9 @@ static const double TRUE_ERROR[6] = {-0.0011, 0.00045, -2.5e-05, 0.0012, -0.0007
 static const double TOOL_POSITION[3] = {0.85, -0.125, 0.42};
 static const double TASK_CORRECTION[6] = {0.000625, -0.0004, 1.75e-05, 0.00105, -0.00872665, -5e-13};
 static const double INTEGRAL[6] = {-1e-05, 2e-05, -3e-05, 4e-05, -5e-05, 6e-05};
+static const double MEASURED[N_ROBOT_JOINTS] = {0.25, -1.0471975511965976, 1.5707963267948966,
+                                                -0.0625, 2.356194490192345, -3.0};
+static const double PROGRAMMED[N_ROBOT_JOINTS] = {0.2505, -1.047, 1.5705, -0.063, 2.3565, -2.9995};
 
 static char g_sensor_id[] = "sim-laser0 (look-ahead 30 mm)";
 static char g_last_error[] = "measurement rejected: out of order (seq 17 < 18)";
@@ -58,6 +62,7 @@ static char g_names_storage[N_JOINTS][16];
 static char *g_names[N_JOINTS];
 static double g_position[N_JOINTS], g_velocity[N_JOINTS];
 static double g_commanded[N_JOINTS], g_programmed[N_JOINTS], g_correction[N_JOINTS];
+static double g_robot_measured[N_ROBOT_JOINTS], g_robot_programmed[N_ROBOT_JOINTS];
 
 static void expected_seam_offset(rectify_seam_offset_t *m)
 {
@@ -105,6 +110,21 @@ static void expected_joint_command(rectify_joint_command_t *m)
     m->programmed = g_programmed;
     m->correction = g_correction;
     m->seq = 42;
+}
+
+static void expected_robot_state(rectify_robot_state_t *m)
+{
+    memset(m, 0, sizeof *m);
+    memcpy(g_robot_measured, MEASURED, sizeof MEASURED);
+    memcpy(g_robot_programmed, PROGRAMMED, sizeof PROGRAMMED);
+    m->utime = INT64_C(1700000000016000);
+    m->tick = INT64_C(123456792);
+    m->n = N_ROBOT_JOINTS;
+    m->measured = g_robot_measured;
+    m->programmed = g_robot_programmed;
+    m->path_distance = 0.6180339887498949;
+    m->has_path_distance = 1;
+    m->seq = INT64_C(5000000001);
 }
 
 static void expected_params(rectify_rectify_params_t *m)
@@ -252,6 +272,20 @@ static void compare_joint_command(const rectify_joint_command_t *got, const rect
     CHECK_A(commanded, want->n);
     CHECK_A(programmed, want->n);
     CHECK_A(correction, want->n);
+    CHECK_I(seq);
+}
+
+static void compare_robot_state(const rectify_robot_state_t *got, const rectify_robot_state_t *want)
+{
+    CHECK_I(utime);
+    CHECK_I(tick);
+    CHECK_I(n);
+    if (got->n != want->n)
+        return;
+    CHECK_A(measured, want->n);
+    CHECK_A(programmed, want->n);
+    check_f64s("path_distance", &got->path_distance, &want->path_distance, 1);
+    CHECK_I(has_path_distance);
     CHECK_I(seq);
 }
 
@@ -403,6 +437,7 @@ typedef struct type_ops {
 OPS(rectify_seam_offset_t, seam_offset_t, expected_seam_offset, compare_seam_offset)
 OPS(rectify_joint_state_t, joint_state_t, expected_joint_state, compare_joint_state)
 OPS(rectify_joint_command_t, joint_command_t, expected_joint_command, compare_joint_command)
+OPS(rectify_robot_state_t, robot_state_t, expected_robot_state, compare_robot_state)
 OPS(rectify_rectify_status_t, rectify_status_t, expected_status, compare_status)
 OPS(rectify_rectify_params_t, rectify_params_t, expected_params, compare_params)
 OPS(rectify_sim_truth_t, sim_truth_t, expected_sim_truth, compare_sim_truth)
@@ -415,6 +450,7 @@ static const type_ops TYPES[] = {
     ROW(rectify_joint_state_t, joint_state_t),
     ROW(rectify_rectify_params_t, rectify_params_t),
     ROW(rectify_rectify_status_t, rectify_status_t),
+    ROW(rectify_robot_state_t, robot_state_t),
     ROW(rectify_seam_offset_t, seam_offset_t),
     ROW(rectify_sim_truth_t, sim_truth_t),
 };
@@ -428,6 +464,7 @@ typedef union any_msg {
     rectify_rectify_status_t d;
     rectify_rectify_params_t e;
     rectify_sim_truth_t f;
+    rectify_robot_state_t g;
 } any_msg;
 
 /* Decode `bytes`, compare with the fixed instance, re-encode and compare bytes. */

@@ -48,7 +48,11 @@ const std::vector<double> kTrueError = {-0.0011, 0.00045, -2.5e-05, 0.0012, -0.0
 const std::vector<double> kToolPosition = {0.85, -0.125, 0.42};
 const std::vector<double> kTaskCorrection = {0.000625, -0.0004, 1.75e-05, 0.00105, -0.00872665, -5e-13};
 const std::vector<double> kIntegral = {-1e-05, 2e-05, -3e-05, 4e-05, -5e-05, 6e-05};
+const std::vector<double> kMeasured = {0.25, -1.0471975511965976, 1.5707963267948966,
+                                       -0.0625, 2.356194490192345, -3.0};
+const std::vector<double> kProgrammed = {0.2505, -1.047, 1.5705, -0.063, 2.3565, -2.9995};
 constexpr int kJoints = 12;
+constexpr int kRobotJoints = 6;
 
 template <size_t N>
 void fill(double (&dst)[N], const std::vector<double> &src)
@@ -96,6 +100,20 @@ rectify::joint_command_t expectedJointCommand()
     m.programmed = kPosition;
     m.correction = kCorrection;
     m.seq = 42;
+    return m;
+}
+
+rectify::robot_state_t expectedRobotState()
+{
+    rectify::robot_state_t m;
+    m.utime = 1700000000016000LL;
+    m.tick = 123456792LL;
+    m.n = kRobotJoints;
+    m.measured = kMeasured;
+    m.programmed = kProgrammed;
+    m.path_distance = 0.6180339887498949;
+    m.has_path_distance = 1;
+    m.seq = 5000000001LL;
     return m;
 }
 
@@ -214,6 +232,20 @@ void compare(const rectify::joint_command_t &got, const rectify::joint_command_t
     EXPECT_F64S(commanded, want.n);
     EXPECT_F64S(programmed, want.n);
     EXPECT_F64S(correction, want.n);
+    EXPECT_FIELD(seq);
+}
+
+void compare(const rectify::robot_state_t &got, const rectify::robot_state_t &want)
+{
+    EXPECT_FIELD(utime);
+    EXPECT_FIELD(tick);
+    ASSERT_EQ(got.n, want.n);
+    ASSERT_EQ(got.measured.size(), size_t(want.n));
+    ASSERT_EQ(got.programmed.size(), size_t(want.n));
+    EXPECT_F64S(measured, want.n);
+    EXPECT_F64S(programmed, want.n);
+    EXPECT_F64(path_distance);
+    EXPECT_FIELD(has_path_distance);
     EXPECT_FIELD(seq);
 }
 
@@ -399,6 +431,7 @@ void checkFingerprint(const std::map<std::string, uint64_t> &fps, int64_t c_hash
 TEST(CrossLanguage, SeamOffsetFromC) { checkDecodesCVector(expectedSeamOffset()); }
 TEST(CrossLanguage, JointStateFromC) { checkDecodesCVector(expectedJointState()); }
 TEST(CrossLanguage, JointCommandFromC) { checkDecodesCVector(expectedJointCommand()); }
+TEST(CrossLanguage, RobotStateFromC) { checkDecodesCVector(expectedRobotState()); }
 TEST(CrossLanguage, RectifyStatusFromC) { checkDecodesCVector(expectedStatus()); }
 TEST(CrossLanguage, RectifyParamsFromC) { checkDecodesCVector(expectedParams()); }
 TEST(CrossLanguage, SimTruthFromC) { checkDecodesCVector(expectedSimTruth()); }
@@ -408,6 +441,7 @@ TEST(CrossLanguage, CppEncodesCheckedInVectors)
     checkEncodesGolden(expectedSeamOffset());
     checkEncodesGolden(expectedJointState());
     checkEncodesGolden(expectedJointCommand());
+    checkEncodesGolden(expectedRobotState());
     checkEncodesGolden(expectedStatus());
     checkEncodesGolden(expectedParams());
     checkEncodesGolden(expectedSimTruth());
@@ -416,10 +450,11 @@ TEST(CrossLanguage, CppEncodesCheckedInVectors)
 TEST(Fingerprints, MatchCheckedInFile)
 {
     const auto fps = readFingerprints();
-    EXPECT_EQ(fps.size(), 6u) << "tests/lcm/fingerprints.txt should list exactly the 6 rectify types";
+    EXPECT_EQ(fps.size(), 7u) << "tests/lcm/fingerprints.txt should list exactly the 7 rectify types";
     checkFingerprint<rectify::seam_offset_t>(fps, __rectify_seam_offset_t_get_hash());
     checkFingerprint<rectify::joint_state_t>(fps, __rectify_joint_state_t_get_hash());
     checkFingerprint<rectify::joint_command_t>(fps, __rectify_joint_command_t_get_hash());
+    checkFingerprint<rectify::robot_state_t>(fps, __rectify_robot_state_t_get_hash());
     checkFingerprint<rectify::rectify_status_t>(fps, __rectify_rectify_status_t_get_hash());
     checkFingerprint<rectify::rectify_params_t>(fps, __rectify_rectify_params_t_get_hash());
     checkFingerprint<rectify::sim_truth_t>(fps, __rectify_sim_truth_t_get_hash());

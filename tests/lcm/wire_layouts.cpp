@@ -45,6 +45,7 @@ int main() {
   print<rectify::joint_state_t>("joint_state_t");
   print<rectify::rectify_params_t>("rectify_params_t");
   print<rectify::rectify_status_t>("rectify_status_t");
+  print<rectify::robot_state_t>("robot_state_t");
   print<rectify::seam_offset_t>("seam_offset_t");
   print<rectify::sim_truth_t>("sim_truth_t");
   return 0;

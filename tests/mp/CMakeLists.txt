@@ -29,6 +29,7 @@ endif()
 set(mp_script ${CMAKE_CURRENT_SOURCE_DIR}/mp_tests.py)
 set(mp_tests
   mp_lockstep_matches_in_process
+  mp_bridge_matches_in_process
   mp_two_hosts
   mp_logger_records_everything
   mp_fault_sensor_stop

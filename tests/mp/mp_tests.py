@@ -19,6 +19,7 @@ import os
 import re
 import shutil
 import signal
+import subprocess
 import sys
 import time
 import traceback
@@ -76,11 +77,12 @@ class Run:
 
 
 def lockstep(ctx, label, seed=SEED, sim_args=(), ctl_args=(), log=None, during=None, ctl_prefix=(), url=None,
-             sim_timeout=60, before_sim=None):
+             sim_timeout=60, before_sim=None, ctl_mode=None):
     """A lockstep run: rectify-controller --exit-at-end, then rectify-sim --mode lockstep, optionally
     recorded (log="lcm-logger": the lcm-logger executable; log="recorder": the harness's Recorder),
     `before_sim(ctx, run)` called once the controller is up and before the sim starts, and
-    `during(ctx, run)` called while the sim runs."""
+    `during(ctx, run)` called while the sim runs. `ctl_mode`: the controller's mode arguments instead of
+    scenario mode (`-s <scenario> --exit-at-end`), e.g. bridge mode's `--config FILE --exit-when-idle-s 1`."""
     url = url or ctx.url
     r = Run()
     r.json, r.csv = ctx.path(label + ".sim.json"), ctx.path(label + ".sim.csv")
@@ -92,7 +94,8 @@ def lockstep(ctx, label, seed=SEED, sim_args=(), ctl_args=(), log=None, during=N
     elif log:
         raise ValueError(log)
     r.ctl = ctx.procs.start(label + ".controller", list(ctl_prefix) + [
-        ctx.args.controller, "-s", SCENARIO, "--lcm-url", url, "--exit-at-end"] + list(ctl_args))
+        ctx.args.controller] + (list(ctl_mode) if ctl_mode else ["-s", SCENARIO, "--exit-at-end"]) +
+        ["--lcm-url", url] + list(ctl_args))
     if before_sim:
         check(H.wait_for_message(ctx.lc, "RECTIFY_STATUS", 20) is not None, "the controller sent no status")
         before_sim(ctx, r)
@@ -159,6 +162,30 @@ def t_lockstep_matches_in_process(ctx):
           "%d measured + %d invalid samples, %d ticks" % (ref["rms_measured_mm"], ref["max_measured_mm"],
                                                          ref["rms_true_mm"], ref["max_true_mm"],
                                                          ref["samples_measured"], ref["samples_invalid"], ref["ticks"]))
+
+
+def t_bridge_matches_in_process(ctx):
+    """Bridge mode: rectify-sim plays the robot's program and streams ROBOT_STATE (measured and programmed
+    joints); rectify-controller runs from a controller configuration alone (robot, sensor, gains:
+    `rectify-controller -s short.toml --print-config`, which holds no seam, speed or taught path) and
+    answers it. Expected: the same numbers as the in-process run, bit for bit (summary and per-tick CSV),
+    as the scenario-mode lockstep run gives: the controller needs nothing of the seam."""
+    ref, ref_csv = inprocess(ctx, "inprocess")
+    cfg = ctx.path("controller.toml")
+    r = subprocess.run([ctx.args.controller, "-s", SCENARIO, "--print-config"], capture_output=True, text=True,
+                       timeout=30)
+    check(r.returncode == 0, "--print-config exited %d: %s" % (r.returncode, r.stderr))
+    for word in ("[seam]", "[program]", "speed", "d1_m", "d2_m"):
+        check(word not in r.stdout, "the controller configuration mentions %r:\n%s" % (word, r.stdout))
+    with open(cfg, "w") as f:
+        f.write(r.stdout)
+    run = lockstep(ctx, "bridge", ctl_mode=["--config", cfg, "--exit-when-idle-s", "1"])
+    expect_clean_lockstep(run)
+    check(run.summary["robot_state_published"] >= run.summary["ticks"], "the sim published no ROBOT_STATE")
+    expect_identical_to(run, ref, ref_csv, "bridge-mode lockstep")
+    err = ctx.procs.output(run.ctl)
+    print("bridge mode: %d ticks, summary and per-tick CSV identical to rectify-run (true RMS %.4f mm); the "
+          "controller's configuration has no seam or program" % (run.summary["ticks"], run.summary["rms_true_mm"]))
 
 
 def t_two_hosts(ctx):
@@ -734,6 +761,7 @@ def t_fault_controller_restart(ctx):
 
 TESTS = {
     "mp_lockstep_matches_in_process": t_lockstep_matches_in_process,
+    "mp_bridge_matches_in_process": t_bridge_matches_in_process,
     "mp_two_hosts": t_two_hosts,
     "mp_logger_records_everything": t_logger_records_everything,
     "mp_fault_sensor_stop": t_fault_sensor_stop,

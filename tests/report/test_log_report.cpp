@@ -166,7 +166,7 @@ TEST(LogReport, CountsMalformedMessagesInsteadOfAborting) {
   EXPECT_NE(text.find("30 ticks"), std::string::npos) << text;
   // The refused ones change nothing: the same summary as the clean log.
   const LogSummary clean = analyse(make_run(30).log());
-  EXPECT_EQ(rectify::sim::summary_json(s.summary), rectify::sim::summary_json(clean.summary));
+  EXPECT_EQ(rectify::summary_json(s.summary), rectify::summary_json(clean.summary));
 }
 
 TEST(LogReport, HugeDataLengthsAreNotAllocated) {

@@ -7,6 +7,8 @@
 
 #include "rectify_sim/closed_loop.hpp"
 
+using namespace rectify;
+using namespace rectify::control;
 using namespace rectify::sim;
 
 namespace {

@@ -8,8 +8,10 @@
 #include <string>
 
 #include "rectify_sim/command_guard.hpp"
-#include "rectify_sim/kinematics.hpp"
+#include "rectify_control/kinematics.hpp"
 
+using namespace rectify;
+using namespace rectify::control;
 using namespace rectify::sim;
 
 namespace {

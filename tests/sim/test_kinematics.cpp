@@ -1,5 +1,5 @@
-// URDF kinematics (rectify::sim::Chain) and the ER10L-C10 description.
-#include "rectify_sim/kinematics.hpp"
+// URDF kinematics (rectify::control::Chain) and the ER10L-C10 description.
+#include "rectify_control/kinematics.hpp"
 
 #include <gtest/gtest.h>
 #include <urdf_parser/urdf_parser.h>
@@ -42,13 +42,13 @@ extern "C" void* malloc(std::size_t size) noexcept {
 
 namespace {
 
-using rectify::sim::Chain;
-using rectify::sim::Frame;
-using rectify::sim::IkOptions;
-using rectify::sim::IkResult;
-using rectify::sim::Jacobian;
-using rectify::sim::MountedSensor;
-using rectify::sim::rotation_log;
+using rectify::control::Chain;
+using rectify::control::Frame;
+using rectify::control::IkOptions;
+using rectify::control::IkResult;
+using rectify::control::Jacobian;
+using rectify::control::MountedSensor;
+using rectify::control::rotation_log;
 
 const std::string kUrdfPath = std::string(RECTIFY_SOURCE_DIR) + "/urdf/er10l_c10.urdf";
 constexpr double kPi = 3.14159265358979323846;

@@ -9,14 +9,14 @@
 #include <sstream>
 #include <vector>
 
-#include "rectify_sim/program.hpp"
-#include "rectify_sim/scenario.hpp"
-#include "rectify_sim/seam.hpp"
+#include "rectify_control/program.hpp"
+#include "rectify_scenario/scenario.hpp"
+#include "rectify_control/seam.hpp"
 #include "rectify_sim/workpiece.hpp"
 
-using rectify::sim::parse_scenario;
-using rectify::sim::ScenarioError;
-using rectify::sim::Scenario;
+using rectify::parse_scenario;
+using rectify::ScenarioError;
+using rectify::Scenario;
 
 namespace {
 
@@ -102,7 +102,7 @@ TEST(Scenario, WrongTypeIsNamed) {
 TEST(Scenario, SyntaxErrorAndMissingFileAreReported) {
   EXPECT_NE(error_of("[sensor\nrate_hz = 1\n").find("test.toml"), std::string::npos);
   try {
-    rectify::sim::load_scenario("/nonexistent/scenario.toml");
+    rectify::load_scenario("/nonexistent/scenario.toml");
     FAIL() << "expected an error";
   } catch (const ScenarioError& e) {
     EXPECT_NE(std::string(e.what()).find("/nonexistent/scenario.toml"), std::string::npos) << e.what();
@@ -111,10 +111,10 @@ TEST(Scenario, SyntaxErrorAndMissingFileAreReported) {
 
 TEST(Scenario, ShippedScenarioFilesAreValid) {
   for (const char* name : {"scenarios/paper.toml"}) {
-    const std::string path = rectify::sim::Scenario::resolve(name);
+    const std::string path = rectify::Scenario::resolve(name);
     std::ifstream probe(path);
     ASSERT_TRUE(probe.good()) << path;
-    EXPECT_NO_THROW(rectify::sim::load_scenario(path)) << path;
+    EXPECT_NO_THROW(rectify::load_scenario(path)) << path;
   }
 }
 
@@ -129,7 +129,7 @@ TEST(Scenario, ProportionalIsHoldOrPulse) {
   const std::string e = error_of("[controller]\nproportional = \"sometimes\"\n");
   EXPECT_NE(e.find("controller.proportional"), std::string::npos) << e;
   EXPECT_NE(e.find("sometimes"), std::string::npos) << e;
-  EXPECT_EQ(rectify::sim::load_scenario(Scenario::resolve("scenarios/paper.toml")).controller.proportional, "pulse");
+  EXPECT_EQ(rectify::load_scenario(Scenario::resolve("scenarios/paper.toml")).controller.proportional, "pulse");
 }
 
 TEST(Scenario, ModeAndPredictorKeysAreChecked) {
@@ -147,7 +147,7 @@ TEST(Scenario, ModeAndPredictorKeysAreChecked) {
 }
 
 TEST(Scenario, ToTomlReadsBackToTheSameValues) {
-  Scenario s = rectify::sim::load_scenario(Scenario::resolve("scenarios/paper.toml"));
+  Scenario s = rectify::load_scenario(Scenario::resolve("scenarios/paper.toml"));
   s.seam.shape = "polyline";
   s.seam.points = {{1.0, -0.2, 0.25}, {1.0, 0.1, 0.25}, {1.0000000000000002, 0.3, 0.25}};
   s.program.d1_m = 0.00039;
@@ -157,8 +157,8 @@ TEST(Scenario, ToTomlReadsBackToTheSameValues) {
   s.controller.axes = 0x0E;
   s.run.seed = 123456789012345ULL;
   s.run.csv = "a \"quoted\" path.csv";
-  const Scenario t = parse_scenario(rectify::sim::to_toml(s), "round trip");
-  EXPECT_EQ(rectify::sim::to_toml(t), rectify::sim::to_toml(s));
+  const Scenario t = parse_scenario(rectify::to_toml(s), "round trip");
+  EXPECT_EQ(rectify::to_toml(t), rectify::to_toml(s));
   EXPECT_EQ(t.program.d1_m, s.program.d1_m);
   EXPECT_EQ(t.controller.ki_per_sample, s.controller.ki_per_sample);
   EXPECT_EQ(t.seam.points[2][0], s.seam.points[2][0]);
@@ -171,7 +171,7 @@ TEST(Scenario, ToTomlReadsBackToTheSameValues) {
   s.controller.mode = "predictive";
   s.controller.predict_alpha = 0.15;
   s.controller.actuator_delay_s = 0.05;
-  const Scenario u = parse_scenario(rectify::sim::to_toml(s), "round trip");
+  const Scenario u = parse_scenario(rectify::to_toml(s), "round trip");
   EXPECT_EQ(u.controller.proportional, "hold");
   EXPECT_EQ(u.controller.mode, "predictive");
   EXPECT_EQ(u.controller.predict_alpha, 0.15);
@@ -265,15 +265,15 @@ TEST(ScenarioValidation, IntegersAreRangeCheckedBeforeNarrowing) {
   // Values set in code (after flags) are checked as well.
   Scenario s = parse_scenario("");
   s.sensor.rays = 5000;
-  EXPECT_THROW(rectify::sim::validate(s), ScenarioError);
+  EXPECT_THROW(rectify::validate(s), ScenarioError);
 }
 
 TEST(ScenarioValidation, GainRangesAreNamedConstantsSharedWithTheController) {
-  using rectify::sim::check_gains;
-  EXPECT_EQ(rectify::sim::kKpMin, -1.0);
-  EXPECT_EQ(rectify::sim::kKpMax, 10.0);
-  EXPECT_EQ(rectify::sim::kKiPerSampleMin, 0.0);
-  EXPECT_EQ(rectify::sim::kKiPerSampleMax, 2.0);
+  using rectify::control::check_gains;
+  EXPECT_EQ(rectify::control::kKpMin, -1.0);
+  EXPECT_EQ(rectify::control::kKpMax, 10.0);
+  EXPECT_EQ(rectify::control::kKiPerSampleMin, 0.0);
+  EXPECT_EQ(rectify::control::kKiPerSampleMax, 2.0);
   EXPECT_EQ(check_gains(0.0, 0.1), "");
   EXPECT_EQ(check_gains(10.0, 2.0), "");
   EXPECT_EQ(check_gains(-0.999, 0.0), "");
@@ -335,8 +335,8 @@ TEST(ScenarioValidation, SelfOverlappingSeamsAreRefusedNamingThePoints) {
 // for them. Neither the seam nor the workpiece can be built that way now, and
 // the largest seam validation allows builds and is hit at its far end.
 TEST(ScenarioValidation, NoValidSeamMakesAMeshBulletCannotIndex) {
-  using rectify::sim::Seam;
-  using rectify::sim::Waviness;
+  using rectify::control::Seam;
+  using rectify::control::Waviness;
   using rectify::sim::Workpiece;
   const Eigen::Vector3d a(1.0, -0.25, 0.25), b(1.0, 99.75, 0.25);  // the 200-point seam was 99.5 m
   EXPECT_THROW(Seam::straight(a, b, Eigen::Vector3d::UnitZ(), Waviness{3e-5, 0.02, 7}), std::invalid_argument);
@@ -346,8 +346,8 @@ TEST(ScenarioValidation, NoValidSeamMakesAMeshBulletCannotIndex) {
 
   // The worst case validation lets through: 3 m of waviness at the shortest wavelength it allows.
   Scenario s = parse_scenario("[seam]\nlength_m = 3.0\nwaviness_amplitude_m = 3e-5\nwaviness_wavelength_m = 0.005\n");
-  const Seam seam = rectify::sim::build_seam(s.seam);
-  ASSERT_LE(seam.points().size(), rectify::sim::kMaxSeamPoints);
+  const Seam seam = rectify::control::build_seam(s.seam);
+  ASSERT_LE(seam.points().size(), rectify::control::kMaxSeamPoints);
   Workpiece piece(seam);
   btDefaultCollisionConfiguration config;
   btCollisionDispatcher dispatcher(&config);
@@ -369,13 +369,13 @@ TEST(ScenarioValidation, NoValidSeamMakesAMeshBulletCannotIndex) {
 TEST(ScenarioValidation, LoadScenarioRefusesDirectoriesAndMissingFiles) {
   for (const char* path : {"/tmp", "/"}) {
     try {
-      rectify::sim::load_scenario(path);
+      rectify::load_scenario(path);
       FAIL() << "a directory ran as the defaults: " << path;
     } catch (const ScenarioError& e) {
       EXPECT_NE(std::string(e.what()).find("directory"), std::string::npos) << e.what();
       EXPECT_NE(std::string(e.what()).find(path), std::string::npos) << e.what();
     }
   }
-  EXPECT_THROW(rectify::sim::load_scenario(""), ScenarioError);
-  EXPECT_NO_THROW(rectify::sim::load_scenario(Scenario::resolve("tests/mp/short.toml")));
+  EXPECT_THROW(rectify::load_scenario(""), ScenarioError);
+  EXPECT_NO_THROW(rectify::load_scenario(Scenario::resolve("tests/mp/short.toml")));
 }

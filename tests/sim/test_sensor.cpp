@@ -1,6 +1,6 @@
 // Seam, lap-joint workpiece and ray-cast laser seam sensor.
 #include "rectify_sim/laser_sensor.hpp"
-#include "rectify_sim/seam.hpp"
+#include "rectify_control/seam.hpp"
 #include "rectify_sim/workpiece.hpp"
 
 #include <btBulletCollisionCommon.h>

@@ -17,11 +17,11 @@
 #include <vector>
 
 #include "rectify_sim/bullet_arm.hpp"
-#include "rectify_sim/kinematics.hpp"
+#include "rectify_control/kinematics.hpp"
 
 using rectify::sim::BulletArm;
 using rectify::sim::BulletArmConfig;
-using rectify::sim::Chain;
+using rectify::control::Chain;
 
 namespace {
 

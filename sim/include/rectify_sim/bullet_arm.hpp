@@ -6,6 +6,8 @@
 // a torque-limited position servo; see BulletArmConfig for the gains.
 #pragma once
 
+#include "rectify_control/kinematics.hpp"
+
 #include <Eigen/Geometry>
 
 #include <cstdint>
@@ -20,6 +22,8 @@ class ModelInterface;
 }
 
 namespace rectify::sim {
+
+using namespace rectify::control;
 
 struct BulletArmConfig {
   // The chain simulated: from root_link (fixed to the world at base_pose)

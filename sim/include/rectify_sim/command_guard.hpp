@@ -9,9 +9,11 @@
 #include <Eigen/Core>
 #include <cstdint>
 
-#include "rectify_sim/kinematics.hpp"
+#include "rectify_control/kinematics.hpp"
 
 namespace rectify::sim {
+
+using namespace rectify::control;
 
 struct CommandGuardLimits {
   double servo_period_s = 0.004;

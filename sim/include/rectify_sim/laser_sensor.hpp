@@ -16,6 +16,8 @@
 // latency is applied by SeamMeasurementQueue.
 #pragma once
 
+#include "rectify_control/seam.hpp"
+
 #include <Eigen/Core>
 #include <Eigen/Geometry>
 
@@ -28,7 +30,8 @@ class btCollisionWorld;
 
 namespace rectify::sim {
 
-class Seam;
+using namespace rectify::control;
+
 
 // valid_mask bits, the same as RECTIFY_AXIS_* in rectify.h.
 constexpr std::uint32_t kAxisX = 0x01u;

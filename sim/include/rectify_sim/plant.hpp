@@ -11,11 +11,13 @@
 
 #include "rectify_sim/bullet_arm.hpp"
 #include "rectify_sim/laser_sensor.hpp"
-#include "rectify_sim/scenario.hpp"
-#include "rectify_sim/seam.hpp"
+#include "rectify_scenario/scenario.hpp"
+#include "rectify_control/seam.hpp"
 #include "rectify_sim/workpiece.hpp"
 
 namespace rectify::sim {
+
+using namespace rectify::control;
 
 struct JointStateSample {
   int64_t tick = 0;

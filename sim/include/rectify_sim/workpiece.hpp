@@ -14,6 +14,8 @@
 // plate's top face; the edge face follows the seam polyline exactly.
 #pragma once
 
+#include "rectify_control/seam.hpp"
+
 #include <memory>
 
 class btCollisionObject;
@@ -23,7 +25,8 @@ class btTriangleMesh;
 
 namespace rectify::sim {
 
-class Seam;
+using namespace rectify::control;
+
 
 // Collision filter groups. Bullet reserves bits 0..5; the workpiece and the
 // sensor rays use their own bits, so the sensor hits only the workpiece and

@@ -1,4 +1,4 @@
-#include "rectify_sim/scenario.hpp"
+#include "rectify_scenario/scenario.hpp"
 
 #include <rectify/rectify.h>
 
@@ -12,117 +12,19 @@
 #include <sstream>
 #include <toml++/toml.h>
 
-#include "rectify_sim/program.hpp"
-#include "rectify_sim/seam.hpp"
+#include "rectify_control/program.hpp"
+#include "rectify_control/seam.hpp"
+#include "toml_keys.hpp"
 
-namespace rectify::sim {
+namespace rectify {
+
+using namespace rectify::control;
 
 static_assert(kKpMax == RECTIFY_KP_MAX, "the scenario's kp range is the library's");
 
 namespace {
 
-constexpr int kSolverIterationsMin = 1, kSolverIterationsMax = 1000;
-constexpr int kRaysMin = 8, kRaysMax = 4096;
-constexpr double kPi = 3.14159265358979323846;
-constexpr double kDeg = 180.0 / kPi;
-
-using Setter = std::function<void(const toml::node&, const std::string& key)>;
-
-std::string where(const toml::node& node) {
-  const auto& src = node.source();
-  std::ostringstream os;
-  if (src.begin.line) os << " (line " << src.begin.line << ")";
-  return os.str();
-}
-
-[[noreturn]] void fail(const std::string& key, const std::string& what, const toml::node& node) {
-  throw ScenarioError(key + ": " + what + where(node));
-}
-
-double as_double(const toml::node& n, const std::string& key) {
-  if (auto v = n.value<double>()) return *v;  // integers convert too
-  fail(key, "expected a number", n);
-}
-int64_t as_int(const toml::node& n, const std::string& key) {
-  if (n.is_integer()) return *n.value<int64_t>();
-  fail(key, "expected an integer", n);
-}
-bool as_bool(const toml::node& n, const std::string& key) {
-  if (n.is_boolean()) return *n.value<bool>();
-  fail(key, "expected true or false", n);
-}
-std::string as_string(const toml::node& n, const std::string& key) {
-  if (n.is_string()) return *n.value<std::string>();
-  fail(key, "expected a string", n);
-}
-std::array<double, 3> as_vec3(const toml::node& n, const std::string& key) {
-  const auto* arr = n.as_array();
-  if (!arr || arr->size() != 3) fail(key, "expected an array of 3 numbers", n);
-  std::array<double, 3> v{};
-  for (size_t i = 0; i < 3; ++i) v[i] = as_double((*arr)[i], key + "[" + std::to_string(i) + "]");
-  return v;
-}
-
-Setter num(double& d) {
-  return [&d](const toml::node& n, const std::string& k) { d = as_double(n, k); };
-}
-// Range-checked before narrowing: 4294967457 must not wrap to 161.
-Setter integer(int& d, int lo, int hi) {
-  return [&d, lo, hi](const toml::node& n, const std::string& k) {
-    const int64_t v = as_int(n, k);
-    if (v < lo || v > hi)
-      fail(k, "must be in [" + std::to_string(lo) + ", " + std::to_string(hi) + "] (got " + std::to_string(v) + ")", n);
-    d = static_cast<int>(v);
-  };
-}
-Setter seed(uint64_t& d) {
-  return [&d](const toml::node& n, const std::string& k) {
-    const int64_t v = as_int(n, k);
-    if (v < 0) fail(k, "must be >= 0 (got " + std::to_string(v) + ")", n);
-    d = static_cast<uint64_t>(v);
-  };
-}
-Setter flag(bool& d) {
-  return [&d](const toml::node& n, const std::string& k) { d = as_bool(n, k); };
-}
-Setter text(std::string& d) {
-  return [&d](const toml::node& n, const std::string& k) { d = as_string(n, k); };
-}
-Setter vec3(std::array<double, 3>& d) {
-  return [&d](const toml::node& n, const std::string& k) { d = as_vec3(n, k); };
-}
-
-uint32_t parse_axes(const toml::node& n, const std::string& key) {
-  const auto* arr = n.as_array();
-  if (!arr) fail(key, "expected an array of axis names, e.g. [\"y\", \"z\"]", n);
-  static const std::map<std::string, uint32_t> names{{"x", 1}, {"y", 2}, {"z", 4}, {"rx", 8}, {"ry", 16}, {"rz", 32}};
-  uint32_t mask = 0;
-  for (const auto& item : *arr) {
-    const std::string name = as_string(item, key);
-    auto it = names.find(name);
-    if (it == names.end()) fail(key, "unknown axis \"" + name + "\" (use x, y, z, rx, ry, rz)", item);
-    mask |= it->second;
-  }
-  return mask;
-}
-
-void apply_section(const toml::table& root, const std::string& section,
-                   const std::map<std::string, Setter>& keys) {
-  const toml::node* node = root.get(section);
-  if (!node) return;
-  const toml::table* table = node->as_table();
-  if (!table) fail(section, "expected a table [" + section + "]", *node);
-  for (auto&& [k, v] : *table) {
-    const std::string key = section + "." + std::string(k.str());
-    auto it = keys.find(std::string(k.str()));
-    if (it == keys.end()) {
-      std::string known;
-      for (auto& [name, _] : keys) known += (known.empty() ? "" : ", ") + name;
-      fail(key, "unknown key (known in [" + section + "]: " + known + ")", v);
-    }
-    it->second(v, key);
-  }
-}
+using namespace rectify::toml_keys;
 
 void apply(Scenario& s, const toml::table& root) {
   for (auto&& [k, v] : root) {
@@ -174,42 +76,11 @@ void apply(Scenario& s, const toml::table& root) {
   apply_section(root, "program",
                 {{"path", text(p.path)}, {"d1_m", num(p.d1_m)}, {"d2_m", num(p.d2_m)}, {"speed_m_s", num(p.speed_m_s)},
                  {"lead_in_s", num(p.lead_in_s)}, {"lead_out_s", num(p.lead_out_s)}});
-  auto& c = s.controller;
-  apply_section(root, "controller",
-                {{"enabled", flag(c.enabled)},
-                 {"kp", num(c.kp)},
-                 {"ki_per_sample", num(c.ki_per_sample)},
-                 {"proportional", text(c.proportional)},
-                 {"mode", text(c.mode)},
-                 {"predict_alpha", num(c.predict_alpha)},
-                 {"predict_beta", num(c.predict_beta)},
-                 {"actuator_delay_s", num(c.actuator_delay_s)},
-                 {"axes", [&c](const toml::node& n, const std::string& k) { c.axes = parse_axes(n, k); }},
-                 {"task_limit_m", num(c.task_limit_m)},
-                 {"joint_bound_rad", num(c.joint_bound_rad)},
-                 {"joint_rate_rad_s", num(c.joint_rate_rad_s)},
-                 {"stale_timeout_s", num(c.stale_timeout_s)},
-                 {"ramp_out_after_s", num(c.ramp_out_after_s)},
-                 {"ramp_out_duration_s", num(c.ramp_out_duration_s)}});
+  apply_section(root, "controller", controller_keys(s.controller));
   auto& u = s.run;
   apply_section(root, "run", {{"seed", seed(u.seed)}, {"csv", text(u.csv)}});
 }
 
-void check(bool ok, const std::string& key, const std::string& rule, double value) {
-  if (!ok) {
-    std::ostringstream os;
-    os << key << ": must be " << rule << " (got " << value << ")";
-    throw ScenarioError(os.str());
-  }
-}
-void check_int(bool ok, const std::string& key, const std::string& rule, int64_t value) {
-  if (!ok) throw ScenarioError(key + ": must be " + rule + " (got " + std::to_string(value) + ")");
-}
-std::string num_text(double v) {
-  std::ostringstream os;
-  os << v;
-  return os.str();
-}
 void check_vec3(const std::array<double, 3>& v, const std::string& key) {
   for (size_t k = 0; k < 3; ++k)
     check(std::fabs(v[k]) <= kMaxCoordinate_m, key + "[" + std::to_string(k) + "]",
@@ -290,16 +161,6 @@ double check_polyline(const SeamSettings& m) {
 
 }  // namespace
 
-std::string check_gains(double kp, double ki_per_sample) {
-  std::ostringstream os;
-  if (!(kp > kKpMin && kp <= kKpMax))
-    os << "kp: must be in (" << kKpMin << ", " << kKpMax << "] (got " << kp << ")";
-  else if (!(ki_per_sample >= kKiPerSampleMin && ki_per_sample <= kKiPerSampleMax))
-    os << "ki_per_sample: must be in [" << kKiPerSampleMin << ", " << kKiPerSampleMax << "] (got " << ki_per_sample
-       << ")";
-  return os.str();
-}
-
 std::string Scenario::resolve(const std::string& path) {
   if (path.empty() || path.front() == '/') return path;
 #ifdef RECTIFY_SOURCE_DIR
@@ -312,10 +173,7 @@ std::string Scenario::resolve(const std::string& path) {
 void validate(const Scenario& s) {
   // Every rule is written !(x >= lo && x <= hi)-style (through check), so NaN fails it.
   const auto& r = s.robot;
-  for (const auto& [key, value] : {std::pair<const char*, const std::string&>{"robot.urdf", r.urdf},
-                                   {"robot.base_link", r.base_link},
-                                   {"robot.tool_link", r.tool_link}})
-    if (value.empty()) throw ScenarioError(std::string(key) + ": must be a non-empty name (got \"\")");
+  validate_robot_names(r);
   check(r.physics_rate_hz >= 100 && r.physics_rate_hz <= 20000, "robot.physics_rate_hz", "in [100, 20000] Hz",
         r.physics_rate_hz);
   check(r.servo_rate_hz >= 10 && r.servo_rate_hz <= r.physics_rate_hz, "robot.servo_rate_hz",
@@ -393,32 +251,7 @@ void validate(const Scenario& s) {
   check(p.lead_in_s >= 0.0 && p.lead_in_s <= 60.0, "program.lead_in_s", "in [0, 60] s", p.lead_in_s);
   check(p.lead_out_s >= 0.0 && p.lead_out_s <= 60.0, "program.lead_out_s", "in [0, 60] s", p.lead_out_s);
 
-  const auto& c = s.controller;
-  if (const std::string gains = check_gains(c.kp, c.ki_per_sample); !gains.empty())
-    throw ScenarioError("controller." + gains);
-  if (c.mode != "pi" && c.mode != "predictive")
-    throw ScenarioError("controller.mode: must be \"pi\" or \"predictive\" (got \"" + c.mode + "\")");
-  check(c.predict_alpha > 0.0 && c.predict_alpha <= 1.0, "controller.predict_alpha", "in (0, 1]", c.predict_alpha);
-  check(c.predict_beta >= 0.0 && c.predict_beta < 4.0 - 2.0 * c.predict_alpha, "controller.predict_beta",
-        "in [0, 4 - 2 predict_alpha)", c.predict_beta);
-  check(c.stale_timeout_s >= servo_period_s && c.stale_timeout_s <= 60.0, "controller.stale_timeout_s",
-        "in [" + servo_period + ", 60 s]", c.stale_timeout_s);
-  check(std::isfinite(c.actuator_delay_s) &&
-            (c.actuator_delay_s < 0.0 || (c.actuator_delay_s >= servo_period_s && c.actuator_delay_s <= c.stale_timeout_s)),
-        "controller.actuator_delay_s", "< 0 (automatic) or in [" + servo_period + ", stale_timeout_s]",
-        c.actuator_delay_s);
-  if (c.proportional != "hold" && c.proportional != "pulse")
-    throw ScenarioError("controller.proportional: must be \"hold\" or \"pulse\" (got \"" + c.proportional + "\")");
-  check(c.axes != 0 && (c.axes & ~0x3Fu) == 0, "controller.axes", "a non-empty list of axes", c.axes);
-  check(c.task_limit_m > 0.0 && c.task_limit_m <= 1.0, "controller.task_limit_m", "in (0, 1] m", c.task_limit_m);
-  check(c.joint_bound_rad > 0.0 && c.joint_bound_rad <= kPi, "controller.joint_bound_rad", "in (0, pi] rad",
-        c.joint_bound_rad);
-  check(c.joint_rate_rad_s > 0.0 && c.joint_rate_rad_s <= 10.0, "controller.joint_rate_rad_s", "in (0, 10] rad/s",
-        c.joint_rate_rad_s);
-  check(c.ramp_out_after_s >= c.stale_timeout_s && c.ramp_out_after_s <= 60.0, "controller.ramp_out_after_s",
-        "in [stale_timeout_s, 60 s]", c.ramp_out_after_s);
-  check(c.ramp_out_duration_s >= servo_period_s && c.ramp_out_duration_s <= 60.0, "controller.ramp_out_duration_s",
-        "in [" + servo_period + ", 60 s]", c.ramp_out_duration_s);
+  validate_controller(s.controller, servo_period_s);
 
   // The program's length in servo ticks, as ProgramPlayer plans it: run
   // records are sized by it.
@@ -500,6 +333,9 @@ std::string to_toml(const Scenario& s) {
   o << "]\ntask_limit_m = " << c.task_limit_m << "\njoint_bound_rad = " << c.joint_bound_rad
     << "\njoint_rate_rad_s = " << c.joint_rate_rad_s << "\nstale_timeout_s = " << c.stale_timeout_s
     << "\nramp_out_after_s = " << c.ramp_out_after_s << "\nramp_out_duration_s = " << c.ramp_out_duration_s
+    << "\nmax_step_linear_m = " << c.max_step_linear_m << "\nmax_step_angular_rad = " << c.max_step_angular_rad
+    << "\nmax_step_joint_rad = " << c.max_step_joint_rad << "\ntakeover_linear_m = " << c.takeover_linear_m
+    << "\ntakeover_angular_rad = " << c.takeover_angular_rad << "\nmax_servo_gap_s = " << c.max_servo_gap_s
     << "\n\n";
   o << "[run]\nseed = " << s.run.seed << "\ncsv = ";
   str(s.run.csv);
@@ -543,4 +379,4 @@ Scenario load_scenario(const std::string& path) {
   return parse_scenario(text.str(), path);
 }
 
-}  // namespace rectify::sim
+}  // namespace rectify

@@ -1,4 +1,4 @@
-#include "rectify_sim/seam.hpp"
+#include "rectify_control/seam.hpp"
 
 #include <algorithm>
 #include <cmath>
@@ -7,7 +7,7 @@
 #include <stdexcept>
 #include <string>
 
-namespace rectify::sim {
+namespace rectify::control {
 namespace {
 
 constexpr double kPi = 3.14159265358979323846;
@@ -213,4 +213,4 @@ SeamPathBuilder& SeamPathBuilder::arc(double radius, double turn, double max_sag
 
 Seam SeamPathBuilder::build(const Waviness& waviness) const { return Seam(points_, up_, waviness); }
 
-}  // namespace rectify::sim
+}  // namespace rectify::control

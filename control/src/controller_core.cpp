@@ -1,13 +1,13 @@
-#include "rectify_sim/controller_core.hpp"
+#include "rectify_control/controller_core.hpp"
 
 #include <cmath>
 #include <stdexcept>
 #include <string>
 
-namespace rectify::sim {
+namespace rectify::control {
 
 rectify_config controller_config(const ControllerSettings& c, const SensorSettings& sensor,
-                                  const RobotSettings& robot, const Chain& chain) {
+                                  const RobotSettings& robot, const Chain& chain, const MountedSensor* mounted) {
   rectify_config cfg;
   rectify_config_default(&cfg, chain.dof());
   cfg.task_axes = RECTIFY_AXES_ALL;  // uncorrected axes are held, not freed
@@ -36,21 +36,36 @@ rectify_config controller_config(const ControllerSettings& c, const SensorSettin
   // A capture is never after the step that follows its delivery.
   cfg.future_tolerance_us = cfg.servo_period_us;
   cfg.plausible_linear_m = std::max(sensor.fov_m, 0.01);
-  cfg.jacobian = &Chain::rectify_jacobian_tool;
-  cfg.forward_kinematics = &Chain::rectify_fk;
-  cfg.user = const_cast<Chain*>(&chain);
+  cfg.max_step_linear_m = c.max_step_linear_m;
+  cfg.max_step_angular_rad = c.max_step_angular_rad;
+  for (int j = 0; j < chain.dof(); ++j) cfg.max_step_rad[j] = c.max_step_joint_rad;
+  cfg.takeover_linear_m = c.takeover_linear_m;
+  cfg.takeover_angular_rad = c.takeover_angular_rad;
+  cfg.max_servo_gap_us = static_cast<int64_t>(std::llround(c.max_servo_gap_s * 1e6));
+  if (mounted != nullptr) {
+    cfg.jacobian = &MountedSensor::rectify_jacobian;
+    cfg.forward_kinematics = &MountedSensor::rectify_fk;
+    cfg.user = const_cast<MountedSensor*>(mounted);
+  } else {
+    cfg.jacobian = &Chain::rectify_jacobian_tool;
+    cfg.forward_kinematics = &Chain::rectify_fk;
+    cfg.user = const_cast<Chain*>(&chain);
+  }
   return cfg;
 }
 
-ControllerCore::ControllerCore(const Scenario& scenario, const Chain& chain)
-    : chain_(chain), program_(chain, scenario), axes_(scenario.controller.axes) {
-  const rectify_config cfg = controller_config(scenario.controller, scenario.sensor, scenario.robot, chain);
+ControllerCore::ControllerCore(const ControllerSettings& controller, const SensorSettings& sensor,
+                               const RobotSettings& robot, const Chain& chain, const Eigen::Isometry3d& mount)
+    : chain_(chain), mounted_{&chain, mount}, axes_(controller.axes) {
+  // The tip's own callbacks when the mount is the identity: the same numbers, bit for bit, as ever.
+  const bool identity = mount.isApprox(Eigen::Isometry3d::Identity(), 0.0);
+  const rectify_config cfg = controller_config(controller, sensor, robot, chain, identity ? nullptr : &mounted_);
   if (const rectify_error e = rectify_init(&ctl_, &cfg); e != RECTIFY_OK)
     throw std::runtime_error(std::string("controller: rectify_init: ") + rectify_strerror(e));
-  if (!scenario.controller.enabled) rectify_set_enabled(&ctl_, 0);
+  if (!controller.enabled) rectify_set_enabled(&ctl_, 0);
   const int n = chain.dof();
-  last_.commanded = program_.start_joints();
-  last_.programmed = program_.start_joints();
+  last_.commanded = Eigen::VectorXd::Zero(n);
+  last_.programmed = Eigen::VectorXd::Zero(n);
   last_.correction = Eigen::VectorXd::Zero(n);
 }
 
@@ -65,10 +80,16 @@ rectify_error ControllerCore::on_seam(int64_t capture_utime, int64_t seq, uint32
   return rectify_submit_measurement(&ctl_, &m);
 }
 
-const CommandSample& ControllerCore::on_joint_state(int64_t tick, int64_t utime,
-                                                    const Eigen::VectorXd& measured) {
+const CommandSample& ControllerCore::step(int64_t tick, int64_t utime, const Eigen::VectorXd& programmed,
+                                          const Eigen::VectorXd& measured) {
   const int n = chain_.dof();
-  const Eigen::VectorXd& q = program_.joints_at_tick(tick);
+  const Eigen::VectorXd& q = programmed;
+  last_.tick = tick;
+  last_.utime = utime;
+  if (q.size() != n) {  // not a command for this robot: nothing is stepped
+    last_.error = RECTIFY_E_STEP_NONFINITE;
+    return last_;
+  }
   rectify_step_input in{};
   in.utime = utime;
   for (int j = 0; j < n; ++j) in.programmed[j] = q[j];
@@ -111,4 +132,4 @@ rectify_error ControllerCore::resume(const Eigen::VectorXd& programmed, const Ei
 
 rectify_error ControllerCore::set_enabled(bool enabled) { return rectify_set_enabled(&ctl_, enabled ? 1 : 0); }
 
-}  // namespace rectify::sim
+}  // namespace rectify::control

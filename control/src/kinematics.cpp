@@ -1,4 +1,4 @@
-#include "rectify_sim/kinematics.hpp"
+#include "rectify_control/kinematics.hpp"
 
 #include <urdf_parser/urdf_parser.h>
 
@@ -13,7 +13,7 @@
 #include <stdexcept>
 #include <type_traits>
 
-namespace rectify::sim {
+namespace rectify::control {
 
 // The adapters must keep the exact librectify callback signatures.
 static_assert(std::is_same_v<decltype(&Chain::rectify_jacobian_tool), rectify_jacobian_fn>);
@@ -479,4 +479,4 @@ int MountedSensor::rectify_fk(void* user, const double* q, int n, double positio
     return 0;
 }
 
-}  // namespace rectify::sim
+}  // namespace rectify::control

@@ -9,11 +9,11 @@
 #include <cstdint>
 #include <memory>
 
-#include "rectify_sim/kinematics.hpp"
-#include "rectify_sim/scenario.hpp"
-#include "rectify_sim/seam.hpp"
+#include "rectify_control/kinematics.hpp"
+#include "rectify_control/settings.hpp"
+#include "rectify_control/seam.hpp"
 
-namespace rectify::sim {
+namespace rectify::control {
 
 // The real seam of a scenario, with its waviness (what the workpiece is built from).
 Seam build_seam(const SeamSettings& settings);
@@ -29,9 +29,10 @@ Eigen::Isometry3d path_pose(const Seam& path, double s);
 
 class ProgramPlayer {
  public:
-  // Plans the taught path of `scenario` for `chain` (base -> tool point).
-  // Throws std::runtime_error if the start pose is unreachable.
-  ProgramPlayer(const Chain& chain, const Scenario& scenario);
+  // Plans the taught path built from `seam` and `program` for `chain` (base ->
+  // tool point), played at `servo_rate_hz`. Throws std::runtime_error if the
+  // start pose is unreachable or the program too long.
+  ProgramPlayer(const Chain& chain, const SeamSettings& seam, const ProgramSettings& program, double servo_rate_hz);
 
   // Path distance at time t (s): lead-in at 0, then speed v, then lead-out at L.
   double path_distance(double t_s) const;
@@ -64,4 +65,4 @@ class ProgramPlayer {
 // tool down at a point in front of the robot.
 Eigen::VectorXd weld_seed(const Chain& chain, const Eigen::Vector3d& target);
 
-}  // namespace rectify::sim
+}  // namespace rectify::control

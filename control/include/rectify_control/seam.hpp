@@ -16,7 +16,7 @@
 #include <cstdint>
 #include <vector>
 
-namespace rectify::sim {
+namespace rectify::control {
 
 // Smooth lateral deviation along the path: a sum of three sinusoids with
 // wavelengths wavelength x {1, 0.57, 0.31}, weights {1, 0.6, 0.35} and phases
@@ -133,4 +133,4 @@ class SeamPathBuilder {
   std::vector<Eigen::Vector3d> points_;
 };
 
-}  // namespace rectify::sim
+}  // namespace rectify::control

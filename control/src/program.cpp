@@ -1,10 +1,10 @@
-#include "rectify_sim/program.hpp"
+#include "rectify_control/program.hpp"
 
 #include <cmath>
 #include <sstream>
 #include <stdexcept>
 
-namespace rectify::sim {
+namespace rectify::control {
 
 Seam build_seam(const SeamSettings& m) {
   const Eigen::Vector3d start(m.start[0], m.start[1], m.start[2]);
@@ -62,19 +62,20 @@ Eigen::VectorXd weld_seed(const Chain& chain, const Eigen::Vector3d& target) {
   return q;
 }
 
-ProgramPlayer::ProgramPlayer(const Chain& chain, const Scenario& scenario)
+ProgramPlayer::ProgramPlayer(const Chain& chain, const SeamSettings& seam, const ProgramSettings& program,
+                             double servo_rate_hz)
     : chain_(chain),
-      taught_(build_taught_path(scenario.seam, scenario.program)),
-      speed_(scenario.program.speed_m_s),
-      lead_in_(scenario.program.lead_in_s),
-      servo_period_s_(1.0 / scenario.robot.servo_rate_hz) {
-  duration_s_ = lead_in_ + taught_.length() / speed_ + scenario.program.lead_out_s;
+      taught_(build_taught_path(seam, program)),
+      speed_(program.speed_m_s),
+      lead_in_(program.lead_in_s),
+      servo_period_s_(1.0 / servo_rate_hz) {
+  duration_s_ = lead_in_ + taught_.length() / speed_ + program.lead_out_s;
   // Checked as a double: run records are sized by the tick count, and a
   // crawling speed would overflow the cast or ask for terabytes.
   const double ticks = std::ceil(duration_s_ / servo_period_s_) + 1.0;
   if (!(ticks >= 1.0 && ticks <= static_cast<double>(kMaxProgramTicks))) {
     std::ostringstream os;
-    os << "program: " << duration_s_ << " s at " << scenario.robot.servo_rate_hz << " Hz is " << ticks
+    os << "program: " << duration_s_ << " s at " << servo_rate_hz << " Hz is " << ticks
        << " servo ticks (at most " << kMaxProgramTicks << ")";
     throw std::runtime_error(os.str());
   }
@@ -120,4 +121,4 @@ const Eigen::VectorXd& ProgramPlayer::joints_at_tick(int64_t tick) {
   return q_;
 }
 
-}  // namespace rectify::sim
+}  // namespace rectify::control

@@ -18,7 +18,7 @@ namespace urdf {
 class ModelInterface;
 }
 
-namespace rectify::sim {
+namespace rectify::control {
 
 /// Frame a Jacobian is expressed in. The reference point is always the tip.
 enum class Frame {
@@ -147,6 +147,6 @@ struct MountedSensor {
 /// Rotation vector (axis * angle, angle in [0, pi]) of a rotation matrix.
 Eigen::Vector3d rotation_log(const Eigen::Matrix3d& rotation);
 
-}  // namespace rectify::sim
+}  // namespace rectify::control
 
 #endif  // RECTIFY_SIM_KINEMATICS_HPP

@@ -1,21 +1,18 @@
-// Scenario: everything one simulated seam-tracking run needs (robot, seam,
-// sensor, program, controller), read from a TOML file. Defaults are the
-// paper's set-up (DESIGN.md §3). Unknown keys and out-of-range values are
-// errors that name the key.
+// The settings of the controller side of a cell: the robot description the
+// controller needs, the seam geometry and program the taught path is built
+// from, the sensor, and the control law. Plain data with the paper's
+// defaults; the scenario loader (rectify_scenario/scenario.hpp) and the
+// controller-config loader fill them from TOML and name the key of every
+// value they refuse.
 #pragma once
 
 #include <array>
 #include <cstddef>
 #include <cstdint>
-#include <stdexcept>
 #include <string>
 #include <vector>
 
-namespace rectify::sim {
-
-struct ScenarioError : std::runtime_error {
-  using std::runtime_error::runtime_error;
-};
+namespace rectify::control {
 
 // Controller gains: kp in (kKpMin, kKpMax], ki_per_sample in
 // [kKiPerSampleMin, kKiPerSampleMax]. kp > -1 keeps Theorem 1's
@@ -118,39 +115,15 @@ struct ControllerSettings {
   double stale_timeout_s = 0.3;
   double ramp_out_after_s = 1.0;
   double ramp_out_duration_s = 1.0;
+  // Motion safety (rectify.h): the most the command moves in one servo tick,
+  // at the measurement frame's origin and per joint; the takeover bound; and
+  // the step interval that counts as a servo gap.
+  double max_step_linear_m = 1e-4;
+  double max_step_angular_rad = 1e-3;
+  double max_step_joint_rad = 0.005;
+  double takeover_linear_m = 0.03;
+  double takeover_angular_rad = 0.2;
+  double max_servo_gap_s = 0.02;
 };
 
-struct RunSettings {
-  uint64_t seed = 1;
-  std::string csv;  // empty: no CSV
-};
-
-struct Scenario {
-  RobotSettings robot;
-  SeamSettings seam;
-  SensorSettings sensor;
-  ProgramSettings program;
-  ControllerSettings controller;
-  RunSettings run;
-
-  // Continuous integral gain, 1/s.
-  double ki() const { return controller.ki_per_sample * sensor.rate_hz; }
-  // Resolve a path from the scenario relative to the source tree.
-  static std::string resolve(const std::string& path);
-};
-
-// Reads a TOML file over the defaults; throws ScenarioError naming the key,
-// or the path when it is not a readable regular file.
-Scenario load_scenario(const std::string& path);
-// Same, from TOML text (for tests); `origin` names it in messages.
-Scenario parse_scenario(const std::string& toml_text, const std::string& origin = "<string>");
-// The scenario as TOML text that parse_scenario reads back to the same values
-// (doubles with 17 significant digits), e.g. to hand one run to the processes.
-std::string to_toml(const Scenario& s);
-// Range checks of a whole scenario (also applied after flags override values):
-// every number finite and within a physical range, the seam geometry one the
-// workpiece and sensor can be built on, the program a bounded number of
-// servo ticks. Throws ScenarioError "key: must be <rule> (got <value>)".
-void validate(const Scenario& s);
-
-}  // namespace rectify::sim
+}  // namespace rectify::control

@@ -1,0 +1,73 @@
+// The controller side of a cell: librectify configured from the controller
+// settings and stepped once per servo tick with the joints programmed for
+// that tick (from ProgramPlayer, or from the robot itself in bridge mode)
+// and the measured ones. The in-process loop and the rectify-controller
+// process both use this, so the control math has one home. It reads only
+// message timestamps, never a clock.
+#pragma once
+
+#include <Eigen/Core>
+#include <Eigen/Geometry>
+#include <cstdint>
+
+#include "rectify/rectify.h"
+#include "rectify_control/kinematics.hpp"
+#include "rectify_control/settings.hpp"
+
+namespace rectify::control {
+
+struct CommandSample {
+  int64_t tick = 0;
+  int64_t utime = 0;          // time of the joint state this answers = when it takes effect
+  Eigen::VectorXd commanded;  // rad
+  Eigen::VectorXd programmed;
+  Eigen::VectorXd correction;
+  rectify_step_output out{};
+  rectify_error error = RECTIFY_OK;
+};
+
+// librectify's configuration from the settings, the measurement frame being
+// the chain's tip (or `sensor`, the tip with a mount, when given).
+rectify_config controller_config(const ControllerSettings& c, const SensorSettings& sensor,
+                                  const RobotSettings& robot, const Chain& chain,
+                                  const MountedSensor* mounted = nullptr);
+
+class ControllerCore {
+ public:
+  // `chain` (base -> tool point) must outlive the core. `mount`: the
+  // measurement frame relative to the chain's tip (identity: the tip itself,
+  // as the simulated cell's sensor frame is).
+  ControllerCore(const ControllerSettings& controller, const SensorSettings& sensor, const RobotSettings& robot,
+                 const Chain& chain, const Eigen::Isometry3d& mount = Eigen::Isometry3d::Identity());
+  ControllerCore(const ControllerCore&) = delete;
+  ControllerCore& operator=(const ControllerCore&) = delete;
+
+  // A seam sample as the sensor reported it; axes the settings do not
+  // correct are masked off. Returns librectify's verdict.
+  rectify_error on_seam(int64_t capture_utime, int64_t seq, uint32_t valid_mask, const double offset[6]);
+  // Servo tick `tick`: the joints programmed for it and the ones measured
+  // (empty: none); computes that tick's command. Before a good command the
+  // sample's commanded joints are the programmed ones (check its error).
+  const CommandSample& step(int64_t tick, int64_t utime, const Eigen::VectorXd& programmed,
+                            const Eigen::VectorXd& measured);
+
+  rectify_error set_gains(double kp, double ki_per_s);
+  // Per task axis (x y z rx ry rz), ki in 1/s.
+  rectify_error set_gains(const double kp[6], const double ki_per_s[6]);
+  // Before the first step: continue from the joints the robot holds now.
+  rectify_error resume(const Eigen::VectorXd& programmed, const Eigen::VectorXd& measured);
+  rectify_error set_enabled(bool enabled);
+
+  const rectify_controller& controller() const { return ctl_; }
+  const CommandSample& last() const { return last_; }
+  int dof() const { return chain_.dof(); }
+
+ private:
+  const Chain& chain_;
+  MountedSensor mounted_;
+  uint32_t axes_;
+  rectify_controller ctl_{};
+  CommandSample last_;
+};
+
+}  // namespace rectify::control

@@ -1,4 +1,4 @@
-// rectify-demo: librectify closed around an ideal plant (DESIGN.md §2):
+// rectify-demo: librectify closed around an ideal plant (docs/method.md §3):
 // identity kinematics, x_E = x_RC - correction, sensor at 25 Hz, servo at
 // 250 Hz. Prints the error settling beside Theorem 1's closed form.
 #include <CLI/CLI.hpp>
@@ -94,7 +94,7 @@ int main(int argc, char** argv) {
   Settings s;
   CLI::App app{
       "rectify-demo: librectify on an ideal plant (identity kinematics, x_E = x_RC - correction),\n"
-      "printed beside Theorem 1 of the paper (DESIGN.md section 2)."};
+      "printed beside Theorem 1 of the paper (docs/method.md section 3)."};
   namespace cli = rectify::apps::cli;
   cli::setup(app, "rectify-demo");
   app.add_option("--kp", s.kp, "proportional gain (dimensionless, > -1)")

@@ -1,5 +1,5 @@
 #!/usr/bin/env bash
-# Multi-process benchmark (DESIGN.md section 7), run inside its own private
+# Multi-process benchmark (README, "Measured performance"), run inside its own private
 # network namespace (`unshare --net`: loopback only, 224.0.0.0/4 routed to lo,
 # LCM ttl=0), so no packet leaves it:
 #   (a) real time: rectify-sim --mode realtime at the scenario's 250 Hz servo

@@ -1,5 +1,5 @@
 #!/usr/bin/env python3
-"""The paper's seam-tracking loop as a scalar discrete model (DESIGN.md section 2).
+"""The paper's seam-tracking loop as a scalar discrete model (docs/method.md section 5).
 
 No robot, no kinematics: the lateral error only. At the 250 Hz servo rate the
 tool follows the commanded correction through a first-order lag; every tenth

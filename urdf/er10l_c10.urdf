@@ -4,10 +4,12 @@
   welding torch and a laser seam sensor on the flange.
 
   ESTIMATE, NOT A VENDOR MODEL. No public datasheet, URDF or DH table of the
-  ER10L-C10 exists. Joint origins, axes and limits follow the "Proposed
-  ER10L-C10 joint table" of reference/er10l-and-sensor-facts.md, which takes
-  them from the maker's ER15-1400 (PhyModel models/ER15-1400.urdf) checked
-  against KUKA KR 10 R1420, Fanuc M-10iA and Motoman MA1440. Every number
+  ER10L-C10 exists. Joint origins, axes and limits are an estimate taken from
+  the same maker's ER15-1400, whose URDF a third party has published (the
+  PhyModel project's models/ER15-1400.urdf), checked against the
+  ROS-Industrial support packages of three 10 kg, 1.4 m peers with exact
+  offsets: KUKA KR 10 R1420, Fanuc M-10iA and Motoman MA1440. The joint
+  table and its sources are in docs/method.md, section 12. Every number
   below marked "estimate" says where it comes from.
 
   Conventions: SI units (m, kg, rad, rad/s, N m). At q = 0 every link frame
@@ -24,13 +26,15 @@
     box a x b x c: ixx = m (b^2 + c^2)/12, iyy = m (a^2 + c^2)/12, izz = m (a^2 + b^2)/12
     cylinder r, L along axis k: i_kk = m r^2/2, the other two m (3 r^2 + L^2)/12
   Such tensors are diagonal, positive definite and satisfy the triangle
-  inequality by construction. Link masses: facts file (ER15-1400 masses).
+  inequality by construction. Link masses: those of the ER15-1400 export.
 
   Effort limits (estimate): about twice the static gravity torque of the
   outstretched arm with 10 kg payload and the 3 kg tool (J2 about 500 N m,
   J3 about 175 N m, wrist about 25 N m), so a position-controlled simulation
   can hold and accelerate the arm; J1 has no gravity load and is sized for
-  acceleration. Speeds: facts file estimates (deg/s) converted to rad/s.
+  acceleration. Speeds: estimates (deg/s) from the published joint speeds of
+  the peers (KUKA KR 10 R1420, Fanuc M-10iA, ABB IRB 1600, Motoman MA1440),
+  converted to rad/s.
 -->
 <robot name="er10l_c10">
 
@@ -204,15 +208,15 @@
     </collision>
   </link>
 
-  <!-- Flange frame, z out of the flange (rpy 0 pi/2 0, facts table). -->
+  <!-- Flange frame, z out of the flange (rpy 0 pi/2 0, as ROS-Industrial's tool0). -->
   <joint name="link_6-tool0" type="fixed">
     <parent link="link_6"/>
     <child link="tool0"/>
     <origin xyz="0 0 0" rpy="0 1.5707963267948966 0"/>
   </joint>
 
-  <!-- The torch and sensor weigh about 3 kg in all (facts file: 2-4 kg at the
-       flange; estimate). They are split over tool0 (adapter plate 0.2 kg),
+  <!-- The torch and sensor weigh about 3 kg in all (estimate: such a tool
+       adds 2-4 kg at the flange). They are split over tool0 (adapter plate 0.2 kg),
        sensor_tool (torch neck + laser sensor 2.75 kg) and tcp (contact tip
        0.05 kg) so that every link carries real mass. -->
 

@@ -1,6 +1,7 @@
 /*
- * Hand-written geometric Jacobian of the estimated ER10L-C10 chain (joint
- * table of shared/reference/er10l-and-sensor-facts.md), for the benchmark
+ * Hand-written geometric Jacobian of the estimated ER10L-C10 chain (the
+ * joint table of urdf/er10l_c10.urdf, an estimate from the maker's ER15-1400
+ * and 10 kg peers: docs/method.md section 12), for the benchmark
  * and examples: no URDF, no Eigen, so it measures the floor. Expressed in
  * the link_6 (flange) frame, linear rows first.
  */

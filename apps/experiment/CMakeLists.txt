@@ -1,4 +1,4 @@
-# rectify-experiment: the paper's grid in one process (DESIGN.md §3), with
+# rectify-experiment: the paper's grid in one process (docs/method.md §11), with
 # tables, CSVs and plots. The plot script runs with the project venv's Python.
 if(NOT TARGET rectify_sim)
   return()

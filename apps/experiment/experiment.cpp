@@ -11,7 +11,8 @@ namespace {
 
 bool same(double a, double b) { return std::fabs(a - b) <= 1e-9 * std::max(1.0, std::fabs(a) + std::fabs(b)); }
 
-// DESIGN.md §3, rows ki = 0.1, 0.2, 0.4; columns kp = -0.2, 0, 0.2.
+// The paper's Tables 1-4 (docs/method.md §11), rows ki = 0.1, 0.2, 0.4;
+// columns kp = -0.2, 0, 0.2.
 constexpr double kPaperKps[3] = {-0.2, 0.0, 0.2};
 constexpr double kPaperKis[3] = {0.1, 0.2, 0.4};
 constexpr double kPaperSpeeds[2] = {0.005, 0.010};

@@ -1,4 +1,4 @@
-// The paper's experiment (DESIGN.md §3) as data: the grid of runs, the
+// The paper's experiment (docs/method.md §11) as data: the grid of runs, the
 // paper's published values, per-cell statistics, the Fig. 5 decay fit and the
 // issue's acceptance checks. No threads, files or printing here, so that the
 // rules can be unit-tested; rectify_experiment.cpp runs and reports.
@@ -39,7 +39,7 @@ struct GridOptions {
   int repeats = 3;
   uint64_t seed = 1;
   // Beyond the paper: the grid geometry at every speed and seed with the
-  // predictive mode (DESIGN.md section 6), beside the PI law.
+  // predictive mode (docs/method.md section 8), beside the PI law.
   bool predictive = true;
 };
 

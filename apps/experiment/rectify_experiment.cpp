@@ -1,4 +1,4 @@
-// rectify-experiment: the paper's experiment (DESIGN.md §3) in one process.
+// rectify-experiment: the paper's experiment (docs/method.md §11) in one process.
 // Runs the grid (speeds x ki x kp x repeats), the Fig. 5 case and the
 // uncorrected runs on a pool of worker threads, each run with its own Plant
 // and Bullet world; prints Tables 1-4 beside the paper's values (measured
@@ -394,7 +394,7 @@ std::vector<double> mm_to_m(const std::vector<double>& mm) {
 }  // namespace
 
 int main(int argc, char** argv) {
-  CLI::App app{"rectify-experiment: the paper's experiment (DESIGN.md section 3) on the simulated ER10L-C10, in one\n"
+  CLI::App app{"rectify-experiment: the paper's experiment (docs/method.md section 11) on the simulated ER10L-C10, in one\n"
                "process on a pool of worker threads. Prints Tables 1-4 beside the paper's values (measured x_E, and\n"
                "separately the true error), the Fig. 5 case and the acceptance checks; writes CSVs and PNG plots.\n"
                "A shorter seam (--length-mm) keeps the paper's deviation slope: D2 = -8 mm x L / 500 mm."};
@@ -444,7 +444,7 @@ int main(int argc, char** argv) {
   app.add_flag("--no-plots", no_plots, "do not run the plot script");
   bool no_predictive = false;
   app.add_flag("--no-predictive", no_predictive,
-               "skip the runs of the predictive mode (DESIGN.md section 6) beside the paper's PI law");
+               "skip the runs of the predictive mode (docs/method.md section 8) beside the paper's PI law");
   app.add_flag("-q,--quiet", quiet, "no progress bar");
   LcmOptions lcm;
   app.add_flag("--lcm", lcm.enabled,
@@ -589,7 +589,7 @@ int main(int argc, char** argv) {
   const std::vector<PredictiveStats> predictive = predictive_stats(plan, summaries);
   std::string beyond_md;
   if (!predictive.empty()) {
-    text << "\nBeyond the paper: the predictive mode (DESIGN.md section 6) on the grid's seam, speeds and seeds,\n"
+    text << "\nBeyond the paper: the predictive mode (docs/method.md section 8) on the grid's seam, speeds and seeds,\n"
             "beside the grid's best PI cell at each speed (lowest true RMS), mm:\n"
             "     v   PI cell           measured RMS  true RMS  true max   predictive: measured RMS  true RMS  true max"
             "   true RMS ratio\n";

@@ -61,7 +61,7 @@ int main(int argc, char** argv) {
   app.add_option("--proportional", proportional,
                  "kp term between samples: hold (until the next sample) or pulse (one servo tick per sample)")
       ->check(CLI::IsMember({"hold", "pulse"}));
-  app.add_option("--mode", mode, "control law: pi (the paper's) or predictive (delay-compensated, DESIGN.md section 6)")
+  app.add_option("--mode", mode, "control law: pi (the paper's) or predictive (delay-compensated, docs/method.md section 8)")
       ->check(CLI::IsMember({"pi", "predictive"}));
   app.add_option("--noise-mm", noise_mm, "sensor noise sigma, mm")->check(cli::Finite)->check(cli::InRange(0, 5, "mm"));
   app.add_option("--latency-ms", latency_ms, "sensor latency (capture to controller), ms")

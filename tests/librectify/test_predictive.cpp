@@ -1,4 +1,4 @@
-// RECTIFY_MODE_PREDICTIVE (DESIGN.md section 6) on an ideal plant.
+// RECTIFY_MODE_PREDICTIVE (docs/method.md section 8) on an ideal plant.
 //
 // Identity kinematics (J = I): the joint correction is the task correction.
 // Servo 250 Hz, sensor 25 Hz. The tool follows the command through a

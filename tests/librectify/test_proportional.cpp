@@ -164,7 +164,7 @@ TEST(Proportional, PulseMakesKpNearlyIrrelevantToTheDecay)
         EXPECT_EQ(decay(RECTIFY_PROPORTIONAL_PULSE, kp, 0.0).samples, zero.samples)
             << "kp " << kp << ": a lag-free plant's samples never see the pulse";
     }
-    // With a 40 ms lag (the paper's rig, DESIGN.md section 2) PULSE moves tau
+    // With a 40 ms lag (the paper's rig, docs/method.md section 6) PULSE moves tau
     // by a few per cent; HOLD by tens.
     const double lag = 0.04;
     const double hold_neg = decay(RECTIFY_PROPORTIONAL_HOLD, -0.2, lag).tau_s;

@@ -1,4 +1,4 @@
-// Theorem 1 of the paper (DESIGN.md section 2) on an ideal plant.
+// Theorem 1 of the paper (docs/method.md section 3) on an ideal plant.
 //
 // Plant: identity kinematics (n = 6, J = I, so the joint correction IS the
 // task correction) and x_E(t) = x_RC(t) - c_applied, where c_applied is the

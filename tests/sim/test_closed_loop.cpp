@@ -162,7 +162,7 @@ TEST(ClosedLoop, DeterministicForASeed) {
   EXPECT_NE(a.summary.rms_measured_mm, c.summary.rms_measured_mm) << "the seed must matter";
 }
 
-// The predictive mode (DESIGN.md section 6) on the simulated arm and sensor.
+// The predictive mode (docs/method.md section 8) on the simulated arm and sensor.
 // On the paper's ramp (8 mm over the seam) with the paper scenario's latency,
 // lag, noise and waviness, its true error is well below the PI law's best;
 // and at 300 ms latency, where ki = 0.4 per sample oscillates without bound,

@@ -28,8 +28,17 @@
 
 // Counting malloc for the allocation-free test. Eigen allocates with
 // std::malloc, not operator new, so malloc itself is interposed; the
-// sanitizers own malloc, so there the test is skipped instead.
-#ifndef KIN_TEST_UNDER_ASAN
+// sanitizers own malloc, so there their allocation hook counts instead
+// (every allocation: malloc, calloc, realloc, operator new).
+#ifdef KIN_TEST_UNDER_ASAN
+#include <sanitizer/allocator_interface.h>
+namespace {
+long g_malloc_calls = 0;
+void count_allocation(const volatile void*, std::size_t) { ++g_malloc_calls; }
+void ignore_free(const volatile void*) {}
+const int g_allocation_hook = __sanitizer_install_malloc_and_free_hooks(count_allocation, ignore_free);
+}  // namespace
+#else
 namespace {
 long g_malloc_calls = 0;
 }
@@ -184,7 +193,8 @@ TEST(Er10lUrdf, EveryLinkHasPhysicalInertiaAndSimpleCollision) {
         const int type = link->collision->geometry->type;
         EXPECT_TRUE(type == urdf::Geometry::BOX || type == urdf::Geometry::CYLINDER);
     }
-    // Masses from the facts table; the tool (torch + sensor) about 3 kg in all.
+    // Masses of the URDF's estimate (docs/method.md section 12); the tool
+    // (torch + sensor) about 3 kg in all.
     const std::array<std::pair<const char*, double>, 6> table{{
         {"link_1", 54.5}, {"link_2", 11.1}, {"link_3", 25.0}, {"link_4", 10.8}, {"link_5", 4.5}, {"link_6", 0.3}}};
     for (const auto& [name, mass] : table) EXPECT_DOUBLE_EQ(model->getLink(name)->inertial->mass, mass) << name;
@@ -484,8 +494,8 @@ TEST(RectifyCallbacks, MountedSensorJacobianMatchesFiniteDifferencesOfTheSensorF
 
 TEST(RectifyCallbacks, ServoPathCallbacksDoNotAllocate) {
 #ifdef KIN_TEST_UNDER_ASAN
-    GTEST_SKIP() << "malloc is owned by the sanitizer runtime";
-#else
+    ASSERT_NE(g_allocation_hook, 0) << "the sanitizer's allocation hook is not installed";
+#endif
     const Chain& chain = er10l_tcp();
     MountedSensor sensor{&chain, Eigen::Isometry3d::Identity()};
     sensor.mount.translation() = Eigen::Vector3d(0.03, 0.0, -0.1);
@@ -511,7 +521,6 @@ TEST(RectifyCallbacks, ServoPathCallbacksDoNotAllocate) {
     const long allocations = g_malloc_calls - before;
     EXPECT_EQ(failures, 0);
     EXPECT_EQ(allocations, 0);
-#endif
 }
 
 // ---------------------------------------------------------------------------

@@ -163,7 +163,7 @@ typedef enum rectify_state {
 typedef enum rectify_mode {
     RECTIFY_MODE_PI = 0,          /**< The paper's PI law, exactly. */
     /**
-     * Delay-compensated prediction (DESIGN.md section 6). Each sample is
+     * Delay-compensated prediction (docs/method.md section 8). Each sample is
      * turned into the seam deviation at its capture instant, d = x_E + a,
      * where a is the task correction in effect then: J * (measured -
      * programmed) from the step inputs (has_measured), or else the

@@ -1,7 +1,7 @@
 // Scenario: everything one simulated seam-tracking run needs (robot, seam,
 // sensor, program, controller), read from a TOML file. Defaults are the
-// paper's set-up (DESIGN.md §3). Unknown keys and out-of-range values are
-// errors that name the key.
+// paper's set-up (docs/method.md §11; every key in docs/reference.md).
+// Unknown keys and out-of-range values are errors that name the key.
 #pragma once
 
 #include <array>

@@ -16,13 +16,16 @@ option(RECTIFY_BUILD_APPS "Build the apps (demo, benchmark, tools)" ${RECTIFY_TO
 option(RECTIFY_BUILD_SIM "Build the simulator (Eigen, Bullet, urdfdom)" ${RECTIFY_TOP_LEVEL})
 option(RECTIFY_BUILD_LCM "Build the LCM types and processes (needs lcm from .venv)" ${RECTIFY_TOP_LEVEL})
 option(RECTIFY_SANITIZE "Build everything with AddressSanitizer and UndefinedBehaviorSanitizer" OFF)
-option(RECTIFY_SANITIZER_TESTS "Register a CTest test that builds and runs the unit tests under ASan+UBSan" ${RECTIFY_TOP_LEVEL})
+option(RECTIFY_SANITIZER_TESTS
+  "Register CTest tests that build the whole project again with clang under ASan+UBSan (<build>/sanitize) and run its whole suite there"
+  ${RECTIFY_TOP_LEVEL})
 option(RECTIFY_INSTALL_TESTS "Register a CTest test that installs and builds a consumer against the package" ${RECTIFY_TOP_LEVEL})
 option(RECTIFY_BUILD_FUZZERS "Build the libFuzzer targets of tests/fuzz (clang; everything under ASan + UBSan)" OFF)
-option(RECTIFY_FUZZ_TESTS "Register a CTest test that builds the fuzzers with clang in a separate tree and runs each briefly" ${RECTIFY_TOP_LEVEL})
+option(RECTIFY_FUZZ_TESTS "Register a CTest test that runs the fuzzers of the sanitizer tree (<build>/sanitize) briefly" ${RECTIFY_TOP_LEVEL})
 set(RECTIFY_VENV "" CACHE PATH "Project Python virtual environment (lcm, numpy, matplotlib)")
 
-if(RECTIFY_SANITIZE)
+if(RECTIFY_SANITIZE AND NOT RECTIFY_BUILD_FUZZERS)
+  # (With the fuzzers the same flags, plus the coverage instrumentation, come below.)
   add_compile_options(-fsanitize=address,undefined -fno-omit-frame-pointer -fno-sanitize-recover=all)
   add_link_options(-fsanitize=address,undefined)
 endif()
@@ -48,8 +51,12 @@ if(RECTIFY_BUILD_FUZZERS)
       "runtimes are missing (Debian 12: apt-get install libclang-rt-14-dev; scripts/setup.sh does).")
   endif()
   # Every library is instrumented (coverage for libFuzzer, ASan, UBSan); the
-  # fuzz executables add libFuzzer's main (tests/fuzz/CMakeLists.txt).
-  add_compile_options(-fsanitize=fuzzer-no-link,address,undefined -fno-sanitize-recover=all -fno-omit-frame-pointer)
+  # fuzz executables add libFuzzer's main (tests/fuzz/CMakeLists.txt). Every
+  # other executable (the tests, the apps: RECTIFY_SANITIZE=ON with the tests
+  # on, as CTest's sanitize_build does) links the same objects without
+  # libFuzzer: the sanitizer runtime answers the coverage callbacks.
+  add_compile_options(-fsanitize=fuzzer-no-link,address,undefined -fno-sanitize-recover=all -fno-omit-frame-pointer
+    -fsanitize-coverage-ignorelist=${PROJECT_SOURCE_DIR}/tests/fuzz/coverage_ignore.txt)
   add_link_options(-fsanitize=address,undefined)
 endif()
 

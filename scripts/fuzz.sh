@@ -10,7 +10,8 @@
 #   --time S     run each target S seconds (default 60)
 #   --total S    share S seconds among the targets instead (what CTest's fuzz_smoke uses)
 #   --jobs N     fuzzing processes per target, in parallel, sharing one corpus (default: nproc)
-#   --build-dir  the clang build tree (default <repo>/build-fuzz); --no-build: it is built already
+#   --build-dir  the clang build tree (default <repo>/build-fuzz; CTest's fuzz_smoke uses the
+#                sanitizer tree <build>/sanitize, which has the fuzzers too); --no-build: it is built already
 #   --fresh      start from the seed corpus only (forget what earlier runs found; CTest uses this,
 #                so its minute is spent fuzzing, not replaying an ever larger corpus)
 #   targets      default: every target in <build-dir>/tests/fuzz/fuzzers.txt
@@ -44,6 +45,9 @@ for v in "$per_target" "$jobs" ${total:+"$total"}; do
   [[ "$v" =~ ^[0-9]+$ ]] && ((v > 0)) || { echo "fuzz.sh: not a positive integer: $v" >&2; exit 2; }
 done
 build="$(mkdir -p "$build" && cd "$build" && pwd)"
+# Leaks inside uninstrumented third-party code (liblcm and glib under the node
+# fuzzers) are suppressed as in the sanitized suite (tests/sanitize/lsan.supp).
+export LSAN_OPTIONS="suppressions=$root/tests/sanitize/lsan.supp:print_suppressions=0${LSAN_OPTIONS:+:$LSAN_OPTIONS}"
 
 if ((do_build)); then
   command -v clang++ >/dev/null || { echo "fuzz.sh: clang++ not found (scripts/setup.sh installs clang)" >&2; exit 2; }

@@ -28,6 +28,9 @@ if(RECTIFY_BUILD_SIM AND RECTIFY_BUILD_LCM AND EXISTS ${CMAKE_CURRENT_SOURCE_DIR
 endif()
 
 add_subdirectory(alloc)
+if(RECTIFY_SANITIZE)
+  add_subdirectory(sanitize)
+endif()
 if(RECTIFY_BUILD_APPS)
   add_subdirectory(apps)
 endif()
@@ -38,42 +41,62 @@ if(RECTIFY_INSTALL_TESTS)
   set_tests_properties(librectify_installed_package PROPERTIES LABELS "package" TIMEOUT 600)
 endif()
 
-# The library and its unit tests again, under ASan + UBSan, as one CTest test.
-if(RECTIFY_SANITIZER_TESTS)
-  add_test(NAME librectify_asan_ubsan
-    COMMAND ${CMAKE_CTEST_COMMAND}
-      --build-and-test ${PROJECT_SOURCE_DIR} ${CMAKE_BINARY_DIR}/sanitize
-      --build-generator ${CMAKE_GENERATOR}
-      --build-options -DCMAKE_BUILD_TYPE=RelWithDebInfo -DRECTIFY_SANITIZE=ON
-        -DRECTIFY_BUILD_SIM=OFF -DRECTIFY_BUILD_LCM=OFF -DRECTIFY_BUILD_APPS=OFF
-        -DRECTIFY_SANITIZER_TESTS=OFF -DRECTIFY_INSTALL_TESTS=OFF
-      --test-command ${CMAKE_CTEST_COMMAND} -L unit --no-tests=error -E "librectify_no_allocation|librectify_symbols_libm_only" --output-on-failure)
-  set_tests_properties(librectify_asan_ubsan PROPERTIES LABELS "sanitize" TIMEOUT 1200
-    ENVIRONMENT "ASAN_OPTIONS=detect_leaks=1:abort_on_error=1;UBSAN_OPTIONS=print_stacktrace=1:halt_on_error=1")
-endif()
-
-# The fuzzers (tests/fuzz), built with clang in a tree of their own and run
-# for about a minute in all, as one CTest test; any finding fails it.
-# Longer runs: scripts/fuzz.sh --time SECONDS_PER_TARGET.
-if(RECTIFY_FUZZ_TESTS AND RECTIFY_BUILD_LCM AND RECTIFY_BUILD_SIM AND RECTIFY_BUILD_APPS)
+# ASan + UBSan over everything, and the fuzzers, from ONE clang tree
+# (<build>/sanitize, scripts/sanitize.sh: librectify, control, sim, apps,
+# every test and the libFuzzer targets, all compiled with
+# -fsanitize=fuzzer-no-link,address,undefined):
+#   sanitize_build   configures and builds it              FIXTURES_SETUP rectify_sanitize_tree
+#   sanitize_suite   runs its whole CTest suite, sanitized  FIXTURES_REQUIRED rectify_sanitize_tree
+#   fuzz_smoke       runs its fuzzers, ~2 minutes in all    FIXTURES_REQUIRED rectify_sanitize_tree
+# `ctest -L sanitize` or `ctest -L fuzz` brings sanitize_build along (CTest adds
+# a fixture's setup test); if the build fails, the other two are not run and
+# fail. The nested tree has no meta-tests of its own (no sanitize_*, no
+# fuzz_smoke, and no installed-package test: that one builds and installs
+# its own unsanitized copy of librectify with the system compiler and builds
+# its consumers with cc, so there it would only repeat the main suite's
+# run). All three are
+# RUN_SERIAL: each keeps both cores busy, and the suite has tests paced by the
+# wall clock that must not share the machine with a compiler.
+if((RECTIFY_SANITIZER_TESTS OR RECTIFY_FUZZ_TESTS) AND RECTIFY_BUILD_LCM AND RECTIFY_BUILD_SIM AND RECTIFY_BUILD_APPS)
   find_program(RECTIFY_CLANG clang)
   find_program(RECTIFY_CLANGXX clang++)
-  if(RECTIFY_CLANG AND RECTIFY_CLANGXX)
-    add_test(NAME fuzz_smoke
-      COMMAND ${CMAKE_CTEST_COMMAND}
-        --build-and-test ${PROJECT_SOURCE_DIR} ${CMAKE_BINARY_DIR}/fuzz
-        --build-generator ${CMAKE_GENERATOR}
-        --build-noclean
-        --build-target rectify_fuzzers
-        --build-options -DCMAKE_C_COMPILER=${RECTIFY_CLANG} -DCMAKE_CXX_COMPILER=${RECTIFY_CLANGXX}
-          -DCMAKE_BUILD_TYPE=RelWithDebInfo -DRECTIFY_BUILD_FUZZERS=ON -DRECTIFY_BUILD_TESTS=OFF
-          -DRECTIFY_SANITIZER_TESTS=OFF -DRECTIFY_INSTALL_TESTS=OFF -DRECTIFY_FUZZ_TESTS=OFF
-          -DRECTIFY_VENV=${RECTIFY_VENV}
-        --test-command ${PROJECT_SOURCE_DIR}/scripts/fuzz.sh --build-dir ${CMAKE_BINARY_DIR}/fuzz --no-build
-          --fresh --total 60 --jobs 2)
+  set(sanitize_tree ${CMAKE_BINARY_DIR}/sanitize)
+  set(sanitize_sh ${PROJECT_SOURCE_DIR}/scripts/sanitize.sh --build-dir ${sanitize_tree} --venv ${RECTIFY_VENV})
+  set(sanitize_tests "")
+  if(RECTIFY_CLANG AND RECTIFY_CLANGXX AND RECTIFY_VENV)
+    add_test(NAME sanitize_build COMMAND ${sanitize_sh} --build-only)
+    set_tests_properties(sanitize_build PROPERTIES FIXTURES_SETUP rectify_sanitize_tree LABELS "sanitize;fuzz"
+      TIMEOUT 1800 ENVIRONMENT "RECTIFY_CLANG=${RECTIFY_CLANG};RECTIFY_CLANGXX=${RECTIFY_CLANGXX}")
+    list(APPEND sanitize_tests sanitize_build)
+    if(RECTIFY_SANITIZER_TESTS)
+      add_test(NAME sanitize_suite COMMAND ${sanitize_sh} --no-build)
+      set_tests_properties(sanitize_suite PROPERTIES FIXTURES_REQUIRED rectify_sanitize_tree LABELS sanitize
+        TIMEOUT 1800)
+      list(APPEND sanitize_tests sanitize_suite)
+    endif()
+    if(RECTIFY_FUZZ_TESTS)
+      # Longer runs: scripts/fuzz.sh --build-dir <build>/sanitize --no-build --time SECONDS_PER_TARGET.
+      add_test(NAME fuzz_smoke
+        COMMAND ${PROJECT_SOURCE_DIR}/scripts/fuzz.sh --build-dir ${sanitize_tree} --no-build --fresh --total 120
+          --jobs 2)
+      set_tests_properties(fuzz_smoke PROPERTIES FIXTURES_REQUIRED rectify_sanitize_tree LABELS fuzz TIMEOUT 900)
+      list(APPEND sanitize_tests fuzz_smoke)
+    endif()
   else()
-    add_test(NAME fuzz_smoke COMMAND sh -c "echo 'SKIP: clang not found (scripts/setup.sh installs clang and libclang-rt-14-dev)'; exit 77")
+    set(why "clang not found (scripts/setup.sh installs clang and libclang-rt-14-dev)")
+    if(NOT RECTIFY_VENV)
+      set(why "RECTIFY_VENV not set (configure with -DRECTIFY_VENV=<repo>/.venv)")
+    endif()
+    if(RECTIFY_SANITIZER_TESTS)
+      add_test(NAME sanitize_suite COMMAND sh -c "echo 'SKIP: ${why}'; exit 77")
+      set_tests_properties(sanitize_suite PROPERTIES LABELS sanitize)
+      list(APPEND sanitize_tests sanitize_suite)
+    endif()
+    if(RECTIFY_FUZZ_TESTS)
+      add_test(NAME fuzz_smoke COMMAND sh -c "echo 'SKIP: ${why}'; exit 77")
+      set_tests_properties(fuzz_smoke PROPERTIES LABELS fuzz)
+      list(APPEND sanitize_tests fuzz_smoke)
+    endif()
   endif()
-  # RUN_SERIAL: it keeps both cores busy for a minute.
-  set_tests_properties(fuzz_smoke PROPERTIES LABELS "fuzz" TIMEOUT 1800 SKIP_RETURN_CODE 77 RUN_SERIAL ON)
+  set_tests_properties(${sanitize_tests} PROPERTIES RUN_SERIAL ON SKIP_RETURN_CODE 77)
 endif()

@@ -54,24 +54,23 @@ if(TARGET rectify_report_core)
     OPTIONS -max_len=65536)
 endif()
 
+# Each process's message handlers: the real nodes on memq://, fed message
+# sequences (raw bytes, corrupted and structurally valid messages).
+# The node lives for the whole process: ~450 MB resident under ASan (its
+# quarantine of freed blocks included), so a higher limit than fuzz.sh's 512 MB.
+if(TARGET rectify_controller_node)
+  rectify_add_fuzzer(fuzz_controller_node SOURCES fuzz_controller_node.cpp LIBS rectify_controller_node
+    OPTIONS -max_len=4096 -rss_limit_mb=2048)
+endif()
+if(TARGET rectify_sim_node)
+  rectify_add_fuzzer(fuzz_sim_node SOURCES fuzz_sim_node.cpp LIBS rectify_sim_node
+    OPTIONS -max_len=4096 -rss_limit_mb=2048)
+endif()
+
 # Arbitrary text through parse_scenario: the scenario reader and what its
 # validation calls (the taught path: program, seam, kinematics), not Bullet.
-find_package(Eigen3 3.3 REQUIRED NO_MODULE)
-find_package(urdfdom REQUIRED)
-find_package(tomlplusplus QUIET)  # as sim/CMakeLists.txt: its imported target is not visible here
-if(NOT tomlplusplus_FOUND)
-  find_package(PkgConfig REQUIRED)
-  pkg_check_modules(TOMLPP REQUIRED IMPORTED_TARGET tomlplusplus)
-  add_library(tomlplusplus::tomlplusplus ALIAS PkgConfig::TOMLPP)
+# Linked from the simulator's static library: only those objects (and what
+# they reference) are pulled in, and they are not compiled a second time.
+if(TARGET rectify_sim)
+  rectify_add_fuzzer(fuzz_scenario SOURCES fuzz_scenario.cpp LIBS rectify::sim OPTIONS -max_len=16384)
 endif()
-add_library(rectify_fuzz_scenario_src STATIC
-  ${PROJECT_SOURCE_DIR}/sim/src/scenario.cpp
-  ${PROJECT_SOURCE_DIR}/sim/src/program.cpp
-  ${PROJECT_SOURCE_DIR}/sim/src/seam.cpp
-  ${PROJECT_SOURCE_DIR}/sim/src/kinematics.cpp)
-target_include_directories(rectify_fuzz_scenario_src PUBLIC ${PROJECT_SOURCE_DIR}/sim/include)
-target_link_libraries(rectify_fuzz_scenario_src PUBLIC rectify::rectify_static Eigen3::Eigen urdfdom::urdfdom_model
-  tomlplusplus::tomlplusplus)
-target_compile_definitions(rectify_fuzz_scenario_src PUBLIC RECTIFY_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
-rectify_add_fuzzer(fuzz_scenario SOURCES fuzz_scenario.cpp LIBS rectify_fuzz_scenario_src
-  OPTIONS -max_len=16384)

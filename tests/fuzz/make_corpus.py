@@ -8,12 +8,19 @@ type changes):
                            with malformed JOINT_STATEs, a damaged header and a
                            truncated tail, and a log of default messages
   corpus/fuzz_scenario/    the repository's scenarios
+  corpus/fuzz_controller_node/, corpus/fuzz_sim_node/
+                           message programs for the node fuzzers (the record
+                           format of fuzz_controller_node.cpp / fuzz_sim_node.cpp):
+                           valid streams of joint states, seam samples and
+                           commands, and a few of the cases around them;
+                           `make_corpus.py --nodes` writes only these two
 
 Regression inputs (crashes a fuzzer found) live in the same directories,
 named regression-*, and are kept.
 
     PYTHONPATH=<build>/python make_corpus.py [LOG]    (LOG: an lcm-logger log of a run,
                                                        e.g. <build>/tests/report/work/run.lcm)
+    python3 make_corpus.py --nodes                     (the node fuzzers' seeds only; no lcm needed)
 """
 import glob
 import os
@@ -22,7 +29,10 @@ import shutil
 import struct
 import sys
 
-import rectify
+if __name__ == "__main__" and sys.argv[1:] == ["--nodes"]:
+    rectify = None  # the node seeds are plain bytes
+else:
+    import rectify
 
 HERE = os.path.dirname(os.path.abspath(__file__))
 ROOT = os.path.dirname(os.path.dirname(HERE))
@@ -103,7 +113,7 @@ def dict_entry(data):
 
 
 TYPES = (rectify.seam_offset_t, rectify.joint_state_t, rectify.joint_command_t, rectify.rectify_status_t,
-         rectify.rectify_params_t, rectify.sim_truth_t)
+         rectify.rectify_params_t, rectify.sim_truth_t) if rectify else ()
 CHANNELS = ("RECTIFY_SEAM_OFFSET", "RECTIFY_JOINT_STATE", "RECTIFY_JOINT_COMMAND", "RECTIFY_STATUS",
             "RECTIFY_PARAMS", "RECTIFY_SIM_TRUTH")
 # int32 length fields at and around their bounds (joint count 12, string 256 with the NUL).
@@ -135,7 +145,102 @@ def write_dicts():
     open(os.path.join(HERE, "fuzz_scenario.dict"), "w").write("\n".join(scen) + "\n")
 
 
+# ---- the node fuzzers' message programs (little-endian fields; see node_fuzz.hpp) ----
+
+def u16(v):
+    return struct.pack("<H", v)
+
+
+def i32(v):
+    return struct.pack("<i", v)
+
+
+def i64(v):
+    return struct.pack("<q", v)
+
+
+# Reader::value() kinds: 0 nominal, 2 NaN, 3 inf, >= 8 a multiple of the scale from -1 to +1.
+NAN_VALUE, INF_VALUE, PLUS_SCALE, SMALL = b"\x02", b"\x03", b"\xff", b"\x90"
+
+
+def controller_programs():
+    # A run record advances the robot 1..100 ticks; an input at most 1000.
+    run = lambda ticks: b"".join(b"\x00" + bytes([min(100, ticks - done) - 1])
+                                 for done in range(0, ticks, 100))
+    restart = lambda tick: b"\x07" + u16(tick) + i32(0)
+    state = lambda flags, fields=b"": b"\x01" + bytes([flags]) + fields
+    seam = lambda flags, fields=b"": b"\x02" + bytes([flags]) + fields
+    params = lambda flags, fields=b"": b"\x03" + bytes([flags]) + fields
+    return {
+        # The start of short.toml's program (lead-in, the seam's first millimetres), a seam
+        # sample every 10th tick; and its end, the robot taken over near the last tick.
+        "program-start": run(1000),
+        "program-end": restart(2600) + run(300),
+        "short-run": run(120),
+        # New gains mid-run (one value on every axis), then the operator disables and re-enables.
+        "params-mid-run": run(200) + params(32, b"\x90\xc0") + run(100) + params(2, b"\x00") + run(100) +
+                          params(0) + run(100),
+        # Forged states between the robot's: joints off, a tick from elsewhere, a time that disagrees.
+        "forged-states": run(100) + state(16, PLUS_SCALE * 6) + run(5) + state(2, i64(999999)) + run(5) +
+                         state(4, i32(50000)) + run(50),
+        # The robot restarts in the middle of the program, and later at its start.
+        "restart": run(300) + b"\x07" + u16(1200) + i32(5000) + run(100) + restart(0) + run(100),
+        # Seam samples: NaN, a duplicate, one out of order, a bad mask, a long sensor id.
+        "seam-faults": run(100) + seam(16, NAN_VALUE * 6) + run(20) + b"\x09" + run(20) + seam(4, b"\xfe") +
+                       run(20) + seam(32, i32(1 << 7)) + run(20) + seam(64, b"\x90" + u16(300) + b"x" * 300) + run(40),
+        # Lost states (a gap), a re-published state, and the sensor going silent.
+        "gaps": run(100) + b"\x06\x1d" + run(20) + b"\x08\x08" + run(20) + b"\x06\xff" + run(200),
+        # Malformed: raw bytes and valid messages corrupted, on each channel.
+        "malformed": run(50) + b"\x04\x00" + u16(24) + bytes(range(24)) + b"\x05\x00\x01" + u16(20) + b"\x7f\x00" +
+                     b"\x05\x01\x00" + u16(8) + b"\x01\x01" + u16(30) + b"\x05\x02\x02" + u16(3) + b"\xff" + u16(9) +
+                     b"\x40\x00" + run(50),
+    }
+
+
+def sim_programs():
+    command = lambda flags, fields=b"": b"\x00" + bytes([flags]) + fields
+    steps = lambda k, step: b"\x06" + bytes([k - 1]) + step
+    return {
+        # A controller tracking: small steps, one command after the other.
+        "tracking": steps(32, SMALL) + steps(32, SMALL) + steps(32, b"\x00"),
+        # Commands beyond the joint speeds and the per-tick bound at the tool.
+        "jumps": command(4, PLUS_SCALE * 6) + command(8, b"\x88" * 6) + steps(8, b"\x07" + struct.pack("<h", 30000)),
+        # The wrong joint count, NaN and infinite joints, ticks from elsewhere.
+        "refused": command(16, b"\x05") + command(4, NAN_VALUE + b"\x00" * 5) + command(4, INF_VALUE * 6) +
+                   command(1, b"\x05") + command(2, i64(-1)) + steps(4, SMALL),
+        # STATUS messages (the controller is there), one with a long error text.
+        "status": b"\x01\x00" + b"\x01\x10" + u16(200) + b"e" * 200 + b"\x01\x07" + i64(5) + b"\x03\x01" + steps(4, SMALL),
+        # Malformed: raw bytes, corrupted commands and statuses, a message on a channel the sim ignores.
+        "malformed": b"\x02\x00" + u16(32) + bytes(range(32)) + b"\x03\x00\x01" + u16(28) + b"\x80\x00" +
+                     b"\x03\x01\x00" + u16(40) + b"\x55\x01" + u16(30) + b"\x03\x02\x00" + u16(1) + b"\x01\x00" +
+                     steps(4, SMALL),
+        # The pose in effect moves elsewhere, then commands go on from there.
+        "moved-pose": b"\x05" + SMALL * 6 + steps(16, SMALL),
+    }
+
+
+def write_node_seeds():
+    for name, programs in (("fuzz_controller_node", controller_programs()), ("fuzz_sim_node", sim_programs())):
+        d = out_dir(name)
+        for stem, data in programs.items():
+            write(d, stem, data)
+        print("%-20s %2d files" % (name, len(os.listdir(d))))
+    # Dictionaries: the record fields' extremes (ticks, times and sequence numbers are int64 from
+    # the network; libFuzzer rarely reaches 2^63 - 1 by mutation alone), little-endian as read.
+    ints = [("i64_max", i64(2**63 - 1)), ("i64_max_m30", i64(2**63 - 31)), ("i64_min", i64(-2**63)),
+            ("i64_m1", i64(-1)), ("i64_program_end", i64(2750)), ("i32_max", i32(2**31 - 1)),
+            ("i32_min", i32(-2**31)), ("u16_program_end", u16(2740)), ("nan", struct.pack("<d", float("nan"))),
+            ("inf", struct.pack("<d", float("inf"))), ("huge", struct.pack("<d", 1e308))]
+    for name in ("fuzz_controller_node", "fuzz_sim_node"):
+        lines = ["# Generated by make_corpus.py --nodes: field extremes, little-endian as the records read them."]
+        lines += ["%s=%s" % (k, dict_entry(v)) for k, v in ints]
+        open(os.path.join(HERE, name + ".dict"), "w").write("\n".join(lines) + "\n")
+
+
 def main():
+    if sys.argv[1:] == ["--nodes"]:
+        return write_node_seeds()
+    write_node_seeds()
     write_dicts()
     d = out_dir("fuzz_lcm_wire")
     for name, data in messages():

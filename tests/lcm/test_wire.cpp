@@ -280,7 +280,8 @@ TEST(Wire, RefusesBadStringLengths) {
   // last_error follows 29 fixed fields; find its length field: encode with a marker string.
   st.last_error = "MARK";
   const Bytes marked = encode(st);
-  const auto mark = std::search(marked.begin(), marked.end(), "MARK", "MARK" + 4);
+  static const char kMark[] = "MARK";
+  const auto mark = std::search(marked.begin(), marked.end(), kMark, kMark + 4);
   const size_t at = static_cast<size_t>(mark - marked.begin()) - 4;
   for (int64_t len : {0LL, static_cast<long long>(INT_MIN), 4096LL}) {
     Bytes b = sb;

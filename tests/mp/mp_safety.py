@@ -385,8 +385,12 @@ def t_flood(ctx):
             lc.publish(ch, bytes(rng.getrandbits(8) for _ in range(rng.randint(0, 64))))
             stats["to_controller" if ch in ("RECTIFY_SEAM_OFFSET", "RECTIFY_JOINT_STATE", "RECTIFY_PARAMS")
                   else "to_sim"] += 1
-            if i % 200 == 199:
-                time.sleep(0.01)  # ~15 000 packets/s: a flood, but one the kernel's buffers hold
+            # ~15 000 packets/s: a flood, but one the kernel's buffers hold. In bursts of 100, so no
+            # channel gets more than 20 in a row: fewer than LCM's 30-message queue per subscription,
+            # which a handler slower than the sender (a loaded machine, a sanitized build) would
+            # otherwise overrun in every burst (bursts of 200 lost 5-12 % of the controller's packets).
+            if i % 100 == 99:
+                time.sleep(0.005)
             if i % 5000 == 0 and run.ctl.poll() is None:
                 stats["rss1"] = max(stats["rss1"], rss_kb(run.ctl.pid))
         stats["sent"] = N_GARBAGE
@@ -394,8 +398,16 @@ def t_flood(ctx):
         u1 = H.udp_counters()
         stats["udp_dropped"] = sum(u1.get(k, 0) - stats["udp0"].get(k, 0) for k in ("RcvbufErrors", "InErrors"))
 
+    # Under AddressSanitizer (the sanitized suite sets ASAN_OPTIONS) every freed block waits in a
+    # quarantine of up to 256 MB before reuse, so the controller's resident memory grows with the bytes
+    # the flood made it free, not with what it keeps; a 2 MB quarantine leaves the memory check meaningful
+    # (and still catches a use after free of anything freed lately).
+    ctl_env = None
+    if "ASAN_OPTIONS" in os.environ:
+        ctl_env = dict(os.environ, ASAN_OPTIONS=os.environ["ASAN_OPTIONS"] + ":quarantine_size_mb=2")
     # Slower than the processes could go (about 6 s of wall time), so the flood lands inside the run.
-    run = M.lockstep(ctx, "flood", log="recorder", during=flood, sim_args=["--max-rtf", "2"], sim_timeout=90)
+    run = M.lockstep(ctx, "flood", log="recorder", during=flood, sim_args=["--max-rtf", "2"], sim_timeout=90,
+                     ctl_env=ctl_env)
     check(stats["sent"] == N_GARBAGE and stats["sim_running_after"], "the flood did not finish during the run: %s"
           % stats)
     last = last_status(run.log)

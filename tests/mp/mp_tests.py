@@ -76,11 +76,11 @@ class Run:
 
 
 def lockstep(ctx, label, seed=SEED, sim_args=(), ctl_args=(), log=None, during=None, ctl_prefix=(), url=None,
-             sim_timeout=60, before_sim=None):
+             sim_timeout=60, before_sim=None, ctl_env=None):
     """A lockstep run: rectify-controller --exit-at-end, then rectify-sim --mode lockstep, optionally
     recorded (log="lcm-logger": the lcm-logger executable; log="recorder": the harness's Recorder),
     `before_sim(ctx, run)` called once the controller is up and before the sim starts, and
-    `during(ctx, run)` called while the sim runs."""
+    `during(ctx, run)` called while the sim runs. `ctl_env`: the controller's environment (default: ours)."""
     url = url or ctx.url
     r = Run()
     r.json, r.csv = ctx.path(label + ".sim.json"), ctx.path(label + ".sim.csv")
@@ -92,7 +92,7 @@ def lockstep(ctx, label, seed=SEED, sim_args=(), ctl_args=(), log=None, during=N
     elif log:
         raise ValueError(log)
     r.ctl = ctx.procs.start(label + ".controller", list(ctl_prefix) + [
-        ctx.args.controller, "-s", SCENARIO, "--lcm-url", url, "--exit-at-end"] + list(ctl_args))
+        ctx.args.controller, "-s", SCENARIO, "--lcm-url", url, "--exit-at-end"] + list(ctl_args), env=ctl_env)
     if before_sim:
         check(H.wait_for_message(ctx.lc, "RECTIFY_STATUS", 20) is not None, "the controller sent no status")
         before_sim(ctx, r)
@@ -435,7 +435,7 @@ def t_fault_drop_seam(ctx):
     samples, so a drop lowers the sample rate (25 -> 20 Hz on average, an 80 ms gap at worst now and then)
     without changing the loop's continuous gain; the steady error r/ki is unchanged, and the per-interval
     gain ki*dt (0.2 on an 80 ms gap) stays far from the latency-limited stability edge (0.445 for a
-    3-period delay, DESIGN.md section 2). The measured error is dominated by the 0.05 mm sensor noise
+    3-period delay, docs/method.md section 5). The measured error is dominated by the 0.05 mm sensor noise
     over ~200 samples (RMS estimate spread ~1/sqrt(2N) = 5 %), so: measured RMS within 15 % of the clean
     run (3 sigma; seen 0.8-6.5 % over eight fault seeds); true RMS at most 1.5x the clean run's (it moves
     more: fewer corrections; seen 0.99-1.22x); it converges: over the second half of the traverse

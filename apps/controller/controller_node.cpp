@@ -9,6 +9,7 @@
 
 #include <chrono>
 #include <cstdio>
+#include <limits>
 #include <memory>
 
 #include "common/lcm_wire.hpp"
@@ -53,19 +54,38 @@ class ControllerNode::Impl {
     if (setup_.program) {
       subscribe_checked<rectify::joint_state_t>(
           lcm_, ch_.joint_state,
-          [this](const rectify::joint_state_t& m) { on_state(m.tick, m.utime, m.n, m.position, nullptr); },
+          [this](const rectify::joint_state_t& m) {
+            guarded("joint state", [&] { on_state(m.tick, m.utime, m.n, m.position, nullptr); });
+          },
           malformed_);
     } else {
       subscribe_checked<rectify::robot_state_t>(
           lcm_, ch_.robot_state,
-          [this](const rectify::robot_state_t& m) { on_state(m.tick, m.utime, m.n, m.measured, &m.programmed); },
+          [this](const rectify::robot_state_t& m) {
+            guarded("robot state", [&] { on_state(m.tick, m.utime, m.n, m.measured, &m.programmed); });
+          },
           malformed_);
     }
-    subscribe_checked<rectify::seam_offset_t>(lcm_, ch_.seam_offset,
-                                              [this](const rectify::seam_offset_t& m) { on_seam(m); }, malformed_);
-    subscribe_checked<rectify::rectify_params_t>(lcm_, ch_.params,
-                                                 [this](const rectify::rectify_params_t& m) { on_params(m); },
-                                                 malformed_);
+    subscribe_checked<rectify::seam_offset_t>(
+        lcm_, ch_.seam_offset,
+        [this](const rectify::seam_offset_t& m) { guarded("seam offset", [&] { on_seam(m); }); }, malformed_);
+    subscribe_checked<rectify::rectify_params_t>(
+        lcm_, ch_.params,
+        [this](const rectify::rectify_params_t& m) { guarded("params", [&] { on_params(m); }); }, malformed_);
+  }
+
+  // No message may end the process: whatever a handler throws (a bug, not a
+  // plan: every expected refusal is handled in place) is counted and logged,
+  // and the controller goes on with the next message.
+  template <class F>
+  void guarded(const char* what, F&& handle) {
+    try {
+      handle();
+    } catch (const std::exception& e) {
+      ++step_errors_;
+      last_error_ = std::string(what) + ": " + e.what();
+      reject_.reject("exception", last_error_);
+    }
   }
 
   int run() {
@@ -226,7 +246,9 @@ class ControllerNode::Impl {
       ++refused_takeovers_;
       reject_.reject("takeover", last_error_);
       publish_status(st.utime, st.tick);
-      next_takeover_tick_ = st.tick + kTakeoverRetryTicks;
+      next_takeover_tick_ = st.tick > std::numeric_limits<int64_t>::max() - kTakeoverRetryTicks
+                                ? std::numeric_limits<int64_t>::max()
+                                : st.tick + kTakeoverRetryTicks;
       return false;
     }
     if (robot_link_ == Status::ROBOT_REFUSED)
@@ -261,7 +283,7 @@ class ControllerNode::Impl {
     lcm_.publish(ch_.joint_command, &c);
     answered_ = true;
     publish_status(st.utime, st.tick);
-    if (o_.exit_at_end && program_ && st.tick + 1 >= program_->ticks()) finished_ = true;
+    if (o_.exit_at_end && program_ && st.tick >= program_->ticks() - 1) finished_ = true;
   }
 
   void on_params(const rectify::rectify_params_t& p) {

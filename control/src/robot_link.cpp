@@ -58,6 +58,11 @@ const char* RobotLink::discontinuity(const Point& from, int64_t tick, int64_t ut
 }
 
 LinkVerdict RobotLink::offer(int64_t tick, int64_t utime, const double* q, int n) {
+  if (tick < 0) {  // ticks count from 0: no robot sends a negative one
+    why_ = "negative tick";
+    ++rejected_;
+    return LinkVerdict::kRejected;
+  }
   if (locked_) {
     const char* off = discontinuity(last_, tick, utime, q, n);
     if (off == nullptr) {

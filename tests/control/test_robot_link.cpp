@@ -180,3 +180,23 @@ TEST(RobotLink, UnlockNeedsAFreshConfirmation) {
   robot.advance();
   EXPECT_EQ(offer(link, robot), LinkVerdict::kNewStream);
 }
+
+TEST(RobotLink, NegativeTicksAreNeverARobot) {
+  // Found by fuzz_controller_node: a stream at negative ticks was locked and
+  // taken over, and the program player threw out of the handler.
+  Robot robot;
+  robot.tick = -5;
+  RobotLink link(config());
+  EXPECT_EQ(offer(link, robot), LinkVerdict::kRejected);
+  robot.advance();
+  EXPECT_EQ(offer(link, robot), LinkVerdict::kRejected);
+  EXPECT_FALSE(link.locked());
+  EXPECT_STREQ(link.why(), "negative tick");
+  Robot real;
+  EXPECT_EQ(offer(link, real), LinkVerdict::kWaiting);
+  real.advance();
+  EXPECT_EQ(offer(link, real), LinkVerdict::kNewStream);
+  Robot late = real;
+  late.tick = std::numeric_limits<int64_t>::min();
+  EXPECT_EQ(offer(link, late), LinkVerdict::kRejected);
+}

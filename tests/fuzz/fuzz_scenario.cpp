@@ -1,5 +1,6 @@
-// fuzz_scenario: arbitrary text through rectify::parse_scenario
-// (sim/src/scenario.cpp, toml++), the scenario reader every program uses.
+// fuzz_scenario: arbitrary text through rectify::parse_scenario and
+// rectify::parse_controller_config (scenario/src/, toml++): the scenario
+// reader every program uses and the bridge-mode controller's configuration.
 //
 // Findings: a crash or sanitizer report, an exception other than
 // ScenarioError (every bad input must be a message naming the key), and a
@@ -12,6 +13,7 @@
 #include <exception>
 #include <string>
 
+#include "rectify_scenario/controller_config.hpp"
 #include "rectify_scenario/scenario.hpp"
 
 namespace {
@@ -23,8 +25,29 @@ namespace {
 
 }  // namespace
 
+// The same contract for a controller configuration.
+void controller_config(const std::string& text) {
+  rectify::ControllerConfig c;
+  try {
+    c = rectify::parse_controller_config(text, "fuzz.toml");
+  } catch (const rectify::ScenarioError&) {
+    return;
+  } catch (const std::exception& e) {
+    finding("an exception that is not a ScenarioError (controller config)", e.what());
+  }
+  const std::string once = rectify::to_toml(c);
+  try {
+    const std::string twice = rectify::to_toml(rectify::parse_controller_config(once, "to_toml"));
+    const std::string thrice = rectify::to_toml(rectify::parse_controller_config(twice, "to_toml"));
+    if (twice != thrice) finding("to_toml (controller config) does not reach a fixed point", twice + "\n---\n" + thrice);
+  } catch (const std::exception& e) {
+    finding("to_toml of an accepted controller config does not parse back", std::string(e.what()) + "\n" + once);
+  }
+}
+
 extern "C" int LLVMFuzzerTestOneInput(const uint8_t* data, size_t size) {
   const std::string text(reinterpret_cast<const char*>(data), size);
+  controller_config(text);
   rectify::Scenario s;
   try {
     s = rectify::parse_scenario(text, "fuzz.toml");

@@ -44,7 +44,7 @@ enum class LinkVerdict {
   kRepeat,     // the last accepted state again (a re-publish): answer it the same way again
   kNewStream,  // a new stream is locked and this is its latest state: take the robot over, then answer
   kWaiting,    // no stream yet; this state is a candidate
-  kRejected,   // not the locked stream's (why() says how); not answered
+  kRejected,   // not the locked stream's, or a negative tick (why() says how); not answered
 };
 
 class RobotLink {

@@ -71,6 +71,29 @@ target_compile_options(rectify_warnings INTERFACE
   $<$<COMPILE_LANG_AND_ID:C,GNU,Clang>:-Wall -Wextra -pedantic -Wshadow -Wconversion -Wno-sign-conversion>
   $<$<COMPILE_LANG_AND_ID:CXX,GNU,Clang>:-Wall -Wextra -pedantic -Wshadow>)
 
+# ---- install layout (README.md, "Install") ----
+# <prefix>/bin        the programs, with RPATH $ORIGIN/../lib
+# <prefix>/lib        librectify, and liblcm from the venv (lcmtypes/)
+# <prefix>/share/rectify   urdf/, scenarios/, the plot scripts (apps/...):
+#                     what rectify::data_path finds beside <exe>/../share/rectify
+# <prefix>/share/java rectify_lcmtypes.jar, lcm.jar (rectify-spy)
+set(RECTIFY_INSTALL_DATADIR ${CMAKE_INSTALL_DATADIR}/rectify)
+file(RELATIVE_PATH _rectify_bin_to_lib ${CMAKE_INSTALL_FULL_BINDIR} ${CMAKE_INSTALL_FULL_LIBDIR})
+file(RELATIVE_PATH _rectify_bin_to_data ${CMAKE_INSTALL_FULL_BINDIR} ${CMAKE_INSTALL_FULL_DATADIR}/rectify)
+if(NOT _rectify_bin_to_data STREQUAL "../share/rectify")
+  message(WARNING "rectify: the installed programs look for their data in <bin>/../share/rectify, but "
+    "CMAKE_INSTALL_BINDIR/CMAKE_INSTALL_DATADIR put it at <bin>/${_rectify_bin_to_data}; "
+    "set RECTIFY_DATA_DIR=${CMAKE_INSTALL_FULL_DATADIR}/rectify when running them.")
+endif()
+
+# rectify_install_programs(<target>...): install to bin, finding the libraries
+# of <prefix>/lib (librectify, liblcm) relative to themselves, so that an
+# installed tree runs from any prefix without LD_LIBRARY_PATH or the venv.
+function(rectify_install_programs)
+  set_target_properties(${ARGN} PROPERTIES INSTALL_RPATH "$ORIGIN/${_rectify_bin_to_lib}")
+  install(TARGETS ${ARGN} RUNTIME DESTINATION ${CMAKE_INSTALL_BINDIR})
+endfunction()
+
 add_subdirectory(librectify)
 if(RECTIFY_BUILD_CONTROL)
   add_subdirectory(control)
@@ -90,6 +113,10 @@ if(RECTIFY_BUILD_SIM)
 endif()
 if(RECTIFY_BUILD_APPS)
   add_subdirectory(apps)
+endif()
+if(RECTIFY_BUILD_CONTROL)
+  # The data the programs find through rectify::data_path.
+  install(DIRECTORY urdf scenarios DESTINATION ${RECTIFY_INSTALL_DATADIR})
 endif()
 if(RECTIFY_BUILD_TESTS)
   add_subdirectory(tests)

@@ -29,7 +29,7 @@ if(orocos_kdl_FOUND)
   target_link_libraries(rectify-bench PRIVATE ${orocos_kdl_LIBRARIES})
 endif()
 
-install(TARGETS rectify-demo rectify-bench RUNTIME DESTINATION ${CMAKE_INSTALL_BINDIR})
+rectify_install_programs(rectify-demo rectify-bench)
 
 # Checked decoding of the LCM messages (header-only, common/lcm_wire.hpp):
 # for the nodes, rectify-report, the tests and the fuzzers.

@@ -149,7 +149,48 @@ install(FILES ${cpp_headers} ${rectify_lcm_cpp_dir}/rectify/lcmtypes.hpp
 install(FILES ${python_sources} DESTINATION ${RECTIFY_PYTHON_INSTALL_DIR}/rectify)
 install_jar(rectify_lcmtypes_java DESTINATION ${CMAKE_INSTALL_DATADIR}/java)
 install(FILES ${rectify_lcm_files} DESTINATION ${CMAKE_INSTALL_DATADIR}/rectify/lcmtypes)
-install(PROGRAMS ${CMAKE_CURRENT_SOURCE_DIR}/../apps/rectify-spy DESTINATION ${CMAKE_INSTALL_BINDIR})
+
+# liblcm from the venv's wheel into <prefix>/lib beside librectify, so the
+# installed programs (RPATH $ORIGIN/../lib) need neither the venv nor
+# LD_LIBRARY_PATH: the real file of the imported target `lcm`, and its soname link.
+get_target_property(_lcm_configs lcm IMPORTED_CONFIGURATIONS)
+set(_lcm_location "")
+set(_lcm_soname "")
+foreach(c IN LISTS _lcm_configs)
+  get_target_property(_lcm_location lcm IMPORTED_LOCATION_${c})
+  get_target_property(_lcm_soname lcm IMPORTED_SONAME_${c})
+  if(_lcm_location)
+    break()
+  endif()
+endforeach()
+if(NOT _lcm_location)
+  get_target_property(_lcm_location lcm IMPORTED_LOCATION)
+  get_target_property(_lcm_soname lcm IMPORTED_SONAME)
+endif()
+if(NOT _lcm_location OR NOT EXISTS "${_lcm_location}")
+  message(FATAL_ERROR "rectify: the imported target lcm has no library file (${_lcm_location}); cannot install liblcm")
+endif()
+file(REAL_PATH "${_lcm_location}" _lcm_real)
+get_filename_component(_lcm_real_name "${_lcm_real}" NAME)
+install(PROGRAMS "${_lcm_real}" DESTINATION ${CMAKE_INSTALL_LIBDIR})
+if(_lcm_soname AND NOT _lcm_soname STREQUAL _lcm_real_name)
+  set(_lcm_link_dir ${CMAKE_CURRENT_BINARY_DIR}/liblcm-links)
+  file(MAKE_DIRECTORY ${_lcm_link_dir})
+  file(CREATE_LINK "${_lcm_real_name}" "${_lcm_link_dir}/${_lcm_soname}" SYMBOLIC)
+  install(FILES "${_lcm_link_dir}/${_lcm_soname}" DESTINATION ${CMAKE_INSTALL_LIBDIR})
+endif()
+
+# lcm-spy without the venv: the wheel's lcm.jar and the jars its launcher
+# adds (jchart2d and its dependencies: the spy's plots) beside the message jar.
+get_filename_component(_lcm_java_dir "${RECTIFY_LCM_JAR}" DIRECTORY)
+foreach(j lcm.jar jchart2d-3.2.2.jar xmlgraphics-commons-1.3.1.jar jide-oss-2.9.7.jar)
+  if(EXISTS "${_lcm_java_dir}/${j}")
+    install(FILES "${_lcm_java_dir}/${j}" DESTINATION ${CMAKE_INSTALL_DATADIR}/java)
+  endif()
+endforeach()
+# apps/rectify-spy with the version filled in (the source copy reads it from CMakeLists.txt).
+configure_file(${CMAKE_CURRENT_SOURCE_DIR}/../apps/rectify-spy ${CMAKE_BINARY_DIR}/apps/rectify-spy @ONLY)
+install(PROGRAMS ${CMAKE_BINARY_DIR}/apps/rectify-spy DESTINATION ${CMAKE_INSTALL_BINDIR})
 
 install(TARGETS rectify_lcmtypes_c rectify_lcmtypes_cpp EXPORT rectify_lcmtypesTargets
   ARCHIVE DESTINATION ${CMAKE_INSTALL_LIBDIR}

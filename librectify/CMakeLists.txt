@@ -61,5 +61,19 @@ write_basic_package_version_file(${CMAKE_CURRENT_BINARY_DIR}/rectifyConfigVersio
 install(FILES ${CMAKE_CURRENT_BINARY_DIR}/rectifyConfig.cmake ${CMAKE_CURRENT_BINARY_DIR}/rectifyConfigVersion.cmake
   DESTINATION ${rectify_cmake_dir})
 
+# pkg-config: prefix=${pcfiledir}/../.. (relocatable) unless a directory was set absolute.
+set(RECTIFY_PC_LIBDIR "\${prefix}/${CMAKE_INSTALL_LIBDIR}")
+set(RECTIFY_PC_INCLUDEDIR "\${prefix}/${CMAKE_INSTALL_INCLUDEDIR}")
+if(IS_ABSOLUTE "${CMAKE_INSTALL_LIBDIR}")
+  set(RECTIFY_PC_PREFIX "${CMAKE_INSTALL_PREFIX}")
+  set(RECTIFY_PC_LIBDIR "${CMAKE_INSTALL_LIBDIR}")
+else()
+  file(RELATIVE_PATH _pc_up "/_/${CMAKE_INSTALL_LIBDIR}/pkgconfig" "/_")
+  string(REGEX REPLACE "/$" "" _pc_up "${_pc_up}")
+  set(RECTIFY_PC_PREFIX "\${pcfiledir}/${_pc_up}")
+endif()
+if(IS_ABSOLUTE "${CMAKE_INSTALL_INCLUDEDIR}")
+  set(RECTIFY_PC_INCLUDEDIR "${CMAKE_INSTALL_INCLUDEDIR}")
+endif()
 configure_file(cmake/rectify.pc.in ${CMAKE_CURRENT_BINARY_DIR}/rectify.pc @ONLY)
 install(FILES ${CMAKE_CURRENT_BINARY_DIR}/rectify.pc DESTINATION ${CMAKE_INSTALL_LIBDIR}/pkgconfig)

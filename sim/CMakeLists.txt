@@ -19,4 +19,5 @@ if(RECTIFY_BUILD_APPS)
   add_executable(rectify-bullet-bench bench/bench_bullet_arm.cpp)
   target_include_directories(rectify-bullet-bench PRIVATE ${PROJECT_SOURCE_DIR}/apps)  # common/cli.hpp
   target_link_libraries(rectify-bullet-bench PRIVATE rectify::sim CLI11::CLI11 rectify_warnings)
+  rectify_install_programs(rectify-bullet-bench)
 endif()

@@ -41,6 +41,15 @@ inline const char* exit_codes_text() {
          "configuration error (bad flag or value, unreadable or invalid file); 3 a peer did not show up (timeout).";
 }
 
+// For the --help of the programs whose defaults are data files (rectify::data_path).
+inline const char* data_files_text() {
+  return "Data files (the default scenario scenarios/paper.toml; a scenario's or a controller configuration's\n"
+         "robot.urdf): a relative path is looked up as $RECTIFY_DATA_DIR/<path> if that variable is set, else\n"
+         "<exe>/../share/rectify/<path> if it exists (an installed program), else <source tree>/<path> if it\n"
+         "exists (a build tree), else relative to the working directory. A path given with -s/--scenario or\n"
+         "--config is taken as given.";
+}
+
 // "rectify-run 0.1.0": the library's version is the project's.
 inline std::string version_text(const std::string& program) { return program + " " + rectify_version(); }
 

@@ -8,5 +8,5 @@ if(TARGET rectify_control AND TARGET rectify_lcmtypes_cpp)
 
   add_executable(rectify-controller rectify_controller_main.cpp)
   target_link_libraries(rectify-controller PRIVATE rectify_controller_node rectify_cli rectify_warnings)
-  install(TARGETS rectify-controller RUNTIME DESTINATION ${CMAKE_INSTALL_BINDIR})
+  rectify_install_programs(rectify-controller)
 endif()

@@ -27,6 +27,7 @@ int main(int argc, char** argv) {
                "    programmed joints); the controller needs only the robot, the sensor and the gains;\n"
                "  scenario mode (-s, the default): the controller plays a scenario's taught program itself and\n"
                "    answers JOINT_STATE, as the simulated cell expects."};
+  app.footer(cli::data_files_text());
   cli::setup(app, "rectify-controller");
   ControllerOptions o;
   Channels ch;

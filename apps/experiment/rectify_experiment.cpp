@@ -35,7 +35,9 @@
 #include "experiment.hpp"
 #include "rectify_sim/closed_loop.hpp"
 #include "rectify_control/kinematics.hpp"
+#include "common/plots.hpp"
 #include "rectify_scenario/controller_config.hpp"
+#include "rectify_scenario/data_path.hpp"
 #include "rectify_scenario/scenario.hpp"
 
 extern char** environ;
@@ -60,7 +62,19 @@ struct LcmOptions {
   std::string url;      // empty: LCM's default (udpm, ttl=0: stays on this host)
   bool bridge = false;  // controllers in bridge mode (controller configuration only)
   fs::path work_dir;    // per-run scenario, CSV and logs
+  std::string sim_exe, controller_exe;  // the programs run (beside_this_program)
 };
+
+// `name` beside the running executable if it is there (an installed bin/),
+// else `fallback` (the build tree's, compiled in).
+std::string beside_this_program(const std::string& name, const std::string& fallback) {
+  const std::string exe = rectify::executable_path();
+  if (!exe.empty()) {
+    const fs::path sibling = fs::path(exe).parent_path() / name;
+    if (access(sibling.c_str(), X_OK) == 0) return sibling.string();
+  }
+  return fallback;
+}
 
 pid_t spawn(const std::vector<std::string>& args, const fs::path& log) {
   std::vector<char*> argv;
@@ -99,7 +113,7 @@ sim::RunResult run_over_lcm(const rectify::Scenario& s, size_t index, const LcmO
   const std::string prefix = "RX" + std::to_string(getpid()) + "_" + std::to_string(index) + "_";
   std::vector<std::string> common{"--prefix", prefix};
   if (!o.url.empty()) common.insert(common.end(), {"--lcm-url", o.url});
-  std::vector<std::string> ctl{RECTIFY_CONTROLLER_EXE, "-q"};
+  std::vector<std::string> ctl{o.controller_exe, "-q"};
   if (o.bridge) {
     // The controller knows the robot, the sensor and its gains, nothing of the seam or the path.
     const fs::path config = dir / "controller.toml";
@@ -110,7 +124,7 @@ sim::RunResult run_over_lcm(const rectify::Scenario& s, size_t index, const LcmO
   } else {
     ctl.insert(ctl.end(), {"-s", toml.string(), "--exit-at-end"});
   }
-  std::vector<std::string> simp{RECTIFY_SIM_EXE, "-s", toml.string(), "--mode", "lockstep", "-q", "--csv",
+  std::vector<std::string> simp{o.sim_exe, "-s", toml.string(), "--mode", "lockstep", "-q", "--csv",
                                 csv.string(), "--wait-controller-s", "30"};
   ctl.insert(ctl.end(), common.begin(), common.end());
   simp.insert(simp.end(), common.begin(), common.end());
@@ -385,18 +399,8 @@ void write_fig5_fit(const fs::path& path, const Fig5Stats& f, double sensor_late
   apps::cli::close_output(o, path.string());
 }
 
-// Runs `python script out_dir`; returns the exit status.
-int run_plot_script(const std::string& python, const std::string& script, const std::string& out_dir) {
-  std::vector<std::string> args{python, script, out_dir};
-  std::vector<char*> argv;
-  for (auto& a : args) argv.push_back(a.data());
-  argv.push_back(nullptr);
-  pid_t pid = 0;
-  if (posix_spawnp(&pid, python.c_str(), nullptr, nullptr, argv.data(), environ) != 0) return -1;
-  int status = 0;
-  if (waitpid(pid, &status, 0) < 0) return -1;
-  return WIFEXITED(status) ? WEXITSTATUS(status) : -1;
-}
+// Where the plot script is, relative to the source tree and to <prefix>/share/rectify.
+constexpr const char* kPlotScript = "apps/experiment/plot_experiment.py";
 
 std::vector<double> mm_to_m(const std::vector<double>& mm) {
   std::vector<double> m;
@@ -412,6 +416,10 @@ int main(int argc, char** argv) {
                "separately the true error), the Fig. 5 case and the acceptance checks; writes CSVs and PNG plots.\n"
                "A shorter seam (--length-mm) keeps the paper's deviation slope: D2 = -8 mm x L / 500 mm."};
   namespace cli = apps::cli;
+  app.footer(std::string(cli::data_files_text()) + "\n\n" + apps::plots::help_text(kPlotScript) +
+             " A plot script that fails is exit 1.\n\n"
+             "--lcm runs the rectify-sim and rectify-controller beside this program if they are there (an install's\n"
+             "bin/), else those of its build tree.");
   cli::setup(app, "rectify-experiment");
   std::string scenario_path = rectify::Scenario::resolve("scenarios/paper.toml");
   std::string out_dir = "out/experiment";
@@ -512,6 +520,10 @@ int main(int argc, char** argv) {
   std::fflush(stdout);
 
   lcm.work_dir = fs::path(out_dir) / "lcm";
+#if defined(RECTIFY_SIM_EXE) && defined(RECTIFY_CONTROLLER_EXE)
+  lcm.sim_exe = beside_this_program("rectify-sim", RECTIFY_SIM_EXE);
+  lcm.controller_exe = beside_this_program("rectify-controller", RECTIFY_CONTROLLER_EXE);
+#endif
   if (lcm.enabled) std::printf("  over LCM: each run is rectify-controller + rectify-sim in lockstep (work files in %s)\n",
                                lcm.work_dir.c_str());
   Batch batch(base, plan, jobs, !quiet, lcm);
@@ -680,16 +692,25 @@ int main(int argc, char** argv) {
   std::vector<std::string> written{"runs.csv", "tables.md", "fig5_ticks.csv", "fig5_uncorrected_ticks.csv",
                                    "fig5_fit.csv"};
   if (!no_plots) {
-    const char* env_python = std::getenv("RECTIFY_PYTHON");
-    const std::string python = env_python && *env_python ? env_python : RECTIFY_EXPERIMENT_PYTHON;
-    const int rc = run_plot_script(python, RECTIFY_EXPERIMENT_PLOT_SCRIPT, out.string());
-    if (rc != 0) {
-      std::fprintf(stderr, "error: plot script failed (exit %d): %s %s %s\n", rc, python.c_str(),
-                   RECTIFY_EXPERIMENT_PLOT_SCRIPT, out.string().c_str());
-      status = cli::kExitFailure;
+    const std::string script = apps::plots::find_script(kPlotScript);
+    const apps::plots::Python py = script.empty() ? apps::plots::Python{} : apps::plots::find_python(RECTIFY_VENV_DIR);
+    if (script.empty() || py.interpreter.empty()) {
+      // Plots are optional: say why there are none; the exit code stays the runs' and the checks'.
+      const std::string why = script.empty() ? std::string(kPlotScript) + " not found ($RECTIFY_DATA_DIR, " +
+                                                   "<exe>/../share/rectify, the source tree)"
+                                             : "no Python with matplotlib (tried " + py.tried +
+                                                   "; set RECTIFY_PYTHON to one that has it)";
+      std::fprintf(stderr, "rectify-experiment: note: no plots: %s; every other file is written\n", why.c_str());
     } else {
-      written.push_back("fig5.png");
-      written.push_back("rms_vs_ki.png");
+      const std::vector<std::string> cmd{py.interpreter, script, out.string()};
+      const int rc = apps::plots::run(cmd);
+      if (rc != 0) {
+        std::fprintf(stderr, "error: plot script failed (exit %d): %s\n", rc, apps::plots::command_text(cmd).c_str());
+        status = cli::kExitFailure;
+      } else {
+        written.push_back("fig5.png");
+        written.push_back("rms_vs_ki.png");
+      }
     }
   }
   std::printf("Files in %s:", fs::absolute(out).lexically_normal().string().c_str());

@@ -6,10 +6,12 @@ if(TARGET rectify_records AND TARGET rectify_lcmtypes_cpp)
   target_link_libraries(rectify_report_core PUBLIC rectify::records rectify::lcm_wire CLI11::CLI11
                         PRIVATE rectify_warnings)
 
+  # The plot script is found as a data file (apps/report/plot_report.py under
+  # $RECTIFY_DATA_DIR, <prefix>/share/rectify or the source tree) and run with
+  # $RECTIFY_PYTHON, the venv's Python or python3 (common/plots.hpp).
   add_executable(rectify-report rectify_report.cpp)
-  target_link_libraries(rectify-report PRIVATE rectify_report_core rectify_cli rectify_warnings)
-  target_compile_definitions(rectify-report PRIVATE
-    RECTIFY_VENV_PYTHON="${RECTIFY_VENV}/bin/python"
-    RECTIFY_REPORT_PLOT="${CMAKE_CURRENT_SOURCE_DIR}/plot_report.py")
-  install(TARGETS rectify-report RUNTIME DESTINATION ${CMAKE_INSTALL_BINDIR})
+  target_link_libraries(rectify-report PRIVATE rectify_report_core rectify::data_path rectify_cli rectify_warnings)
+  target_compile_definitions(rectify-report PRIVATE RECTIFY_VENV_DIR="${RECTIFY_VENV}")
+  rectify_install_programs(rectify-report)
+  install(PROGRAMS plot_report.py DESTINATION ${RECTIFY_INSTALL_DATADIR}/apps/report)
 endif()

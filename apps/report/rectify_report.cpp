@@ -14,9 +14,11 @@
 #include <cstdlib>
 #include <fstream>
 #include <string>
+#include <vector>
 
 #include "common/cli.hpp"
 #include "common/lcm_app.hpp"
+#include "common/plots.hpp"
 #include "report/log_report.hpp"
 
 using rectify::apps::Channels;
@@ -24,13 +26,18 @@ namespace cli = rectify::apps::cli;
 
 namespace {
 
+// Where the plot script is, relative to the source tree and to <prefix>/share/rectify.
+constexpr const char* kPlotScript = "apps/report/plot_report.py";
+
 int run(int argc, char** argv) {
   CLI::App app{"rectify-report: summary (RMS and max of the lateral x_E, measured and true) and plots of a run\n"
                "recorded with lcm-logger. Works on a real robot's log too (no SIM_TRUTH: measured only).\n"
                "Malformed messages are counted per channel and kind, not decoded; a damaged or truncated\n"
                "log is read up to and around the damage."};
   app.footer("A file with no LCM log event, or without joint states on the joint state channel, is an\n"
-             "invalid input (exit 2). Malformed messages and a damaged log are reported, not fatal.");
+             "invalid input (exit 2). Malformed messages and a damaged log are reported, not fatal.\n\n" +
+             rectify::apps::plots::help_text(kPlotScript) +
+             " A plot script that fails is exit 1.");
   cli::setup(app, "rectify-report");
   std::string log_path, csv, plot, json;
   Channels ch;
@@ -83,13 +90,25 @@ int run(int argc, char** argv) {
   }
   if (!csv_path.empty()) rectify::write_csv(csv_path, s.records);
   if (!no_plot) {
-    const char* py = std::getenv("RECTIFY_PYTHON");
-    const std::string python = py ? py : RECTIFY_VENV_PYTHON;
-    const std::string cmd = "'" + python + "' '" + RECTIFY_REPORT_PLOT + "' '" + csv_path + "' '" + png + "'" +
-                            (s.have_truth ? "" : " --no-truth");
+    namespace plots = rectify::apps::plots;
+    const std::string script = plots::find_script(kPlotScript);
+    const plots::Python py = script.empty() ? plots::Python{} : plots::find_python(RECTIFY_VENV_DIR);
+    if (script.empty() || py.interpreter.empty()) {
+      // Plots are optional: say why there is none, write the rest, keep the exit code.
+      const std::string why = script.empty() ? std::string(kPlotScript) + " not found ($RECTIFY_DATA_DIR, " +
+                                                   "<exe>/../share/rectify, the source tree)"
+                                             : "no Python with matplotlib (tried " + py.tried +
+                                                   "; set RECTIFY_PYTHON to one that has it)";
+      std::printf("  plot: none (%s)\n  ticks CSV: %s\n", script.empty() ? "no plot script" : "no matplotlib",
+                  csv_path.c_str());
+      std::fprintf(stderr, "rectify-report: note: no plot: %s; the summary and the CSV are written\n", why.c_str());
+      return cli::kExitOk;
+    }
+    std::vector<std::string> cmd{py.interpreter, script, csv_path, png};
+    if (!s.have_truth) cmd.push_back("--no-truth");
     std::fflush(stdout);
-    if (std::system(cmd.c_str()) != 0) {
-      std::fprintf(stderr, "error: plotting failed (%s)\n", cmd.c_str());
+    if (plots::run(cmd) != 0) {
+      std::fprintf(stderr, "error: plotting failed (%s)\n", plots::command_text(cmd).c_str());
       return cli::kExitFailure;
     }
     std::printf("  plot: %s\n  ticks CSV: %s\n", png.c_str(), csv_path.c_str());

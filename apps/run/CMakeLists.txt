@@ -1,5 +1,5 @@
 if(TARGET rectify_sim)
   add_executable(rectify-run rectify_run.cpp)
   target_link_libraries(rectify-run PRIVATE rectify::sim rectify_cli rectify_warnings)
-  install(TARGETS rectify-run RUNTIME DESTINATION ${CMAKE_INSTALL_BINDIR})
+  rectify_install_programs(rectify-run)
 endif()

@@ -32,6 +32,7 @@ int main(int argc, char** argv) {
   namespace cli = rectify::apps::cli;
   CLI::App app{"rectify-run: one simulated seam-tracking run (ER10L-C10 in Bullet, laser sensor, librectify)\n"
                "in one process. Flags override the scenario file; lengths in mm, as on the shop floor."};
+  app.footer(cli::data_files_text());
   cli::setup(app, "rectify-run");
   std::string scenario_path = Scenario::resolve("scenarios/paper.toml");
   std::string csv, summary, proportional, mode;

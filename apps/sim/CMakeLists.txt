@@ -7,5 +7,5 @@ if(TARGET rectify_sim AND TARGET rectify_lcmtypes_cpp)
 
   add_executable(rectify-sim rectify_sim_main.cpp)
   target_link_libraries(rectify-sim PRIVATE rectify_sim_node rectify_warnings)
-  install(TARGETS rectify-sim RUNTIME DESTINATION ${CMAKE_INSTALL_BINDIR})
+  rectify_install_programs(rectify-sim)
 endif()

@@ -29,6 +29,7 @@ int main(int argc, char** argv) {
   CLI::App app{"rectify-sim: the simulated ER10L-C10 cell (Bullet arm, lap-joint seam, laser sensor) over LCM.\n"
                "Publishes JOINT_STATE at the servo rate, SEAM_OFFSET after the sensor latency and SIM_TRUTH;\n"
                "applies JOINT_COMMAND. Pair it with rectify-controller (same --lcm-url and channels)."};
+  app.footer(cli::data_files_text());
   cli::setup(app, "rectify-sim");
   SimOptions o;
   Channels ch;

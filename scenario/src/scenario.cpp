@@ -14,6 +14,7 @@
 
 #include "rectify_control/program.hpp"
 #include "rectify_control/seam.hpp"
+#include "rectify_scenario/data_path.hpp"
 #include "toml_keys.hpp"
 
 namespace rectify {
@@ -161,14 +162,7 @@ double check_polyline(const SeamSettings& m) {
 
 }  // namespace
 
-std::string Scenario::resolve(const std::string& path) {
-  if (path.empty() || path.front() == '/') return path;
-#ifdef RECTIFY_SOURCE_DIR
-  return std::string(RECTIFY_SOURCE_DIR) + "/" + path;
-#else
-  return path;
-#endif
-}
+std::string Scenario::resolve(const std::string& path) { return data_path(path); }
 
 void validate(const Scenario& s) {
   // Every rule is written !(x >= lo && x <= hi)-style (through check), so NaN fails it.

@@ -19,6 +19,7 @@
 #include <vector>
 
 #include "common/cli.hpp"
+#include "rectify_scenario/data_path.hpp"
 
 namespace {
 
@@ -36,8 +37,9 @@ int main(int argc, char** argv) {
   namespace cli = rectify::apps::cli;
   CLI::App app{"rectify-bullet-bench: microseconds per 1 kHz physics step of the Bullet arm and the real-time\n"
                "factor, for the servo path and for bare stepSimulation."};
+  app.footer(std::string("The default URDF is the data file urdf/er10l_c10.urdf.\n") + cli::data_files_text());
   cli::setup(app, "rectify-bullet-bench");
-  std::string urdf = std::string(RECTIFY_SOURCE_DIR) + "/urdf/er10l_c10.urdf";
+  std::string urdf = rectify::data_path("urdf/er10l_c10.urdf");
   rectify::sim::BulletArmConfig config;
   config.tip_link = "tcp";
   double seconds = 2.0;

@@ -37,7 +37,9 @@ struct Scenario {
 
   // Continuous integral gain, 1/s.
   double ki() const { return controller.ki_per_sample * sensor.rate_hz; }
-  // Resolve a path from the scenario relative to the source tree.
+  // A data path from a scenario or a program's default (robot.urdf,
+  // "scenarios/paper.toml"): rectify::data_path (data_path.hpp), which tries
+  // $RECTIFY_DATA_DIR, the install tree beside the executable, the source tree.
   static std::string resolve(const std::string& path);
 };
 

@@ -42,6 +42,13 @@ if(RECTIFY_INSTALL_TESTS)
   add_test(NAME librectify_installed_package
     COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/install/run.sh ${PROJECT_SOURCE_DIR} ${CMAKE_BINARY_DIR}/install-test)
   set_tests_properties(librectify_installed_package PROPERTIES LABELS "package" TIMEOUT 600)
+  # The whole project installed, moved, and run from there (install/installed_project.sh).
+  if(TARGET rectify-experiment AND TARGET rectify-sim AND TARGET rectify-controller AND TARGET rectify-report)
+    add_test(NAME project_installed_and_moved
+      COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/install/installed_project.sh ${CMAKE_BINARY_DIR} ${PROJECT_SOURCE_DIR}
+              ${CMAKE_BINARY_DIR}/installed-project-test)
+    set_tests_properties(project_installed_and_moved PROPERTIES LABELS "package;mp" TIMEOUT 600 SKIP_RETURN_CODE 77)
+  endif()
 endif()
 
 # ASan + UBSan over everything, and the fuzzers, from ONE clang tree

@@ -524,8 +524,9 @@ int main(int argc, char** argv) {
   lcm.sim_exe = beside_this_program("rectify-sim", RECTIFY_SIM_EXE);
   lcm.controller_exe = beside_this_program("rectify-controller", RECTIFY_CONTROLLER_EXE);
 #endif
-  if (lcm.enabled) std::printf("  over LCM: each run is rectify-controller + rectify-sim in lockstep (work files in %s)\n",
-                               lcm.work_dir.c_str());
+  if (lcm.enabled)
+    std::printf("  over LCM: each run is %s + %s in lockstep (work files in %s)\n", lcm.controller_exe.c_str(),
+                lcm.sim_exe.c_str(), lcm.work_dir.c_str());
   Batch batch(base, plan, jobs, !quiet, lcm);
   const double wall_s = batch.run();
   std::vector<RunOutcome>& outcomes = batch.outcomes();

@@ -4,8 +4,9 @@
 # tree's data or the venv.
 #   1. cmake --install BUILD --prefix WORK/staged, then mv to WORK/moved;
 #   2. no installed text file names the staging prefix (relocatable .pc and CMake files);
-#   3. pkg-config points into the moved prefix; examples/ builds against it
-#      with CMake and its integration example runs and converges;
+#   3. pkg-config points into the moved prefix and a consumer builds with it;
+#      examples/ builds against it with CMake and its integration example
+#      runs and converges;
 #   4. every installed program answers --help and --version under env -i
 #      (no LD_LIBRARY_PATH, no venv on PATH) and resolves all its libraries
 #      inside the prefix; the defaults name data files of <prefix>/share/rectify;
@@ -42,6 +43,10 @@ pc_prefix="$(readlink -f "$(pkg-config --variable=prefix rectify)")"
 [ "$pc_prefix" = "$(readlink -f "$prefix")" ] || fail "pkg-config prefix is $pc_prefix, not $prefix"
 inc="$(pkg-config --cflags-only-I rectify | sed 's/^ *-I//; s/ *$//')"
 [ "$(readlink -f "$inc")" = "$(readlink -f "$prefix/include")" ] || fail "pkg-config --cflags: -I$inc"
+# shellcheck disable=SC2046
+cc -std=c99 -Wall -Wextra -pedantic -Werror "$src/tests/install/consumer/consumer.c" -o "$work/pc_consumer" \
+  $(pkg-config --cflags --libs rectify) -Wl,-rpath,"$prefix/lib" || fail "pkg-config consumer does not build"
+"$work/pc_consumer" >"$work/pc_consumer.log" 2>&1 || { cat "$work/pc_consumer.log"; fail "pkg-config consumer"; }
 cmake -S "$src/examples" -B "$work/examples" -G Ninja -DCMAKE_PREFIX_PATH="$prefix" \
   -DCMAKE_C_FLAGS="-Werror" >"$work/examples.log" 2>&1 || { cat "$work/examples.log"; fail "configure examples"; }
 cmake --build "$work/examples" >>"$work/examples.log" 2>&1 || { cat "$work/examples.log"; fail "build examples"; }

@@ -5,6 +5,8 @@ project(rectify VERSION 0.1.0 LANGUAGES C CXX
 
 include(GNUInstallDirs)
 include(CMakeDependentOption)
+# compile_commands.json: what scripts/lint.sh runs clang-tidy with.
+set(CMAKE_EXPORT_COMPILE_COMMANDS ON)
 
 set(RECTIFY_TOP_LEVEL OFF)
 if(CMAKE_SOURCE_DIR STREQUAL PROJECT_SOURCE_DIR)

@@ -2,7 +2,14 @@
 # Idempotent set-up for a fresh Debian 12 machine (run as root, or with sudo available):
 # Debian packages, the project's Python venv (.venv), CMake configure and build.
 # A second run only re-checks and lets ninja confirm the build is up to date.
+#   scripts/setup.sh [--no-build]   --no-build: packages and venv only (scripts/ci.sh's own trees)
 set -euo pipefail
+no_build=0
+case "${1:-}" in
+  --no-build) no_build=1 ;;
+  "") ;;
+  *) echo "setup.sh: unknown argument '$1' (only --no-build)" >&2; exit 2 ;;
+esac
 root="$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)"
 build="${RECTIFY_BUILD_DIR:-$root/build}"
 venv="$root/.venv"
@@ -20,6 +27,8 @@ debian_packages=(
   # The fuzzers (tests/fuzz): clang, and the libFuzzer/sanitizer runtimes, which
   # clang-14 only recommends (and recommends are not installed here).
   clang libclang-rt-14-dev
+  # scripts/lint.sh
+  clang-format clang-tidy
 )
 
 missing=()
@@ -44,6 +53,7 @@ if [ ! -x "$venv/bin/python" ] || [ "$(cat "$stamp" 2>/dev/null)" != "$want" ]; 
   echo "$want" > "$stamp"
 fi
 site="$("$venv/bin/python" -c 'import sysconfig; print(sysconfig.get_paths()["purelib"])')"
+((no_build)) && exit 0
 
 if [ ! -f "$build/CMakeCache.txt" ]; then
   say "configuring $build"

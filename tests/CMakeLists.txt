@@ -6,9 +6,24 @@ function(rectify_add_gtest name)
   cmake_parse_arguments(A "" "" "LIBS;LABELS" ${ARGN})
   add_executable(${name} ${A_UNPARSED_ARGUMENTS})
   target_link_libraries(${name} PRIVATE GTest::gtest_main ${A_LIBS} rectify_warnings)
-  # Escaped, or gtest_discover_tests keeps only the first label of a list.
-  string(REPLACE ";" "\\;" labels "${A_LABELS}")
-  gtest_discover_tests(${name} DISCOVERY_TIMEOUT 60 PROPERTIES LABELS "${labels}")
+  # gtest_discover_tests splits a list-valued property however it is escaped
+  # (CMake 3.25 writes `LABELS unit property`, which keeps `unit` only), so
+  # the discovered tests get their labels from an include file of our own,
+  # read by CTest after the discovered list (the tests' names from it).
+  list(GET A_LABELS 0 first_label)
+  gtest_discover_tests(${name} DISCOVERY_TIMEOUT 60 PROPERTIES LABELS "${first_label}")
+  list(LENGTH A_LABELS n_labels)
+  if(n_labels GREATER 1)
+    set(labels_script "${CMAKE_CURRENT_BINARY_DIR}/${name}_labels.cmake")
+    file(WRITE "${labels_script}"
+      "file(STRINGS \"${CMAKE_CURRENT_BINARY_DIR}/${name}[1]_tests.cmake\" lines REGEX \"^add_test\")\n"
+      "foreach(line IN LISTS lines)\n"
+      "  if(line MATCHES \"^add_test\\\\( *\\\\[=\\\\[([^]]+)\\\\]=\\\\]\")\n"
+      "    set_tests_properties(\"\${CMAKE_MATCH_1}\" PROPERTIES LABELS \"${A_LABELS}\")\n"
+      "  endif()\n"
+      "endforeach()\n")
+    set_property(DIRECTORY APPEND PROPERTY TEST_INCLUDE_FILES "${labels_script}")
+  endif()
 endfunction()
 
 add_subdirectory(librectify)

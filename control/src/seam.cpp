@@ -27,7 +27,7 @@ std::size_t waviness_sample_count(double length, double wavelength) {
   return static_cast<std::size_t>(samples) + 1;
 }
 
-Seam::Seam(std::vector<Eigen::Vector3d> points, const Eigen::Vector3d& up, const Waviness& waviness)
+Seam::Seam(const std::vector<Eigen::Vector3d>& points, const Eigen::Vector3d& up, const Waviness& waviness)
     : waviness_(waviness) {
   if (!(up.norm() > 0.0) || !up.allFinite()) throw std::invalid_argument("Seam: up must be a finite non-zero vector");
   up_ = up.normalized();

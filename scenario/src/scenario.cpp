@@ -249,7 +249,7 @@ void validate(const Scenario& s) {
 
   // The program's length in servo ticks, as ProgramPlayer plans it: run
   // records are sized by it.
-  double path_length = seam_length;
+  double path_length = 0.0;  // set below, or the catch throws
   try {
     path_length = build_taught_path(m, p).length();
   } catch (const std::exception& err) {

@@ -55,7 +55,7 @@ class Seam {
   // waviness wavelength and each sample is displaced along lateral().
   // Throws std::invalid_argument on bad input, and when the resampled seam
   // would have more than kMaxSeamPoints points.
-  explicit Seam(std::vector<Eigen::Vector3d> points,
+  explicit Seam(const std::vector<Eigen::Vector3d>& points,
                 const Eigen::Vector3d& up = Eigen::Vector3d::UnitZ(),
                 const Waviness& waviness = {});
 

@@ -11,7 +11,8 @@
 #   (c) the same run in one process (rectify-run), real-time factor.
 # Numbers are printed, never asserted (speed is not a test).
 #
-#   scripts/bench-multiprocess.sh [--build DIR] [--venv DIR] [--duration-s S] [--scenario FILE]
+#   scripts/bench-multiprocess.sh [--build DIR] [--venv DIR] [--duration-s S] [--scenario FILE] [--keep DIR]
+# --keep: write the summaries (a.json, b.json, c.json) and logs into DIR and keep them.
 set -euo pipefail
 
 ROOT=$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)
@@ -19,12 +20,14 @@ BUILD=$ROOT/build
 VENV=$ROOT/.venv
 DURATION=60
 SCENARIO=$ROOT/scenarios/paper.toml
+KEEP=
 while [[ $# -gt 0 ]]; do
   case $1 in
     --build) BUILD=$(cd "$2" && pwd); shift 2 ;;
     --venv) VENV=$(cd "$2" && pwd); shift 2 ;;
     --duration-s) DURATION=$2; shift 2 ;;
     --scenario) SCENARIO=$(realpath "$2"); shift 2 ;;
+    --keep) mkdir -p "$2"; KEEP=$(cd "$2" && pwd); shift 2 ;;
     -h|--help) sed -n '2,16p' "$0" | sed 's/^# \{0,1\}//'; exit 0 ;;
     *) echo "unknown argument: $1 (see --help)" >&2; exit 2 ;;
   esac
@@ -36,10 +39,12 @@ PY=$VENV/bin/python
 for f in "$SIM" "$CTL" "$RUN" "$PY"; do
   [[ -x $f ]] || { echo "error: $f not found (build first, or pass --build / --venv)" >&2; exit 2; }
 done
+[[ -x /usr/bin/time ]] || { echo "error: /usr/bin/time (GNU time) not found; scripts/setup.sh installs it" >&2; exit 2; }
 
 # Into a private network namespace (re-executing this script there).
 if [[ ${RECTIFY_BENCH_PRIVATE_NETNS:-} != 1 ]]; then
   args=(--build "$BUILD" --venv "$VENV" --duration-s "$DURATION" --scenario "$SCENARIO")
+  [[ -n $KEEP ]] && args+=(--keep "$KEEP")
   export RECTIFY_BENCH_PRIVATE_NETNS=1
   if unshare --net true 2>/dev/null; then
     exec unshare --net "$0" "${args[@]}"
@@ -54,12 +59,12 @@ ip link set lo up
 ip route add 224.0.0.0/4 dev lo
 URL="udpm://239.255.76.67:7667?ttl=0"
 
-OUT=$(mktemp -d /tmp/rectify-bench-mp.XXXXXX)
+if [[ -n $KEEP ]]; then OUT=$KEEP; else OUT=$(mktemp -d /tmp/rectify-bench-mp.XXXXXX); fi
 PIDS=()
 cleanup() {
   local p
-  for p in "${PIDS[@]}"; do kill "$p" 2>/dev/null || true; done
-  rm -rf "$OUT"
+  for p in "${PIDS[@]}"; do pkill -P "$p" 2>/dev/null || true; kill "$p" 2>/dev/null || true; done
+  [[ -n $KEEP ]] || rm -rf "$OUT"
 }
 trap cleanup EXIT
 
@@ -81,18 +86,21 @@ echo "rectify multi-process benchmark: $(nproc) CPUs ($(grep -m1 'model name' /p
 
 # (a) real time
 echo "(a) real time, ${DURATION} s ..."
-"$CTL" -q -s "$SCENARIO" --lcm-url "$URL" >"$OUT/a.ctl.out" 2>"$OUT/a.ctl.err" &
+# Peak RSS of each process (KiB, GNU time) into <name>.rss. A background
+# process's PID is then its GNU time's: signals go to time's child (pkill -P).
+TIME=(/usr/bin/time -f %M -o)
+"${TIME[@]}" "$OUT/a.ctl.rss" "$CTL" -q -s "$SCENARIO" --lcm-url "$URL" >"$OUT/a.ctl.out" 2>"$OUT/a.ctl.err" &
 PIDS+=($!); CTL_PID=$!
 wait_for_controller || { echo "error: rectify-controller did not start:"; cat "$OUT/a.ctl.err"; exit 1; }
-"$SIM" -q -s "$SCENARIO" --lcm-url "$URL" --mode realtime --duration-s "$DURATION" \
+"${TIME[@]}" "$OUT/a.sim.rss" "$SIM" -q -s "$SCENARIO" --lcm-url "$URL" --mode realtime --duration-s "$DURATION" \
   --summary-json "$OUT/a.json" 2>"$OUT/a.sim.err"
-kill -TERM "$CTL_PID"; wait "$CTL_PID" || true
+pkill -TERM -P "$CTL_PID"; wait "$CTL_PID" || true
 
 # (b) lockstep, the whole paper run
 echo "(b) lockstep, whole run ..."
-"$CTL" -q -s "$SCENARIO" --lcm-url "$URL" --exit-at-end >"$OUT/b.ctl.out" 2>"$OUT/b.ctl.err" &
+"${TIME[@]}" "$OUT/b.ctl.rss" "$CTL" -q -s "$SCENARIO" --lcm-url "$URL" --exit-at-end >"$OUT/b.ctl.out" 2>"$OUT/b.ctl.err" &
 PIDS+=($!); CTL_PID=$!
-"$SIM" -q -s "$SCENARIO" --lcm-url "$URL" --mode lockstep --summary-json "$OUT/b.json" 2>"$OUT/b.sim.err"
+"${TIME[@]}" "$OUT/b.sim.rss" "$SIM" -q -s "$SCENARIO" --lcm-url "$URL" --mode lockstep --summary-json "$OUT/b.json" 2>"$OUT/b.sim.err"
 wait "$CTL_PID"
 
 # (c) one process

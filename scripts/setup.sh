@@ -24,6 +24,7 @@ debian_packages=(
   openjdk-17-jdk
   python3 python3-venv
   valgrind iproute2 util-linux
+  time  # GNU time: the peak RSS of the processes in scripts/bench-multiprocess.sh
   # The fuzzers (tests/fuzz): clang, and the libFuzzer/sanitizer runtimes, which
   # clang-14 only recommends (and recommends are not installed here).
   clang libclang-rt-14-dev

@@ -4,7 +4,9 @@ include(GenerateExportHeader)
 include(CMakePackageConfigHelpers)
 
 set(RECTIFY_SOVERSION 0)
-set(rectify_sources src/rectify.c src/dls.c)
+set(rectify_sources
+  src/api.c src/config.c src/measure.c src/pi.c src/predict.c src/fade.c src/limits.c src/resume.c src/step.c
+  src/dls.c)
 set(rectify_gen_include ${CMAKE_CURRENT_BINARY_DIR}/include)
 
 configure_file(cmake/version.h.in ${rectify_gen_include}/rectify/version.h @ONLY)

@@ -315,7 +315,7 @@ class ControllerNode::Impl {
   }
 
   int8_t configured_mode() const {
-    return core_->controller().cfg.mode == RECTIFY_MODE_PREDICTIVE ? rectify::rectify_params_t::MODE_PREDICTIVE
+    return rectify_get_config(&core_->controller())->mode == RECTIFY_MODE_PREDICTIVE ? rectify::rectify_params_t::MODE_PREDICTIVE
                                                                     : rectify::rectify_params_t::MODE_PI;
   }
 
@@ -327,7 +327,7 @@ class ControllerNode::Impl {
     s.seq = status_seq_++;
     s.tick = tick;
     s.state = static_cast<int8_t>(o.state);
-    s.enabled = core_->controller().enabled != 0;
+    s.enabled = rectify_is_enabled(&core_->controller()) != 0;
     s.mode = configured_mode();
     for (int i = 0; i < 6; ++i) {
       s.x_error[i] = o.x_error[i];

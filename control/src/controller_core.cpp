@@ -105,7 +105,7 @@ const CommandSample& ControllerCore::step(int64_t tick, int64_t utime, const Eig
     last_.commanded[j] = last_.out.commanded[j];
     last_.correction[j] = last_.out.correction[j];
   }
-  if (last_.error != RECTIFY_OK && ctl_.have_step == 0) {
+  if (last_.error != RECTIFY_OK && !rectify_has_stepped(&ctl_)) {
     last_.commanded = q;  // no good command yet: the program itself
     last_.correction.setZero();
   }

@@ -113,8 +113,8 @@ size_t rectify_c99_offsetof(int which)
 {
     switch (which) {
     case 0: return offsetof(rectify_config, user);
-    case 1: return offsetof(rectify_controller, stats);
-    case 2: return offsetof(rectify_controller, last_output);
+    case 1: return offsetof(rectify_controller, opaque_);
+    case 2: return offsetof(rectify_config_error, index);
     case 3: return offsetof(rectify_step_output, state);
     case 4: return offsetof(rectify_step_output, position_limited_joints);
     case 5: return offsetof(rectify_measurement, x_error);

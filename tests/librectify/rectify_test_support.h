@@ -16,6 +16,7 @@
 #include <vector>
 
 #include "rectify/rectify.h"
+#include "rectify_test_peek.h"
 
 namespace rtest {
 
@@ -204,10 +205,10 @@ inline bool unchanged_but_rejected(const rectify_controller &before, const recti
 {
     rectify_controller b;
     std::memcpy(&b, &before, sizeof b);
-    std::memcpy(b.stats.rejected, after.stats.rejected, sizeof b.stats.rejected);
-    b.have_resync = after.have_resync;
-    b.resync_seq = after.resync_seq;
-    b.resync_utime = after.resync_utime;
+    std::memcpy(peek(b).stats.rejected, peek(after).stats.rejected, sizeof peek(b).stats.rejected);
+    peek(b).have_resync = peek(after).have_resync;
+    peek(b).resync_seq = peek(after).resync_seq;
+    peek(b).resync_utime = peek(after).resync_utime;
     return std::memcmp(&b, &after, sizeof b) == 0;
 }
 

@@ -29,8 +29,8 @@ TEST(C99, StructLayoutAgreesBetweenCAndCxx)
     EXPECT_EQ(rectify_c99_sizeof(6), sizeof(rectify_error));
     EXPECT_EQ(rectify_c99_sizeof(7), sizeof(rectify_state));
     EXPECT_EQ(rectify_c99_offsetof(0), offsetof(rectify_config, user));
-    EXPECT_EQ(rectify_c99_offsetof(1), offsetof(rectify_controller, stats));
-    EXPECT_EQ(rectify_c99_offsetof(2), offsetof(rectify_controller, last_output));
+    EXPECT_EQ(rectify_c99_offsetof(1), offsetof(rectify_controller, opaque_));
+    EXPECT_EQ(rectify_c99_offsetof(2), offsetof(rectify_config_error, index));
     EXPECT_EQ(rectify_c99_offsetof(3), offsetof(rectify_step_output, state));
     EXPECT_EQ(rectify_c99_offsetof(4), offsetof(rectify_step_output, position_limited_joints));
     EXPECT_EQ(rectify_c99_offsetof(5), offsetof(rectify_measurement, x_error));

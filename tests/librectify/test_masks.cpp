@@ -200,9 +200,14 @@ TEST(Timestamps, ExtremeCaptureTimesDoNotOverflow)
     ASSERT_TRUE(rig.init(cfg));
     const double x[kDim] = {0.01, 0, 0, 0, 0, 0};
     ASSERT_EQ(rig.measure_at(-5000000000000000000LL, x, RECTIFY_AXIS_X), RECTIFY_OK);
-    const double I1 = rig.ctl.integral[0]; // white-box read: no step can span this interval
+    const auto integral_x = [&rig] {
+        double integral[kDim];
+        EXPECT_EQ(rectify_get_integral(&rig.ctl, integral), RECTIFY_OK);
+        return integral[0];
+    };
+    const double I1 = integral_x(); // read between samples: no step can span this interval
     ASSERT_EQ(rig.measure_at(5000000000000000000LL, x, RECTIFY_AXIS_X), RECTIFY_OK);
     const double expect = I1 + 2.5 * 0.01 * (cfg.sensor_period_us * 1e-6);
-    EXPECT_NEAR(rig.ctl.integral[0], expect, 1e-15)
-        << "LIBRARY BUG: int64 overflow in the capture interval (integral " << rig.ctl.integral[0] << ")";
+    EXPECT_NEAR(integral_x(), expect, 1e-15)
+        << "LIBRARY BUG: int64 overflow in the capture interval (integral " << integral_x() << ")";
 }

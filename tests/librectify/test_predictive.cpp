@@ -154,7 +154,7 @@ TEST(Predictive, ConstantDeviationRemovedAtAnyLatency)
         ASSERT_TRUE(rig.init(base_config(kin, RECTIFY_MODE_PREDICTIVE)));
         Plant p;
         p.latency_s = latency;
-        const Trace tr = run(rig.ctl.cfg, p, [&](double) { return d0; }, 6.0, rig);
+        const Trace tr = run(*rectify_get_config(&rig.ctl), p, [&](double) { return d0; }, 6.0, rig);
         // Within 0.25 % of d0 after 3 s; what is left decays with the filter's slow mode.
         EXPECT_LT(max_abs_after(tr, 3.0 + latency), 1e-5) << "removed (noise-free)";
         double lowest = d0;
@@ -187,8 +187,8 @@ TEST(Predictive, RampTrackedWithoutTheIntegralLag)
     ASSERT_TRUE(pred_rig.init(base_config(kin, RECTIFY_MODE_PREDICTIVE)));
     ASSERT_TRUE(pi_rig.init(base_config(kin, RECTIFY_MODE_PI, 0.2)));
     Plant p;
-    const Trace pred = run(pred_rig.ctl.cfg, p, [&](double t) { return r * t; }, 10.0, pred_rig);
-    const Trace pi = run(pi_rig.ctl.cfg, p, [&](double t) { return r * t; }, 10.0, pi_rig);
+    const Trace pred = run(*rectify_get_config(&pred_rig.ctl), p, [&](double t) { return r * t; }, 10.0, pred_rig);
+    const Trace pi = run(*rectify_get_config(&pi_rig.ctl), p, [&](double t) { return r * t; }, 10.0, pi_rig);
     const double r_over_ki = r / 5.0; // 0.2 mm
     std::printf("  ramp 1 mm/s, 120 ms + 40 ms lag: steady |error| PI %.4f mm (r/ki %.4f), predictive %.5f mm\n",
                 max_abs_after(pi, 8.0) * 1e3, r_over_ki * 1e3, max_abs_after(pred, 8.0) * 1e3);
@@ -209,7 +209,7 @@ TEST(Predictive, CommandedHistoryWhenNoMeasuredJoints)
     p.measured = false;
     p.lag_s = 0.0;
     // lag 0: the plant follows the command at the next tick (one 4 ms delay).
-    rectify_config cfg = rig.ctl.cfg;
+    rectify_config cfg = *rectify_get_config(&rig.ctl);
     cfg.actuator_delay_us = kServoUs;
     Rig exact;
     ASSERT_TRUE(exact.init(cfg));
@@ -301,7 +301,7 @@ TEST(Predictive, BeatsThePiLawOnThePapersLoop)
         MatrixKin kin;
         Rig rig;
         ASSERT_TRUE(rig.init(base_config(kin, RECTIFY_MODE_PI, ki)));
-        rms[k++] = rms_after(run(rig.ctl.cfg, p, seam, 60.0, rig), 3.0);
+        rms[k++] = rms_after(run(*rectify_get_config(&rig.ctl), p, seam, 60.0, rig), 3.0);
     }
     MatrixKin kin;
     Rig rig;
@@ -311,7 +311,7 @@ TEST(Predictive, BeatsThePiLawOnThePapersLoop)
     cfg.predict_alpha = defaults.predict_alpha; // the library's defaults, for noise
     cfg.predict_beta = defaults.predict_beta;
     ASSERT_TRUE(rig.init(cfg));
-    rms[2] = rms_after(run(rig.ctl.cfg, p, seam, 60.0, rig), 3.0);
+    rms[2] = rms_after(run(*rectify_get_config(&rig.ctl), p, seam, 60.0, rig), 3.0);
     std::printf("  true RMS, mm: PI ki 0.1 %.4f, ki 0.2 %.4f; predictive %.4f\n", rms[0] * 1e3, rms[1] * 1e3,
                 rms[2] * 1e3);
     EXPECT_LT(rms[2], 0.85 * std::min(rms[0], rms[1]));
@@ -361,10 +361,10 @@ TEST(Predictive, CloseCapturesDoNotBlowUpTheRate)
     bool injected = false;
     double worst = 0.0;
     const double d0 = 0.002;
-    const Trace tr = run(rig.ctl.cfg, p, [&](double) { return d0; }, 4.0, rig, [&](Rig &r, double t) {
+    const Trace tr = run(*rectify_get_config(&rig.ctl), p, [&](double) { return d0; }, 4.0, rig, [&](Rig &r, double t) {
         if (t >= 2.0 && !injected) {
             double x[kDim] = {0, 0.0001, 0, 0, 0, 0}; // 0.1 mm residual, 1 us after the last capture
-            ASSERT_EQ(r.measure_at(r.ctl.last_frame_utime + 1, x, 1u << kAxis), RECTIFY_OK);
+            ASSERT_EQ(r.measure_at(peek(r.ctl).last_frame_utime + 1, x, 1u << kAxis), RECTIFY_OK);
             injected = true;
         }
     });

@@ -413,7 +413,7 @@ bool check_rejected(Case &c, const rectify_controller &before, rectify_error got
 {
     PROP_CHECK(allowed.count(got) == 1, "rejected with " << rectify_strerror(got) << " (" << got
                                                           << ") which is not one of the codes that apply");
-    PROP_CHECK(c.ctl.stats.rejected[got] == before.stats.rejected[got] + 1u, "rejection not counted once");
+    PROP_CHECK(rectify_get_stats(&c.ctl)->rejected[got] == rectify_get_stats(&before)->rejected[got] + 1u, "rejection not counted once");
     g_cov.rejected[got]++;
     PROP_CHECK(unchanged_but_rejected(before, c.ctl), "a rejected call changed the controller state");
     c.m.rejected[got]++;
@@ -532,9 +532,9 @@ bool do_measurement(Case &c)
             c.m.resync_seq = meas.seq;
             c.m.resync_frame = meas.capture_utime;
         }
-        PROP_CHECK(c.ctl.have_resync == (c.m.have_resync ? 1 : 0) &&
+        PROP_CHECK(peek(c.ctl).have_resync == (c.m.have_resync ? 1 : 0) &&
                        (!c.m.have_resync ||
-                        (c.ctl.resync_seq == c.m.resync_seq && c.ctl.resync_utime == c.m.resync_frame)),
+                        (peek(c.ctl).resync_seq == c.m.resync_seq && peek(c.ctl).resync_utime == c.m.resync_frame)),
                    "re-synchronisation candidate");
         return check_rejected(c, before, got, codes);
     }
@@ -543,7 +543,7 @@ bool do_measurement(Case &c)
     if (resync) {
         c.m.resyncs++;
     }
-    PROP_CHECK(c.ctl.stats.seq_resyncs == c.m.resyncs, "re-synchronisation counter");
+    PROP_CHECK(rectify_get_stats(&c.ctl)->seq_resyncs == c.m.resyncs, "re-synchronisation counter");
     c.m.have_resync = false;
     c.m.have_frame = true;
     c.m.last_seq = meas.seq;
@@ -558,8 +558,8 @@ bool do_measurement(Case &c)
     } else {
         c.m.empty++;
     }
-    PROP_CHECK(c.ctl.stats.measurements_accepted == c.m.accepted, "accepted counter");
-    PROP_CHECK(c.ctl.stats.measurements_empty == c.m.empty, "empty counter");
+    PROP_CHECK(rectify_get_stats(&c.ctl)->measurements_accepted == c.m.accepted, "accepted counter");
+    PROP_CHECK(rectify_get_stats(&c.ctl)->measurements_empty == c.m.empty, "empty counter");
     return true;
 }
 
@@ -719,8 +719,8 @@ bool do_step(Case &c)
         c.m.gaps++;
         c.m.last_out = out;
         g_cov.states[out.state]++;
-        PROP_CHECK(c.ctl.stats.servo_gaps == c.m.gaps, "servo gap counter");
-        PROP_CHECK(c.ctl.stats.steps == c.m.steps, "step counter");
+        PROP_CHECK(rectify_get_stats(&c.ctl)->servo_gaps == c.m.gaps, "servo gap counter");
+        PROP_CHECK(rectify_get_stats(&c.ctl)->steps == c.m.steps, "step counter");
         return true;
     }
 
@@ -932,7 +932,7 @@ bool do_step(Case &c)
         g_cov.limits[b] += (out.limits >> b) & 1u;
     }
     c.m.step_limited += limited ? 1u : 0u;
-    PROP_CHECK(c.ctl.stats.command_step_limited == c.m.step_limited, "per-step bound counter");
+    PROP_CHECK(rectify_get_stats(&c.ctl)->command_step_limited == c.m.step_limited, "per-step bound counter");
     if (!fault) {
         c.m.have_good_J = true;
         std::copy(c.arm.first_J, c.arm.first_J + kDim * n, c.m.good_J);
@@ -964,10 +964,10 @@ bool do_step(Case &c)
     c.m.pulse_due = false;
     std::copy(out.commanded, out.commanded + n, c.m.last_cmd);
     c.m.last_out = out;
-    PROP_CHECK(c.ctl.stats.steps == c.m.steps, "step counter");
-    PROP_CHECK(c.ctl.stats.kinematics_faults == c.m.faults, "fault counter");
+    PROP_CHECK(rectify_get_stats(&c.ctl)->steps == c.m.steps, "step counter");
+    PROP_CHECK(rectify_get_stats(&c.ctl)->kinematics_faults == c.m.faults, "fault counter");
     for (int e = 0; e < RECTIFY_E_COUNT_; ++e) {
-        PROP_CHECK(c.ctl.stats.rejected[e] == c.m.rejected[e], "rejection counter " << e);
+        PROP_CHECK(rectify_get_stats(&c.ctl)->rejected[e] == c.m.rejected[e], "rejection counter " << e);
     }
     return true;
 }
@@ -992,7 +992,7 @@ bool run_stream(Case &c, int iterations)
         }
         if (std::getenv("RECTIFY_PROPERTY_TRACE") != nullptr) {
             std::printf("%d: %s -> state %s limits 0x%x\n", c.iteration, c.last_action.c_str(),
-                        rectify_state_name(c.ctl.last_output.state), c.ctl.last_output.limits);
+                        rectify_state_name(rectify_get_last_output(&c.ctl)->state), rectify_get_last_output(&c.ctl)->limits);
         }
         if (!ok) {
             return false;

@@ -56,7 +56,7 @@ struct Tracking : ::testing::Test {
         rectify_controller before;
         std::memcpy(&before, &rig.ctl, sizeof before);
         EXPECT_EQ(rectify_submit_measurement(&rig.ctl, &m), code) << rectify_strerror(code);
-        EXPECT_EQ(rig.ctl.stats.rejected[code], before.stats.rejected[code] + 1u);
+        EXPECT_EQ(rectify_get_stats(&rig.ctl)->rejected[code], rectify_get_stats(&before)->rejected[code] + 1u);
         EXPECT_TRUE(unchanged_but_rejected(before, rig.ctl)) << "state changed by a rejected input";
     }
 
@@ -69,7 +69,7 @@ struct Tracking : ::testing::Test {
         rectify_step_output out;
         std::memset(&out, 0x5A, sizeof out);
         EXPECT_EQ(rectify_step(&rig.ctl, &in, &out), code) << rectify_strerror(code);
-        EXPECT_EQ(rig.ctl.stats.rejected[code], before.stats.rejected[code] + 1u);
+        EXPECT_EQ(rectify_get_stats(&rig.ctl)->rejected[code], rectify_get_stats(&before)->rejected[code] + 1u);
         EXPECT_TRUE(unchanged_but_rejected(before, rig.ctl)) << "state changed by a rejected step";
         EXPECT_EQ(std::memcmp(&out, &last_good, sizeof out), 0)
             << "a rejected step must hand back the last good output";
@@ -382,6 +382,8 @@ const BadConfig kBadConfigs[] = {
     {"fault policy 5", RECTIFY_E_CONFIG_FAULT_POLICY,
      [](rectify_config &c) { c.fault_policy = static_cast<rectify_fault_policy>(5); }},
     {"no Jacobian", RECTIFY_E_CONFIG_KINEMATICS, [](rectify_config &c) { c.jacobian = nullptr; }},
+    {"jacobian point 3", RECTIFY_E_CONFIG_JACOBIAN_POINT,
+     [](rectify_config &c) { c.jacobian_point = static_cast<rectify_jacobian_point>(3); }},
 };
 
 } // namespace

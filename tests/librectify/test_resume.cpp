@@ -6,6 +6,7 @@
 #include <cstring>
 
 #include "rectify/rectify.h"
+#include "rectify_test_peek.h"
 
 namespace {
 
@@ -79,7 +80,7 @@ TEST(Resume, RefusedAfterTheFirstStepAndOnBadInput) {
   EXPECT_EQ(rectify_resume(&ctl, q, bad, RECTIFY_AXES_ALL), RECTIFY_E_STEP_NONFINITE);
   EXPECT_EQ(rectify_resume(&ctl, q, q, 0x40u), RECTIFY_E_MEAS_MASK);
   EXPECT_EQ(rectify_resume(nullptr, q, q, 0), RECTIFY_E_NULL_ARGUMENT);
-  before.stats = ctl.stats;
+  peek(before).stats = peek(ctl).stats;
   EXPECT_EQ(std::memcmp(&before, &ctl, sizeof ctl), 0) << "a refused resume changed the state";
 
   rectify_step_input in{};
@@ -150,5 +151,5 @@ TEST(Resume, UncorrectedAxesFadeOutSmoothly) {
   EXPECT_EQ(out.correction[0], 0.0) << "faded out after ramp_out_duration_us";
   // Steepest slope of the smoothstep: 1.5 x 7 mm / 250 ticks, far below the rate limit (2 mrad a tick).
   EXPECT_LE(max_step, 1.5 * 0.007 / 250.0 * 1.001);
-  EXPECT_EQ(ctl.resume_fade_axes, 0u);
+  EXPECT_EQ(peek(ctl).resume_axes, 0u);
 }

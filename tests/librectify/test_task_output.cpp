@@ -232,7 +232,7 @@ TEST(TaskOutput, ResumeTakesOverTheHeldOffsetWithinTheBound)
     cfg.takeover_linear_m = 0.01;
     ASSERT_EQ(rectify_init(&ctl, &cfg), RECTIFY_OK);
     const double q[6] = {};
-    EXPECT_EQ(rectify_resume(&ctl, q, q, RECTIFY_AXIS_Y), RECTIFY_E_CONFIG_MODE) << "joints need the joint output";
+    EXPECT_EQ(rectify_resume(&ctl, q, q, RECTIFY_AXIS_Y), RECTIFY_E_OUTPUT_MODE) << "joints need the joint output";
     const double far[kDim] = {0, 0.02, 0, 0, 0, 0};
     EXPECT_EQ(rectify_resume_task(&ctl, far, RECTIFY_AXIS_Y), RECTIFY_E_RESUME_BOUND);
     const double held[kDim] = {0.003, 0.004, 0, 0, 0, 0}; // y measured; x (along the path) fades out
@@ -253,5 +253,5 @@ TEST(TaskOutput, ResumeTakesOverTheHeldOffsetWithinTheBound)
     rectify_config joints = open_config(6, matrix_jacobian, nullptr);
     rectify_controller jc;
     ASSERT_EQ(rectify_init(&jc, &joints), RECTIFY_OK);
-    EXPECT_EQ(rectify_resume_task(&jc, held, RECTIFY_AXIS_Y), RECTIFY_E_CONFIG_MODE);
+    EXPECT_EQ(rectify_resume_task(&jc, held, RECTIFY_AXIS_Y), RECTIFY_E_OUTPUT_MODE);
 }

@@ -92,50 +92,66 @@ extern "C" {
  */
 typedef enum rectify_error {
     RECTIFY_OK = 0,                   /**< Success. */
-    RECTIFY_E_NULL_ARGUMENT,          /**< A required pointer argument was NULL. */
-    RECTIFY_E_NOT_INITIALISED,        /**< Controller was not set up by rectify_init. */
-    /* configuration (rectify_init, rectify_set_gains) */
-    RECTIFY_E_CONFIG_JOINT_COUNT,     /**< n_joints outside 1..RECTIFY_MAX_JOINTS. */
-    RECTIFY_E_CONFIG_MODE,            /**< Unknown mode or proportional mode. */
-    RECTIFY_E_CONFIG_AXES,            /**< task_axes empty or has bits beyond RECTIFY_AXES_ALL. */
-    RECTIFY_E_CONFIG_GAIN,            /**< A gain is not finite, kp outside (-1, RECTIFY_KP_MAX], or ki
+    /* --- calling the API (any function) --- */
+    RECTIFY_E_NULL_ARGUMENT = 1,      /**< A required pointer argument was NULL. */
+    RECTIFY_E_NOT_INITIALISED = 2,    /**< Controller was not set up by rectify_init. */
+    /* --- configuration (rectify_init, rectify_config_check, rectify_set_gains).
+     *     rectify_config_check names the field and the axis or joint index. --- */
+    RECTIFY_E_CONFIG_JOINT_COUNT = 3, /**< n_joints outside 1..RECTIFY_MAX_JOINTS. */
+    RECTIFY_E_CONFIG_MODE = 4,       /**< Unknown mode, proportional mode or output. */
+    RECTIFY_E_CONFIG_AXES = 5,       /**< task_axes empty or has bits beyond RECTIFY_AXES_ALL. */
+    RECTIFY_E_CONFIG_GAIN = 6,       /**< A gain is not finite, kp outside (-1, RECTIFY_KP_MAX], or ki
                                            outside [0, 2 / sensor period] (2 per sample: unstable). */
-    RECTIFY_E_CONFIG_DAMPING,         /**< Damping threshold/maximum non-finite or negative. */
-    RECTIFY_E_CONFIG_TASK_LIMIT,      /**< A task envelope or task rate is NaN or not positive. */
-    RECTIFY_E_CONFIG_JOINT_BOUND,     /**< A joint correction bound is NaN or not positive. */
-    RECTIFY_E_CONFIG_JOINT_RATE,      /**< A joint correction rate is NaN or not positive. */
-    RECTIFY_E_CONFIG_JOINT_LIMITS,    /**< A joint position limit is NaN or lower > upper. */
-    RECTIFY_E_CONFIG_PLAUSIBILITY,    /**< A plausibility bound is NaN or not positive. */
-    RECTIFY_E_CONFIG_TIMING,          /**< A period or timeout is not positive or out of order. */
-    RECTIFY_E_CONFIG_KINEMATICS,      /**< No Jacobian callback given (RECTIFY_OUTPUT_JOINTS). */
-    RECTIFY_E_CONFIG_FAULT_POLICY,    /**< Unknown kinematics-fault policy. */
-    /* measurements (rectify_submit_measurement) */
-    RECTIFY_E_MEAS_MASK,              /**< valid_mask has bits beyond RECTIFY_AXES_ALL. */
-    RECTIFY_E_MEAS_NONFINITE,         /**< A valid axis holds NaN or Inf. */
-    RECTIFY_E_MEAS_IMPLAUSIBLE,       /**< A valid axis exceeds the plausibility bound. */
-    RECTIFY_E_MEAS_DUPLICATE,         /**< Same sequence number or capture time as the last accepted. */
-    RECTIFY_E_MEAS_OUT_OF_ORDER,      /**< Older sequence number or capture time than the last accepted. */
-    RECTIFY_E_MEAS_FUTURE,            /**< Capture time too far after the last servo step. */
-    /* servo step (rectify_step) */
-    RECTIFY_E_STEP_NONFINITE,         /**< Programmed or measured joints hold NaN or Inf. */
-    RECTIFY_E_STEP_TIME,              /**< Step time not after the previous step. */
-    /* taking over a running robot (rectify_resume) */
-    RECTIFY_E_RESUME_AFTER_START,     /**< rectify_resume called after the first step. */
-    RECTIFY_E_RESUME_KINEMATICS,      /**< The Jacobian callback failed during rectify_resume. */
-    RECTIFY_E_CONFIG_PREDICT,         /**< PREDICTIVE: alpha not in (0, 1], beta not in [0, 4 - 2 alpha),
-                                           or actuator delay negative or beyond the stale timeout. */
-    /* motion safety (added in 0.2; grouped with their kin in a later ABI) */
-    RECTIFY_E_CONFIG_MOTION_BOUND,    /**< A per-step bound or takeover bound is NaN or not positive,
+    RECTIFY_E_CONFIG_DAMPING = 7,    /**< Damping threshold/maximum non-finite or negative. */
+    RECTIFY_E_CONFIG_TASK_LIMIT = 8, /**< A task envelope or task rate is NaN or not positive. */
+    RECTIFY_E_CONFIG_JOINT_BOUND = 9, /**< A joint correction bound is NaN or not positive. */
+    RECTIFY_E_CONFIG_JOINT_RATE = 10, /**< A joint correction rate is NaN or not positive. */
+    RECTIFY_E_CONFIG_JOINT_LIMITS = 11, /**< A joint position limit is NaN or lower > upper. */
+    RECTIFY_E_CONFIG_PLAUSIBILITY = 12, /**< A plausibility bound is NaN or not positive. */
+    RECTIFY_E_CONFIG_TIMING = 13,     /**< A period or timeout is not positive or out of order. */
+    RECTIFY_E_CONFIG_MOTION_BOUND = 14, /**< A per-step bound or takeover bound is NaN or not positive,
                                            or max_servo_gap_us is below the servo period. */
-    RECTIFY_E_MEAS_SEQ_JUMP,          /**< The sequence number jumped further ahead than the capture time
+    RECTIFY_E_CONFIG_FAULT_POLICY = 15, /**< Unknown kinematics-fault policy. */
+    RECTIFY_E_CONFIG_JACOBIAN_POINT = 16, /**< Unknown Jacobian evaluation point. */
+    RECTIFY_E_CONFIG_KINEMATICS = 17, /**< No Jacobian callback given (RECTIFY_OUTPUT_JOINTS). */
+    RECTIFY_E_CONFIG_PREDICT = 18,    /**< PREDICTIVE: alpha not in (0, 1], beta not in [0, 4 - 2 alpha),
+                                           or actuator delay negative or beyond the stale timeout. */
+    /* --- measurements (rectify_submit_measurement) --- */
+    RECTIFY_E_MEAS_MASK = 19,         /**< valid_mask (or a resume's axes) has bits beyond RECTIFY_AXES_ALL. */
+    RECTIFY_E_MEAS_NONFINITE = 20,    /**< A valid axis holds NaN or Inf. */
+    RECTIFY_E_MEAS_IMPLAUSIBLE = 21,  /**< A valid axis exceeds the plausibility bound. */
+    RECTIFY_E_MEAS_DUPLICATE = 22,    /**< Same sequence number or capture time as the last accepted. */
+    RECTIFY_E_MEAS_OUT_OF_ORDER = 23, /**< Older sequence number or capture time than the last accepted. */
+    RECTIFY_E_MEAS_SEQ_JUMP = 24,     /**< The sequence number jumped further ahead than the capture time
                                            allows; two consecutive consistent samples re-synchronise. */
-    RECTIFY_E_STEP_TAKEOVER,          /**< First step: the measured joints are beyond the takeover bound
+    RECTIFY_E_MEAS_FUTURE = 25,       /**< Capture time too far after the last servo step. */
+    /* --- servo step (rectify_step) --- */
+    RECTIFY_E_STEP_NONFINITE = 26,    /**< Programmed or measured joints (or a resume's inputs) hold NaN or Inf. */
+    RECTIFY_E_STEP_TIME = 27,         /**< Step time not after the previous step. */
+    RECTIFY_E_STEP_TAKEOVER = 28,     /**< First step: the measured joints are beyond the takeover bound
                                            from the programmed (or outside the joint limits). */
-    RECTIFY_E_RESUME_BOUND,           /**< rectify_resume: the joints to take over are beyond the
+    RECTIFY_E_STEP_OVERFLOW = 29,     /**< The step's result would not be finite (inputs of absurd size). */
+    /* --- taking over a running robot (rectify_resume, rectify_resume_task) --- */
+    RECTIFY_E_RESUME_AFTER_START = 30, /**< A resume called after the first step. */
+    RECTIFY_E_RESUME_KINEMATICS = 31, /**< The Jacobian callback failed during rectify_resume. */
+    RECTIFY_E_RESUME_BOUND = 32,      /**< The joints (or task correction) to take over are beyond the
                                            takeover bound from the programmed (or outside the joint limits). */
-    RECTIFY_E_STEP_OVERFLOW,          /**< The step's result would not be finite (inputs of absurd size). */
-    RECTIFY_E_COUNT_                  /**< Number of codes (not a code). */
+    /* --- the call does not fit the configured output mode --- */
+    RECTIFY_E_OUTPUT_MODE = 33,       /**< rectify_resume on a RECTIFY_OUTPUT_TASK controller, or
+                                           rectify_resume_task on a RECTIFY_OUTPUT_JOINTS one. */
+    RECTIFY_E_COUNT_                  /**< One past the largest code (not a code); sizes per-code arrays. */
 } rectify_error;
+
+/** What a code is about: the groups of rectify_error above, in order. */
+typedef enum rectify_error_group {
+    RECTIFY_GROUP_API = 0,         /**< RECTIFY_OK, NULL argument, not initialised. */
+    RECTIFY_GROUP_CONFIG,          /**< RECTIFY_E_CONFIG_*. */
+    RECTIFY_GROUP_MEASUREMENT,     /**< RECTIFY_E_MEAS_*. */
+    RECTIFY_GROUP_STEP,            /**< RECTIFY_E_STEP_*. */
+    RECTIFY_GROUP_RESUME,          /**< RECTIFY_E_RESUME_*. */
+    RECTIFY_GROUP_OUTPUT_MODE,     /**< RECTIFY_E_OUTPUT_MODE. */
+    RECTIFY_GROUP_UNKNOWN          /**< Not a code. */
+} rectify_error_group;
 
 /** What the controller is doing, reported by every step. */
 typedef enum rectify_state {
@@ -382,68 +398,48 @@ typedef struct rectify_stats {
     uint32_t seq_resyncs;                       /**< Sensor streams re-synchronised after a jump. */
 } rectify_stats;
 
+/** Bytes of storage a controller takes (its state, with room to grow). */
+#define RECTIFY_CONTROLLER_SIZE 20480
+
 /**
- * Controller: configuration (fixed after init) and state (written only by
- * the library). Treat every field as private; read results from
- * rectify_step_output and rectify_get_stats().
+ * Controller. The caller owns the storage (the library allocates nothing):
+ * declare one, or place it wherever suits, and set it up with rectify_init.
+ * Its contents are private to the library; read what a caller needs with
+ * rectify_get_config(), rectify_is_enabled(), rectify_has_command(),
+ * rectify_get_last_output(), rectify_get_integral() and rectify_get_stats().
+ * A controller may be copied as a whole (memcpy or assignment): the copy is
+ * an independent controller in the same state.
  */
 typedef struct rectify_controller {
-    rectify_config cfg;
-    uint32_t magic;
-    int enabled;
-    double kp[RECTIFY_TASK_DIM];
-    double ki[RECTIFY_TASK_DIM];
-    double x_last[RECTIFY_TASK_DIM];            /* latest accepted x_E per axis */
-    double integral[RECTIFY_TASK_DIM];          /* ki * int(x_E dt) per axis */
-    double dq_prev[RECTIFY_MAX_JOINTS];
-    double cmd_prev[RECTIFY_MAX_JOINTS];
-    double good_correction[RECTIFY_MAX_JOINTS]; /* q_C - q of the last good step */
-    double scale_age;                           /* sensor-loss fade in effect at the last step */
-    double scale_disable;                       /* disable fade in effect at the last step */
-    uint32_t measured_axes;
-    uint32_t pulse_axes;                        /* PULSE: axes whose kp * x is due at the next step */
-    uint32_t last_seq;
-    uint32_t resync_seq;                        /* last order-rejected sample, to re-synchronise on */
-    int64_t resync_utime;
-    int have_resync;
-    int have_command;                           /* cmd_prev (task_prev for RECTIFY_OUTPUT_TASK) is in effect */
-    double task_prev[RECTIFY_TASK_DIM];         /* RECTIFY_OUTPUT_TASK: the correction in effect */
-    int have_frame;
-    int have_measurement;
-    int have_step;
-    int joint_saturated;
-    int fade_pending;
-    uint32_t resume_fade_axes;                  /* taken-over axes fading out after rectify_resume */
-    int resume_fade_pending;
-    int64_t resume_fade_start_utime;
-    double scale_resume;                        /* resume fade in effect at the last step */
-    /* PREDICTIVE: per-axis alpha-beta estimate of the seam deviation */
-    uint32_t est_axes;                          /* axes with an estimate */
-    uint32_t blend_axes;                        /* axes blending from integral[] to the estimate */
-    uint32_t blend_pending;                     /* blends that start at the next step */
-    double est_value[RECTIFY_TASK_DIM];
-    double est_rate[RECTIFY_TASK_DIM];
-    int64_t est_utime[RECTIFY_TASK_DIM];
-    int64_t blend_start_utime[RECTIFY_TASK_DIM];
-    double predicted_u[RECTIFY_TASK_DIM];       /* correction before the fades at the last step */
-    double hist_before[RECTIFY_TASK_DIM];       /* in effect before the first entry (rectify_resume) */
-    double jacobian_good[RECTIFY_TASK_DIM * RECTIFY_MAX_JOINTS]; /* last good J, for fault steps */
-    int have_jacobian;
-    int hist_count, hist_next;                  /* ring of applied task corrections */
-    int64_t hist_utime[RECTIFY_HISTORY_LEN];
-    double hist_applied[RECTIFY_HISTORY_LEN][RECTIFY_TASK_DIM];
-    int64_t last_frame_utime;                   /* any accepted frame, for ordering */
-    int64_t last_capture_utime;                 /* last frame with a valid axis, for age */
-    int64_t last_step_utime;
-    int64_t fade_start_utime;
-    rectify_step_output last_output;
-    rectify_stats stats;
+    union {
+        unsigned char bytes[RECTIFY_CONTROLLER_SIZE];
+        double align_double;
+        int64_t align_int64;
+        void *align_pointer;
+        void (*align_function)(void);
+    } opaque_; /**< Private. */
 } rectify_controller;
+
+/** Which field of a configuration is wrong (rectify_config_check). */
+typedef struct rectify_config_error {
+    rectify_error status; /**< RECTIFY_OK or the first error, as rectify_init returns it. */
+    const char *field;    /**< Name of the rectify_config field, e.g. "joint_lower_rad" (NULL if OK). */
+    int index;            /**< Axis (0..5, x..rz) or joint index into that field's array, or -1. */
+} rectify_config_error;
 
 /** Fill `cfg` with the paper's defaults for `n_joints` joints (no callback set). */
 RECTIFY_EXPORT void rectify_config_default(rectify_config *cfg, int n_joints);
 
-/** Validate `cfg` and reset `ctl` to the WAITING state, enabled. */
+/**
+ * Validate `cfg` as rectify_init does: the first error in the order of
+ * docs/reference.md's table (RECTIFY_OK if none). If `detail` is not NULL it
+ * receives that code, the name of the field at fault and, for a per-axis or
+ * per-joint array, the index of the entry (else -1).
+ */
+RECTIFY_EXPORT rectify_error rectify_config_check(const rectify_config *cfg, rectify_config_error *detail);
+
+/** Validate `cfg` and reset `ctl` to the WAITING state, enabled (on an error
+ *  `ctl` is untouched; rectify_config_check says which field is wrong). */
 RECTIFY_EXPORT rectify_error rectify_init(rectify_controller *ctl, const rectify_config *cfg);
 
 /**
@@ -518,15 +514,44 @@ RECTIFY_EXPORT rectify_error rectify_resume(rectify_controller *ctl, const doubl
  * `axes` it is loaded into the integral and held, on the other kept axes it
  * fades out C1-smoothly. Refused beyond the takeover bound
  * (RECTIFY_E_RESUME_BOUND) or for a joint-output controller
- * (RECTIFY_E_CONFIG_MODE); nothing changes then.
+ * (RECTIFY_E_OUTPUT_MODE); nothing changes then.
  */
 RECTIFY_EXPORT rectify_error rectify_resume_task(rectify_controller *ctl, const double *correction, uint32_t axes);
 
 /** Counters since init (NULL if ctl is NULL). */
 RECTIFY_EXPORT const rectify_stats *rectify_get_stats(const rectify_controller *ctl);
 
+/** The configuration as given to rectify_init (its kp and ki are the initial
+ *  gains, whatever rectify_set_gains changed since); NULL if ctl is NULL or
+ *  not initialised. */
+RECTIFY_EXPORT const rectify_config *rectify_get_config(const rectify_controller *ctl);
+
+/** 1 if enabled (rectify_set_enabled), 0 if disabled or not initialised. */
+RECTIFY_EXPORT int rectify_is_enabled(const rectify_controller *ctl);
+
+/** 1 once a command is in effect (after the first good step, or taken over
+ *  by rectify_resume / rectify_resume_task), else 0. */
+RECTIFY_EXPORT int rectify_has_command(const rectify_controller *ctl);
+
+/** 1 once a step has succeeded (so out->commanded of a failing step is a
+ *  good command held), else 0. */
+RECTIFY_EXPORT int rectify_has_stepped(const rectify_controller *ctl);
+
+/** The output of the last good step (what a failing step hands out again);
+ *  before the first step its state is WAITING and sensor_age_us -1. NULL if
+ *  ctl is NULL or not initialised. */
+RECTIFY_EXPORT const rectify_step_output *rectify_get_last_output(const rectify_controller *ctl);
+
+/** The integral term of each task axis now (PI: ki * int(x_E dt), updated by
+ *  each accepted sample; PREDICTIVE: the correction it blends from) into
+ *  `integral` (6 values). RECTIFY_E_NULL_ARGUMENT / _NOT_INITIALISED else. */
+RECTIFY_EXPORT rectify_error rectify_get_integral(const rectify_controller *ctl, double integral[RECTIFY_TASK_DIM]);
+
 /** Human-readable message for an error code (never NULL). */
 RECTIFY_EXPORT const char *rectify_strerror(rectify_error err);
+
+/** The group of a code (RECTIFY_GROUP_UNKNOWN for a value that is no code). */
+RECTIFY_EXPORT rectify_error_group rectify_error_group_of(rectify_error err);
 
 /** Short name of a state, e.g. "TRACKING" (never NULL). */
 RECTIFY_EXPORT const char *rectify_state_name(rectify_state state);

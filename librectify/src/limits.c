@@ -1,0 +1,271 @@
+/* The limits a command passes after its correction: the joint limits
+ * (position, correction bound, correction rate), the takeover bound, the
+ * per-step motion bound, and for RECTIFY_OUTPUT_TASK the change of the task
+ * correction. (The task envelope |c_i| <= task_limit is applied where c is
+ * formed, in step.c, and by the anti-windup, in pi.c.) */
+#include "rectify_internal.h"
+
+#include <string.h>
+
+/*
+ * Joint-space limits, in this order:
+ *  1. position: each joint's correction is first projected into what its
+ *     limits allow, [lower - q, upper - q] widened to contain 0 (a programmed
+ *     joint already past a limit gets no correction further out, and the
+ *     remaining push back is applied to the command alone, in 4);
+ *  2. bound |dq_j| and 3. rate |dq_j - dq_prev_j| <= rate_j dt: both scale the
+ *     whole vector, so the task-space direction of the correction survives;
+ *  4. the command q + dq is clipped to the limits.
+ * The result of 1-3 is what the next step's rate limit starts from, so a
+ * joint parked at its limit neither throttles the others nor drags its
+ * correction along when the path comes back inside.
+ */
+uint32_t rectify_limit_joints(const rectify_impl *ctl, const double *programmed, double dt_s,
+                              double *dq, double *commanded, double *correction,
+                              uint32_t *clipped_joints)
+{
+    const rectify_config *cfg = &ctl->cfg;
+    const int n = cfg->n_joints;
+    uint32_t limits = 0u, clipped = 0u, projected_low = 0u, projected_high = 0u;
+    double s = 1.0;
+    int j;
+
+    for (j = 0; j < n; ++j) {
+        const double room_low = cfg->joint_lower_rad[j] - programmed[j];
+        const double room_high = cfg->joint_upper_rad[j] - programmed[j];
+        const double low = room_low < 0.0 ? room_low : 0.0, high = room_high > 0.0 ? room_high : 0.0;
+        if (dq[j] < low) {
+            projected_low |= (low == room_low) ? 1u << j : 0u;
+            dq[j] = low;
+        } else if (dq[j] > high) {
+            projected_high |= (high == room_high) ? 1u << j : 0u;
+            dq[j] = high;
+        }
+    }
+
+    for (j = 0; j < n; ++j) {
+        const double a = fabs(dq[j]);
+        if (a > cfg->joint_bound_rad[j] && cfg->joint_bound_rad[j] / a < s) {
+            s = cfg->joint_bound_rad[j] / a;
+        }
+    }
+    if (s < 1.0) {
+        limits |= RECTIFY_LIMIT_JOINT_BOUND;
+        for (j = 0; j < n; ++j) {
+            dq[j] *= s;
+        }
+    }
+
+    s = 1.0;
+    for (j = 0; j < n; ++j) {
+        const double change = fabs(dq[j] - ctl->dq_prev[j]);
+        const double allowed = cfg->joint_rate_rad_s[j] * dt_s;
+        if (change > allowed && allowed / change < s) {
+            s = allowed / change;
+        }
+    }
+    if (s < 1.0) {
+        limits |= RECTIFY_LIMIT_JOINT_RATE;
+        for (j = 0; j < n; ++j) {
+            dq[j] = ctl->dq_prev[j] + s * (dq[j] - ctl->dq_prev[j]);
+        }
+    }
+
+    for (j = 0; j < n; ++j) {
+        const double q = programmed[j] + dq[j];
+        double q_limited = clamp(q, cfg->joint_lower_rad[j], cfg->joint_upper_rad[j]);
+        /* Projected onto a limit and not scaled back since: command the limit
+         * itself (q + (limit - q) can miss it by a rounding). */
+        if (!(limits & (RECTIFY_LIMIT_JOINT_BOUND | RECTIFY_LIMIT_JOINT_RATE))) {
+            if ((projected_low >> j) & 1u) {
+                q_limited = cfg->joint_lower_rad[j];
+            } else if ((projected_high >> j) & 1u) {
+                q_limited = cfg->joint_upper_rad[j];
+            }
+        }
+        commanded[j] = q_limited;
+        correction[j] = q_limited - programmed[j];
+        /* Reported where the limit holds the command: clipped, or resting on it. */
+        if (q_limited != q || q_limited == cfg->joint_lower_rad[j] || q_limited == cfg->joint_upper_rad[j]) {
+            if (q_limited != q || ((projected_low | projected_high) >> j) & 1u) {
+                clipped |= 1u << j;
+            }
+        }
+    }
+    if (clipped) {
+        limits |= RECTIFY_LIMIT_JOINT_POSITION;
+    }
+    *clipped_joints = clipped;
+    return limits;
+}
+
+/* Within the takeover bound: each joint within its correction bound and (to
+ * one step) within its limits, and the frame's move J * (measured -
+ * programmed) within the linear and angular bounds. */
+int rectify_within_takeover(const rectify_config *cfg, const double *jacobian, const double *programmed,
+                            const double *measured)
+{
+    double dq[RECTIFY_MAX_JOINTS], lin2 = 0.0, ang2 = 0.0;
+    int i, j;
+    for (j = 0; j < cfg->n_joints; ++j) {
+        const double outside = measured[j] < cfg->joint_lower_rad[j]   ? cfg->joint_lower_rad[j] - measured[j]
+                               : measured[j] > cfg->joint_upper_rad[j] ? measured[j] - cfg->joint_upper_rad[j]
+                                                                       : 0.0;
+        dq[j] = measured[j] - programmed[j];
+        if (!(fabs(dq[j]) <= cfg->joint_bound_rad[j]) || !(outside <= cfg->max_step_rad[j])) {
+            return 0;
+        }
+    }
+    for (i = 0; i < RECTIFY_TASK_DIM; ++i) {
+        double v = 0.0;
+        for (j = 0; j < cfg->n_joints; ++j) {
+            v += jacobian[j * 6 + i] * dq[j];
+        }
+        if (i < 3) {
+            lin2 += v * v;
+        } else {
+            ang2 += v * v;
+        }
+    }
+    return sqrt(lin2) <= cfg->takeover_linear_m && sqrt(ang2) <= cfg->takeover_angular_rad;
+}
+
+/* The largest fraction s <= 1 of the move d that keeps each joint within
+ * max_step_rad and the frame's origin within the linear and angular bounds
+ * through `jacobian` (NULL: joints only). The frame's move is measured on
+ * the move already scaled to the joint bounds (a far target would overflow
+ * J d); a move it cannot measure (not finite) is no move at all. */
+static double step_scale(const rectify_config *cfg, const double *d, const double *jacobian)
+{
+    const int n = cfg->n_joints;
+    double s = 1.0;
+    int i, j;
+    for (j = 0; j < n; ++j) {
+        const double a = fabs(d[j]);
+        if (a > cfg->max_step_rad[j] && cfg->max_step_rad[j] / a < s) {
+            s = cfg->max_step_rad[j] / a;
+        }
+    }
+    if (jacobian != NULL) {
+        double lin2 = 0.0, ang2 = 0.0, lin, ang, s_frame = 1.0;
+        for (i = 0; i < RECTIFY_TASK_DIM; ++i) {
+            double v = 0.0;
+            for (j = 0; j < n; ++j) {
+                v += jacobian[j * 6 + i] * (s * d[j]);
+            }
+            if (i < 3) {
+                lin2 += v * v;
+            } else {
+                ang2 += v * v;
+            }
+        }
+        lin = sqrt(lin2);
+        ang = sqrt(ang2);
+        if (!is_finite(lin) || !is_finite(ang)) {
+            return 0.0;
+        }
+        if (lin > cfg->max_step_linear_m) {
+            s_frame = cfg->max_step_linear_m / lin;
+        }
+        if (ang > cfg->max_step_angular_rad && cfg->max_step_angular_rad / ang < s_frame) {
+            s_frame = cfg->max_step_angular_rad / ang;
+        }
+        s *= s_frame;
+    }
+    return s;
+}
+
+/* Joints this far (rad) from where the step's Jacobian was taken make it too
+ * rough a measure of the move from there (about this fraction of it). */
+#define RECTIFY_STEP_JACOBIAN_REACH 1e-4
+
+/*
+ * The motion-safety stage, after every other limit: the move from the
+ * command in effect (`from`, inside the joint limits) is scaled down, its
+ * direction kept, to the per-step bounds. The frame's move is measured
+ * through the step's Jacobian; when the command in effect is not where that
+ * was taken (catching up after a takeover or a program jump) and the bound
+ * acts, through a second Jacobian at `from` (if that fails: no move). Scaling
+ * keeps the command between two points inside the joint limits, so inside
+ * them too.
+ */
+void rectify_limit_command_step(const rectify_config *cfg, const double *from, const double *jacobian,
+                                const double *jacobian_at, const double *programmed, rectify_step_output *o)
+{
+    double *commanded = o->commanded;
+    const int n = cfg->n_joints;
+    double d[RECTIFY_MAX_JOINTS] = {0.0}, s;
+    int j, far = 0;
+    for (j = 0; j < n; ++j) {
+        d[j] = commanded[j] - from[j];
+        far |= jacobian_at != NULL && fabs(from[j] - jacobian_at[j]) > RECTIFY_STEP_JACOBIAN_REACH;
+    }
+    s = step_scale(cfg, d, jacobian);
+    if (!(s < 1.0)) {
+        return;
+    }
+    if (far) {
+        double jacobian_from[RECTIFY_TASK_DIM * RECTIFY_MAX_JOINTS];
+        memset(jacobian_from, 0, sizeof jacobian_from);
+        s = cfg->jacobian(cfg->user, from, n, jacobian_from) == 0 && all_finite(jacobian_from, 6 * n)
+                ? step_scale(cfg, d, jacobian_from)
+                : 0.0;
+    }
+    for (j = 0; j < n; ++j) {
+        /* s = 0 when the move overflowed to inf: stay (0 * inf is NaN). */
+        commanded[j] = clamp(s > 0.0 ? from[j] + s * d[j] : from[j], cfg->joint_lower_rad[j], cfg->joint_upper_rad[j]);
+        o->correction[j] = commanded[j] - programmed[j];
+        if (commanded[j] != cfg->joint_lower_rad[j] && commanded[j] != cfg->joint_upper_rad[j]) {
+            o->position_limited_joints &= ~(1u << j); /* held back short of the limit */
+        }
+    }
+    if (o->position_limited_joints == 0u) {
+        o->limits &= ~RECTIFY_LIMIT_JOINT_POSITION;
+    }
+    o->limits |= RECTIFY_LIMIT_COMMAND_STEP;
+}
+
+/*
+ * RECTIFY_OUTPUT_TASK: the change of the task correction from the one in
+ * effect, limited per axis by task_rate * dt and as a whole (direction kept)
+ * by the per-step motion bound: the same two stages as the joint output's
+ * rate limit and motion bound, in task space.
+ */
+uint32_t rectify_limit_task_change(const rectify_impl *ctl, double dt_s, double *c)
+{
+    const rectify_config *cfg = &ctl->cfg;
+    double d[RECTIFY_TASK_DIM], lin2 = 0.0, ang2 = 0.0, s = 1.0, lin, ang;
+    uint32_t limits = 0u;
+    int i;
+    for (i = 0; i < RECTIFY_TASK_DIM; ++i) {
+        const double allowed = cfg->task_rate[i] * dt_s;
+        d[i] = c[i] - ctl->task_prev[i];
+        if (fabs(d[i]) > allowed) {
+            d[i] = d[i] > 0.0 ? allowed : -allowed;
+            limits |= RECTIFY_LIMIT_JOINT_RATE;
+        }
+        if (i < 3) {
+            lin2 += d[i] * d[i];
+        } else {
+            ang2 += d[i] * d[i];
+        }
+    }
+    lin = sqrt(lin2);
+    ang = sqrt(ang2);
+    if (lin > cfg->max_step_linear_m) {
+        s = cfg->max_step_linear_m / lin;
+    }
+    if (ang > cfg->max_step_angular_rad && cfg->max_step_angular_rad / ang < s) {
+        s = cfg->max_step_angular_rad / ang;
+    }
+    if (s < 1.0) {
+        limits |= RECTIFY_LIMIT_COMMAND_STEP;
+    }
+    if (limits == 0u) {
+        return 0u; /* c untouched: prev + (c - prev) need not round back to c */
+    }
+    for (i = 0; i < RECTIFY_TASK_DIM; ++i) {
+        c[i] = ctl->task_prev[i] + s * d[i];
+    }
+    return limits;
+}

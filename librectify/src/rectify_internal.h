@@ -1,0 +1,267 @@
+/*
+ * librectify internals: the controller's real state (behind the opaque
+ * storage of rectify_controller) and the stages the library is built from.
+ *
+ *   config.c    defaults, validation with detail (rectify_config_check)
+ *   api.c       init, gains, enable, accessors, names of codes and states
+ *   measure.c   measurement intake: checks, stream order, dispatch
+ *   pi.c        the PI law: anti-windup intake, correction, bumpless gains
+ *   predict.c   PREDICTIVE: history of applied corrections, alpha-beta estimate
+ *   fade.c      the fades (sensor loss, disable, resume, blends) and folding
+ *               a fade into the integral
+ *   limits.c    joint limits, takeover bound, per-step bound, task envelope change
+ *   resume.c    taking over a running robot
+ *   step.c      rectify_step: state -> task correction -> joint correction or
+ *               fault hold -> limits -> commit
+ *   dls.c       damped least squares
+ *
+ * Not installed; not part of the ABI.
+ */
+#ifndef RECTIFY_INTERNAL_H
+#define RECTIFY_INTERNAL_H
+
+#include "rectify/rectify.h"
+
+#include <math.h>
+#include <stddef.h>
+#include <stdint.h>
+
+#define RECTIFY_MAGIC 0x52435446u /* "RCTF": set by a successful init */
+
+/* One fade of the correction: from 1 down to 0, C1-smoothly (fade_scale), over
+ * ramp_out_duration_us from start_utime. `pending`: it starts at the next
+ * step (its start is that step's time). `scale`: the value in effect at the
+ * last step. */
+typedef struct rectify_fade {
+    int64_t start_utime;
+    int pending;
+    double scale;
+} rectify_fade;
+
+/* The controller's state. Configuration fixed after init; the rest written
+ * only by the library. */
+typedef struct rectify_impl {
+    rectify_config cfg;
+    uint32_t magic;
+    int enabled;
+    double kp[RECTIFY_TASK_DIM];
+    double ki[RECTIFY_TASK_DIM];
+    double x_last[RECTIFY_TASK_DIM];            /* latest accepted x_E per axis */
+    double integral[RECTIFY_TASK_DIM];          /* ki * int(x_E dt) per axis */
+    double dq_prev[RECTIFY_MAX_JOINTS];
+    double cmd_prev[RECTIFY_MAX_JOINTS];
+    double good_correction[RECTIFY_MAX_JOINTS]; /* q_C - q of the last good step */
+    uint32_t measured_axes;
+    uint32_t pulse_axes;                        /* PULSE: axes whose kp * x is due at the next step */
+    uint32_t last_seq;
+    uint32_t resync_seq;                        /* last order-rejected sample, to re-synchronise on */
+    int64_t resync_utime;
+    int have_resync;
+    int have_command;                           /* cmd_prev (task_prev for RECTIFY_OUTPUT_TASK) is in effect */
+    double task_prev[RECTIFY_TASK_DIM];         /* RECTIFY_OUTPUT_TASK: the correction in effect */
+    int have_frame;
+    int have_measurement;
+    int have_step;
+    int joint_saturated;
+    /* the fades: sensor loss (scale only: it starts ramp_out_after_us after
+     * the last capture), disable, the taken-over axes after rectify_resume,
+     * and PREDICTIVE's blend of each axis from integral[] to its estimate */
+    rectify_fade loss;
+    rectify_fade disable;
+    rectify_fade resume;
+    uint32_t resume_axes;                       /* taken-over axes fading out after rectify_resume */
+    rectify_fade blend[RECTIFY_TASK_DIM];
+    uint32_t blend_axes;                        /* axes blending from integral[] to the estimate */
+    /* PREDICTIVE: per-axis alpha-beta estimate of the seam deviation */
+    uint32_t est_axes;                          /* axes with an estimate */
+    double est_value[RECTIFY_TASK_DIM];
+    double est_rate[RECTIFY_TASK_DIM];
+    int64_t est_utime[RECTIFY_TASK_DIM];
+    double predicted_u[RECTIFY_TASK_DIM];       /* correction before the fades at the last step */
+    double hist_before[RECTIFY_TASK_DIM];       /* in effect before the first entry (rectify_resume) */
+    double jacobian_good[RECTIFY_TASK_DIM * RECTIFY_MAX_JOINTS]; /* last good J, for fault steps */
+    int have_jacobian;
+    int hist_count, hist_next;                  /* ring of applied task corrections */
+    int64_t hist_utime[RECTIFY_HISTORY_LEN];
+    double hist_applied[RECTIFY_HISTORY_LEN][RECTIFY_TASK_DIM];
+    int64_t last_frame_utime;                   /* any accepted frame, for ordering */
+    int64_t last_capture_utime;                 /* last frame with a valid axis, for age */
+    int64_t last_step_utime;
+    rectify_step_output last_output;
+    rectify_stats stats;
+} rectify_impl;
+
+/* C99 compile-time checks (a negative array size fails): the state fits the
+ * public storage, and needs no stricter alignment than the storage has. */
+#define RECTIFY_STATIC_CHECK(name, cond) typedef char rectify_static_check_##name[(cond) ? 1 : -1]
+RECTIFY_STATIC_CHECK(state_fits, sizeof(rectify_impl) <= sizeof(((rectify_controller *)0)->opaque_));
+typedef struct rectify_align_probe { char c; rectify_impl s; } rectify_align_probe;
+typedef struct rectify_align_storage { char c; rectify_controller s; } rectify_align_storage;
+RECTIFY_STATIC_CHECK(state_aligned, offsetof(rectify_align_probe, s) <= offsetof(rectify_align_storage, s));
+
+static inline rectify_impl *rectify_impl_of(rectify_controller *ctl)
+{
+    return (rectify_impl *)(void *)ctl->opaque_.bytes;
+}
+
+static inline const rectify_impl *rectify_impl_of_const(const rectify_controller *ctl)
+{
+    return (const rectify_impl *)(const void *)ctl->opaque_.bytes;
+}
+
+/* ---------------------------------------------------------------- helpers */
+
+static inline int is_finite(double v)
+{
+    return isfinite(v) != 0;
+}
+
+/* v * 0 is (+-)0 for every finite v and NaN for NaN and +-inf, so one sum
+ * tells about the whole vector without a branch per element. */
+static inline int all_finite(const double *v, int n)
+{
+    double z = 0.0;
+    int i;
+    for (i = 0; i < n; ++i) {
+        z += v[i] * 0.0;
+    }
+    return z == 0.0;
+}
+
+static inline double clamp(double v, double lo, double hi)
+{
+    return v < lo ? lo : (v > hi ? hi : v);
+}
+
+/* 1 at u <= 0, 0 at u >= 1, C1-smooth in between (so the fade has no velocity step). */
+static inline double fade_scale(double u)
+{
+    if (u <= 0.0) {
+        return 1.0;
+    }
+    if (u >= 1.0) {
+        return 0.0;
+    }
+    return 1.0 - u * u * (3.0 - 2.0 * u);
+}
+
+/* a - b without signed overflow, saturated to the int64 range (timestamps
+ * come from outside and may be anything). */
+static inline int64_t time_diff(int64_t a, int64_t b)
+{
+    if (b < 0 && a > INT64_MAX + b) {
+        return INT64_MAX;
+    }
+    if (b > 0 && a < INT64_MIN + b) {
+        return INT64_MIN;
+    }
+    return a - b;
+}
+
+/* a + d for d >= 0, saturated. */
+static inline int64_t time_add(int64_t a, int64_t d)
+{
+    return a > INT64_MAX - d ? INT64_MAX : a + d;
+}
+
+static inline int initialised(const rectify_impl *s)
+{
+    return s->magic == RECTIFY_MAGIC;
+}
+
+static inline rectify_error reject(rectify_impl *s, rectify_error err)
+{
+    s->stats.rejected[err]++;
+    return err;
+}
+
+/* utime - last capture, -1 before any, 0 for a capture slightly after utime
+ * (within future_tolerance_us). */
+static inline int64_t sensor_age(const rectify_impl *s, int64_t utime)
+{
+    int64_t age;
+    if (!s->have_measurement) {
+        return -1;
+    }
+    age = time_diff(utime, s->last_capture_utime);
+    return age < 0 ? 0 : age;
+}
+
+/* --------------------------------------------------------------- the PI law (pi.c) */
+
+/* The error the proportional term multiplies at the next step (see rectify_proportional). */
+static inline double p_input(const rectify_impl *s, int i)
+{
+    if (s->cfg.proportional == RECTIFY_PROPORTIONAL_PULSE && !(s->pulse_axes & (1u << i))) {
+        return 0.0;
+    }
+    return s->x_last[i];
+}
+
+/* The part of p_input that stays in the correction between samples: a PULSE
+ * is transient, so scale folds and bumpless gain changes leave it alone. */
+static inline double held_p_input(const rectify_impl *s, int i)
+{
+    return s->cfg.proportional == RECTIFY_PROPORTIONAL_PULSE ? 0.0 : s->x_last[i];
+}
+
+/* The PI correction of axis i before the fades. */
+static inline double pi_correction(const rectify_impl *s, int i)
+{
+    return s->kp[i] * p_input(s, i) + s->integral[i];
+}
+
+/* An accepted sample's axes `used` into the integral over dt_s, with anti-windup. */
+void rectify_pi_intake(rectify_impl *s, const rectify_measurement *m, uint32_t used, double dt_s);
+/* Bumpless gain change (the gains are validated). */
+void rectify_pi_set_gains(rectify_impl *s, const double *kp, const double *ki);
+
+/* ------------------------------------------------------ PREDICTIVE (predict.c) */
+
+/* An accepted sample's axes `used` into the estimates. */
+void rectify_predict_intake(rectify_impl *s, const rectify_measurement *m, uint32_t used);
+/* The correction for axis i at step time utime, before the sensor-loss and
+ * disable fades; *estimate gets the bare prediction, *blend_done the bit of
+ * a finished blend. */
+double rectify_predict_correction(const rectify_impl *s, int i, int64_t utime, int64_t blend_start,
+                                  double *estimate, uint32_t *blend_done);
+/* Commit: what the sensor will see of this step, into the history. */
+void rectify_predict_commit(rectify_impl *s, const rectify_step_input *in, const double *jacobian, int fault,
+                            const rectify_step_output *o, const double *u_now);
+
+/* --------------------------------------------------------------- fades (fade.c) */
+
+/* The fades and the state they imply at one step, before the commit. */
+typedef struct rectify_fades_now {
+    double scale_loss, scale_disable, scale_resume;
+    int64_t disable_start, resume_start, blend_start[RECTIFY_TASK_DIM];
+    int64_t age_us;
+    rectify_state state;
+} rectify_fades_now;
+
+void rectify_fades_evaluate(const rectify_impl *s, int64_t utime, rectify_fades_now *f);
+void rectify_fades_commit(rectify_impl *s, const rectify_fades_now *f);
+/* Fold a scale in effect on the correction into the integral (0: start afresh). */
+void rectify_absorb_scale(rectify_impl *s, double scale);
+/* Fresh data on `used`: the loss fade and the resume fade of those axes end. */
+void rectify_fades_fresh_data(rectify_impl *s, uint32_t used);
+void rectify_fades_set_enabled(rectify_impl *s, int enabled);
+void rectify_fades_start_resume(rectify_impl *s, uint32_t axes);
+void rectify_fades_start_blend(rectify_impl *s, int i);
+
+/* ------------------------------------------------------------ limits (limits.c) */
+
+uint32_t rectify_limit_joints(const rectify_impl *s, const double *programmed, double dt_s, double *dq,
+                              double *commanded, double *correction, uint32_t *clipped_joints);
+int rectify_within_takeover(const rectify_config *cfg, const double *jacobian, const double *programmed,
+                            const double *measured);
+void rectify_limit_command_step(const rectify_config *cfg, const double *from, const double *jacobian,
+                                const double *jacobian_at, const double *programmed, rectify_step_output *o);
+uint32_t rectify_limit_task_change(const rectify_impl *s, double dt_s, double *c);
+
+/* ----------------------------------------------------------- config (config.c) */
+
+rectify_error rectify_validate_gains(const double *kp, const double *ki, int64_t sensor_period_us,
+                                     rectify_config_error *detail);
+
+#endif /* RECTIFY_INTERNAL_H */

@@ -18,15 +18,12 @@ static double fade_at(const rectify_fade *fd, int64_t utime, int64_t duration, i
 void rectify_fades_evaluate(const rectify_impl *s, int64_t utime, rectify_fades_now *f)
 {
     const rectify_config *cfg = &s->cfg;
-    int i;
     f->scale_loss = 1.0;
     f->scale_disable = 1.0;
     f->scale_resume = 1.0;
     f->disable_start = s->disable.pending ? utime : s->disable.start_utime;
     f->resume_start = s->resume.pending ? utime : s->resume.start_utime;
-    for (i = 0; i < RECTIFY_TASK_DIM; ++i) {
-        f->blend_start[i] = s->blend[i].pending ? utime : s->blend[i].start_utime;
-    }
+    f->utime = utime;
     f->age_us = sensor_age(s, utime);
     f->state = RECTIFY_STATE_TRACKING;
     if (!s->have_measurement) {
@@ -54,8 +51,10 @@ void rectify_fades_commit(rectify_impl *s, const rectify_fades_now *f)
     s->resume.start_utime = f->resume_start;
     s->resume.pending = 0;
     for (i = 0; i < RECTIFY_TASK_DIM; ++i) {
-        s->blend[i].start_utime = f->blend_start[i];
-        s->blend[i].pending = 0;
+        if (s->blend[i].pending) {
+            s->blend[i].start_utime = f->utime;
+            s->blend[i].pending = 0;
+        }
     }
     s->loss.scale = f->scale_loss;
     s->disable.scale = f->scale_disable;

@@ -117,7 +117,7 @@ rectify_error rectify_submit_measurement(rectify_controller *ctl, const rectify_
         return RECTIFY_OK;
     }
     s->stats.measurements_accepted++;
-    rectify_fades_fresh_data(s, used);
+    fades_fresh_data(s, used);
 
     /* Integrate over the real interval; after a gap use one nominal period,
      * so a long silence does not become one huge step. */

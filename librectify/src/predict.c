@@ -105,35 +105,6 @@ void rectify_predict_intake(rectify_impl *s, const rectify_measurement *m, uint3
     s->measured_axes |= used;
 }
 
-double rectify_predict_correction(const rectify_impl *s, int i, int64_t utime, int64_t blend_start,
-                                  double *estimate, uint32_t *blend_done)
-{
-    const rectify_config *cfg = &s->cfg;
-    const uint32_t bit = 1u << i;
-    double u, w;
-    int64_t horizon;
-    if (!(s->est_axes & bit)) {
-        *estimate = 0.0;
-        return s->integral[i]; /* held (taken over by rectify_resume) until data arrives */
-    }
-    /* Extrapolate to when the command takes effect, but not past staleness. */
-    horizon = time_diff(time_add(utime, cfg->actuator_delay_us), s->est_utime[i]);
-    horizon = horizon < 0 ? 0 : horizon;
-    if (horizon > time_add(cfg->stale_timeout_us, cfg->actuator_delay_us)) {
-        horizon = time_add(cfg->stale_timeout_us, cfg->actuator_delay_us);
-    }
-    u = s->est_value[i] + s->est_rate[i] * (double)horizon * 1e-6;
-    *estimate = u;
-    if (s->blend_axes & bit) {
-        w = fade_scale((double)time_diff(utime, blend_start) / (double)cfg->ramp_out_duration_us);
-        u = w * s->integral[i] + (1.0 - w) * u;
-        if (w <= 0.0) {
-            *blend_done |= bit;
-        }
-    }
-    return u;
-}
-
 /* What the sensor will see of this step: the measured correction now, or the
  * commanded one once it has taken effect (on a fault step through the last
  * good Jacobian). */

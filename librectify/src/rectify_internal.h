@@ -223,8 +223,36 @@ void rectify_predict_intake(rectify_impl *s, const rectify_measurement *m, uint3
 /* The correction for axis i at step time utime, before the sensor-loss and
  * disable fades; *estimate gets the bare prediction, *blend_done the bit of
  * a finished blend. */
-double rectify_predict_correction(const rectify_impl *s, int i, int64_t utime, int64_t blend_start,
-                                  double *estimate, uint32_t *blend_done);
+static inline double rectify_predict_correction(const rectify_impl *s, int i, int64_t utime, double *estimate,
+                                                uint32_t *blend_done)
+{
+    const rectify_config *cfg = &s->cfg;
+    const uint32_t bit = 1u << i;
+    double u, w;
+    int64_t horizon;
+    if (!(s->est_axes & bit)) {
+        *estimate = 0.0;
+        return s->integral[i]; /* held (taken over by rectify_resume) until data arrives */
+    }
+    /* Extrapolate to when the command takes effect, but not past staleness. */
+    horizon = time_diff(time_add(utime, cfg->actuator_delay_us), s->est_utime[i]);
+    horizon = horizon < 0 ? 0 : horizon;
+    if (horizon > time_add(cfg->stale_timeout_us, cfg->actuator_delay_us)) {
+        horizon = time_add(cfg->stale_timeout_us, cfg->actuator_delay_us);
+    }
+    u = s->est_value[i] + s->est_rate[i] * (double)horizon * 1e-6;
+    *estimate = u;
+    if (s->blend_axes & bit) {
+        const int64_t blend_start = s->blend[i].pending ? utime : s->blend[i].start_utime;
+        w = fade_scale((double)time_diff(utime, blend_start) / (double)cfg->ramp_out_duration_us);
+        u = w * s->integral[i] + (1.0 - w) * u;
+        if (w <= 0.0) {
+            *blend_done |= bit;
+        }
+    }
+    return u;
+}
+
 /* Commit: what the sensor will see of this step, into the history. */
 void rectify_predict_commit(rectify_impl *s, const rectify_step_input *in, const double *jacobian, int fault,
                             const rectify_step_output *o, const double *u_now);
@@ -234,7 +262,7 @@ void rectify_predict_commit(rectify_impl *s, const rectify_step_input *in, const
 /* The fades and the state they imply at one step, before the commit. */
 typedef struct rectify_fades_now {
     double scale_loss, scale_disable, scale_resume;
-    int64_t disable_start, resume_start, blend_start[RECTIFY_TASK_DIM];
+    int64_t utime, disable_start, resume_start; /* (a pending blend starts at utime) */
     int64_t age_us;
     rectify_state state;
 } rectify_fades_now;
@@ -245,6 +273,13 @@ void rectify_fades_commit(rectify_impl *s, const rectify_fades_now *f);
 void rectify_absorb_scale(rectify_impl *s, double scale);
 /* Fresh data on `used`: the loss fade and the resume fade of those axes end. */
 void rectify_fades_fresh_data(rectify_impl *s, uint32_t used);
+/* The same, without the call when no fade is under way (loss.scale is 1 then). */
+static inline void fades_fresh_data(rectify_impl *s, uint32_t used)
+{
+    if (s->loss.scale < 1.0 || (s->resume_axes & used) != 0u) {
+        rectify_fades_fresh_data(s, used);
+    }
+}
 void rectify_fades_set_enabled(rectify_impl *s, int enabled);
 void rectify_fades_start_resume(rectify_impl *s, uint32_t axes);
 void rectify_fades_start_blend(rectify_impl *s, int i);

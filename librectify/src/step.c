@@ -105,8 +105,7 @@ static void task_correction(const rectify_impl *s, const rectify_step_input *in,
         double v = 0.0;
         if (s->measured_axes & (1u << i)) {
             const double u = cfg->mode == RECTIFY_MODE_PREDICTIVE
-                                 ? rectify_predict_correction(s, i, in->utime, f->blend_start[i], &o->estimate[i],
-                                                              &w->blend_done)
+                                 ? rectify_predict_correction(s, i, in->utime, &o->estimate[i], &w->blend_done)
                                  : pi_correction(s, i);
             w->u_now[i] = u;
             v = f->scale_loss * f->scale_disable * u;

@@ -13,7 +13,8 @@
 
 rectify_add_gtest(librectify_unit
   test_theorem1.cpp
-  test_kinematics.cpp
+  test_dls_inverse.cpp
+  test_kinematics_fault.cpp
   test_masks.cpp
   test_limits.cpp
   test_rejection.cpp

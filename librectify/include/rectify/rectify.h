@@ -502,7 +502,8 @@ RECTIFY_EXPORT rectify_error rectify_set_enabled(rectify_controller *ctl, int en
  * program moved on while no command was applied) it fades out C1-smoothly
  * over ramp_out_duration_us from the first step, so the robot rejoins the
  * program without a lurch. Both arrays hold n_joints values in rad. The state
- * reports WAITING until the first measurement arrives.
+ * reports WAITING until the first measurement arrives. A task-output
+ * controller refuses it (RECTIFY_E_OUTPUT_MODE: use rectify_resume_task).
  */
 RECTIFY_EXPORT rectify_error rectify_resume(rectify_controller *ctl, const double *programmed,
                                             const double *measured, uint32_t axes);

@@ -40,6 +40,15 @@ int rectify_c99_scenario(void)
     if (rectify_init(&ctl, &cfg) != RECTIFY_E_CONFIG_KINEMATICS) {
         return 1;
     }
+    {
+        rectify_config_error detail;
+        if (rectify_config_check(&cfg, &detail) != RECTIFY_E_CONFIG_KINEMATICS ||
+            detail.status != RECTIFY_E_CONFIG_KINEMATICS || detail.field == NULL ||
+            strcmp(detail.field, "jacobian") != 0 || detail.index != -1 ||
+            rectify_error_group_of(detail.status) != RECTIFY_GROUP_CONFIG) {
+            return 1;
+        }
+    }
     cfg.jacobian = identity_jacobian;
     cfg.user = NULL;
     if (rectify_init(&ctl, &cfg) != RECTIFY_OK) {
@@ -90,6 +99,12 @@ int rectify_c99_scenario(void)
     }
     if (rectify_ki_from_per_sample(0.1, 25.0) != 2.5) {
         return 11;
+    }
+    /* the accessors: the controller's contents are private */
+    if (rectify_get_config(&ctl) == NULL || rectify_get_config(&ctl)->n_joints != 6 || !rectify_is_enabled(&ctl) ||
+        !rectify_has_command(&ctl) || !rectify_has_stepped(&ctl) || rectify_get_last_output(&ctl) == NULL ||
+        memcmp(rectify_get_last_output(&ctl), &out, sizeof out) != 0) {
+        return 12;
     }
     return 0;
 }

@@ -13,7 +13,8 @@
 
 rectify_add_gtest(librectify_unit
   test_theorem1.cpp
-  test_kinematics.cpp
+  test_dls_inverse.cpp
+  test_kinematics_fault.cpp
   test_masks.cpp
   test_limits.cpp
   test_rejection.cpp
@@ -25,6 +26,7 @@ rectify_add_gtest(librectify_unit
   test_predictive.cpp
   test_motion_safety.cpp
   test_task_output.cpp
+  test_config_check.cpp
   LIBS rectify::rectify_static rectify_warnings
   LABELS unit)
 target_compile_options(librectify_unit PRIVATE -Werror)

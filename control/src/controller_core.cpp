@@ -6,7 +6,7 @@
 
 namespace rectify::control {
 
-rectify_config controller_config(const ControllerSettings& c, const SensorSettings& sensor,
+rectify_config controller_config(const ControllerSettings& c, const LaserSensorParams& sensor,
                                   const RobotSettings& robot, const Chain& chain, const MountedSensor* mounted) {
   rectify_config cfg;
   rectify_config_default(&cfg, chain.dof());
@@ -35,7 +35,7 @@ rectify_config controller_config(const ControllerSettings& c, const SensorSettin
   cfg.ramp_out_duration_us = static_cast<int64_t>(std::llround(c.ramp_out_duration_s * 1e6));
   // A capture is never after the step that follows its delivery.
   cfg.future_tolerance_us = cfg.servo_period_us;
-  cfg.plausible_linear_m = std::max(sensor.fov_m, 0.01);
+  cfg.plausible_linear_m = std::max(sensor.field_of_view_m, 0.01);
   cfg.max_step_linear_m = c.max_step_linear_m;
   cfg.max_step_angular_rad = c.max_step_angular_rad;
   for (int j = 0; j < chain.dof(); ++j) cfg.max_step_rad[j] = c.max_step_joint_rad;
@@ -54,7 +54,7 @@ rectify_config controller_config(const ControllerSettings& c, const SensorSettin
   return cfg;
 }
 
-ControllerCore::ControllerCore(const ControllerSettings& controller, const SensorSettings& sensor,
+ControllerCore::ControllerCore(const ControllerSettings& controller, const LaserSensorParams& sensor,
                                const RobotSettings& robot, const Chain& chain, const Eigen::Isometry3d& mount)
     : chain_(chain), mounted_{&chain, mount}, axes_(controller.axes) {
   // The tip's own callbacks when the mount is the identity: the same numbers, bit for bit, as ever.

@@ -27,7 +27,7 @@ void apply(ControllerConfig& c, const toml::table& root) {
                  {"servo_rate_hz", num(r.servo_rate_hz)}, {"command_lag_s", num(r.command_lag_s)}});
   auto& e = c.sensor;
   apply_section(root, "sensor",
-                {{"rate_hz", num(e.rate_hz)}, {"fov_m", num(e.fov_m)}, {"mount_xyz_m", vec3(c.mount_xyz_m)},
+                {{"rate_hz", num(e.rate_hz)}, {"fov_m", num(e.field_of_view_m)}, {"mount_xyz_m", vec3(c.mount_xyz_m)},
                  {"mount_rpy_rad", vec3(c.mount_rpy_rad)}});
   apply_section(root, "controller", controller_keys(c.controller));
   auto& h = c.channels;
@@ -45,7 +45,7 @@ void validate(const ControllerConfig& cfg) {
   check(r.command_lag_s >= 0.0 && r.command_lag_s <= 1.0, "robot.command_lag_s", "in [0, 1] s", r.command_lag_s);
   const auto& e = cfg.sensor;
   check(e.rate_hz >= 1.0 && e.rate_hz <= r.servo_rate_hz, "sensor.rate_hz", "in [1 Hz, servo_rate_hz]", e.rate_hz);
-  check(e.fov_m >= 0.005 && e.fov_m <= 0.5, "sensor.fov_m", "in [5 mm, 0.5 m]", e.fov_m);
+  check(e.field_of_view_m >= 0.005 && e.field_of_view_m <= 0.5, "sensor.fov_m", "in [5 mm, 0.5 m]", e.field_of_view_m);
   for (int k = 0; k < 3; ++k) {
     check(std::fabs(cfg.mount_xyz_m[k]) <= 1.0, "sensor.mount_xyz_m[" + std::to_string(k) + "]", "within +-1 m",
           cfg.mount_xyz_m[k]);
@@ -104,7 +104,7 @@ ControllerConfig controller_config_of(const Scenario& s) {
   c.robot.servo_rate_hz = s.robot.servo_rate_hz;
   c.robot.command_lag_s = s.robot.command_lag_s;
   c.sensor.rate_hz = s.sensor.rate_hz;
-  c.sensor.fov_m = s.sensor.fov_m;
+  c.sensor.field_of_view_m = s.sensor.field_of_view_m;
   c.controller = s.controller;
   return c;
 }
@@ -121,7 +121,7 @@ std::string to_toml(const ControllerConfig& c) {
   o << "\ntool_link = ";
   str(c.robot.tool_link);
   o << "\nservo_rate_hz = " << c.robot.servo_rate_hz << "\ncommand_lag_s = " << c.robot.command_lag_s << "\n\n";
-  o << "[sensor]\nrate_hz = " << c.sensor.rate_hz << "\nfov_m = " << c.sensor.fov_m << "\nmount_xyz_m = ";
+  o << "[sensor]\nrate_hz = " << c.sensor.rate_hz << "\nfov_m = " << c.sensor.field_of_view_m << "\nmount_xyz_m = ";
   vec(c.mount_xyz_m);
   o << "\nmount_rpy_rad = ";
   vec(c.mount_rpy_rad);

@@ -71,7 +71,7 @@ void apply(Scenario& s, const toml::table& root) {
   apply_section(root, "sensor",
                 {{"rate_hz", num(e.rate_hz)}, {"noise_sigma_m", num(e.noise_sigma_m)},
                  {"quantisation_m", num(e.quantisation_m)}, {"latency_s", num(e.latency_s)},
-                 {"invalid_rate", num(e.invalid_rate)}, {"fov_m", num(e.fov_m)}, {"standoff_m", num(e.standoff_m)},
+                 {"invalid_rate", num(e.invalid_rate)}, {"fov_m", num(e.field_of_view_m)}, {"standoff_m", num(e.standoff_m)},
                  {"look_ahead_m", num(e.look_ahead_m)}, {"rays", integer(e.rays, kRaysMin, kRaysMax)}});
   auto& p = s.program;
   apply_section(root, "program",
@@ -231,7 +231,7 @@ void validate(const Scenario& s) {
   check(e.quantisation_m >= 0.0 && e.quantisation_m <= 0.001, "sensor.quantisation_m", "in [0, 1 mm]", e.quantisation_m);
   check(e.latency_s >= 0.0 && e.latency_s <= 2.0, "sensor.latency_s", "in [0, 2] s", e.latency_s);
   check(e.invalid_rate >= 0.0 && e.invalid_rate <= 0.9, "sensor.invalid_rate", "in [0, 0.9]", e.invalid_rate);
-  check(e.fov_m >= 0.005 && e.fov_m <= 0.5, "sensor.fov_m", "in [5 mm, 0.5 m]", e.fov_m);
+  check(e.field_of_view_m >= 0.005 && e.field_of_view_m <= 0.5, "sensor.fov_m", "in [5 mm, 0.5 m]", e.field_of_view_m);
   check(e.standoff_m >= 0.01 && e.standoff_m <= 1.0, "sensor.standoff_m", "in [10 mm, 1 m]", e.standoff_m);
   check(e.look_ahead_m >= 0.0 && e.look_ahead_m <= 0.2, "sensor.look_ahead_m", "in [0, 0.2] m", e.look_ahead_m);
   check_int(e.rays >= kRaysMin && e.rays <= kRaysMax, "sensor.rays", "in [8, 4096]", e.rays);
@@ -301,7 +301,7 @@ std::string to_toml(const Scenario& s) {
   const auto& e = s.sensor;
   o << "[sensor]\nrate_hz = " << e.rate_hz << "\nnoise_sigma_m = " << e.noise_sigma_m
     << "\nquantisation_m = " << e.quantisation_m << "\nlatency_s = " << e.latency_s
-    << "\ninvalid_rate = " << e.invalid_rate << "\nfov_m = " << e.fov_m << "\nstandoff_m = " << e.standoff_m
+    << "\ninvalid_rate = " << e.invalid_rate << "\nfov_m = " << e.field_of_view_m << "\nstandoff_m = " << e.standoff_m
     << "\nlook_ahead_m = " << e.look_ahead_m << "\nrays = " << e.rays << "\n\n";
   const auto& p = s.program;
   o << "[program]\npath = ";

@@ -40,11 +40,11 @@ int main(int argc, char** argv) {
   app.footer(std::string("The default URDF is the data file urdf/er10l_c10.urdf.\n") + cli::data_files_text());
   cli::setup(app, "rectify-bullet-bench");
   std::string urdf = rectify::data_path("urdf/er10l_c10.urdf");
-  rectify::sim::BulletArmConfig config;
-  config.tip_link = "tcp";
+  rectify::sim::ArmParams config;
+  config.tool_link = "tcp";
   double seconds = 2.0;
   app.add_option("urdf", urdf, "URDF file of the arm")->capture_default_str()->check(cli::ExistingRegularFile);
-  app.add_option("tip_link", config.tip_link, "tip link of the simulated chain")->capture_default_str();
+  app.add_option("tip_link", config.tool_link, "tip link of the simulated chain")->capture_default_str();
   app.add_option("seconds", seconds, "seconds simulated per batch")
       ->capture_default_str()
       ->check(cli::Finite)

@@ -112,7 +112,7 @@ void collect_fixed_subtree(const urdf::ModelInterface& model, const urdf::Link& 
   }
 }
 
-void finish_mass_properties(Segment& segment, const BulletArmConfig& config) {
+void finish_mass_properties(Segment& segment, const ArmParams& config) {
   const MassAccumulator& acc = segment.mass;
   if (acc.mass < config.min_link_mass) {
     segment.bullet_mass = config.min_link_mass;
@@ -143,7 +143,7 @@ void finish_mass_properties(Segment& segment, const BulletArmConfig& config) {
 }  // namespace
 
 struct BulletArm::Impl {
-  BulletArmConfig config;
+  ArmParams config;
 
   struct JointGeometry {
     // Joint frame in the parent body's reference frame: the joint may hang
@@ -187,7 +187,7 @@ struct BulletArm::Impl {
   std::int64_t ticks = 0;
   std::int64_t steps = 0;
 
-  Impl(const urdf::ModelInterface& model, const BulletArmConfig& cfg);
+  Impl(const urdf::ModelInterface& model, const ArmParams& cfg);
   ~Impl();
   void build_chain(const urdf::ModelInterface& model);
   void build_bullet();
@@ -198,7 +198,7 @@ struct BulletArm::Impl {
   void step();
 };
 
-BulletArm::Impl::Impl(const urdf::ModelInterface& model, const BulletArmConfig& cfg)
+BulletArm::Impl::Impl(const urdf::ModelInterface& model, const ArmParams& cfg)
     : config(cfg) {
   // A bad number would not fail here: a zero mass becomes min_link_mass, an
   // inverted limit no limit at all.
@@ -226,18 +226,18 @@ BulletArm::Impl::~Impl() {
 }
 
 void BulletArm::Impl::build_chain(const urdf::ModelInterface& model) {
-  const auto root = model.getLink(config.root_link);
-  const auto tip = model.getLink(config.tip_link);
-  if (!root) throw std::invalid_argument("BulletArm: no root link '" + config.root_link + "'");
-  if (!tip) throw std::invalid_argument("BulletArm: no tip link '" + config.tip_link + "'");
+  const auto root = model.getLink(config.base_link);
+  const auto tip = model.getLink(config.tool_link);
+  if (!root) throw std::invalid_argument("BulletArm: no root link '" + config.base_link + "'");
+  if (!tip) throw std::invalid_argument("BulletArm: no tip link '" + config.tool_link + "'");
 
   // Walk up from the tip; keep the moving joints, root to tip.
   std::vector<urdf::JointConstSharedPtr> moving;
-  for (auto link = tip; link->name != config.root_link;) {
+  for (auto link = tip; link->name != config.base_link;) {
     const auto& joint = link->parent_joint;
     if (!joint)
-      throw std::invalid_argument("BulletArm: tip '" + config.tip_link +
-                                  "' is not below root '" + config.root_link + "'");
+      throw std::invalid_argument("BulletArm: tip '" + config.tool_link +
+                                  "' is not below root '" + config.base_link + "'");
     switch (joint->type) {
       case urdf::Joint::FIXED: break;
       case urdf::Joint::REVOLUTE:
@@ -258,7 +258,7 @@ void BulletArm::Impl::build_chain(const urdf::ModelInterface& model) {
   velocity_limit.setConstant(n, kInf);
 
   segments.resize(n + 1);
-  segments[0].body_link = config.root_link;
+  segments[0].body_link = config.base_link;
   collect_fixed_subtree(model, *root, Eigen::Isometry3d::Identity(), segments[0]);
   for (int i = 0; i < n; ++i) {
     const auto& joint = *moving[i];
@@ -302,7 +302,7 @@ void BulletArm::Impl::build_bullet() {
   solver = std::make_unique<btMultiBodyConstraintSolver>();
   world = std::make_unique<btMultiBodyDynamicsWorld>(dispatcher.get(), broadphase.get(),
                                                      solver.get(), collision_config.get());
-  world->setGravity(btVector3(0, 0, btScalar(config.gravity_enabled ? config.gravity_z : 0.0)));
+  world->setGravity(btVector3(0, 0, btScalar(config.gravity ? config.gravity_z_m_s2 : 0.0)));
   world->getSolverInfo().m_numIterations = config.solver_iterations;
 
   const int n = static_cast<int>(joint_names.size());
@@ -420,8 +420,8 @@ std::vector<Eigen::Isometry3d> BulletArm::Impl::world_T_com() const {
 void BulletArm::Impl::step() {
   const int n = static_cast<int>(motors.size());
   if (substep == 0) {
-    if (config.command_lag_time_constant > 0.0) {
-      const double alpha = 1.0 - std::exp(-servo_dt / config.command_lag_time_constant);
+    if (config.command_lag_s > 0.0) {
+      const double alpha = 1.0 - std::exp(-servo_dt / config.command_lag_s);
       lagged_command += alpha * (pending_command - lagged_command);
     } else {
       lagged_command = pending_command;
@@ -458,19 +458,19 @@ void BulletArm::Impl::step() {
   }
 }
 
-BulletArm::BulletArm(const urdf::ModelInterface& model, const BulletArmConfig& config)
+BulletArm::BulletArm(const urdf::ModelInterface& model, const ArmParams& config)
     : impl_(std::make_unique<Impl>(model, config)) {
   reset(Eigen::VectorXd::Zero(num_joints()).cwiseMax(impl_->lower).cwiseMin(impl_->upper));
 }
 
-BulletArm BulletArm::from_urdf_file(const std::string& path, const BulletArmConfig& config) {
+BulletArm BulletArm::from_urdf_file(const std::string& path, const ArmParams& config) {
   const auto model = urdf::parseURDFFile(path);
   if (!model) throw std::runtime_error("BulletArm: cannot parse URDF file '" + path + "'");
   validate_urdf(*model, "URDF file '" + path + "'");
   return BulletArm(*model, config);
 }
 
-BulletArm BulletArm::from_urdf_string(const std::string& xml, const BulletArmConfig& config) {
+BulletArm BulletArm::from_urdf_string(const std::string& xml, const ArmParams& config) {
   const auto model = urdf::parseURDF(xml);
   if (!model) throw std::runtime_error("BulletArm: cannot parse URDF string");
   return BulletArm(*model, config);
@@ -487,7 +487,7 @@ const Eigen::VectorXd& BulletArm::lower_limits() const { return impl_->lower; }
 const Eigen::VectorXd& BulletArm::upper_limits() const { return impl_->upper; }
 const Eigen::VectorXd& BulletArm::effort_limits() const { return impl_->effort; }
 const Eigen::VectorXd& BulletArm::velocity_limits() const { return impl_->velocity_limit; }
-const BulletArmConfig& BulletArm::config() const { return impl_->config; }
+const ArmParams& BulletArm::config() const { return impl_->config; }
 
 double BulletArm::link_mass(int link_index) const {
   if (link_index < 0 || link_index >= num_joints())
@@ -564,7 +564,7 @@ Eigen::Isometry3d BulletArm::link_pose(int link_index) const {
   return link_pose(impl_->segments[link_index + 1].body_link);
 }
 
-Eigen::Isometry3d BulletArm::tip_pose() const { return link_pose(impl_->config.tip_link); }
+Eigen::Isometry3d BulletArm::tip_pose() const { return link_pose(impl_->config.tool_link); }
 
 double BulletArm::physics_dt() const { return impl_->physics_dt; }
 double BulletArm::servo_dt() const { return impl_->servo_dt; }

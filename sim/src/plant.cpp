@@ -8,42 +8,21 @@
 
 namespace rectify::sim {
 
-LaserSensorParams sensor_params(const SensorSettings& s, uint64_t seed) {
-  LaserSensorParams p;
-  p.ray_count = s.rays;
-  p.field_of_view = s.fov_m;
-  p.standoff = s.standoff_m;
-  p.range_min = s.standoff_m - 0.05;
-  p.range_max = s.standoff_m + 0.05;
-  p.lookahead = s.look_ahead_m;
-  p.rate_hz = s.rate_hz;
-  p.latency_utime = static_cast<int64_t>(std::llround(s.latency_s * 1e6));
-  p.noise_sigma = s.noise_sigma_m;
-  p.noise_sigma_rx = s.noise_sigma_m * 10.0;  // rad: 0.05 mm over a ~10 mm plate fit
-  p.quantum = s.quantisation_m;
-  p.angle_quantum = s.quantisation_m > 0.0 ? 1e-5 : 0.0;
-  p.invalid_frame_rate = s.invalid_rate;
-  p.seed = seed;
-  return p;
+namespace {
+
+// The sensor of a run: the scenario's, on the run's random stream.
+LaserSensorParams seeded(LaserSensorParams sensor, uint64_t seed) {
+  sensor.seed = seed;
+  return sensor;
 }
 
-BulletArmConfig arm_config(const RobotSettings& r) {
-  BulletArmConfig c;
-  c.root_link = r.base_link;
-  c.tip_link = r.tool_link;
-  c.physics_rate_hz = r.physics_rate_hz;
-  c.servo_rate_hz = r.servo_rate_hz;
-  c.solver_iterations = r.solver_iterations;
-  c.gravity_enabled = r.gravity;
-  c.command_lag_time_constant = r.command_lag_s;
-  return c;
-}
+}  // namespace
 
 Plant::Plant(const Scenario& scenario, const Eigen::VectorXd& q0)
     : scenario_(scenario),
       seam_(build_seam(scenario.seam)),
-      arm_(BulletArm::from_urdf_file(Scenario::resolve(scenario.robot.urdf), arm_config(scenario.robot))),
-      sensor_(sensor_params(scenario.sensor, scenario.run.seed)),
+      arm_(BulletArm::from_urdf_file(Scenario::resolve(scenario.robot.urdf), scenario.robot)),
+      sensor_(seeded(scenario.sensor, scenario.run.seed)),
       queue_(static_cast<int64_t>(std::llround(scenario.sensor.latency_s * 1e6)), 64),
       servo_period_us_(static_cast<int64_t>(std::llround(1e6 / scenario.robot.servo_rate_hz))) {
   WorkpieceParams wp;

@@ -25,7 +25,7 @@
 #include <vector>
 
 using rectify::sim::BulletArm;
-using rectify::sim::BulletArmConfig;
+using rectify::sim::ArmParams;
 
 namespace {
 
@@ -140,9 +140,9 @@ Robot project_arm() {
            vec({0.8, -0.7, 0.5, 1.2, -0.9, 2.0})}};  // everything turned
 }
 
-BulletArmConfig config_for(const Robot& robot) {
-  BulletArmConfig config;
-  config.tip_link = robot.tip;
+ArmParams config_for(const Robot& robot) {
+  ArmParams config;
+  config.tool_link = robot.tip;
   return config;
 }
 
@@ -191,7 +191,7 @@ class ArmTest : public ::testing::TestWithParam<std::function<Robot()>> {
     if (robot_.urdf_xml.empty())
       GTEST_SKIP() << kProjectUrdf << " does not exist yet; skipping the ER10L-C10 case";
   }
-  BulletArm make(const BulletArmConfig& config) const {
+  BulletArm make(const ArmParams& config) const {
     return BulletArm::from_urdf_string(robot_.urdf_xml, config);
   }
   BulletArm make() const { return make(config_for(robot_)); }
@@ -217,8 +217,8 @@ double hold_and_measure_sag(BulletArm& arm, const Eigen::VectorXd& q, double sec
 // --- description and conversion ---
 
 TEST(BulletArmUrdf, ChainOrderLimitsAndFoldedMasses) {
-  BulletArmConfig config;
-  config.tip_link = "tcp";
+  ArmParams config;
+  config.tool_link = "tcp";
   const BulletArm arm = BulletArm::from_urdf_string(kSmallArmUrdf, config);
   EXPECT_EQ(arm.joint_names(), (std::vector<std::string>{"joint_a", "joint_b", "joint_c"}));
   EXPECT_EQ(arm.link_names(), (std::vector<std::string>{"link_a", "link_b", "link_c"}));
@@ -234,8 +234,8 @@ TEST(BulletArmUrdf, ChainOrderLimitsAndFoldedMasses) {
   EXPECT_FALSE(arm.has_link("fan"));
   EXPECT_THROW(arm.link_pose("fan"), std::invalid_argument);
   EXPECT_THROW(BulletArm::from_urdf_string(kSmallArmUrdf, [] {
-                 BulletArmConfig c;
-                 c.tip_link = "no_such_link";
+                 ArmParams c;
+                 c.tool_link = "no_such_link";
                  return c;
                }()),
                std::invalid_argument);
@@ -249,8 +249,8 @@ TEST(BulletArmUrdf, PrismaticJointHoldsAndMoves) {
     <link name="carriage"><inertial><origin xyz="0.1 0 0"/><mass value="5"/>
       <inertia ixx="0.01" ixy="0" ixz="0" iyy="0.01" iyz="0" izz="0.01"/></inertial></link>
   </robot>)";
-  BulletArmConfig config;
-  config.tip_link = "carriage";
+  ArmParams config;
+  config.tool_link = "carriage";
   BulletArm arm = BulletArm::from_urdf_string(xml, config);
   const double sag = hold_and_measure_sag(arm, vec({0.1}), 0.5);
   EXPECT_LT(sag, 1e-6);
@@ -267,8 +267,8 @@ TEST(BulletArmUrdf, PrismaticJointHoldsAndMoves) {
 TEST(BulletArmUrdf, ProjectUrdfDescription) {
   if (!std::filesystem::exists(kProjectUrdf))
     GTEST_SKIP() << kProjectUrdf << " does not exist yet";
-  BulletArmConfig config;
-  config.tip_link = "tcp";
+  ArmParams config;
+  config.tool_link = "tcp";
   BulletArm arm = BulletArm::from_urdf_file(kProjectUrdf, config);
   ASSERT_EQ(arm.num_joints(), 6);
   for (int i = 0; i < 6; ++i) {
@@ -417,8 +417,8 @@ TEST_P(PendulumTest, PassiveSwingPeriodMatchesUrdfInertia) {
   const double wrong_rotation = predict_pendulum(*model, true, false).period;
   const double wrong_folding = predict_pendulum(*model, false, true).period;
 
-  BulletArmConfig config;
-  config.tip_link = "bob";
+  ArmParams config;
+  config.tool_link = "bob";
   config.effort_scale = 0.0;  // motors off: a free pendulum
   BulletArm arm = BulletArm::from_urdf_string(xml, config);
   const double amplitude = 0.02;
@@ -471,8 +471,8 @@ TEST_P(ArmTest, HoldsConfigurationsUnderGravity) {
 }
 
 TEST_P(ArmTest, GravityOffHoldsPoseExactly) {
-  BulletArmConfig config = config_for(robot_);
-  config.gravity_enabled = false;
+  ArmParams config = config_for(robot_);
+  config.gravity = false;
   BulletArm arm = make(config);
   for (const Eigen::VectorXd& q : robot_.poses) {
     arm.reset(q);
@@ -500,8 +500,8 @@ TEST(BulletArmMotor, TorqueMatchesGravityLoadAndEffortLimitBites) {
       <origin xyz="1 0 0"/></joint>
     <link name="end"/>
   </robot>)";
-  BulletArmConfig config;
-  config.tip_link = "end";
+  ArmParams config;
+  config.tool_link = "end";
   const double gravity_torque = 4.0 * 9.81 * 0.5;  // horizontal lever
   {
     BulletArm arm = BulletArm::from_urdf_string(xml, config);
@@ -529,7 +529,7 @@ Eigen::Vector3d commanded_tool(const urdf::ModelInterface& model, const BulletAr
                                const Eigen::VectorXd& q) {
   std::map<std::string, double> by_name;
   for (int i = 0; i < arm.num_joints(); ++i) by_name[arm.joint_names()[i]] = q[i];
-  return (arm.config().base_pose * reference_fk(model, arm.config().tip_link, "base_link", by_name))
+  return (arm.config().base_pose * reference_fk(model, arm.config().tool_link, "base_link", by_name))
       .translation();
 }
 
@@ -642,14 +642,14 @@ TEST_P(ArmTest, FollowsSinusoidWithSmallDelayAndNoAmplitudeLoss) {
 
 TEST_P(ArmTest, CommandLagOptionAddsFirstOrderLag) {
   const auto model = urdf::parseURDF(robot_.urdf_xml);
-  BulletArmConfig config = config_for(robot_);
-  config.command_lag_time_constant = 0.040;
+  ArmParams config = config_for(robot_);
+  config.command_lag_s = 0.040;
   BulletArm arm = make(config);
   const Eigen::VectorXd rates = Eigen::VectorXd::Constant(arm.num_joints(), 0.05);
   const TrackingResult r = track_ramp(arm, *model, robot_.poses[1], rates, 1.5);
   // Discrete first-order filter: ramp lag exp(-T/tau)/(1 - exp(-T/tau)) ticks,
   // plus the interpolation tick.
-  const double T = arm.servo_dt(), decay = std::exp(-T / config.command_lag_time_constant);
+  const double T = arm.servo_dt(), decay = std::exp(-T / config.command_lag_s);
   const double expected_ms = (decay / (1.0 - decay) + 1.0) * T * 1e3;
   report(key("lag40ms_ramp_lag_ms"), r.joint_lag_ms.mean(), "ms");
   for (int i = 0; i < arm.num_joints(); ++i) EXPECT_NEAR(r.joint_lag_ms[i], expected_ms, 0.5);
@@ -658,7 +658,7 @@ TEST_P(ArmTest, CommandLagOptionAddsFirstOrderLag) {
 // --- limits ---
 
 TEST_P(ArmTest, JointLimitsHoldWhenCommandedBeyond) {
-  BulletArmConfig config = config_for(robot_);
+  ArmParams config = config_for(robot_);
   config.clamp_targets_to_limits = false;  // let the limit constraints do the work
   BulletArm arm = make(config);
   const int n = arm.num_joints();
@@ -758,7 +758,7 @@ TEST_P(ArmTest, LinksHaveCollidersAndIslandsSoTheArmDoesNotFall) {
   EXPECT_LT((arm.joint_positions() - moved).cwiseAbs().maxCoeff(), 1e-4);
 
   // Negative control: without colliders Bullet skips the motors and the arm falls.
-  BulletArmConfig trap = config_for(robot_);
+  ArmParams trap = config_for(robot_);
   trap.link_colliders = false;
   BulletArm falling = make(trap);
   const double drop = hold_and_measure_sag(falling, q, 1.0);

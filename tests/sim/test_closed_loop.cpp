@@ -141,7 +141,7 @@ TEST(ClosedLoop, CurvedSeamIsTrackedWithinTheFieldOfView) {
   // r = v sin(L / 2R) there, so Theorem 1 bounds the error by about r / ki.
   const double ramp_bound_mm = s.program.speed_m_s * std::sin(0.3 / 0.6 / 2.0) / s.ki() * 1e3;
   EXPECT_LT(tracked.summary.max_true_mm, 1.15 * ramp_bound_mm) << "r/ki = " << ramp_bound_mm << " mm";
-  EXPECT_LT(tracked.summary.max_true_mm, 0.1 * s.sensor.fov_m / 2.0 * 1e3);
+  EXPECT_LT(tracked.summary.max_true_mm, 0.1 * s.sensor.field_of_view_m / 2.0 * 1e3);
   EXPECT_LT(tracked.summary.max_true_mm, 0.1 * open.summary.max_true_mm);
   RecordProperty("uncorrected_max_mm", std::to_string(open.summary.max_true_mm));
   RecordProperty("tracked_max_mm", std::to_string(tracked.summary.max_true_mm));

@@ -32,13 +32,22 @@ struct World {
   btCollisionWorld world{&dispatcher, &broadphase, &config};
 };
 
-rs::LaserSensorParams exact_params() {
+// The sensor of scenarios/paper.toml: noise 0.05 mm (rx: 0.5 mrad),
+// quantum 0.01 mm (rx: 1e-5 rad), latency 120 ms, 1.5 % invalid frames.
+rs::LaserSensorParams paper_params() {
   rs::LaserSensorParams p;
-  p.noise_sigma = 0.0;
-  p.noise_sigma_rx = 0.0;
-  p.quantum = 0.0;
-  p.angle_quantum = 0.0;
-  p.invalid_frame_rate = 0.0;
+  p.noise_sigma_m = 0.05e-3;
+  p.quantisation_m = 0.01e-3;
+  p.latency_s = 0.12;
+  p.invalid_rate = 0.015;
+  return p;
+}
+
+rs::LaserSensorParams exact_params() {
+  rs::LaserSensorParams p = paper_params();
+  p.noise_sigma_m = 0.0;
+  p.quantisation_m = 0.0;
+  p.invalid_rate = 0.0;
   return p;
 }
 
@@ -158,11 +167,10 @@ TEST(LaserSensor, QuantisationGivesMultiplesOfHundredthMillimetre) {
   const rs::Seam seam = straight_seam();
   rs::Workpiece workpiece(seam);
   workpiece.add_to(w.world);
-  rs::LaserSensorParams params;  // defaults: noise 0.05 mm, quantum 0.01 mm
-  params.invalid_frame_rate = 0.0;
+  rs::LaserSensorParams params = paper_params();  // noise 0.05 mm, quantum 0.01 mm
+  params.invalid_rate = 0.0;
   rs::LaserSensor sensor(params);
-  params.quantum = 0.0;
-  params.angle_quantum = 0.0;
+  params.quantisation_m = 0.0;  // rx is not quantised either then
   rs::LaserSensor unquantised(params);
   const Isometry3d pose = sensor.sensor_pose_from_tool_point(tool_pose(straight_frame(0.25), 1.234 * kMm, -0.567 * kMm));
   const auto off_grid = [](double v, double q) { return std::abs(v / q - std::round(v / q)); };
@@ -172,7 +180,7 @@ TEST(LaserSensor, QuantisationGivesMultiplesOfHundredthMillimetre) {
     ASSERT_NE(m.valid_mask, 0u);
     EXPECT_LT(off_grid(m.offset[1], 0.01 * kMm), 1e-6) << m.offset[1];
     EXPECT_LT(off_grid(m.offset[2], 0.01 * kMm), 1e-6) << m.offset[2];
-    EXPECT_LT(off_grid(m.offset[3], rs::LaserSensorParams{}.angle_quantum), 1e-6);
+    EXPECT_LT(off_grid(m.offset[3], rs::LaserSensorParams{}.angle_quantisation_rad), 1e-6);
     const rs::SeamMeasurement u = unquantised.measure(w.world, pose, i * 40000);
     if (off_grid(u.offset[1], 0.01 * kMm) > 1e-3) ++unquantised_off_grid;
   }
@@ -212,8 +220,8 @@ TEST(LaserSensor, NoiseSigmaMatchesConfigured) {
   const rs::Seam seam = straight_seam();
   rs::Workpiece workpiece(seam);
   workpiece.add_to(w.world);
-  rs::LaserSensorParams params;
-  params.invalid_frame_rate = 0.0;
+  rs::LaserSensorParams params = paper_params();
+  params.invalid_rate = 0.0;
   params.seed = 42;
   rs::LaserSensor sensor(params);
   const double dy = 2.0 * kMm, dz = -3.0 * kMm;
@@ -229,11 +237,11 @@ TEST(LaserSensor, NoiseSigmaMatchesConfigured) {
   }
   const double sy = sample_std(ys), sz = sample_std(zs), srx = sample_std(rxs);
   std::printf("[ info ] sigma y %.4f mm, z %.4f mm, rx %.4f mrad (configured %.4f mm, %.4f mrad)\n", sy / kMm,
-              sz / kMm, srx * 1e3, params.noise_sigma / kMm, params.noise_sigma_rx * 1e3);
-  EXPECT_NEAR(sy, params.noise_sigma, 0.1 * params.noise_sigma);
-  EXPECT_NEAR(sz, params.noise_sigma, 0.1 * params.noise_sigma);
-  EXPECT_NEAR(srx, params.noise_sigma_rx, 0.1 * params.noise_sigma_rx);
-  const double mean_tolerance = 4.0 * params.noise_sigma / std::sqrt(static_cast<double>(frames));
+              sz / kMm, srx * 1e3, params.noise_sigma_m / kMm, (params.noise_sigma_m * params.noise_rx_per_m) * 1e3);
+  EXPECT_NEAR(sy, params.noise_sigma_m, 0.1 * params.noise_sigma_m);
+  EXPECT_NEAR(sz, params.noise_sigma_m, 0.1 * params.noise_sigma_m);
+  EXPECT_NEAR(srx, (params.noise_sigma_m * params.noise_rx_per_m), 0.1 * (params.noise_sigma_m * params.noise_rx_per_m));
+  const double mean_tolerance = 4.0 * params.noise_sigma_m / std::sqrt(static_cast<double>(frames));
   EXPECT_NEAR(mean_of(ys), dy, mean_tolerance);
   EXPECT_NEAR(mean_of(zs), dz, mean_tolerance);
 }
@@ -246,8 +254,8 @@ TEST(LaserSensor, InvalidFrameRateMatchesConfigured) {
   const rs::Seam seam = straight_seam();
   rs::Workpiece workpiece(seam);
   workpiece.add_to(w.world);
-  rs::LaserSensorParams params;
-  params.invalid_frame_rate = 0.02;
+  rs::LaserSensorParams params = paper_params();
+  params.invalid_rate = 0.02;
   params.seed = 2024;
   rs::LaserSensor sensor(params), same_seed(params);
   params.seed = 2025;
@@ -273,8 +281,8 @@ TEST(LaserSensor, InvalidFrameRateMatchesConfigured) {
   }
   const double rate = static_cast<double>(invalid) / frames;
   std::printf("[ info ] invalid frames %d of %d = %.2f %% (configured %.2f %%)\n", invalid, frames, 100 * rate,
-              100 * params.invalid_frame_rate);
-  EXPECT_NEAR(rate, params.invalid_frame_rate, 0.005);
+              100 * params.invalid_rate);
+  EXPECT_NEAR(rate, params.invalid_rate, 0.005);
   EXPECT_GT(pattern_differs, 100);
 }
 
@@ -286,7 +294,7 @@ TEST(LaserSensor, LatencyQueueDeliversAtCapturePlusLatencyInOrder) {
   rs::Workpiece workpiece(seam);
   workpiece.add_to(w.world);
   rs::LaserSensor sensor(exact_params());
-  rs::SeamMeasurementQueue queue(sensor.params().latency_utime, 2);  // small: forces growth
+  rs::SeamMeasurementQueue queue(std::llround(sensor.params().latency_s * 1e6), 2);  // small: forces growth
   const Isometry3d pose = sensor.sensor_pose_from_tool_point(tool_pose(straight_frame(0.2), 0.0, 0.0));
   std::vector<std::int64_t> captures, delivered_at;
   std::vector<rs::SeamMeasurement> delivered;
@@ -320,10 +328,11 @@ TEST(LaserSensor, LatencyQueueDeliversAtCapturePlusLatencyInOrder) {
 // 3 ms tick keep the 30 Hz average, each delivered within one tick after
 // capture + latency.
 TEST(LaserSensor, CaptureScheduleKeepsRateOnUnalignedTicks) {
-  rs::LaserSensorParams params;
+  rs::LaserSensorParams params = paper_params();
   params.rate_hz = 30.0;
   rs::LaserSensor sensor(params);
-  rs::SeamMeasurementQueue queue(params.latency_utime);
+  const std::int64_t latency_utime = std::llround(params.latency_s * 1e6);
+  rs::SeamMeasurementQueue queue(latency_utime);
   std::int64_t seq = 0, captured = 0, delivered = 0;
   for (std::int64_t t = 1000; t < 10001000; t += 3000) {
     if (sensor.capture_due(t)) {
@@ -336,8 +345,8 @@ TEST(LaserSensor, CaptureScheduleKeepsRateOnUnalignedTicks) {
     rs::SeamMeasurement out;
     while (queue.pop(t, out)) {
       EXPECT_EQ(out.seq, delivered++);
-      EXPECT_GE(t, out.capture_utime + params.latency_utime);
-      EXPECT_LT(t, out.capture_utime + params.latency_utime + 3000);
+      EXPECT_GE(t, out.capture_utime + latency_utime);
+      EXPECT_LT(t, out.capture_utime + latency_utime + 3000);
     }
   }
   EXPECT_NEAR(static_cast<double>(captured), 300.0, 1.0);
@@ -459,7 +468,7 @@ TEST(LaserSensor, LookAheadSeesTheSeamAhead) {
   rs::Workpiece workpiece(seam);
   workpiece.add_to(w.world);
   rs::LaserSensorParams params = exact_params();
-  params.lookahead = 0.035;
+  params.look_ahead_m = 0.035;
   rs::LaserSensor ahead(params);
   rs::LaserSensor under(exact_params());
   const double yaw = 4 * kDeg;

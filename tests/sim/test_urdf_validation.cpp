@@ -20,7 +20,7 @@
 #include "rectify_control/kinematics.hpp"
 
 using rectify::sim::BulletArm;
-using rectify::sim::BulletArmConfig;
+using rectify::sim::ArmParams;
 using rectify::control::Chain;
 
 namespace {
@@ -65,10 +65,10 @@ std::string arm(std::vector<std::pair<std::string, std::string>> changes = {}) {
   return xml;
 }
 
-BulletArmConfig config() {
-  BulletArmConfig c;
-  c.root_link = "base";
-  c.tip_link = "tip";
+ArmParams config() {
+  ArmParams c;
+  c.base_link = "base";
+  c.tool_link = "tip";
   return c;
 }
 
@@ -105,8 +105,8 @@ TEST(UrdfValidation, TheArmAndTheProjectUrdfPass) {
   EXPECT_NO_THROW(BulletArm::from_urdf_string(arm(), config()));
   const std::string project = std::string(RECTIFY_SOURCE_DIR) + "/urdf/er10l_c10.urdf";
   EXPECT_NO_THROW(Chain::from_urdf_file(project, "base_link", "tcp"));
-  BulletArmConfig c;
-  c.tip_link = "tcp";
+  ArmParams c;
+  c.tool_link = "tcp";
   EXPECT_NO_THROW(BulletArm::from_urdf_file(project, c));
 }
 

@@ -28,7 +28,7 @@ struct CommandSample {
 
 // librectify's configuration from the settings, the measurement frame being
 // the chain's tip (or `sensor`, the tip with a mount, when given).
-rectify_config controller_config(const ControllerSettings& c, const SensorSettings& sensor,
+rectify_config controller_config(const ControllerSettings& c, const LaserSensorParams& sensor,
                                   const RobotSettings& robot, const Chain& chain,
                                   const MountedSensor* mounted = nullptr);
 
@@ -37,7 +37,7 @@ class ControllerCore {
   // `chain` (base -> tool point) must outlive the core. `mount`: the
   // measurement frame relative to the chain's tip (identity: the tip itself,
   // as the simulated cell's sensor frame is).
-  ControllerCore(const ControllerSettings& controller, const SensorSettings& sensor, const RobotSettings& robot,
+  ControllerCore(const ControllerSettings& controller, const LaserSensorParams& sensor, const RobotSettings& robot,
                  const Chain& chain, const Eigen::Isometry3d& mount = Eigen::Isometry3d::Identity());
   ControllerCore(const ControllerCore&) = delete;
   ControllerCore& operator=(const ControllerCore&) = delete;

@@ -12,6 +12,8 @@
 #include <string>
 #include <vector>
 
+#include "rectify_control/cell_params.hpp"
+
 namespace rectify::control {
 
 // Controller gains: kp in (kKpMin, kKpMax], ki_per_sample in
@@ -36,17 +38,10 @@ constexpr double kSeamClearance_m = 0.01;         // parts of a polyline (and an
 constexpr double kMaxCoordinate_m = 10.0;         // |x|, |y|, |z| of seam points, robot base at 0
 constexpr std::int64_t kMaxProgramTicks = 1000000;  // lead-in, seam and lead-out, in servo ticks
 
-struct RobotSettings {
+// The robot: its arm (the chain, the rates, the command lag and the
+// simulated arm's model: cell_params.hpp) and what a scenario adds to it.
+struct RobotSettings : ArmParams {
   std::string urdf = "urdf/er10l_c10.urdf";  // relative paths: to the source tree
-  std::string base_link = "base_link";
-  std::string tool_link = "tcp";             // the sensor frame / tool centre point
-  double physics_rate_hz = 1000.0;
-  double servo_rate_hz = 250.0;
-  bool gravity = true;
-  int solver_iterations = 10;
-  // First-order lag of the robot controller's command smoothing ahead of the
-  // joint servos (s); the Bullet motors add one servo tick of their own.
-  double command_lag_s = 0.0;
   // The robot's own bound on a command's move at the tool per servo tick
   // (what it follows of an external command, as RSI and EGM limit a
   // correction), m and rad; commands beyond it, or beyond the URDF joint
@@ -70,17 +65,7 @@ struct SeamSettings {
   double plate_width_m = 0.06;
 };
 
-struct SensorSettings {
-  double rate_hz = 25.0;
-  double noise_sigma_m = 0.0;
-  double quantisation_m = 0.0;
-  double latency_s = 0.0;
-  double invalid_rate = 0.0;
-  double fov_m = 0.05;
-  double standoff_m = 0.12;
-  double look_ahead_m = 0.0;
-  int rays = 161;
-};
+// The sensor: LaserSensorParams (cell_params.hpp), as the simulator reads it.
 
 struct ProgramSettings {
   // "seam": the nominal seam shape moved laterally by D(s);

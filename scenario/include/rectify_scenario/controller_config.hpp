@@ -33,7 +33,7 @@ struct ControllerConfig {
   control::RobotSettings robot;
   // Only the rate (the paper's per-sample gains) and the field of view (the
   // plausibility bound) are used.
-  control::SensorSettings sensor;
+  control::LaserSensorParams sensor;
   // The measurement frame relative to the tool link: translation (m) and
   // roll-pitch-yaw about x, y, z (rad, applied z * y * x). Zero: the sensor
   // reports in the tool frame.

@@ -16,7 +16,7 @@ using control::ControllerSettings;
 using control::ProgramSettings;
 using control::RobotSettings;
 using control::SeamSettings;
-using control::SensorSettings;
+using control::LaserSensorParams;
 
 struct ScenarioError : std::runtime_error {
   using std::runtime_error::runtime_error;
@@ -30,7 +30,7 @@ struct RunSettings {
 struct Scenario {
   RobotSettings robot;
   SeamSettings seam;
-  SensorSettings sensor;
+  LaserSensorParams sensor;
   ProgramSettings program;
   ControllerSettings controller;
   RunSettings run;

@@ -3,9 +3,10 @@
 //
 // Physics runs at 1 kHz, commands and encoders at 250 Hz (one servo tick is
 // four physics steps). Each joint is driven by a Bullet joint motor acting as
-// a torque-limited position servo; see BulletArmConfig for the gains.
+// a torque-limited position servo; see ArmParams (rectify_control/cell_params.hpp) for the gains.
 #pragma once
 
+#include "rectify_control/cell_params.hpp"
 #include "rectify_control/kinematics.hpp"
 
 #include <Eigen/Geometry>
@@ -25,64 +26,16 @@ namespace rectify::sim {
 
 using namespace rectify::control;
 
-struct BulletArmConfig {
-  // The chain simulated: from root_link (fixed to the world at base_pose)
-  // to tip_link. Links hanging off the chain by fixed joints are folded into
-  // the moving link they are bolted to (their mass counts, their frames stay
-  // available to link_pose()).
-  std::string root_link = "base_link";
-  std::string tip_link = "tool0";
-  Eigen::Isometry3d base_pose = Eigen::Isometry3d::Identity();
-
-  double physics_rate_hz = 1000.0;
-  double servo_rate_hz = 250.0;  // must divide physics_rate_hz
-  int solver_iterations = 10;
-
-  bool gravity_enabled = true;
-  double gravity_z = -9.81;  // m/s^2, along world z
-
-  // Servo: each physics step the Bullet joint motor (a velocity constraint
-  // with its impulse bounded by effort * dt, solved implicitly with the
-  // dynamics) is asked for the joint velocity
-  //   v = v_ff + feedback,  feedback = position_gain * (q_target - q) / dt,
-  // where q_target and v_ff come from the interpolated command. Gain 1
-  // removes the position error in one step (a stiff industrial servo);
-  // lower values give a first-order error decay with time constant
-  // dt / position_gain. The feedback speed is also capped at
-  // sqrt(2 * braking_acceleration * |error|) so that a step in the command
-  // is approached at a speed the torque-limited joint can still brake from
-  // (without it, a large step makes the joint limit-cycle around the
-  // target). 0 turns the cap off.
-  double motor_position_gain = 1.0;
-  bool velocity_feedforward = true;
-  double braking_acceleration = 10.0;  // rad/s^2 (m/s^2 for prismatic joints)
-  double effort_scale = 1.0;           // multiplies the URDF effort limits
-  double default_effort_limit = 1000;  // N m (or N), when the URDF gives none
-  bool limit_velocity = true;          // motor speed capped at the URDF velocity limit
-
-  // Joint position limits from the URDF as Bullet limit constraints; the
-  // targets are also clamped to them unless clamp_targets_to_limits is off.
-  bool joint_limits = true;
-  bool clamp_targets_to_limits = true;
-
-  // Optional first-order lag (s) applied to the 250 Hz command before the
-  // interpolation, to mimic a controller's trajectory smoothing. 0 = none.
-  double command_lag_time_constant = 0.0;
-
-  // Only for demonstrating the island trap: without link colliders Bullet
-  // builds no simulation island, never solves the motors and the arm falls.
-  bool link_colliders = true;
-
-  // Bullet needs positive mass and inertia on every moving link.
-  double min_link_mass = 1e-3;      // kg
-  double min_link_inertia = 1e-6;   // kg m^2
-};
+// The arm's parameters (chain, rates, servo, mass model) are
+// control::ArmParams (rectify_control/cell_params.hpp): Bullet-free, so that
+// a scenario holds them as they are.
+using control::ArmParams;
 
 class BulletArm {
  public:
-  BulletArm(const urdf::ModelInterface& model, const BulletArmConfig& config = {});
-  static BulletArm from_urdf_file(const std::string& path, const BulletArmConfig& config = {});
-  static BulletArm from_urdf_string(const std::string& xml, const BulletArmConfig& config = {});
+  BulletArm(const urdf::ModelInterface& model, const ArmParams& config = {});
+  static BulletArm from_urdf_file(const std::string& path, const ArmParams& config = {});
+  static BulletArm from_urdf_string(const std::string& xml, const ArmParams& config = {});
 
   BulletArm(BulletArm&&) noexcept;
   BulletArm& operator=(BulletArm&&) noexcept;
@@ -101,7 +54,7 @@ class BulletArm {
   const Eigen::VectorXd& velocity_limits() const;  // +inf when none
   // Mass simulated for Bullet link i, fixed-joint children included.
   double link_mass(int link_index) const;
-  const BulletArmConfig& config() const;
+  const ArmParams& config() const;
 
   // --- commanding and stepping ---
   // Places the arm at q, at rest, and makes q the held target.
@@ -132,7 +85,7 @@ class BulletArm {
   Eigen::Isometry3d link_pose(const std::string& urdf_link) const;
   // -1 is the base (root link frame), 0..n-1 the child link of joint i.
   Eigen::Isometry3d link_pose(int link_index) const;
-  Eigen::Isometry3d tip_pose() const;  // config().tip_link
+  Eigen::Isometry3d tip_pose() const;  // config().tool_link
   bool has_link(const std::string& urdf_link) const;
 
   double physics_dt() const;

@@ -2,13 +2,14 @@
 //
 // Sensor frame: x along travel, y across the seam along the laser line, z
 // along the view direction toward the workpiece. The virtual emitter sits at
-// (lookahead, 0, 0) and fans ray_count rays in the laser plane x = lookahead,
-// spread evenly across field_of_view at z = standoff. The nominal tool point
-// is (0, 0, standoff); with lookahead > 0 the sensor sees the seam that far
-// ahead of the tool.
+// (look_ahead_m, 0, 0) and fans `rays` rays in the laser plane x = look_ahead_m,
+// spread evenly across field_of_view_m at z = standoff_m. The nominal tool
+// point is (0, 0, standoff_m); with look_ahead_m > 0 the sensor sees the seam
+// that far ahead of the tool.
 //
 // Each frame: cast the fan, segment the profile into the two plate surfaces
-// (see measure()), locate the lap-joint corner, and report
+// and locate the lap-joint corner (ProfileEdgeFinder, profile_edge.hpp), and
+// report
 //   offset = x_E = x_R - x_M = seam corner - tool point, in the sensor frame,
 // on y, z and rx (plate tilt about x). x, ry and rz are not observable from
 // one profile and are reported as 0 with their valid bits clear.
@@ -16,7 +17,9 @@
 // latency is applied by SeamMeasurementQueue.
 #pragma once
 
+#include "rectify_control/cell_params.hpp"
 #include "rectify_control/seam.hpp"
+#include "rectify_sim/profile_edge.hpp"
 
 #include <Eigen/Core>
 #include <Eigen/Geometry>
@@ -41,43 +44,13 @@ constexpr std::uint32_t kAxisRx = 0x08u;
 constexpr std::uint32_t kAxisRy = 0x10u;
 constexpr std::uint32_t kAxisRz = 0x20u;
 
-struct LaserSensorParams {
-  int ray_count = 161;
-  double field_of_view = 0.050;  // m, laser line width at the standoff
-  double standoff = 0.120;       // m, emitter to the nominal tool point along z
-  double range_min = 0.070;      // m, along z: hits nearer or ...
-  double range_max = 0.170;      // m, ... further than this give no profile point
-  double lookahead = 0.0;        // m, laser plane ahead of the tool point along +x
-
-  double rate_hz = 25.0;
-  std::int64_t latency_utime = 120000;  // capture to delivery, used by SeamMeasurementQueue
-
-  double noise_sigma = 0.05e-3;     // m, Gaussian, on y and z
-  double noise_sigma_rx = 0.5e-3;   // rad, Gaussian, on rx
-  double quantum = 0.01e-3;         // m, y and z rounded to multiples (0: off)
-  double angle_quantum = 1e-5;      // rad, rx rounded to multiples (0: off)
-  double invalid_frame_rate = 0.015;  // probability a frame is flagged invalid (0..1)
-  std::uint64_t seed = 1;           // one std::mt19937_64 stream for noise and dropouts
-
-  // Profile processing.
-  double min_step_height = 1.0e-3;  // m: a smaller step is "no seam in view"
-  int min_side_points = 8;          // plate points needed on each side of the step
-  double min_side_span = 2.0e-3;    // m: lateral extent needed on each side
-  int edge_refine_rays = 10;        // bisection rays per corner (edge resolution fov/(n-1)/2^k)
-  bool report_rx = true;            // report the plate tilt as rx
-};
-
-// Why a frame is invalid (kOk for a valid one).
-enum class SeamFrameStatus : std::uint8_t {
-  kOk = 0,
-  kTooFewPoints,    // not enough plate surface in range
-  kNoStep,          // no step of min_step_height in view (no seam in view)
-  kStepAtFieldEdge, // the step lies at the end of the laser line
-  kInconsistent,    // surfaces do not form one lap-joint step
-  kDropout,         // random invalid frame (invalid_frame_rate)
-};
-
-const char* seam_frame_status_name(SeamFrameStatus status);
+// The sensor's parameters are control::LaserSensorParams
+// (rectify_control/cell_params.hpp): Bullet-free, so that a scenario holds
+// them as they are. Hits nearer than standoff_m - range_window_m or further
+// than standoff_m + range_window_m give no profile point; rx noise is
+// noise_sigma_m * noise_rx_per_m; rx is quantised (angle_quantisation_rad)
+// only while quantisation_m > 0.
+using control::LaserSensorParams;
 
 struct SeamMeasurement {
   std::int64_t capture_utime = 0;  // us, when the profile was taken
@@ -87,16 +60,6 @@ struct SeamMeasurement {
   double quality = 0.0;            // 0..1: share of rays on the fitted plates, lowered by fit residual
   int rays_cast = 0;               // fan plus edge refinement
   SeamFrameStatus status = SeamFrameStatus::kOk;
-};
-
-// One ray of the last profile, in the sensor frame.
-struct ProfilePoint {
-  double ray_param = 0.0;  // lateral position of the ray at z = standoff, m
-  double y = 0.0, z = 0.0;
-  bool hit = false;        // a workpiece point within the range window
-  double normal_y = 0.0, normal_z = 0.0;  // surface normal projected into the laser plane, unit
-  bool plate_like = false; // surface facing the sensor (not the edge face)
-  std::int8_t label = 0;   // +1 upper plate, -1 lower plate, 0 neither (after fitting)
 };
 
 // What a perfect sensor at this pose would see (ground truth, reads the Seam).
@@ -116,20 +79,9 @@ class LaserSensor {
   explicit LaserSensor(const LaserSensorParams& params = {});
 
   // Takes one profile of the workpiece (objects in kWorkpieceCollisionGroup
-  // only) and extracts the seam from it. Never reads the Seam.
-  //
-  // Method: (1) cast the fan; keep hits whose surface normal faces the sensor
-  // (the plate tops, not the edge face). (2) Split that ordered point list
-  // where two parallel lines (common slope, two intercepts) fit best, by
-  // least squares over every split point (prefix sums, O(N)); relabel points
-  // by distance to the lines and refit twice. The nearer line is the upper
-  // plate; the step is their distance. (3) Bisect between the last upper-plate
-  // ray and its neighbour with extra rays to find the ray through the upper
-  // plate's top edge. (4) If the emitter sees the edge face, bisect likewise
-  // the ray through the bottom corner and intersect it with the lower line:
-  // that is the seam. Otherwise the corner is in shadow: drop the top edge
-  // point onto the lower line along the plate normal (the edge face is square
-  // to the plates). rx = atan(slope) of the common line.
+  // only) and extracts the seam from it (ProfileEdgeFinder,
+  // profile_edge.hpp: the fan cast here, the edge refinement rays too).
+  // Never reads the Seam.
   SeamMeasurement measure(const btCollisionWorld& world, const Eigen::Isometry3d& sensor_pose,
                           std::int64_t capture_utime);
 
@@ -149,14 +101,7 @@ class LaserSensor {
   std::int64_t nominal_period_utime() const;
 
  private:
-  struct Line {  // z = intercept + slope * y, sensor frame
-    double slope = 0.0, upper = 0.0, lower = 0.0;
-  };
   bool cast(const btCollisionWorld& world, double ray_param, ProfilePoint& out);
-  double bisect(const btCollisionWorld& world, double not_on, double on, const Line& line, int plate);
-  bool on_plate(const ProfilePoint& p, const Line& line, int plate) const;
-  bool fit(Line& line);
-  SeamFrameStatus extract(const btCollisionWorld& world, double& y, double& z, double& rx, double& quality);
 
   LaserSensorParams params_;
   std::mt19937_64 rng_;
@@ -168,10 +113,8 @@ class LaserSensor {
   // Per-frame scratch, reused.
   Eigen::Isometry3d world_from_sensor_ = Eigen::Isometry3d::Identity();
   int rays_cast_ = 0;
-  double step_tolerance_ = 0.0;
   std::vector<ProfilePoint> profile_;
-  std::vector<int> candidates_;
-  std::vector<double> prefix_;  // 6 running sums per candidate
+  ProfileEdgeFinder edge_finder_;
 };
 
 // Delivers measurements latency after capture: push at capture, pop when

@@ -34,9 +34,6 @@ struct TruthSample {
   Eigen::Vector3d tool_position = Eigen::Vector3d::Zero();  // world, m
 };
 
-LaserSensorParams sensor_params(const SensorSettings& s, uint64_t seed);
-BulletArmConfig arm_config(const RobotSettings& r);
-
 class Plant {
  public:
   // Places the arm at rest at q0 and takes the first sensor frame at t = 0.

@@ -13,7 +13,9 @@ add_library(rectify_experiment_core STATIC experiment.cpp)
 target_include_directories(rectify_experiment_core PUBLIC ${CMAKE_CURRENT_SOURCE_DIR})
 target_link_libraries(rectify_experiment_core PUBLIC rectify::sim PRIVATE rectify_warnings)
 
-add_executable(rectify-experiment rectify_experiment.cpp)
+# The program: its command line (options), one run in process or over LCM
+# (runner), the worker pool (batch), the tables, text and files (report).
+add_executable(rectify-experiment rectify_experiment.cpp options.cpp runner.cpp batch.cpp report.cpp)
 target_link_libraries(rectify-experiment PRIVATE rectify_experiment_core rectify_cli Threads::Threads
                       rectify_warnings)
 target_compile_definitions(rectify-experiment PRIVATE RECTIFY_VENV_DIR="${RECTIFY_VENV}")

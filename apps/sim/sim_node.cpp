@@ -47,7 +47,7 @@ class SimNode::Impl {
     program_ = std::make_unique<ProgramPlayer>(chain_, s.seam, s.program, s.robot.servo_rate_hz);
     ticks_ = program_->ticks();
     if (o.duration_s > 0) ticks_ = static_cast<int64_t>(o.duration_s * s.robot.servo_rate_hz);
-    plant_ = std::make_unique<Plant>(s, program_->start_joints());
+    plant_ = std::make_unique<Plant>(s, chain_, program_->start_joints());
     n_ = plant_->arm().num_joints();
     held_ = program_->start_joints();
     in_effect_ = held_;

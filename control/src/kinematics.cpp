@@ -98,6 +98,37 @@ void check_pose(const urdf::Pose& pose, const std::string& origin, const std::st
     }
 }
 
+// The links bolted to `link` by fixed joints, depth first, into `body`
+// (`body_T_link`: link's frame in the body's).
+void collect_fixed_subtree(const urdf::ModelInterface& model, const urdf::Link& link,
+                           const Eigen::Isometry3d& body_T_link, ChainBody& body) {
+    ChainBody::Member member;
+    member.link = link.name;
+    member.body_T_link = body_T_link;
+    if (link.inertial) {
+        const urdf::Inertial& in = *link.inertial;
+        member.has_inertial = true;
+        member.mass = in.mass;
+        member.link_T_inertial = to_isometry(in.origin);
+        member.inertia << in.ixx, in.ixy, in.ixz,  //
+            in.ixy, in.iyy, in.iyz,                //
+            in.ixz, in.iyz, in.izz;
+    }
+    body.members.push_back(std::move(member));
+    for (const auto& joint : link.child_joints) {
+        if (joint->type != urdf::Joint::FIXED) continue;  // movable children start their own body
+        collect_fixed_subtree(model, *model.getLink(joint->child_link_name),
+                              body_T_link * to_isometry(joint->parent_to_joint_origin_transform), body);
+    }
+}
+
+const ChainBody::Member* find_member(const ChainBody& body, const std::string& link) {
+    for (const auto& m : body.members) {
+        if (m.link == link) return &m;
+    }
+    return nullptr;
+}
+
 }  // namespace
 
 void validate_urdf(const urdf::ModelInterface& model, const std::string& origin) {
@@ -268,6 +299,39 @@ Chain::Chain(const urdf::ModelInterface& model, const std::string& root_link,
         pending = Eigen::Isometry3d::Identity();
     }
     last_to_tip_ = pending;
+
+    // The same chain as rigid bodies, for a dynamics model.
+    bodies_.emplace_back();
+    bodies_.back().link = root_link;
+    collect_fixed_subtree(model, *model.getLink(root_link), Eigen::Isometry3d::Identity(), bodies_.back());
+    for (const urdf::JointConstSharedPtr& joint : path) {
+        if (joint->type == urdf::Joint::FIXED) continue;
+        const ChainBody::Member* parent = find_member(bodies_.back(), joint->parent_link_name);
+        if (!parent) {
+            throw std::runtime_error(robot + ": joint '" + joint->name + "' hangs off link '" +
+                                     joint->parent_link_name + "', which is not bolted to link '" +
+                                     bodies_.back().link + "'");
+        }
+        ChainJoint j;
+        j.name = joint->name;
+        j.child_link = joint->child_link_name;
+        j.parent_body_T_joint = parent->body_T_link * to_isometry(joint->parent_to_joint_origin_transform);
+        j.axis = Eigen::Vector3d(joint->axis.x, joint->axis.y, joint->axis.z);
+        j.prismatic = joint->type == urdf::Joint::PRISMATIC;
+        j.continuous = joint->type == urdf::Joint::CONTINUOUS;
+        if (joint->limits) {
+            j.has_limits = true;
+            j.lower = joint->limits->lower;
+            j.upper = joint->limits->upper;
+            j.velocity = joint->limits->velocity;
+            j.effort = joint->limits->effort;
+        }
+        movable_joints_.push_back(std::move(j));
+        bodies_.emplace_back();
+        bodies_.back().link = joint->child_link_name;
+        collect_fixed_subtree(model, *model.getLink(joint->child_link_name), Eigen::Isometry3d::Identity(),
+                              bodies_.back());
+    }
     lower_ = Eigen::Map<const Eigen::VectorXd>(lower.data(), static_cast<Eigen::Index>(lower.size()));
     upper_ = Eigen::Map<const Eigen::VectorXd>(upper.data(), static_cast<Eigen::Index>(upper.size()));
     velocity_limit_ =

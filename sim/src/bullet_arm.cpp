@@ -32,16 +32,6 @@ constexpr int kArmCollisionGroup = 0;
 constexpr int kArmCollisionMask = 0;
 constexpr double kColliderHalfExtent = 0.01;  // m
 
-Eigen::Isometry3d to_eigen(const urdf::Pose& pose) {
-  Eigen::Isometry3d t = Eigen::Isometry3d::Identity();
-  t.translation() = Eigen::Vector3d(pose.position.x, pose.position.y, pose.position.z);
-  t.linear() = Eigen::Quaterniond(pose.rotation.w, pose.rotation.x, pose.rotation.y,
-                                  pose.rotation.z)
-                   .normalized()
-                   .toRotationMatrix();
-  return t;
-}
-
 btVector3 to_bt(const Eigen::Vector3d& v) {
   return btVector3(btScalar(v.x()), btScalar(v.y()), btScalar(v.z()));
 }
@@ -69,18 +59,15 @@ struct MassAccumulator {
   Eigen::Vector3d first_moment = Eigen::Vector3d::Zero();
   Eigen::Matrix3d inertia_about_origin = Eigen::Matrix3d::Zero();
 
-  void add(const urdf::Inertial& inertial, const Eigen::Isometry3d& ref_T_link) {
-    if (inertial.mass <= 0.0) return;
-    const Eigen::Isometry3d ref_T_inertial = ref_T_link * to_eigen(inertial.origin);
-    Eigen::Matrix3d tensor;
-    tensor << inertial.ixx, inertial.ixy, inertial.ixz,  //
-        inertial.ixy, inertial.iyy, inertial.iyz,        //
-        inertial.ixz, inertial.iyz, inertial.izz;
+  void add(const ChainBody::Member& link) {
+    if (!link.has_inertial || link.mass <= 0.0) return;
+    const Eigen::Isometry3d ref_T_inertial = link.body_T_link * link.link_T_inertial;
+    const Eigen::Matrix3d& tensor = link.inertia;
     const Eigen::Matrix3d& r = ref_T_inertial.linear();
     const Eigen::Vector3d com = ref_T_inertial.translation();
-    mass += inertial.mass;
-    first_moment += inertial.mass * com;
-    inertia_about_origin += r * tensor * r.transpose() + inertial.mass * parallel_axis_term(com);
+    mass += link.mass;
+    first_moment += link.mass * com;
+    inertia_about_origin += r * tensor * r.transpose() + link.mass * parallel_axis_term(com);
   }
   Eigen::Vector3d com() const {
     return mass > 0.0 ? Eigen::Vector3d(first_moment / mass) : Eigen::Vector3d::Zero();
@@ -101,15 +88,15 @@ struct Segment {
   double bullet_mass = 0.0;
 };
 
-void collect_fixed_subtree(const urdf::ModelInterface& model, const urdf::Link& link,
-                           const Eigen::Isometry3d& ref_T_link, Segment& segment) {
-  segment.members[link.name] = ref_T_link;
-  if (link.inertial) segment.mass.add(*link.inertial, ref_T_link);
-  for (const auto& joint : link.child_joints) {
-    if (joint->type != urdf::Joint::FIXED) continue;  // moving children start their own segment
-    collect_fixed_subtree(model, *model.getLink(joint->child_link_name),
-                          ref_T_link * to_eigen(joint->parent_to_joint_origin_transform), segment);
+// A body of the chain (its links bolted together) as a Bullet body.
+Segment segment_of(const ChainBody& body) {
+  Segment segment;
+  segment.body_link = body.link;
+  for (const ChainBody::Member& member : body.members) {
+    segment.members[member.link] = member.body_T_link;
+    segment.mass.add(member);
   }
+  return segment;
 }
 
 void finish_mass_properties(Segment& segment, const ArmParams& config) {
@@ -187,9 +174,9 @@ struct BulletArm::Impl {
   std::int64_t ticks = 0;
   std::int64_t steps = 0;
 
-  Impl(const urdf::ModelInterface& model, const ArmParams& cfg);
+  Impl(const Chain& chain, const ArmParams& cfg);
   ~Impl();
-  void build_chain(const urdf::ModelInterface& model);
+  void build_chain(const Chain& chain);
   void build_bullet();
   Eigen::VectorXd clamp_to_limits(const Eigen::VectorXd& q) const;
   void check_size(const Eigen::VectorXd& q, const char* what) const;
@@ -198,11 +185,13 @@ struct BulletArm::Impl {
   void step();
 };
 
-BulletArm::Impl::Impl(const urdf::ModelInterface& model, const ArmParams& cfg)
-    : config(cfg) {
-  // A bad number would not fail here: a zero mass becomes min_link_mass, an
+BulletArm::Impl::Impl(const Chain& chain, const ArmParams& cfg) : config(cfg) {
+  // The chain's URDF was checked (validate_urdf) when it was read: a bad
+  // number would not fail here, a zero mass would become min_link_mass, an
   // inverted limit no limit at all.
-  validate_urdf(model, "URDF robot '" + model.getName() + "'");
+  if (chain.root_link() != config.base_link || chain.tip_link() != config.tool_link)
+    throw std::invalid_argument("BulletArm: the chain runs from '" + chain.root_link() + "' to '" + chain.tip_link() +
+                                "', the parameters ask for '" + config.base_link + "' to '" + config.tool_link + "'");
   if (!(config.physics_rate_hz > 0.0) || !(config.servo_rate_hz > 0.0))
     throw std::invalid_argument("BulletArm: rates must be positive");
   const double ratio = config.physics_rate_hz / config.servo_rate_hz;
@@ -213,7 +202,7 @@ BulletArm::Impl::Impl(const urdf::ModelInterface& model, const ArmParams& cfg)
     throw std::invalid_argument("BulletArm: solver_iterations must be >= 1");
   physics_dt = 1.0 / config.physics_rate_hz;
   servo_dt = substeps_per_tick * physics_dt;
-  build_chain(model);
+  build_chain(chain);
   build_bullet();
 }
 
@@ -225,64 +214,36 @@ BulletArm::Impl::~Impl() {
   if (body) world->removeMultiBody(body.get());
 }
 
-void BulletArm::Impl::build_chain(const urdf::ModelInterface& model) {
-  const auto root = model.getLink(config.base_link);
-  const auto tip = model.getLink(config.tool_link);
-  if (!root) throw std::invalid_argument("BulletArm: no root link '" + config.base_link + "'");
-  if (!tip) throw std::invalid_argument("BulletArm: no tip link '" + config.tool_link + "'");
-
-  // Walk up from the tip; keep the moving joints, root to tip.
-  std::vector<urdf::JointConstSharedPtr> moving;
-  for (auto link = tip; link->name != config.base_link;) {
-    const auto& joint = link->parent_joint;
-    if (!joint)
-      throw std::invalid_argument("BulletArm: tip '" + config.tool_link +
-                                  "' is not below root '" + config.base_link + "'");
-    switch (joint->type) {
-      case urdf::Joint::FIXED: break;
-      case urdf::Joint::REVOLUTE:
-      case urdf::Joint::CONTINUOUS:
-      case urdf::Joint::PRISMATIC: moving.push_back(joint); break;
-      default:
-        throw std::invalid_argument("BulletArm: joint '" + joint->name +
-                                    "' has a type this arm does not simulate");
-    }
-    link = model.getLink(joint->parent_link_name);
-  }
-  std::reverse(moving.begin(), moving.end());
-
+// The Bullet bodies and joints from the chain's (Chain::bodies(),
+// Chain::movable_joints()): the URDF is walked once, by Chain.
+void BulletArm::Impl::build_chain(const Chain& chain) {
+  const std::vector<ChainJoint>& moving = chain.movable_joints();
   const int n = static_cast<int>(moving.size());
   lower.setConstant(n, -kInf);
   upper.setConstant(n, kInf);
   effort.resize(n);
   velocity_limit.setConstant(n, kInf);
 
-  segments.resize(n + 1);
-  segments[0].body_link = config.base_link;
-  collect_fixed_subtree(model, *root, Eigen::Isometry3d::Identity(), segments[0]);
+  for (const ChainBody& body : chain.bodies()) segments.push_back(segment_of(body));
   for (int i = 0; i < n; ++i) {
-    const auto& joint = *moving[i];
+    const ChainJoint& joint = moving[i];
     joint_names.push_back(joint.name);
-    link_names.push_back(joint.child_link_name);
+    link_names.push_back(joint.child_link);
     JointGeometry geometry;
-    geometry.parent_ref_T_joint = segments[i].members.at(joint.parent_link_name) *
-                                  to_eigen(joint.parent_to_joint_origin_transform);
-    geometry.axis = Eigen::Vector3d(joint.axis.x, joint.axis.y, joint.axis.z);
+    geometry.parent_ref_T_joint = joint.parent_body_T_joint;
+    geometry.axis = joint.axis;
     if (!(geometry.axis.norm() > 0.0))
       throw std::invalid_argument("BulletArm: joint '" + joint.name + "' has a zero axis");
-    geometry.prismatic = joint.type == urdf::Joint::PRISMATIC;
+    geometry.prismatic = joint.prismatic;
     joints.push_back(geometry);
-    segments[i + 1].body_link = joint.child_link_name;
-    collect_fixed_subtree(model, *model.getLink(joint.child_link_name),
-                          Eigen::Isometry3d::Identity(), segments[i + 1]);
     double effort_limit = config.default_effort_limit;
-    if (joint.limits) {
-      if (joint.type != urdf::Joint::CONTINUOUS && joint.limits->lower < joint.limits->upper) {
-        lower[i] = joint.limits->lower;
-        upper[i] = joint.limits->upper;
+    if (joint.has_limits) {
+      if (!joint.continuous && joint.lower < joint.upper) {
+        lower[i] = joint.lower;
+        upper[i] = joint.upper;
       }
-      if (joint.limits->effort > 0.0) effort_limit = joint.limits->effort;
-      if (joint.limits->velocity > 0.0) velocity_limit[i] = joint.limits->velocity;
+      if (joint.effort > 0.0) effort_limit = joint.effort;
+      if (joint.velocity > 0.0) velocity_limit[i] = joint.velocity;
     }
     effort[i] = effort_limit * config.effort_scale;
   }
@@ -458,10 +419,25 @@ void BulletArm::Impl::step() {
   }
 }
 
-BulletArm::BulletArm(const urdf::ModelInterface& model, const ArmParams& config)
-    : impl_(std::make_unique<Impl>(model, config)) {
+BulletArm::BulletArm(const Chain& chain, const ArmParams& config) : impl_(std::make_unique<Impl>(chain, config)) {
   reset(Eigen::VectorXd::Zero(num_joints()).cwiseMax(impl_->lower).cwiseMin(impl_->upper));
 }
+
+namespace {
+
+// The chain of a model, the links named as BulletArm names them.
+Chain chain_of(const urdf::ModelInterface& model, const ArmParams& config) {
+  if (!model.getLink(config.base_link))
+    throw std::invalid_argument("BulletArm: no root link '" + config.base_link + "'");
+  if (!model.getLink(config.tool_link))
+    throw std::invalid_argument("BulletArm: no tip link '" + config.tool_link + "'");
+  return Chain(model, config.base_link, config.tool_link);
+}
+
+}  // namespace
+
+BulletArm::BulletArm(const urdf::ModelInterface& model, const ArmParams& config)
+    : BulletArm(chain_of(model, config), config) {}
 
 BulletArm BulletArm::from_urdf_file(const std::string& path, const ArmParams& config) {
   const auto model = urdf::parseURDFFile(path);

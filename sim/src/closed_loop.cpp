@@ -13,7 +13,7 @@ LoopStep::LoopStep(const Scenario& scenario)
                                    scenario.robot.tool_link)) {
   program_ = std::make_unique<ProgramPlayer>(chain_, scenario.seam, scenario.program, scenario.robot.servo_rate_hz);
   core_ = std::make_unique<ControllerCore>(scenario.controller, scenario.sensor, scenario.robot, chain_);
-  plant_ = std::make_unique<Plant>(scenario, program_->start_joints());
+  plant_ = std::make_unique<Plant>(scenario, chain_, program_->start_joints());
   last_command_ = program_->start_joints();
 }
 

@@ -19,9 +19,15 @@ LaserSensorParams seeded(LaserSensorParams sensor, uint64_t seed) {
 }  // namespace
 
 Plant::Plant(const Scenario& scenario, const Eigen::VectorXd& q0)
+    : Plant(scenario,
+            Chain::from_urdf_file(Scenario::resolve(scenario.robot.urdf), scenario.robot.base_link,
+                                  scenario.robot.tool_link),
+            q0) {}
+
+Plant::Plant(const Scenario& scenario, const Chain& chain, const Eigen::VectorXd& q0)
     : scenario_(scenario),
       seam_(build_seam(scenario.seam)),
-      arm_(BulletArm::from_urdf_file(Scenario::resolve(scenario.robot.urdf), scenario.robot)),
+      arm_(chain, scenario.robot),
       sensor_(seeded(scenario.sensor, scenario.run.seed)),
       queue_(static_cast<int64_t>(std::llround(scenario.sensor.latency_s * 1e6)), 64),
       servo_period_us_(static_cast<int64_t>(std::llround(1e6 / scenario.robot.servo_rate_hz))) {

@@ -8,6 +8,8 @@
 #include <BulletDynamics/Featherstone/btMultiBodyDynamicsWorld.h>
 #include <BulletDynamics/Featherstone/btMultiBodyLinkCollider.h>
 #include <gtest/gtest.h>
+
+#include <algorithm>
 #include <urdf_model/model.h>
 #include <urdf_parser/urdf_parser.h>
 
@@ -239,6 +241,51 @@ TEST(BulletArmUrdf, ChainOrderLimitsAndFoldedMasses) {
                  return c;
                }()),
                std::invalid_argument);
+}
+
+// The arm is built from the kinematic Chain (the URDF walked once): the
+// chain's bodies hold the links bolted together and their masses, and an arm
+// from an already read Chain is the arm from the URDF, step for step.
+TEST(BulletArmUrdf, BuiltFromTheKinematicChain) {
+  const rectify::control::Chain chain = rectify::control::Chain::from_urdf_string(kSmallArmUrdf, "base_link", "tcp");
+  ASSERT_EQ(chain.bodies().size(), 4u);
+  ASSERT_EQ(chain.movable_joints().size(), 3u);
+  EXPECT_EQ(chain.bodies()[0].link, "base_link");
+  EXPECT_EQ(chain.bodies()[2].link, "link_b");
+  EXPECT_EQ(chain.movable_joints()[2].child_link, "link_c");
+  double body_b_mass = 0.0;
+  std::vector<std::string> body_b_links;
+  for (const auto& m : chain.bodies()[2].members) {
+    body_b_links.push_back(m.link);
+    if (m.has_inertial) body_b_mass += m.mass;
+  }
+  EXPECT_NEAR(body_b_mass, 3.0 + 0.8, 1e-12);  // the cable box is bolted to link_b
+  EXPECT_EQ(body_b_links.front(), "link_b");
+  EXPECT_NE(std::find(body_b_links.begin(), body_b_links.end(), "cable_box"), body_b_links.end());
+
+  ArmParams config;
+  config.tool_link = "tcp";
+  BulletArm from_chain(chain, config);
+  BulletArm from_urdf = BulletArm::from_urdf_string(kSmallArmUrdf, config);
+  EXPECT_EQ(from_chain.joint_names(), from_urdf.joint_names());
+  for (int i = 0; i < from_chain.num_joints(); ++i) EXPECT_EQ(from_chain.link_mass(i), from_urdf.link_mass(i));
+  Eigen::VectorXd q(3);
+  q << 0.3, -0.4, 0.5;
+  from_chain.reset(q);
+  from_urdf.reset(q);
+  for (int k = 0; k < 50; ++k) {
+    from_chain.set_command(q * (1.0 - 0.01 * k));
+    from_urdf.set_command(q * (1.0 - 0.01 * k));
+    from_chain.step_servo_tick();
+    from_urdf.step_servo_tick();
+  }
+  EXPECT_EQ(from_chain.joint_positions(), from_urdf.joint_positions());
+  EXPECT_EQ(from_chain.tip_pose().matrix(), from_urdf.tip_pose().matrix());
+  EXPECT_EQ(from_chain.link_pose("cable_box").matrix(), from_urdf.link_pose("cable_box").matrix());
+  // The parameters name the chain's ends.
+  ArmParams other = config;
+  other.tool_link = "link_c";
+  EXPECT_THROW(BulletArm(chain, other), std::invalid_argument);
 }
 
 TEST(BulletArmUrdf, PrismaticJointHoldsAndMoves) {

@@ -56,6 +56,36 @@ struct IkResult {
     bool success = false;            ///< both errors within tolerance
 };
 
+/// One rigid body of a chain, for a dynamics model (the simulator's Bullet
+/// multibody): the chain's root link, or the child link of a movable joint,
+/// with every link bolted to it by fixed joints (side branches off the chain
+/// too, so that their mass counts; links behind a movable joint off the chain
+/// are not part of any body).
+struct ChainBody {
+    struct Member {
+        std::string link;
+        Eigen::Isometry3d body_T_link = Eigen::Isometry3d::Identity();  ///< link frame in the body frame
+        bool has_inertial = false;  ///< the URDF gives the link an <inertial>
+        double mass = 0.0;          ///< kg
+        Eigen::Isometry3d link_T_inertial = Eigen::Isometry3d::Identity();  ///< centre of mass and inertia axes
+        Eigen::Matrix3d inertia = Eigen::Matrix3d::Zero();  ///< kg m^2, about the centre of mass, inertia axes
+    };
+    std::string link;             ///< the body frame is this link's
+    std::vector<Member> members;  ///< depth first from `link` (itself first), in the URDF's child order
+};
+
+/// One movable joint of a chain as the URDF gives it, for a dynamics model.
+struct ChainJoint {
+    std::string name;
+    std::string child_link;                 ///< body of this joint's child
+    Eigen::Isometry3d parent_body_T_joint;  ///< joint frame (= child body frame at q = 0) in the parent body's
+    Eigen::Vector3d axis;                   ///< as written (not normalised), joint frame
+    bool prismatic = false;
+    bool continuous = false;
+    bool has_limits = false;  ///< a <limit> element: the four values below as written
+    double lower = 0.0, upper = 0.0, velocity = 0.0, effort = 0.0;
+};
+
 class Chain {
 public:
     /// Chain from `root_link` down to `tip_link` of a parsed model. Throws
@@ -82,6 +112,10 @@ public:
     const Eigen::VectorXd& upper() const { return upper_; }
     /// Velocity limits (rad/s or m/s); infinity where the URDF gives none.
     const Eigen::VectorXd& velocity_limit() const { return velocity_limit_; }
+    /// The chain as rigid bodies: [0] the root link's, [i + 1] the child of movable joint i.
+    const std::vector<ChainBody>& bodies() const { return bodies_; }
+    /// The movable joints as written in the URDF, root to tip (index i is q[i]).
+    const std::vector<ChainJoint>& movable_joints() const { return movable_joints_; }
 
     /// Tip pose in the root frame. Throws std::invalid_argument if q.size() != dof().
     Eigen::Isometry3d forward(const Eigen::VectorXd& q) const;
@@ -123,6 +157,8 @@ private:
     Eigen::Isometry3d last_to_tip_ = Eigen::Isometry3d::Identity();  // fixed tail after the last joint
     std::vector<std::string> joint_names_;
     Eigen::VectorXd lower_, upper_, velocity_limit_;
+    std::vector<ChainBody> bodies_;
+    std::vector<ChainJoint> movable_joints_;
 };
 
 /// The measurement frame of a sensor rigidly mounted on the chain's tip:

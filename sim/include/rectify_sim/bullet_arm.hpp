@@ -33,6 +33,11 @@ using control::ArmParams;
 
 class BulletArm {
  public:
+  // The multibody of `chain` (its bodies and movable joints: Chain::bodies(),
+  // Chain::movable_joints()); config.base_link and config.tool_link must be
+  // the chain's root and tip. The arm keeps no reference to the chain.
+  explicit BulletArm(const Chain& chain, const ArmParams& config = {});
+  // Same, the chain from config.base_link to config.tool_link of a model.
   BulletArm(const urdf::ModelInterface& model, const ArmParams& config = {});
   static BulletArm from_urdf_file(const std::string& path, const ArmParams& config = {});
   static BulletArm from_urdf_string(const std::string& xml, const ArmParams& config = {});

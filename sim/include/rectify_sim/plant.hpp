@@ -37,6 +37,10 @@ struct TruthSample {
 class Plant {
  public:
   // Places the arm at rest at q0 and takes the first sensor frame at t = 0.
+  // The arm is the multibody of `chain` (the scenario's robot, base_link to
+  // tool_link, as read once for the controller side and the program).
+  Plant(const Scenario& scenario, const Chain& chain, const Eigen::VectorXd& q0);
+  // Same, reading the chain from the scenario's URDF.
   Plant(const Scenario& scenario, const Eigen::VectorXd& q0);
 
   int64_t tick() const { return tick_; }

@@ -224,7 +224,7 @@ void BulletArm::Impl::build_chain(const Chain& chain) {
   effort.resize(n);
   velocity_limit.setConstant(n, kInf);
 
-  for (const ChainBody& body : chain.bodies()) segments.push_back(segment_of(body));
+  for (const ChainBody& chain_body : chain.bodies()) segments.push_back(segment_of(chain_body));
   for (int i = 0; i < n; ++i) {
     const ChainJoint& joint = moving[i];
     joint_names.push_back(joint.name);

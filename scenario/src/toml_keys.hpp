@@ -172,7 +172,6 @@ inline void validate_robot_names(const RobotSettings& r) {
 
 // The [controller] rules (every one NaN-proof), given the servo period.
 inline void validate_controller(const ControllerSettings& c, double servo_period_s) {
-  constexpr double kPi = 3.14159265358979323846;
   const std::string servo_period = "one servo period (" + num_text(servo_period_s) + " s)";
   if (const std::string gains = check_gains(c.kp, c.ki_per_sample); !gains.empty())
     throw ScenarioError("controller." + gains);

@@ -142,33 +142,60 @@ int main(int argc, char** argv) {
 
   er10l_jacobian_tool(nullptr, kHome, 6, g_given_jacobian);
   const double overhead = clock_overhead_ns(200000);
-  std::printf("rectify-bench %s: %ld calls per case, clock overhead %.0f ns subtracted\n",
-              rectify_version(), calls, overhead);
+  std::printf("rectify-bench %s: %ld calls per case, clock overhead %.0f ns subtracted\n", rectify_version(), calls,
+              overhead);
   std::printf("  %-52s %9s %9s %9s\n", "case", "median", "p99", "mean");
 
   if (wanted("callback")) {
     StepBench b(er10l_jacobian_tool);
-    for (long i = 0; i < 10000; ++i) { if (i % 10 == 0) b.measure(i); b.tick(i); }
-    print_row("rectify_step, analytic Jacobian callback (ns)",
-              time_calls(calls, [&](long i) { if (i % 10 == 0) b.measure(i + 10000); b.tick(i + 10000); }, overhead));
-    if (b.out.state != RECTIFY_STATE_TRACKING) std::fprintf(stderr, "warning: state %s\n", rectify_state_name(b.out.state));
+    for (long i = 0; i < 10000; ++i) {
+      if (i % 10 == 0) b.measure(i);
+      b.tick(i);
+    }
+    print_row("rectify_step, analytic Jacobian callback (ns)", time_calls(
+                                                                   calls,
+                                                                   [&](long i) {
+                                                                     if (i % 10 == 0) b.measure(i + 10000);
+                                                                     b.tick(i + 10000);
+                                                                   },
+                                                                   overhead));
+    if (b.out.state != RECTIFY_STATE_TRACKING)
+      std::fprintf(stderr, "warning: state %s\n", rectify_state_name(b.out.state));
   }
   if (wanted("given")) {
     StepBench b(given_jacobian);
-    for (long i = 0; i < 10000; ++i) { if (i % 10 == 0) b.measure(i); b.tick(i); }
-    print_row("rectify_step, Jacobian given (memcpy callback) (ns)",
-              time_calls(calls, [&](long i) { if (i % 10 == 0) b.measure(i + 10000); b.tick(i + 10000); }, overhead));
+    for (long i = 0; i < 10000; ++i) {
+      if (i % 10 == 0) b.measure(i);
+      b.tick(i);
+    }
+    print_row("rectify_step, Jacobian given (memcpy callback) (ns)", time_calls(
+                                                                         calls,
+                                                                         [&](long i) {
+                                                                           if (i % 10 == 0) b.measure(i + 10000);
+                                                                           b.tick(i + 10000);
+                                                                         },
+                                                                         overhead));
   }
   if (wanted("measure")) {
     StepBench b(given_jacobian);
-    print_row("rectify_submit_measurement (ns)", time_calls(calls, [&](long i) { b.measure(i); }, overhead));
+    print_row("rectify_submit_measurement (ns)", time_calls(
+                                                     calls, [&](long i) { b.measure(i); }, overhead));
   }
   if (wanted("predictive")) {
     StepBench b(er10l_jacobian_tool, true);
-    for (long i = 0; i < 10000; ++i) { if (i % 10 == 0 && i >= 30) b.measure(i); b.tick(i); }
-    print_row("rectify_step, PREDICTIVE, analytic Jacobian (ns)",
-              time_calls(calls, [&](long i) { if (i % 10 == 0) b.measure(i + 10000); b.tick(i + 10000); }, overhead));
-    if (b.out.state != RECTIFY_STATE_TRACKING) std::fprintf(stderr, "warning: state %s\n", rectify_state_name(b.out.state));
+    for (long i = 0; i < 10000; ++i) {
+      if (i % 10 == 0 && i >= 30) b.measure(i);
+      b.tick(i);
+    }
+    print_row("rectify_step, PREDICTIVE, analytic Jacobian (ns)", time_calls(
+                                                                      calls,
+                                                                      [&](long i) {
+                                                                        if (i % 10 == 0) b.measure(i + 10000);
+                                                                        b.tick(i + 10000);
+                                                                      },
+                                                                      overhead));
+    if (b.out.state != RECTIFY_STATE_TRACKING)
+      std::fprintf(stderr, "warning: state %s\n", rectify_state_name(b.out.state));
   }
   if (wanted("predictive-measure")) {
     // Each sample 120 ms old: the history scan walks back 30 entries.
@@ -176,36 +203,47 @@ int main(int argc, char** argv) {
     StepBench b(given_jacobian, true);
     for (long i = 0; i < 300; ++i) b.tick(i);
     long k = 299;
-    print_row("rectify_submit_measurement, PREDICTIVE (ns)", time_calls(calls, [&](long i) {
-                if (i % 10 == 0) b.tick(++k);
-                b.measure(k, 100 * (i % 10));
-              }, overhead));
+    print_row("rectify_submit_measurement, PREDICTIVE (ns)", time_calls(
+                                                                 calls,
+                                                                 [&](long i) {
+                                                                   if (i % 10 == 0) b.tick(++k);
+                                                                   b.measure(k, 100 * (i % 10));
+                                                                 },
+                                                                 overhead));
   }
   if (only.empty()) {
     double jac[36];
     volatile double sink = 0;
-    print_row("analytic Jacobian callback alone (ns)",
-              time_calls(calls, [&](long i) {
-                double q[6];
-                for (int j = 0; j < 6; ++j) q[j] = kHome[j] + 1e-6 * static_cast<double>(i % 1000);
-                er10l_jacobian_tool(nullptr, q, 6, jac);
-                sink = sink + jac[7];
-              }, overhead));
+    print_row("analytic Jacobian callback alone (ns)", time_calls(
+                                                           calls,
+                                                           [&](long i) {
+                                                             double q[6];
+                                                             for (int j = 0; j < 6; ++j)
+                                                               q[j] = kHome[j] + 1e-6 * static_cast<double>(i % 1000);
+                                                             er10l_jacobian_tool(nullptr, q, 6, jac);
+                                                             sink = sink + jac[7];
+                                                           },
+                                                           overhead));
   }
   if (!skip_reference) {
     Eigen::Matrix<double, 6, 6> J = Eigen::Map<const Eigen::Matrix<double, 6, 6>>(g_given_jacobian);
     Eigen::Matrix<double, 6, 1> c, dq;
     volatile double sink = 0;
     print_row("reference: Eigen 6x6 DLS via LLT, J given (ns)",
-              time_calls(calls, [&](long i) {
-                c.setConstant(1e-4 + 1e-12 * static_cast<double>(i % 7));
-                const Eigen::Matrix<double, 6, 6> A = J * J.transpose() + 1e-6 * Eigen::Matrix<double, 6, 6>::Identity();
-                dq = J.transpose() * A.llt().solve(c);
-                sink = sink + dq[0];
-              }, overhead));
+              time_calls(
+                  calls,
+                  [&](long i) {
+                    c.setConstant(1e-4 + 1e-12 * static_cast<double>(i % 7));
+                    const Eigen::Matrix<double, 6, 6> A =
+                        J * J.transpose() + 1e-6 * Eigen::Matrix<double, 6, 6>::Identity();
+                    dq = J.transpose() * A.llt().solve(c);
+                    sink = sink + dq[0];
+                  },
+                  overhead));
 #ifdef RECTIFY_BENCH_HAVE_KDL
     KDL::Chain chain;
-    const KDL::Vector origins[6] = {{0, 0, 0.430}, {0.180, 0, 0}, {0, 0, 0.580}, {0, 0, 0.160}, {0.640, 0, 0}, {0.116, 0, 0}};
+    const KDL::Vector origins[6] = {{0, 0, 0.430}, {0.180, 0, 0}, {0, 0, 0.580},
+                                    {0, 0, 0.160}, {0.640, 0, 0}, {0.116, 0, 0}};
     const KDL::Vector axes[6] = {{0, 0, 1}, {0, -1, 0}, {0, -1, 0}, {1, 0, 0}, {0, -1, 0}, {1, 0, 0}};
     for (int j = 0; j < 6; ++j) {
       chain.addSegment(KDL::Segment(KDL::Joint(KDL::Joint::None), KDL::Frame(origins[j])));
@@ -219,10 +257,20 @@ int main(int argc, char** argv) {
     KDL::Twist twist(KDL::Vector(0, 1e-4, -5e-5), KDL::Vector::Zero());
     for (int j = 0; j < 6; ++j) q(j) = kHome[j];
     volatile double sink2 = 0;
-    print_row("reference: KDL ChainJntToJacSolver::JntToJac (ns)",
-              time_calls(calls / 4, [&](long) { jac_solver.JntToJac(q, kj); sink2 = sink2 + kj(0, 0); }, overhead));
-    print_row("reference: KDL ChainIkSolverVel_wdls::CartToJnt (ns)",
-              time_calls(calls / 4, [&](long) { ik.CartToJnt(q, twist, qdot); sink2 = sink2 + qdot(0); }, overhead));
+    print_row("reference: KDL ChainJntToJacSolver::JntToJac (ns)", time_calls(
+                                                                       calls / 4,
+                                                                       [&](long) {
+                                                                         jac_solver.JntToJac(q, kj);
+                                                                         sink2 = sink2 + kj(0, 0);
+                                                                       },
+                                                                       overhead));
+    print_row("reference: KDL ChainIkSolverVel_wdls::CartToJnt (ns)", time_calls(
+                                                                          calls / 4,
+                                                                          [&](long) {
+                                                                            ik.CartToJnt(q, twist, qdot);
+                                                                            sink2 = sink2 + qdot(0);
+                                                                          },
+                                                                          overhead));
 #else
     std::printf("  (KDL not found at build time: reference skipped)\n");
 #endif

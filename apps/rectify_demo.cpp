@@ -34,8 +34,8 @@ struct Sample {
 
 // Runs one case on the lateral axis y; returns x_E sampled at every measurement.
 // servo_lag_s > 0 adds a first-order actuator lag to the otherwise ideal plant.
-std::vector<Sample> run_case(const Settings& s, double kp, double ki, double duration_s,
-                             double constant_m, double ramp_m_s, double servo_lag_s) {
+std::vector<Sample> run_case(const Settings& s, double kp, double ki, double duration_s, double constant_m,
+                             double ramp_m_s, double servo_lag_s) {
   rectify_config cfg;
   rectify_config_default(&cfg, 6);
   cfg.jacobian = identity_jacobian;
@@ -161,11 +161,13 @@ int main(int argc, char** argv) {
   std::printf("   settled x_E = %.4f mm, r/ki = %.4f mm\n\n", c2.back().x_e * 1e3, r / ki * 1e3);
 
   const auto c3 = run_case(s, 1.0, 0.0, 3.0, c_m, 0.0, 0.040);
-  std::printf("3) kp = 1, ki = 0 (pure proportional), with a 40 ms servo lag. Theorem 1: never converges,\n"
-              "   x_E -> C / (1 + kp): the error only halves\n");
+  std::printf(
+      "3) kp = 1, ki = 0 (pure proportional), with a 40 ms servo lag. Theorem 1: never converges,\n"
+      "   x_E -> C / (1 + kp): the error only halves\n");
   std::printf("   x_E after 3 s = %.4f mm of C = %.2f mm (ratio %.3f)\n", c3.back().x_e * 1e3, s.deviation_mm,
               c3.back().x_e / c_m);
-  std::printf("   (with no lag at all a 25 Hz P loop at kp = 1 sits on its stability edge and swings between\n"
-              "    C and 0: the sampled-time face of the same limit)\n");
+  std::printf(
+      "   (with no lag at all a 25 Hz P loop at kp = 1 sits on its stability edge and swings between\n"
+      "    C and 0: the sampled-time face of the same limit)\n");
   return 0;
 }

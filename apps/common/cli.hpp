@@ -104,8 +104,8 @@ inline const CLI::Validator Finite(
 
 // A number in [lo, hi] (in (lo, hi] with lo_open), NaN refused; `unit` for the message.
 inline CLI::Validator InRange(double lo, double hi, const std::string& unit = "", bool lo_open = false) {
-  const std::string rule = std::string(lo_open ? "(" : "[") + detail::number_text(lo) + ", " +
-                           detail::number_text(hi) + "]" + (unit.empty() ? "" : " " + unit);
+  const std::string rule = std::string(lo_open ? "(" : "[") + detail::number_text(lo) + ", " + detail::number_text(hi) +
+                           "]" + (unit.empty() ? "" : " " + unit);
   return CLI::Validator(
       [lo, hi, lo_open, rule](std::string& input) -> std::string {
         double v = 0.0;
@@ -191,8 +191,8 @@ inline const CLI::Validator WritableOutput([](std::string& input) { return outpu
                                            "FILE(writable)", "WritableOutput");
 inline const CLI::Validator WritableDirectory([](std::string& input) { return output_directory_problem(input); },
                                               "DIR(writable)", "WritableDirectory");
-inline const CLI::Validator ExistingRegularFile([](std::string& input) { return input_file_problem(input); },
-                                                "FILE", "ExistingRegularFile");
+inline const CLI::Validator ExistingRegularFile([](std::string& input) { return input_file_problem(input); }, "FILE",
+                                                "ExistingRegularFile");
 
 // Closes an output stream and throws if anything written was lost: a full
 // disk shows only on flush or close.

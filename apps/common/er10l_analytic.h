@@ -13,10 +13,10 @@ extern "C" {
 #endif
 
 /* rectify_jacobian_fn-compatible; user is ignored; n must be 6. */
-int er10l_jacobian_tool(void *user, const double *q, int n, double *jacobian);
+int er10l_jacobian_tool(void* user, const double* q, int n, double* jacobian);
 
 /* Flange position (m) and rotation (row-major) in base_link. */
-void er10l_forward(const double *q, double position[3], double rotation[9]);
+void er10l_forward(const double* q, double position[3], double rotation[9]);
 
 #ifdef __cplusplus
 }

@@ -73,15 +73,24 @@ inline constexpr int kWireErrorCount = 9;
 // "too_large", "decode_failed" ("ok" for kOk).
 inline const char* wire_error_name(WireError e) {
   switch (e) {
-    case WireError::kOk: return "ok";
-    case WireError::kTruncated: return "truncated";
-    case WireError::kFingerprint: return "fingerprint";
-    case WireError::kLengthField: return "length_field";
-    case WireError::kStringLength: return "string_length";
-    case WireError::kStringTerminator: return "string_terminator";
-    case WireError::kTrailingBytes: return "trailing_bytes";
-    case WireError::kTooLarge: return "too_large";
-    case WireError::kDecodeFailed: return "decode_failed";
+    case WireError::kOk:
+      return "ok";
+    case WireError::kTruncated:
+      return "truncated";
+    case WireError::kFingerprint:
+      return "fingerprint";
+    case WireError::kLengthField:
+      return "length_field";
+    case WireError::kStringLength:
+      return "string_length";
+    case WireError::kStringTerminator:
+      return "string_terminator";
+    case WireError::kTrailingBytes:
+      return "trailing_bytes";
+    case WireError::kTooLarge:
+      return "too_large";
+    case WireError::kDecodeFailed:
+      return "decode_failed";
   }
   return "unknown";
 }
@@ -89,15 +98,24 @@ inline const char* wire_error_name(WireError e) {
 // One sentence for humans.
 inline const char* wire_error_text(WireError e) {
   switch (e) {
-    case WireError::kOk: return "valid";
-    case WireError::kTruncated: return "shorter than its fields imply";
-    case WireError::kFingerprint: return "wrong fingerprint (another type or version)";
-    case WireError::kLengthField: return "array length field out of range";
-    case WireError::kStringLength: return "string length field out of range";
-    case WireError::kStringTerminator: return "string without its NUL terminator, or with a NUL inside";
-    case WireError::kTrailingBytes: return "bytes after the last field";
-    case WireError::kTooLarge: return "larger than any valid message of its type";
-    case WireError::kDecodeFailed: return "refused by the generated decoder";
+    case WireError::kOk:
+      return "valid";
+    case WireError::kTruncated:
+      return "shorter than its fields imply";
+    case WireError::kFingerprint:
+      return "wrong fingerprint (another type or version)";
+    case WireError::kLengthField:
+      return "array length field out of range";
+    case WireError::kStringLength:
+      return "string length field out of range";
+    case WireError::kStringTerminator:
+      return "string without its NUL terminator, or with a NUL inside";
+    case WireError::kTrailingBytes:
+      return "bytes after the last field";
+    case WireError::kTooLarge:
+      return "larger than any valid message of its type";
+    case WireError::kDecodeFailed:
+      return "refused by the generated decoder";
   }
   return "unknown";
 }
@@ -116,13 +134,20 @@ enum class Prim : uint8_t { kInt8, kInt16, kInt32, kInt64, kFloat, kDouble, kStr
 
 constexpr size_t width(Prim p) {
   switch (p) {
-    case Prim::kInt8: return 1;
-    case Prim::kInt16: return 2;
-    case Prim::kInt32: return 4;
-    case Prim::kInt64: return 8;
-    case Prim::kFloat: return 4;
-    case Prim::kDouble: return 8;
-    case Prim::kString: return 0;
+    case Prim::kInt8:
+      return 1;
+    case Prim::kInt16:
+      return 2;
+    case Prim::kInt32:
+      return 4;
+    case Prim::kInt64:
+      return 8;
+    case Prim::kFloat:
+      return 4;
+    case Prim::kDouble:
+      return 8;
+    case Prim::kString:
+      return 0;
   }
   return 0;
 }
@@ -130,15 +155,40 @@ constexpr size_t width(Prim p) {
 // The LCM primitive behind a generated C++ member type (boolean is int8_t
 // there, and on the wire). No specialisation = not a type this checker
 // knows (a nested struct, say): a compile error, not a silent gap.
-template <class M> struct PrimOf;
-template <> struct PrimOf<int8_t> { static constexpr Prim value = Prim::kInt8; };
-template <> struct PrimOf<uint8_t> { static constexpr Prim value = Prim::kInt8; };  // byte
-template <> struct PrimOf<int16_t> { static constexpr Prim value = Prim::kInt16; };
-template <> struct PrimOf<int32_t> { static constexpr Prim value = Prim::kInt32; };
-template <> struct PrimOf<int64_t> { static constexpr Prim value = Prim::kInt64; };
-template <> struct PrimOf<float> { static constexpr Prim value = Prim::kFloat; };
-template <> struct PrimOf<double> { static constexpr Prim value = Prim::kDouble; };
-template <> struct PrimOf<std::string> { static constexpr Prim value = Prim::kString; };
+template <class M>
+struct PrimOf;
+template <>
+struct PrimOf<int8_t> {
+  static constexpr Prim value = Prim::kInt8;
+};
+template <>
+struct PrimOf<uint8_t> {
+  static constexpr Prim value = Prim::kInt8;
+};  // byte
+template <>
+struct PrimOf<int16_t> {
+  static constexpr Prim value = Prim::kInt16;
+};
+template <>
+struct PrimOf<int32_t> {
+  static constexpr Prim value = Prim::kInt32;
+};
+template <>
+struct PrimOf<int64_t> {
+  static constexpr Prim value = Prim::kInt64;
+};
+template <>
+struct PrimOf<float> {
+  static constexpr Prim value = Prim::kFloat;
+};
+template <>
+struct PrimOf<double> {
+  static constexpr Prim value = Prim::kDouble;
+};
+template <>
+struct PrimOf<std::string> {
+  static constexpr Prim value = Prim::kString;
+};
 
 struct Field {
   const char* name;
@@ -195,8 +245,8 @@ template <size_t N>
 constexpr size_t max_size(const std::array<Field, N>& f) {
   size_t s = 8;  // fingerprint
   for (const Field& x : f) {
-    const size_t elems = static_cast<size_t>(x.count_index >= 0 ? f[static_cast<size_t>(x.count_index)].max_value
-                                                                : x.fixed_count);
+    const size_t elems =
+        static_cast<size_t>(x.count_index >= 0 ? f[static_cast<size_t>(x.count_index)].max_value : x.fixed_count);
     s += x.prim == Prim::kString ? elems * (4 + static_cast<size_t>(kMaxStringBytes)) : elems * width(x.prim);
   }
   return s;
@@ -204,14 +254,16 @@ constexpr size_t max_size(const std::array<Field, N>& f) {
 
 // ---- the layouts, field by field in .lcm order ----
 
-template <class T> struct Layout;  // specialised below, one per message type
+template <class T>
+struct Layout;  // specialised below, one per message type
 
 #define RECTIFY_WIRE_SCALAR(f) ::rectify::apps::wire::scalar(#f, &M::f)
 #define RECTIFY_WIRE_FIXED(f) ::rectify::apps::wire::fixed_array(#f, &M::f)
 #define RECTIFY_WIRE_LENGTH(f, max) ::rectify::apps::wire::length(#f, &M::f, max)
 #define RECTIFY_WIRE_VAR(f, count) ::rectify::apps::wire::var_array(#f, &M::f, #count)
 
-template <> struct Layout<rectify::seam_offset_t> {
+template <>
+struct Layout<rectify::seam_offset_t> {
   using M = rectify::seam_offset_t;
   static constexpr Field raw[] = {
       RECTIFY_WIRE_SCALAR(utime),      RECTIFY_WIRE_SCALAR(seq),     RECTIFY_WIRE_FIXED(offset),
@@ -219,34 +271,43 @@ template <> struct Layout<rectify::seam_offset_t> {
   };
 };
 
-template <> struct Layout<rectify::joint_state_t> {
+template <>
+struct Layout<rectify::joint_state_t> {
   using M = rectify::joint_state_t;
   static constexpr Field raw[] = {
-      RECTIFY_WIRE_SCALAR(utime),         RECTIFY_WIRE_SCALAR(tick),          RECTIFY_WIRE_LENGTH(n, kMaxJoints),
-      RECTIFY_WIRE_VAR(names, n),         RECTIFY_WIRE_VAR(position, n),      RECTIFY_WIRE_VAR(velocity, n),
+      RECTIFY_WIRE_SCALAR(utime), RECTIFY_WIRE_SCALAR(tick),     RECTIFY_WIRE_LENGTH(n, kMaxJoints),
+      RECTIFY_WIRE_VAR(names, n), RECTIFY_WIRE_VAR(position, n), RECTIFY_WIRE_VAR(velocity, n),
       RECTIFY_WIRE_SCALAR(seq),
   };
 };
 
-template <> struct Layout<rectify::robot_state_t> {
+template <>
+struct Layout<rectify::robot_state_t> {
   using M = rectify::robot_state_t;
   static constexpr Field raw[] = {
-      RECTIFY_WIRE_SCALAR(utime),         RECTIFY_WIRE_SCALAR(tick),          RECTIFY_WIRE_LENGTH(n, kMaxJoints),
-      RECTIFY_WIRE_VAR(measured, n),      RECTIFY_WIRE_VAR(programmed, n),    RECTIFY_WIRE_SCALAR(path_distance),
-      RECTIFY_WIRE_SCALAR(has_path_distance), RECTIFY_WIRE_SCALAR(seq),
-  };
-};
-
-template <> struct Layout<rectify::joint_command_t> {
-  using M = rectify::joint_command_t;
-  static constexpr Field raw[] = {
-      RECTIFY_WIRE_SCALAR(utime),          RECTIFY_WIRE_SCALAR(tick),          RECTIFY_WIRE_LENGTH(n, kMaxJoints),
-      RECTIFY_WIRE_VAR(commanded, n),      RECTIFY_WIRE_VAR(programmed, n),    RECTIFY_WIRE_VAR(correction, n),
+      RECTIFY_WIRE_SCALAR(utime),
+      RECTIFY_WIRE_SCALAR(tick),
+      RECTIFY_WIRE_LENGTH(n, kMaxJoints),
+      RECTIFY_WIRE_VAR(measured, n),
+      RECTIFY_WIRE_VAR(programmed, n),
+      RECTIFY_WIRE_SCALAR(path_distance),
+      RECTIFY_WIRE_SCALAR(has_path_distance),
       RECTIFY_WIRE_SCALAR(seq),
   };
 };
 
-template <> struct Layout<rectify::rectify_params_t> {
+template <>
+struct Layout<rectify::joint_command_t> {
+  using M = rectify::joint_command_t;
+  static constexpr Field raw[] = {
+      RECTIFY_WIRE_SCALAR(utime),     RECTIFY_WIRE_SCALAR(tick),       RECTIFY_WIRE_LENGTH(n, kMaxJoints),
+      RECTIFY_WIRE_VAR(commanded, n), RECTIFY_WIRE_VAR(programmed, n), RECTIFY_WIRE_VAR(correction, n),
+      RECTIFY_WIRE_SCALAR(seq),
+  };
+};
+
+template <>
+struct Layout<rectify::rectify_params_t> {
   using M = rectify::rectify_params_t;
   static constexpr Field raw[] = {
       RECTIFY_WIRE_SCALAR(utime), RECTIFY_WIRE_SCALAR(seq), RECTIFY_WIRE_SCALAR(enable),
@@ -254,7 +315,8 @@ template <> struct Layout<rectify::rectify_params_t> {
   };
 };
 
-template <> struct Layout<rectify::rectify_status_t> {
+template <>
+struct Layout<rectify::rectify_status_t> {
   using M = rectify::rectify_status_t;
   static constexpr Field raw[] = {
       RECTIFY_WIRE_SCALAR(utime),
@@ -298,11 +360,12 @@ template <> struct Layout<rectify::rectify_status_t> {
   };
 };
 
-template <> struct Layout<rectify::sim_truth_t> {
+template <>
+struct Layout<rectify::sim_truth_t> {
   using M = rectify::sim_truth_t;
   static constexpr Field raw[] = {
-      RECTIFY_WIRE_SCALAR(utime),         RECTIFY_WIRE_SCALAR(seq),           RECTIFY_WIRE_SCALAR(tick),
-      RECTIFY_WIRE_FIXED(true_error),     RECTIFY_WIRE_SCALAR(path_distance), RECTIFY_WIRE_FIXED(tool_position),
+      RECTIFY_WIRE_SCALAR(utime),     RECTIFY_WIRE_SCALAR(seq),           RECTIFY_WIRE_SCALAR(tick),
+      RECTIFY_WIRE_FIXED(true_error), RECTIFY_WIRE_SCALAR(path_distance), RECTIFY_WIRE_FIXED(tool_position),
   };
 };
 

@@ -47,7 +47,7 @@ class RejectLog {
       emit("(" + reason + ", #" + std::to_string(n) + "): " + detail);
     else
       emit("(" + reason + ", #" + std::to_string(n) + ", " + std::to_string(p.since_line + 1) +
-                       " since the last line): " + detail);
+           " since the last line): " + detail);
     p.logged = true;
     p.last_line_us = now;
     p.since_line = 0;
@@ -58,7 +58,7 @@ class RejectLog {
     for (auto& [reason, p] : pending_) {
       if (p.since_line == 0) continue;
       emit("(" + reason + ", #" + std::to_string(counts_[reason]) + ", " + std::to_string(p.since_line) +
-                       " since the last line)");
+           " since the last line)");
       p.last_line_us = now_us_();
       p.since_line = 0;
     }
@@ -73,8 +73,7 @@ class RejectLog {
   long lines() const { return lines_; }
 
   static int64_t steady_now_us() {
-    return std::chrono::duration_cast<std::chrono::microseconds>(
-               std::chrono::steady_clock::now().time_since_epoch())
+    return std::chrono::duration_cast<std::chrono::microseconds>(std::chrono::steady_clock::now().time_since_epoch())
         .count();
   }
 

@@ -67,11 +67,11 @@ class ControllerNode::Impl {
           malformed_);
     }
     subscribe_checked<rectify::seam_offset_t>(
-        lcm_, ch_.seam_offset,
-        [this](const rectify::seam_offset_t& m) { guarded("seam offset", [&] { on_seam(m); }); }, malformed_);
+        lcm_, ch_.seam_offset, [this](const rectify::seam_offset_t& m) { guarded("seam offset", [&] { on_seam(m); }); },
+        malformed_);
     subscribe_checked<rectify::rectify_params_t>(
-        lcm_, ch_.params,
-        [this](const rectify::rectify_params_t& m) { guarded("params", [&] { on_params(m); }); }, malformed_);
+        lcm_, ch_.params, [this](const rectify::rectify_params_t& m) { guarded("params", [&] { on_params(m); }); },
+        malformed_);
   }
 
   // No message may end the process: whatever a handler throws (a bug, not a
@@ -261,7 +261,8 @@ class ControllerNode::Impl {
     last_tick_ = st.tick;
     last_utime_ = st.utime;
     // take_over() already stepped the first state of a stream at tick 0.
-    const CommandSample& cmd = first_step_done_ ? core_->last() : core_->step(st.tick, st.utime, st.programmed, st.measured);
+    const CommandSample& cmd =
+        first_step_done_ ? core_->last() : core_->step(st.tick, st.utime, st.programmed, st.measured);
     first_step_done_ = false;
     core_used_ = true;
     if (cmd.error != RECTIFY_OK) {
@@ -315,8 +316,9 @@ class ControllerNode::Impl {
   }
 
   int8_t configured_mode() const {
-    return rectify_get_config(&core_->controller())->mode == RECTIFY_MODE_PREDICTIVE ? rectify::rectify_params_t::MODE_PREDICTIVE
-                                                                    : rectify::rectify_params_t::MODE_PI;
+    return rectify_get_config(&core_->controller())->mode == RECTIFY_MODE_PREDICTIVE
+               ? rectify::rectify_params_t::MODE_PREDICTIVE
+               : rectify::rectify_params_t::MODE_PI;
   }
 
   void publish_status(int64_t utime, int64_t tick) {
@@ -372,9 +374,9 @@ class ControllerNode::Impl {
   lcm::LCM& lcm_;
   Chain chain_;
   std::unique_ptr<ControllerCore> core_;
-  std::unique_ptr<ProgramPlayer> program_;  // scenario mode only
-  bool core_used_ = false;        // core_ has seen a state: a new stream needs a fresh one
-  bool first_step_done_ = false;  // take_over() stepped the state answer() is about to answer
+  std::unique_ptr<ProgramPlayer> program_;            // scenario mode only
+  bool core_used_ = false;                            // core_ has seen a state: a new stream needs a fresh one
+  bool first_step_done_ = false;                      // take_over() stepped the state answer() is about to answer
   static constexpr int64_t kTakeoverRetryTicks = 25;  // a refused robot is tried again this often
   int64_t next_takeover_tick_ = 0;
   RobotLink link_;

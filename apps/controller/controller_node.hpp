@@ -39,7 +39,7 @@ struct ControllerOptions {
 
 // What the controller is made of: settings only, no files.
 struct ControllerSetup {
-  control::RobotSettings robot;          // urdf (resolved path), links, servo rate, command lag
+  control::RobotSettings robot;       // urdf (resolved path), links, servo rate, command lag
   control::LaserSensorParams sensor;  // rate and field of view
   control::ControllerSettings controller;
   Eigen::Isometry3d mount = Eigen::Isometry3d::Identity();  // measurement frame relative to the tool link

@@ -21,12 +21,13 @@ using rectify::apps::ControllerSetup;
 
 int main(int argc, char** argv) {
   namespace cli = rectify::apps::cli;
-  CLI::App app{"rectify-controller: librectify over LCM. Answers each state of the robot with a JOINT_COMMAND\n"
-               "(programmed + correction) and a STATUS; takes SEAM_OFFSET and runtime PARAMS.\n"
-               "  bridge mode (--config): the robot plays its own program and streams ROBOT_STATE (measured and\n"
-               "    programmed joints); the controller needs only the robot, the sensor and the gains;\n"
-               "  scenario mode (-s, the default): the controller plays a scenario's taught program itself and\n"
-               "    answers JOINT_STATE, as the simulated cell expects."};
+  CLI::App app{
+      "rectify-controller: librectify over LCM. Answers each state of the robot with a JOINT_COMMAND\n"
+      "(programmed + correction) and a STATUS; takes SEAM_OFFSET and runtime PARAMS.\n"
+      "  bridge mode (--config): the robot plays its own program and streams ROBOT_STATE (measured and\n"
+      "    programmed joints); the controller needs only the robot, the sensor and the gains;\n"
+      "  scenario mode (-s, the default): the controller plays a scenario's taught program itself and\n"
+      "    answers JOINT_STATE, as the simulated cell expects."};
   app.footer(cli::data_files_text());
   cli::setup(app, "rectify-controller");
   ControllerOptions o;
@@ -86,7 +87,8 @@ int main(int argc, char** argv) {
       const auto& t = c.mount_xyz_m;
       const auto& r = c.mount_rpy_rad;
       setup.mount = Eigen::Translation3d(t[0], t[1], t[2]) * Eigen::AngleAxisd(r[2], Eigen::Vector3d::UnitZ()) *
-                    Eigen::AngleAxisd(r[1], Eigen::Vector3d::UnitY()) * Eigen::AngleAxisd(r[0], Eigen::Vector3d::UnitX());
+                    Eigen::AngleAxisd(r[1], Eigen::Vector3d::UnitY()) *
+                    Eigen::AngleAxisd(r[0], Eigen::Vector3d::UnitX());
       // The file's channel names, unless a flag said otherwise.
       const rectify::ControllerChannels& f = c.channels;
       auto pick = [&](std::string& flag, const std::string& from_file, const char* flag_name) {

@@ -25,15 +25,19 @@ std::string clock_text(double seconds) {
 }  // namespace
 
 Batch::Batch(const rectify::Scenario& base, const Plan& plan, int jobs, bool show_progress, const LcmOptions& lcm)
-    : base_(base), plan_(plan), jobs_(jobs), show_(show_progress), lcm_(lcm), outcomes_(plan.runs.size()),
+    : base_(base),
+      plan_(plan),
+      jobs_(jobs),
+      show_(show_progress),
+      lcm_(lcm),
+      outcomes_(plan.runs.size()),
       fraction_(new std::atomic<double>[plan.runs.size()]) {
   for (size_t i = 0; i < plan.runs.size(); ++i) fraction_[i] = 0.0;
   // Longest runs first: the pool ends with short runs and little idle time.
   order_.resize(plan.runs.size());
   std::iota(order_.begin(), order_.end(), size_t{0});
-  std::stable_sort(order_.begin(), order_.end(), [&](size_t a, size_t b) {
-    return plan.runs[a].expected_sim_s() > plan.runs[b].expected_sim_s();
-  });
+  std::stable_sort(order_.begin(), order_.end(),
+                   [&](size_t a, size_t b) { return plan.runs[a].expected_sim_s() > plan.runs[b].expected_sim_s(); });
   for (const RunSpec& r : plan.runs) total_work_ += r.expected_sim_s();
 }
 

@@ -52,19 +52,23 @@ Check named(const char* criterion) {
 }  // namespace
 
 std::optional<PaperCell> paper_cell(double speed_m_s, double kp, double ki_per_sample) {
-  const int v = index_of(kPaperSpeeds, speed_m_s), i = index_of(kPaperKis, ki_per_sample),
-            p = index_of(kPaperKps, kp);
+  const int v = index_of(kPaperSpeeds, speed_m_s), i = index_of(kPaperKis, ki_per_sample), p = index_of(kPaperKps, kp);
   if (v < 0 || i < 0 || p < 0) return std::nullopt;
   return PaperCell{kPaperRmsMm[v][i][p], kPaperMaxMm[v][i][p]};
 }
 
 const char* to_string(RunKind kind) {
   switch (kind) {
-    case RunKind::grid: return "grid";
-    case RunKind::grid_uncorrected: return "grid_uncorrected";
-    case RunKind::fig5: return "fig5";
-    case RunKind::fig5_uncorrected: return "fig5_uncorrected";
-    case RunKind::predictive: return "predictive";
+    case RunKind::grid:
+      return "grid";
+    case RunKind::grid_uncorrected:
+      return "grid_uncorrected";
+    case RunKind::fig5:
+      return "fig5";
+    case RunKind::fig5_uncorrected:
+      return "fig5_uncorrected";
+    case RunKind::predictive:
+      return "predictive";
   }
   return "?";
 }
@@ -205,7 +209,8 @@ std::vector<PredictiveStats> predictive_stats(const Plan& plan, const std::vecto
   for (size_t i = 0; i < plan.runs.size(); ++i) {
     const RunSpec& r = plan.runs[i];
     if (r.kind != RunKind::predictive) continue;
-    auto it = std::find_if(out.begin(), out.end(), [&](const PredictiveStats& p) { return same(p.speed_m_s, r.speed_m_s); });
+    auto it =
+        std::find_if(out.begin(), out.end(), [&](const PredictiveStats& p) { return same(p.speed_m_s, r.speed_m_s); });
     if (it == out.end()) {
       out.push_back({});
       it = out.end() - 1;
@@ -236,9 +241,8 @@ const CellStats* find_cell(const std::vector<CellStats>& cells, double speed_m_s
 DecayFit fit_decay(const std::vector<rectify::TickRecord>& ticks, double window_s) {
   DecayFit fit;
   fit.window_s = window_s;
-  const auto onset = std::find_if(ticks.begin(), ticks.end(), [](const rectify::TickRecord& r) {
-    return r.correction_y_m != 0.0;
-  });
+  const auto onset =
+      std::find_if(ticks.begin(), ticks.end(), [](const rectify::TickRecord& r) { return r.correction_y_m != 0.0; });
   if (onset == ticks.end()) return fit;
   fit.onset_s = onset->t_s;
   std::vector<double> t, e;
@@ -354,8 +358,8 @@ std::vector<Check> acceptance_checks(const Plan& plan, const std::vector<CellSta
       const double dev = c.rms_measured_mm / c.paper->rms_mm - 1.0;
       if (std::fabs(dev) > worst) {
         worst = std::fabs(dev);
-        worst_detail = cell_name(c.cell) + format(": %.4f vs %.4f (%+.1f %%)", c.rms_measured_mm, c.paper->rms_mm,
-                                                  dev * 100.0);
+        worst_detail =
+            cell_name(c.cell) + format(": %.4f vs %.4f (%+.1f %%)", c.rms_measured_mm, c.paper->rms_mm, dev * 100.0);
       }
       if (std::fabs(dev) > 0.25) outside += "; outside: " + cell_name(c.cell) + format(" %+.1f %%", dev * 100.0);
     }
@@ -414,8 +418,9 @@ std::vector<Check> acceptance_checks(const Plan& plan, const std::vector<CellSta
   {  // 5. ki = 0.4 at least 2x ki = 0.2, but bounded. Per speed, on the
      // median over kp of the cell ratios: the paper's own cells go down to
      // 1.98x (v = 10, kp = 0), and a median is not carried by one cell.
-    Check k = named("ki = 0.4: measured RMS >= 2x that of ki = 0.2 (per speed, median over kp), "
-                    "and no divergence (max |true| < 1 mm)");
+    Check k = named(
+        "ki = 0.4: measured RMS >= 2x that of ki = 0.2 (per speed, median over kp), "
+        "and no divergence (max |true| < 1 mm)");
     double lowest_cell = INFINITY, highest_cell = 0, worst_true = 0;
     bool all_speeds = true;
     for (double v : plan.options.speeds_m_s) {
@@ -446,8 +451,7 @@ std::vector<Check> acceptance_checks(const Plan& plan, const std::vector<CellSta
     double worst = -1;
     std::string where;
     for (const CellStats& c : cells) {
-      if (c.cell.ki_per_sample > 0.2 + 1e-9 || same(c.cell.kp, 0.0) || std::fabs(c.cell.kp) > 0.2 + 1e-9 ||
-          c.runs == 0)
+      if (c.cell.ki_per_sample > 0.2 + 1e-9 || same(c.cell.kp, 0.0) || std::fabs(c.cell.kp) > 0.2 + 1e-9 || c.runs == 0)
         continue;
       const CellStats* zero = find_cell(cells, c.cell.speed_m_s, 0.0, c.cell.ki_per_sample);
       if (!zero || zero->runs == 0) continue;
@@ -463,20 +467,23 @@ std::vector<Check> acceptance_checks(const Plan& plan, const std::vector<CellSta
   }
   {  // 7-8. Fig. 5
     Check start = named("Fig. 5: the error starts near D1 (true error at t = 0 within 0.05 mm of D1)");
-    Check tau = named("Fig. 5: settles with Theorem 1's time constant (1 + kp)/ki: the true error is down to 1/e of "
-                      "its start (63 % settled) within +-25 % of tau after rectification starts");
+    Check tau = named(
+        "Fig. 5: settles with Theorem 1's time constant (1 + kp)/ki: the true error is down to 1/e of "
+        "its start (63 % settled) within +-25 % of tau after rectification starts");
     start.applicable = tau.applicable = fig5.available;
     if (fig5.available) {
       start.pass = std::fabs(fig5.true_at_start_mm - fig5.d1_mm) <= 0.05;
-      start.detail = format("true %.3f mm at t = 0, D1 = %.2f mm; first sample %.3f mm; max |x_E| over the record "
-                            "%.3f mm (paper 0.39, at the start)",
-                            fig5.true_at_start_mm, fig5.d1_mm, fig5.first_measured_mm, fig5.record_max_measured_mm);
+      start.detail = format(
+          "true %.3f mm at t = 0, D1 = %.2f mm; first sample %.3f mm; max |x_E| over the record "
+          "%.3f mm (paper 0.39, at the start)",
+          fig5.true_at_start_mm, fig5.d1_mm, fig5.first_measured_mm, fig5.record_max_measured_mm);
       const double e1 = fig5.efold_s / fig5.tau_theorem_s - 1.0, e2 = fig5.efold2_s / (2 * fig5.tau_theorem_s) - 1.0;
       tau.pass = std::fabs(e1) <= 0.25;  // false for NAN
-      tau.detail = format("1/e at %.3f s vs tau %.3f s (%+.0f %%). Not checked, the delay's signature: 1/e^2 at "
-                          "%.3f s vs 2 tau %.3f s (%+.0f %%); exponential tail after the dead time tau %.3f s (%+.0f %%)",
-                          fig5.efold_s, fig5.tau_theorem_s, e1 * 100.0, fig5.efold2_s, 2 * fig5.tau_theorem_s,
-                          e2 * 100.0, fig5.fit.tau_s, (fig5.fit.tau_s / fig5.tau_theorem_s - 1.0) * 100.0);
+      tau.detail = format(
+          "1/e at %.3f s vs tau %.3f s (%+.0f %%). Not checked, the delay's signature: 1/e^2 at "
+          "%.3f s vs 2 tau %.3f s (%+.0f %%); exponential tail after the dead time tau %.3f s (%+.0f %%)",
+          fig5.efold_s, fig5.tau_theorem_s, e1 * 100.0, fig5.efold2_s, 2 * fig5.tau_theorem_s, e2 * 100.0,
+          fig5.fit.tau_s, (fig5.fit.tau_s / fig5.tau_theorem_s - 1.0) * 100.0);
     }
     checks.push_back(start);
     checks.push_back(tau);

@@ -125,20 +125,19 @@ struct Fig5Stats {
   // Over the whole record from the first delivered sample, lead-in at the
   // start point included: where the paper's "0.39 mm at the start" is.
   double record_max_measured_mm = 0, record_rms_measured_mm = 0;
-  double first_measured_mm = 0;   // first valid sample delivered
-  double true_at_start_mm = 0;    // true error at t = 0
+  double first_measured_mm = 0;  // first valid sample delivered
+  double true_at_start_mm = 0;   // true error at t = 0
   double d1_mm = 0;
-  double tau_theorem_s = 0;       // (1 + kp) / ki_cont
+  double tau_theorem_s = 0;  // (1 + kp) / ki_cont
   // Step-response reading of Theorem 1 (x_E = x0 exp(-t/tau) from t = 0, when
   // rectification starts; r = 0 while the robot waits at the start point):
   // the first times the true error is down to x0/e and x0/e^2. NAN if never.
   double efold_s = NAN, efold2_s = NAN;
-  DecayFit fit;                   // the exponential tail after the dead time
+  DecayFit fit;  // the exponential tail after the dead time
 };
 // The Fig. 5 case (kp = 0, ki = 0.1 per sample) run with `scenario`'s sensor and robot.
 Fig5Stats fig5_stats(const std::vector<rectify::TickRecord>& corrected, const rectify::RunSummary& corrected_summary,
                      const rectify::RunSummary& uncorrected_summary, const rectify::Scenario& scenario);
-
 
 // ---- the acceptance criteria --------------------------------------
 
@@ -146,7 +145,7 @@ struct Check {
   std::string criterion;
   bool applicable = false;  // the grid holds the cells the criterion needs
   bool pass = false;
-  std::string detail;       // the numbers
+  std::string detail;  // the numbers
 };
 // `grid_wall_s` is the wall time of the whole batch of runs.
 std::vector<Check> acceptance_checks(const Plan& plan, const std::vector<CellStats>& cells, const Fig5Stats& fig5,

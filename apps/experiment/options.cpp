@@ -43,7 +43,9 @@ void add_options(CLI::App& app, Options& o) {
   app.add_option("-s,--scenario", o.scenario_path, "scenario TOML file")
       ->capture_default_str()
       ->check(cli::ExistingRegularFile);
-  app.add_option("-o,--out", o.out_dir, "output directory (created)")->capture_default_str()->check(cli::WritableDirectory);
+  app.add_option("-o,--out", o.out_dir, "output directory (created)")
+      ->capture_default_str()
+      ->check(cli::WritableDirectory);
   app.add_option("--repeats", o.grid.repeats, "runs per cell, seeds base + 0, 1, ...")
       ->capture_default_str()
       ->check(cli::InRange(1, 1000));

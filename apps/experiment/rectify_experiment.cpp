@@ -60,9 +60,9 @@ int main(int argc, char** argv) {
     if (!outcomes[i].error.empty()) {
       ++failed;
       const RunSpec& r = plan.runs[i];
-      std::fprintf(stderr, "error: run %zu (%s, v = %g mm/s, kp = %g, ki = %g, seed %llu): %s\n", i,
-                   to_string(r.kind), r.speed_m_s * 1e3, r.kp, r.ki_per_sample,
-                   static_cast<unsigned long long>(r.seed), outcomes[i].error.c_str());
+      std::fprintf(stderr, "error: run %zu (%s, v = %g mm/s, kp = %g, ki = %g, seed %llu): %s\n", i, to_string(r.kind),
+                   r.speed_m_s * 1e3, r.kp, r.ki_per_sample, static_cast<unsigned long long>(r.seed),
+                   outcomes[i].error.c_str());
     }
   if (failed) return cli::kExitFailure;
 

@@ -93,8 +93,7 @@ void print_table(std::ostream& os, const Table& t) {
     for (size_t c = 0; c < row.size(); ++c) width[c] = std::max(width[c], row[c].size());
   for (const auto& row : t.rows) {
     os << "   ";
-    for (size_t c = 0; c < row.size(); ++c)
-      os << "  " << std::string(width[c] - row[c].size(), ' ') << row[c];
+    for (size_t c = 0; c < row.size(); ++c) os << "  " << std::string(width[c] - row[c].size(), ' ') << row[c];
     os << "\n";
   }
   os << "\n";
@@ -130,8 +129,8 @@ void write_runs_csv(const fs::path& path, const Plan& plan, const std::vector<Ru
     const RunSpec& r = plan.runs[i];
     const rectify::RunSummary& s = outcomes[i].summary;
     const auto paper = r.kind == RunKind::grid ? paper_cell(r.speed_m_s, r.kp, r.ki_per_sample) : std::nullopt;
-    f << to_string(r.kind) << ',' << r.cell << ',' << r.speed_m_s << ',' << r.kp + 0.0 << ',' << r.ki_per_sample
-      << ',' << r.ki_per_sample * sensor_rate_hz << ',' << r.length_m << ',' << r.d1_m << ',' << r.d2_m << ','
+    f << to_string(r.kind) << ',' << r.cell << ',' << r.speed_m_s << ',' << r.kp + 0.0 << ',' << r.ki_per_sample << ','
+      << r.ki_per_sample * sensor_rate_hz << ',' << r.length_m << ',' << r.d1_m << ',' << r.d2_m << ','
       << (r.corrected ? 1 : 0) << ',' << r.repeat << ',' << r.seed << ',';
     if (paper)
       f << paper->rms_mm << ',' << paper->max_mm << ',';
@@ -195,20 +194,21 @@ std::string report(const Setup& setup, const Results& results, std::string& beyo
                 fig5.record_max_measured_mm, fig5.record_rms_measured_mm, fig5.corrected.max_true_mm,
                 fig5.corrected.rms_true_mm, fig5.true_at_start_mm, fig5.d1_mm, fig5.first_measured_mm);
   text << buf;
-  std::snprintf(buf, sizeof buf,
-                "  settling (Theorem 1: tau = (1 + kp)/ki_cont = %.3f s, from t = 0 when rectification starts):\n"
-                "    true error down to 1/e of its start at %.3f s (%+.0f %%), to 1/e^2 at %.3f s (2 tau %.3f s, %+.0f %%)\n",
-                fig5.tau_theorem_s, fig5.efold_s, (fig5.efold_s / fig5.tau_theorem_s - 1.0) * 100.0, fig5.efold2_s,
-                2 * fig5.tau_theorem_s, (fig5.efold2_s / (2 * fig5.tau_theorem_s) - 1.0) * 100.0);
+  std::snprintf(
+      buf, sizeof buf,
+      "  settling (Theorem 1: tau = (1 + kp)/ki_cont = %.3f s, from t = 0 when rectification starts):\n"
+      "    true error down to 1/e of its start at %.3f s (%+.0f %%), to 1/e^2 at %.3f s (2 tau %.3f s, %+.0f %%)\n",
+      fig5.tau_theorem_s, fig5.efold_s, (fig5.efold_s / fig5.tau_theorem_s - 1.0) * 100.0, fig5.efold2_s,
+      2 * fig5.tau_theorem_s, (fig5.efold2_s / (2 * fig5.tau_theorem_s) - 1.0) * 100.0);
   text << buf;
-  std::snprintf(buf, sizeof buf,
-                "  exponential tail: fit of e(t) = a + b exp(-(t - t0)/tau) to the true error at every servo tick over\n"
-                "    t0 = %.3f s (first non-zero correction) to t0 + %.2f s: tau = %.3f s (a = %.4f mm, b = %.4f mm,"
-                " residual RMS %.4f mm)\n"
-                "    Theorem 1: tau = (1 + kp)/ki_cont = %.3f s; ratio %.2f\n",
-                fig5.fit.onset_s, fig5.fit.window_s, fig5.fit.tau_s, fig5.fit.settled_m * 1e3,
-                fig5.fit.amplitude_m * 1e3, fig5.fit.rms_residual_m * 1e3, fig5.tau_theorem_s,
-                fig5.fit.tau_s / fig5.tau_theorem_s);
+  std::snprintf(
+      buf, sizeof buf,
+      "  exponential tail: fit of e(t) = a + b exp(-(t - t0)/tau) to the true error at every servo tick over\n"
+      "    t0 = %.3f s (first non-zero correction) to t0 + %.2f s: tau = %.3f s (a = %.4f mm, b = %.4f mm,"
+      " residual RMS %.4f mm)\n"
+      "    Theorem 1: tau = (1 + kp)/ki_cont = %.3f s; ratio %.2f\n",
+      fig5.fit.onset_s, fig5.fit.window_s, fig5.fit.tau_s, fig5.fit.settled_m * 1e3, fig5.fit.amplitude_m * 1e3,
+      fig5.fit.rms_residual_m * 1e3, fig5.tau_theorem_s, fig5.fit.tau_s / fig5.tau_theorem_s);
   text << buf;
   std::snprintf(buf, sizeof buf,
                 "    (Theorem 1 has no loop delay. With the %.0f ms latency nothing moves until the first sample\n"
@@ -220,9 +220,8 @@ std::string report(const Setup& setup, const Results& results, std::string& beyo
   std::snprintf(buf, sizeof buf,
                 "  uncorrected Fig. 5 geometry (x_RC): measured RMS %.4f mm, max %.4f mm\n"
                 "Uncorrected grid geometry (x_RC), v = %g mm/s: measured RMS %.4f mm, max %.4f mm\n\n",
-                fig5.uncorrected.rms_measured_mm, fig5.uncorrected.max_measured_mm,
-                plan.runs[gridu_i].speed_m_s * 1e3, summaries[gridu_i].rms_measured_mm,
-                summaries[gridu_i].max_measured_mm);
+                fig5.uncorrected.rms_measured_mm, fig5.uncorrected.max_measured_mm, plan.runs[gridu_i].speed_m_s * 1e3,
+                summaries[gridu_i].rms_measured_mm, summaries[gridu_i].max_measured_mm);
   text << buf;
 
   text << "Acceptance checks (issue 5):\n";
@@ -240,9 +239,10 @@ std::string report(const Setup& setup, const Results& results, std::string& beyo
             "beside the grid's best PI cell at each speed (lowest true RMS), mm:\n"
             "     v   PI cell           measured RMS  true RMS  true max   predictive: measured RMS  true RMS  true max"
             "   true RMS ratio\n";
-    beyond_md = "### Beyond the paper: the predictive mode\n\n| v (mm/s) | best PI cell | PI measured RMS | PI true RMS | "
-                "predictive measured RMS | predictive true RMS | predictive / PI (true) |\n"
-                "| --- | --- | ---: | ---: | ---: | ---: | ---: |\n";
+    beyond_md =
+        "### Beyond the paper: the predictive mode\n\n| v (mm/s) | best PI cell | PI measured RMS | PI true RMS | "
+        "predictive measured RMS | predictive true RMS | predictive / PI (true) |\n"
+        "| --- | --- | ---: | ---: | ---: | ---: | ---: |\n";
     for (const PredictiveStats& p : predictive) {
       const CellStats* best = nullptr;
       for (const CellStats& c : cells)
@@ -311,19 +311,20 @@ void print_setup(const Setup& setup) {
   const size_t grid_runs = setup.grid_runs();
   std::printf("rectify-experiment: %s\n", scenario_path.c_str());
   std::printf("  L = %.0f mm, grid D1 = %.2f mm, D2 = %.2f mm; Fig. 5 D1 = %.2f mm, D2 = %.2f mm\n",
-              grid.length_m * 1e3, kPaperGridD1_m * 1e3, plan.grid_d2_m * 1e3, kFig5D1_m * 1e3,
-              plan.fig5_d2_m * 1e3);
-  std::printf("  sensor %.0f Hz, noise %.3f mm, quantisation %.3f mm, latency %.0f ms, invalid %.1f %%; "
-              "command lag %.0f ms; kp term: %s\n",
-              base.sensor.rate_hz, base.sensor.noise_sigma_m * 1e3, base.sensor.quantisation_m * 1e3,
-              base.sensor.latency_s * 1e3, base.sensor.invalid_rate * 100, base.robot.command_lag_s * 1e3,
-              base.controller.proportional == "pulse" ? "pulse (one servo tick per sample, the paper's rig)"
-                                                      : "hold (until the next sample, Theorem 1)");
-  std::printf("  %zu cells x %d repeats (seeds %llu..%llu) = %zu grid runs + %zu extra (uncorrected grid, Fig. 5, "
-              "uncorrected Fig. 5%s) on %d jobs\n",
-              plan.cells.size(), grid.repeats, static_cast<unsigned long long>(grid.seed),
-              static_cast<unsigned long long>(grid.seed + grid.repeats - 1), grid_runs, plan.runs.size() - grid_runs,
-              grid.predictive ? ", predictive mode per speed and seed" : "", jobs);
+              grid.length_m * 1e3, kPaperGridD1_m * 1e3, plan.grid_d2_m * 1e3, kFig5D1_m * 1e3, plan.fig5_d2_m * 1e3);
+  std::printf(
+      "  sensor %.0f Hz, noise %.3f mm, quantisation %.3f mm, latency %.0f ms, invalid %.1f %%; "
+      "command lag %.0f ms; kp term: %s\n",
+      base.sensor.rate_hz, base.sensor.noise_sigma_m * 1e3, base.sensor.quantisation_m * 1e3,
+      base.sensor.latency_s * 1e3, base.sensor.invalid_rate * 100, base.robot.command_lag_s * 1e3,
+      base.controller.proportional == "pulse" ? "pulse (one servo tick per sample, the paper's rig)"
+                                              : "hold (until the next sample, Theorem 1)");
+  std::printf(
+      "  %zu cells x %d repeats (seeds %llu..%llu) = %zu grid runs + %zu extra (uncorrected grid, Fig. 5, "
+      "uncorrected Fig. 5%s) on %d jobs\n",
+      plan.cells.size(), grid.repeats, static_cast<unsigned long long>(grid.seed),
+      static_cast<unsigned long long>(grid.seed + grid.repeats - 1), grid_runs, plan.runs.size() - grid_runs,
+      grid.predictive ? ", predictive mode per speed and seed" : "", jobs);
   std::fflush(stdout);
 }
 
@@ -369,8 +370,11 @@ void write_files(const fs::path& out, const Setup& setup, const Results& results
                 fig5.efold2_s, 2 * fig5.tau_theorem_s, fig5.fit.tau_s, fig5.tau_theorem_s);
   md << buf << "### Acceptance checks\n\n";
   for (const Check& c : checks)
-    md << "- **" << (!c.applicable ? "n/a" : c.pass ? "PASS" : "FAIL") << "** " << c.criterion << ": "
-       << (c.applicable ? c.detail : "not in this grid") << "\n";
+    md << "- **"
+       << (!c.applicable ? "n/a"
+           : c.pass      ? "PASS"
+                         : "FAIL")
+       << "** " << c.criterion << ": " << (c.applicable ? c.detail : "not in this grid") << "\n";
   md << "\n" << beyond_md;
   std::snprintf(buf, sizeof buf, "\n%zu runs in %.1f s wall on %d jobs.\n", plan.runs.size(), wall_s, jobs);
   md << buf;
@@ -383,10 +387,10 @@ int make_plots(const fs::path& out, std::vector<std::string>& written) {
   const apps::plots::Python py = script.empty() ? apps::plots::Python{} : apps::plots::find_python(RECTIFY_VENV_DIR);
   if (script.empty() || py.interpreter.empty()) {
     // Plots are optional: say why there are none; the exit code stays the runs' and the checks'.
-    const std::string why = script.empty() ? std::string(kPlotScript) + " not found ($RECTIFY_DATA_DIR, " +
-                                                 "<exe>/../share/rectify, the source tree)"
-                                           : "no Python with matplotlib (tried " + py.tried +
-                                                 "; set RECTIFY_PYTHON to one that has it)";
+    const std::string why =
+        script.empty()
+            ? std::string(kPlotScript) + " not found ($RECTIFY_DATA_DIR, " + "<exe>/../share/rectify, the source tree)"
+            : "no Python with matplotlib (tried " + py.tried + "; set RECTIFY_PYTHON to one that has it)";
     std::fprintf(stderr, "rectify-experiment: note: no plots: %s; every other file is written\n", why.c_str());
   } else {
     const std::vector<std::string> cmd{py.interpreter, script, out.string()};

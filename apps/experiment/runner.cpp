@@ -52,7 +52,8 @@ namespace fs = std::filesystem;
 
 [[maybe_unused]] int wait_exit(pid_t pid) {
   int status = 0;
-  while (waitpid(pid, &status, 0) < 0 && errno == EINTR) {}
+  while (waitpid(pid, &status, 0) < 0 && errno == EINTR) {
+  }
   return WIFEXITED(status) ? WEXITSTATUS(status) : 128 + WTERMSIG(status);
 }
 
@@ -91,8 +92,8 @@ sim::RunResult run_over_lcm(const Scenario& s, std::size_t index, const LcmOptio
   } else {
     ctl.insert(ctl.end(), {"-s", toml.string(), "--exit-at-end"});
   }
-  std::vector<std::string> simp{o.sim_exe, "-s", toml.string(), "--mode", "lockstep", "-q", "--csv",
-                                csv.string(), "--wait-controller-s", "30"};
+  std::vector<std::string> simp{o.sim_exe, "-s",         toml.string(),         "--mode", "lockstep", "-q",
+                                "--csv",   csv.string(), "--wait-controller-s", "30"};
   ctl.insert(ctl.end(), common.begin(), common.end());
   simp.insert(simp.end(), common.begin(), common.end());
   const pid_t c = spawn(ctl, dir / "controller.log");
@@ -110,7 +111,8 @@ sim::RunResult run_over_lcm(const Scenario& s, std::size_t index, const LcmOptio
   return r;
 #else
   (void)s, (void)index, (void)o;
-  throw std::runtime_error("--lcm: this build has no rectify-sim / rectify-controller (configure with RECTIFY_BUILD_LCM=ON)");
+  throw std::runtime_error(
+      "--lcm: this build has no rectify-sim / rectify-controller (configure with RECTIFY_BUILD_LCM=ON)");
 #endif
 }
 

@@ -15,8 +15,8 @@ namespace rectify::experiment {
 
 struct LcmOptions {
   bool enabled = false;
-  std::string url;      // empty: LCM's default (udpm, ttl=0: stays on this host)
-  bool bridge = false;  // controllers in bridge mode (controller configuration only)
+  std::string url;                      // empty: LCM's default (udpm, ttl=0: stays on this host)
+  bool bridge = false;                  // controllers in bridge mode (controller configuration only)
   std::filesystem::path work_dir;       // per-run scenario, CSV and logs
   std::string sim_exe, controller_exe;  // the programs run (lcm_programs)
 };

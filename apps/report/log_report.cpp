@@ -7,9 +7,9 @@
 
 namespace rectify::report {
 
-using rectify::apps::WireError;
 using rectify::apps::decode_checked;
 using rectify::apps::max_encoded_size;
+using rectify::apps::WireError;
 
 namespace {
 
@@ -118,8 +118,8 @@ bool LogReader::next(LogEvent& ev) {
     }
     const int32_t channel_len = be32s(h + 20);
     const int32_t data_len = be32s(h + 24);
-    const bool plausible = be32(h) == kLogSyncWord && channel_len >= 1 && channel_len <= kMaxChannelBytes &&
-                           data_len >= 0;
+    const bool plausible =
+        be32(h) == kLogSyncWord && channel_len >= 1 && channel_len <= kMaxChannelBytes && data_len >= 0;
     if (!plausible) {
       ++damage_.bad_headers;
       const bool found = resync(start + 1);
@@ -319,13 +319,12 @@ std::string format_summary(const LogSummary& s, const std::string& log_name, con
 }
 
 std::string summary_json(const LogSummary& s) {
-  std::string extra = "\"ticks\": " + std::to_string(s.records.size()) +
-                      ", \"have_truth\": " + (s.have_truth ? "true" : "false") +
-                      ", \"events\": " + std::to_string(s.events) +
-                      ", \"refused_events\": " + std::to_string(s.malformed_total()) +
-                      ", \"log_bad_headers\": " + std::to_string(s.damage.bad_headers) +
-                      ", \"log_skipped_bytes\": " + std::to_string(s.damage.skipped_bytes) +
-                      ", \"log_truncated_bytes\": " + std::to_string(s.damage.truncated_bytes);
+  std::string extra =
+      "\"ticks\": " + std::to_string(s.records.size()) + ", \"have_truth\": " + (s.have_truth ? "true" : "false") +
+      ", \"events\": " + std::to_string(s.events) + ", \"refused_events\": " + std::to_string(s.malformed_total()) +
+      ", \"log_bad_headers\": " + std::to_string(s.damage.bad_headers) +
+      ", \"log_skipped_bytes\": " + std::to_string(s.damage.skipped_bytes) +
+      ", \"log_truncated_bytes\": " + std::to_string(s.damage.truncated_bytes);
   return rectify::summary_json(s.summary, extra);
 }
 

@@ -30,14 +30,15 @@ namespace {
 constexpr const char* kPlotScript = "apps/report/plot_report.py";
 
 int run(int argc, char** argv) {
-  CLI::App app{"rectify-report: summary (RMS and max of the lateral x_E, measured and true) and plots of a run\n"
-               "recorded with lcm-logger. Works on a real robot's log too (no SIM_TRUTH: measured only).\n"
-               "Malformed messages are counted per channel and kind, not decoded; a damaged or truncated\n"
-               "log is read up to and around the damage."};
-  app.footer("A file with no LCM log event, or without joint states on the joint state channel, is an\n"
-             "invalid input (exit 2). Malformed messages and a damaged log are reported, not fatal.\n\n" +
-             rectify::apps::plots::help_text(kPlotScript) +
-             " A plot script that fails is exit 1.");
+  CLI::App app{
+      "rectify-report: summary (RMS and max of the lateral x_E, measured and true) and plots of a run\n"
+      "recorded with lcm-logger. Works on a real robot's log too (no SIM_TRUTH: measured only).\n"
+      "Malformed messages are counted per channel and kind, not decoded; a damaged or truncated\n"
+      "log is read up to and around the damage."};
+  app.footer(
+      "A file with no LCM log event, or without joint states on the joint state channel, is an\n"
+      "invalid input (exit 2). Malformed messages and a damaged log are reported, not fatal.\n\n" +
+      rectify::apps::plots::help_text(kPlotScript) + " A plot script that fails is exit 1.");
   cli::setup(app, "rectify-report");
   std::string log_path, csv, plot, json;
   Channels ch;
@@ -95,10 +96,10 @@ int run(int argc, char** argv) {
     const plots::Python py = script.empty() ? plots::Python{} : plots::find_python(RECTIFY_VENV_DIR);
     if (script.empty() || py.interpreter.empty()) {
       // Plots are optional: say why there is none, write the rest, keep the exit code.
-      const std::string why = script.empty() ? std::string(kPlotScript) + " not found ($RECTIFY_DATA_DIR, " +
-                                                   "<exe>/../share/rectify, the source tree)"
-                                             : "no Python with matplotlib (tried " + py.tried +
-                                                   "; set RECTIFY_PYTHON to one that has it)";
+      const std::string why =
+          script.empty() ? std::string(kPlotScript) + " not found ($RECTIFY_DATA_DIR, " +
+                               "<exe>/../share/rectify, the source tree)"
+                         : "no Python with matplotlib (tried " + py.tried + "; set RECTIFY_PYTHON to one that has it)";
       std::printf("  plot: none (%s)\n  ticks CSV: %s\n", script.empty() ? "no plot script" : "no matplotlib",
                   csv_path.c_str());
       std::fprintf(stderr, "rectify-report: note: no plot: %s; the summary and the CSV are written\n", why.c_str());

@@ -21,8 +21,8 @@ namespace {
 void progress_bar(double fraction) {
   const int width = 40;
   const int filled = static_cast<int>(fraction * width);
-  std::fprintf(stderr, "\r  [%.*s%*s] %3.0f %%", filled, "########################################",
-               width - filled, "", fraction * 100.0);
+  std::fprintf(stderr, "\r  [%.*s%*s] %3.0f %%", filled, "########################################", width - filled, "",
+               fraction * 100.0);
   if (fraction >= 1.0) std::fprintf(stderr, "\n");
 }
 
@@ -30,8 +30,9 @@ void progress_bar(double fraction) {
 
 int main(int argc, char** argv) {
   namespace cli = rectify::apps::cli;
-  CLI::App app{"rectify-run: one simulated seam-tracking run (ER10L-C10 in Bullet, laser sensor, librectify)\n"
-               "in one process. Flags override the scenario file; lengths in mm, as on the shop floor."};
+  CLI::App app{
+      "rectify-run: one simulated seam-tracking run (ER10L-C10 in Bullet, laser sensor, librectify)\n"
+      "in one process. Flags override the scenario file; lengths in mm, as on the shop floor."};
   app.footer(cli::data_files_text());
   cli::setup(app, "rectify-run");
   std::string scenario_path = Scenario::resolve("scenarios/paper.toml");
@@ -64,7 +65,8 @@ int main(int argc, char** argv) {
   app.add_option("--proportional", proportional,
                  "kp term between samples: hold (until the next sample) or pulse (one servo tick per sample)")
       ->check(CLI::IsMember({"hold", "pulse"}));
-  app.add_option("--mode", mode, "control law: pi (the paper's) or predictive (delay-compensated, docs/method.md section 8)")
+  app.add_option("--mode", mode,
+                 "control law: pi (the paper's) or predictive (delay-compensated, docs/method.md section 8)")
       ->check(CLI::IsMember({"pi", "predictive"}));
   app.add_option("--noise-mm", noise_mm, "sensor noise sigma, mm")->check(cli::Finite)->check(cli::InRange(0, 5, "mm"));
   app.add_option("--latency-ms", latency_ms, "sensor latency (capture to controller), ms")
@@ -105,10 +107,12 @@ int main(int argc, char** argv) {
     return cli::kExitUsage;
   }
 
-  std::printf("rectify-run: L = %.0f mm, D1 = %.2f mm, D2 = %.2f mm, v = %.1f mm/s, kp = %.2f (%s), ki = %.2f per"
-              " sample (%.2f 1/s), %s\n",
-              s.seam.length_m * 1e3, s.program.d1_m * 1e3, s.program.d2_m * 1e3, s.program.speed_m_s * 1e3,
-              s.controller.kp, s.controller.proportional.c_str(), s.controller.ki_per_sample, s.ki(), s.controller.enabled ? "rectification on" : "uncorrected");
+  std::printf(
+      "rectify-run: L = %.0f mm, D1 = %.2f mm, D2 = %.2f mm, v = %.1f mm/s, kp = %.2f (%s), ki = %.2f per"
+      " sample (%.2f 1/s), %s\n",
+      s.seam.length_m * 1e3, s.program.d1_m * 1e3, s.program.d2_m * 1e3, s.program.speed_m_s * 1e3, s.controller.kp,
+      s.controller.proportional.c_str(), s.controller.ki_per_sample, s.ki(),
+      s.controller.enabled ? "rectification on" : "uncorrected");
   if (s.controller.mode == "predictive")
     std::printf("  predictive mode: alpha %.3f, beta %.4f (kp and ki unused)\n", s.controller.predict_alpha,
                 s.controller.predict_beta);

@@ -10,10 +10,10 @@
 #include "rectify_control/kinematics.hpp"
 #include "sim/sim_node.hpp"
 
+using rectify::Scenario;
 using rectify::apps::Channels;
 using rectify::apps::SimNode;
 using rectify::apps::SimOptions;
-using rectify::Scenario;
 
 namespace {
 
@@ -26,9 +26,10 @@ constexpr double kMaxDurationTicks = 2.5e7;
 
 int main(int argc, char** argv) {
   namespace cli = rectify::apps::cli;
-  CLI::App app{"rectify-sim: the simulated ER10L-C10 cell (Bullet arm, lap-joint seam, laser sensor) over LCM.\n"
-               "Publishes JOINT_STATE at the servo rate, SEAM_OFFSET after the sensor latency and SIM_TRUTH;\n"
-               "applies JOINT_COMMAND. Pair it with rectify-controller (same --lcm-url and channels)."};
+  CLI::App app{
+      "rectify-sim: the simulated ER10L-C10 cell (Bullet arm, lap-joint seam, laser sensor) over LCM.\n"
+      "Publishes JOINT_STATE at the servo rate, SEAM_OFFSET after the sensor latency and SIM_TRUTH;\n"
+      "applies JOINT_COMMAND. Pair it with rectify-controller (same --lcm-url and channels)."};
   app.footer(cli::data_files_text());
   cli::setup(app, "rectify-sim");
   SimOptions o;
@@ -40,10 +41,13 @@ int main(int argc, char** argv) {
       ->capture_default_str()
       ->check(cli::ExistingRegularFile);
   app.add_option("--lcm-url", o.url, "LCM URL (default: $LCM_DEFAULT_URL or LCM's udpm default)");
-  app.add_option("--mode", o.mode, "realtime: paced by the wall clock; lockstep: a tick advances when its command arrives")
-      ->check(CLI::IsMember({"realtime", "lockstep"}))->capture_default_str();
-  app.add_option("--command-timeout-ms", o.command_timeout_ms,
-                 "hold the last command and report when none arrives for this long (default 100 real-time, 2000 lockstep)")
+  app.add_option("--mode", o.mode,
+                 "realtime: paced by the wall clock; lockstep: a tick advances when its command arrives")
+      ->check(CLI::IsMember({"realtime", "lockstep"}))
+      ->capture_default_str();
+  app.add_option(
+         "--command-timeout-ms", o.command_timeout_ms,
+         "hold the last command and report when none arrives for this long (default 100 real-time, 2000 lockstep)")
       ->check(cli::Finite)
       ->check(cli::InRange(1.0, 600000.0, "ms"));
   app.add_option("--wait-controller-s", o.wait_controller_s, "lockstep: wait this long for a controller's status")
@@ -54,14 +58,17 @@ int main(int argc, char** argv) {
       ->check(cli::Finite)
       ->check(cli::InRange(0.0, kMaxDurationS, "s", true));
   app.add_option("--max-rtf", o.max_rtf,
-                 "lockstep: at most this real-time factor (e.g. 5 while lcm-logger records: it drops messages it cannot keep up with)")
+                 "lockstep: at most this real-time factor (e.g. 5 while lcm-logger records: it drops messages it "
+                 "cannot keep up with)")
       ->check(cli::Finite)
       ->check(cli::InRange(0.0, 1e6));
   app.add_option("--seed", seed, "random seed (overrides the scenario's run.seed), >= 0")->check(cli::NonNegativeSeed);
   app.add_option("--csv", o.csv, "write every tick (as rectify-run does) to this CSV")->check(cli::WritableOutput);
   app.add_option("--summary-json", o.summary, "write the run summary as JSON to this file")->check(cli::WritableOutput);
   auto* faults = app.add_option_group("faults", "fault injection (for tests and demonstrations)");
-  faults->add_option("--fault-sensor-stop-s", o.sensor_stop_s, "stop publishing seam offsets captured after this time (s)")
+  faults
+      ->add_option("--fault-sensor-stop-s", o.sensor_stop_s,
+                   "stop publishing seam offsets captured after this time (s)")
       ->check(cli::Finite)
       ->check(cli::InRange(0.0, kMaxDurationS, "s"));
   faults->add_option("--fault-drop-seam", o.drop_seam, "drop this fraction of seam offsets at random")

@@ -52,14 +52,12 @@ class SimNode::Impl {
     held_ = program_->start_joints();
     in_effect_ = held_;
     lockstep_ = o.mode == "lockstep";
-    timeout_ = std::chrono::microseconds(static_cast<int64_t>(
-        (o.command_timeout_ms > 0 ? o.command_timeout_ms : (lockstep_ ? 2000.0 : 100.0)) * 1e3));
-    subscribe_checked<rectify::joint_command_t>(lcm_, ch_.joint_command,
-                                                [this](const rectify::joint_command_t& c) { on_command(c); },
-                                                malformed_);
-    subscribe_checked<rectify::rectify_status_t>(lcm_, ch_.status,
-                                                 [this](const rectify::rectify_status_t&) { controller_seen_ = true; },
-                                                 malformed_);
+    timeout_ = std::chrono::microseconds(
+        static_cast<int64_t>((o.command_timeout_ms > 0 ? o.command_timeout_ms : (lockstep_ ? 2000.0 : 100.0)) * 1e3));
+    subscribe_checked<rectify::joint_command_t>(
+        lcm_, ch_.joint_command, [this](const rectify::joint_command_t& c) { on_command(c); }, malformed_);
+    subscribe_checked<rectify::rectify_status_t>(
+        lcm_, ch_.status, [this](const rectify::rectify_status_t&) { controller_seen_ = true; }, malformed_);
   }
 
   static std::string json_escaped(const std::string& text) {
@@ -117,7 +115,8 @@ class SimNode::Impl {
             republish = now + std::chrono::milliseconds(200);
           }
           const auto wait = std::min(give_up, republish) - now;
-          lcm_.handleTimeout(std::max(1, static_cast<int>(std::chrono::duration_cast<std::chrono::milliseconds>(wait).count())));
+          lcm_.handleTimeout(
+              std::max(1, static_cast<int>(std::chrono::duration_cast<std::chrono::milliseconds>(wait).count())));
         }
       } else {
         next += period;
@@ -126,20 +125,25 @@ class SimNode::Impl {
         // go on from now. Simulated time pauses with the process.
         if (Clock::now() - next > 5 * period) {
           ++stalls_;
-          reject_.reject("stall", "fell " +
-                                      std::to_string(std::chrono::duration_cast<std::chrono::milliseconds>(Clock::now() - next).count()) +
-                                      " ms behind the wall clock at tick " + std::to_string(k) +
-                                      " (was the process stopped?); going on from now, not catching up");
+          reject_.reject(
+              "stall",
+              "fell " +
+                  std::to_string(std::chrono::duration_cast<std::chrono::milliseconds>(Clock::now() - next).count()) +
+                  " ms behind the wall clock at tick " + std::to_string(k) +
+                  " (was the process stopped?); going on from now, not catching up");
           next = Clock::now() + period;
           last_command_wall_ = Clock::now();  // our pause is not the controller's silence
         }
         while (!got_command_ && !rectify::apps::stop_requested()) {
           const auto now = Clock::now();
           if (now >= next) break;
-          const int ms = static_cast<int>(std::chrono::duration_cast<std::chrono::microseconds>(next - now).count() / 1000);
+          const int ms =
+              static_cast<int>(std::chrono::duration_cast<std::chrono::microseconds>(next - now).count() / 1000);
           if (ms < 1) {
-            while (lcm_.handleTimeout(0) > 0 && !got_command_) {}
-            if (!got_command_) std::this_thread::sleep_until(std::min(next, Clock::now() + std::chrono::microseconds(100)));
+            while (lcm_.handleTimeout(0) > 0 && !got_command_) {
+            }
+            if (!got_command_)
+              std::this_thread::sleep_until(std::min(next, Clock::now() + std::chrono::microseconds(100)));
           } else {
             lcm_.handleTimeout(ms);
           }
@@ -149,8 +153,7 @@ class SimNode::Impl {
       if (got_command_) {
         latencies_us_.push_back(std::chrono::duration<double, std::micro>(t_cmd_ - t_pub).count());
         if (timed_out_) {
-          std::fprintf(stderr, "rectify-sim: commands resumed at tick %lld after %.0f ms\n",
-                       static_cast<long long>(k),
+          std::fprintf(stderr, "rectify-sim: commands resumed at tick %lld after %.0f ms\n", static_cast<long long>(k),
                        std::chrono::duration<double, std::milli>(t_now - last_command_wall_).count());
           timed_out_ = false;
         }
@@ -160,9 +163,10 @@ class SimNode::Impl {
         if (!timed_out_ && t_now - last_command_wall_ >= timeout_) {
           timed_out_ = true;
           ++timeouts_;
-          std::fprintf(stderr, "rectify-sim: command timeout: no %s for %.0f ms at tick %lld, holding the last command\n",
-                       ch_.joint_command.c_str(), std::chrono::duration<double, std::milli>(t_now - last_command_wall_).count(),
-                       static_cast<long long>(k));
+          std::fprintf(
+              stderr, "rectify-sim: command timeout: no %s for %.0f ms at tick %lld, holding the last command\n",
+              ch_.joint_command.c_str(), std::chrono::duration<double, std::milli>(t_now - last_command_wall_).count(),
+              static_cast<long long>(k));
         }
       }
       rec.moving = have_programmed_ && programmed_ != last_programmed_;
@@ -174,8 +178,9 @@ class SimNode::Impl {
       if (!lockstep_) {
         std::this_thread::sleep_until(next);
       } else if (o_.max_rtf > 0) {
-        std::this_thread::sleep_until(t_start + std::chrono::duration_cast<Clock::duration>(
-                                                    std::chrono::duration<double>((k + 1) * plant_->servo_period_us() * 1e-6 / o_.max_rtf)));
+        std::this_thread::sleep_until(
+            t_start + std::chrono::duration_cast<Clock::duration>(
+                          std::chrono::duration<double>((k + 1) * plant_->servo_period_us() * 1e-6 / o_.max_rtf)));
       }
     }
     wall_s_ = std::chrono::duration<double>(Clock::now() - t_start).count();
@@ -188,7 +193,9 @@ class SimNode::Impl {
     m.rays_per_measurement = plant_->captures() ? static_cast<double>(plant_->rays_cast()) / plant_->captures() : 0;
     std::sort(latencies_us_.begin(), latencies_us_.end());
     auto pct = [&](double p) {
-      return latencies_us_.empty() ? 0.0 : latencies_us_[std::min(latencies_us_.size() - 1, static_cast<size_t>(p * latencies_us_.size()))];
+      return latencies_us_.empty()
+                 ? 0.0
+                 : latencies_us_[std::min(latencies_us_.size() - 1, static_cast<size_t>(p * latencies_us_.size()))];
     };
     const long cmd_rejects = reject_.count("wrong_length") + reject_.count("nonfinite") + reject_.count("stale_tick");
     if (!o_.quiet) {
@@ -198,10 +205,11 @@ class SimNode::Impl {
       std::printf("  lateral x_E   measured RMS %.4f mm, max %.4f mm (%lld samples) | true RMS %.4f mm, max %.4f mm\n",
                   m.rms_measured_mm, m.max_measured_mm, static_cast<long long>(m.samples_measured), m.rms_true_mm,
                   m.max_true_mm);
-      std::printf("  state-to-command latency p50 %.0f us, p99 %.0f us, max %.0f us; missed servo deadlines %lld;"
-                  " command timeouts %lld; rejected commands %ld\n",
-                  pct(0.5), pct(0.99), latencies_us_.empty() ? 0.0 : latencies_us_.back(),
-                  static_cast<long long>(missed_), static_cast<long long>(timeouts_), cmd_rejects);
+      std::printf(
+          "  state-to-command latency p50 %.0f us, p99 %.0f us, max %.0f us; missed servo deadlines %lld;"
+          " command timeouts %lld; rejected commands %ld\n",
+          pct(0.5), pct(0.99), latencies_us_.empty() ? 0.0 : latencies_us_.back(), static_cast<long long>(missed_),
+          static_cast<long long>(timeouts_), cmd_rejects);
       std::printf("  commands followed at the robot's limits %lld; refused packets %lld; stalls %lld\n",
                   static_cast<long long>(limited_commands_), static_cast<long long>(malformed_.total()),
                   static_cast<long long>(stalls_));
@@ -217,9 +225,9 @@ class SimNode::Impl {
             << ", \"missed_deadlines\": " << missed_ << ", \"command_timeouts\": " << timeouts_
             << ", \"rejected_commands\": " << cmd_rejects << ", \"seam_published\": " << seam_seq_
             << ", \"state_published\": " << state_seq_ << ", \"truth_published\": " << truth_seq_
-            << ", \"robot_state_published\": " << robot_state_seq_
-            << ", \"limited_commands\": " << limited_commands_ << ", \"rejected_malformed\": " << malformed_.total()
-            << ", \"stalls\": " << stalls_ << ", \"error\": \"" << json_escaped(error_) << "\"";
+            << ", \"robot_state_published\": " << robot_state_seq_ << ", \"limited_commands\": " << limited_commands_
+            << ", \"rejected_malformed\": " << malformed_.total() << ", \"stalls\": " << stalls_ << ", \"error\": \""
+            << json_escaped(error_) << "\"";
       std::ofstream f(o_.summary);
       f << summary_json(m, extra.str());
       f.close();
@@ -230,11 +238,14 @@ class SimNode::Impl {
  private:
   bool wait_for_controller() {
     const auto give_up = Clock::now() + std::chrono::duration<double>(o_.wait_controller_s);
-    if (!o_.quiet) std::fprintf(stderr, "rectify-sim: lockstep: waiting for a controller on %s ...\n", ch_.status.c_str());
+    if (!o_.quiet)
+      std::fprintf(stderr, "rectify-sim: lockstep: waiting for a controller on %s ...\n", ch_.status.c_str());
     while (!controller_seen_ && Clock::now() < give_up && !rectify::apps::stop_requested()) lcm_.handleTimeout(50);
     if (!controller_seen_) {
-      std::fprintf(stderr, "rectify-sim: no controller status on %s within %.0f s (start rectify-controller with the "
-                   "same --lcm-url and channels)\n", ch_.status.c_str(), o_.wait_controller_s);
+      std::fprintf(stderr,
+                   "rectify-sim: no controller status on %s within %.0f s (start rectify-controller with the "
+                   "same --lcm-url and channels)\n",
+                   ch_.status.c_str(), o_.wait_controller_s);
       return false;
     }
     return true;
@@ -335,14 +346,17 @@ class SimNode::Impl {
     // (real time: late is better than nothing, stale is not).
     if (c->tick > now_tick || c->tick <= last_applied_tick_ || (lockstep_ && c->tick != now_tick) ||
         c->tick < now_tick - kMaxCommandAgeTicks)
-      return reject_.reject("stale_tick", "command for tick " + std::to_string(c->tick) + " at tick " + std::to_string(now_tick));
+      return reject_.reject("stale_tick",
+                            "command for tick " + std::to_string(c->tick) + " at tick " + std::to_string(now_tick));
     const Eigen::VectorXd wanted = Eigen::Map<const Eigen::VectorXd>(c->commanded.data(), n_);
     if (const uint32_t limited = guard_.limit(in_effect_, wanted, held_)) {
       ++limited_commands_;
       reject_.reject(limited & CommandGuard::kToolStep ? "command_step_limited" : "command_speed_limited",
                      "command for tick " + std::to_string(c->tick) + " moves " +
                          std::to_string((chain_.forward_raw(wanted.data()).translation() -
-                                         chain_.forward_raw(in_effect_.data()).translation()).norm() * 1e3) +
+                                         chain_.forward_raw(in_effect_.data()).translation())
+                                            .norm() *
+                                        1e3) +
                          " mm at the tool; followed at the robot's limits");
     }
     programmed_ = Eigen::Map<const Eigen::VectorXd>(c->programmed.data(), n_);
@@ -387,7 +401,6 @@ class SimNode::Impl {
   int64_t limited_commands_ = 0, stalls_ = 0;
   std::string error_;
 };
-
 
 SimNode::SimNode(const SimOptions& o, const Scenario& s, const Channels& ch, lcm::LCM& lcm)
     : impl_(std::make_unique<Impl>(o, s, ch, lcm)) {}

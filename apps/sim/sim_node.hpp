@@ -24,8 +24,8 @@ struct SimOptions {
   std::string mode = "lockstep";
   double command_timeout_ms = -1;  // default: 100 ms real-time, 2000 ms lockstep
   double wait_controller_s = 10.0;
-  double duration_s = -1;          // default: the program's duration
-  double max_rtf = 0;              // lockstep: at most this many simulated seconds per wall second (0: no limit)
+  double duration_s = -1;  // default: the program's duration
+  double max_rtf = 0;      // lockstep: at most this many simulated seconds per wall second (0: no limit)
   int64_t seed = -1;
   double sensor_stop_s = -1;
   double drop_seam = 0, duplicate_seam = 0, reorder_seam = 0;
@@ -34,7 +34,6 @@ struct SimOptions {
   bool quiet = false;
   bool robot_state = true;  // also publish ROBOT_STATE (measured + programmed joints) for a bridge-mode controller
 };
-
 
 class SimNode {
  public:

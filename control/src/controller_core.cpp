@@ -7,7 +7,7 @@
 namespace rectify::control {
 
 rectify_config controller_config(const ControllerSettings& c, const LaserSensorParams& sensor,
-                                  const RobotSettings& robot, const Chain& chain, const MountedSensor* mounted) {
+                                 const RobotSettings& robot, const Chain& chain, const MountedSensor* mounted) {
   rectify_config cfg;
   rectify_config_default(&cfg, chain.dof());
   cfg.task_axes = RECTIFY_AXES_ALL;  // uncorrected axes are held, not freed
@@ -15,7 +15,8 @@ rectify_config controller_config(const ControllerSettings& c, const LaserSensorP
   cfg.mode = c.mode == "predictive" ? RECTIFY_MODE_PREDICTIVE : RECTIFY_MODE_PI;
   cfg.predict_alpha = c.predict_alpha;
   cfg.predict_beta = c.predict_beta;
-  const double delay_s = c.actuator_delay_s >= 0.0 ? c.actuator_delay_s : robot.command_lag_s + 1.0 / robot.servo_rate_hz;
+  const double delay_s =
+      c.actuator_delay_s >= 0.0 ? c.actuator_delay_s : robot.command_lag_s + 1.0 / robot.servo_rate_hz;
   cfg.actuator_delay_us = static_cast<int64_t>(std::llround(delay_s * 1e6));
   for (int i = 0; i < RECTIFY_TASK_DIM; ++i) {
     cfg.kp[i] = c.kp;
@@ -69,8 +70,7 @@ ControllerCore::ControllerCore(const ControllerSettings& controller, const Laser
   last_.correction = Eigen::VectorXd::Zero(n);
 }
 
-rectify_error ControllerCore::on_seam(int64_t capture_utime, int64_t seq, uint32_t valid_mask,
-                                      const double offset[6]) {
+rectify_error ControllerCore::on_seam(int64_t capture_utime, int64_t seq, uint32_t valid_mask, const double offset[6]) {
   rectify_measurement m{};
   m.capture_utime = capture_utime;
   m.seq = static_cast<uint32_t>(seq);  // librectify compares modulo 2^32

@@ -75,8 +75,8 @@ ProgramPlayer::ProgramPlayer(const Chain& chain, const SeamSettings& seam, const
   const double ticks = std::ceil(duration_s_ / servo_period_s_) + 1.0;
   if (!(ticks >= 1.0 && ticks <= static_cast<double>(kMaxProgramTicks))) {
     std::ostringstream os;
-    os << "program: " << duration_s_ << " s at " << servo_rate_hz << " Hz is " << ticks
-       << " servo ticks (at most " << kMaxProgramTicks << ")";
+    os << "program: " << duration_s_ << " s at " << servo_rate_hz << " Hz is " << ticks << " servo ticks (at most "
+       << kMaxProgramTicks << ")";
     throw std::runtime_error(os.str());
   }
   ticks_ = static_cast<int64_t>(ticks);
@@ -86,9 +86,8 @@ ProgramPlayer::ProgramPlayer(const Chain& chain, const SeamSettings& seam, const
   const IkResult ik = chain_.inverse(start, weld_seed(chain_, start.translation()), opt);
   if (!ik.success) {
     std::ostringstream os;
-    os << "program: start pose (" << start.translation().transpose()
-       << ") m is not reachable by " << chain_.tip_link() << " (IK residual " << ik.position_error << " m, "
-       << ik.orientation_error << " rad)";
+    os << "program: start pose (" << start.translation().transpose() << ") m is not reachable by " << chain_.tip_link()
+       << " (IK residual " << ik.position_error << " m, " << ik.orientation_error << " rad)";
     throw std::runtime_error(os.str());
   }
   start_q_ = ik.q;

@@ -32,8 +32,7 @@ RobotLink::Point RobotLink::point(int64_t tick, int64_t utime, const double* q, 
   return p;
 }
 
-const char* RobotLink::discontinuity(const Point& from, int64_t tick, int64_t utime, const double* q,
-                                     int n) const {
+const char* RobotLink::discontinuity(const Point& from, int64_t tick, int64_t utime, const double* q, int n) const {
   if (n != from.n) return "joint count changed";
   const int64_t ticks = sat_diff(tick, from.tick);
   if (ticks == 0) {

@@ -48,11 +48,11 @@ Seam::Seam(const std::vector<Eigen::Vector3d>& points, const Eigen::Vector3d& up
   const double nominal_length = length();
   const std::size_t resampled = waviness_sample_count(nominal_length, waviness_.wavelength);
   if (resampled > kMaxSeamPoints)
-    throw std::invalid_argument("Seam: waviness of wavelength " + std::to_string(waviness_.wavelength) + " m over " +
-                                std::to_string(nominal_length) + " m needs " +
-                                (resampled == std::numeric_limits<std::size_t>::max() ? std::string("too many")
-                                                                                    : std::to_string(resampled)) +
-                                " points (at most " + std::to_string(kMaxSeamPoints) + ")");
+    throw std::invalid_argument(
+        "Seam: waviness of wavelength " + std::to_string(waviness_.wavelength) + " m over " +
+        std::to_string(nominal_length) + " m needs " +
+        (resampled == std::numeric_limits<std::size_t>::max() ? std::string("too many") : std::to_string(resampled)) +
+        " points (at most " + std::to_string(kMaxSeamPoints) + ")");
 
   std::mt19937_64 rng(waviness_.seed);
   for (double& phase : wave_phase_) phase = 2.0 * kPi * unit_uniform(rng);
@@ -64,7 +64,8 @@ Seam::Seam(const std::vector<Eigen::Vector3d>& points, const Eigen::Vector3d& up
   double peak = 0.0;
   const auto peak_samples = static_cast<long>(std::ceil(nominal_length / (shortest / 200.0)));
   for (long j = 0; j <= peak_samples; ++j)
-    peak = std::max(peak, std::abs(waviness_at(nominal_length * static_cast<double>(j) / static_cast<double>(peak_samples))));
+    peak = std::max(peak,
+                    std::abs(waviness_at(nominal_length * static_cast<double>(j) / static_cast<double>(peak_samples))));
   wave_scale_ = peak > 0.0 ? waviness_.amplitude / peak : 0.0;
 
   const auto samples = static_cast<long>(resampled - 1);

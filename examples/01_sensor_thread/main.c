@@ -168,7 +168,7 @@ int main(int argc, char **argv)
     rectify_config_default(&cfg, N_JOINTS);
     cfg.jacobian = planar_jacobian;
     cfg.task_axes = RECTIFY_AXIS_X | RECTIFY_AXIS_Y | RECTIFY_AXIS_RZ; /* what a planar arm can do */
-    cfg.ki[1] = rectify_ki_from_per_sample(0.2, 25.0);                  /* 5 1/s on y */
+    cfg.ki[1] = rectify_ki_from_per_sample(0.2, 25.0);                 /* 5 1/s on y */
     cfg.servo_period_us = period_us;
     e = rectify_init(&cell.ctl, &cfg);
     if (e != RECTIFY_OK) {

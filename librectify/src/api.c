@@ -145,47 +145,80 @@ rectify_error rectify_get_integral(const rectify_controller *ctl, double integra
 const char *rectify_strerror(rectify_error err)
 {
     switch (err) {
-    case RECTIFY_OK: return "success";
-    case RECTIFY_E_NULL_ARGUMENT: return "a required pointer argument is NULL";
-    case RECTIFY_E_NOT_INITIALISED: return "controller not initialised (call rectify_init first)";
-    case RECTIFY_E_CONFIG_JOINT_COUNT: return "n_joints must be between 1 and RECTIFY_MAX_JOINTS";
-    case RECTIFY_E_CONFIG_MODE: return "unknown mode, proportional mode or output";
-    case RECTIFY_E_CONFIG_AXES: return "task_axes must be a non-empty subset of RECTIFY_AXES_ALL";
+    case RECTIFY_OK:
+        return "success";
+    case RECTIFY_E_NULL_ARGUMENT:
+        return "a required pointer argument is NULL";
+    case RECTIFY_E_NOT_INITIALISED:
+        return "controller not initialised (call rectify_init first)";
+    case RECTIFY_E_CONFIG_JOINT_COUNT:
+        return "n_joints must be between 1 and RECTIFY_MAX_JOINTS";
+    case RECTIFY_E_CONFIG_MODE:
+        return "unknown mode, proportional mode or output";
+    case RECTIFY_E_CONFIG_AXES:
+        return "task_axes must be a non-empty subset of RECTIFY_AXES_ALL";
     case RECTIFY_E_CONFIG_GAIN:
         return "gains must be finite with -1 < kp <= RECTIFY_KP_MAX and 0 <= ki <= 2 / sensor period (2 per sample)";
-    case RECTIFY_E_CONFIG_DAMPING: return "manipulability_threshold and damping_max must be finite and >= 0 (damping_max > 0 when a threshold is set)";
-    case RECTIFY_E_CONFIG_TASK_LIMIT: return "task_limit must be positive (INFINITY for none)";
-    case RECTIFY_E_CONFIG_JOINT_BOUND: return "joint_bound_rad must be positive (INFINITY for none)";
-    case RECTIFY_E_CONFIG_JOINT_RATE: return "joint_rate_rad_s must be positive (INFINITY for none)";
-    case RECTIFY_E_CONFIG_JOINT_LIMITS: return "joint position limits must not be NaN and need lower <= upper";
-    case RECTIFY_E_CONFIG_PLAUSIBILITY: return "plausibility bounds must be positive";
-    case RECTIFY_E_CONFIG_TIMING: return "periods and timeouts must be positive, with ramp_out_after_us >= stale_timeout_us";
-    case RECTIFY_E_CONFIG_KINEMATICS: return "a Jacobian callback is required";
-    case RECTIFY_E_CONFIG_FAULT_POLICY: return "unknown kinematics-fault policy";
-    case RECTIFY_E_CONFIG_JACOBIAN_POINT: return "unknown Jacobian evaluation point";
-    case RECTIFY_E_MEAS_MASK: return "measurement valid_mask has bits beyond the six task axes";
-    case RECTIFY_E_MEAS_NONFINITE: return "measurement holds NaN or Inf on a valid axis";
-    case RECTIFY_E_MEAS_IMPLAUSIBLE: return "measurement exceeds the plausibility bound on a valid axis";
-    case RECTIFY_E_MEAS_DUPLICATE: return "measurement repeats the last sequence number or capture time";
-    case RECTIFY_E_MEAS_OUT_OF_ORDER: return "measurement is older than the last accepted one";
-    case RECTIFY_E_MEAS_FUTURE: return "measurement capture time is too far after the last servo step";
-    case RECTIFY_E_STEP_NONFINITE: return "programmed or measured joints hold NaN or Inf";
-    case RECTIFY_E_STEP_TIME: return "step time is not after the previous step";
-    case RECTIFY_E_RESUME_AFTER_START: return "rectify_resume is only possible before the first step";
-    case RECTIFY_E_RESUME_KINEMATICS: return "the Jacobian callback failed during rectify_resume";
+    case RECTIFY_E_CONFIG_DAMPING:
+        return "manipulability_threshold and damping_max must be finite and >= 0 (damping_max > 0 when a threshold is "
+               "set)";
+    case RECTIFY_E_CONFIG_TASK_LIMIT:
+        return "task_limit must be positive (INFINITY for none)";
+    case RECTIFY_E_CONFIG_JOINT_BOUND:
+        return "joint_bound_rad must be positive (INFINITY for none)";
+    case RECTIFY_E_CONFIG_JOINT_RATE:
+        return "joint_rate_rad_s must be positive (INFINITY for none)";
+    case RECTIFY_E_CONFIG_JOINT_LIMITS:
+        return "joint position limits must not be NaN and need lower <= upper";
+    case RECTIFY_E_CONFIG_PLAUSIBILITY:
+        return "plausibility bounds must be positive";
+    case RECTIFY_E_CONFIG_TIMING:
+        return "periods and timeouts must be positive, with ramp_out_after_us >= stale_timeout_us";
+    case RECTIFY_E_CONFIG_KINEMATICS:
+        return "a Jacobian callback is required";
+    case RECTIFY_E_CONFIG_FAULT_POLICY:
+        return "unknown kinematics-fault policy";
+    case RECTIFY_E_CONFIG_JACOBIAN_POINT:
+        return "unknown Jacobian evaluation point";
+    case RECTIFY_E_MEAS_MASK:
+        return "measurement valid_mask has bits beyond the six task axes";
+    case RECTIFY_E_MEAS_NONFINITE:
+        return "measurement holds NaN or Inf on a valid axis";
+    case RECTIFY_E_MEAS_IMPLAUSIBLE:
+        return "measurement exceeds the plausibility bound on a valid axis";
+    case RECTIFY_E_MEAS_DUPLICATE:
+        return "measurement repeats the last sequence number or capture time";
+    case RECTIFY_E_MEAS_OUT_OF_ORDER:
+        return "measurement is older than the last accepted one";
+    case RECTIFY_E_MEAS_FUTURE:
+        return "measurement capture time is too far after the last servo step";
+    case RECTIFY_E_STEP_NONFINITE:
+        return "programmed or measured joints hold NaN or Inf";
+    case RECTIFY_E_STEP_TIME:
+        return "step time is not after the previous step";
+    case RECTIFY_E_RESUME_AFTER_START:
+        return "rectify_resume is only possible before the first step";
+    case RECTIFY_E_RESUME_KINEMATICS:
+        return "the Jacobian callback failed during rectify_resume";
     case RECTIFY_E_CONFIG_PREDICT:
         return "predictive mode needs 0 < alpha <= 1, 0 <= beta < 4 - 2 alpha and 0 <= actuator delay <= stale timeout";
     case RECTIFY_E_CONFIG_MOTION_BOUND:
         return "per-step and takeover bounds must be positive (INFINITY for none), max_servo_gap_us >= servo_period_us";
-    case RECTIFY_E_MEAS_SEQ_JUMP: return "measurement sequence number jumped further ahead than its capture time allows";
+    case RECTIFY_E_MEAS_SEQ_JUMP:
+        return "measurement sequence number jumped further ahead than its capture time allows";
     case RECTIFY_E_STEP_TAKEOVER:
-        return "first step: the measured joints are beyond the takeover bound from the programmed ones (or outside the joint limits)";
+        return "first step: the measured joints are beyond the takeover bound from the programmed ones (or outside the "
+               "joint limits)";
     case RECTIFY_E_RESUME_BOUND:
-        return "rectify_resume: the joints (or task correction) are beyond the takeover bound from the programmed ones (or outside the joint limits)";
-    case RECTIFY_E_STEP_OVERFLOW: return "the step's result is not finite (inputs of absurd magnitude)";
+        return "rectify_resume: the joints (or task correction) are beyond the takeover bound from the programmed ones "
+               "(or outside the joint limits)";
+    case RECTIFY_E_STEP_OVERFLOW:
+        return "the step's result is not finite (inputs of absurd magnitude)";
     case RECTIFY_E_OUTPUT_MODE:
-        return "the call does not fit the output mode (rectify_resume needs joint output, rectify_resume_task task output)";
-    case RECTIFY_E_COUNT_: break;
+        return "the call does not fit the output mode (rectify_resume needs joint output, rectify_resume_task task "
+               "output)";
+    case RECTIFY_E_COUNT_:
+        break;
     }
     return "unknown error code";
 }
@@ -193,27 +226,36 @@ const char *rectify_strerror(rectify_error err)
 rectify_error_group rectify_error_group_of(rectify_error err)
 {
     const int e = (int)err;
-    return e < 0 || e >= (int)RECTIFY_E_COUNT_    ? RECTIFY_GROUP_UNKNOWN
-           : e <= (int)RECTIFY_E_NOT_INITIALISED  ? RECTIFY_GROUP_API
-           : e <= (int)RECTIFY_E_CONFIG_PREDICT   ? RECTIFY_GROUP_CONFIG
-           : e <= (int)RECTIFY_E_MEAS_FUTURE      ? RECTIFY_GROUP_MEASUREMENT
-           : e <= (int)RECTIFY_E_STEP_OVERFLOW    ? RECTIFY_GROUP_STEP
-           : e <= (int)RECTIFY_E_RESUME_BOUND     ? RECTIFY_GROUP_RESUME
-                                                  : RECTIFY_GROUP_OUTPUT_MODE;
+    return e < 0 || e >= (int)RECTIFY_E_COUNT_   ? RECTIFY_GROUP_UNKNOWN
+           : e <= (int)RECTIFY_E_NOT_INITIALISED ? RECTIFY_GROUP_API
+           : e <= (int)RECTIFY_E_CONFIG_PREDICT  ? RECTIFY_GROUP_CONFIG
+           : e <= (int)RECTIFY_E_MEAS_FUTURE     ? RECTIFY_GROUP_MEASUREMENT
+           : e <= (int)RECTIFY_E_STEP_OVERFLOW   ? RECTIFY_GROUP_STEP
+           : e <= (int)RECTIFY_E_RESUME_BOUND    ? RECTIFY_GROUP_RESUME
+                                                 : RECTIFY_GROUP_OUTPUT_MODE;
 }
 
 const char *rectify_state_name(rectify_state state)
 {
     switch (state) {
-    case RECTIFY_STATE_WAITING: return "WAITING";
-    case RECTIFY_STATE_TRACKING: return "TRACKING";
-    case RECTIFY_STATE_STALE: return "STALE";
-    case RECTIFY_STATE_RAMP_OUT: return "RAMP_OUT";
-    case RECTIFY_STATE_LOST: return "LOST";
-    case RECTIFY_STATE_DISABLED: return "DISABLED";
-    case RECTIFY_STATE_KINEMATICS_FAULT: return "KINEMATICS_FAULT";
-    case RECTIFY_STATE_SERVO_GAP: return "SERVO_GAP";
-    case RECTIFY_STATE_COUNT_: break;
+    case RECTIFY_STATE_WAITING:
+        return "WAITING";
+    case RECTIFY_STATE_TRACKING:
+        return "TRACKING";
+    case RECTIFY_STATE_STALE:
+        return "STALE";
+    case RECTIFY_STATE_RAMP_OUT:
+        return "RAMP_OUT";
+    case RECTIFY_STATE_LOST:
+        return "LOST";
+    case RECTIFY_STATE_DISABLED:
+        return "DISABLED";
+    case RECTIFY_STATE_KINEMATICS_FAULT:
+        return "KINEMATICS_FAULT";
+    case RECTIFY_STATE_SERVO_GAP:
+        return "SERVO_GAP";
+    case RECTIFY_STATE_COUNT_:
+        break;
     }
     return "UNKNOWN";
 }

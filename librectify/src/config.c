@@ -200,8 +200,7 @@ static rectify_error check_kinematics(const rectify_config *cfg, rectify_config_
     if (cfg->fault_policy != RECTIFY_FAULT_HOLD_CORRECTION && cfg->fault_policy != RECTIFY_FAULT_HOLD_COMMAND) {
         return fail(detail, RECTIFY_E_CONFIG_FAULT_POLICY, "fault_policy", -1);
     }
-    if (cfg->jacobian_point != RECTIFY_JACOBIAN_AT_PROGRAMMED &&
-        cfg->jacobian_point != RECTIFY_JACOBIAN_AT_COMMANDED) {
+    if (cfg->jacobian_point != RECTIFY_JACOBIAN_AT_PROGRAMMED && cfg->jacobian_point != RECTIFY_JACOBIAN_AT_COMMANDED) {
         return fail(detail, RECTIFY_E_CONFIG_JACOBIAN_POINT, "jacobian_point", -1);
     }
     if (cfg->jacobian == NULL && cfg->output == RECTIFY_OUTPUT_JOINTS) {

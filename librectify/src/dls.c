@@ -10,8 +10,7 @@
  * and its diagonal in `diag`; the factor goes into the lower triangle and the
  * diagonal of `a`, so A stays available for a second, damped factorisation.
  * Returns 0 if a pivot is not safely positive (numerically singular). */
-static int cholesky(double a[DLS_MAX_DIM][DLS_MAX_DIM], const double *diag, int d, double shift,
-                    double *pivot_product)
+static int cholesky(double a[DLS_MAX_DIM][DLS_MAX_DIM], const double *diag, int d, double shift, double *pivot_product)
 {
     double scale = 0.0, product = 1.0, tiny;
     int i, j, k;
@@ -64,9 +63,8 @@ static void cholesky_solve(double l[DLS_MAX_DIM][DLS_MAX_DIM], int d, double *x)
     }
 }
 
-rectify_dls_result rectify_dls_solve(const double *jacobian, int n, uint32_t rows,
-                                     const double *c, double threshold, double damping_max,
-                                     double *dq)
+rectify_dls_result rectify_dls_solve(const double *jacobian, int n, uint32_t rows, const double *c, double threshold,
+                                     double damping_max, double *dq)
 {
     rectify_dls_result result = {0.0, 0.0, 0};
     double jr[RECTIFY_TASK_DIM][RECTIFY_MAX_JOINTS]; /* kept rows, packed row-major */

@@ -17,8 +17,7 @@ typedef struct rectify_dls_result {
  * manipulability w is below `threshold` (Nakamura-Hanafusa); elsewhere the
  * result equals the exact (pseudo-)inverse. At most two factorisations.
  */
-rectify_dls_result rectify_dls_solve(const double *jacobian, int n, uint32_t rows,
-                                     const double *c, double threshold, double damping_max,
-                                     double *dq);
+rectify_dls_result rectify_dls_solve(const double *jacobian, int n, uint32_t rows, const double *c, double threshold,
+                                     double damping_max, double *dq);
 
 #endif

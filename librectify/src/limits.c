@@ -20,9 +20,8 @@
  * joint parked at its limit neither throttles the others nor drags its
  * correction along when the path comes back inside.
  */
-uint32_t rectify_limit_joints(const rectify_impl *ctl, const double *programmed, double dt_s,
-                              double *dq, double *commanded, double *correction,
-                              uint32_t *clipped_joints)
+uint32_t rectify_limit_joints(const rectify_impl *ctl, const double *programmed, double dt_s, double *dq,
+                              double *commanded, double *correction, uint32_t *clipped_joints)
 {
     const rectify_config *cfg = &ctl->cfg;
     const int n = cfg->n_joints;

@@ -19,8 +19,7 @@ static int64_t seq_advance_allowed(const rectify_config *cfg, int64_t elapsed_us
 }
 
 /* A sample's order against a reference sample (seq, capture time). */
-static rectify_error frame_order(const rectify_config *cfg, const rectify_measurement *m, uint32_t seq,
-                                 int64_t utime)
+static rectify_error frame_order(const rectify_config *cfg, const rectify_measurement *m, uint32_t seq, int64_t utime)
 {
     const int32_t d = seq_diff(m->seq, seq);
     if (d == 0 || m->capture_utime == utime) {

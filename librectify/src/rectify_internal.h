@@ -46,19 +46,19 @@ typedef struct rectify_impl {
     int enabled;
     double kp[RECTIFY_TASK_DIM];
     double ki[RECTIFY_TASK_DIM];
-    double x_last[RECTIFY_TASK_DIM];            /* latest accepted x_E per axis */
-    double integral[RECTIFY_TASK_DIM];          /* ki * int(x_E dt) per axis */
+    double x_last[RECTIFY_TASK_DIM];   /* latest accepted x_E per axis */
+    double integral[RECTIFY_TASK_DIM]; /* ki * int(x_E dt) per axis */
     double dq_prev[RECTIFY_MAX_JOINTS];
     double cmd_prev[RECTIFY_MAX_JOINTS];
     double good_correction[RECTIFY_MAX_JOINTS]; /* q_C - q of the last good step */
     uint32_t measured_axes;
-    uint32_t pulse_axes;                        /* PULSE: axes whose kp * x is due at the next step */
+    uint32_t pulse_axes; /* PULSE: axes whose kp * x is due at the next step */
     uint32_t last_seq;
-    uint32_t resync_seq;                        /* last order-rejected sample, to re-synchronise on */
+    uint32_t resync_seq; /* last order-rejected sample, to re-synchronise on */
     int64_t resync_utime;
     int have_resync;
-    int have_command;                           /* cmd_prev (task_prev for RECTIFY_OUTPUT_TASK) is in effect */
-    double task_prev[RECTIFY_TASK_DIM];         /* RECTIFY_OUTPUT_TASK: the correction in effect */
+    int have_command;                   /* cmd_prev (task_prev for RECTIFY_OUTPUT_TASK) is in effect */
+    double task_prev[RECTIFY_TASK_DIM]; /* RECTIFY_OUTPUT_TASK: the correction in effect */
     int have_frame;
     int have_measurement;
     int have_step;
@@ -69,23 +69,23 @@ typedef struct rectify_impl {
     rectify_fade loss;
     rectify_fade disable;
     rectify_fade resume;
-    uint32_t resume_axes;                       /* taken-over axes fading out after rectify_resume */
+    uint32_t resume_axes; /* taken-over axes fading out after rectify_resume */
     rectify_fade blend[RECTIFY_TASK_DIM];
-    uint32_t blend_axes;                        /* axes blending from integral[] to the estimate */
+    uint32_t blend_axes; /* axes blending from integral[] to the estimate */
     /* PREDICTIVE: per-axis alpha-beta estimate of the seam deviation */
-    uint32_t est_axes;                          /* axes with an estimate */
+    uint32_t est_axes; /* axes with an estimate */
     double est_value[RECTIFY_TASK_DIM];
     double est_rate[RECTIFY_TASK_DIM];
     int64_t est_utime[RECTIFY_TASK_DIM];
-    double predicted_u[RECTIFY_TASK_DIM];       /* correction before the fades at the last step */
-    double hist_before[RECTIFY_TASK_DIM];       /* in effect before the first entry (rectify_resume) */
+    double predicted_u[RECTIFY_TASK_DIM];                        /* correction before the fades at the last step */
+    double hist_before[RECTIFY_TASK_DIM];                        /* in effect before the first entry (rectify_resume) */
     double jacobian_good[RECTIFY_TASK_DIM * RECTIFY_MAX_JOINTS]; /* last good J, for fault steps */
     int have_jacobian;
-    int hist_count, hist_next;                  /* ring of applied task corrections */
+    int hist_count, hist_next; /* ring of applied task corrections */
     int64_t hist_utime[RECTIFY_HISTORY_LEN];
     double hist_applied[RECTIFY_HISTORY_LEN][RECTIFY_TASK_DIM];
-    int64_t last_frame_utime;                   /* any accepted frame, for ordering */
-    int64_t last_capture_utime;                 /* last frame with a valid axis, for age */
+    int64_t last_frame_utime;   /* any accepted frame, for ordering */
+    int64_t last_capture_utime; /* last frame with a valid axis, for age */
     int64_t last_step_utime;
     rectify_step_output last_output;
     rectify_stats stats;
@@ -95,8 +95,14 @@ typedef struct rectify_impl {
  * public storage, and needs no stricter alignment than the storage has. */
 #define RECTIFY_STATIC_CHECK(name, cond) typedef char rectify_static_check_##name[(cond) ? 1 : -1]
 RECTIFY_STATIC_CHECK(state_fits, sizeof(rectify_impl) <= sizeof(((rectify_controller *)0)->opaque_));
-typedef struct rectify_align_probe { char c; rectify_impl s; } rectify_align_probe;
-typedef struct rectify_align_storage { char c; rectify_controller s; } rectify_align_storage;
+typedef struct rectify_align_probe {
+    char c;
+    rectify_impl s;
+} rectify_align_probe;
+typedef struct rectify_align_storage {
+    char c;
+    rectify_controller s;
+} rectify_align_storage;
 RECTIFY_STATIC_CHECK(state_aligned, offsetof(rectify_align_probe, s) <= offsetof(rectify_align_storage, s));
 
 static inline rectify_impl *rectify_impl_of(rectify_controller *ctl)

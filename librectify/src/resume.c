@@ -6,8 +6,7 @@
 
 #include <string.h>
 
-rectify_error rectify_resume(rectify_controller *ctl, const double *programmed,
-                             const double *measured, uint32_t axes)
+rectify_error rectify_resume(rectify_controller *ctl, const double *programmed, const double *measured, uint32_t axes)
 {
     rectify_impl *s;
     const rectify_config *cfg;

@@ -224,8 +224,8 @@ static void commit(rectify_impl *s, const rectify_step_input *in, const step_wor
     if (o->limits & RECTIFY_LIMIT_COMMAND_STEP) {
         s->stats.command_step_limited++;
     }
-    s->joint_saturated = (o->limits & (RECTIFY_LIMIT_JOINT_BOUND | RECTIFY_LIMIT_JOINT_POSITION |
-                                       RECTIFY_LIMIT_COMMAND_STEP)) != 0u;
+    s->joint_saturated =
+        (o->limits & (RECTIFY_LIMIT_JOINT_BOUND | RECTIFY_LIMIT_JOINT_POSITION | RECTIFY_LIMIT_COMMAND_STEP)) != 0u;
     for (j = 0; j < cfg->n_joints; ++j) {
         if (!w->fault || cfg->fault_policy == RECTIFY_FAULT_HOLD_COMMAND) {
             s->dq_prev[j] = w->dq[j];

@@ -59,9 +59,9 @@ void write_csv(const std::string& path, const std::vector<TickRecord>& ticks) {
   f.precision(17);
   for (const auto& r : ticks) {
     f << r.tick << ',' << r.t_s << ',' << r.path_distance_m << ',' << r.moving << ',' << r.measured << ','
-      << r.measured_valid << ',' << r.measured_y_m << ',' << r.measured_z_m << ',' << r.true_y_m << ','
-      << r.true_z_m << ',' << r.correction_y_m << ',' << r.correction_z_m << ',' << r.joint_lag_rad << ','
-      << r.state << ',' << r.limits << '\n';
+      << r.measured_valid << ',' << r.measured_y_m << ',' << r.measured_z_m << ',' << r.true_y_m << ',' << r.true_z_m
+      << ',' << r.correction_y_m << ',' << r.correction_z_m << ',' << r.joint_lag_rad << ',' << r.state << ','
+      << r.limits << '\n';
   }
   // A full disk shows only here: the stream fails on flush or close.
   f.close();

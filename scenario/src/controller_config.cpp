@@ -23,17 +23,26 @@ void apply(ControllerConfig& c, const toml::table& root) {
   }
   auto& r = c.robot;
   apply_section(root, "robot",
-                {{"urdf", text(r.urdf)}, {"base_link", text(r.base_link)}, {"tool_link", text(r.tool_link)},
-                 {"servo_rate_hz", num(r.servo_rate_hz)}, {"command_lag_s", num(r.command_lag_s)}});
+                {{"urdf", text(r.urdf)},
+                 {"base_link", text(r.base_link)},
+                 {"tool_link", text(r.tool_link)},
+                 {"servo_rate_hz", num(r.servo_rate_hz)},
+                 {"command_lag_s", num(r.command_lag_s)}});
   auto& e = c.sensor;
   apply_section(root, "sensor",
-                {{"rate_hz", num(e.rate_hz)}, {"fov_m", num(e.field_of_view_m)}, {"mount_xyz_m", vec3(c.mount_xyz_m)},
+                {{"rate_hz", num(e.rate_hz)},
+                 {"fov_m", num(e.field_of_view_m)},
+                 {"mount_xyz_m", vec3(c.mount_xyz_m)},
                  {"mount_rpy_rad", vec3(c.mount_rpy_rad)}});
   apply_section(root, "controller", controller_keys(c.controller));
   auto& h = c.channels;
   apply_section(root, "channels",
-                {{"prefix", text(h.prefix)}, {"robot_state", text(h.robot_state)}, {"seam_offset", text(h.seam_offset)},
-                 {"joint_command", text(h.joint_command)}, {"status", text(h.status)}, {"params", text(h.params)}});
+                {{"prefix", text(h.prefix)},
+                 {"robot_state", text(h.robot_state)},
+                 {"seam_offset", text(h.seam_offset)},
+                 {"joint_command", text(h.joint_command)},
+                 {"status", text(h.status)},
+                 {"params", text(h.params)}});
 }
 
 }  // namespace

@@ -32,13 +32,15 @@ void apply(Scenario& s, const toml::table& root) {
     static const char* sections[] = {"robot", "seam", "sensor", "program", "controller", "run"};
     bool known = false;
     for (const char* name : sections) known = known || k.str() == name;
-    if (!known)
-      fail(std::string(k.str()), "unknown section (known: robot, seam, sensor, program, controller, run)", v);
+    if (!known) fail(std::string(k.str()), "unknown section (known: robot, seam, sensor, program, controller, run)", v);
   }
   auto& r = s.robot;
   apply_section(root, "robot",
-                {{"urdf", text(r.urdf)}, {"base_link", text(r.base_link)}, {"tool_link", text(r.tool_link)},
-                 {"physics_rate_hz", num(r.physics_rate_hz)}, {"servo_rate_hz", num(r.servo_rate_hz)},
+                {{"urdf", text(r.urdf)},
+                 {"base_link", text(r.base_link)},
+                 {"tool_link", text(r.tool_link)},
+                 {"physics_rate_hz", num(r.physics_rate_hz)},
+                 {"servo_rate_hz", num(r.servo_rate_hz)},
                  {"gravity", flag(r.gravity)},
                  {"solver_iterations", integer(r.solver_iterations, kSolverIterationsMin, kSolverIterationsMax)},
                  {"command_lag_s", num(r.command_lag_s)},
@@ -55,8 +57,10 @@ void apply(Scenario& s, const toml::table& root) {
                     const auto* arr = n.as_array();
                     if (!arr) fail(k, "expected an array of [x, y, z] points", n);
                     if (arr->size() > kMaxPolylinePoints)
-                      fail(k, "must be at most " + std::to_string(kMaxPolylinePoints) + " points (got " +
-                                  std::to_string(arr->size()) + ")", n);
+                      fail(k,
+                           "must be at most " + std::to_string(kMaxPolylinePoints) + " points (got " +
+                               std::to_string(arr->size()) + ")",
+                           n);
                     m.points.clear();
                     for (size_t i = 0; i < arr->size(); ++i)
                       m.points.push_back(as_vec3((*arr)[i], k + "[" + std::to_string(i) + "]"));
@@ -69,14 +73,23 @@ void apply(Scenario& s, const toml::table& root) {
                  {"plate_width_m", num(m.plate_width_m)}});
   auto& e = s.sensor;
   apply_section(root, "sensor",
-                {{"rate_hz", num(e.rate_hz)}, {"noise_sigma_m", num(e.noise_sigma_m)},
-                 {"quantisation_m", num(e.quantisation_m)}, {"latency_s", num(e.latency_s)},
-                 {"invalid_rate", num(e.invalid_rate)}, {"fov_m", num(e.field_of_view_m)}, {"standoff_m", num(e.standoff_m)},
-                 {"look_ahead_m", num(e.look_ahead_m)}, {"rays", integer(e.rays, kRaysMin, kRaysMax)}});
+                {{"rate_hz", num(e.rate_hz)},
+                 {"noise_sigma_m", num(e.noise_sigma_m)},
+                 {"quantisation_m", num(e.quantisation_m)},
+                 {"latency_s", num(e.latency_s)},
+                 {"invalid_rate", num(e.invalid_rate)},
+                 {"fov_m", num(e.field_of_view_m)},
+                 {"standoff_m", num(e.standoff_m)},
+                 {"look_ahead_m", num(e.look_ahead_m)},
+                 {"rays", integer(e.rays, kRaysMin, kRaysMax)}});
   auto& p = s.program;
   apply_section(root, "program",
-                {{"path", text(p.path)}, {"d1_m", num(p.d1_m)}, {"d2_m", num(p.d2_m)}, {"speed_m_s", num(p.speed_m_s)},
-                 {"lead_in_s", num(p.lead_in_s)}, {"lead_out_s", num(p.lead_out_s)}});
+                {{"path", text(p.path)},
+                 {"d1_m", num(p.d1_m)},
+                 {"d2_m", num(p.d2_m)},
+                 {"speed_m_s", num(p.speed_m_s)},
+                 {"lead_in_s", num(p.lead_in_s)},
+                 {"lead_out_s", num(p.lead_out_s)}});
   apply_section(root, "controller", controller_keys(s.controller));
   auto& u = s.run;
   apply_section(root, "run", {{"seed", seed(u.seed)}, {"csv", text(u.csv)}});
@@ -107,21 +120,25 @@ double check_polyline(const SeamSettings& m) {
     const double dx = pts[i + 1][0] - pts[i][0], dy = pts[i + 1][1] - pts[i][1], dz = pts[i + 1][2] - pts[i][2];
     const double len = std::sqrt(dx * dx + dy * dy + dz * dz);
     plan_length[i] = std::hypot(dx, dy);
-    check(len >= kMinSegmentLength_m, "seam.points", "a polyline whose segments are at least " +
-          num_text(kMinSegmentLength_m * 1e3) + " mm long (" + pair(i) + ": m shown)", len);
+    check(len >= kMinSegmentLength_m, "seam.points",
+          "a polyline whose segments are at least " + num_text(kMinSegmentLength_m * 1e3) + " mm long (" + pair(i) +
+              ": m shown)",
+          len);
     check(std::atan2(std::fabs(dz), plan_length[i]) * kDeg <= 45.0, "seam.points",
           "a polyline at most 45 deg out of the plate plane xy (" + pair(i) + ": deg shown)",
           std::atan2(std::fabs(dz), plan_length[i]) * kDeg);
     dir[i] = {dx / len, dy / len, dz / len};
     total += len;
   }
-  check(total <= kMaxSeamLength_m, "seam.points", "a polyline at most " + num_text(kMaxSeamLength_m) +
-        " m long (length shown)", total);
+  check(total <= kMaxSeamLength_m, "seam.points",
+        "a polyline at most " + num_text(kMaxSeamLength_m) + " m long (length shown)", total);
   for (size_t i = 1; i + 1 < n; ++i) {
     const double c = dir[i - 1][0] * dir[i][0] + dir[i - 1][1] * dir[i][1] + dir[i - 1][2] * dir[i][2];
     const double turn = std::acos(std::clamp(c, -1.0, 1.0)) * kDeg;
-    check(turn <= 90.0, "seam.points", "a polyline that turns by at most 90 deg at a point (point " +
-          std::to_string(i) + ": deg shown; a seam cannot fold back on itself)", turn);
+    check(turn <= 90.0, "seam.points",
+          "a polyline that turns by at most 90 deg at a point (point " + std::to_string(i) +
+              ": deg shown; a seam cannot fold back on itself)",
+          turn);
   }
   // In the plate plane, samples a path distance ds apart must be at least
   // min(clearance, ds / sqrt 2) apart: straight runs and corners of up to 90
@@ -189,13 +206,14 @@ void validate(const Scenario& s) {
     throw ScenarioError("seam.shape: must be \"line\", \"polyline\" or \"arc\" (got \"" + m.shape + "\")");
   check(m.length_m >= 0.001 && m.length_m <= kMaxSeamLength_m, "seam.length_m", "in [1 mm, 3 m]", m.length_m);
   check_vec3(m.start, "seam.start");
-  const double dn = std::sqrt(m.direction[0] * m.direction[0] + m.direction[1] * m.direction[1] +
-                              m.direction[2] * m.direction[2]);
+  const double dn =
+      std::sqrt(m.direction[0] * m.direction[0] + m.direction[1] * m.direction[1] + m.direction[2] * m.direction[2]);
   check(std::isfinite(dn) && dn > 1e-9, "seam.direction", "a finite non-zero vector (norm shown)", dn);
   // The plates lie in xy: a seam along their normal has no lateral direction.
   const double elevation_deg = std::atan2(std::fabs(m.direction[2]), std::hypot(m.direction[0], m.direction[1])) * kDeg;
   if (m.shape != "polyline")
-    check(elevation_deg <= 45.0, "seam.direction", "at most 45 deg out of the plate plane xy (deg shown)", elevation_deg);
+    check(elevation_deg <= 45.0, "seam.direction", "at most 45 deg out of the plate plane xy (deg shown)",
+          elevation_deg);
   // Checked whatever the shape: a NaN is never a value, even where it is not read.
   const double radius = std::fabs(m.arc_radius_m);
   check(radius >= 0.05 && radius <= 1000.0, "seam.arc_radius_m", "|r| in [0.05, 1000] m", m.arc_radius_m);
@@ -206,8 +224,10 @@ void validate(const Scenario& s) {
     // Past a full turn less the clearance, the arc's end comes back onto its start.
     const double longest = radius * (2.0 * kPi - 2.0 * std::asin(std::min(1.0, kSeamClearance_m / (2.0 * radius))));
     check(m.length_m <= longest, "seam.length_m",
-          "at most " + num_text(longest) + " m for an arc of radius " + num_text(radius) + " m (longer, it comes back "
-          "within " + num_text(kSeamClearance_m * 1e3) + " mm of its start)",
+          "at most " + num_text(longest) + " m for an arc of radius " + num_text(radius) +
+              " m (longer, it comes back "
+              "within " +
+              num_text(kSeamClearance_m * 1e3) + " mm of its start)",
           m.length_m);
   }
   check(m.waviness_amplitude_m >= 0.0 && m.waviness_amplitude_m <= 0.005, "seam.waviness_amplitude_m", "in [0, 5 mm]",
@@ -228,7 +248,8 @@ void validate(const Scenario& s) {
   const auto& e = s.sensor;
   check(e.rate_hz >= 1.0 && e.rate_hz <= r.servo_rate_hz, "sensor.rate_hz", "in [1 Hz, servo_rate_hz]", e.rate_hz);
   check(e.noise_sigma_m >= 0.0 && e.noise_sigma_m <= 0.005, "sensor.noise_sigma_m", "in [0, 5 mm]", e.noise_sigma_m);
-  check(e.quantisation_m >= 0.0 && e.quantisation_m <= 0.001, "sensor.quantisation_m", "in [0, 1 mm]", e.quantisation_m);
+  check(e.quantisation_m >= 0.0 && e.quantisation_m <= 0.001, "sensor.quantisation_m", "in [0, 1 mm]",
+        e.quantisation_m);
   check(e.latency_s >= 0.0 && e.latency_s <= 2.0, "sensor.latency_s", "in [0, 2] s", e.latency_s);
   check(e.invalid_rate >= 0.0 && e.invalid_rate <= 0.9, "sensor.invalid_rate", "in [0, 0.9]", e.invalid_rate);
   check(e.field_of_view_m >= 0.005 && e.field_of_view_m <= 0.5, "sensor.fov_m", "in [5 mm, 0.5 m]", e.field_of_view_m);
@@ -329,8 +350,7 @@ std::string to_toml(const Scenario& s) {
     << "\nramp_out_after_s = " << c.ramp_out_after_s << "\nramp_out_duration_s = " << c.ramp_out_duration_s
     << "\nmax_step_linear_m = " << c.max_step_linear_m << "\nmax_step_angular_rad = " << c.max_step_angular_rad
     << "\nmax_step_joint_rad = " << c.max_step_joint_rad << "\ntakeover_linear_m = " << c.takeover_linear_m
-    << "\ntakeover_angular_rad = " << c.takeover_angular_rad << "\nmax_servo_gap_s = " << c.max_servo_gap_s
-    << "\n\n";
+    << "\ntakeover_angular_rad = " << c.takeover_angular_rad << "\nmax_servo_gap_s = " << c.max_servo_gap_s << "\n\n";
   o << "[run]\nseed = " << s.run.seed << "\ncsv = ";
   str(s.run.csv);
   o << "\n";

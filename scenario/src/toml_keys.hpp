@@ -17,7 +17,6 @@ namespace rectify::toml_keys {
 
 using namespace rectify::control;
 
-
 constexpr int kSolverIterationsMin = 1, kSolverIterationsMax = 1000;
 constexpr int kRaysMin = 8, kRaysMax = 4096;
 constexpr double kPi = 3.14159265358979323846;
@@ -104,7 +103,7 @@ inline uint32_t parse_axes(const toml::node& n, const std::string& key) {
 }
 
 inline void apply_section(const toml::table& root, const std::string& section,
-                   const std::map<std::string, Setter>& keys) {
+                          const std::map<std::string, Setter>& keys) {
   const toml::node* node = root.get(section);
   if (!node) return;
   const toml::table* table = node->as_table();
@@ -120,7 +119,6 @@ inline void apply_section(const toml::table& root, const std::string& section,
     it->second(v, key);
   }
 }
-
 
 inline void check(bool ok, const std::string& key, const std::string& rule, double value) {
   if (!ok) {
@@ -141,26 +139,26 @@ inline std::string num_text(double v) {
 // [controller]: the same keys in a scenario and in a controller configuration.
 inline std::map<std::string, Setter> controller_keys(ControllerSettings& c) {
   return {{"enabled", flag(c.enabled)},
-                 {"kp", num(c.kp)},
-                 {"ki_per_sample", num(c.ki_per_sample)},
-                 {"proportional", text(c.proportional)},
-                 {"mode", text(c.mode)},
-                 {"predict_alpha", num(c.predict_alpha)},
-                 {"predict_beta", num(c.predict_beta)},
-                 {"actuator_delay_s", num(c.actuator_delay_s)},
-                 {"axes", [&c](const toml::node& n, const std::string& k) { c.axes = parse_axes(n, k); }},
-                 {"task_limit_m", num(c.task_limit_m)},
-                 {"joint_bound_rad", num(c.joint_bound_rad)},
-                 {"joint_rate_rad_s", num(c.joint_rate_rad_s)},
-                 {"stale_timeout_s", num(c.stale_timeout_s)},
-                 {"ramp_out_after_s", num(c.ramp_out_after_s)},
-                 {"ramp_out_duration_s", num(c.ramp_out_duration_s)},
-                 {"max_step_linear_m", num(c.max_step_linear_m)},
-                 {"max_step_angular_rad", num(c.max_step_angular_rad)},
-                 {"max_step_joint_rad", num(c.max_step_joint_rad)},
-                 {"takeover_linear_m", num(c.takeover_linear_m)},
-                 {"takeover_angular_rad", num(c.takeover_angular_rad)},
-                 {"max_servo_gap_s", num(c.max_servo_gap_s)}};
+          {"kp", num(c.kp)},
+          {"ki_per_sample", num(c.ki_per_sample)},
+          {"proportional", text(c.proportional)},
+          {"mode", text(c.mode)},
+          {"predict_alpha", num(c.predict_alpha)},
+          {"predict_beta", num(c.predict_beta)},
+          {"actuator_delay_s", num(c.actuator_delay_s)},
+          {"axes", [&c](const toml::node& n, const std::string& k) { c.axes = parse_axes(n, k); }},
+          {"task_limit_m", num(c.task_limit_m)},
+          {"joint_bound_rad", num(c.joint_bound_rad)},
+          {"joint_rate_rad_s", num(c.joint_rate_rad_s)},
+          {"stale_timeout_s", num(c.stale_timeout_s)},
+          {"ramp_out_after_s", num(c.ramp_out_after_s)},
+          {"ramp_out_duration_s", num(c.ramp_out_duration_s)},
+          {"max_step_linear_m", num(c.max_step_linear_m)},
+          {"max_step_angular_rad", num(c.max_step_angular_rad)},
+          {"max_step_joint_rad", num(c.max_step_joint_rad)},
+          {"takeover_linear_m", num(c.takeover_linear_m)},
+          {"takeover_angular_rad", num(c.takeover_angular_rad)},
+          {"max_servo_gap_s", num(c.max_servo_gap_s)}};
 }
 
 inline void validate_robot_names(const RobotSettings& r) {
@@ -182,8 +180,8 @@ inline void validate_controller(const ControllerSettings& c, double servo_period
         "in [0, 4 - 2 predict_alpha)", c.predict_beta);
   check(c.stale_timeout_s >= servo_period_s && c.stale_timeout_s <= 60.0, "controller.stale_timeout_s",
         "in [" + servo_period + ", 60 s]", c.stale_timeout_s);
-  check(std::isfinite(c.actuator_delay_s) &&
-            (c.actuator_delay_s < 0.0 || (c.actuator_delay_s >= servo_period_s && c.actuator_delay_s <= c.stale_timeout_s)),
+  check(std::isfinite(c.actuator_delay_s) && (c.actuator_delay_s < 0.0 || (c.actuator_delay_s >= servo_period_s &&
+                                                                           c.actuator_delay_s <= c.stale_timeout_s)),
         "controller.actuator_delay_s", "< 0 (automatic) or in [" + servo_period + ", stale_timeout_s]",
         c.actuator_delay_s);
   if (c.proportional != "hold" && c.proportional != "pulse")
@@ -210,7 +208,6 @@ inline void validate_controller(const ControllerSettings& c, double servo_period
         "in [1e-4, pi] rad", c.takeover_angular_rad);
   check(c.max_servo_gap_s >= servo_period_s && c.max_servo_gap_s <= 10.0, "controller.max_servo_gap_s",
         "in [" + servo_period + ", 10 s]", c.max_servo_gap_s);
-
 }
 
 }  // namespace rectify::toml_keys

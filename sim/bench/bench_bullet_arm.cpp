@@ -35,8 +35,9 @@ double median(std::vector<double> v) {
 
 int main(int argc, char** argv) {
   namespace cli = rectify::apps::cli;
-  CLI::App app{"rectify-bullet-bench: microseconds per 1 kHz physics step of the Bullet arm and the real-time\n"
-               "factor, for the servo path and for bare stepSimulation."};
+  CLI::App app{
+      "rectify-bullet-bench: microseconds per 1 kHz physics step of the Bullet arm and the real-time\n"
+      "factor, for the servo path and for bare stepSimulation."};
   app.footer(std::string("The default URDF is the data file urdf/er10l_c10.urdf.\n") + cli::data_files_text());
   cli::setup(app, "rectify-bullet-bench");
   std::string urdf = rectify::data_path("urdf/er10l_c10.urdf");
@@ -96,14 +97,16 @@ int main(int argc, char** argv) {
   const double servo_min = *std::min_element(servo_us.begin(), servo_us.end());
   const double bare_min = *std::min_element(bare_us.begin(), bare_us.end());
   const double step_budget_us = arm.physics_dt() * 1e6;
-  std::printf("bullet arm: %d joints, %s, physics %.0f Hz, servo %.0f Hz, %d solver iterations\n", n,
-              urdf.c_str(), 1.0 / arm.physics_dt(), 1.0 / arm.servo_dt(), config.solver_iterations);
-  std::printf("servo path (command, interpolation, motors, step, pose read): median %.2f us/step "
-              "(min %.2f), real-time factor %.1f (best %.1f)\n",
-              servo, servo_min, step_budget_us / servo, step_budget_us / servo_min);
-  std::printf("bare stepSimulation, motors holding:                         median %.2f us/step "
-              "(min %.2f), real-time factor %.1f (best %.1f)\n",
-              bare, bare_min, step_budget_us / bare, step_budget_us / bare_min);
+  std::printf("bullet arm: %d joints, %s, physics %.0f Hz, servo %.0f Hz, %d solver iterations\n", n, urdf.c_str(),
+              1.0 / arm.physics_dt(), 1.0 / arm.servo_dt(), config.solver_iterations);
+  std::printf(
+      "servo path (command, interpolation, motors, step, pose read): median %.2f us/step "
+      "(min %.2f), real-time factor %.1f (best %.1f)\n",
+      servo, servo_min, step_budget_us / servo, step_budget_us / servo_min);
+  std::printf(
+      "bare stepSimulation, motors holding:                         median %.2f us/step "
+      "(min %.2f), real-time factor %.1f (best %.1f)\n",
+      bare, bare_min, step_budget_us / bare, step_budget_us / bare_min);
   std::printf("(median of %d batches of %.1f s simulated; checksum %.3f)\n", batches, seconds, sink);
   return 0;
 }

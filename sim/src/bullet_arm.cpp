@@ -32,9 +32,7 @@ constexpr int kArmCollisionGroup = 0;
 constexpr int kArmCollisionMask = 0;
 constexpr double kColliderHalfExtent = 0.01;  // m
 
-btVector3 to_bt(const Eigen::Vector3d& v) {
-  return btVector3(btScalar(v.x()), btScalar(v.y()), btScalar(v.z()));
-}
+btVector3 to_bt(const Eigen::Vector3d& v) { return btVector3(btScalar(v.x()), btScalar(v.y()), btScalar(v.z())); }
 
 btQuaternion to_bt_rotation(const Eigen::Matrix3d& rotation) {
   const Eigen::Quaterniond q(rotation);
@@ -69,17 +67,13 @@ struct MassAccumulator {
     first_moment += link.mass * com;
     inertia_about_origin += r * tensor * r.transpose() + link.mass * parallel_axis_term(com);
   }
-  Eigen::Vector3d com() const {
-    return mass > 0.0 ? Eigen::Vector3d(first_moment / mass) : Eigen::Vector3d::Zero();
-  }
-  Eigen::Matrix3d inertia_about_com() const {
-    return inertia_about_origin - mass * parallel_axis_term(com());
-  }
+  Eigen::Vector3d com() const { return mass > 0.0 ? Eigen::Vector3d(first_moment / mass) : Eigen::Vector3d::Zero(); }
+  Eigen::Matrix3d inertia_about_com() const { return inertia_about_origin - mass * parallel_axis_term(com()); }
 };
 
 // A Bullet body: one URDF link plus every link bolted to it by fixed joints.
 struct Segment {
-  std::string body_link;                          // its frame is the reference
+  std::string body_link;                             // its frame is the reference
   std::map<std::string, Eigen::Isometry3d> members;  // ref_T_link
   MassAccumulator mass;
   // Bullet link frame: principal axes at the centre of mass.
@@ -112,8 +106,7 @@ void finish_mass_properties(Segment& segment, const ArmParams& config) {
   const Eigen::Matrix3d inertia = acc.inertia_about_com();
   Eigen::Matrix3d axes = Eigen::Matrix3d::Identity();
   Eigen::Vector3d moments = inertia.diagonal();
-  const double off_diagonal =
-      std::abs(inertia(0, 1)) + std::abs(inertia(0, 2)) + std::abs(inertia(1, 2));
+  const double off_diagonal = std::abs(inertia(0, 1)) + std::abs(inertia(0, 2)) + std::abs(inertia(1, 2));
   // Keep the link's own axes when already principal: no axis permutation.
   if (off_diagonal > 1e-12 * inertia.trace()) {
     const Eigen::SelfAdjointEigenSolver<Eigen::Matrix3d> solver(inertia);
@@ -198,8 +191,7 @@ BulletArm::Impl::Impl(const Chain& chain, const ArmParams& cfg) : config(cfg) {
   substeps_per_tick = static_cast<int>(std::lround(ratio));
   if (substeps_per_tick < 1 || std::abs(ratio - substeps_per_tick) > 1e-9)
     throw std::invalid_argument("BulletArm: servo rate must divide the physics rate");
-  if (config.solver_iterations < 1)
-    throw std::invalid_argument("BulletArm: solver_iterations must be >= 1");
+  if (config.solver_iterations < 1) throw std::invalid_argument("BulletArm: solver_iterations must be >= 1");
   physics_dt = 1.0 / config.physics_rate_hz;
   servo_dt = substeps_per_tick * physics_dt;
   build_chain(chain);
@@ -261,14 +253,13 @@ void BulletArm::Impl::build_bullet() {
   dispatcher = std::make_unique<btCollisionDispatcher>(collision_config.get());
   broadphase = std::make_unique<btDbvtBroadphase>();
   solver = std::make_unique<btMultiBodyConstraintSolver>();
-  world = std::make_unique<btMultiBodyDynamicsWorld>(dispatcher.get(), broadphase.get(),
-                                                     solver.get(), collision_config.get());
+  world = std::make_unique<btMultiBodyDynamicsWorld>(dispatcher.get(), broadphase.get(), solver.get(),
+                                                     collision_config.get());
   world->setGravity(btVector3(0, 0, btScalar(config.gravity ? config.gravity_z_m_s2 : 0.0)));
   world->getSolverInfo().m_numIterations = config.solver_iterations;
 
   const int n = static_cast<int>(joint_names.size());
-  body = std::make_unique<btMultiBody>(n, btScalar(segments[0].bullet_mass),
-                                       to_bt(segments[0].principal_inertia),
+  body = std::make_unique<btMultiBody>(n, btScalar(segments[0].bullet_mass), to_bt(segments[0].principal_inertia),
                                        /*fixedBase=*/true, /*canSleep=*/false);
   btTransform base;
   base.setOrigin(to_bt(Eigen::Vector3d(config.base_pose.translation())));
@@ -279,8 +270,7 @@ void BulletArm::Impl::build_bullet() {
     const Segment& parent = segments[i];
     const Segment& child = segments[i + 1];
     const Eigen::Isometry3d& parent_ref_T_joint = joints[i].parent_ref_T_joint;
-    const Eigen::Isometry3d parent_com_T_ref =
-        i == 0 ? Eigen::Isometry3d::Identity() : parent.ref_T_com.inverse();
+    const Eigen::Isometry3d parent_com_T_ref = i == 0 ? Eigen::Isometry3d::Identity() : parent.ref_T_com.inverse();
     const Eigen::Isometry3d parent_com_T_joint = parent_com_T_ref * parent_ref_T_joint;
     const Eigen::Matrix3d com_R_ref = child.ref_T_com.linear().transpose();
     const Eigen::Matrix3d rot_parent_to_this = com_R_ref * parent_com_T_joint.linear().transpose();
@@ -306,8 +296,8 @@ void BulletArm::Impl::build_bullet() {
   world->addMultiBody(body.get());
 
   if (config.link_colliders) {
-    collider_shape = std::make_unique<btBoxShape>(btVector3(
-        btScalar(kColliderHalfExtent), btScalar(kColliderHalfExtent), btScalar(kColliderHalfExtent)));
+    collider_shape = std::make_unique<btBoxShape>(
+        btVector3(btScalar(kColliderHalfExtent), btScalar(kColliderHalfExtent), btScalar(kColliderHalfExtent)));
     for (int i = -1; i < n; ++i) {
       auto collider = std::make_unique<btMultiBodyLinkCollider>(body.get(), i);
       collider->setCollisionShape(collider_shape.get());
@@ -322,16 +312,15 @@ void BulletArm::Impl::build_bullet() {
   }
 
   for (int i = 0; i < n; ++i) {
-    auto motor = std::make_unique<btMultiBodyJointMotor>(
-        body.get(), i, btScalar(0), btScalar(effort[i] * physics_dt));
+    auto motor = std::make_unique<btMultiBodyJointMotor>(body.get(), i, btScalar(0), btScalar(effort[i] * physics_dt));
     motor->finalizeMultiDof();  // allocates the impulse read-back even if never solved
     motor->setPositionTarget(0, 0);
     motor->setVelocityTarget(0, 1);
     world->addMultiBodyConstraint(motor.get());
     motors.push_back(std::move(motor));
     if (config.joint_limits && std::isfinite(lower[i])) {
-      auto limit = std::make_unique<btMultiBodyJointLimitConstraint>(
-          body.get(), i, btScalar(lower[i]), btScalar(upper[i]));
+      auto limit =
+          std::make_unique<btMultiBodyJointLimitConstraint>(body.get(), i, btScalar(lower[i]), btScalar(upper[i]));
       limit->finalizeMultiDof();
       world->addMultiBodyConstraint(limit.get());
       limit_constraints.push_back(std::move(limit));
@@ -347,11 +336,9 @@ Eigen::VectorXd BulletArm::Impl::clamp_to_limits(const Eigen::VectorXd& q) const
 
 void BulletArm::Impl::check_size(const Eigen::VectorXd& q, const char* what) const {
   if (q.size() != static_cast<Eigen::Index>(joint_names.size()))
-    throw std::invalid_argument(std::string("BulletArm::") + what + ": expected " +
-                                std::to_string(joint_names.size()) + " joints, got " +
-                                std::to_string(q.size()));
-  if (!q.allFinite())
-    throw std::invalid_argument(std::string("BulletArm::") + what + ": non-finite value");
+    throw std::invalid_argument(std::string("BulletArm::") + what + ": expected " + std::to_string(joint_names.size()) +
+                                " joints, got " + std::to_string(q.size()));
+  if (!q.allFinite()) throw std::invalid_argument(std::string("BulletArm::") + what + ": non-finite value");
 }
 
 void BulletArm::Impl::refresh_kinematics() {
@@ -404,8 +391,7 @@ void BulletArm::Impl::step() {
       feedback = std::copysign(std::min(std::abs(feedback), brakeable), feedback);
     }
     double velocity = feedback + (config.velocity_feedforward ? delta / servo_dt : 0.0);
-    if (config.limit_velocity)
-      velocity = std::clamp(velocity, -velocity_limit[i], velocity_limit[i]);
+    if (config.limit_velocity) velocity = std::clamp(velocity, -velocity_limit[i], velocity_limit[i]);
     // Position gain 0 in Bullet's motor: it then enforces exactly this velocity.
     motors[i]->setPositionTarget(btScalar(target), 0);
     motors[i]->setVelocityTarget(btScalar(velocity), 1);
@@ -466,8 +452,7 @@ const Eigen::VectorXd& BulletArm::velocity_limits() const { return impl_->veloci
 const ArmParams& BulletArm::config() const { return impl_->config; }
 
 double BulletArm::link_mass(int link_index) const {
-  if (link_index < 0 || link_index >= num_joints())
-    throw std::out_of_range("BulletArm::link_mass: bad link index");
+  if (link_index < 0 || link_index >= num_joints()) throw std::out_of_range("BulletArm::link_mass: bad link index");
   return impl_->body->getLinkMass(link_index);
 }
 
@@ -516,27 +501,22 @@ Eigen::VectorXd BulletArm::joint_velocities() const {
 Eigen::VectorXd BulletArm::motor_torques() const { return impl_->last_torques; }
 const Eigen::VectorXd& BulletArm::servo_target() const { return impl_->tick_end; }
 
-bool BulletArm::has_link(const std::string& urdf_link) const {
-  return impl_->segment_of_link.count(urdf_link) != 0;
-}
+bool BulletArm::has_link(const std::string& urdf_link) const { return impl_->segment_of_link.count(urdf_link) != 0; }
 
 Eigen::Isometry3d BulletArm::link_pose(const std::string& urdf_link) const {
   const auto found = impl_->segment_of_link.find(urdf_link);
   if (found == impl_->segment_of_link.end())
-    throw std::invalid_argument("BulletArm::link_pose: link '" + urdf_link +
-                                "' is not part of the simulated chain");
+    throw std::invalid_argument("BulletArm::link_pose: link '" + urdf_link + "' is not part of the simulated chain");
   const int s = found->second;
   const Segment& segment = impl_->segments[s];
   const Eigen::Isometry3d world_T_com = impl_->world_T_com()[s];
   // The base frame is the root link frame; link frames sit at the COM.
-  const Eigen::Isometry3d world_T_ref =
-      s == 0 ? world_T_com : world_T_com * segment.ref_T_com.inverse();
+  const Eigen::Isometry3d world_T_ref = s == 0 ? world_T_com : world_T_com * segment.ref_T_com.inverse();
   return world_T_ref * segment.members.at(urdf_link);
 }
 
 Eigen::Isometry3d BulletArm::link_pose(int link_index) const {
-  if (link_index < -1 || link_index >= num_joints())
-    throw std::out_of_range("BulletArm::link_pose: bad link index");
+  if (link_index < -1 || link_index >= num_joints()) throw std::out_of_range("BulletArm::link_pose: bad link index");
   return link_pose(impl_->segments[link_index + 1].body_link);
 }
 

@@ -83,8 +83,8 @@ Eigen::Isometry3d LaserSensor::tool_point_from_sensor_pose(const Eigen::Isometry
 bool LaserSensor::cast(const btCollisionWorld& world, double ray_param, ProfilePoint& out) {
   const double range_max = params_.standoff_m + params_.range_window_m;
   const Eigen::Vector3d from(params_.look_ahead_m, 0.0, 0.0);
-  const Eigen::Vector3d to = from + Eigen::Vector3d(0.0, ray_param, params_.standoff_m) *
-                                        (range_max / params_.standoff_m);
+  const Eigen::Vector3d to =
+      from + Eigen::Vector3d(0.0, ray_param, params_.standoff_m) * (range_max / params_.standoff_m);
   const btVector3 from_world = to_bt(world_from_sensor_ * from);
   const btVector3 to_world = to_bt(world_from_sensor_ * to);
   btCollisionWorld::ClosestRayResultCallback hit(from_world, to_world);
@@ -121,16 +121,14 @@ SeamMeasurement LaserSensor::measure(const btCollisionWorld& world, const Eigen:
   const int n_rays = params_.rays;
   const double half_fov = 0.5 * params_.field_of_view_m;
   for (int i = 0; i < n_rays; ++i) {
-    const double param =
-        -half_fov + params_.field_of_view_m * static_cast<double>(i) / static_cast<double>(n_rays - 1);
+    const double param = -half_fov + params_.field_of_view_m * static_cast<double>(i) / static_cast<double>(n_rays - 1);
     cast(world, param, profile_[static_cast<std::size_t>(i)]);
   }
   ProfileEdge edge;
   SeamFrameStatus status = edge_finder_.find(
       profile_, [&](double ray_param, ProfilePoint& out) { return cast(world, ray_param, out); }, edge);
   m.rays_cast = rays_cast_;
-  if (status == SeamFrameStatus::kOk && dropout_draw < params_.invalid_rate)
-    status = SeamFrameStatus::kDropout;
+  if (status == SeamFrameStatus::kOk && dropout_draw < params_.invalid_rate) status = SeamFrameStatus::kDropout;
   m.status = status;
   if (status != SeamFrameStatus::kOk) return m;
 

@@ -46,9 +46,7 @@ Eigen::Isometry3d Plant::sensor_pose() const {
   return sensor_.sensor_pose_from_tool_point(arm_.link_pose(scenario_.robot.tool_link));
 }
 
-JointStateSample Plant::joint_state() const {
-  return {tick_, utime_, arm_.joint_positions(), arm_.joint_velocities()};
-}
+JointStateSample Plant::joint_state() const { return {tick_, utime_, arm_.joint_positions(), arm_.joint_velocities()}; }
 
 void Plant::command(const Eigen::VectorXd& q) { arm_.set_command(q); }
 

@@ -38,12 +38,18 @@ struct Sums {
 
 const char* seam_frame_status_name(SeamFrameStatus status) {
   switch (status) {
-    case SeamFrameStatus::kOk: return "ok";
-    case SeamFrameStatus::kTooFewPoints: return "too few points";
-    case SeamFrameStatus::kNoStep: return "no step in view";
-    case SeamFrameStatus::kStepAtFieldEdge: return "step at field edge";
-    case SeamFrameStatus::kInconsistent: return "inconsistent profile";
-    case SeamFrameStatus::kDropout: return "dropout";
+    case SeamFrameStatus::kOk:
+      return "ok";
+    case SeamFrameStatus::kTooFewPoints:
+      return "too few points";
+    case SeamFrameStatus::kNoStep:
+      return "no step in view";
+    case SeamFrameStatus::kStepAtFieldEdge:
+      return "step at field edge";
+    case SeamFrameStatus::kInconsistent:
+      return "inconsistent profile";
+    case SeamFrameStatus::kDropout:
+      return "dropout";
   }
   return "unknown";
 }
@@ -84,8 +90,7 @@ bool ProfileEdgeFinder::on_plate(const ProfilePoint& p, const Line& line, int pl
                    : (d_lower < step_tolerance_ && d_lower < d_upper);
 }
 
-double ProfileEdgeFinder::bisect(const RayCaster& cast, double not_on, double on, const Line& line,
-                                 int plate) const {
+double ProfileEdgeFinder::bisect(const RayCaster& cast, double not_on, double on, const Line& line, int plate) const {
   ProfilePoint probe;
   for (int k = 0; k < edge_refine_rays_; ++k) {
     const double mid = 0.5 * (not_on + on);
@@ -111,8 +116,7 @@ bool ProfileEdgeFinder::fit(const std::vector<ProfilePoint>& profile, Line& line
   return std::isfinite(line.slope) && std::isfinite(line.upper) && std::isfinite(line.lower);
 }
 
-SeamFrameStatus ProfileEdgeFinder::find(std::vector<ProfilePoint>& profile, const RayCaster& cast,
-                                        ProfileEdge& edge) {
+SeamFrameStatus ProfileEdgeFinder::find(std::vector<ProfilePoint>& profile, const RayCaster& cast, ProfileEdge& edge) {
   const int n_rays = static_cast<int>(profile.size());
   candidates_.clear();
   for (int i = 0; i < n_rays; ++i) {
@@ -199,8 +203,7 @@ SeamFrameStatus ProfileEdgeFinder::find(std::vector<ProfilePoint>& profile, cons
   }
   if (n_upper < min_side || n_lower < min_side) return SeamFrameStatus::kNoStep;
   const int dir = max_upper > max_lower ? 1 : -1;  // ray order from the lower toward the upper plate
-  if ((dir > 0 && max_lower >= min_upper) || (dir < 0 && max_upper >= min_lower))
-    return SeamFrameStatus::kInconsistent;
+  if ((dir > 0 && max_lower >= min_upper) || (dir < 0 && max_upper >= min_lower)) return SeamFrameStatus::kInconsistent;
 
   const auto param_of = [&](int i) { return profile[static_cast<std::size_t>(i)].ray_param; };
   const int first_upper = dir > 0 ? min_upper : max_upper;

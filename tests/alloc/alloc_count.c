@@ -109,8 +109,10 @@ int main(void)
             m.x_error[2] = (k % 20) ? NAN : -1e-3; /* every other one rejected */
             rectify_submit_measurement(&ctl, &m);
         }
-        if (k == 1000) rectify_set_gains(&ctl, kp, ki);
-        if (k == 4500) rectify_set_enabled(&ctl, 0);
+        if (k == 1000)
+            rectify_set_gains(&ctl, kp, ki);
+        if (k == 4500)
+            rectify_set_enabled(&ctl, 0);
         rectify_step(&ctl, &in, &out);
         rectify_strerror((rectify_error)(k % RECTIFY_E_COUNT_));
     }

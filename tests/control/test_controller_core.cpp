@@ -65,9 +65,7 @@ struct Cell {
     return s;
   }
   // The tool's displacement from the programmed tool point, programmed tool frame.
-  Eigen::Vector3d moved() const {
-    return chain().forward(q0()).inverse() * chain().forward(q).translation();
-  }
+  Eigen::Vector3d moved() const { return chain().forward(q0()).inverse() * chain().forward(q).translation(); }
 };
 
 }  // namespace
@@ -109,7 +107,7 @@ TEST(ControllerCore, ConfigurationHonoursTheRateSettings) {
     EXPECT_EQ(cfg.joint_upper_rad[j], chain().upper()[j]);
     EXPECT_EQ(cfg.joint_bound_rad[j], c.joint_bound_rad);
   }
-  c.actuator_delay_s = 0.1;  // given: taken as it is
+  c.actuator_delay_s = 0.1;        // given: taken as it is
   sensor.field_of_view_m = 0.005;  // a narrow line: the bound stays 10 mm
   const rectify_config given = rc::controller_config(c, sensor, robot, chain());
   EXPECT_EQ(given.actuator_delay_us, 100000);
@@ -141,7 +139,7 @@ TEST(ControllerCore, SeamSampleLeadsToABoundedCorrection) {
   EXPECT_NEAR(cell.moved().y(), 0.001, 1e-6);
   EXPECT_NEAR(cell.moved().z(), 0.0005, 1e-6);
   EXPECT_NEAR(cell.moved().x(), 0.0, 1e-6);  // x is not corrected (axes y, z)
-  EXPECT_LE(most_y, 0.001 * 1.05);             // no overshoot worth the name
+  EXPECT_LE(most_y, 0.001 * 1.05);           // no overshoot worth the name
   EXPECT_EQ(end.programmed, q0());
   EXPECT_LT((end.commanded - (end.programmed + end.correction)).cwiseAbs().maxCoeff(), 1e-12);
 }

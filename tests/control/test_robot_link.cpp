@@ -90,12 +90,11 @@ TEST(RobotLink, JumpsAreRejectedAndTheRobotGoesOn) {
     int64_t tick, utime;
   };
   const int64_t i64max = std::numeric_limits<int64_t>::max(), i64min = std::numeric_limits<int64_t>::min();
-  for (const Forged& f : {Forged{"tick + 500", robot.tick + 500, robot.utime + 500 * kT},
-                          Forged{"tick 2^62", int64_t{1} << 62, robot.utime + kT},
-                          Forged{"utime 1e15", robot.tick + 1, 1000000000000000},
-                          Forged{"tick back", robot.tick - 3, robot.utime - 3 * kT},
-                          Forged{"int64 max", i64max, i64max},
-                          Forged{"int64 min", i64min, i64min}}) {
+  for (const Forged& f :
+       {Forged{"tick + 500", robot.tick + 500, robot.utime + 500 * kT},
+        Forged{"tick 2^62", int64_t{1} << 62, robot.utime + kT}, Forged{"utime 1e15", robot.tick + 1, 1000000000000000},
+        Forged{"tick back", robot.tick - 3, robot.utime - 3 * kT}, Forged{"int64 max", i64max, i64max},
+        Forged{"int64 min", i64min, i64min}}) {
     SCOPED_TRACE(f.what);
     EXPECT_EQ(link.offer(f.tick, f.utime, robot.q.data(), kN), LinkVerdict::kRejected);
     EXPECT_STRNE(link.why(), "");

@@ -287,16 +287,16 @@ TEST(ExperimentChecks, EachCriterionCanFail) {
         s.rms_measured_mm *= factor;
     return c;
   };
-  EXPECT_FALSE(verdict(scaled(0.005, 0.1, 0.0, 1.3), ideal_fig5(), 120, 0));   // +30 % off the paper
-  EXPECT_FALSE(verdict(scaled(0.010, 0.2, 0.0, 1.1), ideal_fig5(), 120, 1));   // 0.0737 mm > 0.07
+  EXPECT_FALSE(verdict(scaled(0.005, 0.1, 0.0, 1.3), ideal_fig5(), 120, 0));  // +30 % off the paper
+  EXPECT_FALSE(verdict(scaled(0.010, 0.2, 0.0, 1.1), ideal_fig5(), 120, 1));  // 0.0737 mm > 0.07
   auto high_max = cells;
   high_max[0].max_measured_mm = 0.41;
   EXPECT_FALSE(verdict(high_max, ideal_fig5(), 120, 2));
-  EXPECT_FALSE(verdict(scaled(0.010, 0.1, 0.2, 0.6), ideal_fig5(), 120, 3));   // slower than at 5 mm/s
+  EXPECT_FALSE(verdict(scaled(0.010, 0.1, 0.2, 0.6), ideal_fig5(), 120, 3));  // slower than at 5 mm/s
   auto flat = cells;
   for (auto& s : flat)
     if (std::fabs(s.cell.ki_per_sample - 0.4) < 1e-12) s.rms_measured_mm *= 0.6;
-  EXPECT_FALSE(verdict(flat, ideal_fig5(), 120, 4));                           // no degradation at 0.4
+  EXPECT_FALSE(verdict(flat, ideal_fig5(), 120, 4));  // no degradation at 0.4
   auto diverged = cells;
   diverged.back().worst_max_true_mm = 5.0;
   EXPECT_FALSE(verdict(diverged, ideal_fig5(), 120, 4));

@@ -61,9 +61,9 @@ using rectify::fuzz::wrap_mul;
 // Ticks per input: about a third of short.toml's program (2750 ticks; a
 // restart record reaches its later parts), ~0.2 ms each under the sanitizers.
 constexpr int64_t kMaxTicksPerInput = 1000;
-constexpr int kMaxRun = 100;  // ticks per run record
-constexpr int kSeamEveryTicks = 10;          // 25 Hz sensor, 250 Hz servo
-constexpr int64_t kLatencyUs = 120000;       // short.toml's sensor latency
+constexpr int kMaxRun = 100;            // ticks per run record
+constexpr int kSeamEveryTicks = 10;     // 25 Hz sensor, 250 Hz servo
+constexpr int64_t kLatencyUs = 120000;  // short.toml's sensor latency
 
 struct World {
   lcm::LCM lcm{"memq://"};
@@ -131,7 +131,8 @@ struct World {
     if (c.n != w->n) finding("a JOINT_COMMAND with n = " + std::to_string(c.n));
     for (const auto* v : {&c.commanded, &c.programmed, &c.correction})
       for (double x : *v)
-        if (!std::isfinite(x)) finding("a JOINT_COMMAND with a value that is not finite (tick " + std::to_string(c.tick) + ")");
+        if (!std::isfinite(x))
+          finding("a JOINT_COMMAND with a value that is not finite (tick " + std::to_string(c.tick) + ")");
     ++w->commands;
     // The robot follows its command (perfectly: it is a model).
     if (c.tick == w->tick) w->q = Eigen::Map<const Eigen::VectorXd>(c.commanded.data(), w->n);
@@ -161,7 +162,8 @@ struct World {
     try {
       rectify::fuzz::publish(lcm, channel, bytes);
       if (channel.rfind("RECTIFY_", 0) == 0)
-        rectify::fuzz::publish(lcm, channel == ch.joint_state ? bridge_ch.robot_state : "B_" + channel.substr(8), bytes);
+        rectify::fuzz::publish(lcm, channel == ch.joint_state ? bridge_ch.robot_state : "B_" + channel.substr(8),
+                               bytes);
     } catch (const std::exception& e) {
       finding(std::string("exception out of a handler (the process would stop): ") + e.what());
     }
@@ -320,17 +322,23 @@ struct World {
 
   const std::string& channel(uint8_t which) const {
     switch (which % 3) {
-      case 0: return ch.joint_state;
-      case 1: return ch.seam_offset;
-      default: return ch.params;
+      case 0:
+        return ch.joint_state;
+      case 1:
+        return ch.seam_offset;
+      default:
+        return ch.params;
     }
   }
 
   std::vector<uint8_t> nominal_bytes(uint8_t which) {
     switch (which % 3) {
-      case 0: return rectify::fuzz::encode(state(tick < 0 ? 0 : tick));
-      case 1: return rectify::fuzz::encode(seam());
-      default: return rectify::fuzz::encode(params());
+      case 0:
+        return rectify::fuzz::encode(state(tick < 0 ? 0 : tick));
+      case 1:
+        return rectify::fuzz::encode(seam());
+      default:
+        return rectify::fuzz::encode(params());
     }
   }
 
@@ -343,9 +351,15 @@ struct World {
       const uint8_t op = in.u8();
       const uint8_t arg = op >> 4;
       switch (op & 15) {
-        case 1: structured_state(in); break;
-        case 2: structured_seam(in); break;
-        case 3: structured_params(in); break;
+        case 1:
+          structured_state(in);
+          break;
+        case 2:
+          structured_seam(in);
+          break;
+        case 3:
+          structured_params(in);
+          break;
         case 4: {
           const uint8_t which = in.u8();
           publish(channel(which), in.bytes(in.integral<uint16_t>() % 2048));

@@ -54,10 +54,14 @@ int jacobian(void* user, const double* q, int n, double* out) {
 // A double that is usually ordinary, sometimes anything at all.
 double value(FuzzedDataProvider& in, double scale) {
   switch (in.ConsumeIntegralInRange<int>(0, 9)) {
-    case 0: return in.ConsumeFloatingPoint<double>();  // any bit pattern's worth: NaN, inf, huge, denormal
-    case 1: return NAN;
-    case 2: return (in.ConsumeBool() ? 1 : -1) * INFINITY;
-    default: return in.ConsumeFloatingPointInRange<double>(-scale, scale);
+    case 0:
+      return in.ConsumeFloatingPoint<double>();  // any bit pattern's worth: NaN, inf, huge, denormal
+    case 1:
+      return NAN;
+    case 2:
+      return (in.ConsumeBool() ? 1 : -1) * INFINITY;
+    default:
+      return in.ConsumeFloatingPointInRange<double>(-scale, scale);
   }
 }
 
@@ -166,9 +170,9 @@ extern "C" int LLVMFuzzerTestOneInput(const uint8_t* data, size_t size) {
       }
       default: {  // a servo step
         const int kind = in.ConsumeIntegralInRange<int>(0, 9);
-        const int64_t dt = kind < 6 ? cfg.servo_period_us
-                                    : (kind < 8 ? in.ConsumeIntegralInRange<int64_t>(-20000, 5000000)
-                                                : in.ConsumeIntegral<int64_t>());
+        const int64_t dt =
+            kind < 6 ? cfg.servo_period_us
+                     : (kind < 8 ? in.ConsumeIntegralInRange<int64_t>(-20000, 5000000) : in.ConsumeIntegral<int64_t>());
         if (__builtin_add_overflow(t, dt, &t)) t = dt < 0 ? INT64_MIN : INT64_MAX;
         for (int j = 0; j < n; ++j) {
           const int how = in.ConsumeIntegralInRange<int>(0, 19);

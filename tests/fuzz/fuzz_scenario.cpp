@@ -39,7 +39,8 @@ void controller_config(const std::string& text) {
   try {
     const std::string twice = rectify::to_toml(rectify::parse_controller_config(once, "to_toml"));
     const std::string thrice = rectify::to_toml(rectify::parse_controller_config(twice, "to_toml"));
-    if (twice != thrice) finding("to_toml (controller config) does not reach a fixed point", twice + "\n---\n" + thrice);
+    if (twice != thrice)
+      finding("to_toml (controller config) does not reach a fixed point", twice + "\n---\n" + thrice);
   } catch (const std::exception& e) {
     finding("to_toml of an accepted controller config does not parse back", std::string(e.what()) + "\n" + once);
   }

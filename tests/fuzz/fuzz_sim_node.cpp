@@ -80,7 +80,8 @@ struct World {
     limits.max_step_m = scenario.robot.max_command_step_m;
     limits.max_step_rad = scenario.robot.max_command_step_rad;
     guard = std::make_unique<rectify::sim::CommandGuard>(*chain, limits);
-    start = rectify::control::ProgramPlayer(*chain, scenario.seam, scenario.program, scenario.robot.servo_rate_hz).start_joints();
+    start = rectify::control::ProgramPlayer(*chain, scenario.seam, scenario.program, scenario.robot.servo_rate_hz)
+                .start_joints();
     node = std::make_unique<rectify::apps::SimNode>(options, scenario, ch, lcm);
     rectify::fuzz::dispatch(lcm);
   }
@@ -190,9 +191,12 @@ struct World {
 
   const std::string& channel(uint8_t which) const {
     switch (which % 3) {
-      case 0: return ch.joint_command;
-      case 1: return ch.status;
-      default: return ch.joint_state;  // not subscribed by the sim: must be ignored
+      case 0:
+        return ch.joint_command;
+      case 1:
+        return ch.status;
+      default:
+        return ch.joint_state;  // not subscribed by the sim: must be ignored
     }
   }
 
@@ -203,7 +207,9 @@ struct World {
     while (!in.empty()) {
       const uint8_t op = in.u8();
       switch (op & 7) {
-        case 1: structured_status(in); break;
+        case 1:
+          structured_status(in);
+          break;
         case 2: {
           const uint8_t which = in.u8();
           publish(channel(which), in.bytes(in.integral<uint16_t>() % 2048));
@@ -212,7 +218,7 @@ struct World {
         case 3: {
           const uint8_t which = in.u8();
           publish(channel(which), rectify::fuzz::corrupt(in, which % 3 == 1 ? rectify::fuzz::encode(status())
-                                                                           : rectify::fuzz::encode(command())));
+                                                                            : rectify::fuzz::encode(command())));
           break;
         }
         case 5: {  // the command in effect moves elsewhere (the guard measures from it)
@@ -233,7 +239,9 @@ struct World {
           }
           break;
         }
-        default: structured_command(in); break;
+        default:
+          structured_command(in);
+          break;
       }
     }
   }

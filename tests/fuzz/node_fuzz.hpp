@@ -60,15 +60,24 @@ class Reader {
   // denormals, any bit pattern).
   double value(double scale) {
     switch (const uint8_t kind = u8()) {
-      case 0: return 0.0;
-      case 1: return raw_double();
-      case 2: return std::numeric_limits<double>::quiet_NaN();
-      case 3: return std::numeric_limits<double>::infinity();
-      case 4: return -std::numeric_limits<double>::infinity();
-      case 5: return (flag() ? -1 : 1) * 1e300;
-      case 6: return (flag() ? -1 : 1) * 5e-324;
-      case 7: return static_cast<double>(integral<int16_t>()) / 32768.0 * scale * 1000.0;
-      default: return (static_cast<double>(kind) - 136.0) / 120.0 * scale;  // -scale .. +scale
+      case 0:
+        return 0.0;
+      case 1:
+        return raw_double();
+      case 2:
+        return std::numeric_limits<double>::quiet_NaN();
+      case 3:
+        return std::numeric_limits<double>::infinity();
+      case 4:
+        return -std::numeric_limits<double>::infinity();
+      case 5:
+        return (flag() ? -1 : 1) * 1e300;
+      case 6:
+        return (flag() ? -1 : 1) * 5e-324;
+      case 7:
+        return static_cast<double>(integral<int16_t>()) / 32768.0 * scale * 1000.0;
+      default:
+        return (static_cast<double>(kind) - 136.0) / 120.0 * scale;  // -scale .. +scale
     }
   }
   std::vector<uint8_t> bytes(size_t n) {

@@ -84,7 +84,8 @@ TEST(RejectLog, DestructorFlushes) {
   std::vector<std::string> lines;
   {
     int64_t now = 0;
-    RejectLog log("node", [&now] { return now; }, [&lines](const std::string& l) { lines.push_back(l); });
+    RejectLog log(
+        "node", [&now] { return now; }, [&lines](const std::string& l) { lines.push_back(l); });
     log.reject("r", "1");
     log.reject("r", "2");
     log.reject("r", "3");

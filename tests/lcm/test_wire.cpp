@@ -31,10 +31,10 @@ void PrintTo(WireError e, std::ostream* os) { *os << wire_error_name(e); }
 
 namespace {
 
-using rectify::apps::WireError;
 using rectify::apps::check_wire;
 using rectify::apps::decode_checked;
 using rectify::apps::max_encoded_size;
+using rectify::apps::WireError;
 using Bytes = std::vector<uint8_t>;
 
 // Bytes allocated by f().
@@ -568,7 +568,8 @@ TEST(SubscribeChecked, ReportsThroughARateLimitedLog) {
   lcm::LCM lc("memq://");
   std::vector<std::string> lines;
   int64_t now = 0;
-  rectify::apps::RejectLog log("test", [&now] { return now; }, [&lines](const std::string& l) { lines.push_back(l); });
+  rectify::apps::RejectLog log(
+      "test", [&now] { return now; }, [&lines](const std::string& l) { lines.push_back(l); });
   rectify::apps::MalformedCounter malformed(&log);
   int handled = 0;
   rectify::apps::subscribe_checked<rectify::sim_truth_t>(

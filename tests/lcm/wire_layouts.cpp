@@ -11,13 +11,20 @@ namespace {
 const char* prim_name(rectify::apps::wire::Prim p) {
   using rectify::apps::wire::Prim;
   switch (p) {
-    case Prim::kInt8: return "int8";
-    case Prim::kInt16: return "int16";
-    case Prim::kInt32: return "int32";
-    case Prim::kInt64: return "int64";
-    case Prim::kFloat: return "float";
-    case Prim::kDouble: return "double";
-    case Prim::kString: return "string";
+    case Prim::kInt8:
+      return "int8";
+    case Prim::kInt16:
+      return "int16";
+    case Prim::kInt32:
+      return "int32";
+    case Prim::kInt64:
+      return "int64";
+    case Prim::kFloat:
+      return "float";
+    case Prim::kDouble:
+      return "double";
+    case Prim::kString:
+      return "string";
   }
   return "?";
 }

@@ -112,28 +112,45 @@ int rectify_c99_scenario(void)
 size_t rectify_c99_sizeof(int which)
 {
     switch (which) {
-    case 0: return sizeof(rectify_config);
-    case 1: return sizeof(rectify_controller);
-    case 2: return sizeof(rectify_measurement);
-    case 3: return sizeof(rectify_step_input);
-    case 4: return sizeof(rectify_step_output);
-    case 5: return sizeof(rectify_stats);
-    case 6: return sizeof(rectify_error);
-    case 7: return sizeof(rectify_state);
-    default: return 0;
+    case 0:
+        return sizeof(rectify_config);
+    case 1:
+        return sizeof(rectify_controller);
+    case 2:
+        return sizeof(rectify_measurement);
+    case 3:
+        return sizeof(rectify_step_input);
+    case 4:
+        return sizeof(rectify_step_output);
+    case 5:
+        return sizeof(rectify_stats);
+    case 6:
+        return sizeof(rectify_error);
+    case 7:
+        return sizeof(rectify_state);
+    default:
+        return 0;
     }
 }
 
 size_t rectify_c99_offsetof(int which)
 {
     switch (which) {
-    case 0: return offsetof(rectify_config, user);
-    case 1: return offsetof(rectify_controller, opaque_);
-    case 2: return offsetof(rectify_config_error, index);
-    case 3: return offsetof(rectify_step_output, state);
-    case 4: return offsetof(rectify_step_output, position_limited_joints);
-    case 5: return offsetof(rectify_measurement, x_error);
-    case 6: return offsetof(rectify_step_input, has_measured);
-    default: return 0;
+    case 0:
+        return offsetof(rectify_config, user);
+    case 1:
+        return offsetof(rectify_controller, opaque_);
+    case 2:
+        return offsetof(rectify_config_error, index);
+    case 3:
+        return offsetof(rectify_step_output, state);
+    case 4:
+        return offsetof(rectify_step_output, position_limited_joints);
+    case 5:
+        return offsetof(rectify_measurement, x_error);
+    case 6:
+        return offsetof(rectify_step_input, has_measured);
+    default:
+        return 0;
     }
 }

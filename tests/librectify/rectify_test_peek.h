@@ -9,5 +9,11 @@
 
 #include "../../librectify/src/rectify_internal.h"
 
-inline rectify_impl &peek(rectify_controller &c) { return *rectify_impl_of(&c); }
-inline const rectify_impl &peek(const rectify_controller &c) { return *rectify_impl_of_const(&c); }
+inline rectify_impl &peek(rectify_controller &c)
+{
+    return *rectify_impl_of(&c);
+}
+inline const rectify_impl &peek(const rectify_controller &c)
+{
+    return *rectify_impl_of_const(&c);
+}

@@ -18,7 +18,8 @@
 #include "rectify/rectify.h"
 #include "rectify_test_peek.h"
 
-namespace rtest {
+namespace rtest
+{
 
 constexpr int kDim = RECTIFY_TASK_DIM;
 constexpr int kMaxJ = RECTIFY_MAX_JOINTS;
@@ -31,10 +32,13 @@ constexpr int64_t kT0 = 1700000000000000;
 // failing on demand. `calls` counts callback invocations.
 struct MatrixKin {
     double J[kDim * kMaxJ] = {};
-    int fail = 0;        // non-zero: the callback returns failure
-    int nan = 0;         // non-zero: the callback "succeeds" but writes a NaN
+    int fail = 0; // non-zero: the callback returns failure
+    int nan = 0;  // non-zero: the callback "succeeds" but writes a NaN
     int calls = 0;
-    double &at(int r, int j) { return J[j * kDim + r]; }
+    double &at(int r, int j)
+    {
+        return J[j * kDim + r];
+    }
 };
 
 inline int matrix_jacobian(void *user, const double * /*q*/, int n, double *jac)
@@ -146,11 +150,15 @@ inline void set_all(double *v, double x)
 struct Rig {
     rectify_controller ctl;
     rectify_step_output out;
-    int64_t t = kT0;       // time of the last step issued
-    uint32_t seq = 100;    // last sequence number issued
-    double q[kMaxJ] = {};  // programmed joints
+    int64_t t = kT0;      // time of the last step issued
+    uint32_t seq = 100;   // last sequence number issued
+    double q[kMaxJ] = {}; // programmed joints
 
-    Rig() { std::memset(&ctl, 0, sizeof ctl); std::memset(&out, 0, sizeof out); }
+    Rig()
+    {
+        std::memset(&ctl, 0, sizeof ctl);
+        std::memset(&out, 0, sizeof out);
+    }
 
     ::testing::AssertionResult init(const rectify_config &cfg)
     {
@@ -195,7 +203,10 @@ struct Rig {
         return e;
     }
 
-    rectify_error step(int64_t dt_us) { return step_at(t + dt_us); }
+    rectify_error step(int64_t dt_us)
+    {
+        return step_at(t + dt_us);
+    }
 };
 
 // Copy of a controller with the rejection counters (and the sample a
@@ -254,8 +265,7 @@ inline bool solve_ld(std::vector<long double> A, std::vector<long double> &b, in
 
 // Reference minimum-norm / least-squares solution of J(rows) dq = c(rows),
 // with optional damping lambda^2 (J column-major 6 x n, as the callback).
-inline std::vector<double> reference_dls(const double *J, int n, uint32_t rows, const double *c,
-                                         double lambda2 = 0.0)
+inline std::vector<double> reference_dls(const double *J, int n, uint32_t rows, const double *c, double lambda2 = 0.0)
 {
     std::vector<int> ri;
     for (int i = 0; i < kDim; ++i) {

@@ -5,7 +5,8 @@
 
 using namespace rtest;
 
-namespace {
+namespace
+{
 
 constexpr int64_t kServoUs = 4000;
 constexpr int64_t kSensorUs = 40000;
@@ -107,8 +108,7 @@ TEST_F(Bumpless, GainChangeWhileStaleOrFading)
     const double u0 = (1400000.0 - cfg.ramp_out_after_us) / cfg.ramp_out_duration_us;
     const double u1 = (1400000.0 + kServoUs - cfg.ramp_out_after_us) / cfg.ramp_out_duration_us;
     for (int i = 0; i < kDim; ++i) {
-        EXPECT_NEAR(rig.out.task_correction[i], before.task_correction[i] * smooth_fade(u1) / smooth_fade(u0),
-                    1e-14)
+        EXPECT_NEAR(rig.out.task_correction[i], before.task_correction[i] * smooth_fade(u1) / smooth_fade(u0), 1e-14)
             << "axis " << i;
     }
 }
@@ -232,8 +232,8 @@ TEST_F(Bumpless, ReenableMidFadeContinuesFromFadedValue)
     EXPECT_EQ(rig.out.state, RECTIFY_STATE_TRACKING);
     // 40 + 400 + 20 ms = 460 ms since the last sample: past stale_timeout, so dt = one period.
     for (int i = 0; i < kDim; ++i) {
-        const double expect = faded.task_correction[i] + cfg.kp[i] * (x[i] - c0.x_error[i]) +
-                              cfg.ki[i] * x[i] * (kSensorUs * 1e-6);
+        const double expect =
+            faded.task_correction[i] + cfg.kp[i] * (x[i] - c0.x_error[i]) + cfg.ki[i] * x[i] * (kSensorUs * 1e-6);
         EXPECT_NEAR(rig.out.task_correction[i], expect, 1e-12 * 0.01) << "axis " << i;
     }
 }

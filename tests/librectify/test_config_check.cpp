@@ -8,7 +8,8 @@
 
 using namespace rtest;
 
-namespace {
+namespace
+{
 
 rectify_config good_config(MatrixKin &kin)
 {

@@ -8,7 +8,8 @@
 
 using namespace rtest;
 
-namespace {
+namespace
+{
 
 // c = kp x + I with kp = 1, ki = 0 is exactly the measured x: the tests below
 // choose the task correction by choosing the measurement.
@@ -71,7 +72,9 @@ void PrintTo(const PlanarCase &pc, std::ostream *os)
 
 } // namespace
 
-class PlanarTwoLink : public ::testing::TestWithParam<PlanarCase> {};
+class PlanarTwoLink : public ::testing::TestWithParam<PlanarCase>
+{
+};
 
 // Away from the singularity dq is exactly the 2x2 inverse written by hand, no
 // damping is applied (exactly 0, no flag) and the manipulability is
@@ -112,9 +115,8 @@ TEST_P(PlanarTwoLink, CorrectionIsHandComputedInverse)
 }
 
 INSTANTIATE_TEST_SUITE_P(Configurations, PlanarTwoLink,
-                         ::testing::Values(PlanarCase{0.3, 1.2}, PlanarCase{-1.0, 0.5},
-                                           PlanarCase{2.0, -2.5}, PlanarCase{0.0, 1.5707963},
-                                           PlanarCase{3.0, 0.2}, PlanarCase{-2.7, -0.05}),
+                         ::testing::Values(PlanarCase{0.3, 1.2}, PlanarCase{-1.0, 0.5}, PlanarCase{2.0, -2.5},
+                                           PlanarCase{0.0, 1.5707963}, PlanarCase{3.0, 0.2}, PlanarCase{-2.7, -0.05}),
                          [](const ::testing::TestParamInfo<PlanarCase> &param_info) {
                              return "config" + std::to_string(param_info.index);
                          });
@@ -138,9 +140,10 @@ TEST(PlanarTwoLinkSingular, DampingActsOnlyNearTheSingularity)
     struct {
         double q2;
         bool damped;
-    } cases[] = {{0.3, false},  {q2_edge * 1.02, false}, {q2_edge * 0.98, true},
-                 {1e-2, false}, {1e-3, true},            {1e-4, true},
-                 {-1e-4, true}, {0.0, true}};
+    } cases[] = {{0.3, false},           {q2_edge * 1.02, false},
+                 {q2_edge * 0.98, true}, {1e-2, false},
+                 {1e-3, true},           {1e-4, true},
+                 {-1e-4, true},          {0.0, true}};
     for (const auto &cs : cases) {
         SCOPED_TRACE(::testing::Message() << "q2 = " << cs.q2);
         Rig rig;
@@ -166,8 +169,7 @@ TEST(PlanarTwoLinkSingular, DampingActsOnlyNearTheSingularity)
         MatrixKin snapshot; // the same Jacobian as the callback produced
         planar2_callback(&arm, rig.q, 2, snapshot.J);
         const double c[kDim] = {rig.out.task_correction[0], rig.out.task_correction[1], 0, 0, 0, 0};
-        const auto ref = reference_dls(snapshot.J, 2, cfg.task_axes, c,
-                                       rig.out.damping * rig.out.damping);
+        const auto ref = reference_dls(snapshot.J, 2, cfg.task_axes, c, rig.out.damping * rig.out.damping);
         const double scale = std::hypot(ref[0], ref[1]);
         EXPECT_NEAR(rig.out.correction[0], ref[0], 1e-9 * scale);
         EXPECT_NEAR(rig.out.correction[1], ref[1], 1e-9 * scale);

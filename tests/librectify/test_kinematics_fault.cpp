@@ -7,13 +7,15 @@
 
 using namespace rtest;
 
-namespace {
+namespace
+{
 
 constexpr int64_t kServoUs = 4000;
 
 } // namespace
 
-namespace {
+namespace
+{
 
 struct Fault : ::testing::TestWithParam<rectify_fault_policy> {
     MatrixKin kin;
@@ -63,9 +65,8 @@ TEST_P(Fault, CallbackFailureHoldsAndRecovers)
             ASSERT_EQ(rig.step(kServoUs), RECTIFY_OK) << "a kinematics fault is a state, not an error";
             EXPECT_EQ(rig.out.state, RECTIFY_STATE_KINEMATICS_FAULT);
             for (int j = 0; j < 6; ++j) {
-                const double expect = GetParam() == RECTIFY_FAULT_HOLD_COMMAND
-                                          ? good.commanded[j]
-                                          : rig.q[j] + good.correction[j];
+                const double expect =
+                    GetParam() == RECTIFY_FAULT_HOLD_COMMAND ? good.commanded[j] : rig.q[j] + good.correction[j];
                 EXPECT_DOUBLE_EQ(rig.out.commanded[j], expect) << "joint " << j;
                 EXPECT_NEAR(rig.out.correction[j], rig.out.commanded[j] - rig.q[j], 1e-15);
                 ASSERT_TRUE(std::isfinite(rig.out.commanded[j]));
@@ -103,8 +104,7 @@ TEST_P(Fault, FaultOnFirstStepCommandsProgrammed)
     }
 }
 
-INSTANTIATE_TEST_SUITE_P(Policies, Fault,
-                         ::testing::Values(RECTIFY_FAULT_HOLD_CORRECTION, RECTIFY_FAULT_HOLD_COMMAND),
+INSTANTIATE_TEST_SUITE_P(Policies, Fault, ::testing::Values(RECTIFY_FAULT_HOLD_CORRECTION, RECTIFY_FAULT_HOLD_COMMAND),
                          [](const ::testing::TestParamInfo<rectify_fault_policy> &p) {
                              return p.param == RECTIFY_FAULT_HOLD_COMMAND ? std::string("HoldCommand")
                                                                           : std::string("HoldCorrection");
@@ -141,7 +141,6 @@ TEST(FaultFlags, PositionClipDuringFaultIsReported)
     EXPECT_NE(rig.out.limits & RECTIFY_LIMIT_JOINT_POSITION, 0u)
         << "LIBRARY BUG: clip during KINEMATICS_FAULT not reported in limits";
 }
-
 
 // HOLD_COMMAND stops the arm while the program moves on. When the Jacobian
 // works again the command does not jump back onto the program: it returns

@@ -6,7 +6,8 @@
 
 using namespace rtest;
 
-namespace {
+namespace
+{
 
 constexpr int64_t kServoUs = 4000;   // 250 Hz
 constexpr int64_t kSensorUs = 40000; // 25 Hz
@@ -37,8 +38,7 @@ struct NaivePI {
 // `duration_us`; calls check(out) after every step. A sample is taken
 // whenever rig.t - kT0 is a multiple of 40 ms, so callers start the rig at
 // kT0 - 4 ms: the first step lands on kT0 and the first sample follows it.
-template <class XFn, class Check>
-void drive_x(Rig &rig, int64_t duration_us, XFn x_of, Check check)
+template <class XFn, class Check> void drive_x(Rig &rig, int64_t duration_us, XFn x_of, Check check)
 {
     const int64_t end = rig.t + duration_us;
     while (rig.t < end) {
@@ -73,17 +73,19 @@ TEST(LimitsEnvelope, ClampsAndDoesNotWindUp)
     const double x_sat = 0.01, x_rev = -0.002;
     double I_max = 0.0;
     int saturated_steps = 0;
-    drive_x(rig, 2000000, [&](int64_t) { return x_sat; }, [&](const rectify_step_output &o) {
-        EXPECT_LE(std::fabs(o.task_correction[0]), limit);
-        EXPECT_LE(std::fabs(o.integral[0]), limit) << "the integral never exceeds the envelope";
-        I_max = std::max(I_max, std::fabs(o.integral[0]));
-        if (o.task_correction[0] == limit) {
-            ++saturated_steps;
-            EXPECT_NE(o.limits & RECTIFY_LIMIT_TASK_ENVELOPE, 0u);
-            EXPECT_EQ(o.task_limited_axes, RECTIFY_AXIS_X);
-            EXPECT_EQ(o.correction[0], limit) << "dq follows the clamped c";
-        }
-    });
+    drive_x(
+        rig, 2000000, [&](int64_t) { return x_sat; },
+        [&](const rectify_step_output &o) {
+            EXPECT_LE(std::fabs(o.task_correction[0]), limit);
+            EXPECT_LE(std::fabs(o.integral[0]), limit) << "the integral never exceeds the envelope";
+            I_max = std::max(I_max, std::fabs(o.integral[0]));
+            if (o.task_correction[0] == limit) {
+                ++saturated_steps;
+                EXPECT_NE(o.limits & RECTIFY_LIMIT_TASK_ENVELOPE, 0u);
+                EXPECT_EQ(o.task_limited_axes, RECTIFY_AXIS_X);
+                EXPECT_EQ(o.correction[0], limit) << "dq follows the clamped c";
+            }
+        });
     EXPECT_GE(saturated_steps, 490) << "c must sit at the envelope while saturated";
     // Conditional integration: while saturated the integral does not grow.
     EXPECT_LE(I_max, 2.5 * x_sat * 0.040 + 1e-15);
@@ -91,11 +93,13 @@ TEST(LimitsEnvelope, ClampsAndDoesNotWindUp)
     // Error reverses: c leaves the envelope within two sensor samples.
     int64_t left_after = -1;
     const int64_t t_rev = rig.t;
-    drive_x(rig, 1000000, [&](int64_t) { return x_rev; }, [&](const rectify_step_output &o) {
-        if (left_after < 0 && o.task_correction[0] < limit) {
-            left_after = rig.t - t_rev;
-        }
-    });
+    drive_x(
+        rig, 1000000, [&](int64_t) { return x_rev; },
+        [&](const rectify_step_output &o) {
+            if (left_after < 0 && o.task_correction[0] < limit) {
+                left_after = rig.t - t_rev;
+            }
+        });
     ASSERT_GE(left_after, 0) << "c never left the envelope after the error reversed";
     EXPECT_LE(left_after, 2 * kSensorUs);
 
@@ -125,10 +129,12 @@ TEST(LimitsEnvelope, IntegralNeverExceedsTheEnvelope)
     rig.t = kT0 - kServoUs;
     ASSERT_TRUE(rig.init(cfg));
     double I_max = 0.0;
-    drive_x(rig, 2000000, [](int64_t) { return 0.01; }, [&](const rectify_step_output &o) {
-        EXPECT_LE(std::fabs(o.task_correction[0]), limit);
-        I_max = std::max(I_max, std::fabs(o.integral[0]));
-    });
+    drive_x(
+        rig, 2000000, [](int64_t) { return 0.01; },
+        [&](const rectify_step_output &o) {
+            EXPECT_LE(std::fabs(o.task_correction[0]), limit);
+            I_max = std::max(I_max, std::fabs(o.integral[0]));
+        });
     EXPECT_LE(I_max, limit + 0.5 * 0.01 + 1e-15) << "the integral wound up past envelope + |kp x|";
     EXPECT_GT(I_max, 0.5 * limit) << "the scenario must drive the integral towards the envelope";
 }
@@ -150,12 +156,12 @@ TEST(LimitsEnvelope, PersistentErrorDrivesCorrectionToTheEnvelope)
     Rig rig;
     rig.t = kT0 - kServoUs;
     ASSERT_TRUE(rig.init(cfg));
-    drive_x(rig, 1000000, [](int64_t) { return 0.01; }, [](const rectify_step_output &) {});
+    drive_x(
+        rig, 1000000, [](int64_t) { return 0.01; }, [](const rectify_step_output &) {});
     EXPECT_DOUBLE_EQ(rig.out.task_correction[0], limit)
-        << "LIBRARY BUG: integral stalls one increment below the envelope (c = "
-        << rig.out.task_correction[0] << ", envelope " << limit << ")";
-    EXPECT_NE(rig.out.limits & RECTIFY_LIMIT_TASK_ENVELOPE, 0u)
-        << "an axis sitting at its envelope must be reported";
+        << "LIBRARY BUG: integral stalls one increment below the envelope (c = " << rig.out.task_correction[0]
+        << ", envelope " << limit << ")";
+    EXPECT_NE(rig.out.limits & RECTIFY_LIMIT_TASK_ENVELOPE, 0u) << "an axis sitting at its envelope must be reported";
 }
 
 // Joint bound: the whole dq vector is scaled by one factor (the smallest
@@ -331,23 +337,27 @@ TEST(LimitsJointBound, IntegralDoesNotWindUpWhileJointBoundActs)
     ASSERT_TRUE(rig.init(cfg));
     double I_max = 0.0;
     int bound_steps = 0;
-    drive_x(rig, 2000000, [](int64_t) { return 0.01; }, [&](const rectify_step_output &o) {
-        I_max = std::max(I_max, std::fabs(o.integral[0]));
-        EXPECT_LE(std::fabs(o.correction[0]), 0.0015);
-        if (o.limits & RECTIFY_LIMIT_JOINT_BOUND) {
-            ++bound_steps;
-        }
-    });
+    drive_x(
+        rig, 2000000, [](int64_t) { return 0.01; },
+        [&](const rectify_step_output &o) {
+            I_max = std::max(I_max, std::fabs(o.integral[0]));
+            EXPECT_LE(std::fabs(o.correction[0]), 0.0015);
+            if (o.limits & RECTIFY_LIMIT_JOINT_BOUND) {
+                ++bound_steps;
+            }
+        });
     EXPECT_GT(bound_steps, 400);
     EXPECT_LE(I_max, 0.0015 + 2 * 2.5 * 0.01 * 0.040) << "integral wound up behind the joint bound";
 
     int64_t left_after = -1;
     const int64_t t_rev = rig.t;
-    drive_x(rig, 1000000, [](int64_t) { return -0.002; }, [&](const rectify_step_output &o) {
-        if (left_after < 0 && !(o.limits & RECTIFY_LIMIT_JOINT_BOUND)) {
-            left_after = rig.t - t_rev;
-        }
-    });
+    drive_x(
+        rig, 1000000, [](int64_t) { return -0.002; },
+        [&](const rectify_step_output &o) {
+            if (left_after < 0 && !(o.limits & RECTIFY_LIMIT_JOINT_BOUND)) {
+                left_after = rig.t - t_rev;
+            }
+        });
     ASSERT_GE(left_after, 0);
     EXPECT_LE(left_after, 4 * kSensorUs);
 }
@@ -382,7 +392,8 @@ TEST(LimitsJointPosition, ClippedJointDoesNotThrottleTheOthers)
     EXPECT_EQ(rig.out.commanded[0], 0.004);
     EXPECT_NEAR(rig.out.correction[2], 0.01, 1e-9)
         << "SUSPECTED LIBRARY ISSUE: a joint parked at its position limit throttles the rate of all joints "
-           "(joint 2 at " << rig.out.correction[2] << " of 0.01 after 30 steps)";
+           "(joint 2 at "
+        << rig.out.correction[2] << " of 0.01 after 30 steps)";
     EXPECT_EQ(rig.out.limits & RECTIFY_LIMIT_JOINT_RATE, 0u)
         << "SUSPECTED LIBRARY ISSUE: JOINT_RATE still reported with nothing moving at the rate limit";
 }

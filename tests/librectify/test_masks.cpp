@@ -3,7 +3,8 @@
 
 using namespace rtest;
 
-namespace {
+namespace
+{
 
 rectify_config pi_config(int n, rectify_jacobian_fn fn, void *user)
 {
@@ -94,8 +95,7 @@ TEST(Masks, AxisInvalidInNextSampleHoldsItsCorrection)
     }
     const double dt = 0.040;
     EXPECT_NEAR(rig.out.integral[0], before.integral[0] + cfg.ki[0] * x2[0] * dt, 1e-15);
-    EXPECT_NEAR(rig.out.task_correction[0], cfg.kp[0] * x2[0] + before.integral[0] + cfg.ki[0] * x2[0] * dt,
-                1e-15);
+    EXPECT_NEAR(rig.out.task_correction[0], cfg.kp[0] * x2[0] + before.integral[0] + cfg.ki[0] * x2[0] * dt, 1e-15);
 
     // y valid again 20 ms later: dt is since the previous valid sample (x2).
     const rectify_step_output mid = rig.out;

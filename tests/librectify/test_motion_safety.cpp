@@ -13,7 +13,8 @@
 
 using namespace rtest;
 
-namespace {
+namespace
+{
 
 constexpr int64_t kServoUs = 4000;
 
@@ -552,7 +553,8 @@ TEST(SafetyProperty, NoInputMovesTheCommandBeyondTheBound)
             q[j] = uni(-1, 1);
             held[j] = q[j] + uni(-0.02, 0.02);
         }
-        const bool resumed = uni(0, 1) < 0.5 && rectify_resume(&ctl, q, held, RECTIFY_AXIS_Y | RECTIFY_AXIS_Z) == RECTIFY_OK;
+        const bool resumed =
+            uni(0, 1) < 0.5 && rectify_resume(&ctl, q, held, RECTIFY_AXIS_Y | RECTIFY_AXIS_Z) == RECTIFY_OK;
         double in_effect[kMaxJ];
         bool have = resumed;
         if (resumed) {
@@ -615,8 +617,10 @@ TEST(SafetyProperty, NoInputMovesTheCommandBeyondTheBound)
                         << "case " << k << " step " << it << " joint " << j;
                 }
                 if (have_good_jacobian) {
-                    ASSERT_LE(std::sqrt(lin2), cfg.max_step_linear_m * (1 + 1e-9) + 1e-14) << "case " << k << " step " << it;
-                    ASSERT_LE(std::sqrt(ang2), cfg.max_step_angular_rad * (1 + 1e-9) + 1e-14) << "case " << k << " step " << it;
+                    ASSERT_LE(std::sqrt(lin2), cfg.max_step_linear_m * (1 + 1e-9) + 1e-14)
+                        << "case " << k << " step " << it;
+                    ASSERT_LE(std::sqrt(ang2), cfg.max_step_angular_rad * (1 + 1e-9) + 1e-14)
+                        << "case " << k << " step " << it;
                 }
             }
             std::copy(out.commanded, out.commanded + n, in_effect);

@@ -14,18 +14,19 @@
 
 using namespace rtest;
 
-namespace {
+namespace
+{
 
 constexpr int64_t kServoUs = 4000;
 constexpr int kTicksPerSample = 10;
 constexpr int kAxis = 1;
 
 struct Plant {
-    double lag_s = 0.04;       // first-order command smoothing
-    double latency_s = 0.12;   // capture to delivery
-    bool measured = true;      // pass the tool's joints as in->measured
-    double noise_m = 0.0;      // sensor noise sigma
-    bool sensor_on = true;     // false: no more samples from `sensor_off_s`
+    double lag_s = 0.04;     // first-order command smoothing
+    double latency_s = 0.12; // capture to delivery
+    bool measured = true;    // pass the tool's joints as in->measured
+    double noise_m = 0.0;    // sensor noise sigma
+    bool sensor_on = true;   // false: no more samples from `sensor_off_s`
     double sensor_off_s = 1e9;
     double sensor_back_s = 1e9;
 };
@@ -54,8 +55,8 @@ rectify_config base_config(MatrixKin &kin, rectify_mode mode, double ki_per_samp
 }
 
 // Runs `seconds` of the loop with seam deviation D(t) on the y axis.
-Trace run(const rectify_config &, const Plant &p, const std::function<double(double)> &deviation,
-          double seconds, Rig &rig, const std::function<void(Rig &, double)> &on_tick = nullptr)
+Trace run(const rectify_config &, const Plant &p, const std::function<double(double)> &deviation, double seconds,
+          Rig &rig, const std::function<void(Rig &, double)> &on_tick = nullptr)
 {
     Trace tr;
     const double a = p.lag_s > 0 ? std::exp(-kServoUs * 1e-6 / p.lag_s) : 0.0;
@@ -154,7 +155,8 @@ TEST(Predictive, ConstantDeviationRemovedAtAnyLatency)
         ASSERT_TRUE(rig.init(base_config(kin, RECTIFY_MODE_PREDICTIVE)));
         Plant p;
         p.latency_s = latency;
-        const Trace tr = run(*rectify_get_config(&rig.ctl), p, [&](double) { return d0; }, 6.0, rig);
+        const Trace tr = run(
+            *rectify_get_config(&rig.ctl), p, [&](double) { return d0; }, 6.0, rig);
         // Within 0.25 % of d0 after 3 s; what is left decays with the filter's slow mode.
         EXPECT_LT(max_abs_after(tr, 3.0 + latency), 1e-5) << "removed (noise-free)";
         double lowest = d0;
@@ -172,7 +174,8 @@ TEST(Predictive, ConstantDeviationRemovedAtAnyLatency)
     ASSERT_TRUE(rig.init(cfg));
     Plant p;
     p.latency_s = 0.3;
-    const Trace pi = run(cfg, p, [&](double) { return d0; }, 6.0, rig);
+    const Trace pi = run(
+        cfg, p, [&](double) { return d0; }, 6.0, rig);
     EXPECT_GT(max_abs_after(pi, 5.0), d0) << "the PI law at ki = 0.4, 300 ms grows instead";
 }
 
@@ -187,8 +190,10 @@ TEST(Predictive, RampTrackedWithoutTheIntegralLag)
     ASSERT_TRUE(pred_rig.init(base_config(kin, RECTIFY_MODE_PREDICTIVE)));
     ASSERT_TRUE(pi_rig.init(base_config(kin, RECTIFY_MODE_PI, 0.2)));
     Plant p;
-    const Trace pred = run(*rectify_get_config(&pred_rig.ctl), p, [&](double t) { return r * t; }, 10.0, pred_rig);
-    const Trace pi = run(*rectify_get_config(&pi_rig.ctl), p, [&](double t) { return r * t; }, 10.0, pi_rig);
+    const Trace pred = run(
+        *rectify_get_config(&pred_rig.ctl), p, [&](double t) { return r * t; }, 10.0, pred_rig);
+    const Trace pi = run(
+        *rectify_get_config(&pi_rig.ctl), p, [&](double t) { return r * t; }, 10.0, pi_rig);
     const double r_over_ki = r / 5.0; // 0.2 mm
     std::printf("  ramp 1 mm/s, 120 ms + 40 ms lag: steady |error| PI %.4f mm (r/ki %.4f), predictive %.5f mm\n",
                 max_abs_after(pi, 8.0) * 1e3, r_over_ki * 1e3, max_abs_after(pred, 8.0) * 1e3);
@@ -213,7 +218,8 @@ TEST(Predictive, CommandedHistoryWhenNoMeasuredJoints)
     cfg.actuator_delay_us = kServoUs;
     Rig exact;
     ASSERT_TRUE(exact.init(cfg));
-    const Trace tr = run(cfg, p, [&](double t) { return d0 + 0.0005 * t; }, 8.0, exact);
+    const Trace tr = run(
+        cfg, p, [&](double t) { return d0 + 0.0005 * t; }, 8.0, exact);
     // The ramp part converges with the filter's slow mode; 1 um is 0.2 % of
     // the PI law's r/ki = 0.1 mm here.
     EXPECT_LT(max_abs_after(tr, 5.0), 1e-6);
@@ -234,17 +240,18 @@ TEST(Predictive, EveryTransitionBlendsSmoothly)
     p.sensor_off_s = 4.0;  // silent for 2 s: stale at 4.3 s, ramp-out from 5.0 s
     p.sensor_back_s = 5.5; // back halfway through the ramp-out
     bool toggled_off = false, toggled_on = false;
-    const Trace tr = run(cfg, p, [&](double t) { return d0 + 0.0005 * t; }, 12.0, rig,
-                         [&](Rig &r, double t) {
-                             if (t >= 8.0 && !toggled_off) {
-                                 ASSERT_EQ(rectify_set_enabled(&r.ctl, 0), RECTIFY_OK);
-                                 toggled_off = true;
-                             }
-                             if (t >= 8.5 && !toggled_on) {
-                                 ASSERT_EQ(rectify_set_enabled(&r.ctl, 1), RECTIFY_OK);
-                                 toggled_on = true;
-                             }
-                         });
+    const Trace tr = run(
+        cfg, p, [&](double t) { return d0 + 0.0005 * t; }, 12.0, rig,
+        [&](Rig &r, double t) {
+            if (t >= 8.0 && !toggled_off) {
+                ASSERT_EQ(rectify_set_enabled(&r.ctl, 0), RECTIFY_OK);
+                toggled_off = true;
+            }
+            if (t >= 8.5 && !toggled_on) {
+                ASSERT_EQ(rectify_set_enabled(&r.ctl, 1), RECTIFY_OK);
+                toggled_on = true;
+            }
+        });
     const double ramp_s = cfg.ramp_out_duration_us * 1e-6;
     // Blends span at most the 10 mm the seam reaches; tracking adds 2 um/step.
     const double bound = 1.5 * 0.010 * kServoUs * 1e-6 / ramp_s + 0.0005 * kServoUs * 1e-6 * 1.5;
@@ -270,7 +277,8 @@ TEST(Predictive, ExtrapolationStopsWhenTheDataGoesStale)
     ASSERT_TRUE(rig.init(cfg));
     Plant p;
     p.sensor_off_s = 6.0;
-    const Trace tr = run(cfg, p, [&](double t) { return 0.001 * t; }, 8.0, rig);
+    const Trace tr = run(
+        cfg, p, [&](double t) { return 0.001 * t; }, 8.0, rig);
     // Last capture at 5.96 s; from capture + stale timeout = 6.26 s the
     // command is frozen at the estimate for 6.26 s + the actuator delay.
     double first = NAN;
@@ -361,13 +369,15 @@ TEST(Predictive, CloseCapturesDoNotBlowUpTheRate)
     bool injected = false;
     double worst = 0.0;
     const double d0 = 0.002;
-    const Trace tr = run(*rectify_get_config(&rig.ctl), p, [&](double) { return d0; }, 4.0, rig, [&](Rig &r, double t) {
-        if (t >= 2.0 && !injected) {
-            double x[kDim] = {0, 0.0001, 0, 0, 0, 0}; // 0.1 mm residual, 1 us after the last capture
-            ASSERT_EQ(r.measure_at(peek(r.ctl).last_frame_utime + 1, x, 1u << kAxis), RECTIFY_OK);
-            injected = true;
-        }
-    });
+    const Trace tr = run(
+        *rectify_get_config(&rig.ctl), p, [&](double) { return d0; }, 4.0, rig,
+        [&](Rig &r, double t) {
+            if (t >= 2.0 && !injected) {
+                double x[kDim] = {0, 0.0001, 0, 0, 0, 0}; // 0.1 mm residual, 1 us after the last capture
+                ASSERT_EQ(r.measure_at(peek(r.ctl).last_frame_utime + 1, x, 1u << kAxis), RECTIFY_OK);
+                injected = true;
+            }
+        });
     for (size_t k = 0; k < tr.t.size(); ++k) {
         if (tr.t[k] > 2.0) {
             worst = std::max(worst, std::fabs(tr.correction[k] - d0));
@@ -392,18 +402,20 @@ TEST(Predictive, ReenableMidFadeAfterResumeHasNoJump)
     ASSERT_EQ(rectify_resume(&rig.ctl, programmed, measured, 1u << kAxis), RECTIFY_OK);
     Plant p;
     double x_prev = 0.003, x_worst = 0.0;
-    const Trace tr = run(cfg, p, [&](double) { return 0.002; }, 8.0, rig, [&](Rig &r, double t) {
-        if (t > 0.0) {
-            x_worst = std::max(x_worst, std::fabs(r.out.correction[0] - x_prev));
-            x_prev = r.out.correction[0];
-        }
-        if (std::fabs(t - 0.6) < 1e-9) {
-            ASSERT_EQ(rectify_set_enabled(&r.ctl, 0), RECTIFY_OK);
-        }
-        if (std::fabs(t - 1.0) < 1e-9) {
-            ASSERT_EQ(rectify_set_enabled(&r.ctl, 1), RECTIFY_OK);
-        }
-    });
+    const Trace tr = run(
+        cfg, p, [&](double) { return 0.002; }, 8.0, rig,
+        [&](Rig &r, double t) {
+            if (t > 0.0) {
+                x_worst = std::max(x_worst, std::fabs(r.out.correction[0] - x_prev));
+                x_prev = r.out.correction[0];
+            }
+            if (std::fabs(t - 0.6) < 1e-9) {
+                ASSERT_EQ(rectify_set_enabled(&r.ctl, 0), RECTIFY_OK);
+            }
+            if (std::fabs(t - 1.0) < 1e-9) {
+                ASSERT_EQ(rectify_set_enabled(&r.ctl, 1), RECTIFY_OK);
+            }
+        });
     // Two overlapping smoothsteps over 2 s on 3 mm: at most 2 x 1.5 x 3 mm x 4 ms / 2 s per step.
     const double bound = 2 * 1.5 * 0.003 * kServoUs * 1e-6 / 2.0 * 1.05;
     EXPECT_LE(x_worst, bound) << "x jumped";

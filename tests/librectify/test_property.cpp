@@ -52,7 +52,8 @@
 
 using namespace rtest;
 
-namespace {
+namespace
+{
 
 long env_long(const char *name, long fallback)
 {
@@ -82,7 +83,17 @@ bool chance(Rng &r, double p)
 
 // ------------------------------------------------------------ random arm
 
-enum JacType { DENSE, RANK_DEFICIENT, ZERO_COLUMNS, HUGE_SCALE, TINY_SCALE, ALL_ZERO, Q_DEPENDENT, MIXED_ROWS, N_TYPES };
+enum JacType {
+    DENSE,
+    RANK_DEFICIENT,
+    ZERO_COLUMNS,
+    HUGE_SCALE,
+    TINY_SCALE,
+    ALL_ZERO,
+    Q_DEPENDENT,
+    MIXED_ROWS,
+    N_TYPES
+};
 
 struct RandomArm {
     int n = 6;
@@ -248,21 +259,21 @@ struct Model {
     // input ordering
     bool have_frame = false, have_step = false, have_measurement = false;
     uint32_t last_seq = 0;
-    bool have_resync = false;    // the last order-rejected sample, to re-synchronise on
+    bool have_resync = false; // the last order-rejected sample, to re-synchronise on
     uint32_t resync_seq = 0;
     int64_t resync_frame = 0;
     // The per-step bound shortened the command of the step good_dq comes from:
     // the correction the rate limit continues from is then not observable.
     bool good_dq_unknown = false;
-    bool have_good_J = false;       // the last Jacobian that did not fail
+    bool have_good_J = false; // the last Jacobian that did not fail
     double good_J[kDim * kMaxJ] = {};
     int64_t last_frame = 0, last_capture = 0, last_step = 0;
     bool enabled = true;
     // outputs to compare with
     bool have_good_dq = false;
-    bool pulse_due = false;      // PULSE: a sample's kp * x acts on the next step
-    double hold_dq[kMaxJ] = {};  // what a fault holds: the last good correction without a pulse
-    uint32_t good_clipped = 0u;  // joints the position limit held in the last good step
+    bool pulse_due = false;     // PULSE: a sample's kp * x acts on the next step
+    double hold_dq[kMaxJ] = {}; // what a fault holds: the last good correction without a pulse
+    uint32_t good_clipped = 0u; // joints the position limit held in the last good step
     double good_dq[kMaxJ] = {};
     double last_cmd[kMaxJ] = {};
     rectify_step_output last_out;
@@ -278,8 +289,8 @@ struct Case {
     rectify_config cfg;
     rectify_controller ctl;
     Model m;
-    int64_t t;       // driver clock (next step time is derived from it)
-    uint32_t seq;    // driver's sensor counter
+    int64_t t;    // driver clock (next step time is derived from it)
+    uint32_t seq; // driver's sensor counter
     double center[kMaxJ], amp[kMaxJ], freq[kMaxJ], ph[kMaxJ];
     int64_t latency_us = 0; // sensor latency of this case
     bool overshoot = false; // programmed path runs past the position limits
@@ -288,15 +299,16 @@ struct Case {
 
     uint64_t offset = 0; // the test's seed offset, for the re-run hint
 
-    Case(uint64_t s, uint64_t off) : seed(s), rng(s), offset(off) {}
+    Case(uint64_t s, uint64_t off) : seed(s), rng(s), offset(off)
+    {
+    }
 
     std::string where() const
     {
         std::ostringstream o;
         o << "seed " << seed << " (re-run: RECTIFY_PROPERTY_SEED=" << seed - offset
-          << " RECTIFY_PROPERTY_CASES=1), n="
-          << cfg.n_joints << ", jacobian type " << arm.type << ", iteration " << iteration << ", "
-          << last_action;
+          << " RECTIFY_PROPERTY_CASES=1), n=" << cfg.n_joints << ", jacobian type " << arm.type << ", iteration "
+          << iteration << ", " << last_action;
         return o.str();
     }
 };
@@ -370,7 +382,8 @@ void random_config(Case &c)
         cfg.max_step_rad[j] = mb == 0 ? cfg.max_step_rad[j] : (mb == 1 ? INFINITY : std::pow(10.0, uni(r, -5, -1)));
     }
     cfg.max_step_linear_m = mb == 1 ? INFINITY : (mb == 0 ? cfg.max_step_linear_m : std::pow(10.0, uni(r, -6, -2)));
-    cfg.max_step_angular_rad = mb == 1 ? INFINITY : (mb == 0 ? cfg.max_step_angular_rad : std::pow(10.0, uni(r, -5, -1)));
+    cfg.max_step_angular_rad =
+        mb == 1 ? INFINITY : (mb == 0 ? cfg.max_step_angular_rad : std::pow(10.0, uni(r, -5, -1)));
     cfg.takeover_linear_m = chance(r, 0.3) ? INFINITY : std::pow(10.0, uni(r, -4, -1));
     cfg.takeover_angular_rad = chance(r, 0.3) ? INFINITY : std::pow(10.0, uni(r, -3, 0));
     cfg.max_servo_gap_us = chance(r, 0.3) ? INT64_MAX : cfg.servo_period_us * uint_(r, 1, 500);
@@ -386,34 +399,42 @@ double programmed(const Case &c, int j, int64_t t)
 double odd_value(Rng &r, double bound)
 {
     switch (uint_(r, 0, 7)) {
-    case 0: return std::nan("");
-    case 1: return INFINITY;
-    case 2: return -INFINITY;
-    case 3: return chance(r, 0.5) ? 1e300 : -1e300;
-    case 4: return -0.0;
-    case 5: return (chance(r, 0.5) ? 1 : -1) * bound * (1 + 1e-12) + (chance(r, 0.5) ? 1e-9 : 0.0);
-    case 6: return 4.9e-320; // denormal
-    default: return (chance(r, 0.5) ? 1 : -1) * bound; // exactly at the bound: plausible
+    case 0:
+        return std::nan("");
+    case 1:
+        return INFINITY;
+    case 2:
+        return -INFINITY;
+    case 3:
+        return chance(r, 0.5) ? 1e300 : -1e300;
+    case 4:
+        return -0.0;
+    case 5:
+        return (chance(r, 0.5) ? 1 : -1) * bound * (1 + 1e-12) + (chance(r, 0.5) ? 1e-9 : 0.0);
+    case 6:
+        return 4.9e-320; // denormal
+    default:
+        return (chance(r, 0.5) ? 1 : -1) * bound; // exactly at the bound: plausible
     }
 }
 
 // ------------------------------------------------------------ checks
 
-#define PROP_CHECK(cond, msg)                                                                      \
-    do {                                                                                           \
-        if (!(cond)) {                                                                             \
-            ADD_FAILURE() << "property violated: " << #cond << "\n  " << msg << "\n  at "         \
-                          << c.where();                                                            \
-            return false;                                                                          \
-        }                                                                                          \
+#define PROP_CHECK(cond, msg)                                                                                          \
+    do {                                                                                                               \
+        if (!(cond)) {                                                                                                 \
+            ADD_FAILURE() << "property violated: " << #cond << "\n  " << msg << "\n  at " << c.where();                \
+            return false;                                                                                              \
+        }                                                                                                              \
     } while (0)
 
 bool check_rejected(Case &c, const rectify_controller &before, rectify_error got,
                     const std::set<rectify_error> &allowed)
 {
     PROP_CHECK(allowed.count(got) == 1, "rejected with " << rectify_strerror(got) << " (" << got
-                                                          << ") which is not one of the codes that apply");
-    PROP_CHECK(rectify_get_stats(&c.ctl)->rejected[got] == rectify_get_stats(&before)->rejected[got] + 1u, "rejection not counted once");
+                                                         << ") which is not one of the codes that apply");
+    PROP_CHECK(rectify_get_stats(&c.ctl)->rejected[got] == rectify_get_stats(&before)->rejected[got] + 1u,
+               "rejection not counted once");
     g_cov.rejected[got]++;
     PROP_CHECK(unchanged_but_rejected(before, c.ctl), "a rejected call changed the controller state");
     c.m.rejected[got]++;
@@ -538,8 +559,8 @@ bool do_measurement(Case &c)
                    "re-synchronisation candidate");
         return check_rejected(c, before, got, codes);
     }
-    PROP_CHECK(codes.empty(), "an invalid measurement was accepted (expected e.g. "
-                                  << rectify_strerror(*codes.begin()) << ")");
+    PROP_CHECK(codes.empty(),
+               "an invalid measurement was accepted (expected e.g. " << rectify_strerror(*codes.begin()) << ")");
     if (resync) {
         c.m.resyncs++;
     }
@@ -553,8 +574,8 @@ bool do_measurement(Case &c)
         c.m.have_measurement = true;
         c.m.last_capture = meas.capture_utime;
         c.m.accepted++;
-        c.m.pulse_due = c.m.pulse_due || (c.m.enabled && cfg.mode == RECTIFY_MODE_PI &&
-                                          cfg.proportional == RECTIFY_PROPORTIONAL_PULSE);
+        c.m.pulse_due = c.m.pulse_due ||
+                        (c.m.enabled && cfg.mode == RECTIFY_MODE_PI && cfg.proportional == RECTIFY_PROPORTIONAL_PULSE);
     } else {
         c.m.empty++;
     }
@@ -675,7 +696,8 @@ bool do_step(Case &c)
         for (int j = 0; j < n && within; ++j) {
             const double dqj = in.measured[j] - in.programmed[j];
             const double lo = cfg.joint_lower_rad[j], hi = cfg.joint_upper_rad[j];
-            const double outside = in.measured[j] < lo ? lo - in.measured[j] : (in.measured[j] > hi ? in.measured[j] - hi : 0.0);
+            const double outside =
+                in.measured[j] < lo ? lo - in.measured[j] : (in.measured[j] > hi ? in.measured[j] - hi : 0.0);
             within = std::fabs(dqj) <= cfg.joint_bound_rad[j] && outside <= cfg.max_step_rad[j];
         }
         for (int i = 0; i < kDim && within; ++i) {
@@ -770,7 +792,8 @@ bool do_step(Case &c)
             PROP_CHECK(std::sqrt(lin2) <= cfg.max_step_linear_m * (1 + 1e-9) + std::sqrt(rlin2),
                        "the frame moved " << std::sqrt(lin2) << " m in one step, bound " << cfg.max_step_linear_m);
             PROP_CHECK(std::sqrt(ang2) <= cfg.max_step_angular_rad * (1 + 1e-9) + std::sqrt(rang2),
-                       "the frame turned " << std::sqrt(ang2) << " rad in one step, bound " << cfg.max_step_angular_rad);
+                       "the frame turned " << std::sqrt(ang2) << " rad in one step, bound "
+                                           << cfg.max_step_angular_rad);
         }
     } else {
         PROP_CHECK(!limited, "the per-step bound acted with no command in effect");
@@ -794,11 +817,10 @@ bool do_step(Case &c)
     } else if (age <= cfg.ramp_out_after_us) {
         PROP_CHECK(out.state == RECTIFY_STATE_STALE, rectify_state_name(out.state) << " age " << age);
     } else {
-        PROP_CHECK(out.state == RECTIFY_STATE_RAMP_OUT || out.state == RECTIFY_STATE_LOST,
-                   rectify_state_name(out.state) << " age " << age);
+        PROP_CHECK(out.state == RECTIFY_STATE_RAMP_OUT || out.state == RECTIFY_STATE_LOST, rectify_state_name(out.state)
+                                                                                               << " age " << age);
     }
-    if (out.state == RECTIFY_STATE_WAITING || out.state == RECTIFY_STATE_LOST ||
-        out.state == RECTIFY_STATE_DISABLED) {
+    if (out.state == RECTIFY_STATE_WAITING || out.state == RECTIFY_STATE_LOST || out.state == RECTIFY_STATE_DISABLED) {
         for (int i = 0; i < kDim; ++i) {
             PROP_CHECK(out.task_correction[i] == 0.0, rectify_state_name(out.state) << " with c != 0");
         }
@@ -852,10 +874,10 @@ bool do_step(Case &c)
         }
         const double round = 4e-16 * (std::fabs(q) + std::fabs(qc) + 1.0);
         PROP_CHECK(clipped || std::fabs(dq) <= cfg.joint_bound_rad[j] * (1 + 1e-12) + round,
-                   "joint " << j << " |dq| " << std::fabs(dq) << " beyond bound " << cfg.joint_bound_rad[j]
-                            << " (q " << q << ", q_C " << qc << ", limits [" << lo << ", " << hi
-                            << "], previous dq " << (c.m.have_good_dq ? c.m.good_dq[j] : 0.0) << ", flags 0x"
-                            << std::hex << out.limits << std::dec << ")");
+                   "joint " << j << " |dq| " << std::fabs(dq) << " beyond bound " << cfg.joint_bound_rad[j] << " (q "
+                            << q << ", q_C " << qc << ", limits [" << lo << ", " << hi << "], previous dq "
+                            << (c.m.have_good_dq ? c.m.good_dq[j] : 0.0) << ", flags 0x" << std::hex << out.limits
+                            << std::dec << ")");
         const double prev = c.m.have_good_dq ? c.m.good_dq[j] : 0.0;
         const double allowed = cfg.joint_rate_rad_s[j] * dt;
         // The rate limit bounds the change of the correction between steps
@@ -863,7 +885,8 @@ bool do_step(Case &c)
         // limit is the limit's, and is not carried on (or ramped out) by the
         // rate limiter.
         const bool prev_clipped = (c.m.good_clipped >> j) & 1u;
-        PROP_CHECK(clipped || prev_clipped || c.m.good_dq_unknown || std::fabs(dq - prev) <= allowed * (1 + 1e-9) + round,
+        PROP_CHECK(clipped || prev_clipped || c.m.good_dq_unknown ||
+                       std::fabs(dq - prev) <= allowed * (1 + 1e-9) + round,
                    "joint " << j << " |d dq| " << std::fabs(dq - prev) << " beyond rate*dt " << allowed);
     }
 
@@ -920,8 +943,8 @@ bool do_step(Case &c)
             }
             g_cov.exact_inverse_checks++;
             PROP_CHECK(rn <= 1e-7 * cn + 2.0 * rounding, "J dq != c with no limit active: residual "
-                                                            << rn << " |c| " << cn << " rounding " << rounding
-                                                            << " hadamard " << ratio);
+                                                             << rn << " |c| " << cn << " rounding " << rounding
+                                                             << " hadamard " << ratio);
         }
     }
 
@@ -992,7 +1015,8 @@ bool run_stream(Case &c, int iterations)
         }
         if (std::getenv("RECTIFY_PROPERTY_TRACE") != nullptr) {
             std::printf("%d: %s -> state %s limits 0x%x\n", c.iteration, c.last_action.c_str(),
-                        rectify_state_name(rectify_get_last_output(&c.ctl)->state), rectify_get_last_output(&c.ctl)->limits);
+                        rectify_state_name(rectify_get_last_output(&c.ctl)->state),
+                        rectify_get_last_output(&c.ctl)->limits);
         }
         if (!ok) {
             return false;
@@ -1056,12 +1080,10 @@ TEST(Property, RandomArmsAndStreamsKeepTheContract)
         for (int b = 0; b < 6; ++b) {
             EXPECT_GT(g_cov.limits[b], 0) << "limit flag bit " << b << " never active";
         }
-        const rectify_error expected_codes[] = {RECTIFY_E_MEAS_MASK,      RECTIFY_E_MEAS_NONFINITE,
-                                                RECTIFY_E_MEAS_IMPLAUSIBLE, RECTIFY_E_MEAS_DUPLICATE,
-                                                RECTIFY_E_MEAS_OUT_OF_ORDER, RECTIFY_E_MEAS_FUTURE,
-                                                RECTIFY_E_STEP_NONFINITE,   RECTIFY_E_STEP_TIME,
-                                                RECTIFY_E_CONFIG_GAIN,      RECTIFY_E_MEAS_SEQ_JUMP,
-                                                RECTIFY_E_STEP_TAKEOVER};
+        const rectify_error expected_codes[] = {
+            RECTIFY_E_MEAS_MASK,         RECTIFY_E_MEAS_NONFINITE, RECTIFY_E_MEAS_IMPLAUSIBLE, RECTIFY_E_MEAS_DUPLICATE,
+            RECTIFY_E_MEAS_OUT_OF_ORDER, RECTIFY_E_MEAS_FUTURE,    RECTIFY_E_STEP_NONFINITE,   RECTIFY_E_STEP_TIME,
+            RECTIFY_E_CONFIG_GAIN,       RECTIFY_E_MEAS_SEQ_JUMP,  RECTIFY_E_STEP_TAKEOVER};
         for (rectify_error e : expected_codes) {
             EXPECT_GT(g_cov.rejected[e], 0) << "never rejected with " << rectify_strerror(e);
         }

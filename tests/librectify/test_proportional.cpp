@@ -9,7 +9,8 @@
 
 using namespace rtest;
 
-namespace {
+namespace
+{
 
 constexpr int64_t kServoUs = 4000;
 constexpr int64_t kSensorUs = 40000;
@@ -105,7 +106,8 @@ TEST(Proportional, PulseGainChangeWithPulseDueLeavesNoOffset)
     ASSERT_EQ(a.measure(x), RECTIFY_OK);
     ASSERT_EQ(b.measure(x), RECTIFY_OK);
     double kp[kDim] = {0.6, 0, 0, 0, 0, 0}, ki[kDim];
-    for (int i = 0; i < kDim; ++i) ki[i] = kKi;
+    for (int i = 0; i < kDim; ++i)
+        ki[i] = kKi;
     kp[1] = kp[2] = kp[3] = kp[4] = kp[5] = kKp;
     ASSERT_EQ(rectify_set_gains(&b.ctl, kp, ki), RECTIFY_OK);
     ASSERT_EQ(a.step(kServoUs), RECTIFY_OK);
@@ -179,7 +181,8 @@ TEST(Proportional, PulseMakesKpNearlyIrrelevantToTheDecay)
     EXPECT_NEAR(pulse_pos / pulse_zero, 1.0, 0.05);
 }
 
-namespace {
+namespace
+{
 
 // Ten steps per sample with a constant x on axis 0; returns the output of the
 // last (pulse-free) step of the last sample.

@@ -34,7 +34,7 @@ TEST_F(Tracking, ImplausibleValueRejected)
     m.x_error[0] = x[0];
     m.x_error[4] = 0.51; // past the 0.5 rad angular bound
     expect_rejected(m, RECTIFY_E_MEAS_IMPLAUSIBLE, "past the angular bound");
-    m.x_error[4] = 0.3; // fine for an angle, would be implausible as a length
+    m.x_error[4] = 0.3;  // fine for an angle, would be implausible as a length
     m.x_error[0] = -0.0; // negative zero is a plain zero
     EXPECT_EQ(rectify_submit_measurement(&rig.ctl, &m), RECTIFY_OK);
 }
@@ -239,7 +239,8 @@ TEST(Rejection, NullAndUninitialised)
 
 // ------------------------------------------------------------ configuration
 
-namespace {
+namespace
+{
 
 struct BadConfig {
     const char *what;
@@ -260,19 +261,41 @@ const BadConfig kBadConfigs[] = {
     {"n_joints 13", RECTIFY_E_CONFIG_JOINT_COUNT, [](rectify_config &c) { c.n_joints = 13; }},
     {"n_joints -1", RECTIFY_E_CONFIG_JOINT_COUNT, [](rectify_config &c) { c.n_joints = -1; }},
     {"predictive alpha 0", RECTIFY_E_CONFIG_PREDICT,
-     [](rectify_config &c) { c.mode = RECTIFY_MODE_PREDICTIVE; c.predict_alpha = 0.0; }},
+     [](rectify_config &c) {
+         c.mode = RECTIFY_MODE_PREDICTIVE;
+         c.predict_alpha = 0.0;
+     }},
     {"predictive alpha 1.5", RECTIFY_E_CONFIG_PREDICT,
-     [](rectify_config &c) { c.mode = RECTIFY_MODE_PREDICTIVE; c.predict_alpha = 1.5; }},
+     [](rectify_config &c) {
+         c.mode = RECTIFY_MODE_PREDICTIVE;
+         c.predict_alpha = 1.5;
+     }},
     {"predictive alpha NaN", RECTIFY_E_CONFIG_PREDICT,
-     [](rectify_config &c) { c.mode = RECTIFY_MODE_PREDICTIVE; c.predict_alpha = std::nan(""); }},
+     [](rectify_config &c) {
+         c.mode = RECTIFY_MODE_PREDICTIVE;
+         c.predict_alpha = std::nan("");
+     }},
     {"predictive beta < 0", RECTIFY_E_CONFIG_PREDICT,
-     [](rectify_config &c) { c.mode = RECTIFY_MODE_PREDICTIVE; c.predict_beta = -0.01; }},
+     [](rectify_config &c) {
+         c.mode = RECTIFY_MODE_PREDICTIVE;
+         c.predict_beta = -0.01;
+     }},
     {"predictive beta = 4 - 2 alpha", RECTIFY_E_CONFIG_PREDICT,
-     [](rectify_config &c) { c.mode = RECTIFY_MODE_PREDICTIVE; c.predict_alpha = 0.5; c.predict_beta = 3.0; }},
+     [](rectify_config &c) {
+         c.mode = RECTIFY_MODE_PREDICTIVE;
+         c.predict_alpha = 0.5;
+         c.predict_beta = 3.0;
+     }},
     {"predictive delay < 0", RECTIFY_E_CONFIG_PREDICT,
-     [](rectify_config &c) { c.mode = RECTIFY_MODE_PREDICTIVE; c.actuator_delay_us = -1; }},
+     [](rectify_config &c) {
+         c.mode = RECTIFY_MODE_PREDICTIVE;
+         c.actuator_delay_us = -1;
+     }},
     {"predictive delay > stale", RECTIFY_E_CONFIG_PREDICT,
-     [](rectify_config &c) { c.mode = RECTIFY_MODE_PREDICTIVE; c.actuator_delay_us = c.stale_timeout_us + 1; }},
+     [](rectify_config &c) {
+         c.mode = RECTIFY_MODE_PREDICTIVE;
+         c.actuator_delay_us = c.stale_timeout_us + 1;
+     }},
     {"mode 7", RECTIFY_E_CONFIG_MODE, [](rectify_config &c) { c.mode = static_cast<rectify_mode>(7); }},
     {"proportional 2", RECTIFY_E_CONFIG_MODE,
      [](rectify_config &c) { c.proportional = static_cast<rectify_proportional>(2); }},
@@ -291,12 +314,18 @@ const BadConfig kBadConfigs[] = {
     {"joint bound NaN", RECTIFY_E_CONFIG_JOINT_BOUND, [](rectify_config &c) { c.joint_bound_rad[0] = std::nan(""); }},
     {"joint rate negative", RECTIFY_E_CONFIG_JOINT_RATE, [](rectify_config &c) { c.joint_rate_rad_s[1] = -1.0; }},
     {"joint lower > upper", RECTIFY_E_CONFIG_JOINT_LIMITS,
-     [](rectify_config &c) { c.joint_lower_rad[2] = 1.0; c.joint_upper_rad[2] = 0.5; }},
+     [](rectify_config &c) {
+         c.joint_lower_rad[2] = 1.0;
+         c.joint_upper_rad[2] = 0.5;
+     }},
     {"joint lower NaN", RECTIFY_E_CONFIG_JOINT_LIMITS, [](rectify_config &c) { c.joint_lower_rad[3] = std::nan(""); }},
     {"joint upper NaN", RECTIFY_E_CONFIG_JOINT_LIMITS, [](rectify_config &c) { c.joint_upper_rad[0] = std::nan(""); }},
     {"plausibility 0", RECTIFY_E_CONFIG_PLAUSIBILITY, [](rectify_config &c) { c.plausible_linear_m = 0.0; }},
     {"stale > ramp_out_after", RECTIFY_E_CONFIG_TIMING,
-     [](rectify_config &c) { c.stale_timeout_us = 500000; c.ramp_out_after_us = 400000; }},
+     [](rectify_config &c) {
+         c.stale_timeout_us = 500000;
+         c.ramp_out_after_us = 400000;
+     }},
     {"sensor period 0", RECTIFY_E_CONFIG_TIMING, [](rectify_config &c) { c.sensor_period_us = 0; }},
     {"ramp duration 0", RECTIFY_E_CONFIG_TIMING, [](rectify_config &c) { c.ramp_out_duration_us = 0; }},
     {"fault policy 5", RECTIFY_E_CONFIG_FAULT_POLICY,

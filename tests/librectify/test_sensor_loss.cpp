@@ -6,7 +6,8 @@
 
 using namespace rtest;
 
-namespace {
+namespace
+{
 
 constexpr int64_t kServoUs = 4000;
 constexpr int64_t kSensorUs = 40000;
@@ -205,7 +206,6 @@ TEST_F(SensorLoss, ResumeFromRampOutWithEnvelopeHasNoJump)
     ASSERT_EQ(rig.step(kServoUs), RECTIFY_OK);
     const double expect = faded + cfg.ki[0] * xs[0] * 0.040;
     EXPECT_NEAR(rig.out.task_correction[0], expect, 1e-12)
-        << "LIBRARY BUG: resuming from RAMP_OUT jumps by "
-        << rig.out.task_correction[0] - expect
+        << "LIBRARY BUG: resuming from RAMP_OUT jumps by " << rig.out.task_correction[0] - expect
         << " beyond one integration step (integral clamped to the envelope after absorbing the fade)";
 }

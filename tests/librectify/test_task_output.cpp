@@ -11,7 +11,8 @@
 
 using namespace rtest;
 
-namespace {
+namespace
+{
 
 constexpr int64_t kPeriodUs = 1000;
 constexpr double kKi = 2.5;
@@ -60,7 +61,9 @@ std::vector<std::array<double, kDim>> run_offset_plant(double kp, double ki, boo
 
 } // namespace
 
-class TaskOutputConstant : public ::testing::TestWithParam<double> {};
+class TaskOutputConstant : public ::testing::TestWithParam<double>
+{
+};
 
 // Theorem 1 with the offset applied directly: the same sampled recursion and
 // the same closed form as Theorem1Constant (see test_theorem1.cpp for the

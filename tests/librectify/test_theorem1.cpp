@@ -16,7 +16,8 @@
 
 using namespace rtest;
 
-namespace {
+namespace
+{
 
 constexpr int64_t kPeriodUs = 1000; // 1 kHz servo and sensor
 constexpr double kKi = 2.5;         // the paper's 0.1 per sample at 25 Hz, in 1/s
@@ -88,7 +89,9 @@ TEST(Theorem1, KiFromPerSampleConversion)
     }
 }
 
-class Theorem1Constant : public ::testing::TestWithParam<double> {};
+class Theorem1Constant : public ::testing::TestWithParam<double>
+{
+};
 
 // Constant deviation: exponential decay with time constant (1 + kp) / ki.
 //
@@ -141,8 +144,7 @@ TEST_P(Theorem1Constant, DecaysWithTimeConstantOnePlusKpOverKi)
                 const double t = k * dt;
                 const double closed = kC[i] / (1.0 + kp) * std::exp(-kKi * t / (1.0 + kp));
                 worst_closed = std::max(worst_closed, std::fabs(xs[k][i] - closed) / scale);
-                ASSERT_NEAR(xs[k][i], closed, 0.01 * scale)
-                    << "axis " << i << " t=" << t << " s, kp=" << kp;
+                ASSERT_NEAR(xs[k][i], closed, 0.01 * scale) << "axis " << i << " t=" << t << " s, kp=" << kp;
             }
         }
         EXPECT_EQ(xs[0][i], kC[i]) << "nothing is applied before the first step";
@@ -156,7 +158,9 @@ TEST_P(Theorem1Constant, DecaysWithTimeConstantOnePlusKpOverKi)
 
 INSTANTIATE_TEST_SUITE_P(PaperGains, Theorem1Constant, ::testing::Values(-0.2, 0.0, 0.2));
 
-class Theorem1Ramp : public ::testing::TestWithParam<double> {};
+class Theorem1Ramp : public ::testing::TestWithParam<double>
+{
+};
 
 // Ramp x_RC = r t: the error settles at r / ki whatever kp is. The transient
 // is (x(0+) - r/ki) exp(-t / tau) with tau <= 0.48 s, so from t = 3 s on it is

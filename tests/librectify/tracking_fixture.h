@@ -7,7 +7,8 @@
 
 #include <cstring>
 
-namespace rtest {
+namespace rtest
+{
 
 // A controller in the middle of tracking: several samples and steps done,
 // non-zero integral, correction and rate-limit history.

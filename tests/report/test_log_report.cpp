@@ -198,10 +198,10 @@ TEST(LogReport, ResynchronisesAfterADamagedHeader) {
   Bytes log;
   for (size_t i = 0; i < r.events.size(); ++i) {
     Bytes e = r.events[i];
-    if (i == 7) e[0] = 'X';                             // sync word
-    if (i == 15) e[20] = '\x7f';                        // channel length 2^31-ish
-    if (i == 25) e[24] = '\x80';                        // negative data length
-    if (i == 35) e[24] = '\x10';                        // data length past the end... of a later event
+    if (i == 7) e[0] = 'X';       // sync word
+    if (i == 15) e[20] = '\x7f';  // channel length 2^31-ish
+    if (i == 25) e[24] = '\x80';  // negative data length
+    if (i == 35) e[24] = '\x10';  // data length past the end... of a later event
     log += e;
   }
   const LogSummary s = analyse(log);

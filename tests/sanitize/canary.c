@@ -16,7 +16,8 @@ volatile int g_int;
 
 __attribute__((noinline)) static void leak(void)
 {
-    for (int i = 0; i < 4; ++i) g_block = malloc(64);
+    for (int i = 0; i < 4; ++i)
+        g_block = malloc(64);
     g_block = NULL;
 }
 

@@ -26,8 +26,8 @@
 #include <string>
 #include <vector>
 
-using rectify::sim::BulletArm;
 using rectify::sim::ArmParams;
+using rectify::sim::BulletArm;
 
 namespace {
 
@@ -128,17 +128,16 @@ Eigen::VectorXd vec(std::initializer_list<double> values) {
 }
 
 Robot small_arm() {
-  return {"small_arm", kSmallArmUrdf, "tcp",
-          {vec({0, 0, 0}), vec({0.4, 1.2, -0.7}), vec({-1.0, -1.5, 1.9})}};
+  return {"small_arm", kSmallArmUrdf, "tcp", {vec({0, 0, 0}), vec({0.4, 1.2, -0.7}), vec({-1.0, -1.5, 1.9})}};
 }
 
 Robot project_arm() {
   return {"er10l_c10",
           read_file(kProjectUrdf),
           "tcp",
-          {vec({0, 0, 0, 0, 0, 0}),                // upright, forearm forward
-           vec({0, -0.4, 0.2, 0, 1.2, 0}),         // reaching forward and down
-           vec({0, -1.5, -1.4, 0, 0, 0}),          // nearly outstretched: worst gravity load
+          {vec({0, 0, 0, 0, 0, 0}),                  // upright, forearm forward
+           vec({0, -0.4, 0.2, 0, 1.2, 0}),           // reaching forward and down
+           vec({0, -1.5, -1.4, 0, 0, 0}),            // nearly outstretched: worst gravity load
            vec({0.8, -0.7, 0.5, 1.2, -0.9, 2.0})}};  // everything turned
 }
 
@@ -152,14 +151,12 @@ ArmParams config_for(const Robot& robot) {
 Eigen::Isometry3d urdf_pose(const urdf::Pose& p) {
   Eigen::Isometry3d t = Eigen::Isometry3d::Identity();
   t.translation() << p.position.x, p.position.y, p.position.z;
-  t.linear() = Eigen::Quaterniond(p.rotation.w, p.rotation.x, p.rotation.y, p.rotation.z)
-                   .normalized()
-                   .toRotationMatrix();
+  t.linear() =
+      Eigen::Quaterniond(p.rotation.w, p.rotation.x, p.rotation.y, p.rotation.z).normalized().toRotationMatrix();
   return t;
 }
 
-Eigen::Isometry3d reference_fk(const urdf::ModelInterface& model, const std::string& link,
-                               const std::string& root,
+Eigen::Isometry3d reference_fk(const urdf::ModelInterface& model, const std::string& link, const std::string& root,
                                const std::map<std::string, double>& q) {
   Eigen::Isometry3d t = Eigen::Isometry3d::Identity();
   for (auto l = model.getLink(link); l->name != root; l = model.getLink(l->parent_joint->parent_link_name)) {
@@ -181,8 +178,7 @@ double rotation_angle(const Eigen::Matrix3d& a, const Eigen::Matrix3d& b) {
 }
 
 void report(const std::string& key, double value, const std::string& unit) {
-  std::cout << "  [measured] " << key << " = " << std::setprecision(6) << value << " " << unit
-            << "\n";
+  std::cout << "  [measured] " << key << " = " << std::setprecision(6) << value << " " << unit << "\n";
   ::testing::Test::RecordProperty(key, std::to_string(value) + " " + unit);
 }
 
@@ -190,12 +186,9 @@ class ArmTest : public ::testing::TestWithParam<std::function<Robot()>> {
  protected:
   void SetUp() override {
     robot_ = GetParam()();
-    if (robot_.urdf_xml.empty())
-      GTEST_SKIP() << kProjectUrdf << " does not exist yet; skipping the ER10L-C10 case";
+    if (robot_.urdf_xml.empty()) GTEST_SKIP() << kProjectUrdf << " does not exist yet; skipping the ER10L-C10 case";
   }
-  BulletArm make(const ArmParams& config) const {
-    return BulletArm::from_urdf_string(robot_.urdf_xml, config);
-  }
+  BulletArm make(const ArmParams& config) const { return BulletArm::from_urdf_string(robot_.urdf_xml, config); }
   BulletArm make() const { return make(config_for(robot_)); }
   std::string key(const std::string& what) const { return robot_.label + "." + what; }
   Robot robot_;
@@ -235,11 +228,12 @@ TEST(BulletArmUrdf, ChainOrderLimitsAndFoldedMasses) {
   EXPECT_TRUE(arm.has_link("cable_box"));
   EXPECT_FALSE(arm.has_link("fan"));
   EXPECT_THROW(arm.link_pose("fan"), std::invalid_argument);
-  EXPECT_THROW(BulletArm::from_urdf_string(kSmallArmUrdf, [] {
-                 ArmParams c;
-                 c.tool_link = "no_such_link";
-                 return c;
-               }()),
+  EXPECT_THROW(BulletArm::from_urdf_string(kSmallArmUrdf,
+                                           [] {
+                                             ArmParams c;
+                                             c.tool_link = "no_such_link";
+                                             return c;
+                                           }()),
                std::invalid_argument);
 }
 
@@ -312,8 +306,7 @@ TEST(BulletArmUrdf, PrismaticJointHoldsAndMoves) {
 }
 
 TEST(BulletArmUrdf, ProjectUrdfDescription) {
-  if (!std::filesystem::exists(kProjectUrdf))
-    GTEST_SKIP() << kProjectUrdf << " does not exist yet";
+  if (!std::filesystem::exists(kProjectUrdf)) GTEST_SKIP() << kProjectUrdf << " does not exist yet";
   ArmParams config;
   config.tool_link = "tcp";
   BulletArm arm = BulletArm::from_urdf_file(kProjectUrdf, config);
@@ -390,7 +383,8 @@ std::string pendulum_urdf(const PendulumCase& c) {
   std::ostringstream s;
   s << R"(<robot name="pendulum"><link name="base_link"/>
   <joint name="swing" type="continuous"><parent link="base_link"/><child link="arm"/>
-    <origin xyz="0 0 1" rpy=")" << c.joint_rpy << R"("/><axis xyz=")" << c.axis << R"("/></joint>
+    <origin xyz="0 0 1" rpy=")"
+    << c.joint_rpy << R"("/><axis xyz=")" << c.axis << R"("/></joint>
   <link name="arm"><inertial><origin xyz="0.05 0.02 -0.4" rpy="0.6 0.9 0.4"/><mass value="2"/>
     <inertia ixx="0.30" ixy="0.05" ixz="0.03" iyy="0.10" iyz="-0.04" izz="0.20"/></inertial></link>
   <joint name="arm-bob" type="fixed"><parent link="arm"/><child link="bob"/>
@@ -402,8 +396,8 @@ std::string pendulum_urdf(const PendulumCase& c) {
 }
 
 struct PendulumModel {
-  double period = 0.0;     // small-swing period, s
-  double q_rest = 0.0;     // equilibrium angle
+  double period = 0.0;  // small-swing period, s
+  double q_rest = 0.0;  // equilibrium angle
 };
 
 // Period from the URDF numbers, with optional deliberate mistakes to show
@@ -421,24 +415,21 @@ PendulumModel predict_pendulum(const urdf::ModelInterface& model, bool ignore_in
     const auto link = model.getLink(name);
     const auto& in = *link->inertial;
     Eigen::Isometry3d arm_T_link = Eigen::Isometry3d::Identity();
-    if (std::string(name) == "bob")
-      arm_T_link = urdf_pose(model.getJoint("arm-bob")->parent_to_joint_origin_transform);
+    if (std::string(name) == "bob") arm_T_link = urdf_pose(model.getJoint("arm-bob")->parent_to_joint_origin_transform);
     Eigen::Isometry3d arm_T_inertial = arm_T_link * urdf_pose(in.origin);
     if (ignore_inertial_rotation) arm_T_inertial.linear() = arm_T_link.linear();
     Eigen::Matrix3d tensor;
     tensor << in.ixx, in.ixy, in.ixz, in.ixy, in.iyy, in.iyz, in.ixz, in.iyz, in.izz;
     const Eigen::Vector3d c = arm_T_inertial.translation();
     const Eigen::Matrix3d r = arm_T_inertial.linear();
-    inertia_about_pivot += r * tensor * r.transpose() +
-                           in.mass * (c.squaredNorm() * Eigen::Matrix3d::Identity() - c * c.transpose());
+    inertia_about_pivot +=
+        r * tensor * r.transpose() + in.mass * (c.squaredNorm() * Eigen::Matrix3d::Identity() - c * c.transpose());
     mass += in.mass;
     first_moment += in.mass * c;
   }
   const Eigen::Vector3d com = first_moment / mass;
   const double g = 9.81;
-  auto potential = [&](double q) {
-    return mass * g * (world_T_joint.linear() * Eigen::AngleAxisd(q, axis) * com).z();
-  };
+  auto potential = [&](double q) { return mass * g * (world_T_joint.linear() * Eigen::AngleAxisd(q, axis) * com).z(); };
   // Equilibrium by golden-section search on the potential.
   double lo = -kPi, hi = kPi;
   const double ratio = (std::sqrt(5.0) - 1.0) / 2.0;
@@ -477,7 +468,8 @@ TEST_P(PendulumTest, PassiveSwingPeriodMatchesUrdfInertia) {
     arm.step_physics();
     const double now = arm.joint_positions()[0] - expected.q_rest;
     const double t = arm.sim_time();
-    if (previous < 0.0 && now >= 0.0) crossings.push_back(t_previous + (t - t_previous) * (-previous) / (now - previous));
+    if (previous < 0.0 && now >= 0.0)
+      crossings.push_back(t_previous + (t - t_previous) * (-previous) / (now - previous));
     previous = now;
     t_previous = t;
   }
@@ -487,8 +479,8 @@ TEST_P(PendulumTest, PassiveSwingPeriodMatchesUrdfInertia) {
   const double predicted = expected.period * (1.0 + amplitude * amplitude / 16.0);
   const double tolerance = 5e-4 * predicted;
   std::cout << std::setprecision(7) << "  period measured " << measured << " s, predicted " << predicted
-            << " s (ignoring inertial rotation " << wrong_rotation << " s, ignoring fixed child "
-            << wrong_folding << " s)\n";
+            << " s (ignoring inertial rotation " << wrong_rotation << " s, ignoring fixed child " << wrong_folding
+            << " s)\n";
   EXPECT_NEAR(measured, predicted, tolerance);
   // The check can tell the mistakes apart.
   EXPECT_GT(std::abs(wrong_rotation - predicted), 3.0 * tolerance);
@@ -496,8 +488,7 @@ TEST_P(PendulumTest, PassiveSwingPeriodMatchesUrdfInertia) {
 }
 
 INSTANTIATE_TEST_SUITE_P(Axes, PendulumTest,
-                         ::testing::Values(PendulumCase{"0 1 0", "0 0 0"},
-                                           PendulumCase{"1 0 0", "0 0 0"},
+                         ::testing::Values(PendulumCase{"0 1 0", "0 0 0"}, PendulumCase{"1 0 0", "0 0 0"},
                                            PendulumCase{"0.6 0.8 0", "0.3 -0.2 0.5"}));
 
 // --- holding, gravity ---
@@ -509,8 +500,7 @@ TEST_P(ArmTest, HoldsConfigurationsUnderGravity) {
     const double sag = hold_and_measure_sag(arm, robot_.poses[p], 1.0);
     const Eigen::VectorXd joint_error = arm.joint_positions() - robot_.poses[p];
     std::cout << "  pose " << p << ": tool sag " << sag * 1e3 << " mm, joint error "
-              << joint_error.cwiseAbs().maxCoeff() << " rad, torques "
-              << arm.motor_torques().transpose() << " N m\n";
+              << joint_error.cwiseAbs().maxCoeff() << " rad, torques " << arm.motor_torques().transpose() << " N m\n";
     worst = std::max(worst, sag);
     EXPECT_LT(sag, 0.05e-3) << "pose " << p;
   }
@@ -572,12 +562,10 @@ TEST(BulletArmMotor, TorqueMatchesGravityLoadAndEffortLimitBites) {
 // --- tracking ---
 
 // Tool position at q from the URDF alone (the commanded pose).
-Eigen::Vector3d commanded_tool(const urdf::ModelInterface& model, const BulletArm& arm,
-                               const Eigen::VectorXd& q) {
+Eigen::Vector3d commanded_tool(const urdf::ModelInterface& model, const BulletArm& arm, const Eigen::VectorXd& q) {
   std::map<std::string, double> by_name;
   for (int i = 0; i < arm.num_joints(); ++i) by_name[arm.joint_names()[i]] = q[i];
-  return (arm.config().base_pose * reference_fk(model, arm.config().tool_link, "base_link", by_name))
-      .translation();
+  return (arm.config().base_pose * reference_fk(model, arm.config().tool_link, "base_link", by_name)).translation();
 }
 
 struct TrackingResult {
@@ -589,8 +577,8 @@ struct TrackingResult {
 
 // Commands q_ref(t_k) at the start of every tick and compares the state
 // after the tick with q_ref at that same instant.
-TrackingResult track_ramp(BulletArm& arm, const urdf::ModelInterface& model,
-                          const Eigen::VectorXd& q0, const Eigen::VectorXd& rate, double seconds) {
+TrackingResult track_ramp(BulletArm& arm, const urdf::ModelInterface& model, const Eigen::VectorXd& q0,
+                          const Eigen::VectorXd& rate, double seconds) {
   arm.reset(q0);
   const double t0 = arm.sim_time();
   auto q_ref = [&](double t) -> Eigen::VectorXd { return q0 + rate * (t - t0); };
@@ -762,8 +750,8 @@ TEST_P(ArmTest, MotorsRespectVelocityLimits) {
   for (int k = 0; k < 250; ++k) {
     arm.set_command(jump);
     arm.step_servo_tick();
-    worst_ratio = std::max(worst_ratio,
-                           arm.joint_velocities().cwiseAbs().cwiseQuotient(arm.velocity_limits()).maxCoeff());
+    worst_ratio =
+        std::max(worst_ratio, arm.joint_velocities().cwiseAbs().cwiseQuotient(arm.velocity_limits()).maxCoeff());
   }
   report(key("peak_speed_over_velocity_limit"), worst_ratio, "");
   EXPECT_GT(worst_ratio, 0.99);  // it did run at the limit

@@ -32,7 +32,8 @@ struct Capture {
 std::vector<Capture> captures(const RunResult& r) {
   std::vector<Capture> out;
   for (const auto& t : r.ticks)
-    if (t.measured && t.measured_valid) out.push_back({static_cast<double>(t.measured_capture_utime) * 1e-6, t.measured_y_m});
+    if (t.measured && t.measured_valid)
+      out.push_back({static_cast<double>(t.measured_capture_utime) * 1e-6, t.measured_y_m});
   return out;
 }
 
@@ -67,7 +68,8 @@ TEST_P(ConstantDeviation, DecaysAsTheorem1Predicts) {
     worst_rec = std::max(worst_rec, std::fabs(x[k].x - rec[k]));
     // Continuous form: the algebraic P loop makes x(0+) = C / (1 + kp); sampled, the P
     // term acts one sample late and rings with ratio -kp per sample, gone after ~4 samples.
-    if (k >= 4) worst_cont = std::max(worst_cont, std::fabs(x[k].x - c_m / (1.0 + kp) * std::exp(-ki * t / (1.0 + kp))));
+    if (k >= 4)
+      worst_cont = std::max(worst_cont, std::fabs(x[k].x - c_m / (1.0 + kp) * std::exp(-ki * t / (1.0 + kp))));
   }
   EXPECT_LT(worst_rec, 0.01 * c_m) << "kp = " << kp;
   EXPECT_LT(worst_cont, 0.035 * c_m) << "kp = " << kp;

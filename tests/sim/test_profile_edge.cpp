@@ -91,7 +91,12 @@ Found find(const LapJoint& joint, const rs::LaserSensorParams& p) {
   }
   rs::ProfileEdgeFinder finder(p);
   f.status = finder.find(
-      f.profile, [&](double r, rs::ProfilePoint& out) { ++f.extra_rays; return joint.cast(r, out); }, f.edge);
+      f.profile,
+      [&](double r, rs::ProfilePoint& out) {
+        ++f.extra_rays;
+        return joint.cast(r, out);
+      },
+      f.edge);
   return f;
 }
 

@@ -15,8 +15,8 @@
 #include "rectify_sim/workpiece.hpp"
 
 using rectify::parse_scenario;
-using rectify::ScenarioError;
 using rectify::Scenario;
+using rectify::ScenarioError;
 
 namespace {
 
@@ -196,7 +196,8 @@ std::string polyline(const std::vector<std::array<double, 2>>& xy, double z = 0.
   std::ostringstream os;
   os.precision(17);
   os << "[seam]\nshape = \"polyline\"\npoints = [";
-  for (size_t i = 0; i < xy.size(); ++i) os << (i ? ", " : "") << "[" << xy[i][0] << ", " << xy[i][1] << ", " << z << "]";
+  for (size_t i = 0; i < xy.size(); ++i)
+    os << (i ? ", " : "") << "[" << xy[i][0] << ", " << xy[i][1] << ", " << z << "]";
   os << "]\n";
   return os.str();
 }
@@ -204,15 +205,39 @@ std::string polyline(const std::vector<std::array<double, 2>>& xy, double z = 0.
 }  // namespace
 
 TEST(ScenarioValidation, EveryNumberRefusesNanAndInfinityByKey) {
-  const std::vector<std::string> keys{
-      "robot.physics_rate_hz", "robot.servo_rate_hz", "robot.command_lag_s", "seam.length_m", "seam.arc_radius_m",
-      "seam.waviness_amplitude_m", "seam.waviness_wavelength_m", "seam.plate_thickness_m", "seam.plate_width_m",
-      "sensor.rate_hz", "sensor.noise_sigma_m", "sensor.quantisation_m", "sensor.latency_s", "sensor.invalid_rate",
-      "sensor.fov_m", "sensor.standoff_m", "sensor.look_ahead_m", "program.d1_m", "program.d2_m",
-      "program.speed_m_s", "program.lead_in_s", "program.lead_out_s", "controller.kp", "controller.ki_per_sample",
-      "controller.predict_alpha", "controller.predict_beta", "controller.actuator_delay_s",
-      "controller.task_limit_m", "controller.joint_bound_rad", "controller.joint_rate_rad_s",
-      "controller.stale_timeout_s", "controller.ramp_out_after_s", "controller.ramp_out_duration_s"};
+  const std::vector<std::string> keys{"robot.physics_rate_hz",
+                                      "robot.servo_rate_hz",
+                                      "robot.command_lag_s",
+                                      "seam.length_m",
+                                      "seam.arc_radius_m",
+                                      "seam.waviness_amplitude_m",
+                                      "seam.waviness_wavelength_m",
+                                      "seam.plate_thickness_m",
+                                      "seam.plate_width_m",
+                                      "sensor.rate_hz",
+                                      "sensor.noise_sigma_m",
+                                      "sensor.quantisation_m",
+                                      "sensor.latency_s",
+                                      "sensor.invalid_rate",
+                                      "sensor.fov_m",
+                                      "sensor.standoff_m",
+                                      "sensor.look_ahead_m",
+                                      "program.d1_m",
+                                      "program.d2_m",
+                                      "program.speed_m_s",
+                                      "program.lead_in_s",
+                                      "program.lead_out_s",
+                                      "controller.kp",
+                                      "controller.ki_per_sample",
+                                      "controller.predict_alpha",
+                                      "controller.predict_beta",
+                                      "controller.actuator_delay_s",
+                                      "controller.task_limit_m",
+                                      "controller.joint_bound_rad",
+                                      "controller.joint_rate_rad_s",
+                                      "controller.stale_timeout_s",
+                                      "controller.ramp_out_after_s",
+                                      "controller.ramp_out_duration_s"};
   for (const auto& key : keys) {
     const auto dot = key.find('.');
     const std::string section = key.substr(0, dot), name = key.substr(dot + 1);
@@ -245,7 +270,8 @@ TEST(ScenarioValidation, AbsurdMagnitudesAreRefusedWithTheirUnit) {
   expect_refused("[controller]\njoint_bound_rad = 100\n", {"controller.joint_bound_rad"});
   expect_refused("[controller]\njoint_rate_rad_s = 1e6\n", {"controller.joint_rate_rad_s"});
   // A legal speed still cannot make a program of more than kMaxProgramTicks servo ticks.
-  expect_refused("[seam]\nlength_m = 3.0\n[program]\nspeed_m_s = 0.0001\n", {"program.speed_m_s", "servo ticks", "0.0001"});
+  expect_refused("[seam]\nlength_m = 3.0\n[program]\nspeed_m_s = 0.0001\n",
+                 {"program.speed_m_s", "servo ticks", "0.0001"});
   // Short waviness over a long seam: too many resampled points (and a mesh Bullet cannot index).
   expect_refused("[seam]\nlength_m = 3.0\nwaviness_amplitude_m = 3e-5\nwaviness_wavelength_m = 0.001\n",
                  {"seam.waviness_wavelength_m", "resampled points", "0.001"});
@@ -282,8 +308,9 @@ TEST(ScenarioValidation, GainRangesAreNamedConstantsSharedWithTheController) {
   EXPECT_EQ(check_gains(NAN, 0.1), "kp: must be in (-1, 10] (got nan)");
   EXPECT_EQ(check_gains(0.0, 2.5), "ki_per_sample: must be in [0, 2] (got 2.5)");
   EXPECT_EQ(check_gains(0.0, -INFINITY), "ki_per_sample: must be in [0, 2] (got -inf)");
-  EXPECT_NE(error_of("[controller]\nki_per_sample = 2.5\n").find("controller.ki_per_sample: must be in [0, 2] (got 2.5)"),
-            std::string::npos);
+  EXPECT_NE(
+      error_of("[controller]\nki_per_sample = 2.5\n").find("controller.ki_per_sample: must be in [0, 2] (got 2.5)"),
+      std::string::npos);
 }
 
 TEST(ScenarioValidation, PolylinesAreBoundedInPointsAndLength) {

@@ -119,8 +119,8 @@ TEST(LaserSensor, ReportsKnownOffsetsOnStraightSeam) {
         for (const double yaw : {-3.0, 0.0, 2.0}) {
           const Isometry3d tool = tool_pose(straight_frame(0.2), dy * kMm, dz * kMm, yaw * kDeg);
           const rs::SeamMeasurement m = sensor.measure(w.world, sensor.sensor_pose_from_tool_point(tool), 1000);
-          SCOPED_TRACE(testing::Message() << "side " << side << " dy " << dy << " mm, dz " << dz << " mm, yaw "
-                                          << yaw << " deg, status " << rs::seam_frame_status_name(m.status));
+          SCOPED_TRACE(testing::Message() << "side " << side << " dy " << dy << " mm, dz " << dz << " mm, yaw " << yaw
+                                          << " deg, status " << rs::seam_frame_status_name(m.status));
           ASSERT_EQ(m.valid_mask, rs::kAxisY | rs::kAxisZ | rs::kAxisRx);
           EXPECT_NEAR(m.offset[1], dy * kMm, 1e-5);
           EXPECT_NEAR(m.offset[2], dz * kMm, 1e-5);
@@ -172,7 +172,8 @@ TEST(LaserSensor, QuantisationGivesMultiplesOfHundredthMillimetre) {
   rs::LaserSensor sensor(params);
   params.quantisation_m = 0.0;  // rx is not quantised either then
   rs::LaserSensor unquantised(params);
-  const Isometry3d pose = sensor.sensor_pose_from_tool_point(tool_pose(straight_frame(0.25), 1.234 * kMm, -0.567 * kMm));
+  const Isometry3d pose =
+      sensor.sensor_pose_from_tool_point(tool_pose(straight_frame(0.25), 1.234 * kMm, -0.567 * kMm));
   const auto off_grid = [](double v, double q) { return std::abs(v / q - std::round(v / q)); };
   int unquantised_off_grid = 0;
   for (int i = 0; i < 100; ++i) {
@@ -236,11 +237,12 @@ TEST(LaserSensor, NoiseSigmaMatchesConfigured) {
     rxs.push_back(m.offset[3]);
   }
   const double sy = sample_std(ys), sz = sample_std(zs), srx = sample_std(rxs);
-  std::printf("[ info ] sigma y %.4f mm, z %.4f mm, rx %.4f mrad (configured %.4f mm, %.4f mrad)\n", sy / kMm,
-              sz / kMm, srx * 1e3, params.noise_sigma_m / kMm, (params.noise_sigma_m * params.noise_rx_per_m) * 1e3);
+  std::printf("[ info ] sigma y %.4f mm, z %.4f mm, rx %.4f mrad (configured %.4f mm, %.4f mrad)\n", sy / kMm, sz / kMm,
+              srx * 1e3, params.noise_sigma_m / kMm, (params.noise_sigma_m * params.noise_rx_per_m) * 1e3);
   EXPECT_NEAR(sy, params.noise_sigma_m, 0.1 * params.noise_sigma_m);
   EXPECT_NEAR(sz, params.noise_sigma_m, 0.1 * params.noise_sigma_m);
-  EXPECT_NEAR(srx, (params.noise_sigma_m * params.noise_rx_per_m), 0.1 * (params.noise_sigma_m * params.noise_rx_per_m));
+  EXPECT_NEAR(srx, (params.noise_sigma_m * params.noise_rx_per_m),
+              0.1 * (params.noise_sigma_m * params.noise_rx_per_m));
   const double mean_tolerance = 4.0 * params.noise_sigma_m / std::sqrt(static_cast<double>(frames));
   EXPECT_NEAR(mean_of(ys), dy, mean_tolerance);
   EXPECT_NEAR(mean_of(zs), dz, mean_tolerance);
@@ -361,11 +363,8 @@ TEST(LaserSensor, ArcSeamOffsetsCorrectAtAPoint) {
   World w;
   const double radius = 0.2, straight = 0.05;
   const Vector3d start(0.6, -0.2, 0.05);
-  const rs::Seam seam = rs::SeamPathBuilder(start, Vector3d::UnitX())
-                            .line(straight)
-                            .arc(radius, 90 * kDeg)
-                            .line(straight)
-                            .build();
+  const rs::Seam seam =
+      rs::SeamPathBuilder(start, Vector3d::UnitX()).line(straight).arc(radius, 90 * kDeg).line(straight).build();
   EXPECT_NEAR(seam.length(), 2 * straight + radius * kPi / 2, 1e-6);
   rs::Workpiece workpiece(seam);
   workpiece.add_to(w.world);
@@ -427,8 +426,8 @@ TEST(Seam, WavinessDeterministicForSeedAndOfConfiguredAmplitude) {
                 1e-12);
   }
   const double rms = std::sqrt(sum2 / static_cast<double>(s1.points().size()));
-  std::printf("[ info ] waviness peak %.4f mm, rms %.4f mm (amplitude %.4f mm), %zu segments\n", peak / kMm,
-              rms / kMm, wav.amplitude / kMm, s1.segment_count());
+  std::printf("[ info ] waviness peak %.4f mm, rms %.4f mm (amplitude %.4f mm), %zu segments\n", peak / kMm, rms / kMm,
+              wav.amplitude / kMm, s1.segment_count());
   EXPECT_EQ(max_diff_same, 0.0);
   EXPECT_GT(max_diff_other, 0.2 * wav.amplitude);
   EXPECT_GE(peak, 0.98 * wav.amplitude);
@@ -557,10 +556,10 @@ TEST(Workpiece, GeometryFilterAndLifetime) {
       return cb.hasHit() ? 0.05 - 0.1 * static_cast<double>(cb.m_closestHitFraction) : -1.0;
     };
     EXPECT_NEAR(height_at(0.02), 0.004, 1e-6);
-    EXPECT_NEAR(height_at(1e-5), 0.004, 1e-6);   // just inside the edge: upper plate
-    EXPECT_NEAR(height_at(-1e-5), 0.0, 1e-6);    // just outside: lower plate
+    EXPECT_NEAR(height_at(1e-5), 0.004, 1e-6);  // just inside the edge: upper plate
+    EXPECT_NEAR(height_at(-1e-5), 0.0, 1e-6);   // just outside: lower plate
     EXPECT_NEAR(height_at(-0.05), 0.0, 1e-6);
-    EXPECT_EQ(height_at(0.07), -1.0);            // past the plate width
+    EXPECT_EQ(height_at(0.07), -1.0);  // past the plate width
     EXPECT_EQ(height_at(-0.07), -1.0);
     EXPECT_GT(workpiece.triangle_count(), 0);
   }

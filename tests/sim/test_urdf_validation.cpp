@@ -19,9 +19,9 @@
 #include "rectify_sim/bullet_arm.hpp"
 #include "rectify_control/kinematics.hpp"
 
-using rectify::sim::BulletArm;
-using rectify::sim::ArmParams;
 using rectify::control::Chain;
+using rectify::sim::ArmParams;
+using rectify::sim::BulletArm;
 
 namespace {
 
@@ -52,8 +52,8 @@ const char* const kArm = R"(<?xml version="1.0"?>
 
 std::string arm(std::vector<std::pair<std::string, std::string>> changes = {}) {
   const std::vector<std::pair<std::string, std::string>> defaults{
-      {"MASS", "2"},    {"IXX", "0.03"},  {"IXY", "0"},    {"IXZ", "0"},      {"IYY", "0.03"},   {"IYZ", "0"},
-      {"IZZ", "0.01"},  {"AXIS", "0 1 0"}, {"LOWER", "-1.5"}, {"UPPER", "1.5"}, {"EFFORT", "100"}, {"VELOCITY", "2"}};
+      {"MASS", "2"},   {"IXX", "0.03"},   {"IXY", "0"},      {"IXZ", "0"},     {"IYY", "0.03"},   {"IYZ", "0"},
+      {"IZZ", "0.01"}, {"AXIS", "0 1 0"}, {"LOWER", "-1.5"}, {"UPPER", "1.5"}, {"EFFORT", "100"}, {"VELOCITY", "2"}};
   std::string xml = kArm;
   for (const auto& [key, value] : defaults) {
     std::string v = value;
@@ -125,9 +125,9 @@ TEST(UrdfValidation, InertiasMustBePhysical) {
   // Ixx > Iyy + Izz: no rigid body has these moments.
   expect_both_refuse(arm({{"IXX", "0.1"}}), {"link 'upper'", "ixx", "sum of the other two", "got 0.1"});
   // Each diagonal moment fine, the tensor indefinite.
-  expect_both_refuse(arm({{"IXX", "0.03"}, {"IYY", "0.03"}, {"IZZ", "0.03"}, {"IXY", "0.028"}, {"IXZ", "0.028"},
-                          {"IYZ", "-0.028"}}),
-                     {"link 'upper'", "positive definite"});
+  expect_both_refuse(
+      arm({{"IXX", "0.03"}, {"IYY", "0.03"}, {"IZZ", "0.03"}, {"IXY", "0.028"}, {"IXZ", "0.028"}, {"IYZ", "-0.028"}}),
+      {"link 'upper'", "positive definite"});
 }
 
 TEST(UrdfValidation, JointLimitsAndAxesMustBeUsable) {

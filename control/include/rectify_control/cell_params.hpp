@@ -66,28 +66,29 @@ struct ArmParams {
   bool link_colliders = true;
 
   // Bullet needs positive mass and inertia on every moving link.
-  double min_link_mass = 1e-3;      // kg
-  double min_link_inertia = 1e-6;   // kg m^2
+  double min_link_mass = 1e-3;     // kg
+  double min_link_inertia = 1e-6;  // kg m^2
 };
 
 // The laser line (profile) seam sensor (rectify_sim/laser_sensor.hpp).
 // Defaults: an ideal sensor (no noise, quantisation, latency or dropouts).
 struct LaserSensorParams {
-  int rays = 161;                 // rays across the laser line
-  double field_of_view_m = 0.050; // laser line width at the standoff
-  double standoff_m = 0.120;      // emitter to the nominal tool point along z
-  double range_window_m = 0.050;  // along z: hits nearer than standoff - this or further than standoff + this give no point
-  double look_ahead_m = 0.0;      // laser plane ahead of the tool point along +x
+  int rays = 161;                  // rays across the laser line
+  double field_of_view_m = 0.050;  // laser line width at the standoff
+  double standoff_m = 0.120;       // emitter to the nominal tool point along z
+  double range_window_m =
+      0.050;                  // along z: hits nearer than standoff - this or further than standoff + this give no point
+  double look_ahead_m = 0.0;  // laser plane ahead of the tool point along +x
 
   double rate_hz = 25.0;
-  double latency_s = 0.0;         // capture to delivery (SeamMeasurementQueue)
+  double latency_s = 0.0;  // capture to delivery (SeamMeasurementQueue)
 
-  double noise_sigma_m = 0.0;     // Gaussian, on y and z
-  double noise_rx_per_m = 10.0;   // rad of Gaussian rx noise per m of noise_sigma_m (0.05 mm over a ~10 mm plate fit)
-  double quantisation_m = 0.0;    // y and z rounded to multiples (0: off)
+  double noise_sigma_m = 0.0;    // Gaussian, on y and z
+  double noise_rx_per_m = 10.0;  // rad of Gaussian rx noise per m of noise_sigma_m (0.05 mm over a ~10 mm plate fit)
+  double quantisation_m = 0.0;   // y and z rounded to multiples (0: off)
   double angle_quantisation_rad = 1e-5;  // rx rounded to multiples while quantisation_m > 0 (0: off)
-  double invalid_rate = 0.0;      // probability a frame is flagged invalid (0..1)
-  std::uint64_t seed = 1;         // one std::mt19937_64 stream for noise and dropouts
+  double invalid_rate = 0.0;             // probability a frame is flagged invalid (0..1)
+  std::uint64_t seed = 1;                // one std::mt19937_64 stream for noise and dropouts
 
   // Profile processing (rectify_sim/profile_edge.hpp).
   double min_step_height_m = 1.0e-3;  // a smaller step is "no seam in view"

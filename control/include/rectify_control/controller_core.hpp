@@ -29,8 +29,8 @@ struct CommandSample {
 // librectify's configuration from the settings, the measurement frame being
 // the chain's tip (or `sensor`, the tip with a mount, when given).
 rectify_config controller_config(const ControllerSettings& c, const LaserSensorParams& sensor,
-                                  const RobotSettings& robot, const Chain& chain,
-                                  const MountedSensor* mounted = nullptr);
+                                 const RobotSettings& robot, const Chain& chain,
+                                 const MountedSensor* mounted = nullptr);
 
 class ControllerCore {
  public:

@@ -55,13 +55,11 @@ class Seam {
   // waviness wavelength and each sample is displaced along lateral().
   // Throws std::invalid_argument on bad input, and when the resampled seam
   // would have more than kMaxSeamPoints points.
-  explicit Seam(const std::vector<Eigen::Vector3d>& points,
-                const Eigen::Vector3d& up = Eigen::Vector3d::UnitZ(),
+  explicit Seam(const std::vector<Eigen::Vector3d>& points, const Eigen::Vector3d& up = Eigen::Vector3d::UnitZ(),
                 const Waviness& waviness = {});
 
   static Seam straight(const Eigen::Vector3d& start, const Eigen::Vector3d& end,
-                       const Eigen::Vector3d& up = Eigen::Vector3d::UnitZ(),
-                       const Waviness& waviness = {});
+                       const Eigen::Vector3d& up = Eigen::Vector3d::UnitZ(), const Waviness& waviness = {});
 
   double length() const { return cumulative_.back(); }
 
@@ -108,8 +106,7 @@ class Seam {
 // starting at `start` and turning by `sweep` rad (right-handed about axis),
 // both ends included, sampled so that no chord is further than max_sagitta
 // from the circle.
-std::vector<Eigen::Vector3d> arc_points(const Eigen::Vector3d& center, const Eigen::Vector3d& start,
-                                        double sweep,
+std::vector<Eigen::Vector3d> arc_points(const Eigen::Vector3d& center, const Eigen::Vector3d& start, double sweep,
                                         const Eigen::Vector3d& axis = Eigen::Vector3d::UnitZ(),
                                         double max_sagitta = 1e-6);
 

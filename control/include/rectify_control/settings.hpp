@@ -31,11 +31,11 @@ std::string check_gains(double kp, double ki_per_sample);
 
 // Size limits, so that no scenario sizes a huge allocation or a mesh Bullet
 // cannot index (see also kMaxSeamPoints in seam.hpp).
-constexpr double kMaxSeamLength_m = 3.0;          // any shape
+constexpr double kMaxSeamLength_m = 3.0;  // any shape
 constexpr std::size_t kMaxPolylinePoints = 1000;
-constexpr double kMinSegmentLength_m = 0.001;     // polyline
-constexpr double kSeamClearance_m = 0.01;         // parts of a polyline (and an arc's ends) at least this far apart
-constexpr double kMaxCoordinate_m = 10.0;         // |x|, |y|, |z| of seam points, robot base at 0
+constexpr double kMinSegmentLength_m = 0.001;       // polyline
+constexpr double kSeamClearance_m = 0.01;           // parts of a polyline (and an arc's ends) at least this far apart
+constexpr double kMaxCoordinate_m = 10.0;           // |x|, |y|, |z| of seam points, robot base at 0
 constexpr std::int64_t kMaxProgramTicks = 1000000;  // lead-in, seam and lead-out, in servo ticks
 
 // The robot: its arm (the chain, the rates, the command lag and the
@@ -53,11 +53,11 @@ struct RobotSettings : ArmParams {
 struct SeamSettings {
   // "line" (start -> start + length along direction), "polyline" (points), "arc".
   std::string shape = "line";
-  std::array<double, 3> start{1.0, -0.25, 0.25};     // world, m
-  std::array<double, 3> direction{0.0, 1.0, 0.0};    // unit, world
+  std::array<double, 3> start{1.0, -0.25, 0.25};   // world, m
+  std::array<double, 3> direction{0.0, 1.0, 0.0};  // unit, world
   double length_m = 0.5;
-  std::vector<std::array<double, 3>> points;         // polyline only
-  double arc_radius_m = 0.4;                         // arc only: signed curvature radius in the plate plane
+  std::vector<std::array<double, 3>> points;  // polyline only
+  double arc_radius_m = 0.4;                  // arc only: signed curvature radius in the plate plane
   double waviness_amplitude_m = 0.0;
   double waviness_wavelength_m = 0.05;
   uint64_t waviness_seed = 1;
@@ -72,10 +72,10 @@ struct ProgramSettings {
   // "chord": a straight line from the seam's start to its end (plus D1, D2),
   // as a path taught by two points would be.
   std::string path = "seam";
-  double d1_m = 0.0;        // taught-path offset from the seam at the start (lateral, m)
-  double d2_m = -0.008;     // ... and at the end
+  double d1_m = 0.0;     // taught-path offset from the seam at the start (lateral, m)
+  double d2_m = -0.008;  // ... and at the end
   double speed_m_s = 0.005;
-  double lead_in_s = 0.5;   // time at the start point before moving
+  double lead_in_s = 0.5;  // time at the start point before moving
   double lead_out_s = 0.5;
 };
 
@@ -93,7 +93,7 @@ struct ControllerSettings {
   double predict_beta = 0.5 * 0.1 * 0.1 / (2.0 - 0.1);
   // Command to effect at the tool, s; < 0: the robot's command_lag_s plus one servo period.
   double actuator_delay_s = -1.0;
-  uint32_t axes = 0x06;        // corrected task axes (y, z)
+  uint32_t axes = 0x06;  // corrected task axes (y, z)
   double task_limit_m = 0.02;
   double joint_bound_rad = 0.35;
   double joint_rate_rad_s = 0.5;

@@ -76,12 +76,12 @@ extern "C" {
 #define RECTIFY_KP_MAX 10.0
 
 /** Task-axis bits for masks (valid masks, configured axes, limit reports). */
-#define RECTIFY_AXIS_X 0x01u
-#define RECTIFY_AXIS_Y 0x02u
-#define RECTIFY_AXIS_Z 0x04u
-#define RECTIFY_AXIS_RX 0x08u
-#define RECTIFY_AXIS_RY 0x10u
-#define RECTIFY_AXIS_RZ 0x20u
+#define RECTIFY_AXIS_X   0x01u
+#define RECTIFY_AXIS_Y   0x02u
+#define RECTIFY_AXIS_Z   0x04u
+#define RECTIFY_AXIS_RX  0x08u
+#define RECTIFY_AXIS_RY  0x10u
+#define RECTIFY_AXIS_RZ  0x20u
 #define RECTIFY_AXES_ALL 0x3Fu
 
 /**
@@ -91,31 +91,31 @@ extern "C" {
  * the next sample re-synchronise the stream (rectify_submit_measurement).
  */
 typedef enum rectify_error {
-    RECTIFY_OK = 0,                   /**< Success. */
+    RECTIFY_OK = 0, /**< Success. */
     /* --- calling the API (any function) --- */
-    RECTIFY_E_NULL_ARGUMENT = 1,      /**< A required pointer argument was NULL. */
-    RECTIFY_E_NOT_INITIALISED = 2,    /**< Controller was not set up by rectify_init. */
+    RECTIFY_E_NULL_ARGUMENT = 1,   /**< A required pointer argument was NULL. */
+    RECTIFY_E_NOT_INITIALISED = 2, /**< Controller was not set up by rectify_init. */
     /* --- configuration (rectify_init, rectify_config_check, rectify_set_gains).
      *     rectify_config_check names the field and the axis or joint index. --- */
-    RECTIFY_E_CONFIG_JOINT_COUNT = 3, /**< n_joints outside 1..RECTIFY_MAX_JOINTS. */
-    RECTIFY_E_CONFIG_MODE = 4,       /**< Unknown mode, proportional mode or output. */
-    RECTIFY_E_CONFIG_AXES = 5,       /**< task_axes empty or has bits beyond RECTIFY_AXES_ALL. */
-    RECTIFY_E_CONFIG_GAIN = 6,       /**< A gain is not finite, kp outside (-1, RECTIFY_KP_MAX], or ki
-                                           outside [0, 2 / sensor period] (2 per sample: unstable). */
-    RECTIFY_E_CONFIG_DAMPING = 7,    /**< Damping threshold/maximum non-finite or negative. */
-    RECTIFY_E_CONFIG_TASK_LIMIT = 8, /**< A task envelope or task rate is NaN or not positive. */
-    RECTIFY_E_CONFIG_JOINT_BOUND = 9, /**< A joint correction bound is NaN or not positive. */
-    RECTIFY_E_CONFIG_JOINT_RATE = 10, /**< A joint correction rate is NaN or not positive. */
-    RECTIFY_E_CONFIG_JOINT_LIMITS = 11, /**< A joint position limit is NaN or lower > upper. */
-    RECTIFY_E_CONFIG_PLAUSIBILITY = 12, /**< A plausibility bound is NaN or not positive. */
-    RECTIFY_E_CONFIG_TIMING = 13,     /**< A period or timeout is not positive or out of order. */
-    RECTIFY_E_CONFIG_MOTION_BOUND = 14, /**< A per-step bound or takeover bound is NaN or not positive,
-                                           or max_servo_gap_us is below the servo period. */
-    RECTIFY_E_CONFIG_FAULT_POLICY = 15, /**< Unknown kinematics-fault policy. */
+    RECTIFY_E_CONFIG_JOINT_COUNT = 3,     /**< n_joints outside 1..RECTIFY_MAX_JOINTS. */
+    RECTIFY_E_CONFIG_MODE = 4,            /**< Unknown mode, proportional mode or output. */
+    RECTIFY_E_CONFIG_AXES = 5,            /**< task_axes empty or has bits beyond RECTIFY_AXES_ALL. */
+    RECTIFY_E_CONFIG_GAIN = 6,            /**< A gain is not finite, kp outside (-1, RECTIFY_KP_MAX], or ki
+                                                outside [0, 2 / sensor period] (2 per sample: unstable). */
+    RECTIFY_E_CONFIG_DAMPING = 7,         /**< Damping threshold/maximum non-finite or negative. */
+    RECTIFY_E_CONFIG_TASK_LIMIT = 8,      /**< A task envelope or task rate is NaN or not positive. */
+    RECTIFY_E_CONFIG_JOINT_BOUND = 9,     /**< A joint correction bound is NaN or not positive. */
+    RECTIFY_E_CONFIG_JOINT_RATE = 10,     /**< A joint correction rate is NaN or not positive. */
+    RECTIFY_E_CONFIG_JOINT_LIMITS = 11,   /**< A joint position limit is NaN or lower > upper. */
+    RECTIFY_E_CONFIG_PLAUSIBILITY = 12,   /**< A plausibility bound is NaN or not positive. */
+    RECTIFY_E_CONFIG_TIMING = 13,         /**< A period or timeout is not positive or out of order. */
+    RECTIFY_E_CONFIG_MOTION_BOUND = 14,   /**< A per-step bound or takeover bound is NaN or not positive,
+                                             or max_servo_gap_us is below the servo period. */
+    RECTIFY_E_CONFIG_FAULT_POLICY = 15,   /**< Unknown kinematics-fault policy. */
     RECTIFY_E_CONFIG_JACOBIAN_POINT = 16, /**< Unknown Jacobian evaluation point. */
-    RECTIFY_E_CONFIG_KINEMATICS = 17, /**< No Jacobian callback given (RECTIFY_OUTPUT_JOINTS). */
-    RECTIFY_E_CONFIG_PREDICT = 18,    /**< PREDICTIVE: alpha not in (0, 1], beta not in [0, 4 - 2 alpha),
-                                           or actuator delay negative or beyond the stale timeout. */
+    RECTIFY_E_CONFIG_KINEMATICS = 17,     /**< No Jacobian callback given (RECTIFY_OUTPUT_JOINTS). */
+    RECTIFY_E_CONFIG_PREDICT = 18,        /**< PREDICTIVE: alpha not in (0, 1], beta not in [0, 4 - 2 alpha),
+                                               or actuator delay negative or beyond the stale timeout. */
     /* --- measurements (rectify_submit_measurement) --- */
     RECTIFY_E_MEAS_MASK = 19,         /**< valid_mask (or a resume's axes) has bits beyond RECTIFY_AXES_ALL. */
     RECTIFY_E_MEAS_NONFINITE = 20,    /**< A valid axis holds NaN or Inf. */
@@ -126,58 +126,58 @@ typedef enum rectify_error {
                                            allows; two consecutive consistent samples re-synchronise. */
     RECTIFY_E_MEAS_FUTURE = 25,       /**< Capture time too far after the last servo step. */
     /* --- servo step (rectify_step) --- */
-    RECTIFY_E_STEP_NONFINITE = 26,    /**< Programmed or measured joints (or a resume's inputs) hold NaN or Inf. */
-    RECTIFY_E_STEP_TIME = 27,         /**< Step time not after the previous step. */
-    RECTIFY_E_STEP_TAKEOVER = 28,     /**< First step: the measured joints are beyond the takeover bound
-                                           from the programmed (or outside the joint limits). */
-    RECTIFY_E_STEP_OVERFLOW = 29,     /**< The step's result would not be finite (inputs of absurd size). */
+    RECTIFY_E_STEP_NONFINITE = 26, /**< Programmed or measured joints (or a resume's inputs) hold NaN or Inf. */
+    RECTIFY_E_STEP_TIME = 27,      /**< Step time not after the previous step. */
+    RECTIFY_E_STEP_TAKEOVER = 28,  /**< First step: the measured joints are beyond the takeover bound
+                                        from the programmed (or outside the joint limits). */
+    RECTIFY_E_STEP_OVERFLOW = 29,  /**< The step's result would not be finite (inputs of absurd size). */
     /* --- taking over a running robot (rectify_resume, rectify_resume_task) --- */
     RECTIFY_E_RESUME_AFTER_START = 30, /**< A resume called after the first step. */
-    RECTIFY_E_RESUME_KINEMATICS = 31, /**< The Jacobian callback failed during rectify_resume. */
-    RECTIFY_E_RESUME_BOUND = 32,      /**< The joints (or task correction) to take over are beyond the
-                                           takeover bound from the programmed (or outside the joint limits). */
+    RECTIFY_E_RESUME_KINEMATICS = 31,  /**< The Jacobian callback failed during rectify_resume. */
+    RECTIFY_E_RESUME_BOUND = 32,       /**< The joints (or task correction) to take over are beyond the
+                                            takeover bound from the programmed (or outside the joint limits). */
     /* --- the call does not fit the configured output mode --- */
-    RECTIFY_E_OUTPUT_MODE = 33,       /**< rectify_resume on a RECTIFY_OUTPUT_TASK controller, or
-                                           rectify_resume_task on a RECTIFY_OUTPUT_JOINTS one. */
-    RECTIFY_E_COUNT_                  /**< One past the largest code (not a code); sizes per-code arrays. */
+    RECTIFY_E_OUTPUT_MODE = 33, /**< rectify_resume on a RECTIFY_OUTPUT_TASK controller, or
+                                     rectify_resume_task on a RECTIFY_OUTPUT_JOINTS one. */
+    RECTIFY_E_COUNT_            /**< One past the largest code (not a code); sizes per-code arrays. */
 } rectify_error;
 
 /** What a code is about: the groups of rectify_error above, in order. */
 typedef enum rectify_error_group {
-    RECTIFY_GROUP_API = 0,         /**< RECTIFY_OK, NULL argument, not initialised. */
-    RECTIFY_GROUP_CONFIG,          /**< RECTIFY_E_CONFIG_*. */
-    RECTIFY_GROUP_MEASUREMENT,     /**< RECTIFY_E_MEAS_*. */
-    RECTIFY_GROUP_STEP,            /**< RECTIFY_E_STEP_*. */
-    RECTIFY_GROUP_RESUME,          /**< RECTIFY_E_RESUME_*. */
-    RECTIFY_GROUP_OUTPUT_MODE,     /**< RECTIFY_E_OUTPUT_MODE. */
-    RECTIFY_GROUP_UNKNOWN          /**< Not a code. */
+    RECTIFY_GROUP_API = 0,     /**< RECTIFY_OK, NULL argument, not initialised. */
+    RECTIFY_GROUP_CONFIG,      /**< RECTIFY_E_CONFIG_*. */
+    RECTIFY_GROUP_MEASUREMENT, /**< RECTIFY_E_MEAS_*. */
+    RECTIFY_GROUP_STEP,        /**< RECTIFY_E_STEP_*. */
+    RECTIFY_GROUP_RESUME,      /**< RECTIFY_E_RESUME_*. */
+    RECTIFY_GROUP_OUTPUT_MODE, /**< RECTIFY_E_OUTPUT_MODE. */
+    RECTIFY_GROUP_UNKNOWN      /**< Not a code. */
 } rectify_error_group;
 
 /** What the controller is doing, reported by every step. */
 typedef enum rectify_state {
-    RECTIFY_STATE_WAITING = 0,        /**< Enabled, no measurement yet: command = programmed. */
-    RECTIFY_STATE_TRACKING,           /**< Fresh measurements drive the correction. */
-    RECTIFY_STATE_STALE,              /**< Sensor silent past stale_timeout: integral frozen, correction held. */
-    RECTIFY_STATE_RAMP_OUT,           /**< Sensor silent past ramp_out_after (or disabled): correction fading out. */
-    RECTIFY_STATE_LOST,               /**< Correction faded out completely after sensor loss; waits for data. */
-    RECTIFY_STATE_DISABLED,           /**< Disabled and faded out: command = programmed. */
-    RECTIFY_STATE_KINEMATICS_FAULT,   /**< Jacobian callback failed: last good correction/command held. */
-    RECTIFY_STATE_SERVO_GAP,          /**< This step came more than max_servo_gap_us after the previous
-                                           one: the last command is held; later steps move on from it
-                                           at the normal rates. */
-    RECTIFY_STATE_COUNT_              /**< Number of states (not a state). */
+    RECTIFY_STATE_WAITING = 0,      /**< Enabled, no measurement yet: command = programmed. */
+    RECTIFY_STATE_TRACKING,         /**< Fresh measurements drive the correction. */
+    RECTIFY_STATE_STALE,            /**< Sensor silent past stale_timeout: integral frozen, correction held. */
+    RECTIFY_STATE_RAMP_OUT,         /**< Sensor silent past ramp_out_after (or disabled): correction fading out. */
+    RECTIFY_STATE_LOST,             /**< Correction faded out completely after sensor loss; waits for data. */
+    RECTIFY_STATE_DISABLED,         /**< Disabled and faded out: command = programmed. */
+    RECTIFY_STATE_KINEMATICS_FAULT, /**< Jacobian callback failed: last good correction/command held. */
+    RECTIFY_STATE_SERVO_GAP,        /**< This step came more than max_servo_gap_us after the previous
+                                         one: the last command is held; later steps move on from it
+                                         at the normal rates. */
+    RECTIFY_STATE_COUNT_            /**< Number of states (not a state). */
 } rectify_state;
 
 /** Limit flags: which limits shaped this step's command (bit set = active). */
-#define RECTIFY_LIMIT_TASK_ENVELOPE 0x01u  /**< A task axis hit its envelope (anti-windup engaged). */
-#define RECTIFY_LIMIT_JOINT_BOUND 0x02u    /**< |dq| bound scaled the correction. */
-#define RECTIFY_LIMIT_JOINT_RATE 0x04u     /**< Correction rate limit scaled this step's change. */
+#define RECTIFY_LIMIT_TASK_ENVELOPE  0x01u /**< A task axis hit its envelope (anti-windup engaged). */
+#define RECTIFY_LIMIT_JOINT_BOUND    0x02u /**< |dq| bound scaled the correction. */
+#define RECTIFY_LIMIT_JOINT_RATE     0x04u /**< Correction rate limit scaled this step's change. */
 #define RECTIFY_LIMIT_JOINT_POSITION 0x08u /**< A commanded joint was clipped to its position limit. */
-#define RECTIFY_LIMIT_DAMPING 0x10u        /**< Near a singularity: damping was applied. */
-#define RECTIFY_LIMIT_COMMAND_STEP 0x20u   /**< The per-step motion bound shortened this step's move. */
+#define RECTIFY_LIMIT_DAMPING        0x10u /**< Near a singularity: damping was applied. */
+#define RECTIFY_LIMIT_COMMAND_STEP   0x20u /**< The per-step motion bound shortened this step's move. */
 
 typedef enum rectify_mode {
-    RECTIFY_MODE_PI = 0,          /**< The paper's PI law, exactly. */
+    RECTIFY_MODE_PI = 0, /**< The paper's PI law, exactly. */
     /**
      * Delay-compensated prediction (docs/method.md section 8). Each sample is
      * turned into the seam deviation at its capture instant, d = x_E + a,
@@ -278,8 +278,7 @@ typedef int (*rectify_jacobian_fn)(void *user, const double *q, int n, double *j
  * `position` (3, m) and `rotation` (3x3 row-major) of the measurement frame
  * in the robot base frame at joints `q`. Return 0 on success.
  */
-typedef int (*rectify_fk_fn)(void *user, const double *q, int n, double position[3],
-                             double rotation[9]);
+typedef int (*rectify_fk_fn)(void *user, const double *q, int n, double position[3], double rotation[9]);
 
 /**
  * Configuration. Fill with rectify_config_default(), change what you need,
@@ -287,10 +286,10 @@ typedef int (*rectify_fk_fn)(void *user, const double *q, int n, double position
  * ordered x, y, z, rx, ry, rz; per-joint arrays hold n_joints entries.
  */
 typedef struct rectify_config {
-    int n_joints;                               /**< 1..RECTIFY_MAX_JOINTS. */
-    rectify_mode mode;                          /**< RECTIFY_MODE_PI. */
-    rectify_proportional proportional;          /**< RECTIFY_PROPORTIONAL_HOLD (default). */
-    rectify_output output;                      /**< RECTIFY_OUTPUT_JOINTS (default) or _TASK. */
+    int n_joints;                      /**< 1..RECTIFY_MAX_JOINTS. */
+    rectify_mode mode;                 /**< RECTIFY_MODE_PI. */
+    rectify_proportional proportional; /**< RECTIFY_PROPORTIONAL_HOLD (default). */
+    rectify_output output;             /**< RECTIFY_OUTPUT_JOINTS (default) or _TASK. */
     /** PREDICTIVE: alpha-beta filter gains per sample (smaller: smoother,
      *  slower). Default 0.1 and 0.00263 (half the Benedict-Bordner beta);
      *  in the simulated paper cell they cut the true error of its best PI
@@ -303,7 +302,7 @@ typedef struct rectify_config {
     /** Task rows the inverse keeps (bit per axis). Rows outside are free;
      *  rows inside but never measured get zero correction (held). */
     uint32_t task_axes;
-    double kp[RECTIFY_TASK_DIM];                /**< Proportional gain, dimensionless, in (-1, RECTIFY_KP_MAX]. */
+    double kp[RECTIFY_TASK_DIM]; /**< Proportional gain, dimensionless, in (-1, RECTIFY_KP_MAX]. */
     /** Integral gain, 1/s, in [0, 2 / sensor_period] (see rectify_ki_from_per_sample). */
     double ki[RECTIFY_TASK_DIM];
     /** Task-space correction envelope |c_i| (m or rad); INFINITY = none. */
@@ -311,10 +310,10 @@ typedef struct rectify_config {
     /** RECTIFY_OUTPUT_TASK: max |dc_i/dt| per axis, m/s or rad/s; INFINITY = none.
      *  Defaults 0.05 m/s and 0.5 rad/s. */
     double task_rate[RECTIFY_TASK_DIM];
-    double joint_bound_rad[RECTIFY_MAX_JOINTS];      /**< Max |dq_j|, rad; INFINITY = none. */
-    double joint_rate_rad_s[RECTIFY_MAX_JOINTS];     /**< Max |d(dq_j)/dt|, rad/s; INFINITY = none. */
-    double joint_lower_rad[RECTIFY_MAX_JOINTS];      /**< Commanded-joint lower limit, rad; -INFINITY = none. */
-    double joint_upper_rad[RECTIFY_MAX_JOINTS];      /**< Commanded-joint upper limit, rad; INFINITY = none. */
+    double joint_bound_rad[RECTIFY_MAX_JOINTS];  /**< Max |dq_j|, rad; INFINITY = none. */
+    double joint_rate_rad_s[RECTIFY_MAX_JOINTS]; /**< Max |d(dq_j)/dt|, rad/s; INFINITY = none. */
+    double joint_lower_rad[RECTIFY_MAX_JOINTS];  /**< Commanded-joint lower limit, rad; -INFINITY = none. */
+    double joint_upper_rad[RECTIFY_MAX_JOINTS];  /**< Commanded-joint upper limit, rad; INFINITY = none. */
     /** Motion safety (see the top of this file): the most the command may
      *  move in one step. Per joint, rad; default 0.005 (1.25 rad/s at 250 Hz). */
     double max_step_rad[RECTIFY_MAX_JOINTS];
@@ -337,65 +336,65 @@ typedef struct rectify_config {
      *  below it lambda^2 = damping_max^2 * (1 - w/threshold)^2. */
     double manipulability_threshold;
     double damping_max;
-    double plausible_linear_m;                  /**< Reject |x_E| beyond this on x, y, z (m). */
-    double plausible_angular_rad;               /**< Reject |x_E| beyond this on rx, ry, rz (rad). */
-    int64_t sensor_period_us;                   /**< Nominal sensor period; first/after-gap integration interval. */
-    int64_t servo_period_us;                    /**< Nominal servo period; rate limit on the first step. */
-    int64_t stale_timeout_us;                   /**< Sensor age beyond which the integral freezes and c is held. */
-    int64_t ramp_out_after_us;                  /**< Sensor age beyond which c ramps out (>= stale_timeout_us). */
-    int64_t ramp_out_duration_us;               /**< Duration of the smooth ramp-out (and of disable). */
-    int64_t future_tolerance_us;                /**< Accept capture times up to this far after the last step. */
+    double plausible_linear_m;    /**< Reject |x_E| beyond this on x, y, z (m). */
+    double plausible_angular_rad; /**< Reject |x_E| beyond this on rx, ry, rz (rad). */
+    int64_t sensor_period_us;     /**< Nominal sensor period; first/after-gap integration interval. */
+    int64_t servo_period_us;      /**< Nominal servo period; rate limit on the first step. */
+    int64_t stale_timeout_us;     /**< Sensor age beyond which the integral freezes and c is held. */
+    int64_t ramp_out_after_us;    /**< Sensor age beyond which c ramps out (>= stale_timeout_us). */
+    int64_t ramp_out_duration_us; /**< Duration of the smooth ramp-out (and of disable). */
+    int64_t future_tolerance_us;  /**< Accept capture times up to this far after the last step. */
     rectify_fault_policy fault_policy;
     rectify_jacobian_point jacobian_point;
-    rectify_jacobian_fn jacobian;               /**< Required. */
-    rectify_fk_fn forward_kinematics;           /**< Optional (NULL). */
-    void *user;                                 /**< Passed to both callbacks. */
+    rectify_jacobian_fn jacobian;     /**< Required. */
+    rectify_fk_fn forward_kinematics; /**< Optional (NULL). */
+    void *user;                       /**< Passed to both callbacks. */
 } rectify_config;
 
 /** One sensor sample. Axes outside valid_mask are ignored (may hold anything). */
 typedef struct rectify_measurement {
-    int64_t capture_utime;                      /**< When the sensor captured the profile, us. */
-    uint32_t seq;                               /**< Sensor sequence number (wraps; compared modulo 2^32). */
-    uint32_t valid_mask;                        /**< Bit per axis that this sample measured. */
-    double x_error[RECTIFY_TASK_DIM];           /**< x_E = x_R - x_M in the measurement frame, m / rad. */
+    int64_t capture_utime;            /**< When the sensor captured the profile, us. */
+    uint32_t seq;                     /**< Sensor sequence number (wraps; compared modulo 2^32). */
+    uint32_t valid_mask;              /**< Bit per axis that this sample measured. */
+    double x_error[RECTIFY_TASK_DIM]; /**< x_E = x_R - x_M in the measurement frame, m / rad. */
 } rectify_measurement;
 
 /** Servo-rate input. */
 typedef struct rectify_step_input {
-    int64_t utime;                              /**< Time this command takes effect, us. */
-    double programmed[RECTIFY_MAX_JOINTS];      /**< Programmed joints q, rad. */
-    double measured[RECTIFY_MAX_JOINTS];        /**< Measured joints, rad (used only if has_measured). */
+    int64_t utime;                         /**< Time this command takes effect, us. */
+    double programmed[RECTIFY_MAX_JOINTS]; /**< Programmed joints q, rad. */
+    double measured[RECTIFY_MAX_JOINTS];   /**< Measured joints, rad (used only if has_measured). */
     int has_measured;
 } rectify_step_input;
 
 /** Servo-rate output; every value is finite whenever a step returns RECTIFY_OK. */
 typedef struct rectify_step_output {
-    double commanded[RECTIFY_MAX_JOINTS];       /**< q_C = q + dq, rad. */
-    double correction[RECTIFY_MAX_JOINTS];      /**< q_C - q, rad (dq after the position clip). */
-    double task_correction[RECTIFY_TASK_DIM];   /**< c after the envelope, measurement frame. */
-    double x_error[RECTIFY_TASK_DIM];           /**< Latest accepted x_E per axis. */
-    double integral[RECTIFY_TASK_DIM];          /**< PI: ki*int(x_E dt). PREDICTIVE: the correction it blends from. */
-    double estimate[RECTIFY_TASK_DIM];          /**< PREDICTIVE: seam deviation predicted for utime + delay (0 in PI). */
-    double manipulability;                      /**< sqrt(det(J J^T)) of the kept rows (or J^T J if n < rows). */
-    double damping;                             /**< lambda used this step (0 away from singularities). */
-    double tool_position[3];                    /**< FK of commanded joints, base frame, m (0 without FK). */
-    int64_t sensor_age_us;                      /**< utime - last accepted capture (-1 before any). */
+    double commanded[RECTIFY_MAX_JOINTS];     /**< q_C = q + dq, rad. */
+    double correction[RECTIFY_MAX_JOINTS];    /**< q_C - q, rad (dq after the position clip). */
+    double task_correction[RECTIFY_TASK_DIM]; /**< c after the envelope, measurement frame. */
+    double x_error[RECTIFY_TASK_DIM];         /**< Latest accepted x_E per axis. */
+    double integral[RECTIFY_TASK_DIM];        /**< PI: ki*int(x_E dt). PREDICTIVE: the correction it blends from. */
+    double estimate[RECTIFY_TASK_DIM];        /**< PREDICTIVE: seam deviation predicted for utime + delay (0 in PI). */
+    double manipulability;                    /**< sqrt(det(J J^T)) of the kept rows (or J^T J if n < rows). */
+    double damping;                           /**< lambda used this step (0 away from singularities). */
+    double tool_position[3];                  /**< FK of commanded joints, base frame, m (0 without FK). */
+    int64_t sensor_age_us;                    /**< utime - last accepted capture (-1 before any). */
     rectify_state state;
-    uint32_t limits;                            /**< RECTIFY_LIMIT_* flags active this step. */
-    uint32_t task_limited_axes;                 /**< Axes at their envelope. */
-    uint32_t position_limited_joints;           /**< Joint bits clipped to position limits. */
+    uint32_t limits;                  /**< RECTIFY_LIMIT_* flags active this step. */
+    uint32_t task_limited_axes;       /**< Axes at their envelope. */
+    uint32_t position_limited_joints; /**< Joint bits clipped to position limits. */
 } rectify_step_output;
 
 /** Counters since init, by outcome. */
 typedef struct rectify_stats {
     uint32_t measurements_accepted;
-    uint32_t measurements_empty;                /**< Accepted frames with no valid axis (sensor said invalid). */
-    uint32_t rejected[RECTIFY_E_COUNT_];        /**< Rejections per error code (measurement and step). */
+    uint32_t measurements_empty;         /**< Accepted frames with no valid axis (sensor said invalid). */
+    uint32_t rejected[RECTIFY_E_COUNT_]; /**< Rejections per error code (measurement and step). */
     uint32_t steps;
     uint32_t kinematics_faults;
-    uint32_t servo_gaps;                        /**< Steps held as servo gaps (RECTIFY_STATE_SERVO_GAP). */
-    uint32_t command_step_limited;              /**< OK steps the per-step motion bound shortened. */
-    uint32_t seq_resyncs;                       /**< Sensor streams re-synchronised after a jump. */
+    uint32_t servo_gaps;           /**< Steps held as servo gaps (RECTIFY_STATE_SERVO_GAP). */
+    uint32_t command_step_limited; /**< OK steps the per-step motion bound shortened. */
+    uint32_t seq_resyncs;          /**< Sensor streams re-synchronised after a jump. */
 } rectify_stats;
 
 /** Bytes of storage a controller takes (its state, with room to grow). */
@@ -459,8 +458,7 @@ RECTIFY_EXPORT rectify_error rectify_init(rectify_controller *ctl, const rectify
  * numbering with a live sensor never wins: each live sample continues the
  * stream first.
  */
-RECTIFY_EXPORT rectify_error rectify_submit_measurement(rectify_controller *ctl,
-                                                        const rectify_measurement *m);
+RECTIFY_EXPORT rectify_error rectify_submit_measurement(rectify_controller *ctl, const rectify_measurement *m);
 
 /**
  * One servo cycle: compute the correction and the commanded joints. On any
@@ -479,8 +477,7 @@ RECTIFY_EXPORT rectify_error rectify_step(rectify_controller *ctl, const rectify
                                           rectify_step_output *out);
 
 /** Change gains while running; the correction continues without a jump. */
-RECTIFY_EXPORT rectify_error rectify_set_gains(rectify_controller *ctl,
-                                               const double kp[RECTIFY_TASK_DIM],
+RECTIFY_EXPORT rectify_error rectify_set_gains(rectify_controller *ctl, const double kp[RECTIFY_TASK_DIM],
                                                const double ki[RECTIFY_TASK_DIM]);
 
 /**
@@ -505,8 +502,8 @@ RECTIFY_EXPORT rectify_error rectify_set_enabled(rectify_controller *ctl, int en
  * reports WAITING until the first measurement arrives. A task-output
  * controller refuses it (RECTIFY_E_OUTPUT_MODE: use rectify_resume_task).
  */
-RECTIFY_EXPORT rectify_error rectify_resume(rectify_controller *ctl, const double *programmed,
-                                            const double *measured, uint32_t axes);
+RECTIFY_EXPORT rectify_error rectify_resume(rectify_controller *ctl, const double *programmed, const double *measured,
+                                            uint32_t axes);
 
 /**
  * RECTIFY_OUTPUT_TASK: take over a robot that holds the task correction

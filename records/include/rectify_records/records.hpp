@@ -14,16 +14,16 @@ namespace rectify {
 struct TickRecord {
   int64_t tick = 0;
   double t_s = 0;
-  double path_distance_m = 0;       // along the real seam (truth)
-  bool moving = false;              // the programmed joints changed since the previous tick
-  bool measured = false;            // a seam sample was delivered this tick
+  double path_distance_m = 0;  // along the real seam (truth)
+  bool moving = false;         // the programmed joints changed since the previous tick
+  bool measured = false;       // a seam sample was delivered this tick
   bool measured_valid = false;
   double measured_y_m = 0, measured_z_m = 0;  // x_E as the sensor reported (delivered this tick)
   int64_t measured_capture_utime = 0;
-  double true_y_m = 0, true_z_m = 0;          // true x_E at the tool point now
+  double true_y_m = 0, true_z_m = 0;              // true x_E at the tool point now
   double correction_y_m = 0, correction_z_m = 0;  // librectify task correction, sensor frame
-  double joint_lag_rad = 0;         // max |commanded(prev) - measured|
-  int state = 0;                    // rectify_state
+  double joint_lag_rad = 0;                       // max |commanded(prev) - measured|
+  int state = 0;                                  // rectify_state
   uint32_t limits = 0;
 };
 

@@ -13,10 +13,10 @@
 namespace rectify {
 
 using control::ControllerSettings;
+using control::LaserSensorParams;
 using control::ProgramSettings;
 using control::RobotSettings;
 using control::SeamSettings;
-using control::LaserSensorParams;
 
 struct ScenarioError : std::runtime_error {
   using std::runtime_error::runtime_error;

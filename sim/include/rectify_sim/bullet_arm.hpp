@@ -96,7 +96,7 @@ class BulletArm {
   double physics_dt() const;
   double servo_dt() const;
   int physics_steps_per_servo_tick() const;
-  double sim_time() const;               // s, physics steps taken x dt
+  double sim_time() const;  // s, physics steps taken x dt
   std::int64_t servo_ticks() const;
   std::int64_t physics_steps() const;
 

@@ -35,7 +35,6 @@ namespace rectify::sim {
 
 using namespace rectify::control;
 
-
 // valid_mask bits, the same as RECTIFY_AXIS_* in rectify.h.
 constexpr std::uint32_t kAxisX = 0x01u;
 constexpr std::uint32_t kAxisY = 0x02u;
@@ -53,19 +52,19 @@ constexpr std::uint32_t kAxisRz = 0x20u;
 using control::LaserSensorParams;
 
 struct SeamMeasurement {
-  std::int64_t capture_utime = 0;  // us, when the profile was taken
-  std::int64_t seq = 0;            // +1 per captured frame, invalid ones included; starts at 0
-  std::uint32_t valid_mask = 0;    // kAxis* bits; 0 = invalid frame
+  std::int64_t capture_utime = 0;         // us, when the profile was taken
+  std::int64_t seq = 0;                   // +1 per captured frame, invalid ones included; starts at 0
+  std::uint32_t valid_mask = 0;           // kAxis* bits; 0 = invalid frame
   double offset[6] = {0, 0, 0, 0, 0, 0};  // x_E (x, y, z m; rx, ry, rz rad), sensor frame
-  double quality = 0.0;            // 0..1: share of rays on the fitted plates, lowered by fit residual
-  int rays_cast = 0;               // fan plus edge refinement
+  double quality = 0.0;                   // 0..1: share of rays on the fitted plates, lowered by fit residual
+  int rays_cast = 0;                      // fan plus edge refinement
   SeamFrameStatus status = SeamFrameStatus::kOk;
 };
 
 // What a perfect sensor at this pose would see (ground truth, reads the Seam).
 struct SeamTruth {
-  bool found = false;      // the laser plane crosses the seam
-  double s = 0.0;          // path distance of the crossing, m
+  bool found = false;  // the laser plane crosses the seam
+  double s = 0.0;      // path distance of the crossing, m
   // (x, y, z): crossing point minus the point (lookahead, 0, standoff), sensor
   // frame (x is 0 by construction); (rx, ry, rz): rotation vector of
   // R_sensor^T * R_seam(s), the true orientation error.

@@ -28,9 +28,9 @@ struct JointStateSample {
 
 struct TruthSample {
   int64_t utime = 0;
-  bool found = false;        // the laser plane crosses the seam
-  double path_distance = 0;  // m, along the real seam
-  double error[6] = {0, 0, 0, 0, 0, 0};  // true x_E at the tool point, sensor frame, m / rad
+  bool found = false;                                       // the laser plane crosses the seam
+  double path_distance = 0;                                 // m, along the real seam
+  double error[6] = {0, 0, 0, 0, 0, 0};                     // true x_E at the tool point, sensor frame, m / rad
   Eigen::Vector3d tool_position = Eigen::Vector3d::Zero();  // world, m
 };
 

@@ -21,11 +21,11 @@ using control::LaserSensorParams;
 // Why a frame is invalid (kOk for a valid one).
 enum class SeamFrameStatus : std::uint8_t {
   kOk = 0,
-  kTooFewPoints,    // not enough plate surface in range
-  kNoStep,          // no step of min_step_height_m in view (no seam in view)
-  kStepAtFieldEdge, // the step lies at the end of the laser line
-  kInconsistent,    // surfaces do not form one lap-joint step
-  kDropout,         // random invalid frame (invalid_rate; LaserSensor only)
+  kTooFewPoints,     // not enough plate surface in range
+  kNoStep,           // no step of min_step_height_m in view (no seam in view)
+  kStepAtFieldEdge,  // the step lies at the end of the laser line
+  kInconsistent,     // surfaces do not form one lap-joint step
+  kDropout,          // random invalid frame (invalid_rate; LaserSensor only)
 };
 
 const char* seam_frame_status_name(SeamFrameStatus status);
@@ -34,10 +34,10 @@ const char* seam_frame_status_name(SeamFrameStatus status);
 struct ProfilePoint {
   double ray_param = 0.0;  // lateral position of the ray at z = standoff, m
   double y = 0.0, z = 0.0;
-  bool hit = false;        // a workpiece point within the range window
+  bool hit = false;                       // a workpiece point within the range window
   double normal_y = 0.0, normal_z = 0.0;  // surface normal projected into the laser plane, unit
-  bool plate_like = false; // surface facing the sensor (not the edge face)
-  std::int8_t label = 0;   // +1 upper plate, -1 lower plate, 0 neither (after fitting)
+  bool plate_like = false;                // surface facing the sensor (not the edge face)
+  std::int8_t label = 0;                  // +1 upper plate, -1 lower plate, 0 neither (after fitting)
 };
 
 // A hit of ray `ray_param` at (y, z) on a surface whose normal has the

@@ -27,7 +27,6 @@ namespace rectify::sim {
 
 using namespace rectify::control;
 
-
 // Collision filter groups. Bullet reserves bits 0..5; the workpiece and the
 // sensor rays use their own bits, so the sensor hits only the workpiece and
 // the workpiece collides with nothing else (the arm's link colliders use a

@@ -10,10 +10,15 @@ namespace rectify {
 
 RunSummary summarise(const std::vector<TickRecord>& ticks) {
   RunSummary s;
-  double sum_m = 0, sum_t = 0, sum_tz = 0;
+  double sum_m = 0, sum_t = 0, sum_tz = 0, sum_plane = 0;
+  int64_t ticks_plane = 0;
   for (const auto& r : ticks) {
     if (!r.moving) continue;
     ++s.ticks_moving;
+    if (std::isfinite(r.sensor_plane_true_y_m)) {
+      ++ticks_plane;
+      sum_plane += r.sensor_plane_true_y_m * r.sensor_plane_true_y_m;
+    }
     sum_t += r.true_y_m * r.true_y_m;
     sum_tz += r.true_z_m * r.true_z_m;
     s.max_true_mm = std::max(s.max_true_mm, std::fabs(r.true_y_m) * 1e3);
@@ -33,6 +38,7 @@ RunSummary summarise(const std::vector<TickRecord>& ticks) {
     s.rms_true_mm = std::sqrt(sum_t / static_cast<double>(s.ticks_moving)) * 1e3;
     s.rms_true_z_mm = std::sqrt(sum_tz / static_cast<double>(s.ticks_moving)) * 1e3;
   }
+  if (ticks_plane) s.rms_true_sensor_plane_mm = std::sqrt(sum_plane / static_cast<double>(ticks_plane)) * 1e3;
   if (!ticks.empty()) s.simulated_s = ticks.back().t_s;
   return s;
 }
@@ -45,7 +51,11 @@ std::string summary_json(const RunSummary& s, const std::string& extra) {
     << ", \"rms_true_z_mm\": " << s.rms_true_z_mm << ", \"samples_measured\": " << s.samples_measured
     << ", \"samples_invalid\": " << s.samples_invalid << ", \"ticks_moving\": " << s.ticks_moving
     << ", \"simulated_s\": " << s.simulated_s << ", \"wall_s\": " << s.wall_s
-    << ", \"rays_per_measurement\": " << s.rays_per_measurement;
+    << ", \"rays_per_measurement\": " << s.rays_per_measurement << ", \"rms_true_sensor_plane_mm\": ";
+  if (std::isfinite(s.rms_true_sensor_plane_mm))
+    f << s.rms_true_sensor_plane_mm;
+  else
+    f << "null";
   if (!extra.empty()) f << ", " << extra;
   f << "}\n";
   return f.str();

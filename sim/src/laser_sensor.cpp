@@ -146,10 +146,18 @@ SeamMeasurement LaserSensor::measure(const btCollisionWorld& world, const Eigen:
 }
 
 SeamTruth LaserSensor::true_offset(const Seam& seam, const Eigen::Isometry3d& sensor_pose) const {
+  return truth_in_plane(seam, sensor_pose, params_.look_ahead_m);
+}
+
+SeamTruth LaserSensor::true_offset_at_tool(const Seam& seam, const Eigen::Isometry3d& sensor_pose) const {
+  return truth_in_plane(seam, sensor_pose, 0.0);
+}
+
+SeamTruth LaserSensor::truth_in_plane(const Seam& seam, const Eigen::Isometry3d& sensor_pose, double plane_x) const {
   SeamTruth truth;
-  const Eigen::Vector3d plane_point = sensor_pose * Eigen::Vector3d(params_.look_ahead_m, 0.0, 0.0);
+  const Eigen::Vector3d plane_point = sensor_pose * Eigen::Vector3d(plane_x, 0.0, 0.0);
   const Eigen::Vector3d plane_normal = sensor_pose.linear().col(0);
-  const Eigen::Vector3d view_point = sensor_pose * Eigen::Vector3d(params_.look_ahead_m, 0.0, params_.standoff_m);
+  const Eigen::Vector3d view_point = sensor_pose * Eigen::Vector3d(plane_x, 0.0, params_.standoff_m);
   const auto& pts = seam.points();
   const auto& cum = seam.cumulative_distances();
   const std::size_t last = seam.segment_count() - 1;
@@ -171,7 +179,7 @@ SeamTruth LaserSensor::true_offset(const Seam& seam, const Eigen::Isometry3d& se
   if (!truth.found) return truth;
 
   const Eigen::Vector3d in_sensor = sensor_pose.inverse() * seam.point(truth.s);
-  truth.offset[0] = in_sensor.x() - params_.look_ahead_m;
+  truth.offset[0] = in_sensor.x() - plane_x;
   truth.offset[1] = in_sensor.y();
   truth.offset[2] = in_sensor.z() - params_.standoff_m;
   const Eigen::Matrix3d rotation_error = sensor_pose.linear().transpose() * seam.frame(truth.s).linear();

@@ -69,11 +69,14 @@ bool Plant::pop_delivered(SeamMeasurement& out) { return queue_.pop(utime_, out)
 TruthSample Plant::truth() const {
   TruthSample t;
   const Eigen::Isometry3d pose = sensor_pose();
-  const SeamTruth st = sensor_.true_offset(seam_, pose);
+  const SeamTruth at_tool = sensor_.true_offset_at_tool(seam_, pose);
+  const SeamTruth in_plane = sensor_.true_offset(seam_, pose);
   t.utime = utime_;
-  t.found = st.found;
-  t.path_distance = st.s;
-  for (int i = 0; i < 6; ++i) t.error[i] = st.offset[i];
+  t.found = at_tool.found;
+  t.path_distance = at_tool.s;
+  for (int i = 0; i < 6; ++i) t.error[i] = at_tool.offset[i];
+  t.sensor_plane_found = in_plane.found;
+  for (int i = 0; i < 6; ++i) t.sensor_plane_error[i] = in_plane.offset[i];
   t.tool_position = sensor_.tool_point_from_sensor_pose(pose).translation();
   return t;
 }

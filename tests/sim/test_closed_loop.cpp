@@ -106,6 +106,43 @@ TEST(ClosedLoop, RampSettlesAtRateOverKi) {
   RecordProperty("settled_mm", std::to_string(sum / n * 1e3));
 }
 
+// Truth at the torch: with the sensor 35 mm ahead of the tool, the true
+// error is the tool point's, not the laser plane's. Uncorrected on a taught
+// path that drifts from the seam by (D2 - D1) / L per metre, the laser plane
+// sees the drift 35 mm further on: the two truths differ by that slope times
+// the look-ahead, and the tool's own truth is the taught offset where the
+// tool is. At zero look-ahead the two are the same number.
+TEST(ClosedLoop, TrueErrorIsAtTheTorchNotInTheLaserPlane) {
+  Scenario s = clean_scenario();
+  s.seam.length_m = 0.1;
+  s.program.speed_m_s = 0.02;
+  s.program.d1_m = 0.0;
+  s.program.d2_m = -0.004;
+  s.program.lead_in_s = 0.2;
+  s.sensor.look_ahead_m = 0.035;
+  s.controller.enabled = false;
+  const RunResult r = run_in_process(s);
+  const double slope = (s.program.d2_m - s.program.d1_m) / s.seam.length_m;
+  int checked = 0;
+  for (const auto& t : r.ticks) {
+    if (!t.moving || t.path_distance_m < 0.01 || t.path_distance_m > 0.06) continue;
+    ASSERT_TRUE(std::isfinite(t.sensor_plane_true_y_m)) << "tick " << t.tick;
+    // The taught path's offset where the tool is, d1 + slope * s (in the sensor's y as
+    // scenarios mount it, x_E has the offset's sign), to the arm's sag and lag.
+    EXPECT_NEAR(t.true_y_m, s.program.d1_m + slope * t.path_distance_m, 5e-5) << "tick " << t.tick;
+    EXPECT_NEAR(t.sensor_plane_true_y_m - t.true_y_m, slope * s.sensor.look_ahead_m, 2e-6) << "tick " << t.tick;
+    ++checked;
+  }
+  EXPECT_GT(checked, 500);
+  EXPECT_TRUE(std::isfinite(r.summary.rms_true_sensor_plane_mm));
+  EXPECT_GT(std::fabs(r.summary.rms_true_sensor_plane_mm - r.summary.rms_true_mm), 0.1);
+
+  s.sensor.look_ahead_m = 0.0;
+  const RunResult under = run_in_process(s);
+  for (const auto& t : under.ticks) ASSERT_EQ(t.sensor_plane_true_y_m, t.true_y_m) << "tick " << t.tick;
+  EXPECT_EQ(under.summary.rms_true_sensor_plane_mm, under.summary.rms_true_mm);
+}
+
 // Pure proportional control never converges: uncorrected, the error is the
 // whole deviation; with ki = 0 the integral never removes it.
 TEST(ClosedLoop, WithoutIntegralTheErrorStays) {

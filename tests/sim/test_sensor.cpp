@@ -483,6 +483,36 @@ TEST(LaserSensor, LookAheadSeesTheSeamAhead) {
   EXPECT_NEAR(truth.offset[1], m.offset[1], 1e-5);
 }
 
+// The truth at the torch of the same yawed pose: the seam beside the tool
+// point, 1 mm, while the laser plane's truth is 35 tan(yaw) mm further.
+TEST(LaserSensor, TruthAtTheToolIsUnderTheTorch) {
+  const rs::Seam seam = straight_seam();
+  rs::LaserSensorParams params = exact_params();
+  params.look_ahead_m = 0.035;
+  const rs::LaserSensor ahead(params);
+  const double yaw = 4 * kDeg;
+  const Isometry3d tool = tool_pose(straight_frame(0.2), 1.0 * kMm, 0.0, yaw);
+  const Isometry3d pose = ahead.sensor_pose_from_tool_point(tool);
+  const rs::SeamTruth at_tool = ahead.true_offset_at_tool(seam, pose);
+  const rs::SeamTruth in_plane = ahead.true_offset(seam, pose);
+  ASSERT_TRUE(at_tool.found);
+  ASSERT_TRUE(in_plane.found);
+  // tool_pose puts the seam point 1 mm along the tool's y, in the plane x = 0 of the tool.
+  EXPECT_NEAR(at_tool.offset[1], 1.0 * kMm, 1e-9);
+  EXPECT_NEAR(at_tool.s, 0.2, 1e-9);
+  EXPECT_NEAR(at_tool.offset[0], 0.0, 1e-12);
+  EXPECT_NEAR(at_tool.offset[2], 0.0, 1e-9);
+  EXPECT_NEAR(in_plane.offset[1] - at_tool.offset[1], -0.035 * std::tan(yaw), 1e-9);
+  // The seam runs at yaw to the sensor's x: the laser plane crosses it 35 mm / cos(yaw) further along.
+  EXPECT_NEAR(in_plane.s - at_tool.s, 0.035 / std::cos(yaw), 1e-9);
+  // Zero look-ahead: one plane, one truth.
+  const rs::LaserSensor under(exact_params());
+  const Isometry3d pose0 = under.sensor_pose_from_tool_point(tool);
+  const rs::SeamTruth a = under.true_offset_at_tool(seam, pose0), b = under.true_offset(seam, pose0);
+  for (int i = 0; i < 6; ++i) EXPECT_EQ(a.offset[i], b.offset[i]);
+  EXPECT_EQ(a.s, b.s);
+}
+
 // The sensor's rays see only the workpiece: an arm-like collider with mask 0
 // and an ordinary collider (default group, all mask) in the ray path are
 // both ignored; a plain ray test shows the latter does block the path.

@@ -5,6 +5,7 @@
 #pragma once
 
 #include <cstdint>
+#include <limits>
 #include <string>
 #include <vector>
 
@@ -20,7 +21,10 @@ struct TickRecord {
   bool measured_valid = false;
   double measured_y_m = 0, measured_z_m = 0;  // x_E as the sensor reported (delivered this tick)
   int64_t measured_capture_utime = 0;
-  double true_y_m = 0, true_z_m = 0;              // true x_E at the tool point now
+  double true_y_m = 0, true_z_m = 0;  // true x_E at the tool point now
+  // Diagnostic: true lateral x_E in the laser plane (ahead of the tool by the
+  // look-ahead); NaN where not known (a log, or the plane past the seam).
+  double sensor_plane_true_y_m = std::numeric_limits<double>::quiet_NaN();
   double correction_y_m = 0, correction_z_m = 0;  // librectify task correction, sensor frame
   double joint_lag_rad = 0;                       // max |commanded(prev) - measured|
   int state = 0;                                  // rectify_state
@@ -32,6 +36,9 @@ struct RunSummary {
   double rms_measured_mm = 0, max_measured_mm = 0;  // sensor samples captured while moving
   double rms_true_mm = 0, max_true_mm = 0;          // every servo tick while moving
   double rms_true_z_mm = 0;
+  // Diagnostic: RMS of sensor_plane_true_y_m over the moving ticks that have
+  // it; NaN (JSON null) if none. Equals rms_true_mm at zero look-ahead.
+  double rms_true_sensor_plane_mm = std::numeric_limits<double>::quiet_NaN();
   int64_t samples_measured = 0, samples_invalid = 0, ticks_moving = 0;
   int64_t rejected = 0;
   double max_joint_lag_rad = 0;

@@ -93,7 +93,15 @@ class LaserSensor {
 
   Eigen::Isometry3d sensor_pose_from_tool_point(const Eigen::Isometry3d& tool_point_pose) const;
   Eigen::Isometry3d tool_point_from_sensor_pose(const Eigen::Isometry3d& sensor_pose) const;
+  // Ground truth in the laser plane (x = look_ahead_m, sensor frame): what a
+  // perfect sensor at this pose reports. A diagnostic of the sensor, not of
+  // the weld: with look-ahead it describes a point ahead of the torch.
   SeamTruth true_offset(const Seam& seam, const Eigen::Isometry3d& sensor_pose) const;
+  // Ground truth at the torch: the seam where it crosses the plane through
+  // the tool point normal to the sensor's x axis (the direction of travel),
+  // against the tool point (0, 0, standoff); s is the tool's own position
+  // along the seam. The same as true_offset when look_ahead_m is 0.
+  SeamTruth true_offset_at_tool(const Seam& seam, const Eigen::Isometry3d& sensor_pose) const;
 
   const std::vector<ProfilePoint>& last_profile() const { return profile_; }
   const LaserSensorParams& params() const { return params_; }
@@ -101,6 +109,8 @@ class LaserSensor {
 
  private:
   bool cast(const btCollisionWorld& world, double ray_param, ProfilePoint& out);
+  // The seam against the point (plane_x, 0, standoff) in the plane x = plane_x of the sensor frame.
+  SeamTruth truth_in_plane(const Seam& seam, const Eigen::Isometry3d& sensor_pose, double plane_x) const;
 
   LaserSensorParams params_;
   std::mt19937_64 rng_;

@@ -28,10 +28,14 @@ struct JointStateSample {
 
 struct TruthSample {
   int64_t utime = 0;
-  bool found = false;                                       // the laser plane crosses the seam
-  double path_distance = 0;                                 // m, along the real seam
-  double error[6] = {0, 0, 0, 0, 0, 0};                     // true x_E at the tool point, sensor frame, m / rad
+  bool found = false;                    // the plane through the tool point, across the travel, crosses the seam
+  double path_distance = 0;              // m, along the real seam: the tool's own position
+  double error[6] = {0, 0, 0, 0, 0, 0};  // true x_E at the tool point, sensor frame, m / rad
   Eigen::Vector3d tool_position = Eigen::Vector3d::Zero();  // world, m
+  // Diagnostic: the true x_E in the laser plane, look_ahead_m ahead of the
+  // tool (what a perfect sensor would report); equal to error at look-ahead 0.
+  bool sensor_plane_found = false;
+  double sensor_plane_error[6] = {0, 0, 0, 0, 0, 0};
 };
 
 class Plant {

@@ -157,7 +157,7 @@ def main():
     def inprocess():
         with tempfile.TemporaryDirectory() as d:
             summary = os.path.join(d, "s.json")
-            cmd = [exe["run"], "--summary-json", summary] + (["--length-mm", "100"] if a.quick else [])
+            cmd = [exe["run"], "-q", "--summary-json", summary] + (["--length-mm", "100"] if a.quick else [])
             _, _, rss = peak_rss_mib(cmd)
             with open(summary) as f:
                 s = json.load(f)

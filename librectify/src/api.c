@@ -201,7 +201,8 @@ const char *rectify_strerror(rectify_error err)
     case RECTIFY_E_RESUME_KINEMATICS:
         return "the Jacobian callback failed during rectify_resume";
     case RECTIFY_E_CONFIG_PREDICT:
-        return "predictive mode needs 0 < alpha <= 1, 0 <= beta < 4 - 2 alpha and 0 <= actuator delay <= stale timeout";
+        return "predictive or seam-model mode needs 0 < alpha <= 1, 0 <= beta < 4 - 2 alpha, 0 <= actuator delay <= "
+               "stale timeout and seam_* parameters in range";
     case RECTIFY_E_CONFIG_MOTION_BOUND:
         return "per-step and takeover bounds must be positive (INFINITY for none), max_servo_gap_us >= servo_period_us";
     case RECTIFY_E_MEAS_SEQ_JUMP:

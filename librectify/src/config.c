@@ -19,6 +19,13 @@ void rectify_config_default(rectify_config *cfg, int n_joints)
     cfg->predict_alpha = 0.1;
     cfg->predict_beta = 0.5 * 0.1 * 0.1 / (2.0 - 0.1);
     cfg->actuator_delay_us = 0;
+    cfg->seam_sensor_point_m[0] = 0.0;
+    cfg->seam_sensor_point_m[1] = 0.0;
+    cfg->seam_sensor_point_m[2] = 0.0;
+    cfg->seam_fit_length_m = 0.01;
+    cfg->seam_point_spacing_m = 1e-4;
+    cfg->seam_extrapolation_max_m = 0.005;
+    cfg->seam_gap_m = 0.003;
     cfg->task_axes = RECTIFY_AXES_ALL;
     for (i = 0; i < RECTIFY_TASK_DIM; ++i) {
         cfg->kp[i] = 0.0;
@@ -93,7 +100,7 @@ static rectify_error check_modes(const rectify_config *cfg, rectify_config_error
     if (cfg->n_joints < 1 || cfg->n_joints > RECTIFY_MAX_JOINTS) {
         return fail(detail, RECTIFY_E_CONFIG_JOINT_COUNT, "n_joints", -1);
     }
-    if (cfg->mode != RECTIFY_MODE_PI && cfg->mode != RECTIFY_MODE_PREDICTIVE) {
+    if (cfg->mode != RECTIFY_MODE_PI && cfg->mode != RECTIFY_MODE_PREDICTIVE && cfg->mode != RECTIFY_MODE_SEAM_MODEL) {
         return fail(detail, RECTIFY_E_CONFIG_MODE, "mode", -1);
     }
     if (cfg->proportional != RECTIFY_PROPORTIONAL_HOLD && cfg->proportional != RECTIFY_PROPORTIONAL_PULSE) {
@@ -195,6 +202,35 @@ static rectify_error check_timing(const rectify_config *cfg, rectify_config_erro
     return RECTIFY_OK;
 }
 
+static rectify_error check_seam_model(const rectify_config *cfg, rectify_config_error *detail)
+{
+    int i;
+    if (cfg->output != RECTIFY_OUTPUT_JOINTS) {
+        return fail(detail, RECTIFY_E_CONFIG_MODE, "output", -1); /* the tool pose in effect needs the joints */
+    }
+    if (cfg->forward_kinematics == NULL) {
+        return fail(detail, RECTIFY_E_CONFIG_KINEMATICS, "forward_kinematics", -1);
+    }
+    for (i = 0; i < 3; ++i) {
+        if (!is_finite(cfg->seam_sensor_point_m[i]) || fabs(cfg->seam_sensor_point_m[i]) > 1.0) {
+            return fail(detail, RECTIFY_E_CONFIG_PREDICT, "seam_sensor_point_m", i);
+        }
+    }
+    if (!(cfg->seam_fit_length_m > 0.0 && cfg->seam_fit_length_m <= 1.0)) {
+        return fail(detail, RECTIFY_E_CONFIG_PREDICT, "seam_fit_length_m", -1);
+    }
+    if (!(cfg->seam_point_spacing_m > 0.0 && cfg->seam_point_spacing_m < cfg->seam_fit_length_m)) {
+        return fail(detail, RECTIFY_E_CONFIG_PREDICT, "seam_point_spacing_m", -1);
+    }
+    if (!(cfg->seam_extrapolation_max_m >= 0.0 && cfg->seam_extrapolation_max_m <= 1.0)) {
+        return fail(detail, RECTIFY_E_CONFIG_PREDICT, "seam_extrapolation_max_m", -1);
+    }
+    if (!(cfg->seam_gap_m > 0.0 && cfg->seam_gap_m <= 1.0)) {
+        return fail(detail, RECTIFY_E_CONFIG_PREDICT, "seam_gap_m", -1);
+    }
+    return RECTIFY_OK;
+}
+
 static rectify_error check_kinematics(const rectify_config *cfg, rectify_config_error *detail)
 {
     if (cfg->fault_policy != RECTIFY_FAULT_HOLD_CORRECTION && cfg->fault_policy != RECTIFY_FAULT_HOLD_COMMAND) {
@@ -206,7 +242,7 @@ static rectify_error check_kinematics(const rectify_config *cfg, rectify_config_
     if (cfg->jacobian == NULL && cfg->output == RECTIFY_OUTPUT_JOINTS) {
         return fail(detail, RECTIFY_E_CONFIG_KINEMATICS, "jacobian", -1);
     }
-    if (cfg->mode == RECTIFY_MODE_PREDICTIVE) {
+    if (cfg->mode != RECTIFY_MODE_PI) {
         if (!(cfg->predict_alpha > 0.0 && cfg->predict_alpha <= 1.0)) {
             return fail(detail, RECTIFY_E_CONFIG_PREDICT, "predict_alpha", -1);
         }
@@ -217,7 +253,7 @@ static rectify_error check_kinematics(const rectify_config *cfg, rectify_config_
             return fail(detail, RECTIFY_E_CONFIG_PREDICT, "actuator_delay_us", -1);
         }
     }
-    return RECTIFY_OK;
+    return cfg->mode == RECTIFY_MODE_SEAM_MODEL ? check_seam_model(cfg, detail) : RECTIFY_OK;
 }
 
 /* The first error in the order of docs/reference.md's table. */

@@ -2,7 +2,8 @@
  *   loss     sensor silent past ramp_out_after_us (RAMP_OUT, then LOST);
  *   disable  rectify_set_enabled(ctl, 0) (RAMP_OUT, then DISABLED);
  *   resume   the taken-over axes that no measurement corrects (rectify_resume);
- *   blend[i] PREDICTIVE: axis i from integral[] over to its estimate.
+ *   blend[i] PREDICTIVE, SEAM_MODEL: axis i from integral[] over to its
+ *            estimate (or the seam model's correction).
  * All run over ramp_out_duration_us, C1-smoothly (fade_scale). A fade that
  * is folded into the integral (fresh data after a loss, enabling again)
  * leaves the correction where it was: absorb_scale. */
@@ -15,7 +16,7 @@ static double fade_at(const rectify_fade *fd, int64_t utime, int64_t duration, i
     return fade_scale((double)time_diff(utime, *start) / (double)duration);
 }
 
-void rectify_fades_evaluate(const rectify_impl *s, int64_t utime, rectify_fades_now *f)
+void rectify_fades_evaluate(const rectify_impl *s, int64_t utime, int64_t state_age_us, rectify_fades_now *f)
 {
     const rectify_config *cfg = &s->cfg;
     f->scale_loss = 1.0;
@@ -28,10 +29,10 @@ void rectify_fades_evaluate(const rectify_impl *s, int64_t utime, rectify_fades_
     f->state = RECTIFY_STATE_TRACKING;
     if (!s->have_measurement) {
         f->state = RECTIFY_STATE_WAITING;
-    } else if (f->age_us > cfg->ramp_out_after_us) {
-        f->scale_loss = fade_scale((double)(f->age_us - cfg->ramp_out_after_us) / (double)cfg->ramp_out_duration_us);
+    } else if (state_age_us > cfg->ramp_out_after_us) {
+        f->scale_loss = fade_scale((double)(state_age_us - cfg->ramp_out_after_us) / (double)cfg->ramp_out_duration_us);
         f->state = f->scale_loss > 0.0 ? RECTIFY_STATE_RAMP_OUT : RECTIFY_STATE_LOST;
-    } else if (f->age_us > cfg->stale_timeout_us) {
+    } else if (state_age_us > cfg->stale_timeout_us) {
         f->state = RECTIFY_STATE_STALE; /* integral frozen: nothing integrates without data */
     }
     if (!s->enabled) {
@@ -97,7 +98,7 @@ void rectify_absorb_scale(rectify_impl *s, double scale)
     if (scale >= 1.0) {
         return;
     }
-    if (s->cfg.mode == RECTIFY_MODE_PREDICTIVE && scale > 0.0) {
+    if (s->cfg.mode != RECTIFY_MODE_PI && scale > 0.0) {
         /* No integral to fold: hold what this fade leaves (the other fades
          * still apply on top) and blend from it. */
         for (i = 0; i < RECTIFY_TASK_DIM; ++i) {
@@ -121,6 +122,9 @@ void rectify_absorb_scale(rectify_impl *s, double scale)
         s->pulse_axes = 0u;
         s->est_axes = 0u;
         s->blend_axes = 0u;
+        s->seam.count = 0; /* faded out: the model starts afresh, too */
+        s->seam.usable = 0;
+        s->seam.have_covered = 0;
         for (i = 0; i < RECTIFY_TASK_DIM; ++i) {
             s->blend[i].pending = 0;
         }

@@ -87,6 +87,7 @@ rectify_error rectify_submit_measurement(rectify_controller *ctl, const rectify_
     rectify_error err;
     uint32_t used;
     double dt_s;
+    int i;
     if (ctl == NULL || m == NULL) {
         return RECTIFY_E_NULL_ARGUMENT;
     }
@@ -133,6 +134,19 @@ rectify_error rectify_submit_measurement(rectify_controller *ctl, const rectify_
     }
     if (cfg->mode == RECTIFY_MODE_PREDICTIVE) {
         rectify_predict_intake(s, m, used);
+    } else if (cfg->mode == RECTIFY_MODE_SEAM_MODEL) {
+        const uint32_t linear = used & (RECTIFY_AXIS_X | RECTIFY_AXIS_Y | RECTIFY_AXIS_Z);
+        rectify_predict_intake(s, m, used & ~linear);
+        if (linear != 0u) {
+            rectify_seam_intake(s, m, linear);
+            for (i = 0; i < 3; ++i) {
+                if (linear & (1u << i)) {
+                    s->x_last[i] = m->x_error[i];
+                }
+            }
+            s->measured_axes |= linear;
+            s->est_axes |= linear;
+        }
     } else {
         rectify_pi_intake(s, m, used, dt_s);
     }

@@ -3,8 +3,9 @@
  * (docs/method.md section 8). */
 #include "rectify_internal.h"
 
-/* Record the task correction in effect at time t. */
-static void history_push(rectify_impl *s, int64_t t, const double applied[RECTIFY_TASK_DIM])
+/* Record the task correction in effect at time t (SEAM_MODEL: and the
+ * joints q in effect). */
+static void history_push(rectify_impl *s, int64_t t, const double applied[RECTIFY_TASK_DIM], const double *q)
 {
     int i;
     if (s->hist_count > 0) {
@@ -16,6 +17,11 @@ static void history_push(rectify_impl *s, int64_t t, const double applied[RECTIF
     s->hist_utime[s->hist_next] = t;
     for (i = 0; i < RECTIFY_TASK_DIM; ++i) {
         s->hist_applied[s->hist_next][i] = applied[i];
+    }
+    if (q != NULL) {
+        for (i = 0; i < s->cfg.n_joints; ++i) {
+            s->hist_q[s->hist_next][i] = q[i];
+        }
     }
     s->hist_next = (s->hist_next + 1) % RECTIFY_HISTORY_LEN;
     if (s->hist_count < RECTIFY_HISTORY_LEN) {
@@ -62,6 +68,23 @@ static double history_at(const rectify_impl *s, history_point p, int i)
         return s->hist_before[i];
     }
     return s->hist_applied[p.older][i] + p.u * (s->hist_applied[p.newer][i] - s->hist_applied[p.older][i]);
+}
+
+int rectify_history_joints_at(const rectify_impl *s, int64_t t, double *q)
+{
+    const history_point p = history_find(s, t);
+    int j;
+    if (p.older < 0) {
+        return 0; /* before the first entry */
+    }
+    if (p.older == p.newer &&
+        (s->hist_utime[p.older] > t || time_diff(t, s->hist_utime[p.older]) > s->cfg.max_servo_gap_us)) {
+        return 0; /* older than the ring, or too long after the newest entry */
+    }
+    for (j = 0; j < s->cfg.n_joints; ++j) {
+        q[j] = s->hist_q[p.older][j] + p.u * (s->hist_q[p.newer][j] - s->hist_q[p.older][j]);
+    }
+    return 1;
 }
 
 /* One sample into axis i's alpha-beta filter. */
@@ -128,6 +151,7 @@ void rectify_predict_commit(rectify_impl *s, const rectify_step_input *in, const
         applied[i] = !(cfg->task_axes & (1u << i)) ? 0.0 : (task ? o->task_correction[i] : a);
     }
     if (task || s->have_jacobian || !fault) {
-        history_push(s, measured ? in->utime : time_add(in->utime, cfg->actuator_delay_us), applied);
+        const double *q = cfg->mode != RECTIFY_MODE_SEAM_MODEL ? NULL : (measured ? in->measured : o->commanded);
+        history_push(s, measured ? in->utime : time_add(in->utime, cfg->actuator_delay_us), applied, q);
     }
 }

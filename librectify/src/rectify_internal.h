@@ -6,7 +6,10 @@
  *   api.c       init, gains, enable, accessors, names of codes and states
  *   measure.c   measurement intake: checks, stream order, dispatch
  *   pi.c        the PI law: anti-windup intake, correction, bumpless gains
- *   predict.c   PREDICTIVE: history of applied corrections, alpha-beta estimate
+ *   predict.c   PREDICTIVE: history of applied corrections (and, for
+ *               SEAM_MODEL, of the joints in effect), alpha-beta estimate
+ *   seam.c      SEAM_MODEL: seam points in the base frame by path distance,
+ *               the local fit, the path distance and direction per step
  *   fade.c      the fades (sensor loss, disable, resume, blends) and folding
  *               a fade into the integral
  *   limits.c    joint limits, takeover bound, per-step bound, task envelope change
@@ -37,6 +40,29 @@ typedef struct rectify_fade {
     int pending;
     double scale;
 } rectify_fade;
+
+/* SEAM_MODEL: one point of the seam model. `weight`: samples merged into it
+ * (capped, so a robot standing still keeps following the seam slowly). */
+typedef struct rectify_seam_point {
+    double s;    /* path distance, m */
+    double p[3]; /* base frame, m */
+    double weight;
+} rectify_seam_point;
+
+/* SEAM_MODEL: the points (a ring ordered by s, oldest first) and the path
+ * state of the last step. */
+typedef struct rectify_seam_model {
+    rectify_seam_point points[RECTIFY_SEAM_POINTS];
+    int count, oldest;
+    double path_s;           /* the tool's path distance at the last step */
+    double prog_position[3]; /* the programmed tool point at the last step, base frame */
+    double tangent[3];       /* unit direction of the programmed path */
+    int have_path, have_tangent;
+    int usable;             /* the last step's correction came from the model */
+    uint32_t pending_flags; /* OVERFLOW, UNPLACED since the last step */
+    int64_t covered_utime;  /* last step the model reached the tool */
+    int have_covered;
+} rectify_seam_model;
 
 /* The controller's state. Configuration fixed after init; the rest written
  * only by the library. */
@@ -84,6 +110,8 @@ typedef struct rectify_impl {
     int hist_count, hist_next; /* ring of applied task corrections */
     int64_t hist_utime[RECTIFY_HISTORY_LEN];
     double hist_applied[RECTIFY_HISTORY_LEN][RECTIFY_TASK_DIM];
+    double hist_q[RECTIFY_HISTORY_LEN][RECTIFY_MAX_JOINTS]; /* SEAM_MODEL: joints in effect */
+    rectify_seam_model seam;
     int64_t last_frame_utime;   /* any accepted frame, for ordering */
     int64_t last_capture_utime; /* last frame with a valid axis, for age */
     int64_t last_step_utime;
@@ -259,9 +287,40 @@ static inline double rectify_predict_correction(const rectify_impl *s, int i, in
     return u;
 }
 
-/* Commit: what the sensor will see of this step, into the history. */
+/* Commit: what the sensor will see of this step, into the history (with the
+ * joints in effect, for SEAM_MODEL). */
 void rectify_predict_commit(rectify_impl *s, const rectify_step_input *in, const double *jacobian, int fault,
                             const rectify_step_output *o, const double *u_now);
+/* SEAM_MODEL: the joints in effect at time t, interpolated in the history;
+ * 0 if t is outside it. */
+int rectify_history_joints_at(const rectify_impl *s, int64_t t, double *q);
+
+/* ------------------------------------------------------ SEAM_MODEL (seam.c) */
+
+/* What the seam model says at one step, before the commit. */
+typedef struct rectify_seam_now {
+    double position[3], rotation[9]; /* programmed measurement frame, base frame */
+    double tangent[3];
+    double path_s;  /* the programmed point's path distance */
+    double seam[3]; /* the model there */
+    double c[3];    /* the correction it asks for, measurement frame */
+    uint32_t flags;
+    int have_pose, have_tangent;
+    int usable;  /* c holds the model's correction */
+    int covered; /* the model reaches the tool (fresh for the state machine) */
+} rectify_seam_now;
+
+/* An accepted sample's linear axes `used` into the model. */
+void rectify_seam_intake(rectify_impl *s, const rectify_measurement *m, uint32_t used);
+/* The model at this step (no state written); *fault: forward kinematics failed. */
+void rectify_seam_locate(const rectify_impl *s, const rectify_step_input *in, rectify_seam_now *now, int *fault);
+/* Commit the step's path state and the model's hand-over to and from the held correction. */
+void rectify_seam_commit(rectify_impl *s, const rectify_step_input *in, const rectify_seam_now *now,
+                         const double *u_now);
+/* The age the state machine uses: since the model last reached the tool, or
+ * the sensor's (whichever is younger). */
+int64_t rectify_seam_state_age(const rectify_impl *s, int64_t utime, const rectify_seam_now *now,
+                               int64_t sensor_age_us);
 
 /* --------------------------------------------------------------- fades (fade.c) */
 
@@ -273,7 +332,9 @@ typedef struct rectify_fades_now {
     rectify_state state;
 } rectify_fades_now;
 
-void rectify_fades_evaluate(const rectify_impl *s, int64_t utime, rectify_fades_now *f);
+/* state_age_us: the age the state machine runs on (the sensor's, or
+ * SEAM_MODEL's rectify_seam_state_age); f->age_us is the sensor's. */
+void rectify_fades_evaluate(const rectify_impl *s, int64_t utime, int64_t state_age_us, rectify_fades_now *f);
 void rectify_fades_commit(rectify_impl *s, const rectify_fades_now *f);
 /* Fold a scale in effect on the correction into the integral (0: start afresh). */
 void rectify_absorb_scale(rectify_impl *s, double scale);

@@ -21,6 +21,7 @@ typedef struct step_work {
     double dt_s;
     uint32_t blend_done;
     int fault, pulsed, have_from;
+    rectify_seam_now seam; /* SEAM_MODEL */
 } step_work;
 
 static int output_finite(const rectify_step_output *o, int n)
@@ -28,7 +29,8 @@ static int output_finite(const rectify_step_output *o, int n)
     return all_finite(o->commanded, n) && all_finite(o->correction, n) &&
            all_finite(o->task_correction, RECTIFY_TASK_DIM) && all_finite(o->x_error, RECTIFY_TASK_DIM) &&
            all_finite(o->integral, RECTIFY_TASK_DIM) && all_finite(o->estimate, RECTIFY_TASK_DIM) &&
-           is_finite(o->manipulability) && is_finite(o->damping) && all_finite(o->tool_position, 3);
+           is_finite(o->manipulability) && is_finite(o->damping) && all_finite(o->tool_position, 3) &&
+           is_finite(o->path_distance_m) && all_finite(o->seam_position, 3);
 }
 
 /* A servo gap: the step came too late for its elapsed time to mean anything
@@ -94,6 +96,49 @@ static rectify_error kinematics(const rectify_impl *s, const rectify_step_input 
     return RECTIFY_OK;
 }
 
+/* SEAM_MODEL, linear axis i: the model's correction, blended in from what
+ * was in effect when the model (re)starts; held while it has nothing. */
+static double seam_axis_correction(const rectify_impl *s, const step_work *w, int i, int64_t utime,
+                                   uint32_t *blend_done)
+{
+    const uint32_t bit = 1u << i;
+    double u, wt;
+    if (!w->seam.have_pose) {
+        return s->predicted_u[i]; /* kinematics fault: the last in effect */
+    }
+    if (!w->seam.usable || !s->seam.usable) {
+        return s->seam.usable ? s->predicted_u[i] : s->integral[i]; /* the hand-over is at the commit */
+    }
+    u = w->seam.c[i];
+    if (s->blend_axes & bit) {
+        const int64_t blend_start = s->blend[i].pending ? utime : s->blend[i].start_utime;
+        wt = fade_scale((double)time_diff(utime, blend_start) / (double)s->cfg.ramp_out_duration_us);
+        u = wt * s->integral[i] + (1.0 - wt) * u;
+        if (wt <= 0.0) {
+            *blend_done |= bit;
+        }
+    }
+    return u;
+}
+
+/* The law of the mode for axis i, before the fades. */
+static double mode_correction(const rectify_impl *s, const step_work *w, int i, int64_t utime, double *estimate,
+                              uint32_t *blend_done)
+{
+    switch (s->cfg.mode) {
+    case RECTIFY_MODE_PREDICTIVE:
+        return rectify_predict_correction(s, i, utime, estimate, blend_done);
+    case RECTIFY_MODE_SEAM_MODEL:
+        if (i < 3) {
+            *estimate = w->seam.usable ? w->seam.c[i] : 0.0;
+            return seam_axis_correction(s, w, i, utime, blend_done);
+        }
+        return rectify_predict_correction(s, i, utime, estimate, blend_done);
+    default:
+        return pi_correction(s, i);
+    }
+}
+
 /* The task-space correction c: the law of the mode, the fades, the envelope. */
 static void task_correction(const rectify_impl *s, const rectify_step_input *in, const rectify_fades_now *f,
                             step_work *w, rectify_step_output *o)
@@ -104,9 +149,7 @@ static void task_correction(const rectify_impl *s, const rectify_step_input *in,
         const double limit = cfg->task_limit[i];
         double v = 0.0;
         if (s->measured_axes & (1u << i)) {
-            const double u = cfg->mode == RECTIFY_MODE_PREDICTIVE
-                                 ? rectify_predict_correction(s, i, in->utime, &o->estimate[i], &w->blend_done)
-                                 : pi_correction(s, i);
+            const double u = mode_correction(s, w, i, in->utime, &o->estimate[i], &w->blend_done);
             w->u_now[i] = u;
             v = f->scale_loss * f->scale_disable * u;
             if (s->resume_axes & (1u << i)) {
@@ -241,8 +284,11 @@ static void commit(rectify_impl *s, const rectify_step_input *in, const step_wor
     s->have_command = 1;
     s->pulse_axes = 0u; /* PULSE: each sample's kp * x is due on this one step (dropped in a fault) */
     s->blend_axes &= ~w->blend_done;
-    if (cfg->mode == RECTIFY_MODE_PREDICTIVE) {
+    if (cfg->mode != RECTIFY_MODE_PI) {
         rectify_predict_commit(s, in, w->jacobian, w->fault, o, w->u_now);
+    }
+    if (cfg->mode == RECTIFY_MODE_SEAM_MODEL) {
+        rectify_seam_commit(s, in, &w->seam, w->u_now);
     }
     if (!w->fault && cfg->output == RECTIFY_OUTPUT_JOINTS) {
         memcpy(s->jacobian_good, w->jacobian, sizeof(double) * 6u * (size_t)cfg->n_joints);
@@ -273,7 +319,8 @@ rectify_error rectify_step(rectify_controller *ctl, const rectify_step_input *in
     n = s->cfg.n_joints;
 
     /* --- the input; on failure hold the last good output --- */
-    if (!all_finite(in->programmed, n) || (in->has_measured && !all_finite(in->measured, n))) {
+    if (!all_finite(in->programmed, n) || (in->has_measured && !all_finite(in->measured, n)) ||
+        (in->has_path_distance && !is_finite(in->path_distance_m))) {
         err = RECTIFY_E_STEP_NONFINITE;
     } else if (s->have_step && in->utime <= s->last_step_utime) {
         err = RECTIFY_E_STEP_TIME;
@@ -296,7 +343,16 @@ rectify_error rectify_step(rectify_controller *ctl, const rectify_step_input *in
     /* --- state, task correction, joint correction or fault hold, limits --- */
     memset(&o, 0, sizeof o);
     w.dt_s = (double)(s->have_step ? time_diff(in->utime, s->last_step_utime) : s->cfg.servo_period_us) * 1e-6;
-    rectify_fades_evaluate(s, in->utime, &f);
+    if (s->cfg.mode == RECTIFY_MODE_SEAM_MODEL) {
+        rectify_seam_locate(s, in, &w.seam, &w.fault);
+        rectify_fades_evaluate(s, in->utime, rectify_seam_state_age(s, in->utime, &w.seam, sensor_age(s, in->utime)),
+                               &f);
+        o.path_distance_m = w.seam.path_s;
+        o.seam_flags = w.seam.flags;
+        memcpy(o.seam_position, w.seam.seam, sizeof o.seam_position);
+    } else {
+        rectify_fades_evaluate(s, in->utime, sensor_age(s, in->utime), &f);
+    }
     o.state = f.state;
     task_correction(s, in, &f, &w, &o);
     if (s->cfg.output == RECTIFY_OUTPUT_TASK) {

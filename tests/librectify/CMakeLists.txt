@@ -27,6 +27,7 @@ rectify_add_gtest(librectify_unit
   test_motion_safety.cpp
   test_task_output.cpp
   test_config_check.cpp
+  test_seam_model.cpp
   LIBS rectify::rectify_static rectify_warnings
   LABELS unit)
 target_compile_options(librectify_unit PRIVATE -Werror)

@@ -18,7 +18,10 @@
  * callbacks per step: the Jacobian, a second Jacobian only while the
  * per-step bound holds back a command that is not where the program is, and
  * the optional forward kinematics; in PREDICTIVE mode a measurement also
- * scans at most RECTIFY_HISTORY_LEN history entries).
+ * scans at most RECTIFY_HISTORY_LEN history entries. RECTIFY_MODE_SEAM_MODEL
+ * adds one forward kinematics of the programmed joints and a fit over at
+ * most RECTIFY_SEAM_POINTS points per step, and one forward kinematics per
+ * measurement).
  *
  * Motion safety: whatever the inputs, the elapsed time, a rectify_resume or
  * a fault, the command of an OK step moves at most the configured per-step
@@ -114,8 +117,9 @@ typedef enum rectify_error {
     RECTIFY_E_CONFIG_FAULT_POLICY = 15,   /**< Unknown kinematics-fault policy. */
     RECTIFY_E_CONFIG_JACOBIAN_POINT = 16, /**< Unknown Jacobian evaluation point. */
     RECTIFY_E_CONFIG_KINEMATICS = 17,     /**< No Jacobian callback given (RECTIFY_OUTPUT_JOINTS). */
-    RECTIFY_E_CONFIG_PREDICT = 18,        /**< PREDICTIVE: alpha not in (0, 1], beta not in [0, 4 - 2 alpha),
-                                               or actuator delay negative or beyond the stale timeout. */
+    RECTIFY_E_CONFIG_PREDICT = 18,        /**< PREDICTIVE or SEAM_MODEL: alpha not in (0, 1], beta not in
+                                               [0, 4 - 2 alpha), actuator delay negative or beyond the stale
+                                               timeout, or a seam_* parameter out of its range. */
     /* --- measurements (rectify_submit_measurement) --- */
     RECTIFY_E_MEAS_MASK = 19,         /**< valid_mask (or a resume's axes) has bits beyond RECTIFY_AXES_ALL. */
     RECTIFY_E_MEAS_NONFINITE = 20,    /**< A valid axis holds NaN or Inf. */
@@ -196,8 +200,69 @@ typedef enum rectify_mode {
      * effect over ramp_out_duration_us: without a jump, and with a
      * continuous slope when it starts from a held value.
      */
-    RECTIFY_MODE_PREDICTIVE = 1
+    RECTIFY_MODE_PREDICTIVE = 1,
+    /**
+     * A seam model in the robot's base frame, indexed by distance along the
+     * path (docs/method.md section 13). Each accepted sample's linear axes
+     * become a seam point: the measurement frame's pose at capture time
+     * (forward kinematics of the joints then in effect: the measured joints
+     * of the step inputs, or the commands shifted by actuator_delay_us)
+     * applied to seam_sensor_point_m + x_E. Its path distance is its
+     * projection on the programmed path (the line through the last step's
+     * programmed tool point along the path's direction). The points are
+     * kept in order of path distance, up to RECTIFY_SEAM_POINTS of them,
+     * samples closer than seam_point_spacing_m merged into one. Each step
+     * commands, on the linear axes, the part across the path of (seam model
+     * at the programmed point's own path distance) - (programmed tool
+     * point): a weighted least-squares quadratic (position, slope,
+     * curvature) over the points within seam_fit_length_m of that distance,
+     * interpolating where the sensor has passed and extrapolating (up to
+     * seam_extrapolation_max_m) where it has not. Being indexed by distance,
+     * not time, a delay between command and motion needs no compensation. A
+     * look-ahead sensor so corrects the tool where the tool is, to the
+     * seam's end; a sensor at the tool (the paper's) is the same model
+     * extrapolated over the distance the loop delay covers. Like PREDICTIVE
+     * it does not feed back on itself. step_output.seam_flags reports
+     * extrapolation, the bound, a gap, a model that does not reach back to
+     * the tool, and samples that could not be placed or points the buffer
+     * had to drop (RECTIFY_SEAM_*). The state machine's age is the time
+     * since the model last covered the tool (not since the last sample):
+     * tracking goes on, on the points already seen, after the sensor has
+     * left the seam. A new model blends in from the correction in effect
+     * over ramp_out_duration_us. The angular axes use PREDICTIVE's
+     * estimator (predict_alpha, predict_beta). Needs the forward_kinematics
+     * callback (a failure at a step is a kinematics fault) and
+     * RECTIFY_OUTPUT_JOINTS. The path distance is in->path_distance_m when
+     * has_path_distance is set, else the arc length of the programmed tool
+     * point since the first step.
+     */
+    RECTIFY_MODE_SEAM_MODEL = 2
 } rectify_mode;
+
+/** Seam points RECTIFY_MODE_SEAM_MODEL keeps (at seam_point_spacing_m 0.1 mm
+ *  at least 51 mm of path; one point per sample at 25 Hz above 2.5 mm/s). */
+#define RECTIFY_SEAM_POINTS 512
+
+/** step_output.seam_flags (RECTIFY_MODE_SEAM_MODEL). */
+#define RECTIFY_SEAM_EXTRAPOLATED 0x01u /**< The tool is ahead of (or behind) every stored point. */
+#define RECTIFY_SEAM_BEYOND_BOUND                                                                                      \
+    0x02u /**< ... by more than seam_extrapolation_max_m: the model is                                                 \
+               evaluated at the bound and is not fresh (the state                                                      \
+               machine ages: STALE, RAMP_OUT, LOST). */
+#define RECTIFY_SEAM_UNDERFLOW                                                                                         \
+    0x04u /**< No point yet, or the tool is behind the oldest point by                                                 \
+               more than the bound: the correction in effect is held. */
+#define RECTIFY_SEAM_OVERFLOW                                                                                          \
+    0x08u /**< Since the last step the buffer dropped a point the tool                                                 \
+               had not yet passed: too short for this look-ahead at this                                               \
+               speed and spacing. */
+#define RECTIFY_SEAM_GAP                                                                                               \
+    0x10u /**< The points either side of the tool are further apart than                                               \
+               seam_gap_m (the sensor saw no seam there). */
+#define RECTIFY_SEAM_UNPLACED                                                                                          \
+    0x20u /**< Since the last step a sample could not be placed: no path                                               \
+               direction yet, capture outside the history, forward                                                     \
+               kinematics failed, or behind the model (path reversed). */
 
 /**
  * How the proportional term acts between sensor samples. The sensor reports
@@ -274,7 +339,8 @@ typedef enum rectify_jacobian_point {
 typedef int (*rectify_jacobian_fn)(void *user, const double *q, int n, double *jacobian);
 
 /**
- * Optional forward-kinematics callback, for diagnostics only: fill
+ * Forward-kinematics callback (optional but for RECTIFY_MODE_SEAM_MODEL,
+ * which needs it; otherwise for diagnostics only): fill
  * `position` (3, m) and `rotation` (3x3 row-major) of the measurement frame
  * in the robot base frame at joints `q`. Return 0 on success.
  */
@@ -299,6 +365,24 @@ typedef struct rectify_config {
     /** PREDICTIVE: from a step to its command taking effect at the tool, us
      *  (servo lag; the horizon the estimate is extrapolated beyond utime). */
     int64_t actuator_delay_us;
+    /** SEAM_MODEL: the point, in the measurement frame, the sensor's x_E is
+     *  measured from (a look-ahead sensor: (look-ahead, 0, 0) if x is the
+     *  direction of travel); unmeasured linear axes of x_E count as 0. m. */
+    double seam_sensor_point_m[3];
+    /** SEAM_MODEL: the fit uses the points within this path distance of where
+     *  it is evaluated (the bandwidth: a longer one smooths more noise and
+     *  follows less of the seam's waviness). Default 0.01 m. */
+    double seam_fit_length_m;
+    /** SEAM_MODEL: samples closer than this along the path merge into one
+     *  point (bounds the buffer by distance, and a robot standing still).
+     *  Default 1e-4 m; in (0, seam_fit_length_m). */
+    double seam_point_spacing_m;
+    /** SEAM_MODEL: how far ahead of the newest point (or behind the oldest)
+     *  the model may be extrapolated. Default 0.005 m; >= 0. */
+    double seam_extrapolation_max_m;
+    /** SEAM_MODEL: points further apart than this around the tool are a gap
+     *  (reported; the fit spans it). Default 0.003 m. */
+    double seam_gap_m;
     /** Task rows the inverse keeps (bit per axis). Rows outside are free;
      *  rows inside but never measured get zero correction (held). */
     uint32_t task_axes;
@@ -347,7 +431,7 @@ typedef struct rectify_config {
     rectify_fault_policy fault_policy;
     rectify_jacobian_point jacobian_point;
     rectify_jacobian_fn jacobian;     /**< Required. */
-    rectify_fk_fn forward_kinematics; /**< Optional (NULL). */
+    rectify_fk_fn forward_kinematics; /**< Optional (NULL); SEAM_MODEL needs it. */
     void *user;                       /**< Passed to both callbacks. */
 } rectify_config;
 
@@ -365,6 +449,11 @@ typedef struct rectify_step_input {
     double programmed[RECTIFY_MAX_JOINTS]; /**< Programmed joints q, rad. */
     double measured[RECTIFY_MAX_JOINTS];   /**< Measured joints, rad (used only if has_measured). */
     int has_measured;
+    /** SEAM_MODEL: the tool's distance along the taught path, m (used only if
+     *  has_path_distance; program playback knows it). Without it the arc
+     *  length of the programmed tool point is used. */
+    double path_distance_m;
+    int has_path_distance;
 } rectify_step_input;
 
 /** Servo-rate output; every value is finite whenever a step returns RECTIFY_OK. */
@@ -383,6 +472,10 @@ typedef struct rectify_step_output {
     uint32_t limits;                  /**< RECTIFY_LIMIT_* flags active this step. */
     uint32_t task_limited_axes;       /**< Axes at their envelope. */
     uint32_t position_limited_joints; /**< Joint bits clipped to position limits. */
+    /* SEAM_MODEL (0 in the other modes): */
+    double path_distance_m;  /**< The tool's path distance this step, m. */
+    double seam_position[3]; /**< The seam model where the tool will be, base frame, m (0 without). */
+    uint32_t seam_flags;     /**< RECTIFY_SEAM_* this step. */
 } rectify_step_output;
 
 /** Counters since init, by outcome. */
@@ -395,10 +488,13 @@ typedef struct rectify_stats {
     uint32_t servo_gaps;           /**< Steps held as servo gaps (RECTIFY_STATE_SERVO_GAP). */
     uint32_t command_step_limited; /**< OK steps the per-step motion bound shortened. */
     uint32_t seq_resyncs;          /**< Sensor streams re-synchronised after a jump. */
+    uint32_t seam_points;          /**< SEAM_MODEL: points stored (merged samples not counted). */
+    uint32_t seam_overflows;       /**< SEAM_MODEL: points dropped before the tool passed them. */
+    uint32_t seam_unplaced;        /**< SEAM_MODEL: samples that could not be placed in the model. */
 } rectify_stats;
 
 /** Bytes of storage a controller takes (its state, with room to grow). */
-#define RECTIFY_CONTROLLER_SIZE 20480
+#define RECTIFY_CONTROLLER_SIZE 81920
 
 /**
  * Controller. The caller owns the storage (the library allocates nothing):

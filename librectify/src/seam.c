@@ -1,0 +1,303 @@
+/* RECTIFY_MODE_SEAM_MODEL: the seam as points in the robot's base frame,
+ * ordered by distance along the path, and a local quadratic fit of them at
+ * the tool's own path distance (docs/method.md section 13). */
+#include "rectify_internal.h"
+
+/* Samples merged into one point weigh at most this much (a robot standing
+ * still follows a seam that moves under it with this memory, in samples). */
+#define SEAM_WEIGHT_MAX 16.0
+
+static const rectify_seam_point *point(const rectify_seam_model *m, int k)
+{
+    return &m->points[(m->oldest + k) % RECTIFY_SEAM_POINTS];
+}
+
+static double dot3(const double *a, const double *b)
+{
+    return a[0] * b[0] + a[1] * b[1] + a[2] * b[2];
+}
+
+/* The first point with s >= at (count if none). */
+static int lower_bound(const rectify_seam_model *m, double at)
+{
+    int lo = 0, hi = m->count;
+    while (lo < hi) {
+        const int mid = lo + (hi - lo) / 2;
+        if (point(m, mid)->s < at) {
+            lo = mid + 1;
+        } else {
+            hi = mid;
+        }
+    }
+    return lo;
+}
+
+/* ------------------------------------------------------------------ intake */
+
+static void insert(rectify_impl *s, double at, const double p[3])
+{
+    rectify_seam_model *m = &s->seam;
+    const double spacing = s->cfg.seam_point_spacing_m;
+    int i;
+    if (m->count > 0) {
+        rectify_seam_point *last = &m->points[(m->oldest + m->count - 1) % RECTIFY_SEAM_POINTS];
+        if (at < last->s - spacing) {
+            m->pending_flags |= RECTIFY_SEAM_UNPLACED; /* behind the model: the path went back */
+            s->stats.seam_unplaced++;
+            return;
+        }
+        if (at < last->s + spacing) {
+            const double w = last->weight, total = w + 1.0;
+            last->s = (w * last->s + at) / total;
+            for (i = 0; i < 3; ++i) {
+                last->p[i] = (w * last->p[i] + p[i]) / total;
+            }
+            last->weight = total < SEAM_WEIGHT_MAX ? total : SEAM_WEIGHT_MAX;
+            return;
+        }
+    }
+    if (m->count == RECTIFY_SEAM_POINTS) {
+        if (m->points[m->oldest].s > m->path_s - s->cfg.seam_fit_length_m) {
+            m->pending_flags |= RECTIFY_SEAM_OVERFLOW; /* the tool still needed it */
+            s->stats.seam_overflows++;
+        }
+        m->oldest = (m->oldest + 1) % RECTIFY_SEAM_POINTS;
+        m->count--;
+    }
+    {
+        rectify_seam_point *np = &m->points[(m->oldest + m->count) % RECTIFY_SEAM_POINTS];
+        np->s = at;
+        np->p[0] = p[0];
+        np->p[1] = p[1];
+        np->p[2] = p[2];
+        np->weight = 1.0;
+        m->count++;
+        s->stats.seam_points++;
+    }
+}
+
+void rectify_seam_intake(rectify_impl *s, const rectify_measurement *ms, uint32_t used)
+{
+    const rectify_config *cfg = &s->cfg;
+    rectify_seam_model *m = &s->seam;
+    double q[RECTIFY_MAX_JOINTS], position[3], rotation[9], x[3], p[3], from_path[3];
+    int i;
+    if (!m->have_tangent || !rectify_history_joints_at(s, ms->capture_utime, q) ||
+        cfg->forward_kinematics(cfg->user, q, cfg->n_joints, position, rotation) != 0 || !all_finite(position, 3) ||
+        !all_finite(rotation, 9)) {
+        m->pending_flags |= RECTIFY_SEAM_UNPLACED;
+        s->stats.seam_unplaced++;
+        return;
+    }
+    for (i = 0; i < 3; ++i) {
+        x[i] = cfg->seam_sensor_point_m[i] + ((used & (1u << i)) ? ms->x_error[i] : 0.0);
+    }
+    for (i = 0; i < 3; ++i) {
+        p[i] = position[i] + rotation[i * 3] * x[0] + rotation[i * 3 + 1] * x[1] + rotation[i * 3 + 2] * x[2];
+        from_path[i] = p[i] - m->prog_position[i];
+    }
+    /* Its path distance: its projection on the programmed path (the line
+     * through the last step's programmed point along the path's direction). */
+    insert(s, m->path_s + dot3(from_path, m->tangent), p);
+}
+
+/* ---------------------------------------------------------------- the fit */
+
+/* The model at path distance `at` into now->seam and its flags; 0 if it
+ * has nothing there (underflow). */
+static int evaluate(const rectify_impl *s, double at, rectify_seam_now *now)
+{
+    const rectify_config *cfg = &s->cfg;
+    const rectify_seam_model *m = &s->seam;
+    const double h = cfg->seam_fit_length_m, bound = cfg->seam_extrapolation_max_m;
+    double s_min, s_max, at_eval, centre, ref[3], sum[5] = {0, 0, 0, 0, 0}, rhs[3][3] = {{0}};
+    double coef[3][3], t;
+    int lo, hi, k, i;
+    if (m->count == 0) {
+        now->flags |= RECTIFY_SEAM_UNDERFLOW;
+        return 0;
+    }
+    s_min = point(m, 0)->s;
+    s_max = point(m, m->count - 1)->s;
+    if (at < s_min - bound) {
+        now->flags |= RECTIFY_SEAM_UNDERFLOW;
+        return 0;
+    }
+    now->covered = at <= s_max + bound;
+    at_eval = now->covered ? at : s_max + bound;
+    if (!now->covered) {
+        now->flags |= RECTIFY_SEAM_BEYOND_BOUND;
+    }
+    if (at < s_min || at > s_max) {
+        now->flags |= RECTIFY_SEAM_EXTRAPOLATED;
+    }
+    centre = clamp(at_eval, s_min, s_max);
+    k = lower_bound(m, centre);
+    if (k > 0 && k < m->count && point(m, k)->s - point(m, k - 1)->s > cfg->seam_gap_m) {
+        now->flags |= RECTIFY_SEAM_GAP;
+    }
+    lo = lower_bound(m, centre - h);
+    hi = lower_bound(m, centre + h);
+    while (hi < m->count && point(m, hi)->s <= centre + h) {
+        hi++;
+    }
+    if (hi - lo < 2) { /* a gap wider than the window: the two points either side */
+        lo = k > 0 ? k - 1 : 0;
+        hi = lo + 2 <= m->count ? lo + 2 : m->count;
+    }
+    for (i = 0; i < 3; ++i) {
+        ref[i] = point(m, lo)->p[i];
+    }
+    /* Weighted least squares in t = (s - centre) / h, about ref: sums of w t^k and w t^k p. */
+    for (k = lo; k < hi; ++k) {
+        const rectify_seam_point *pt = point(m, k);
+        const double u = (pt->s - centre) / h, w = pt->weight, wu = w * u, wuu = wu * u;
+        sum[0] += w;
+        sum[1] += wu;
+        sum[2] += wuu;
+        sum[3] += wuu * u;
+        sum[4] += wuu * u * u;
+        for (i = 0; i < 3; ++i) {
+            const double d = pt->p[i] - ref[i];
+            rhs[i][0] += w * d;
+            rhs[i][1] += wu * d;
+            rhs[i][2] += wuu * d;
+        }
+    }
+    t = (at_eval - centre) / h;
+    {
+        /* Quadratic where the points determine it, else a line, else their mean. */
+        const double det3 = sum[0] * (sum[2] * sum[4] - sum[3] * sum[3]) -
+                            sum[1] * (sum[1] * sum[4] - sum[3] * sum[2]) + sum[2] * (sum[1] * sum[3] - sum[2] * sum[2]);
+        const double det2 = sum[0] * sum[2] - sum[1] * sum[1];
+        const double scale = sum[0] * sum[0];
+        for (i = 0; i < 3; ++i) {
+            const double *b = rhs[i];
+            if (hi - lo >= 4 && det3 > 1e-9 * scale * sum[0]) {
+                coef[i][0] = (b[0] * (sum[2] * sum[4] - sum[3] * sum[3]) - sum[1] * (b[1] * sum[4] - sum[3] * b[2]) +
+                              sum[2] * (b[1] * sum[3] - sum[2] * b[2])) /
+                             det3;
+                coef[i][1] = (sum[0] * (b[1] * sum[4] - b[2] * sum[3]) - b[0] * (sum[1] * sum[4] - sum[3] * sum[2]) +
+                              sum[2] * (sum[1] * b[2] - b[1] * sum[2])) /
+                             det3;
+                coef[i][2] = (sum[0] * (sum[2] * b[2] - sum[3] * b[1]) - sum[1] * (sum[1] * b[2] - b[1] * sum[2]) +
+                              b[0] * (sum[1] * sum[3] - sum[2] * sum[2])) /
+                             det3;
+            } else if (hi - lo >= 2 && det2 > 1e-9 * scale) {
+                coef[i][0] = (b[0] * sum[2] - sum[1] * b[1]) / det2;
+                coef[i][1] = (sum[0] * b[1] - sum[1] * b[0]) / det2;
+                coef[i][2] = 0.0;
+            } else {
+                coef[i][0] = b[0] / sum[0];
+                coef[i][1] = 0.0;
+                coef[i][2] = 0.0;
+            }
+            now->seam[i] = ref[i] + coef[i][0] + t * (coef[i][1] + t * coef[i][2]);
+        }
+    }
+    return 1;
+}
+
+/* ------------------------------------------------------------- per step */
+
+void rectify_seam_locate(const rectify_impl *s, const rectify_step_input *in, rectify_seam_now *now, int *fault)
+{
+    const rectify_config *cfg = &s->cfg;
+    const rectify_seam_model *m = &s->seam;
+    double moved[3], ds = 0.0, d[3], along;
+    int i;
+    now->flags = m->pending_flags;
+    now->usable = 0;
+    now->covered = 0;
+    now->have_pose = 0;
+    now->have_tangent = m->have_tangent;
+    now->path_s = m->path_s;
+    for (i = 0; i < 3; ++i) {
+        now->tangent[i] = m->tangent[i];
+        now->seam[i] = 0.0;
+        now->c[i] = 0.0;
+    }
+    if (cfg->forward_kinematics(cfg->user, in->programmed, cfg->n_joints, now->position, now->rotation) != 0 ||
+        !all_finite(now->position, 3) || !all_finite(now->rotation, 9)) {
+        *fault = 1;
+        return;
+    }
+    now->have_pose = 1;
+    if (m->have_path) {
+        for (i = 0; i < 3; ++i) {
+            moved[i] = now->position[i] - m->prog_position[i];
+        }
+        ds = sqrt(dot3(moved, moved));
+        if (ds > 1e-9) { /* the path's direction where the program moves */
+            for (i = 0; i < 3; ++i) {
+                now->tangent[i] = moved[i] / ds;
+            }
+            now->have_tangent = 1;
+        }
+    }
+    now->path_s = in->has_path_distance ? in->path_distance_m : m->path_s + ds;
+    /* Indexed by path distance, not time: the command for the programmed
+     * point at s is the seam at s, whenever the robot gets there. */
+    if (!evaluate(s, now->path_s, now)) {
+        return;
+    }
+    /* The model's point against the programmed one, across the path, in the measurement frame. */
+    for (i = 0; i < 3; ++i) {
+        d[i] = now->seam[i] - now->position[i];
+    }
+    along = now->have_tangent ? dot3(d, now->tangent) : 0.0;
+    for (i = 0; i < 3; ++i) {
+        d[i] -= along * now->tangent[i];
+    }
+    for (i = 0; i < 3; ++i) {
+        now->c[i] = now->rotation[i] * d[0] + now->rotation[3 + i] * d[1] + now->rotation[6 + i] * d[2];
+    }
+    now->usable = all_finite(now->c, 3);
+}
+
+void rectify_seam_commit(rectify_impl *s, const rectify_step_input *in, const rectify_seam_now *now,
+                         const double *u_now)
+{
+    rectify_seam_model *m = &s->seam;
+    const uint32_t linear = s->measured_axes & (RECTIFY_AXIS_X | RECTIFY_AXIS_Y | RECTIFY_AXIS_Z);
+    int i;
+    m->pending_flags = 0u;
+    if (!now->have_pose) {
+        return; /* a kinematics fault: the path state and the hand-over stay as they were */
+    }
+    for (i = 0; i < 3; ++i) {
+        m->prog_position[i] = now->position[i];
+        m->tangent[i] = now->tangent[i];
+    }
+    m->have_tangent = now->have_tangent;
+    m->path_s = now->path_s;
+    m->have_path = 1;
+    if (now->covered) {
+        m->covered_utime = in->utime;
+        m->have_covered = 1;
+    }
+    if (now->usable != m->usable) {
+        for (i = 0; i < 3; ++i) {
+            if (linear & (1u << i)) {
+                s->integral[i] = u_now[i]; /* hold what is in effect (and blend from it) */
+                if (now->usable) {
+                    rectify_fades_start_blend(s, i);
+                }
+            }
+        }
+        m->usable = now->usable;
+    }
+}
+
+int64_t rectify_seam_state_age(const rectify_impl *s, int64_t utime, const rectify_seam_now *now, int64_t sensor_age_us)
+{
+    int64_t age;
+    if (now->covered) {
+        return 0;
+    }
+    if (!s->seam.have_covered) {
+        return sensor_age_us;
+    }
+    age = time_diff(utime, s->seam.covered_utime);
+    return sensor_age_us >= 0 && sensor_age_us < age ? sensor_age_us : age;
+}

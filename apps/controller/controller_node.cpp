@@ -55,14 +55,17 @@ class ControllerNode::Impl {
       subscribe_checked<rectify::joint_state_t>(
           lcm_, ch_.joint_state,
           [this](const rectify::joint_state_t& m) {
-            guarded("joint state", [&] { on_state(m.tick, m.utime, m.n, m.position, nullptr); });
+            guarded("joint state", [&] { on_state(m.tick, m.utime, m.n, m.position, nullptr, nullptr); });
           },
           malformed_);
     } else {
       subscribe_checked<rectify::robot_state_t>(
           lcm_, ch_.robot_state,
           [this](const rectify::robot_state_t& m) {
-            guarded("robot state", [&] { on_state(m.tick, m.utime, m.n, m.measured, &m.programmed); });
+            guarded("robot state", [&] {
+              on_state(m.tick, m.utime, m.n, m.measured, &m.programmed,
+                       m.has_path_distance ? &m.path_distance : nullptr);
+            });
           },
           malformed_);
     }
@@ -135,9 +138,10 @@ class ControllerNode::Impl {
   }
 
   // A state of the robot: scenario mode (programmed = nullptr: the program
-  // is ours) or bridge mode (the robot's programmed joints).
+  // is ours) or bridge mode (the robot's programmed joints, and its path
+  // distance where it reports one).
   void on_state(int64_t tick, int64_t utime, int32_t n, const std::vector<double>& position,
-                const std::vector<double>* programmed) {
+                const std::vector<double>* programmed, const double* path_distance) {
     last_state_wall_ = std::chrono::steady_clock::now();
     if (n != n_ || static_cast<int>(position.size()) != n_ ||
         (programmed && static_cast<int>(programmed->size()) != n_)) {
@@ -146,12 +150,14 @@ class ControllerNode::Impl {
       return reject_.reject("wrong_length", last_error_);
     }
     if (!rectify::apps::finite_all(position.data(), position.size()) ||
-        (programmed && !rectify::apps::finite_all(programmed->data(), programmed->size()))) {
+        (programmed && !rectify::apps::finite_all(programmed->data(), programmed->size())) ||
+        (path_distance && !std::isfinite(*path_distance))) {
       ++nonfinite_states_;
       last_error_ = "joint state with non-finite joints";
       return reject_.reject("nonfinite", last_error_ + " (tick " + std::to_string(tick) + ")");
     }
-    State st{tick, utime, Eigen::Map<const Eigen::VectorXd>(position.data(), n_), Eigen::VectorXd()};
+    State st{tick, utime, Eigen::Map<const Eigen::VectorXd>(position.data(), n_), Eigen::VectorXd(),
+             path_distance ? *path_distance : kNoPathDistance};
     switch (link_.offer(tick, utime, position.data(), n_)) {
       case LinkVerdict::kWaiting:
         return;  // not trusted yet: a second state must confirm it
@@ -184,9 +190,12 @@ class ControllerNode::Impl {
     answer(st);
   }
 
+  static constexpr double kNoPathDistance = std::numeric_limits<double>::quiet_NaN();
+
   struct State {
     int64_t tick, utime;
     Eigen::VectorXd measured, programmed;
+    double path_distance = kNoPathDistance;  // m; NaN: not known
   };
 
   // The programmed joints of the state: the robot's (bridge mode) or our program's at its tick.
@@ -197,6 +206,7 @@ class ControllerNode::Impl {
     }
     try {
       st.programmed = program_->joints_at_tick(st.tick);
+      st.path_distance = program_->path_distance(static_cast<double>(st.tick) * program_->servo_period_s());
       return true;
     } catch (const std::exception& e) {  // a tick the program cannot play (before one already played: a new stream)
       ++step_errors_;
@@ -233,7 +243,7 @@ class ControllerNode::Impl {
                      static_cast<long long>(st.tick), rectify_strerror(e));
     } else {
       // At the program start, the first step checks the takeover bound itself.
-      e = core_->step(st.tick, st.utime, st.programmed, st.measured).error;
+      e = core_->step(st.tick, st.utime, st.programmed, st.measured, st.path_distance).error;
       first_step_done_ = e == RECTIFY_OK;
     }
     if (e != RECTIFY_OK) {
@@ -262,7 +272,7 @@ class ControllerNode::Impl {
     last_utime_ = st.utime;
     // take_over() already stepped the first state of a stream at tick 0.
     const CommandSample& cmd =
-        first_step_done_ ? core_->last() : core_->step(st.tick, st.utime, st.programmed, st.measured);
+        first_step_done_ ? core_->last() : core_->step(st.tick, st.utime, st.programmed, st.measured, st.path_distance);
     first_step_done_ = false;
     core_used_ = true;
     if (cmd.error != RECTIFY_OK) {

@@ -53,8 +53,8 @@ int main(int argc, char** argv) {
                  "kp term between samples: hold (until the next sample) or pulse (one servo tick per sample); "
                  "overrides the file")
       ->check(CLI::IsMember({"hold", "pulse"}));
-  app.add_option("--mode", mode, "control law: pi or predictive (overrides the file)")
-      ->check(CLI::IsMember({"pi", "predictive"}));
+  app.add_option("--mode", mode, "control law: pi, predictive or seam (overrides the file)")
+      ->check(CLI::IsMember({"pi", "predictive", "seam"}));
   app.add_flag("--uncorrected", uncorrected, "start with rectification disabled");
   app.add_flag("--exit-at-end", o.exit_at_end, "scenario mode: exit after answering the program's last tick");
   app.add_option("--exit-when-idle-s", o.exit_when_idle_s,

@@ -39,7 +39,7 @@ int main(int argc, char** argv) {
   std::string csv, summary, proportional, mode;
   bool quiet = false, uncorrected = false;
   // Not given: nullopt, never a sentinel value a user could also type.
-  std::optional<double> d1_mm, d2_mm, length_mm, speed_mm_s, kp, ki, noise_mm, latency_ms;
+  std::optional<double> d1_mm, d2_mm, length_mm, speed_mm_s, kp, ki, noise_mm, latency_ms, look_ahead_mm;
   std::optional<uint64_t> seed;
   app.add_option("-s,--scenario", scenario_path, "scenario TOML file")
       ->capture_default_str()
@@ -66,8 +66,12 @@ int main(int argc, char** argv) {
                  "kp term between samples: hold (until the next sample) or pulse (one servo tick per sample)")
       ->check(CLI::IsMember({"hold", "pulse"}));
   app.add_option("--mode", mode,
-                 "control law: pi (the paper's) or predictive (delay-compensated, docs/method.md section 8)")
-      ->check(CLI::IsMember({"pi", "predictive"}));
+                 "control law: pi (the paper's), predictive (delay-compensated, docs/method.md section 8) or seam "
+                 "(the seam model in the base frame, section 13)")
+      ->check(CLI::IsMember({"pi", "predictive", "seam"}));
+  app.add_option("--look-ahead-mm", look_ahead_mm, "the sensor's laser plane ahead of the tool point, mm")
+      ->check(cli::Finite)
+      ->check(cli::InRange(0, 200, "mm"));
   app.add_option("--noise-mm", noise_mm, "sensor noise sigma, mm")->check(cli::Finite)->check(cli::InRange(0, 5, "mm"));
   app.add_option("--latency-ms", latency_ms, "sensor latency (capture to controller), ms")
       ->check(cli::Finite)
@@ -92,6 +96,7 @@ int main(int argc, char** argv) {
     if (!mode.empty()) s.controller.mode = mode;
     if (noise_mm) s.sensor.noise_sigma_m = *noise_mm * 1e-3;
     if (latency_ms) s.sensor.latency_s = *latency_ms * 1e-3;
+    if (look_ahead_mm) s.sensor.look_ahead_m = *look_ahead_mm * 1e-3;
     if (seed) s.run.seed = *seed;
     if (uncorrected) s.controller.enabled = false;
     if (!csv.empty()) s.run.csv = csv;
@@ -116,6 +121,10 @@ int main(int argc, char** argv) {
   if (s.controller.mode == "predictive")
     std::printf("  predictive mode: alpha %.3f, beta %.4f (kp and ki unused)\n", s.controller.predict_alpha,
                 s.controller.predict_beta);
+  if (s.controller.mode == "seam")
+    std::printf("  seam-model mode: fit over %.1f mm either side, extrapolation up to %.1f mm (kp and ki unused)\n",
+                s.controller.seam_fit_length_m * 1e3, s.controller.seam_extrapolation_max_m * 1e3);
+  if (s.sensor.look_ahead_m > 0.0) std::printf("  sensor %.1f mm ahead of the tool\n", s.sensor.look_ahead_m * 1e3);
   std::printf("  sensor %.0f Hz, noise %.3f mm, latency %.0f ms, invalid %.1f %%, seed %llu\n", s.sensor.rate_hz,
               s.sensor.noise_sigma_m * 1e3, s.sensor.latency_s * 1e3, s.sensor.invalid_rate * 100.0,
               static_cast<unsigned long long>(s.run.seed));

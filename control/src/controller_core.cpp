@@ -12,7 +12,15 @@ rectify_config controller_config(const ControllerSettings& c, const LaserSensorP
   rectify_config_default(&cfg, chain.dof());
   cfg.task_axes = RECTIFY_AXES_ALL;  // uncorrected axes are held, not freed
   cfg.proportional = c.proportional == "pulse" ? RECTIFY_PROPORTIONAL_PULSE : RECTIFY_PROPORTIONAL_HOLD;
-  cfg.mode = c.mode == "predictive" ? RECTIFY_MODE_PREDICTIVE : RECTIFY_MODE_PI;
+  cfg.mode = c.mode == "predictive" ? RECTIFY_MODE_PREDICTIVE
+             : c.mode == "seam"     ? RECTIFY_MODE_SEAM_MODEL
+                                    : RECTIFY_MODE_PI;
+  // The sensor reports the seam against the tool point; a look-ahead sensor's laser plane is that far along +x.
+  cfg.seam_sensor_point_m[0] = sensor.look_ahead_m;
+  cfg.seam_fit_length_m = c.seam_fit_length_m;
+  cfg.seam_point_spacing_m = c.seam_point_spacing_m;
+  cfg.seam_extrapolation_max_m = c.seam_extrapolation_max_m;
+  cfg.seam_gap_m = c.seam_gap_m;
   cfg.predict_alpha = c.predict_alpha;
   cfg.predict_beta = c.predict_beta;
   const double delay_s =
@@ -81,7 +89,7 @@ rectify_error ControllerCore::on_seam(int64_t capture_utime, int64_t seq, uint32
 }
 
 const CommandSample& ControllerCore::step(int64_t tick, int64_t utime, const Eigen::VectorXd& programmed,
-                                          const Eigen::VectorXd& measured) {
+                                          const Eigen::VectorXd& measured, double path_distance_m) {
   const int n = chain_.dof();
   const Eigen::VectorXd& q = programmed;
   last_.tick = tick;
@@ -96,6 +104,10 @@ const CommandSample& ControllerCore::step(int64_t tick, int64_t utime, const Eig
   if (measured.size() == n) {
     in.has_measured = 1;
     for (int j = 0; j < n; ++j) in.measured[j] = measured[j];
+  }
+  if (!std::isnan(path_distance_m)) {  // +-inf is passed on, and refused as non-finite
+    in.has_path_distance = 1;
+    in.path_distance_m = path_distance_m;
   }
   last_.tick = tick;
   last_.utime = utime;

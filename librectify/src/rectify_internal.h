@@ -56,6 +56,7 @@ typedef struct rectify_seam_model {
     int count, oldest;
     double path_s;           /* the tool's path distance at the last step */
     double prog_position[3]; /* the programmed tool point at the last step, base frame */
+    double prog_rotation[9]; /* and the measurement frame's rotation there */
     double tangent[3];       /* unit direction of the programmed path */
     int have_path, have_tangent;
     int usable;             /* the last step's correction came from the model */

@@ -80,7 +80,7 @@ void rectify_seam_intake(rectify_impl *s, const rectify_measurement *ms, uint32_
 {
     const rectify_config *cfg = &s->cfg;
     rectify_seam_model *m = &s->seam;
-    double q[RECTIFY_MAX_JOINTS], position[3], rotation[9], x[3], p[3], from_path[3];
+    double q[RECTIFY_MAX_JOINTS], position[3], rotation[9], x[3], p[3], from_path[3], along;
     int i;
     if (!m->have_tangent || !rectify_history_joints_at(s, ms->capture_utime, q) ||
         cfg->forward_kinematics(cfg->user, q, cfg->n_joints, position, rotation) != 0 || !all_finite(position, 3) ||
@@ -98,7 +98,19 @@ void rectify_seam_intake(rectify_impl *s, const rectify_measurement *ms, uint32_
     }
     /* Its path distance: its projection on the programmed path (the line
      * through the last step's programmed point along the path's direction). */
-    insert(s, m->path_s + dot3(from_path, m->tangent), p);
+    along = m->path_s + dot3(from_path, m->tangent);
+    if (m->count == 0 && along > m->path_s + cfg->seam_point_spacing_m) {
+        /* A new model, seen ahead of the tool: it starts where the tool is (the
+         * correction in effect), so the stretch the sensor could not see is a
+         * straight taper onto the first seen point, not a hold. */
+        double tool[3];
+        for (i = 0; i < 3; ++i) {
+            tool[i] = m->prog_position[i] + m->prog_rotation[i * 3] * s->predicted_u[0] +
+                      m->prog_rotation[i * 3 + 1] * s->predicted_u[1] + m->prog_rotation[i * 3 + 2] * s->predicted_u[2];
+        }
+        insert(s, m->path_s, tool);
+    }
+    insert(s, along, p);
 }
 
 /* ---------------------------------------------------------------- the fit */
@@ -135,11 +147,28 @@ static int evaluate(const rectify_impl *s, double at, rectify_seam_now *now)
     k = lower_bound(m, centre);
     if (k > 0 && k < m->count && point(m, k)->s - point(m, k - 1)->s > cfg->seam_gap_m) {
         now->flags |= RECTIFY_SEAM_GAP;
+        if (centre < point(m, k)->s) {
+            /* Inside the gap: the straight line across it (a fit would lean on
+             * whichever side has more points). */
+            const rectify_seam_point *a = point(m, k - 1), *b = point(m, k);
+            const double u = (centre - a->s) / (b->s - a->s);
+            for (i = 0; i < 3; ++i) {
+                now->seam[i] = a->p[i] + u * (b->p[i] - a->p[i]);
+            }
+            return 1;
+        }
     }
-    lo = lower_bound(m, centre - h);
-    hi = lower_bound(m, centre + h);
-    while (hi < m->count && point(m, hi)->s <= centre + h) {
-        hi++;
+    /* A centred window where the points surround the tool; where they do
+     * not, one reaching twice as far back (as many points, for the larger
+     * variance of a fit's end point). */
+    {
+        const double from = at_eval > s_max ? s_max - 2.0 * h : centre - h;
+        const double to = at_eval < s_min ? s_min + 2.0 * h : centre + h;
+        lo = lower_bound(m, from);
+        hi = lower_bound(m, to);
+        while (hi < m->count && point(m, hi)->s <= to) {
+            hi++;
+        }
     }
     if (hi - lo < 2) { /* a gap wider than the window: the two points either side */
         lo = k > 0 ? k - 1 : 0;
@@ -166,14 +195,17 @@ static int evaluate(const rectify_impl *s, double at, rectify_seam_now *now)
     }
     t = (at_eval - centre) / h;
     {
-        /* Quadratic where the points determine it, else a line, else their mean. */
+        /* Quadratic where the points span enough of the window to determine
+         * a curvature, else a line where they determine a slope, else their
+         * mean (the first points of a model are few and close). */
+        const double span = point(m, hi - 1)->s - point(m, lo)->s;
         const double det3 = sum[0] * (sum[2] * sum[4] - sum[3] * sum[3]) -
                             sum[1] * (sum[1] * sum[4] - sum[3] * sum[2]) + sum[2] * (sum[1] * sum[3] - sum[2] * sum[2]);
         const double det2 = sum[0] * sum[2] - sum[1] * sum[1];
         const double scale = sum[0] * sum[0];
         for (i = 0; i < 3; ++i) {
             const double *b = rhs[i];
-            if (hi - lo >= 4 && det3 > 1e-9 * scale * sum[0]) {
+            if (hi - lo >= 4 && span >= h && det3 > 1e-9 * scale * sum[0]) {
                 coef[i][0] = (b[0] * (sum[2] * sum[4] - sum[3] * sum[3]) - sum[1] * (b[1] * sum[4] - sum[3] * b[2]) +
                               sum[2] * (b[1] * sum[3] - sum[2] * b[2])) /
                              det3;
@@ -183,7 +215,7 @@ static int evaluate(const rectify_impl *s, double at, rectify_seam_now *now)
                 coef[i][2] = (sum[0] * (sum[2] * b[2] - sum[3] * b[1]) - sum[1] * (sum[1] * b[2] - b[1] * sum[2]) +
                               b[0] * (sum[1] * sum[3] - sum[2] * sum[2])) /
                              det3;
-            } else if (hi - lo >= 2 && det2 > 1e-9 * scale) {
+            } else if (hi - lo >= 2 && span >= 0.25 * h && det2 > 1e-9 * scale) {
                 coef[i][0] = (b[0] * sum[2] - sum[1] * b[1]) / det2;
                 coef[i][1] = (sum[0] * b[1] - sum[1] * b[0]) / det2;
                 coef[i][2] = 0.0;
@@ -268,6 +300,9 @@ void rectify_seam_commit(rectify_impl *s, const rectify_step_input *in, const re
     for (i = 0; i < 3; ++i) {
         m->prog_position[i] = now->position[i];
         m->tangent[i] = now->tangent[i];
+    }
+    for (i = 0; i < 9; ++i) {
+        m->prog_rotation[i] = now->rotation[i];
     }
     m->have_tangent = now->have_tangent;
     m->path_s = now->path_s;

@@ -336,6 +336,8 @@ std::string to_toml(const Scenario& s) {
   o << "\nmode = ";
   str(c.mode);
   o << "\npredict_alpha = " << c.predict_alpha << "\npredict_beta = " << c.predict_beta
+    << "\nseam_fit_length_m = " << c.seam_fit_length_m << "\nseam_point_spacing_m = " << c.seam_point_spacing_m
+    << "\nseam_extrapolation_max_m = " << c.seam_extrapolation_max_m << "\nseam_gap_m = " << c.seam_gap_m
     << "\nactuator_delay_s = " << c.actuator_delay_s;
   o << "\naxes = [";
   static const char* names[] = {"x", "y", "z", "rx", "ry", "rz"};

@@ -145,6 +145,10 @@ inline std::map<std::string, Setter> controller_keys(ControllerSettings& c) {
           {"mode", text(c.mode)},
           {"predict_alpha", num(c.predict_alpha)},
           {"predict_beta", num(c.predict_beta)},
+          {"seam_fit_length_m", num(c.seam_fit_length_m)},
+          {"seam_point_spacing_m", num(c.seam_point_spacing_m)},
+          {"seam_extrapolation_max_m", num(c.seam_extrapolation_max_m)},
+          {"seam_gap_m", num(c.seam_gap_m)},
           {"actuator_delay_s", num(c.actuator_delay_s)},
           {"axes", [&c](const toml::node& n, const std::string& k) { c.axes = parse_axes(n, k); }},
           {"task_limit_m", num(c.task_limit_m)},
@@ -173,8 +177,15 @@ inline void validate_controller(const ControllerSettings& c, double servo_period
   const std::string servo_period = "one servo period (" + num_text(servo_period_s) + " s)";
   if (const std::string gains = check_gains(c.kp, c.ki_per_sample); !gains.empty())
     throw ScenarioError("controller." + gains);
-  if (c.mode != "pi" && c.mode != "predictive")
-    throw ScenarioError("controller.mode: must be \"pi\" or \"predictive\" (got \"" + c.mode + "\")");
+  if (c.mode != "pi" && c.mode != "predictive" && c.mode != "seam")
+    throw ScenarioError("controller.mode: must be \"pi\", \"predictive\" or \"seam\" (got \"" + c.mode + "\")");
+  check(c.seam_fit_length_m >= 1e-3 && c.seam_fit_length_m <= 0.2, "controller.seam_fit_length_m", "in [1, 200] mm",
+        c.seam_fit_length_m);
+  check(c.seam_point_spacing_m >= 1e-6 && c.seam_point_spacing_m < c.seam_fit_length_m,
+        "controller.seam_point_spacing_m", "in [1 um, seam_fit_length_m)", c.seam_point_spacing_m);
+  check(c.seam_extrapolation_max_m >= 0.0 && c.seam_extrapolation_max_m <= 0.1, "controller.seam_extrapolation_max_m",
+        "in [0, 100] mm", c.seam_extrapolation_max_m);
+  check(c.seam_gap_m > 0.0 && c.seam_gap_m <= 0.1, "controller.seam_gap_m", "in (0, 100] mm", c.seam_gap_m);
   check(c.predict_alpha > 0.0 && c.predict_alpha <= 1.0, "controller.predict_alpha", "in (0, 1]", c.predict_alpha);
   check(c.predict_beta >= 0.0 && c.predict_beta < 4.0 - 2.0 * c.predict_alpha, "controller.predict_beta",
         "in [0, 4 - 2 predict_alpha)", c.predict_beta);

@@ -31,7 +31,9 @@ TickRecord LoopStep::step() {
     r.measured_z_m = m.offset[2];
     r.measured_capture_utime = m.capture_utime;
   }
-  const CommandSample& cmd = core_->step(js.tick, js.utime, program_->joints_at_tick(js.tick), js.position);
+  const CommandSample& cmd =
+      core_->step(js.tick, js.utime, program_->joints_at_tick(js.tick), js.position,
+                  program_->path_distance(static_cast<double>(js.tick) * program_->servo_period_s()));
   const TruthSample truth = plant_->truth();
   r.path_distance_m = truth.path_distance;
   r.true_y_m = truth.error[1];

@@ -329,11 +329,16 @@ TEST(SeamModel, BufferTooShortForTheLookAheadIsReported)
     EXPECT_GT(res.stats.seam_overflows, 0u);
     EXPECT_TRUE(res.all_flags & RECTIFY_SEAM_OVERFLOW);
     EXPECT_TRUE(res.all_flags & RECTIFY_SEAM_UNDERFLOW);
+    double held = NAN;
     for (const Tick &t : res.ticks) {
-        if (t.flags & RECTIFY_SEAM_UNDERFLOW) {
-            ASSERT_EQ(t.correction, 0.0) << "t " << t.t << ": held (nothing came in yet)";
+        if ((t.flags & RECTIFY_SEAM_UNDERFLOW) && t.path > 1e-3) {
+            if (std::isnan(held)) {
+                held = t.correction;
+            }
+            ASSERT_EQ(t.correction, held) << "t " << t.t << ": held";
         }
     }
+    EXPECT_FALSE(std::isnan(held)) << "the tool reached the dropped points";
 }
 
 // A stretch the sensor saw no seam on (10 mm) is a gap when the tool passes
@@ -349,7 +354,7 @@ TEST(SeamModel, GapIsReportedAndSpanned)
     const Result res = simulate(seam_config(kin, r), r, seam, 0.12);
     bool gap_at_the_tool = false;
     for (const Tick &t : res.ticks) {
-        if (t.flags & RECTIFY_SEAM_GAP) {
+        if ((t.flags & RECTIFY_SEAM_GAP) && t.tool_x > r.look_ahead + 1e-3) { // (before: the taper onto the first point)
             gap_at_the_tool = true;
             EXPECT_GT(t.tool_x, 0.068);
             EXPECT_LT(t.tool_x, 0.082);

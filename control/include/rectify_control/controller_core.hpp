@@ -9,6 +9,7 @@
 #include <Eigen/Core>
 #include <Eigen/Geometry>
 #include <cstdint>
+#include <limits>
 
 #include "rectify/rectify.h"
 #include "rectify_control/kinematics.hpp"
@@ -46,10 +47,13 @@ class ControllerCore {
   // correct are masked off. Returns librectify's verdict.
   rectify_error on_seam(int64_t capture_utime, int64_t seq, uint32_t valid_mask, const double offset[6]);
   // Servo tick `tick`: the joints programmed for it and the ones measured
-  // (empty: none); computes that tick's command. Before a good command the
+  // (empty: none), and the path distance of the programmed point, m (NaN:
+  // not known; the seam-model mode then takes the programmed tool point's
+  // arc length); computes that tick's command. Before a good command the
   // sample's commanded joints are the programmed ones (check its error).
   const CommandSample& step(int64_t tick, int64_t utime, const Eigen::VectorXd& programmed,
-                            const Eigen::VectorXd& measured);
+                            const Eigen::VectorXd& measured,
+                            double path_distance_m = std::numeric_limits<double>::quiet_NaN());
 
   rectify_error set_gains(double kp, double ki_per_s);
   // Per task axis (x y z rx ry rz), ki in 1/s.

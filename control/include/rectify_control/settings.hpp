@@ -87,10 +87,17 @@ struct ControllerSettings {
   // continuous PI) or "pulse" (on the first servo step after each sample only;
   // rectify_proportional in rectify.h).
   std::string proportional = "hold";
-  // Control law: "pi" (the paper's) or "predictive" (rectify_mode in rectify.h).
+  // Control law: "pi" (the paper's), "predictive" or "seam" (the seam model in
+  // the base frame; RECTIFY_MODE_SEAM_MODEL); rectify_mode in rectify.h.
   std::string mode = "pi";
   double predict_alpha = 0.1;
   double predict_beta = 0.5 * 0.1 * 0.1 / (2.0 - 0.1);
+  // "seam": the fit's bandwidth, the merge spacing, the extrapolation bound and
+  // the gap that is reported, all m of path (rectify_config's seam_*).
+  double seam_fit_length_m = 0.01;
+  double seam_point_spacing_m = 1e-4;
+  double seam_extrapolation_max_m = 0.005;
+  double seam_gap_m = 0.003;
   // Command to effect at the tool, s; < 0: the robot's command_lag_s plus one servo period.
   double actuator_delay_s = -1.0;
   uint32_t axes = 0x06;  // corrected task axes (y, z)

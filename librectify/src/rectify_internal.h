@@ -60,6 +60,7 @@ typedef struct rectify_seam_model {
     double tangent[3];       /* unit direction of the programmed path */
     int have_path, have_tangent;
     int usable;             /* the last step's correction came from the model */
+    double kinematic_bias[3]; /* base frame: what q + J+ c missed of c (second order), added back */
     uint32_t pending_flags; /* OVERFLOW, UNPLACED since the last step */
     int64_t covered_utime;  /* last step the model reached the tool */
     int have_covered;
@@ -315,9 +316,11 @@ typedef struct rectify_seam_now {
 void rectify_seam_intake(rectify_impl *s, const rectify_measurement *m, uint32_t used);
 /* The model at this step (no state written); *fault: forward kinematics failed. */
 void rectify_seam_locate(const rectify_impl *s, const rectify_step_input *in, rectify_seam_now *now, int *fault);
-/* Commit the step's path state and the model's hand-over to and from the held correction. */
+/* Commit the step's path state, the model's hand-over to and from the held
+ * correction, and what the command missed of c (o->tool_position: FK of the
+ * command, valid if have_tool). */
 void rectify_seam_commit(rectify_impl *s, const rectify_step_input *in, const rectify_seam_now *now,
-                         const double *u_now);
+                         const double *u_now, const rectify_step_output *o, int have_tool);
 /* The age the state machine uses: since the model last reached the tool, or
  * the sensor's (whichever is younger). */
 int64_t rectify_seam_state_age(const rectify_impl *s, int64_t utime, const rectify_seam_now *now,

@@ -6,6 +6,10 @@
 /* Samples merged into one point weigh at most this much (a robot standing
  * still follows a seam that moves under it with this memory, in samples). */
 #define SEAM_WEIGHT_MAX 16.0
+/* The most of the kinematics' second order the model adds back, m. */
+#define SEAM_KINEMATIC_BIAS_MAX 2e-3
+/* A model within this of the correction in effect takes over without a blend, m. */
+#define SEAM_SEAMLESS_M 1e-4
 
 static const rectify_seam_point *point(const rectify_seam_model *m, int k)
 {
@@ -282,13 +286,46 @@ void rectify_seam_locate(const rectify_impl *s, const rectify_step_input *in, re
         d[i] -= along * now->tangent[i];
     }
     for (i = 0; i < 3; ++i) {
-        now->c[i] = now->rotation[i] * d[0] + now->rotation[3 + i] * d[1] + now->rotation[6 + i] * d[2];
+        now->c[i] = now->rotation[i] * d[0] + now->rotation[3 + i] * d[1] + now->rotation[6 + i] * d[2] +
+                    m->kinematic_bias[i];
     }
     now->usable = all_finite(now->c, 3);
 }
 
+/* q + J+ c moves the tool by c only to first order; a large correction (an
+ * arc taught as a chord: 15 mm) misses it by ~|c|^2 / arm length. What this
+ * step's command missed on the measured linear axes (measurement frame) is
+ * added to the next step's c: a fixed-point iteration on the robot's own
+ * kinematics (no sensor, no delay), held while a limit or the damping shaped
+ * the command. */
+static void update_kinematic_bias(const rectify_impl *s, rectify_seam_model *m, const rectify_seam_now *now,
+                                  const rectify_step_output *o)
+{
+    const uint32_t shaped = RECTIFY_LIMIT_TASK_ENVELOPE | RECTIFY_LIMIT_JOINT_BOUND | RECTIFY_LIMIT_JOINT_RATE |
+                            RECTIFY_LIMIT_JOINT_POSITION | RECTIFY_LIMIT_DAMPING | RECTIFY_LIMIT_COMMAND_STEP;
+    double miss[3], target[3];
+    int i;
+    if ((o->limits & shaped) != 0u || o->state != RECTIFY_STATE_TRACKING) {
+        return;
+    }
+    for (i = 0; i < 3; ++i) {
+        target[i] = o->task_correction[i] - ((s->measured_axes & (1u << i)) ? m->kinematic_bias[i] : 0.0);
+    }
+    for (i = 0; i < 3; ++i) { /* (programmed + R (c - bias)) - FK(command), base frame */
+        const double *r = &now->rotation[i * 3];
+        miss[i] = now->position[i] + r[0] * target[0] + r[1] * target[1] + r[2] * target[2] - o->tool_position[i];
+    }
+    for (i = 0; i < 3; ++i) {
+        if (s->measured_axes & (1u << i)) {
+            const double b = m->kinematic_bias[i] + now->rotation[i] * miss[0] + now->rotation[3 + i] * miss[1] +
+                             now->rotation[6 + i] * miss[2];
+            m->kinematic_bias[i] = clamp(b, -SEAM_KINEMATIC_BIAS_MAX, SEAM_KINEMATIC_BIAS_MAX);
+        }
+    }
+}
+
 void rectify_seam_commit(rectify_impl *s, const rectify_step_input *in, const rectify_seam_now *now,
-                         const double *u_now)
+                         const double *u_now, const rectify_step_output *o, int have_tool)
 {
     rectify_seam_model *m = &s->seam;
     const uint32_t linear = s->measured_axes & (RECTIFY_AXIS_X | RECTIFY_AXIS_Y | RECTIFY_AXIS_Z);
@@ -311,11 +348,17 @@ void rectify_seam_commit(rectify_impl *s, const rectify_step_input *in, const re
         m->covered_utime = in->utime;
         m->have_covered = 1;
     }
+    if (have_tool && now->usable && m->usable) {
+        update_kinematic_bias(s, m, now, o);
+    }
     if (now->usable != m->usable) {
+        /* A model that starts where the correction is (the taper from the
+         * tool) needs no blend: within one step's bound it is continuous. */
+        const double seamless = fmin(s->cfg.max_step_linear_m, SEAM_SEAMLESS_M);
         for (i = 0; i < 3; ++i) {
             if (linear & (1u << i)) {
                 s->integral[i] = u_now[i]; /* hold what is in effect (and blend from it) */
-                if (now->usable) {
+                if (now->usable && fabs(now->c[i] - u_now[i]) > seamless) {
                     rectify_fades_start_blend(s, i);
                 }
             }

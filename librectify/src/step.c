@@ -20,7 +20,7 @@ typedef struct step_work {
     double u_now[RECTIFY_TASK_DIM];
     double dt_s;
     uint32_t blend_done;
-    int fault, pulsed, have_from;
+    int fault, pulsed, have_from, have_tool;
     rectify_seam_now seam; /* SEAM_MODEL */
 } step_work;
 
@@ -252,6 +252,7 @@ static void limits(const rectify_impl *s, const rectify_step_input *in, step_wor
             o->tool_position[0] = position[0];
             o->tool_position[1] = position[1];
             o->tool_position[2] = position[2];
+            w->have_tool = 1;
         }
     }
 }
@@ -288,7 +289,7 @@ static void commit(rectify_impl *s, const rectify_step_input *in, const step_wor
         rectify_predict_commit(s, in, w->jacobian, w->fault, o, w->u_now);
     }
     if (cfg->mode == RECTIFY_MODE_SEAM_MODEL) {
-        rectify_seam_commit(s, in, &w->seam, w->u_now);
+        rectify_seam_commit(s, in, &w->seam, w->u_now, o, w->have_tool && !w->fault);
     }
     if (!w->fault && cfg->output == RECTIFY_OUTPUT_JOINTS) {
         memcpy(s->jacobian_good, w->jacobian, sizeof(double) * 6u * (size_t)cfg->n_joints);
@@ -330,6 +331,7 @@ rectify_error rectify_step(rectify_controller *ctl, const rectify_step_input *in
     memset(w.q_eval, 0, sizeof w.q_eval);
     memset(w.u_now, 0, sizeof w.u_now);
     w.fault = 0;
+    w.have_tool = 0;
     w.blend_done = 0u;
     w.pulsed = s->cfg.proportional == RECTIFY_PROPORTIONAL_PULSE && (s->pulse_axes & s->measured_axes) != 0u;
     if (err == RECTIFY_OK) {

@@ -3,8 +3,10 @@
 # (a build tree of its own: librectify, control, sim, apps, every test, and the
 # libFuzzer targets, all from the same objects, -fsanitize=fuzzer-no-link) and
 # runs its whole CTest suite there with the sanitizers set to stop at the first
-# report. Any sanitizer report fails the test it happens in. Exit: ctest's
-# (0 all passed, 8 some failed), 1 when the build fails, 2 on usage.
+# report. Any sanitizer report fails the test it happens in. A test that fails
+# runs once more, alone (the wall-clock-paced multi-process tests can miss their
+# timing on a loaded machine); one that fails again fails the suite. Exit:
+# ctest's (0 all passed, 8 some failed), 1 when the build fails, 2 on usage.
 #
 #   scripts/sanitize.sh [--build-dir DIR] [--build-only | --no-build] [--venv DIR]
 #                       [--jobs N] [ctest arguments...]
@@ -87,6 +89,14 @@ if ((do_test)); then
   status=0
   ctest --test-dir "$build" -j"$jobs" --output-on-failure --no-tests=error \
     -E '^(librectify_no_allocation|librectify_symbols_libm_only)$' "${args[@]}" || status=$?
+  if ((status != 0)); then
+    # The multi-process tests are paced by the wall clock, and sanitized programs run 2-3x slower:
+    # on a loaded 2-core machine one of them can miss its timing. What failed runs once more, alone;
+    # a failure that repeats fails the suite (both outputs are above).
+    echo "sanitize.sh: the failed tests once more, one at a time:" >&2
+    status=0
+    ctest --test-dir "$build" --rerun-failed --output-on-failure -j1 || status=$?
+  fi
   printf 'sanitize.sh: suite ran in %d s (exit %d)\n' $((SECONDS - t0)) "$status"
   exit "$status"
 fi

@@ -39,7 +39,7 @@ int main(int argc, char** argv) {
   std::string csv, summary, proportional, mode;
   bool quiet = false, uncorrected = false;
   // Not given: nullopt, never a sentinel value a user could also type.
-  std::optional<double> d1_mm, d2_mm, length_mm, speed_mm_s, kp, ki, noise_mm, latency_ms, look_ahead_mm;
+  std::optional<double> d1_mm, d2_mm, length_mm, speed_mm_s, kp, ki, noise_mm, latency_ms, look_ahead_mm, arc_radius_mm;
   std::optional<uint64_t> seed;
   app.add_option("-s,--scenario", scenario_path, "scenario TOML file")
       ->capture_default_str()
@@ -72,6 +72,10 @@ int main(int argc, char** argv) {
   app.add_option("--look-ahead-mm", look_ahead_mm, "the sensor's laser plane ahead of the tool point, mm")
       ->check(cli::Finite)
       ->check(cli::InRange(0, 200, "mm"));
+  app.add_option("--arc-radius-mm", arc_radius_mm,
+                 "make the seam an arc of this radius (negative: turning right), taught as its chord, mm")
+      ->check(cli::Finite)
+      ->check(cli::InRange(-1e6, 1e6, "mm"));
   app.add_option("--noise-mm", noise_mm, "sensor noise sigma, mm")->check(cli::Finite)->check(cli::InRange(0, 5, "mm"));
   app.add_option("--latency-ms", latency_ms, "sensor latency (capture to controller), ms")
       ->check(cli::Finite)
@@ -97,6 +101,11 @@ int main(int argc, char** argv) {
     if (noise_mm) s.sensor.noise_sigma_m = *noise_mm * 1e-3;
     if (latency_ms) s.sensor.latency_s = *latency_ms * 1e-3;
     if (look_ahead_mm) s.sensor.look_ahead_m = *look_ahead_mm * 1e-3;
+    if (arc_radius_mm) {
+      s.seam.shape = "arc";
+      s.seam.arc_radius_m = *arc_radius_mm * 1e-3;
+      s.program.path = "chord";
+    }
     if (seed) s.run.seed = *seed;
     if (uncorrected) s.controller.enabled = false;
     if (!csv.empty()) s.run.csv = csv;

@@ -817,6 +817,7 @@ def main():
         print("FAIL: %s: %s" % (args.test, e))
         print(ctx.procs.tails())
         print("(outputs and logs in %s)" % args.workdir)
+        print("FAIL: %s: %s" % (args.test, e))  # again last: a log's tail shows why
         return 1
     except Exception:
         traceback.print_exc()

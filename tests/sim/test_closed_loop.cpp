@@ -234,3 +234,58 @@ TEST(ClosedLoopPredictive, BeatsThePiLawAndIgnoresLatency) {
   EXPECT_LT(slow_rms, pi_rms) << "and it still beats the PI law at 120 ms";
   EXPECT_GT(pi_slow_summary.max_true_mm, 1.0) << "the PI law at ki = 0.4 and 300 ms is unstable";
 }
+
+// The seam model in the base frame (docs/method.md section 13) with the sensor
+// 35 mm ahead of the torch, on the paper's cell physics (noise, latency, lag,
+// waviness) and its drift, at reduced length. The PI law applies at the torch
+// what the sensor sees 35 mm on, and loses the seam's last 35 mm; the seam
+// model corrects the torch where the torch is, to the seam's end, and is no
+// worse than the same mode with the sensor at the torch.
+TEST(ClosedLoopSeamModel, LookAheadIsTrackedAtTheTorchToTheSeamsEnd) {
+  Scenario s = load_scenario(Scenario::resolve("scenarios/paper.toml"));
+  s.seam.length_m = 0.15;
+  s.program.d2_m = -0.008 * 0.15 / 0.5;  // the paper's slope
+  s.program.speed_m_s = 0.01;
+  s.sensor.look_ahead_m = 0.035;
+  Scenario seam = s;
+  seam.controller.mode = "seam";
+  Scenario pi = s;
+  pi.controller.ki_per_sample = 0.2;
+  Scenario at_tool = seam;
+  at_tool.sensor.look_ahead_m = 0.0;
+  const RunSummary m = run_in_process(seam).summary, p = run_in_process(pi).summary,
+                   t = run_in_process(at_tool).summary;
+  std::printf("  35 mm ahead, true RMS / max, mm: seam model %.4f / %.4f; PI ki 0.2 %.4f / %.4f;"
+              " seam model with the sensor at the tool %.4f / %.4f\n",
+              m.rms_true_mm, m.max_true_mm, p.rms_true_mm, p.max_true_mm, t.rms_true_mm, t.max_true_mm);
+  EXPECT_LT(m.max_true_mm, 0.15) << "the whole seam, its end included";
+  EXPECT_LT(m.rms_true_mm, 0.03);
+  EXPECT_GT(p.max_true_mm, 0.4) << "the PI law leaves the seam's end (slope x look-ahead = 0.56 mm)";
+  EXPECT_LE(m.rms_true_mm, t.rms_true_mm);
+}
+
+// An arc of radius 2 m taught as its chord (a correction up to 5 mm), 20 mm/s,
+// the sensor 35 mm ahead: no bias from the curvature, the lag or the arm's
+// kinematics at second order.
+TEST(ClosedLoopSeamModel, ArcTaughtAsChordWithLookAhead) {
+  Scenario s = load_scenario(Scenario::resolve("scenarios/paper.toml"));
+  s.seam.shape = "arc";
+  s.seam.arc_radius_m = 2.0;
+  s.seam.length_m = 0.3;
+  s.program.path = "chord";
+  s.program.d1_m = s.program.d2_m = 0.0;
+  s.program.speed_m_s = 0.02;
+  s.sensor.look_ahead_m = 0.035;
+  validate(s);
+  Scenario seam = s;
+  seam.controller.mode = "seam";
+  Scenario pi = s;
+  pi.controller.ki_per_sample = 0.2;
+  const RunSummary m = run_in_process(seam).summary, p = run_in_process(pi).summary;
+  std::printf("  arc R 2 m as a chord, 35 mm ahead, 20 mm/s, true RMS / max, mm: seam model %.4f / %.4f;"
+              " PI ki 0.2 %.4f / %.4f\n",
+              m.rms_true_mm, m.max_true_mm, p.rms_true_mm, p.max_true_mm);
+  EXPECT_LT(m.rms_true_mm, 0.03);
+  EXPECT_LT(m.max_true_mm, 0.15);
+  EXPECT_GT(p.rms_true_mm, 10 * m.rms_true_mm);
+}

@@ -1,0 +1,119 @@
+#!/usr/bin/env python3
+"""The control laws side by side on the paper's cell physics, the seam-model
+study: a sensor 35 mm ahead of the torch and one at the torch, the paper's
+straight seam (its 8 mm drift), arcs of radius 2, 5 and 10 m taught as their
+chords, speeds 5 to 20 mm/s, latency 40 to 250 ms.
+
+Every run is one rectify-run with the same seed for every law; the figures
+are the true lateral error at the torch (every servo tick while moving: the
+whole seam, its end included) and what the sensor measured. PI runs at the
+paper's best gains (kp 0, ki 0.2 per sample, pulse).
+
+  scripts/seam_study.py [--build DIR] [--quick] [--jobs N] [--markdown FILE] [--json FILE]
+
+--quick: 200 mm seams (the straight one keeps the paper's slope), for a look
+in a minute. Prints one markdown table per study; --markdown also writes
+them to a file, --json every run's summary.
+"""
+import argparse
+import concurrent.futures
+import json
+import os
+import subprocess
+import sys
+import tempfile
+import time
+
+ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
+LAWS = {"pi": ["--mode", "pi", "--kp", "0", "--ki", "0.2"], "predictive": ["--mode", "predictive"],
+        "seam": ["--mode", "seam"]}
+
+
+def studies(quick):
+    length = 200 if quick else 500
+    line = ["--length-mm", str(length), "--d1-mm", "0", "--d2-mm", str(-8.0 * length / 500.0)]
+    arc_length = 300 if quick else 500
+    out = []
+    rows = []
+    for look_ahead in (35, 0):
+        for speed in (5, 10, 20):
+            rows.append((f"straight, {look_ahead} mm ahead, {speed} mm/s",
+                         line + ["--look-ahead-mm", str(look_ahead), "--speed-mm-s", str(speed)]))
+    out.append(("The paper's straight seam (8 mm drift over 500 mm)", rows, ("pi", "predictive", "seam")))
+    rows = []
+    for radius in (2, 5, 10):
+        for speed in (10, 20):
+            rows.append((f"arc R {radius} m, 35 mm ahead, {speed} mm/s",
+                         ["--length-mm", str(arc_length), "--arc-radius-mm", str(radius * 1000), "--d1-mm", "0",
+                          "--d2-mm", "0", "--look-ahead-mm", "35", "--speed-mm-s", str(speed)]))
+    out.append(("Arcs taught as their chords", rows, ("pi", "predictive", "seam")))
+    rows = []
+    for latency in (40, 120, 250):
+        rows.append((f"straight, 35 mm ahead, 10 mm/s, latency {latency} ms",
+                     line + ["--look-ahead-mm", "35", "--speed-mm-s", "10", "--latency-ms", str(latency)]))
+    out.append(("Latency (the sensor 35 mm ahead)", rows, ("pi", "seam")))
+    return out
+
+
+def run_one(run_bin, args, law, workdir):
+    summary = os.path.join(workdir, f"{abs(hash((tuple(args), law)))}.json")
+    cmd = [run_bin, "-q", "--seed", "1", "--summary-json", summary] + args + LAWS[law]
+    p = subprocess.run(cmd, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
+    if p.returncode != 0:
+        raise RuntimeError(f"{' '.join(cmd)} exited {p.returncode}:\n{p.stdout[-2000:]}")
+    with open(summary) as f:
+        return json.load(f)
+
+
+def main():
+    ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0],
+                                 formatter_class=argparse.RawDescriptionHelpFormatter)
+    ap.add_argument("--build", default=os.environ.get("RECTIFY_BUILD_DIR", os.path.join(ROOT, "build")),
+                    help="the build tree (default build/ or $RECTIFY_BUILD_DIR)")
+    ap.add_argument("--quick", action="store_true", help="200 mm seams (300 mm arcs)")
+    ap.add_argument("--jobs", type=int, default=os.cpu_count() or 1, help="runs in parallel (default: cores)")
+    ap.add_argument("--markdown", help="also write the tables to this file")
+    ap.add_argument("--json", help="write every run's summary to this file")
+    a = ap.parse_args()
+    run_bin = os.path.join(a.build, "apps", "run", "rectify-run")
+    if not os.access(run_bin, os.X_OK):
+        sys.exit(f"seam_study: no {run_bin} (build first: scripts/setup.sh)")
+    if a.jobs < 1:
+        sys.exit(f"seam_study: --jobs must be >= 1 (got {a.jobs})")
+    plan = studies(a.quick)
+    jobs = [(title, label, args, law) for title, rows, laws in plan for label, args in rows for law in laws]
+    results = {}
+    t0 = time.monotonic()
+    with tempfile.TemporaryDirectory() as workdir, concurrent.futures.ThreadPoolExecutor(a.jobs) as pool:
+        futures = {pool.submit(run_one, run_bin, args, law, workdir): (label, law) for _, label, args, law in jobs}
+        for n, fut in enumerate(concurrent.futures.as_completed(futures), 1):
+            results[futures[fut]] = fut.result()
+            print(f"\r  {n}/{len(jobs)} runs, {time.monotonic() - t0:.0f} s", end="", file=sys.stderr, flush=True)
+    print(file=sys.stderr)
+    text = [f"Seam-model study ({'quick: shorter seams' if a.quick else 'full length'}; seed 1; "
+            f"true error at the torch, mm; {time.monotonic() - t0:.0f} s on {a.jobs} jobs)", ""]
+    for title, rows, laws in plan:
+        text.append(f"**{title}**")
+        text.append("")
+        head = "| case | " + " | ".join(f"{law} true RMS / max" for law in laws) + " | seam measured RMS |"
+        text.append(head)
+        text.append("|" + " --- |" * (len(laws) + 2))
+        for label, _ in rows:
+            cells = []
+            for law in laws:
+                s = results[(label, law)]
+                cells.append(f"{s['rms_true_mm']:.4f} / {s['max_true_mm']:.3f}")
+            text.append(f"| {label} | " + " | ".join(cells) + f" | {results[(label, 'seam')]['rms_measured_mm']:.3f} |")
+        text.append("")
+    print("\n".join(text))
+    if a.markdown:
+        with open(a.markdown, "w") as f:
+            f.write("\n".join(text) + "\n")
+    if a.json:
+        with open(a.json, "w") as f:
+            json.dump([{"case": k[0], "law": k[1], "summary": v} for k, v in sorted(results.items())], f, indent=1)
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

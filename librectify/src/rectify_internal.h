@@ -59,10 +59,10 @@ typedef struct rectify_seam_model {
     double prog_rotation[9]; /* and the measurement frame's rotation there */
     double tangent[3];       /* unit direction of the programmed path */
     int have_path, have_tangent;
-    int usable;             /* the last step's correction came from the model */
+    int usable;               /* the last step's correction came from the model */
     double kinematic_bias[3]; /* base frame: what q + J+ c missed of c (second order), added back */
-    uint32_t pending_flags; /* OVERFLOW, UNPLACED since the last step */
-    int64_t covered_utime;  /* last step the model reached the tool */
+    uint32_t pending_flags;   /* OVERFLOW, UNPLACED since the last step */
+    int64_t covered_utime;    /* last step the model reached the tool */
     int have_covered;
 } rectify_seam_model;
 

@@ -286,8 +286,8 @@ void rectify_seam_locate(const rectify_impl *s, const rectify_step_input *in, re
         d[i] -= along * now->tangent[i];
     }
     for (i = 0; i < 3; ++i) {
-        now->c[i] = now->rotation[i] * d[0] + now->rotation[3 + i] * d[1] + now->rotation[6 + i] * d[2] +
-                    m->kinematic_bias[i];
+        now->c[i] =
+            now->rotation[i] * d[0] + now->rotation[3 + i] * d[1] + now->rotation[6 + i] * d[2] + m->kinematic_bias[i];
     }
     now->usable = all_finite(now->c, 3);
 }
@@ -354,7 +354,7 @@ void rectify_seam_commit(rectify_impl *s, const rectify_step_input *in, const re
     if (now->usable != m->usable) {
         /* A model that starts where the correction is (the taper from the
          * tool) needs no blend: within one step's bound it is continuous. */
-        const double seamless = fmin(s->cfg.max_step_linear_m, SEAM_SEAMLESS_M);
+        const double seamless = s->cfg.max_step_linear_m < SEAM_SEAMLESS_M ? s->cfg.max_step_linear_m : SEAM_SEAMLESS_M;
         for (i = 0; i < 3; ++i) {
             if (linear & (1u << i)) {
                 s->integral[i] = u_now[i]; /* hold what is in effect (and blend from it) */

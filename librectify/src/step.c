@@ -321,7 +321,7 @@ rectify_error rectify_step(rectify_controller *ctl, const rectify_step_input *in
 
     /* --- the input; on failure hold the last good output --- */
     if (!all_finite(in->programmed, n) || (in->has_measured && !all_finite(in->measured, n)) ||
-        (in->has_path_distance && !is_finite(in->path_distance_m))) {
+        (s->cfg.mode == RECTIFY_MODE_SEAM_MODEL && in->has_path_distance && !is_finite(in->path_distance_m))) {
         err = RECTIFY_E_STEP_NONFINITE;
     } else if (s->have_step && in->utime <= s->last_step_utime) {
         err = RECTIFY_E_STEP_TIME;

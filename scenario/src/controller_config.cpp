@@ -32,6 +32,7 @@ void apply(ControllerConfig& c, const toml::table& root) {
   apply_section(root, "sensor",
                 {{"rate_hz", num(e.rate_hz)},
                  {"fov_m", num(e.field_of_view_m)},
+                 {"look_ahead_m", num(e.look_ahead_m)},
                  {"mount_xyz_m", vec3(c.mount_xyz_m)},
                  {"mount_rpy_rad", vec3(c.mount_rpy_rad)}});
   apply_section(root, "controller", controller_keys(c.controller));
@@ -55,6 +56,7 @@ void validate(const ControllerConfig& cfg) {
   const auto& e = cfg.sensor;
   check(e.rate_hz >= 1.0 && e.rate_hz <= r.servo_rate_hz, "sensor.rate_hz", "in [1 Hz, servo_rate_hz]", e.rate_hz);
   check(e.field_of_view_m >= 0.005 && e.field_of_view_m <= 0.5, "sensor.fov_m", "in [5 mm, 0.5 m]", e.field_of_view_m);
+  check(e.look_ahead_m >= 0.0 && e.look_ahead_m <= 0.2, "sensor.look_ahead_m", "in [0, 0.2] m", e.look_ahead_m);
   for (int k = 0; k < 3; ++k) {
     check(std::fabs(cfg.mount_xyz_m[k]) <= 1.0, "sensor.mount_xyz_m[" + std::to_string(k) + "]", "within +-1 m",
           cfg.mount_xyz_m[k]);
@@ -114,6 +116,7 @@ ControllerConfig controller_config_of(const Scenario& s) {
   c.robot.command_lag_s = s.robot.command_lag_s;
   c.sensor.rate_hz = s.sensor.rate_hz;
   c.sensor.field_of_view_m = s.sensor.field_of_view_m;
+  c.sensor.look_ahead_m = s.sensor.look_ahead_m;
   c.controller = s.controller;
   return c;
 }
@@ -130,7 +133,8 @@ std::string to_toml(const ControllerConfig& c) {
   o << "\ntool_link = ";
   str(c.robot.tool_link);
   o << "\nservo_rate_hz = " << c.robot.servo_rate_hz << "\ncommand_lag_s = " << c.robot.command_lag_s << "\n\n";
-  o << "[sensor]\nrate_hz = " << c.sensor.rate_hz << "\nfov_m = " << c.sensor.field_of_view_m << "\nmount_xyz_m = ";
+  o << "[sensor]\nrate_hz = " << c.sensor.rate_hz << "\nfov_m = " << c.sensor.field_of_view_m
+    << "\nlook_ahead_m = " << c.sensor.look_ahead_m << "\nmount_xyz_m = ";
   vec(c.mount_xyz_m);
   o << "\nmount_rpy_rad = ";
   vec(c.mount_rpy_rad);

@@ -354,7 +354,8 @@ TEST(SeamModel, GapIsReportedAndSpanned)
     const Result res = simulate(seam_config(kin, r), r, seam, 0.12);
     bool gap_at_the_tool = false;
     for (const Tick &t : res.ticks) {
-        if ((t.flags & RECTIFY_SEAM_GAP) && t.tool_x > r.look_ahead + 1e-3) { // (before: the taper onto the first point)
+        if ((t.flags & RECTIFY_SEAM_GAP) &&
+            t.tool_x > r.look_ahead + 1e-3) { // (before: the taper onto the first point)
             gap_at_the_tool = true;
             EXPECT_GT(t.tool_x, 0.068);
             EXPECT_LT(t.tool_x, 0.082);

@@ -8,6 +8,7 @@
 #   .venv/bin/python tests/mp/mp_tests.py --build build mp_two_hosts
 #
 #   mp_lockstep_matches_in_process  lockstep over LCM == rectify-run, every summary value and CSV row
+#   mp_bridge_seam_model_matches_in_process  the same with the seam model, 35 mm ahead (path distance streamed)
 #   mp_two_hosts                    sim | veth | controller, ttl=1: same result; ttl=0 does not cross
 #   mp_logger_records_everything    lcm-logger log: seq contiguous from 0 on every channel, counts
 #                                   equal what rectify-sim published, one command per tick
@@ -30,6 +31,7 @@ set(mp_script ${CMAKE_CURRENT_SOURCE_DIR}/mp_tests.py)
 set(mp_tests
   mp_lockstep_matches_in_process
   mp_bridge_matches_in_process
+  mp_bridge_seam_model_matches_in_process
   mp_two_hosts
   mp_logger_records_everything
   mp_fault_sensor_stop

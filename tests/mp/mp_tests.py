@@ -62,10 +62,10 @@ class Ctx:
 
 # ------------------------------------------------------------------ runs
 
-def inprocess(ctx, label, seed=SEED):
+def inprocess(ctx, label, seed=SEED, scenario=SCENARIO):
     """rectify-run: the same scenario in one process, no LCM. Returns (summary, csv path)."""
     js, csv = ctx.path(label + ".json"), ctx.path(label + ".csv")
-    p = ctx.procs.start(label, [ctx.args.run, "-q", "-s", SCENARIO, "--seed", str(seed), "--summary-json", js,
+    p = ctx.procs.start(label, [ctx.args.run, "-q", "-s", scenario, "--seed", str(seed), "--summary-json", js,
                                 "--csv", csv])
     rc = ctx.procs.wait(p, 60, "rectify-run")
     check(rc == 0, "rectify-run exited %d: %s" % (rc, ctx.procs.output(p)))
@@ -77,7 +77,7 @@ class Run:
 
 
 def lockstep(ctx, label, seed=SEED, sim_args=(), ctl_args=(), log=None, during=None, ctl_prefix=(), url=None,
-             sim_timeout=60, before_sim=None, ctl_mode=None, ctl_env=None):
+             sim_timeout=60, before_sim=None, ctl_mode=None, ctl_env=None, scenario=SCENARIO):
     """A lockstep run: rectify-controller --exit-at-end, then rectify-sim --mode lockstep, optionally
     recorded (log="lcm-logger": the lcm-logger executable; log="recorder": the harness's Recorder),
     `before_sim(ctx, run)` called once the controller is up and before the sim starts, and
@@ -95,13 +95,13 @@ def lockstep(ctx, label, seed=SEED, sim_args=(), ctl_args=(), log=None, during=N
     elif log:
         raise ValueError(log)
     r.ctl = ctx.procs.start(label + ".controller", list(ctl_prefix) + [
-        ctx.args.controller] + (list(ctl_mode) if ctl_mode else ["-s", SCENARIO, "--exit-at-end"]) +
+        ctx.args.controller] + (list(ctl_mode) if ctl_mode else ["-s", scenario, "--exit-at-end"]) +
         ["--lcm-url", url] + list(ctl_args), env=ctl_env)
     if before_sim:
         check(H.wait_for_message(ctx.lc, "RECTIFY_STATUS", 20) is not None, "the controller sent no status")
         before_sim(ctx, r)
     r.sim = ctx.procs.start(label + ".sim", [
-        ctx.args.sim, "-s", SCENARIO, "--lcm-url", url, "--mode", "lockstep", "--seed", str(seed),
+        ctx.args.sim, "-s", scenario, "--lcm-url", url, "--mode", "lockstep", "--seed", str(seed),
         "--summary-json", r.json, "--csv", r.csv] + list(sim_args))
     if during:
         during(ctx, r)
@@ -187,6 +187,31 @@ def t_bridge_matches_in_process(ctx):
     err = ctx.procs.output(run.ctl)
     print("bridge mode: %d ticks, summary and per-tick CSV identical to rectify-run (true RMS %.4f mm); the "
           "controller's configuration has no seam or program" % (run.summary["ticks"], run.summary["rms_true_mm"]))
+
+
+def t_bridge_seam_model_matches_in_process(ctx):
+    """Bridge mode with the seam model and the sensor 35 mm ahead (short_look_ahead.toml): the robot streams
+    its path distance in ROBOT_STATE, the in-process run takes it from program playback; the controller
+    configuration carries the look-ahead and the seam model's settings and nothing of the seam. Expected:
+    bit for bit the in-process run (summary and per-tick CSV), and that run tracks the whole seam."""
+    scenario = os.path.join(HERE, "short_look_ahead.toml")
+    ref, ref_csv = inprocess(ctx, "inprocess", scenario=scenario)
+    check(ref["max_true_mm"] < 0.15, "the in-process seam-model run does not track: %s" % ref)
+    cfg = ctx.path("controller.toml")
+    r = subprocess.run([ctx.args.controller, "-s", scenario, "--print-config"], capture_output=True, text=True,
+                       timeout=30)
+    check(r.returncode == 0, "--print-config exited %d: %s" % (r.returncode, r.stderr))
+    for word in ("[seam]", "[program]", "d1_m"):
+        check(word not in r.stdout, "the controller configuration mentions %r:\n%s" % (word, r.stdout))
+    for word in ("mode = 'seam'", "look_ahead_m = 0.035", "seam_fit_length_m"):
+        check(word in r.stdout, "the controller configuration lacks %r:\n%s" % (word, r.stdout))
+    with open(cfg, "w") as f:
+        f.write(r.stdout)
+    run = lockstep(ctx, "bridge", ctl_mode=["--config", cfg, "--exit-when-idle-s", "1"], scenario=scenario)
+    expect_clean_lockstep(run)
+    expect_identical_to(run, ref, ref_csv, "bridge-mode lockstep, seam model")
+    print("bridge mode, seam model 35 mm ahead: %d ticks identical to rectify-run (true RMS %.4f mm, max %.4f mm)"
+          % (run.summary["ticks"], run.summary["rms_true_mm"], run.summary["max_true_mm"]))
 
 
 def t_two_hosts(ctx):
@@ -763,6 +788,7 @@ def t_fault_controller_restart(ctx):
 TESTS = {
     "mp_lockstep_matches_in_process": t_lockstep_matches_in_process,
     "mp_bridge_matches_in_process": t_bridge_matches_in_process,
+    "mp_bridge_seam_model_matches_in_process": t_bridge_seam_model_matches_in_process,
     "mp_two_hosts": t_two_hosts,
     "mp_logger_records_everything": t_logger_records_everything,
     "mp_fault_sensor_stop": t_fault_sensor_stop,

@@ -255,9 +255,10 @@ TEST(ClosedLoopSeamModel, LookAheadIsTrackedAtTheTorchToTheSeamsEnd) {
   at_tool.sensor.look_ahead_m = 0.0;
   const RunSummary m = run_in_process(seam).summary, p = run_in_process(pi).summary,
                    t = run_in_process(at_tool).summary;
-  std::printf("  35 mm ahead, true RMS / max, mm: seam model %.4f / %.4f; PI ki 0.2 %.4f / %.4f;"
-              " seam model with the sensor at the tool %.4f / %.4f\n",
-              m.rms_true_mm, m.max_true_mm, p.rms_true_mm, p.max_true_mm, t.rms_true_mm, t.max_true_mm);
+  std::printf(
+      "  35 mm ahead, true RMS / max, mm: seam model %.4f / %.4f; PI ki 0.2 %.4f / %.4f;"
+      " seam model with the sensor at the tool %.4f / %.4f\n",
+      m.rms_true_mm, m.max_true_mm, p.rms_true_mm, p.max_true_mm, t.rms_true_mm, t.max_true_mm);
   EXPECT_LT(m.max_true_mm, 0.15) << "the whole seam, its end included";
   EXPECT_LT(m.rms_true_mm, 0.03);
   EXPECT_GT(p.max_true_mm, 0.4) << "the PI law leaves the seam's end (slope x look-ahead = 0.56 mm)";
@@ -282,9 +283,10 @@ TEST(ClosedLoopSeamModel, ArcTaughtAsChordWithLookAhead) {
   Scenario pi = s;
   pi.controller.ki_per_sample = 0.2;
   const RunSummary m = run_in_process(seam).summary, p = run_in_process(pi).summary;
-  std::printf("  arc R 2 m as a chord, 35 mm ahead, 20 mm/s, true RMS / max, mm: seam model %.4f / %.4f;"
-              " PI ki 0.2 %.4f / %.4f\n",
-              m.rms_true_mm, m.max_true_mm, p.rms_true_mm, p.max_true_mm);
+  std::printf(
+      "  arc R 2 m as a chord, 35 mm ahead, 20 mm/s, true RMS / max, mm: seam model %.4f / %.4f;"
+      " PI ki 0.2 %.4f / %.4f\n",
+      m.rms_true_mm, m.max_true_mm, p.rms_true_mm, p.max_true_mm);
   EXPECT_LT(m.rms_true_mm, 0.03);
   EXPECT_LT(m.max_true_mm, 0.15);
   EXPECT_GT(p.rms_true_mm, 10 * m.rms_true_mm);

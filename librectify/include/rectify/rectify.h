@@ -449,9 +449,10 @@ typedef struct rectify_step_input {
     double programmed[RECTIFY_MAX_JOINTS]; /**< Programmed joints q, rad. */
     double measured[RECTIFY_MAX_JOINTS];   /**< Measured joints, rad (used only if has_measured). */
     int has_measured;
-    /** SEAM_MODEL: the tool's distance along the taught path, m (used only if
-     *  has_path_distance; program playback knows it). Without it the arc
-     *  length of the programmed tool point is used. */
+    /** SEAM_MODEL: the tool's distance along the taught path, m (used, and
+     *  checked finite, only in that mode and if has_path_distance; program
+     *  playback knows it). Without it the arc length of the programmed tool
+     *  point is used. */
     double path_distance_m;
     int has_path_distance;
 } rectify_step_input;

@@ -6,7 +6,8 @@
 // the key (the [controller] table is the scenario's, key for key).
 //
 //   [robot]       urdf, base_link, tool_link, servo_rate_hz, command_lag_s
-//   [sensor]      rate_hz, fov_m, mount_xyz_m, mount_rpy_rad
+//   [sensor]      rate_hz, fov_m, look_ahead_m (the laser plane ahead of the tool point along
+//                 the measurement frame's x: the seam model's seam_sensor_point_m), mount_xyz_m, mount_rpy_rad
 //   [controller]  as in a scenario (gains, law, limits, timing, motion safety)
 //   [channels]    prefix, robot_state, seam_offset, joint_command, status, params
 #pragma once

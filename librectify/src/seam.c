@@ -21,6 +21,21 @@ static double dot3(const double *a, const double *b)
     return a[0] * b[0] + a[1] * b[1] + a[2] * b[2];
 }
 
+/* out = R v and out = R^T v, R a row-major rotation (rectify_fk_fn). */
+static void rotate(const double *rot, const double *v, double *out)
+{
+    out[0] = rot[0] * v[0] + rot[1] * v[1] + rot[2] * v[2];
+    out[1] = rot[3] * v[0] + rot[4] * v[1] + rot[5] * v[2];
+    out[2] = rot[6] * v[0] + rot[7] * v[1] + rot[8] * v[2];
+}
+
+static void rotate_back(const double *rot, const double *v, double *out)
+{
+    out[0] = rot[0] * v[0] + rot[3] * v[1] + rot[6] * v[2];
+    out[1] = rot[1] * v[0] + rot[4] * v[1] + rot[7] * v[2];
+    out[2] = rot[2] * v[0] + rot[5] * v[1] + rot[8] * v[2];
+}
+
 /* The first point with s >= at (count if none). */
 static int lower_bound(const rectify_seam_model *m, double at)
 {
@@ -96,8 +111,9 @@ void rectify_seam_intake(rectify_impl *s, const rectify_measurement *ms, uint32_
     for (i = 0; i < 3; ++i) {
         x[i] = cfg->seam_sensor_point_m[i] + ((used & (1u << i)) ? ms->x_error[i] : 0.0);
     }
+    rotate(rotation, x, p);
     for (i = 0; i < 3; ++i) {
-        p[i] = position[i] + rotation[i * 3] * x[0] + rotation[i * 3 + 1] * x[1] + rotation[i * 3 + 2] * x[2];
+        p[i] += position[i];
         from_path[i] = p[i] - m->prog_position[i];
     }
     /* Its path distance: its projection on the programmed path (the line
@@ -108,9 +124,9 @@ void rectify_seam_intake(rectify_impl *s, const rectify_measurement *ms, uint32_
          * correction in effect), so the stretch the sensor could not see is a
          * straight taper onto the first seen point, not a hold. */
         double tool[3];
+        rotate(m->prog_rotation, s->predicted_u, tool);
         for (i = 0; i < 3; ++i) {
-            tool[i] = m->prog_position[i] + m->prog_rotation[i * 3] * s->predicted_u[0] +
-                      m->prog_rotation[i * 3 + 1] * s->predicted_u[1] + m->prog_rotation[i * 3 + 2] * s->predicted_u[2];
+            tool[i] += m->prog_position[i];
         }
         insert(s, m->path_s, tool);
     }
@@ -285,9 +301,9 @@ void rectify_seam_locate(const rectify_impl *s, const rectify_step_input *in, re
     for (i = 0; i < 3; ++i) {
         d[i] -= along * now->tangent[i];
     }
+    rotate_back(now->rotation, d, now->c);
     for (i = 0; i < 3; ++i) {
-        now->c[i] =
-            now->rotation[i] * d[0] + now->rotation[3 + i] * d[1] + now->rotation[6 + i] * d[2] + m->kinematic_bias[i];
+        now->c[i] += m->kinematic_bias[i];
     }
     now->usable = all_finite(now->c, 3);
 }
@@ -311,15 +327,15 @@ static void update_kinematic_bias(const rectify_impl *s, rectify_seam_model *m, 
     for (i = 0; i < 3; ++i) {
         target[i] = o->task_correction[i] - ((s->measured_axes & (1u << i)) ? m->kinematic_bias[i] : 0.0);
     }
-    for (i = 0; i < 3; ++i) { /* (programmed + R (c - bias)) - FK(command), base frame */
-        const double *r = &now->rotation[i * 3];
-        miss[i] = now->position[i] + r[0] * target[0] + r[1] * target[1] + r[2] * target[2] - o->tool_position[i];
+    rotate(now->rotation, target, miss); /* (programmed + R (c - bias)) - FK(command), base frame */
+    for (i = 0; i < 3; ++i) {
+        miss[i] += now->position[i] - o->tool_position[i];
     }
+    rotate_back(now->rotation, miss, target); /* the same in the measurement frame */
     for (i = 0; i < 3; ++i) {
         if (s->measured_axes & (1u << i)) {
-            const double b = m->kinematic_bias[i] + now->rotation[i] * miss[0] + now->rotation[3 + i] * miss[1] +
-                             now->rotation[6 + i] * miss[2];
-            m->kinematic_bias[i] = clamp(b, -SEAM_KINEMATIC_BIAS_MAX, SEAM_KINEMATIC_BIAS_MAX);
+            m->kinematic_bias[i] =
+                clamp(m->kinematic_bias[i] + target[i], -SEAM_KINEMATIC_BIAS_MAX, SEAM_KINEMATIC_BIAS_MAX);
         }
     }
 }

@@ -29,8 +29,7 @@ static int output_finite(const rectify_step_output *o, int n)
     return all_finite(o->commanded, n) && all_finite(o->correction, n) &&
            all_finite(o->task_correction, RECTIFY_TASK_DIM) && all_finite(o->x_error, RECTIFY_TASK_DIM) &&
            all_finite(o->integral, RECTIFY_TASK_DIM) && all_finite(o->estimate, RECTIFY_TASK_DIM) &&
-           is_finite(o->manipulability) && is_finite(o->damping) && all_finite(o->tool_position, 3) &&
-           is_finite(o->path_distance_m) && all_finite(o->seam_position, 3);
+           is_finite(o->manipulability) && is_finite(o->damping) && all_finite(o->tool_position, 3);
 }
 
 /* A servo gap: the step came too late for its elapsed time to mean anything
@@ -367,7 +366,8 @@ rectify_error rectify_step(rectify_controller *ctl, const rectify_step_input *in
     }
     limits(s, in, &w, &o);
     o.sensor_age_us = f.age_us;
-    if (!output_finite(&o, n)) {
+    if (!output_finite(&o, n) ||
+        (s->cfg.mode == RECTIFY_MODE_SEAM_MODEL && !(is_finite(o.path_distance_m) && all_finite(o.seam_position, 3)))) {
         *out = s->last_output;
         return reject(s, RECTIFY_E_STEP_OVERFLOW);
     }

@@ -2,7 +2,7 @@
 """The control laws side by side on the paper's cell physics, the seam-model
 study: a sensor 35 mm ahead of the torch and one at the torch, the paper's
 straight seam (its 8 mm drift), arcs of radius 2, 5 and 10 m taught as their
-chords, speeds 5 to 20 mm/s, latency 40 to 250 ms.
+chords, an S-curve and a step seam, speeds 5 to 20 mm/s, latency 40 to 250 ms.
 
 Every run is one rectify-run with the same seed for every law; the figures
 are the true lateral error at the torch (every servo tick while moving: the
@@ -47,6 +47,13 @@ def studies(quick):
                          ["--length-mm", str(arc_length), "--arc-radius-mm", str(radius * 1000), "--d1-mm", "0",
                           "--d2-mm", "0", "--look-ahead-mm", "35", "--speed-mm-s", str(speed)]))
     out.append(("Arcs taught as their chords", rows, ("pi", "predictive", "seam")))
+    rows = []
+    for name, what in (("s_curve", "S-curve (3 mm either side, 500 mm)"), ("step_seam", "1 mm step at 250 mm")):
+        for speed in (10, 20):
+            rows.append((f"{what}, 35 mm ahead, {speed} mm/s",
+                         ["-s", os.path.join(ROOT, "scenarios", name + ".toml"), "--speed-mm-s", str(speed)]))
+    out.append(("Other seams, taught as their chords (scenarios/s_curve.toml, scenarios/step_seam.toml)", rows,
+                ("pi", "seam")))
     rows = []
     for latency in (40, 120, 250):
         rows.append((f"straight, 35 mm ahead, 10 mm/s, latency {latency} ms",

@@ -73,6 +73,13 @@ int given_jacobian(void*, const double*, int n, double* jac) {
   return 0;
 }
 
+int er10l_fk(void* /*user*/, const double* q, int /*n*/, double position[3], double rotation[9]) {
+  er10l_forward(q, position, rotation);
+  return 0;
+}
+
+enum class BenchMode { pi, predictive, seam };
+
 struct StepBench {
   rectify_controller ctl{};
   rectify_step_input in{};
@@ -80,18 +87,25 @@ struct StepBench {
   rectify_measurement m{};
 
   int64_t latency_us = 1000;
+  bool moving = false;  // the seam model: the program moves on (J1 at 2e-5 rad per tick, ~5 mm/s)
 
-  explicit StepBench(rectify_jacobian_fn jac, bool predictive = false) {
+  explicit StepBench(rectify_jacobian_fn jac, bool predictive = false, BenchMode mode = BenchMode::pi) {
     rectify_config cfg;
     rectify_config_default(&cfg, 6);
     cfg.jacobian = jac;
     cfg.kp[1] = cfg.kp[2] = 0.2;
-    if (predictive) {
+    if (predictive) mode = BenchMode::predictive;
+    if (mode != BenchMode::pi) {
       // The paper's loop: samples 120 ms old, measured joints given, 44 ms to effect.
-      cfg.mode = RECTIFY_MODE_PREDICTIVE;
+      cfg.mode = mode == BenchMode::seam ? RECTIFY_MODE_SEAM_MODEL : RECTIFY_MODE_PREDICTIVE;
       cfg.actuator_delay_us = 44000;
       latency_us = 120000;
       in.has_measured = 1;
+    }
+    if (mode == BenchMode::seam) {
+      cfg.forward_kinematics = er10l_fk;
+      cfg.seam_sensor_point_m[0] = 0.035;  // 35 mm ahead
+      moving = true;
     }
     if (rectify_error e = rectify_init(&ctl, &cfg); e != RECTIFY_OK) {
       std::fprintf(stderr, "error: rectify_init: %s\n", rectify_strerror(e));
@@ -103,7 +117,8 @@ struct StepBench {
   void tick(long i) {
     in.utime = 4000 * (i + 1);
     for (int j = 0; j < 6; ++j) {
-      in.programmed[j] = kHome[j] + 1e-6 * static_cast<double>(i % 1000);
+      in.programmed[j] =
+          kHome[j] + (moving ? (j == 0 ? 2e-5 * static_cast<double>(i) : 0.0) : 1e-6 * static_cast<double>(i % 1000));
       in.measured[j] = in.programmed[j] + out.correction[j];
     }
     rectify_step(&ctl, &in, &out);
@@ -133,9 +148,9 @@ int main(int argc, char** argv) {
   app.add_option("-n,--calls", calls, "timed calls per case (>= 1000)")->check(cli::InRange(1000, 1e8));
   app.add_flag("--no-reference", skip_reference, "time librectify only (skip Eigen and KDL)");
   app.add_option("--only", only,
-                 "run one case only, for instruction counting: callback, given, measure, predictive or "
-                 "predictive-measure")
-      ->check(CLI::IsMember({"callback", "given", "measure", "predictive", "predictive-measure"}));
+                 "run one case only, for instruction counting: callback, given, measure, predictive, "
+                 "predictive-measure or seam")
+      ->check(CLI::IsMember({"callback", "given", "measure", "predictive", "predictive-measure", "seam"}));
   if (auto rc = cli::parse_cli(app, argc, argv)) return *rc;
   if (!only.empty()) skip_reference = true;
   auto wanted = [&](const char* name) { return only.empty() || only == name; };
@@ -194,6 +209,22 @@ int main(int argc, char** argv) {
                                                                         b.tick(i + 10000);
                                                                       },
                                                                       overhead));
+    if (b.out.state != RECTIFY_STATE_TRACKING)
+      std::fprintf(stderr, "warning: state %s\n", rectify_state_name(b.out.state));
+  }
+  if (wanted("seam")) {
+    StepBench b(er10l_jacobian_tool, false, BenchMode::seam);
+    for (long i = 0; i < 10000; ++i) {
+      if (i % 10 == 0 && i >= 30) b.measure(i);
+      b.tick(i);
+    }
+    print_row("rectify_step, SEAM_MODEL 35 mm ahead, analytic (ns)", time_calls(
+                                                                         calls,
+                                                                         [&](long i) {
+                                                                           if (i % 10 == 0) b.measure(i + 10000);
+                                                                           b.tick(i + 10000);
+                                                                         },
+                                                                         overhead));
     if (b.out.state != RECTIFY_STATE_TRACKING)
       std::fprintf(stderr, "warning: state %s\n", rectify_state_name(b.out.state));
   }

@@ -25,3 +25,5 @@ printf '%-58s %6s instructions/call\n' "  of which rectify_dls_solve" "$(count g
 printf '%-58s %6s instructions/call\n' "rectify_submit_measurement" "$(count measure rectify_submit_measurement "$calls")"
 printf '%-58s %6s instructions/call\n' "rectify_step, PREDICTIVE, analytic Jacobian callback" "$(count predictive rectify_step $((10000 + calls)))"
 printf '%-58s %6s instructions/call\n' "rectify_submit_measurement, PREDICTIVE, 120 ms old" "$(count predictive-measure rectify_submit_measurement "$calls")"
+printf '%-58s %6s instructions/call\n' "rectify_step, SEAM_MODEL 35 mm ahead, analytic callbacks" "$(count seam rectify_step $((10000 + calls)))"
+printf '%-58s %6s instructions/call\n' "  of which the seam model's fit (rectify_seam_locate)" "$(count seam rectify_seam_locate $((10000 + calls)))"

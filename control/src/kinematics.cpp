@@ -219,7 +219,7 @@ Eigen::Vector3d rotation_log(const Eigen::Matrix3d& rotation) {
 }
 
 Chain::Chain(const urdf::ModelInterface& model, const std::string& root_link, const std::string& tip_link)
-    : root_link_(root_link), tip_link_(tip_link) {
+    : robot_name_(model.getName()), root_link_(root_link), tip_link_(tip_link) {
   const std::string robot = "URDF robot '" + model.getName() + "'";
   validate_urdf(model, robot);
   if (!model.getLink(root_link)) {

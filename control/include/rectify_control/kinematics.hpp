@@ -99,6 +99,8 @@ class Chain {
   static Chain from_urdf_string(const std::string& xml, const std::string& root_link, const std::string& tip_link);
 
   int dof() const { return static_cast<int>(joints_.size()); }
+  /// The URDF's <robot name="...">, to name the arm in messages.
+  const std::string& robot_name() const { return robot_name_; }
   const std::string& root_link() const { return root_link_; }
   const std::string& tip_link() const { return tip_link_; }
   /// Movable joints, root to tip; index i is q[i].
@@ -146,6 +148,7 @@ class Chain {
     JointType type;
   };
 
+  std::string robot_name_;
   std::string root_link_;
   std::string tip_link_;
   std::vector<MovableJoint> joints_;

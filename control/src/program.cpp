@@ -1,8 +1,12 @@
 #include "rectify_control/program.hpp"
 
+#include <algorithm>
 #include <cmath>
+#include <cstdint>
+#include <limits>
 #include <sstream>
 #include <stdexcept>
+#include <utility>
 
 namespace rectify::control {
 
@@ -62,6 +66,185 @@ Eigen::VectorXd weld_seed(const Chain& chain, const Eigen::Vector3d& target) {
   return q;
 }
 
+namespace {
+
+// Joint j's range for seeding: its limits, [-pi, pi] where it has none.
+std::pair<double, double> seed_range(const Chain& chain, int j) {
+  const double lo = chain.lower()[j], hi = chain.upper()[j];
+  return {std::isfinite(lo) ? lo : -M_PI, std::isfinite(hi) ? hi : M_PI};
+}
+
+// v put into joint j's limits: by whole turns where that lands inside (a
+// revolute joint), else clamped.
+double into_limits(const Chain& chain, int j, double v) {
+  const double lo = chain.lower()[j], hi = chain.upper()[j];
+  if (!chain.movable_joints()[j].prismatic) {
+    while (v > hi && v - 2.0 * M_PI >= lo) v -= 2.0 * M_PI;
+    while (v < lo && v + 2.0 * M_PI <= hi) v += 2.0 * M_PI;
+  }
+  return std::clamp(v, lo, hi);
+}
+
+// J1 turned to face the target (J1 about the base's vertical, as for any
+// floor-mounted arm).
+void face(const Chain& chain, const Eigen::Vector3d& target, Eigen::VectorXd& q) {
+  if (chain.dof() > 0) q[0] = std::atan2(target.y(), target.x());
+}
+
+// The wrist flipped: the last three joints (a, b, c) -> (a + pi, -b, c + pi),
+// the same tool pose for a spherical wrist.
+Eigen::VectorXd wrist_flipped(const Chain& chain, Eigen::VectorXd q) {
+  const int n = chain.dof();
+  if (n < 6) return q;
+  q[n - 3] += M_PI;
+  q[n - 2] = -q[n - 2];
+  q[n - 1] += M_PI;
+  return q;
+}
+
+// splitmix64: the same numbers on every platform (std::uniform_real_distribution's are not).
+struct SplitMix64 {
+  uint64_t state;
+  double uniform() {  // [0, 1)
+    uint64_t z = (state += 0x9E3779B97F4A7C15ull);
+    z = (z ^ (z >> 30)) * 0xBF58476D1CE4E5B9ull;
+    z = (z ^ (z >> 27)) * 0x94D049BB133111EBull;
+    z ^= z >> 31;
+    return static_cast<double>(z >> 11) * 0x1.0p-53;
+  }
+};
+
+}  // namespace
+
+std::vector<Eigen::VectorXd> start_seeds(const Chain& chain, const Eigen::Vector3d& target) {
+  const int n = chain.dof();
+  std::vector<Eigen::VectorXd> seeds;
+  // Every seed but weld_seed (as it always was) put into the limits.
+  const auto add = [&](Eigen::VectorXd q) {
+    if (!seeds.empty()) {
+      for (int j = 0; j < n; ++j) q[j] = into_limits(chain, j, q[j]);
+    }
+    for (const auto& s : seeds) {
+      if (s == q) return;
+    }
+    seeds.push_back(q);
+  };
+  add(weld_seed(chain, target));
+  add(wrist_flipped(chain, weld_seed(chain, target)));
+  add(Eigen::VectorXd::Zero(n));
+  Eigen::VectorXd middle(n);
+  for (int j = 0; j < n; ++j) {
+    const auto [lo, hi] = seed_range(chain, j);
+    middle[j] = 0.5 * (lo + hi);
+  }
+  add(middle);
+  face(chain, target, middle);
+  add(middle);
+
+  // The bending joints: those whose axis at q = 0 is not J1's (for an arm
+  // standing upright, the shoulder, the elbow and the wrist's bend); the
+  // others (J1's axis: the turns) stay at 0. Elbow up and down: the bends
+  // all one way, or alternating, both signs.
+  std::vector<int> bends;
+  if (n > 1) {
+    const Jacobian jac = chain.jacobian(Eigen::VectorXd::Zero(n), Frame::Base);
+    const Eigen::Vector3d first = jac.block<3, 1>(3, 0);
+    for (int j = 1; j < n; ++j) {
+      if (chain.movable_joints()[j].prismatic) continue;
+      const Eigen::Vector3d axis = jac.block<3, 1>(3, j);
+      if (std::fabs(axis.dot(first)) < 0.9 * axis.norm() * first.norm()) bends.push_back(j);
+    }
+  }
+  constexpr double kBend = 0.8;  // rad
+  for (const double first_sign : {1.0, -1.0}) {
+    for (const bool alternate : {false, true}) {
+      Eigen::VectorXd q = Eigen::VectorXd::Zero(n);
+      face(chain, target, q);
+      double sign = first_sign;
+      for (const int j : bends) {
+        q[j] = sign * kBend;
+        if (alternate) sign = -sign;
+      }
+      add(q);
+    }
+  }
+
+  // The rest: uniform within the limits (J1 facing the target on every
+  // other one), from a fixed PRNG seed. Bounded tries: a chain with nothing
+  // to vary (no joints, or none with a range) gives only duplicates.
+  SplitMix64 rng{0x5EED5EEDull};
+  for (size_t k = 0; k < 4 * kMaxStartSeeds && seeds.size() < kMaxStartSeeds; ++k) {
+    Eigen::VectorXd q(n);
+    for (int j = 0; j < n; ++j) {
+      const auto [lo, hi] = seed_range(chain, j);
+      q[j] = lo + (hi - lo) * rng.uniform();
+    }
+    if (k % 2 == 0) face(chain, target, q);
+    add(q);
+  }
+  return seeds;
+}
+
+double limit_margin(const Chain& chain, const Eigen::VectorXd& q) {
+  double margin = 0.5;
+  for (int j = 0; j < chain.dof(); ++j) {
+    const double lo = chain.lower()[j], hi = chain.upper()[j];
+    if (!std::isfinite(lo) || !std::isfinite(hi) || !(hi > lo)) continue;
+    margin = std::min(margin, std::min(q[j] - lo, hi - q[j]) / (hi - lo));
+  }
+  return margin;
+}
+
+namespace {
+
+bool within_limits(const Chain& chain, const Eigen::VectorXd& q) {
+  return (q.array() >= chain.lower().array()).all() && (q.array() <= chain.upper().array()).all();
+}
+
+}  // namespace
+
+StartConfiguration choose_start(const Chain& chain, const Eigen::Isometry3d& target, const IkOptions& options) {
+  const std::vector<Eigen::VectorXd> seeds = start_seeds(chain, target.translation());
+  StartConfiguration best;
+  best.seeds_tried = static_cast<int>(seeds.size());
+  IkResult closest;  // for the message: the smallest residual
+  int closest_seed = -1;
+  double closest_cost = std::numeric_limits<double>::infinity();
+  for (size_t k = 0; k < seeds.size(); ++k) {
+    const IkResult ik = chain.inverse(target, seeds[k], options);
+    if (ik.success && within_limits(chain, ik.q)) {
+      const double margin = limit_margin(chain, ik.q);
+      // The first seed (weld_seed) is kept whenever it converges: the ER10L's
+      // start joints stay what they always were.
+      if (k == 0) return {ik.q, 0, 1, margin};
+      if (best.seed < 0 || margin > best.limit_margin) {
+        best.q = ik.q;
+        best.seed = static_cast<int>(k);
+        best.limit_margin = margin;
+      }
+      continue;
+    }
+    const double cost = ik.position_error * ik.position_error + ik.orientation_error * ik.orientation_error;
+    if (!(cost >= closest_cost)) {
+      closest = ik;
+      closest_seed = static_cast<int>(k);
+      closest_cost = cost;
+    }
+  }
+  if (best.seed >= 0) return best;
+
+  const Eigen::Vector3d p = target.translation();
+  const Eigen::Quaterniond r(target.linear());
+  std::ostringstream os;
+  os << "program: start pose at (" << p.x() << ", " << p.y() << ", " << p.z()
+     << ") m, orientation quaternion (w, x, y, z) (" << r.w() << ", " << r.x() << ", " << r.y() << ", " << r.z()
+     << ") in '" << chain.root_link() << "', is not reachable by arm '" << chain.robot_name() << "' ("
+     << chain.root_link() << " -> " << chain.tip_link() << ", " << chain.dof() << " joints): none of " << seeds.size()
+     << " IK seeds converged; best residual " << closest.position_error << " m, " << closest.orientation_error
+     << " rad (seed " << closest_seed << ")";
+  throw std::runtime_error(os.str());
+}
+
 ProgramPlayer::ProgramPlayer(const Chain& chain, const SeamSettings& seam, const ProgramSettings& program,
                              double servo_rate_hz)
     : chain_(chain),
@@ -83,15 +266,8 @@ ProgramPlayer::ProgramPlayer(const Chain& chain, const SeamSettings& seam, const
   const Eigen::Isometry3d start = path_pose(taught_, 0.0);
   IkOptions opt;
   opt.max_iterations = 500;
-  const IkResult ik = chain_.inverse(start, weld_seed(chain_, start.translation()), opt);
-  if (!ik.success) {
-    std::ostringstream os;
-    os << "program: start pose (" << start.translation().transpose() << ") m is not reachable by " << chain_.tip_link()
-       << " (IK residual " << ik.position_error << " m, " << ik.orientation_error << " rad)";
-    throw std::runtime_error(os.str());
-  }
-  start_q_ = ik.q;
-  q_ = ik.q;
+  start_q_ = choose_start(chain_, start, opt).q;
+  q_ = start_q_;
 }
 
 double ProgramPlayer::path_distance(double t_s) const {

@@ -37,8 +37,9 @@ Eigen::Isometry3d path_pose(const Seam& path, double s);
 // every seed is tried and, of the solutions that converged, the one farthest
 // from the joint limits (the largest limit_margin) is taken, the earliest
 // seed on a tie. Every later tick is seeded from the tick before, so the
-// whole program stays on the branch (elbow, wrist, and for a 7-joint arm the
-// self-motion angle) chosen here.
+// whole program stays on the elbow and wrist branch chosen here; a 7-joint
+// arm's self-motion (elbow) angle starts where it is chosen here and then
+// goes wherever the tick-to-tick IK steps take it (nothing holds or steers it).
 class ProgramPlayer {
  public:
   // Plans the taught path built from `seam` and `program` for `chain` (base ->

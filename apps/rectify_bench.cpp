@@ -196,38 +196,25 @@ int main(int argc, char** argv) {
     print_row("rectify_submit_measurement (ns)", time_calls(
                                                      calls, [&](long i) { b.measure(i); }, overhead));
   }
-  if (wanted("predictive")) {
-    StepBench b(er10l_jacobian_tool, true);
+  // A controller that tracks (10000 warm-up ticks, a sample every 10th), then the timed ticks.
+  const auto tracking = [&](const char* name, BenchMode mode) {
+    StepBench b(er10l_jacobian_tool, false, mode);
     for (long i = 0; i < 10000; ++i) {
       if (i % 10 == 0 && i >= 30) b.measure(i);
       b.tick(i);
     }
-    print_row("rectify_step, PREDICTIVE, analytic Jacobian (ns)", time_calls(
-                                                                      calls,
-                                                                      [&](long i) {
-                                                                        if (i % 10 == 0) b.measure(i + 10000);
-                                                                        b.tick(i + 10000);
-                                                                      },
-                                                                      overhead));
+    print_row(name, time_calls(
+                        calls,
+                        [&](long i) {
+                          if (i % 10 == 0) b.measure(i + 10000);
+                          b.tick(i + 10000);
+                        },
+                        overhead));
     if (b.out.state != RECTIFY_STATE_TRACKING)
       std::fprintf(stderr, "warning: state %s\n", rectify_state_name(b.out.state));
-  }
-  if (wanted("seam")) {
-    StepBench b(er10l_jacobian_tool, false, BenchMode::seam);
-    for (long i = 0; i < 10000; ++i) {
-      if (i % 10 == 0 && i >= 30) b.measure(i);
-      b.tick(i);
-    }
-    print_row("rectify_step, SEAM_MODEL 35 mm ahead, analytic (ns)", time_calls(
-                                                                         calls,
-                                                                         [&](long i) {
-                                                                           if (i % 10 == 0) b.measure(i + 10000);
-                                                                           b.tick(i + 10000);
-                                                                         },
-                                                                         overhead));
-    if (b.out.state != RECTIFY_STATE_TRACKING)
-      std::fprintf(stderr, "warning: state %s\n", rectify_state_name(b.out.state));
-  }
+  };
+  if (wanted("predictive")) tracking("rectify_step, PREDICTIVE, analytic Jacobian (ns)", BenchMode::predictive);
+  if (wanted("seam")) tracking("rectify_step, SEAM_MODEL 35 mm ahead, analytic (ns)", BenchMode::seam);
   if (wanted("predictive-measure")) {
     // Each sample 120 ms old: the history scan walks back 30 entries.
     // Ten samples per step (distinct captures), so every call is an accepted one.

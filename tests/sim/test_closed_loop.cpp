@@ -291,3 +291,21 @@ TEST(ClosedLoopSeamModel, ArcTaughtAsChordWithLookAhead) {
   EXPECT_LT(m.max_true_mm, 0.15);
   EXPECT_GT(p.rms_true_mm, 10 * m.rms_true_mm);
 }
+
+// A 7-joint arm (urdf/er10l_7dof.urdf: the ER10L with an upper-arm roll) on
+// the same seam as the 6-joint one: the start pose is found (the seeds of
+// program.cpp), the correction is minimum-norm through the same DLS, and the
+// torch follows the seam as closely as the 6-joint arm's does.
+TEST(ClosedLoopSeamModel, SevenJointArmTracksAsWellAsSix) {
+  Scenario s = load_scenario(Scenario::resolve("scenarios/look_ahead.toml"));
+  s.seam.length_m = 0.1;
+  s.program.d2_m = -0.008 * 0.1 / 0.5;
+  s.program.speed_m_s = 0.01;
+  const RunSummary six = run_in_process(s).summary;
+  s.robot.urdf = "urdf/er10l_7dof.urdf";
+  const RunSummary seven = run_in_process(s).summary;
+  std::printf("  true RMS / max, mm: 6 joints %.4f / %.4f; 7 joints %.4f / %.4f\n", six.rms_true_mm, six.max_true_mm,
+              seven.rms_true_mm, seven.max_true_mm);
+  EXPECT_LT(seven.max_true_mm, 0.15);
+  EXPECT_LT(seven.rms_true_mm, 1.25 * six.rms_true_mm);
+}

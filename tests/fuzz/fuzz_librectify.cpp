@@ -46,6 +46,22 @@ int jacobian(void* user, const double* q, int n, double* out) {
   return 0;
 }
 
+// The seam model's forward kinematics: the tool point moves through the
+// Jacobian's linear rows (so it is consistent with the Jacobian at q = 0), the
+// frame turns about z with the first joint; fails with the Jacobian.
+int forward(void* user, const double* q, int n, double position[3], double rotation[9]) {
+  const Arm* a = static_cast<const Arm*>(user);  // (not counted in calls: those tell which Jacobian was used)
+  if (a->fail) return 1;
+  for (int r = 0; r < 3; ++r) {
+    position[r] = 0.0;
+    for (int j = 0; j < n; ++j) position[r] += a->J[j * kDim + r] * q[j];
+  }
+  const double c = std::cos(q[0]), s = std::sin(q[0]);
+  const double rot[9] = {c, -s, 0.0, s, c, 0.0, 0.0, 0.0, 1.0};
+  std::memcpy(rotation, rot, sizeof rot);
+  return 0;
+}
+
 [[noreturn]] void violated(const char* what, double got, double bound) {
   std::fprintf(stderr, "motion-safety contract violated: %s: %.17g > %.17g\n", what, got, bound);
   std::abort();
@@ -83,7 +99,18 @@ extern "C" int LLVMFuzzerTestOneInput(const uint8_t* data, size_t size) {
   arm.q_dependent = in.ConsumeBool();
   const double jscale = std::pow(10.0, in.ConsumeFloatingPointInRange<double>(-3, 3));
   for (int k = 0; k < kDim * n; ++k) arm.J[k] = in.ConsumeFloatingPointInRange<double>(-1, 1) * jscale;
-  cfg.mode = in.ConsumeBool() ? RECTIFY_MODE_PREDICTIVE : RECTIFY_MODE_PI;
+  switch (in.ConsumeIntegralInRange<int>(0, 2)) {  // (one byte, as the ConsumeBool it replaced)
+    case 1:
+      cfg.mode = RECTIFY_MODE_PREDICTIVE;
+      break;
+    case 2:
+      cfg.mode = RECTIFY_MODE_SEAM_MODEL;
+      cfg.forward_kinematics = forward;
+      cfg.seam_sensor_point_m[0] = 0.035;
+      break;
+    default:
+      cfg.mode = RECTIFY_MODE_PI;
+  }
   cfg.proportional = in.ConsumeBool() ? RECTIFY_PROPORTIONAL_PULSE : RECTIFY_PROPORTIONAL_HOLD;
   cfg.fault_policy = in.ConsumeBool() ? RECTIFY_FAULT_HOLD_COMMAND : RECTIFY_FAULT_HOLD_CORRECTION;
   cfg.jacobian_point = in.ConsumeBool() ? RECTIFY_JACOBIAN_AT_COMMANDED : RECTIFY_JACOBIAN_AT_PROGRAMMED;
@@ -184,6 +211,10 @@ extern "C" int LLVMFuzzerTestOneInput(const uint8_t* data, size_t size) {
         s.has_measured = in.ConsumeBool();
         for (int j = 0; j < n; ++j)
           s.measured[j] = (have_in_effect ? in_effect[j] : q[j]) + (in.ConsumeBool() ? 0.0 : value(in, 0.01));
+        if (cfg.mode == RECTIFY_MODE_SEAM_MODEL) {  // the robot's path distance, or none
+          s.has_path_distance = in.ConsumeBool();
+          s.path_distance_m = value(in, 1.0);
+        }
         arm.fail = in.ConsumeIntegralInRange<int>(0, 15) == 0;
         arm.calls = 0;
         rectify_step_output out;

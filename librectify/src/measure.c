@@ -135,17 +135,21 @@ rectify_error rectify_submit_measurement(rectify_controller *ctl, const rectify_
     if (cfg->mode == RECTIFY_MODE_PREDICTIVE) {
         rectify_predict_intake(s, m, used);
     } else if (cfg->mode == RECTIFY_MODE_SEAM_MODEL) {
-        const uint32_t linear = used & (RECTIFY_AXIS_X | RECTIFY_AXIS_Y | RECTIFY_AXIS_Z);
-        rectify_predict_intake(s, m, used & ~linear);
-        if (linear != 0u) {
-            rectify_seam_intake(s, m, linear);
-            for (i = 0; i < 3; ++i) {
-                if (linear & (1u << i)) {
+        const uint32_t modelled = used & RECTIFY_SEAM_AXES;
+        rectify_predict_intake(s, m, used & ~modelled);
+        if ((modelled & (RECTIFY_AXIS_X | RECTIFY_AXIS_Y | RECTIFY_AXIS_Z)) != 0u) {
+            rectify_seam_intake(s, m, modelled);
+            for (i = 0; i < 4; ++i) {
+                if (modelled & (1u << i)) {
                     s->x_last[i] = m->x_error[i];
                 }
             }
-            s->measured_axes |= linear;
-            s->est_axes |= linear;
+            s->measured_axes |= modelled;
+            s->est_axes |= modelled;
+        } else if (modelled != 0u) {
+            /* rx alone cannot be placed on the path: a point needs its position */
+            s->seam.pending_flags |= RECTIFY_SEAM_UNPLACED;
+            s->stats.seam_unplaced++;
         }
     } else {
         rectify_pi_intake(s, m, used, dt_s);

@@ -43,9 +43,15 @@ typedef struct rectify_fade {
 
 /* SEAM_MODEL: one point of the seam model. `weight`: samples merged into it
  * (capped, so a robot standing still keeps following the seam slowly). */
+/* The model's values per point: the seam point (base frame, m), then the
+ * plate's direction across the seam in the laser plane (base frame, unit as
+ * measured, a mean of unit vectors once merged): what rx measures. */
+#define SEAM_VALUES 6
+/* The axes the model corrects; the others take PREDICTIVE's estimator. */
+#define RECTIFY_SEAM_AXES (RECTIFY_AXIS_X | RECTIFY_AXIS_Y | RECTIFY_AXIS_Z | RECTIFY_AXIS_RX)
 typedef struct rectify_seam_point {
-    double s;    /* path distance, m */
-    double p[3]; /* base frame, m */
+    double s; /* path distance, m */
+    double v[SEAM_VALUES];
     double weight;
 } rectify_seam_point;
 
@@ -60,6 +66,7 @@ typedef struct rectify_seam_model {
     double tangent[3];       /* unit direction of the programmed path */
     int have_path, have_tangent;
     int usable;               /* the last step's correction came from the model */
+    int has_rx;               /* a point of this model measured rx: the plate's direction is fitted */
     double kinematic_bias[3]; /* base frame: what q + J+ c missed of c (second order), added back */
     uint32_t pending_flags;   /* OVERFLOW, UNPLACED since the last step */
     int64_t covered_utime;    /* last step the model reached the tool */
@@ -303,16 +310,17 @@ int rectify_history_joints_at(const rectify_impl *s, int64_t t, double *q);
 typedef struct rectify_seam_now {
     double position[3], rotation[9]; /* programmed measurement frame, base frame */
     double tangent[3];
-    double path_s;  /* the programmed point's path distance */
-    double seam[3]; /* the model there */
-    double c[3];    /* the correction it asks for, measurement frame */
+    double path_s;   /* the programmed point's path distance */
+    double seam[3];  /* the model there */
+    double plate[3]; /* and the plate's direction across the seam there (rx modelled) */
+    double c[4];     /* the correction it asks for, measurement frame: x, y, z, rx */
     uint32_t flags;
     int have_pose, have_tangent;
     int usable;  /* c holds the model's correction */
     int covered; /* the model reaches the tool (fresh for the state machine) */
 } rectify_seam_now;
 
-/* An accepted sample's linear axes `used` into the model. */
+/* An accepted sample's linear axes and rx, `used`, into the model. */
 void rectify_seam_intake(rectify_impl *s, const rectify_measurement *m, uint32_t used);
 /* The model at this step (no state written); *fault: forward kinematics failed. */
 void rectify_seam_locate(const rectify_impl *s, const rectify_step_input *in, rectify_seam_now *now, int *fault);

@@ -1,6 +1,8 @@
 /* RECTIFY_MODE_SEAM_MODEL: the seam as points in the robot's base frame,
  * ordered by distance along the path, and a local quadratic fit of them at
- * the tool's own path distance (docs/method.md section 13). */
+ * the tool's own path distance (docs/method.md section 13). With rx
+ * measured, each point also carries the plate's direction across the seam,
+ * fitted the same way, for the tool's roll. */
 #include "rectify_internal.h"
 
 /* Samples merged into one point weigh at most this much (a robot standing
@@ -8,8 +10,9 @@
 #define SEAM_WEIGHT_MAX 16.0
 /* The most of the kinematics' second order the model adds back, m. */
 #define SEAM_KINEMATIC_BIAS_MAX 2e-3
-/* A model within this of the correction in effect takes over without a blend, m. */
-#define SEAM_SEAMLESS_M 1e-4
+/* A model within this of the correction in effect takes over without a blend, m and rad. */
+#define SEAM_SEAMLESS_M   1e-4
+#define SEAM_SEAMLESS_RAD 1e-3
 
 static const rectify_seam_point *point(const rectify_seam_model *m, int k)
 {
@@ -36,6 +39,13 @@ static void rotate_back(const double *rot, const double *v, double *out)
     out[2] = rot[2] * v[0] + rot[5] * v[1] + rot[8] * v[2];
 }
 
+/* Values the fit carries: the point, and the plate's direction once a
+ * sample of this model has measured rx (the points before carry the tool's). */
+static int model_values(const rectify_impl *s)
+{
+    return s->seam.has_rx ? SEAM_VALUES : 3;
+}
+
 /* The first point with s >= at (count if none). */
 static int lower_bound(const rectify_seam_model *m, double at)
 {
@@ -53,7 +63,7 @@ static int lower_bound(const rectify_seam_model *m, double at)
 
 /* ------------------------------------------------------------------ intake */
 
-static void insert(rectify_impl *s, double at, const double p[3])
+static void insert(rectify_impl *s, double at, const double v[SEAM_VALUES])
 {
     rectify_seam_model *m = &s->seam;
     const double spacing = s->cfg.seam_point_spacing_m;
@@ -68,8 +78,8 @@ static void insert(rectify_impl *s, double at, const double p[3])
         if (at < last->s + spacing) {
             const double w = last->weight, total = w + 1.0;
             last->s = (w * last->s + at) / total;
-            for (i = 0; i < 3; ++i) {
-                last->p[i] = (w * last->p[i] + p[i]) / total;
+            for (i = 0; i < SEAM_VALUES; ++i) {
+                last->v[i] = (w * last->v[i] + v[i]) / total;
             }
             last->weight = total < SEAM_WEIGHT_MAX ? total : SEAM_WEIGHT_MAX;
             return;
@@ -86,9 +96,9 @@ static void insert(rectify_impl *s, double at, const double p[3])
     {
         rectify_seam_point *np = &m->points[(m->oldest + m->count) % RECTIFY_SEAM_POINTS];
         np->s = at;
-        np->p[0] = p[0];
-        np->p[1] = p[1];
-        np->p[2] = p[2];
+        for (i = 0; i < SEAM_VALUES; ++i) {
+            np->v[i] = v[i];
+        }
         np->weight = 1.0;
         m->count++;
         s->stats.seam_points++;
@@ -99,7 +109,7 @@ void rectify_seam_intake(rectify_impl *s, const rectify_measurement *ms, uint32_
 {
     const rectify_config *cfg = &s->cfg;
     rectify_seam_model *m = &s->seam;
-    double q[RECTIFY_MAX_JOINTS], position[3], rotation[9], x[3], p[3], from_path[3], along;
+    double q[RECTIFY_MAX_JOINTS], position[3], rotation[9], x[3], v[SEAM_VALUES], from_path[3], along;
     int i;
     if (!m->have_tangent || !rectify_history_joints_at(s, ms->capture_utime, q) ||
         cfg->forward_kinematics(cfg->user, q, cfg->n_joints, position, rotation) != 0 || !all_finite(position, 3) ||
@@ -111,10 +121,27 @@ void rectify_seam_intake(rectify_impl *s, const rectify_measurement *ms, uint32_
     for (i = 0; i < 3; ++i) {
         x[i] = cfg->seam_sensor_point_m[i] + ((used & (1u << i)) ? ms->x_error[i] : 0.0);
     }
-    rotate(rotation, x, p);
+    rotate(rotation, x, v);
     for (i = 0; i < 3; ++i) {
-        p[i] += position[i];
-        from_path[i] = p[i] - m->prog_position[i];
+        v[i] += position[i];
+        from_path[i] = v[i] - m->prog_position[i];
+    }
+    if (used & RECTIFY_AXIS_RX) { /* the plate line in the laser plane: (0, cos rx, sin rx) */
+        x[0] = 0.0;
+        x[1] = cos(ms->x_error[3]);
+        x[2] = sin(ms->x_error[3]);
+        rotate(rotation, x, v + 3);
+        m->has_rx = 1;
+    } else if (m->count > 0) { /* rx not measured this time: the last seen */
+        const rectify_seam_point *last = point(m, m->count - 1);
+        for (i = 3; i < SEAM_VALUES; ++i) {
+            v[i] = last->v[i];
+        }
+    } else { /* nor ever: the tool's, as corrected now */
+        x[0] = 0.0;
+        x[1] = cos(s->predicted_u[3]);
+        x[2] = sin(s->predicted_u[3]);
+        rotate(m->prog_rotation, x, v + 3);
     }
     /* Its path distance: its projection on the programmed path (the line
      * through the last step's programmed point along the path's direction). */
@@ -123,27 +150,41 @@ void rectify_seam_intake(rectify_impl *s, const rectify_measurement *ms, uint32_
         /* A new model, seen ahead of the tool: it starts where the tool is (the
          * correction in effect), so the stretch the sensor could not see is a
          * straight taper onto the first seen point, not a hold. */
-        double tool[3];
+        double tool[SEAM_VALUES];
         rotate(m->prog_rotation, s->predicted_u, tool);
         for (i = 0; i < 3; ++i) {
             tool[i] += m->prog_position[i];
         }
+        x[0] = 0.0;
+        x[1] = cos(s->predicted_u[3]);
+        x[2] = sin(s->predicted_u[3]);
+        rotate(m->prog_rotation, x, tool + 3);
         insert(s, m->path_s, tool);
     }
-    insert(s, along, p);
+    insert(s, along, v);
 }
 
 /* ---------------------------------------------------------------- the fit */
 
-/* The model at path distance `at` into now->seam and its flags; 0 if it
- * has nothing there (underflow). */
+static void put_fit(rectify_seam_now *now, const double *fit, int values)
+{
+    int i;
+    for (i = 0; i < 3; ++i) {
+        now->seam[i] = fit[i];
+        now->plate[i] = values > 3 ? fit[3 + i] : 0.0;
+    }
+}
+
+/* The model at path distance `at` into now->seam (and now->plate) and its
+ * flags; 0 if it has nothing there (underflow). */
 static int evaluate(const rectify_impl *s, double at, rectify_seam_now *now)
 {
     const rectify_config *cfg = &s->cfg;
     const rectify_seam_model *m = &s->seam;
     const double h = cfg->seam_fit_length_m, bound = cfg->seam_extrapolation_max_m;
-    double s_min, s_max, at_eval, centre, ref[3], sum[5] = {0, 0, 0, 0, 0}, rhs[3][3] = {{0}};
-    double coef[3][3], t;
+    const int values = model_values(s);
+    double s_min, s_max, at_eval, centre, ref[SEAM_VALUES], sum[5] = {0, 0, 0, 0, 0}, rhs[SEAM_VALUES][3] = {{0}};
+    double coef[3], fit[SEAM_VALUES], t;
     int lo, hi, k, i;
     if (m->count == 0) {
         now->flags |= RECTIFY_SEAM_UNDERFLOW;
@@ -172,9 +213,10 @@ static int evaluate(const rectify_impl *s, double at, rectify_seam_now *now)
              * whichever side has more points). */
             const rectify_seam_point *a = point(m, k - 1), *b = point(m, k);
             const double u = (centre - a->s) / (b->s - a->s);
-            for (i = 0; i < 3; ++i) {
-                now->seam[i] = a->p[i] + u * (b->p[i] - a->p[i]);
+            for (i = 0; i < values; ++i) {
+                fit[i] = a->v[i] + u * (b->v[i] - a->v[i]);
             }
+            put_fit(now, fit, values);
             return 1;
         }
     }
@@ -194,8 +236,8 @@ static int evaluate(const rectify_impl *s, double at, rectify_seam_now *now)
         lo = k > 0 ? k - 1 : 0;
         hi = lo + 2 <= m->count ? lo + 2 : m->count;
     }
-    for (i = 0; i < 3; ++i) {
-        ref[i] = point(m, lo)->p[i];
+    for (i = 0; i < values; ++i) {
+        ref[i] = point(m, lo)->v[i];
     }
     /* Weighted least squares in t = (s - centre) / h, about ref: sums of w t^k and w t^k p. */
     for (k = lo; k < hi; ++k) {
@@ -206,8 +248,8 @@ static int evaluate(const rectify_impl *s, double at, rectify_seam_now *now)
         sum[2] += wuu;
         sum[3] += wuu * u;
         sum[4] += wuu * u * u;
-        for (i = 0; i < 3; ++i) {
-            const double d = pt->p[i] - ref[i];
+        for (i = 0; i < values; ++i) {
+            const double d = pt->v[i] - ref[i];
             rhs[i][0] += w * d;
             rhs[i][1] += wu * d;
             rhs[i][2] += wuu * d;
@@ -223,30 +265,31 @@ static int evaluate(const rectify_impl *s, double at, rectify_seam_now *now)
                             sum[1] * (sum[1] * sum[4] - sum[3] * sum[2]) + sum[2] * (sum[1] * sum[3] - sum[2] * sum[2]);
         const double det2 = sum[0] * sum[2] - sum[1] * sum[1];
         const double scale = sum[0] * sum[0];
-        for (i = 0; i < 3; ++i) {
+        for (i = 0; i < values; ++i) {
             const double *b = rhs[i];
             if (hi - lo >= 4 && span >= h && det3 > 1e-9 * scale * sum[0]) {
-                coef[i][0] = (b[0] * (sum[2] * sum[4] - sum[3] * sum[3]) - sum[1] * (b[1] * sum[4] - sum[3] * b[2]) +
-                              sum[2] * (b[1] * sum[3] - sum[2] * b[2])) /
-                             det3;
-                coef[i][1] = (sum[0] * (b[1] * sum[4] - b[2] * sum[3]) - b[0] * (sum[1] * sum[4] - sum[3] * sum[2]) +
-                              sum[2] * (sum[1] * b[2] - b[1] * sum[2])) /
-                             det3;
-                coef[i][2] = (sum[0] * (sum[2] * b[2] - sum[3] * b[1]) - sum[1] * (sum[1] * b[2] - b[1] * sum[2]) +
-                              b[0] * (sum[1] * sum[3] - sum[2] * sum[2])) /
-                             det3;
+                coef[0] = (b[0] * (sum[2] * sum[4] - sum[3] * sum[3]) - sum[1] * (b[1] * sum[4] - sum[3] * b[2]) +
+                           sum[2] * (b[1] * sum[3] - sum[2] * b[2])) /
+                          det3;
+                coef[1] = (sum[0] * (b[1] * sum[4] - b[2] * sum[3]) - b[0] * (sum[1] * sum[4] - sum[3] * sum[2]) +
+                           sum[2] * (sum[1] * b[2] - b[1] * sum[2])) /
+                          det3;
+                coef[2] = (sum[0] * (sum[2] * b[2] - sum[3] * b[1]) - sum[1] * (sum[1] * b[2] - b[1] * sum[2]) +
+                           b[0] * (sum[1] * sum[3] - sum[2] * sum[2])) /
+                          det3;
             } else if (hi - lo >= 2 && span >= 0.25 * h && det2 > 1e-9 * scale) {
-                coef[i][0] = (b[0] * sum[2] - sum[1] * b[1]) / det2;
-                coef[i][1] = (sum[0] * b[1] - sum[1] * b[0]) / det2;
-                coef[i][2] = 0.0;
+                coef[0] = (b[0] * sum[2] - sum[1] * b[1]) / det2;
+                coef[1] = (sum[0] * b[1] - sum[1] * b[0]) / det2;
+                coef[2] = 0.0;
             } else {
-                coef[i][0] = b[0] / sum[0];
-                coef[i][1] = 0.0;
-                coef[i][2] = 0.0;
+                coef[0] = b[0] / sum[0];
+                coef[1] = 0.0;
+                coef[2] = 0.0;
             }
-            now->seam[i] = ref[i] + coef[i][0] + t * (coef[i][1] + t * coef[i][2]);
+            fit[i] = ref[i] + coef[0] + t * (coef[1] + t * coef[2]);
         }
     }
+    put_fit(now, fit, values);
     return 1;
 }
 
@@ -267,8 +310,10 @@ void rectify_seam_locate(const rectify_impl *s, const rectify_step_input *in, re
     for (i = 0; i < 3; ++i) {
         now->tangent[i] = m->tangent[i];
         now->seam[i] = 0.0;
+        now->plate[i] = 0.0;
         now->c[i] = 0.0;
     }
+    now->c[3] = 0.0;
     if (cfg->forward_kinematics(cfg->user, in->programmed, cfg->n_joints, now->position, now->rotation) != 0 ||
         !all_finite(now->position, 3) || !all_finite(now->rotation, 9)) {
         *fault = 1;
@@ -305,7 +350,12 @@ void rectify_seam_locate(const rectify_impl *s, const rectify_step_input *in, re
     for (i = 0; i < 3; ++i) {
         now->c[i] += m->kinematic_bias[i];
     }
-    now->usable = all_finite(now->c, 3);
+    if (model_values(s) > 3) { /* the roll about x that turns the tool's y onto the plate's direction */
+        double plate[3];
+        rotate_back(now->rotation, now->plate, plate);
+        now->c[3] = atan2(plate[2], plate[1]);
+    }
+    now->usable = all_finite(now->c, 4);
 }
 
 /* q + J+ c moves the tool by c only to first order; a large correction (an
@@ -344,7 +394,7 @@ void rectify_seam_commit(rectify_impl *s, const rectify_step_input *in, const re
                          const double *u_now, const rectify_step_output *o, int have_tool)
 {
     rectify_seam_model *m = &s->seam;
-    const uint32_t linear = s->measured_axes & (RECTIFY_AXIS_X | RECTIFY_AXIS_Y | RECTIFY_AXIS_Z);
+    const uint32_t modelled = s->measured_axes & RECTIFY_SEAM_AXES;
     int i;
     m->pending_flags = 0u;
     if (!now->have_pose) {
@@ -371,10 +421,12 @@ void rectify_seam_commit(rectify_impl *s, const rectify_step_input *in, const re
         /* A model that starts where the correction is (the taper from the
          * tool) needs no blend: within one step's bound it is continuous. */
         const double seamless = s->cfg.max_step_linear_m < SEAM_SEAMLESS_M ? s->cfg.max_step_linear_m : SEAM_SEAMLESS_M;
-        for (i = 0; i < 3; ++i) {
-            if (linear & (1u << i)) {
+        const double angular_seamless =
+            s->cfg.max_step_angular_rad < SEAM_SEAMLESS_RAD ? s->cfg.max_step_angular_rad : SEAM_SEAMLESS_RAD;
+        for (i = 0; i < 4; ++i) {
+            if (modelled & (1u << i)) {
                 s->integral[i] = u_now[i]; /* hold what is in effect (and blend from it) */
-                if (now->usable && fabs(now->c[i] - u_now[i]) > seamless) {
+                if (now->usable && fabs(now->c[i] - u_now[i]) > (i < 3 ? seamless : angular_seamless)) {
                     rectify_fades_start_blend(s, i);
                 }
             }

@@ -95,7 +95,7 @@ static rectify_error kinematics(const rectify_impl *s, const rectify_step_input 
     return RECTIFY_OK;
 }
 
-/* SEAM_MODEL, linear axis i: the model's correction, blended in from what
+/* SEAM_MODEL, axis i of RECTIFY_SEAM_AXES: the model's correction, blended in from what
  * was in effect when the model (re)starts; held while it has nothing. */
 static double seam_axis_correction(const rectify_impl *s, const step_work *w, int i, int64_t utime,
                                    uint32_t *blend_done)
@@ -128,7 +128,7 @@ static double mode_correction(const rectify_impl *s, const step_work *w, int i, 
     case RECTIFY_MODE_PREDICTIVE:
         return rectify_predict_correction(s, i, utime, estimate, blend_done);
     case RECTIFY_MODE_SEAM_MODEL:
-        if (i < 3) {
+        if ((1u << i) & RECTIFY_SEAM_AXES) {
             *estimate = w->seam.usable ? w->seam.c[i] : 0.0;
             return seam_axis_correction(s, w, i, utime, blend_done);
         }

@@ -11,7 +11,9 @@
 // the seam `look_ahead` ahead of the tool, every tenth tick, and delivers
 // its x_E `latency` later, stamped at capture; beyond `seam_end` it sees
 // nothing. The true error is the seam's lateral position at the tool's own x
-// minus the tool's.
+// minus the tool's. With `roll`, joint 3 rolls the measurement frame about
+// its x (FK and Jacobian follow), and a seam with a `tilt` is measured in rx
+// too: the plate's tilt about x where the sensor looks, minus the tool's roll.
 #include "rectify_test_support.h"
 
 #include <algorithm>
@@ -30,15 +32,24 @@ constexpr int kTicksPerSample = 10;
 
 struct Cartesian {
     double yaw = 0.0;
+    bool roll = false;
     int fk_calls = 0;
     int fail_fk = 0;
 };
 
-int cartesian_jacobian(void * /*user*/, const double * /*q*/, int n, double *jac)
+int cartesian_jacobian(void *user, const double *q, int n, double *jac)
 {
+    const Cartesian *c = static_cast<const Cartesian *>(user);
     std::memset(jac, 0, sizeof(double) * static_cast<size_t>(kDim * n));
     for (int j = 0; j < n && j < kDim; ++j) {
         jac[j * kDim + j] = 1.0;
+    }
+    if (c->roll) { // the linear joints seen from the rolled frame: Rx(q3)^T
+        const double cr = std::cos(q[3]), sr = std::sin(q[3]);
+        jac[1 * kDim + 1] = cr;
+        jac[1 * kDim + 2] = -sr;
+        jac[2 * kDim + 1] = sr;
+        jac[2 * kDim + 2] = cr;
     }
     return 0;
 }
@@ -54,14 +65,16 @@ int cartesian_fk(void *user, const double *q, int /*n*/, double position[3], dou
     position[0] = cy * q[0] - sy * q[1];
     position[1] = sy * q[0] + cy * q[1];
     position[2] = q[2];
-    const double r[9] = {cy, -sy, 0.0, sy, cy, 0.0, 0.0, 0.0, 1.0};
+    const double a = c->roll ? q[3] : 0.0, cr = std::cos(a), sr = std::sin(a);
+    const double r[9] = {cy, -sy * cr, sy * sr, sy, cy * cr, -cy * sr, 0.0, sr, cr}; // Rz(yaw) Rx(a)
     std::memcpy(rotation, r, sizeof r);
     return 0;
 }
 
 struct Seam {
     std::function<double(double)> y = [](double) { return 0.0; };
-    double end = 1e9; // the sensor sees nothing beyond
+    std::function<double(double)> tilt = nullptr; // plate tilt about x, rad (none: rx not measured)
+    double end = 1e9;                             // the sensor sees nothing beyond
     std::function<bool(double)> seen = [](double) { return true; };
 };
 
@@ -82,6 +95,7 @@ struct Tick {
     rectify_state state;
     uint32_t flags;
     double path;
+    double rx_error = 0.0; // plate tilt at the tool's x minus the tool's roll
 };
 
 struct Result {
@@ -109,8 +123,7 @@ rectify_config seam_config(Cartesian &kin, const SeamRun &r)
 
 Result simulate(const rectify_config &cfg, const SeamRun &r, const Seam &seam, double x_stop)
 {
-    Cartesian &kin = *static_cast<Cartesian *>(cfg.user);
-    (void)kin;
+    const Cartesian &kin = *static_cast<Cartesian *>(cfg.user);
     rectify_controller ctl;
     EXPECT_EQ(rectify_init(&ctl, &cfg), RECTIFY_OK);
     Result res;
@@ -119,7 +132,7 @@ Result simulate(const rectify_config &cfg, const SeamRun &r, const Seam &seam, d
     struct Pending {
         int64_t due, capture;
         uint32_t mask;
-        double y, z;
+        double y, z, rx;
     };
     std::deque<Pending> sensor;
     std::mt19937 rng(7);
@@ -135,11 +148,17 @@ Result simulate(const rectify_config &cfg, const SeamRun &r, const Seam &seam, d
         }
         if (k % kTicksPerSample == 0) { // capture
             const double sx = tool[0] + r.look_ahead;
-            Pending p{t + latency_us, t, 0u, 0.0, 0.0};
+            Pending p{t + latency_us, t, 0u, 0.0, 0.0, 0.0};
             if (sx <= seam.end && seam.seen(sx)) {
                 p.mask = RECTIFY_AXIS_Y | RECTIFY_AXIS_Z;
-                p.y = seam.y(sx) - tool[1] + (r.noise_m > 0 ? noise(rng) : 0.0);
-                p.z = -tool[2];
+                const double dy = seam.y(sx) - tool[1] + (r.noise_m > 0 ? noise(rng) : 0.0), dz = -tool[2];
+                const double a = kin.roll ? tool[3] : 0.0; // the offset seen from the rolled frame
+                p.y = std::cos(a) * dy + std::sin(a) * dz;
+                p.z = -std::sin(a) * dy + std::cos(a) * dz;
+                if (seam.tilt) {
+                    p.mask |= RECTIFY_AXIS_RX;
+                    p.rx = seam.tilt(sx) - a;
+                }
             }
             sensor.push_back(p);
         }
@@ -150,6 +169,7 @@ Result simulate(const rectify_config &cfg, const SeamRun &r, const Seam &seam, d
             m.valid_mask = sensor.front().mask;
             m.x_error[1] = sensor.front().y;
             m.x_error[2] = sensor.front().z;
+            m.x_error[3] = sensor.front().rx;
             EXPECT_EQ(rectify_submit_measurement(&ctl, &m), RECTIFY_OK);
             sensor.pop_front();
         }
@@ -174,7 +194,7 @@ Result simulate(const rectify_config &cfg, const SeamRun &r, const Seam &seam, d
             in_flight.pop_front();
         }
         res.ticks.push_back({ts, tool[0], seam.y(tool[0]) - tool[1], out.correction[1], out.state, out.seam_flags,
-                             out.path_distance_m});
+                             out.path_distance_m, seam.tilt ? seam.tilt(tool[0]) - tool[3] : 0.0});
         res.all_flags |= out.seam_flags;
     }
     res.stats = *rectify_get_stats(&ctl);
@@ -236,6 +256,55 @@ TEST(SeamModel, StraightSeamAtAnyLookAheadNoSteadyErrorToTheEnd)
     cfg.predict_beta = 0.5 * 0.2 * 0.2 / 1.8;
     const Result pred = simulate(cfg, r, seam, 0.11);
     EXPECT_NEAR(max_error(pred, 0.09, 0.11), 0.02 * 0.035, 0.1e-3) << "PREDICTIVE leads by slope x look-ahead";
+}
+
+// A plate whose tilt about the seam drifts (2 degrees plus 20 degrees/m, a
+// few degrees over the seam) on a robot that rolls: with the sensor 35 mm
+// ahead the tool's roll follows the plate at the tool, to the seam's end,
+// with no steady error, and the position stays on the seam. PREDICTIVE on
+// rx rolls the tool to what the sensor sees ahead: slope x look-ahead.
+TEST(SeamModel, PlateTiltIsTrackedInRxAtTheTool)
+{
+    constexpr double kDeg = M_PI / 180.0;
+    Seam seam;
+    seam.y = [](double x) { return 0.001 + 0.01 * x; };
+    seam.tilt = [=](double x) { return 2.0 * kDeg + 20.0 * kDeg * x; };
+    seam.end = 0.15;
+    const auto worst_rx = [](const Result &res, double from, double to) {
+        double worst = 0.0;
+        for (const Tick &t : res.ticks) {
+            if (t.tool_x >= from && t.tool_x <= to) {
+                worst = std::max(worst, std::fabs(t.rx_error));
+            }
+        }
+        return worst;
+    };
+    for (double look_ahead : {0.0, 0.035}) {
+        for (double yaw : {0.0, 0.6}) {
+            Cartesian kin;
+            kin.yaw = yaw;
+            kin.roll = true;
+            SeamRun r;
+            r.look_ahead = look_ahead;
+            const Result res = simulate(seam_config(kin, r), r, seam, seam.end);
+            const double settled = look_ahead + 0.03;
+            EXPECT_LT(worst_rx(res, settled, seam.end), 1e-5)
+                << "look-ahead " << look_ahead << " yaw " << yaw << ": steady rx error at the tool, rad";
+            EXPECT_LT(max_error(res, settled, seam.end), 2e-6) << "look-ahead " << look_ahead << ": position";
+            EXPECT_EQ(last_tick(res).state, RECTIFY_STATE_TRACKING);
+        }
+    }
+    Cartesian kin;
+    kin.roll = true;
+    SeamRun r;
+    r.look_ahead = 0.035;
+    rectify_config cfg = seam_config(kin, r);
+    cfg.mode = RECTIFY_MODE_PREDICTIVE;
+    cfg.predict_alpha = 0.2;
+    cfg.predict_beta = 0.5 * 0.2 * 0.2 / 1.8;
+    const Result pred = simulate(cfg, r, seam, 0.11);
+    EXPECT_NEAR(worst_rx(pred, 0.09, 0.11), 20.0 * kDeg * 0.035, 0.05 * kDeg)
+        << "PREDICTIVE leads by slope x look-ahead";
 }
 
 // The path distance given by the caller gives the same run as the one the

@@ -229,7 +229,13 @@ typedef enum rectify_mode {
      * since the model last covered the tool (not since the last sample):
      * tracking goes on, on the points already seen, after the sensor has
      * left the seam. A new model blends in from the correction in effect
-     * over ramp_out_duration_us. The angular axes use PREDICTIVE's
+     * over ramp_out_duration_us. Once a sample of the model has a valid rx,
+     * each point also carries the plate's direction across the seam, the
+     * measurement frame's (0, cos rx, sin rx) at capture in the base frame,
+     * fitted like the point; rx commands the roll about the measurement
+     * frame's x that turns its y onto that direction at the tool (a sample
+     * without a valid rx repeats the last point's direction; one with rx and
+     * no linear axis cannot be placed). ry and rz use PREDICTIVE's
      * estimator (predict_alpha, predict_beta). Needs the forward_kinematics
      * callback (a failure at a step is a kinematics fault) and
      * RECTIFY_OUTPUT_JOINTS. The path distance is in->path_distance_m when

@@ -2,10 +2,14 @@
 // one process (no LCM). Scenario from a TOML file, overridden by flags;
 // prints the summary and writes a CSV of every servo tick.
 #include <CLI/CLI.hpp>
+#include <algorithm>
+#include <cmath>
 #include <cstdio>
 #include <fstream>
 #include <iostream>
 #include <optional>
+#include <string>
+#include <vector>
 
 #include "common/cli.hpp"
 #include "rectify_sim/closed_loop.hpp"
@@ -41,6 +45,8 @@ int main(int argc, char** argv) {
   // Not given: nullopt, never a sentinel value a user could also type.
   std::optional<double> d1_mm, d2_mm, length_mm, speed_mm_s, kp, ki, noise_mm, latency_ms, look_ahead_mm, arc_radius_mm;
   std::optional<uint64_t> seed;
+  std::vector<double> plate_tilt_deg;
+  std::vector<std::string> axes;
   app.add_option("-s,--scenario", scenario_path, "scenario TOML file")
       ->capture_default_str()
       ->check(cli::ExistingRegularFile);
@@ -76,6 +82,15 @@ int main(int argc, char** argv) {
                  "make the seam an arc of this radius (negative: turning right), taught as its chord, mm")
       ->check(cli::Finite)
       ->check(cli::InRange(-1e6, 1e6, "mm"));
+  app.add_option("--plate-tilt-deg", plate_tilt_deg,
+                 "tilt the plates about the seam: START END in degrees, linear in between (what the sensor "
+                 "measures as rx; correct it with --axes y,z,rx)")
+      ->expected(2)
+      ->check(cli::Finite)
+      ->check(cli::InRange(-20, 20, "deg"));
+  app.add_option("--axes", axes, "task axes the controller corrects, e.g. y,z or y,z,rx (x, y, z, rx, ry, rz)")
+      ->delimiter(',')
+      ->check(CLI::IsMember({"x", "y", "z", "rx", "ry", "rz"}));
   app.add_option("--noise-mm", noise_mm, "sensor noise sigma, mm")->check(cli::Finite)->check(cli::InRange(0, 5, "mm"));
   app.add_option("--latency-ms", latency_ms, "sensor latency (capture to controller), ms")
       ->check(cli::Finite)
@@ -105,6 +120,15 @@ int main(int argc, char** argv) {
       s.seam.shape = "arc";
       s.seam.arc_radius_m = *arc_radius_mm * 1e-3;
       s.program.path = "chord";
+    }
+    if (!plate_tilt_deg.empty()) {
+      s.seam.plate_tilt_start_rad = plate_tilt_deg[0] * M_PI / 180.0;
+      s.seam.plate_tilt_end_rad = plate_tilt_deg[1] * M_PI / 180.0;
+    }
+    if (!axes.empty()) {
+      const std::vector<std::string> names{"x", "y", "z", "rx", "ry", "rz"};
+      s.controller.axes = 0;
+      for (const auto& a : axes) s.controller.axes |= 1u << (std::find(names.begin(), names.end(), a) - names.begin());
     }
     if (seed) s.run.seed = *seed;
     if (uncorrected) s.controller.enabled = false;
@@ -159,6 +183,9 @@ int main(int argc, char** argv) {
   std::printf("  height true RMS %.4f mm; invalid frames %lld; rejected samples %lld; max joint lag %.2e rad\n",
               m.rms_true_z_mm, static_cast<long long>(m.samples_invalid), static_cast<long long>(m.rejected),
               m.max_joint_lag_rad);
+  if (s.seam.plate_tilt_start_rad != 0.0 || s.seam.plate_tilt_end_rad != 0.0 || m.max_true_rx_deg > 1e-3)
+    std::printf("  roll about the seam (rx) at the tool: true RMS %.4f deg, max %.4f deg\n", m.rms_true_rx_deg,
+                m.max_true_rx_deg);
   std::printf("  %.1f s simulated in %.2f s wall: real-time factor %.1f; %.0f ray casts per measurement\n",
               m.simulated_s, m.wall_s, m.simulated_s / m.wall_s, m.rays_per_measurement);
   if (!s.run.csv.empty()) std::printf("  CSV: %s\n", s.run.csv.c_str());

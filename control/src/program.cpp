@@ -15,23 +15,25 @@ Seam build_seam(const SeamSettings& m) {
   Eigen::Vector3d dir(m.direction[0], m.direction[1], m.direction[2]);
   dir.normalize();
   const Waviness wav{m.waviness_amplitude_m, m.waviness_wavelength_m, m.waviness_seed};
+  const PlateTilt tilt{m.plate_tilt_start_rad, m.plate_tilt_end_rad};
   if (m.shape == "polyline") {
     std::vector<Eigen::Vector3d> pts;
     for (const auto& p : m.points) pts.emplace_back(p[0], p[1], p[2]);
-    return Seam(pts, Eigen::Vector3d::UnitZ(), wav);
+    return Seam(pts, Eigen::Vector3d::UnitZ(), wav, tilt);
   }
   if (m.shape == "arc") {
     const double turn = m.length_m / m.arc_radius_m;  // signed: > 0 turns left
     SeamPathBuilder b(start, dir);
     b.arc(std::fabs(m.arc_radius_m), turn);
-    return b.build(wav);
+    return b.build(wav, tilt);
   }
-  return Seam::straight(start, start + m.length_m * dir, Eigen::Vector3d::UnitZ(), wav);
+  return Seam::straight(start, start + m.length_m * dir, Eigen::Vector3d::UnitZ(), wav, tilt);
 }
 
 Seam build_taught_path(const SeamSettings& seam, const ProgramSettings& program) {
-  SeamSettings nominal = seam;
+  SeamSettings nominal = seam;  // taught on the nominal plates: no waviness, no tilt
   nominal.waviness_amplitude_m = 0.0;
+  nominal.plate_tilt_start_rad = nominal.plate_tilt_end_rad = 0.0;
   const Seam real = build_seam(nominal);
   const double length = real.length();
   if (program.path == "chord") {

@@ -27,8 +27,13 @@ std::size_t waviness_sample_count(double length, double wavelength) {
   return static_cast<std::size_t>(samples) + 1;
 }
 
-Seam::Seam(const std::vector<Eigen::Vector3d>& points, const Eigen::Vector3d& up, const Waviness& waviness)
+Seam::Seam(const std::vector<Eigen::Vector3d>& points, const Eigen::Vector3d& up, const Waviness& waviness,
+           const PlateTilt& tilt)
     : waviness_(waviness) {
+  if (!std::isfinite(tilt.start) || !std::isfinite(tilt.end) || std::abs(tilt.start) > 0.25 * kPi ||
+      std::abs(tilt.end) > 0.25 * kPi)
+    throw std::invalid_argument("Seam: plate tilt must be finite and within +-pi/4 rad (got " +
+                                std::to_string(tilt.start) + ", " + std::to_string(tilt.end) + ")");
   if (!(up.norm() > 0.0) || !up.allFinite()) throw std::invalid_argument("Seam: up must be a finite non-zero vector");
   up_ = up.normalized();
   for (const auto& p : points) {
@@ -37,7 +42,29 @@ Seam::Seam(const std::vector<Eigen::Vector3d>& points, const Eigen::Vector3d& up
   }
   if (points_.size() < 2) throw std::invalid_argument("Seam: needs at least two distinct points");
   build_segments();
+  apply_waviness();
+  tilt_ = tilt;
+  if (tilt_.start == tilt_.end) return;
+  // Stations no further apart than kTiltStation_m, so the workpiece follows the twist.
+  std::size_t stations = 1;
+  for (std::size_t i = 0; i < segment_count(); ++i)
+    stations += static_cast<std::size_t>(std::ceil((cumulative_[i + 1] - cumulative_[i]) / kTiltStation_m));
+  if (stations > kMaxSeamPoints)
+    throw std::invalid_argument("Seam: a varying plate tilt over " + std::to_string(length()) + " m needs " +
+                                std::to_string(stations) + " points (at most " + std::to_string(kMaxSeamPoints) + ")");
+  std::vector<Eigen::Vector3d> fine;
+  fine.reserve(stations);
+  fine.push_back(points_.front());
+  for (std::size_t i = 0; i < segment_count(); ++i) {
+    const auto pieces = static_cast<long>(std::ceil((cumulative_[i + 1] - cumulative_[i]) / kTiltStation_m));
+    for (long j = 1; j <= pieces; ++j)
+      fine.push_back(points_[i] + (points_[i + 1] - points_[i]) * (static_cast<double>(j) / pieces));
+  }
+  points_ = std::move(fine);
+  build_segments();
+}
 
+void Seam::apply_waviness() {
   if (waviness_.amplitude == 0.0) return;
   if (!(waviness_.amplitude > 0.0) || !(waviness_.wavelength > 0.0) || !std::isfinite(waviness_.amplitude) ||
       !std::isfinite(waviness_.wavelength))
@@ -80,8 +107,8 @@ Seam::Seam(const std::vector<Eigen::Vector3d>& points, const Eigen::Vector3d& up
 }
 
 Seam Seam::straight(const Eigen::Vector3d& start, const Eigen::Vector3d& end, const Eigen::Vector3d& up,
-                    const Waviness& waviness) {
-  return Seam({start, end}, up, waviness);
+                    const Waviness& waviness, const PlateTilt& tilt) {
+  return Seam({start, end}, up, waviness, tilt);
 }
 
 void Seam::build_segments() {
@@ -116,16 +143,33 @@ Eigen::Vector3d Seam::point(double s) const {
   return points_[i] + tangents_[i] * (s - cumulative_[i]);
 }
 
+double Seam::tilt(double s) const {
+  if (tilt_.start == tilt_.end) return tilt_.start;
+  return tilt_.start + (tilt_.end - tilt_.start) * std::clamp(s / length(), 0.0, 1.0);
+}
+
+Eigen::Vector3d Seam::tilted(const Eigen::Vector3d& v, std::size_t i, double s) const {
+  const double a = tilt(s);
+  if (a == 0.0) return v;
+  return std::cos(a) * v + std::sin(a) * tangents_[i].cross(v);
+}
+
 Eigen::Vector3d Seam::tangent(double s) const { return tangents_[segment_at(s)]; }
-Eigen::Vector3d Seam::lateral(double s) const { return laterals_[segment_at(s)]; }
-Eigen::Vector3d Seam::up(double s) const { return ups_[segment_at(s)]; }
+Eigen::Vector3d Seam::lateral(double s) const {
+  const std::size_t i = segment_at(s);
+  return tilted(laterals_[i], i, s);
+}
+Eigen::Vector3d Seam::up(double s) const {
+  const std::size_t i = segment_at(s);
+  return tilted(ups_[i], i, s);
+}
 
 Eigen::Isometry3d Seam::frame(double s) const {
   const std::size_t i = segment_at(s);
   Eigen::Isometry3d f = Eigen::Isometry3d::Identity();
   f.linear().col(0) = tangents_[i];
-  f.linear().col(1) = laterals_[i];
-  f.linear().col(2) = -ups_[i];
+  f.linear().col(1) = tilted(laterals_[i], i, s);
+  f.linear().col(2) = -tilted(ups_[i], i, s);
   f.translation() = points_[i] + tangents_[i] * (s - cumulative_[i]);
   return f;
 }
@@ -151,8 +195,8 @@ SeamProjection Seam::project(const Eigen::Vector3d& p) const {
   r.s = cumulative_[best_i] + best_u;
   r.closest = points_[best_i] + best_u * tangents_[best_i];
   const Eigen::Vector3d d = p - r.closest;
-  r.lateral = d.dot(laterals_[best_i]);
-  r.height = d.dot(ups_[best_i]);
+  r.lateral = d.dot(tilted(laterals_[best_i], best_i, r.s));
+  r.height = d.dot(tilted(ups_[best_i], best_i, r.s));
   r.along = d.dot(tangents_[best_i]);
   return r;
 }
@@ -212,6 +256,8 @@ SeamPathBuilder& SeamPathBuilder::arc(double radius, double turn, double max_sag
   return *this;
 }
 
-Seam SeamPathBuilder::build(const Waviness& waviness) const { return Seam(points_, up_, waviness); }
+Seam SeamPathBuilder::build(const Waviness& waviness, const PlateTilt& tilt) const {
+  return Seam(points_, up_, waviness, tilt);
+}
 
 }  // namespace rectify::control

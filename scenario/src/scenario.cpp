@@ -70,7 +70,9 @@ void apply(Scenario& s, const toml::table& root) {
                  {"waviness_wavelength_m", num(m.waviness_wavelength_m)},
                  {"waviness_seed", seed(m.waviness_seed)},
                  {"plate_thickness_m", num(m.plate_thickness_m)},
-                 {"plate_width_m", num(m.plate_width_m)}});
+                 {"plate_width_m", num(m.plate_width_m)},
+                 {"plate_tilt_start_rad", num(m.plate_tilt_start_rad)},
+                 {"plate_tilt_end_rad", num(m.plate_tilt_end_rad)}});
   auto& e = s.sensor;
   apply_section(root, "sensor",
                 {{"rate_hz", num(e.rate_hz)},
@@ -244,6 +246,10 @@ void validate(const Scenario& s) {
   check(m.plate_thickness_m >= 0.0005 && m.plate_thickness_m <= 0.03, "seam.plate_thickness_m", "in [0.5, 30] mm",
         m.plate_thickness_m);
   check(m.plate_width_m >= 0.01 && m.plate_width_m <= 1.0, "seam.plate_width_m", "in [10 mm, 1 m]", m.plate_width_m);
+  check(std::fabs(m.plate_tilt_start_rad) <= 0.35, "seam.plate_tilt_start_rad", "in [-0.35, 0.35] rad (20 deg)",
+        m.plate_tilt_start_rad);
+  check(std::fabs(m.plate_tilt_end_rad) <= 0.35, "seam.plate_tilt_end_rad", "in [-0.35, 0.35] rad (20 deg)",
+        m.plate_tilt_end_rad);
 
   const auto& e = s.sensor;
   check(e.rate_hz >= 1.0 && e.rate_hz <= r.servo_rate_hz, "sensor.rate_hz", "in [1 Hz, servo_rate_hz]", e.rate_hz);
@@ -318,7 +324,9 @@ std::string to_toml(const Scenario& s) {
   }
   o << "]\narc_radius_m = " << m.arc_radius_m << "\nwaviness_amplitude_m = " << m.waviness_amplitude_m
     << "\nwaviness_wavelength_m = " << m.waviness_wavelength_m << "\nwaviness_seed = " << m.waviness_seed
-    << "\nplate_thickness_m = " << m.plate_thickness_m << "\nplate_width_m = " << m.plate_width_m << "\n\n";
+    << "\nplate_thickness_m = " << m.plate_thickness_m << "\nplate_width_m = " << m.plate_width_m
+    << "\nplate_tilt_start_rad = " << m.plate_tilt_start_rad << "\nplate_tilt_end_rad = " << m.plate_tilt_end_rad
+    << "\n\n";
   const auto& e = s.sensor;
   o << "[sensor]\nrate_hz = " << e.rate_hz << "\nnoise_sigma_m = " << e.noise_sigma_m
     << "\nquantisation_m = " << e.quantisation_m << "\nlatency_s = " << e.latency_s

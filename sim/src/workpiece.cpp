@@ -101,6 +101,20 @@ Workpiece::Workpiece(const Seam& seam, const WorkpieceParams& params) : params_(
     lateral.push_back(seam.segment_lateral(segments - 1));
     up.push_back(seam.segment_up(segments - 1));
   }
+  // The plate tilt: each station's cross-section rolled about the seam there.
+  if (seam.plate_tilt().start != 0.0 || seam.plate_tilt().end != 0.0) {
+    const auto& cum = seam.cumulative_distances();
+    for (std::size_t k = 0; k < centre.size(); ++k) {
+      const std::size_t i = extend ? (k == 0 ? 0 : std::min(k - 1, pts.size() - 1)) : k;
+      const double s = extend && k == 0                   ? -params_.end_extension
+                       : extend && k + 1 == centre.size() ? seam.length() + params_.end_extension
+                                                          : cum[i];
+      const Eigen::Vector3d axis = up[k].cross(lateral[k]).normalized();  // the station's tangent
+      const Eigen::AngleAxisd roll(seam.tilt(s), axis);
+      lateral[k] = roll * lateral[k];
+      up[k] = roll * up[k];
+    }
+  }
 
   const double side_width = params_.upper_side * params_.plate_width;
   const double narrow = params_.upper_side * std::min(kNarrowStrip, 0.25 * params_.plate_width);

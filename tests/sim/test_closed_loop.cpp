@@ -309,3 +309,37 @@ TEST(ClosedLoopSeamModel, SevenJointArmTracksAsWellAsSix) {
   EXPECT_LT(seven.max_true_mm, 0.15);
   EXPECT_LT(seven.rms_true_mm, 1.25 * six.rms_true_mm);
 }
+
+// A plate that tilts along the seam (the plates roll about it from 0 to 4
+// degrees over 150 mm), the sensor 35 mm ahead, 10 mm/s: the sensor's rx
+// goes into the seam model with the position, and the tool's roll follows
+// the plate at the torch to the seam's end. Left uncorrected, the roll error
+// at the torch is the tilt itself; the PI law on rx leaves the last look-ahead
+// of the seam untracked; a controller that applied the tilt seen at the
+// sensor plane would be slope x look-ahead = 0.93 degrees off.
+TEST(ClosedLoopSeamModel, TiltedPlateIsTrackedInRxAtTheTorch) {
+  constexpr double kDeg = M_PI / 180.0;
+  Scenario s = load_scenario(Scenario::resolve("scenarios/tilted_plate.toml"));
+  s.seam.length_m = 0.15;
+  s.program.d2_m = -0.008 * 0.15 / 0.5;
+  s.program.speed_m_s = 0.01;
+  s.seam.plate_tilt_end_rad = 4.0 * kDeg;
+  validate(s);
+  Scenario pi = s;
+  pi.controller.mode = "pi";
+  pi.controller.ki_per_sample = 0.2;
+  Scenario roll_free = s;
+  roll_free.controller.axes = 0x06;  // y, z
+  const RunSummary m = run_in_process(s).summary, p = run_in_process(pi).summary, u = run_in_process(roll_free).summary;
+  std::printf(
+      "  tilt 0-4 deg over 150 mm, 35 mm ahead, rx at the torch RMS / max, deg: seam model %.4f / %.4f;"
+      " PI ki 0.2 %.4f / %.4f; rx uncorrected %.4f / %.4f; lateral RMS, mm: %.4f\n",
+      m.rms_true_rx_deg, m.max_true_rx_deg, p.rms_true_rx_deg, p.max_true_rx_deg, u.rms_true_rx_deg, u.max_true_rx_deg,
+      m.rms_true_mm);
+  EXPECT_NEAR(u.max_true_rx_deg, 4.0, 0.05) << "truth at the torch: the tilt itself where nothing corrects it";
+  EXPECT_LT(m.max_true_rx_deg, 0.1) << "the whole seam, its end included";
+  EXPECT_LT(m.rms_true_rx_deg, 0.03);
+  EXPECT_GT(p.max_true_rx_deg, 2.0) << "the PI law leaves the seam's end";
+  EXPECT_LT(m.rms_true_mm, 0.03) << "the roll does not disturb the position";
+  EXPECT_LT(m.max_true_mm, 0.15);
+}

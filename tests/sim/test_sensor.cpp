@@ -160,6 +160,41 @@ TEST(LaserSensor, ReportsPlateTiltAsRx) {
     }
 }
 
+// A workpiece whose plates roll about the seam from -3 to +5 degrees over its
+// 500 mm (stations every 2 mm): a sensor aligned with the untilted seam
+// measures the tilt at its laser plane as rx, to the profile fit's accuracy,
+// and the seam point where it was; the truth agrees.
+TEST(LaserSensor, MeasuresATiltThatVariesAlongTheSeamAsRx) {
+  World w;
+  const rs::Seam seam = rs::Seam::straight(kSeamStart, kSeamStart + 0.5 * kSeamDirection, Vector3d::UnitZ(), {},
+                                           rs::PlateTilt{-3.0 * kDeg, 5.0 * kDeg});
+  ASSERT_GE(seam.points().size(), 251u) << "subdivided for the twist";
+  rs::Workpiece workpiece(seam);
+  workpiece.add_to(w.world);
+  rs::LaserSensor sensor(exact_params());
+  for (const double s : {0.0, 0.1, 0.251, 0.377, 0.5}) {
+    const double tilt = (-3.0 + 8.0 * s / 0.5) * kDeg;
+    ASSERT_NEAR(seam.tilt(s), tilt, 1e-12);
+    const Isometry3d pose = sensor.sensor_pose_from_tool_point(tool_pose(straight_frame(s), 1.0 * kMm, 0.5 * kMm));
+    const rs::SeamMeasurement m = sensor.measure(w.world, pose, 0);
+    SCOPED_TRACE(testing::Message() << "s " << s << " m");
+    ASSERT_EQ(m.valid_mask, rs::kAxisY | rs::kAxisZ | rs::kAxisRx);
+    EXPECT_NEAR(m.offset[3], tilt, 1e-4);
+    EXPECT_NEAR(m.offset[1], 1.0 * kMm, 1e-5);
+    EXPECT_NEAR(m.offset[2], 0.5 * kMm, 1e-5);
+    const rs::SeamTruth truth = sensor.true_offset(seam, pose);
+    ASSERT_TRUE(truth.found);
+    EXPECT_NEAR(truth.offset[3], tilt, 1e-9);
+    EXPECT_NEAR(truth.profile_rx, tilt, 1e-9);
+  }
+  EXPECT_THROW(
+      rs::Seam::straight(kSeamStart, kSeamStart + 0.5 * kSeamDirection, Vector3d::UnitZ(), {}, rs::PlateTilt{0.0, 1.0}),
+      std::invalid_argument);
+  EXPECT_THROW(rs::Seam::straight(kSeamStart, kSeamStart + 0.5 * kSeamDirection, Vector3d::UnitZ(), {},
+                                  rs::PlateTilt{std::nan(""), 0.0}),
+               std::invalid_argument);
+}
+
 // With quantisation on, y and z are whole multiples of 0.01 mm (and rx of
 // its angle quantum); with it off, noisy values are not.
 TEST(LaserSensor, QuantisationGivesMultiplesOfHundredthMillimetre) {

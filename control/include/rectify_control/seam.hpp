@@ -7,6 +7,7 @@
 //   tangent(s)  x: direction of travel
 //   lateral(s)  y: in the plate plane, tangent x up
 //   -up(s)      z: into the plates (up(s) is the plate normal, away from them)
+// A plate tilt rolls lateral and up about the tangent by tilt(s).
 #pragma once
 
 #include <Eigen/Core>
@@ -27,6 +28,20 @@ struct Waviness {
   double wavelength = 0.05;  // longest component, m
   std::uint64_t seed = 1;
 };
+
+// The plates' roll about the direction of travel (right-handed), varying
+// linearly with path distance from `start` at s = 0 to `end` at the seam's
+// end and constant past them: a workpiece whose required tool tilt drifts
+// along the seam. rad.
+struct PlateTilt {
+  double start = 0.0;
+  double end = 0.0;
+};
+
+// Longest segment a seam with a varying plate tilt keeps (it is subdivided
+// to this), m: the workpiece's flat strips then follow the twist to well
+// under a micrometre.
+constexpr double kTiltStation_m = 0.002;
 
 // Most points a seam may be resampled to for its waviness: the workpiece
 // mesh has 20 triangles per point, Bullet's quantised BVH indexes at most
@@ -52,14 +67,17 @@ class Seam {
   // Polyline through `points` (at least 2; consecutive duplicates are
   // dropped). `up` is the plate normal; no segment may be parallel to it.
   // With waviness, the polyline is resampled at <= 1/24 of the shortest
-  // waviness wavelength and each sample is displaced along lateral().
-  // Throws std::invalid_argument on bad input, and when the resampled seam
-  // would have more than kMaxSeamPoints points.
+  // waviness wavelength and each sample is displaced along the untilted
+  // lateral. With a tilt that varies, segments are subdivided to at most
+  // kTiltStation_m. Throws std::invalid_argument on bad input (a tilt must
+  // be finite and within +-pi/4), and when the resampled seam would have
+  // more than kMaxSeamPoints points.
   explicit Seam(const std::vector<Eigen::Vector3d>& points, const Eigen::Vector3d& up = Eigen::Vector3d::UnitZ(),
-                const Waviness& waviness = {});
+                const Waviness& waviness = {}, const PlateTilt& tilt = {});
 
   static Seam straight(const Eigen::Vector3d& start, const Eigen::Vector3d& end,
-                       const Eigen::Vector3d& up = Eigen::Vector3d::UnitZ(), const Waviness& waviness = {});
+                       const Eigen::Vector3d& up = Eigen::Vector3d::UnitZ(), const Waviness& waviness = {},
+                       const PlateTilt& tilt = {});
 
   double length() const { return cumulative_.back(); }
 
@@ -69,6 +87,7 @@ class Seam {
   Eigen::Vector3d tangent(double s) const;  // unit, of the segment holding s
   Eigen::Vector3d lateral(double s) const;  // unit, tangent x up
   Eigen::Vector3d up(double s) const;       // unit plate normal, orthogonal to tangent
+  double tilt(double s) const;              // the plate tilt at s, rad
   // Origin point(s), axes (tangent, lateral, -up): the seam pose x_R at s.
   Eigen::Isometry3d frame(double s) const;
 
@@ -82,19 +101,24 @@ class Seam {
   const std::vector<Eigen::Vector3d>& points() const { return points_; }
   const std::vector<double>& cumulative_distances() const { return cumulative_; }
   std::size_t segment_count() const { return points_.size() - 1; }
-  // Unit directions of segment i (i < segment_count()).
+  // Unit directions of segment i (i < segment_count()), before the plate tilt.
   const Eigen::Vector3d& segment_tangent(std::size_t i) const { return tangents_[i]; }
   const Eigen::Vector3d& segment_lateral(std::size_t i) const { return laterals_[i]; }
   const Eigen::Vector3d& segment_up(std::size_t i) const { return ups_[i]; }
   const Eigen::Vector3d& plate_normal() const { return up_; }
   const Waviness& waviness() const { return waviness_; }
+  const PlateTilt& plate_tilt() const { return tilt_; }
 
  private:
+  // v (orthogonal to segment i's tangent) rolled by the tilt at s.
+  Eigen::Vector3d tilted(const Eigen::Vector3d& v, std::size_t i, double s) const;
   std::size_t segment_at(double s) const;
   void build_segments();
+  void apply_waviness();
 
   Eigen::Vector3d up_;
   Waviness waviness_;
+  PlateTilt tilt_;
   double wave_scale_ = 0.0;  // normalises the peak deviation to the amplitude
   double wave_phase_[3] = {0.0, 0.0, 0.0};
   std::vector<Eigen::Vector3d> points_;
@@ -123,7 +147,7 @@ class SeamPathBuilder {
   const std::vector<Eigen::Vector3d>& points() const { return points_; }
   const Eigen::Vector3d& position() const { return points_.back(); }
   const Eigen::Vector3d& heading() const { return heading_; }
-  Seam build(const Waviness& waviness = {}) const;
+  Seam build(const Waviness& waviness = {}, const PlateTilt& tilt = {}) const;
 
  private:
   Eigen::Vector3d up_, heading_;

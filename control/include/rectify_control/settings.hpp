@@ -63,6 +63,11 @@ struct SeamSettings {
   uint64_t waviness_seed = 1;
   double plate_thickness_m = 0.003;
   double plate_width_m = 0.06;
+  // The plates' roll about the seam (right-handed about the direction of
+  // travel), linear from the start to the end: the tool tilt the seam needs
+  // drifts by their difference. rad.
+  double plate_tilt_start_rad = 0.0;
+  double plate_tilt_end_rad = 0.0;
 };
 
 // The sensor: LaserSensorParams (cell_params.hpp), as the simulator reads it.

@@ -2,11 +2,13 @@
 """The control laws side by side on the paper's cell physics, the seam-model
 study: a sensor 35 mm ahead of the torch and one at the torch, the paper's
 straight seam (its 8 mm drift), arcs of radius 2, 5 and 10 m taught as their
-chords, an S-curve and a step seam, speeds 5 to 20 mm/s, latency 40 to 250 ms.
+chords, an S-curve and a step seam, speeds 5 to 20 mm/s, latency 40 to 250 ms,
+and a plate that tilts along the seam (0 to 4 degrees, corrected in rx too).
 
 Every run is one rectify-run with the same seed for every law; the figures
 are the true lateral error at the torch (every servo tick while moving: the
-whole seam, its end included) and what the sensor measured. PI runs at the
+whole seam, its end included) and what the sensor measured; for the tilted
+plate, the true roll error at the torch in degrees and the lateral RMS. PI runs at the
 paper's best gains (kp 0, ki 0.2 per sample, pulse).
 
   scripts/seam_study.py [--build DIR] [--quick] [--jobs N] [--markdown FILE] [--json FILE]
@@ -39,26 +41,34 @@ def studies(quick):
         for speed in (5, 10, 20):
             rows.append((f"straight, {look_ahead} mm ahead, {speed} mm/s",
                          line + ["--look-ahead-mm", str(look_ahead), "--speed-mm-s", str(speed)]))
-    out.append(("The paper's straight seam (8 mm drift over 500 mm)", rows, ("pi", "predictive", "seam")))
+    out.append(("The paper's straight seam (8 mm drift over 500 mm)", rows, ("pi", "predictive", "seam"), "lateral"))
     rows = []
     for radius in (2, 5, 10):
         for speed in (10, 20):
             rows.append((f"arc R {radius} m, 35 mm ahead, {speed} mm/s",
                          ["--length-mm", str(arc_length), "--arc-radius-mm", str(radius * 1000), "--d1-mm", "0",
                           "--d2-mm", "0", "--look-ahead-mm", "35", "--speed-mm-s", str(speed)]))
-    out.append(("Arcs taught as their chords", rows, ("pi", "predictive", "seam")))
+    out.append(("Arcs taught as their chords", rows, ("pi", "predictive", "seam"), "lateral"))
     rows = []
     for name, what in (("s_curve", "S-curve (3 mm either side, 500 mm)"), ("step_seam", "1 mm step at 250 mm")):
         for speed in (10, 20):
             rows.append((f"{what}, 35 mm ahead, {speed} mm/s",
                          ["-s", os.path.join(ROOT, "scenarios", name + ".toml"), "--speed-mm-s", str(speed)]))
     out.append(("Other seams, taught as their chords (scenarios/s_curve.toml, scenarios/step_seam.toml)", rows,
-                ("pi", "seam")))
+                ("pi", "seam"), "lateral"))
     rows = []
     for latency in (40, 120, 250):
         rows.append((f"straight, 35 mm ahead, 10 mm/s, latency {latency} ms",
                      line + ["--look-ahead-mm", "35", "--speed-mm-s", "10", "--latency-ms", str(latency)]))
-    out.append(("Latency (the sensor 35 mm ahead)", rows, ("pi", "seam")))
+    out.append(("Latency (the sensor 35 mm ahead)", rows, ("pi", "seam"), "lateral"))
+    rows = []
+    tilted = ["-s", os.path.join(ROOT, "scenarios", "tilted_plate.toml"), "--length-mm", str(length),
+              "--d2-mm", str(-8.0 * length / 500.0)]
+    for look_ahead, speed in ((35, 5), (35, 10), (35, 20), (0, 10)):
+        rows.append((f"tilt 0-4 deg, {look_ahead} mm ahead, {speed} mm/s",
+                     tilted + ["--look-ahead-mm", str(look_ahead), "--speed-mm-s", str(speed)]))
+    out.append(("A plate tilting along the seam, corrected in y, z and rx (scenarios/tilted_plate.toml): "
+                "roll error at the torch, deg", rows, ("pi", "predictive", "seam"), "rx"))
     return out
 
 
@@ -88,7 +98,7 @@ def main():
     if a.jobs < 1:
         sys.exit(f"seam_study: --jobs must be >= 1 (got {a.jobs})")
     plan = studies(a.quick)
-    jobs = [(title, label, args, law) for title, rows, laws in plan for label, args in rows for law in laws]
+    jobs = [(title, label, args, law) for title, rows, laws, _ in plan for label, args in rows for law in laws]
     results = {}
     t0 = time.monotonic()
     with tempfile.TemporaryDirectory() as workdir, concurrent.futures.ThreadPoolExecutor(a.jobs) as pool:
@@ -99,18 +109,24 @@ def main():
     print(file=sys.stderr)
     text = [f"Seam-model study ({'quick: shorter seams' if a.quick else 'full length'}; seed 1; "
             f"true error at the torch, mm; {time.monotonic() - t0:.0f} s on {a.jobs} jobs)", ""]
-    for title, rows, laws in plan:
+    for title, rows, laws, metric in plan:
         text.append(f"**{title}**")
         text.append("")
-        head = "| case | " + " | ".join(f"{law} true RMS / max" for law in laws) + " | seam measured RMS |"
+        last = "seam measured RMS" if metric == "lateral" else "seam lateral true RMS, mm"
+        head = "| case | " + " | ".join(f"{law} true RMS / max" for law in laws) + f" | {last} |"
         text.append(head)
         text.append("|" + " --- |" * (len(laws) + 2))
         for label, _ in rows:
             cells = []
             for law in laws:
                 s = results[(label, law)]
-                cells.append(f"{s['rms_true_mm']:.4f} / {s['max_true_mm']:.3f}")
-            text.append(f"| {label} | " + " | ".join(cells) + f" | {results[(label, 'seam')]['rms_measured_mm']:.3f} |")
+                if metric == "lateral":
+                    cells.append(f"{s['rms_true_mm']:.4f} / {s['max_true_mm']:.3f}")
+                else:
+                    cells.append(f"{s['rms_true_rx_deg']:.4f} / {s['max_true_rx_deg']:.3f}")
+            seam = results[(label, "seam")]
+            extra = seam["rms_measured_mm"] if metric == "lateral" else seam["rms_true_mm"]
+            text.append(f"| {label} | " + " | ".join(cells) + f" | {extra:.4f} |")
         text.append("")
     print("\n".join(text))
     if a.markdown:

@@ -113,6 +113,10 @@ def check_rectify_run(exe, work, source):
                         ("--speed-mm-s", "1e-9"), ("--kp", "-1"), ("--ki", "3")]:
         expect(exe, ["-s", tiny, flag, value], 2, [flag, value], banner=banner)
     expect(exe, ["-s", tiny, "--seed", "-5"], 2, ["--seed", "-5"], banner=banner)
+    expect(exe, ["-s", tiny, "--plate-tilt-deg", "0", "30"], 2, ["--plate-tilt-deg", "30"], banner=banner)
+    expect(exe, ["-s", tiny, "--plate-tilt-deg", "0", "nan"], 2, ["--plate-tilt-deg", "nan"], banner=banner)
+    expect(exe, ["-s", tiny, "--plate-tilt-deg", "2"], 2, ["--plate-tilt-deg"], banner=banner)
+    expect(exe, ["-s", tiny, "--axes", "y,q"], 2, ["--axes", "q"], banner=banner)
     check_scenario_flag(exe, files, work)
     missing_dir = os.path.join(work, "no-such-dir", "out.csv")
     for flag in ("--csv", "--summary-json"):

@@ -214,6 +214,8 @@ TEST(ScenarioValidation, EveryNumberRefusesNanAndInfinityByKey) {
                                       "seam.waviness_wavelength_m",
                                       "seam.plate_thickness_m",
                                       "seam.plate_width_m",
+                                      "seam.plate_tilt_start_rad",
+                                      "seam.plate_tilt_end_rad",
                                       "sensor.rate_hz",
                                       "sensor.noise_sigma_m",
                                       "sensor.quantisation_m",
@@ -244,6 +246,7 @@ TEST(ScenarioValidation, EveryNumberRefusesNanAndInfinityByKey) {
     for (const std::string bad : {"nan", "inf", "-inf"})
       expect_refused("[" + section + "]\n" + name + " = " + bad + "\n", {key, bad == "nan" ? "nan" : "inf"});
   }
+  expect_refused("[seam]\nplate_tilt_end_rad = 0.5\n", {"seam.plate_tilt_end_rad", "0.5", "20 deg"});
   expect_refused("[seam]\nstart = [nan, -0.25, 0.25]\n", {"seam.start[0]", "nan"});
   expect_refused("[seam]\nstart = [1.0, inf, 0.25]\n", {"seam.start[1]", "inf"});
   expect_refused("[seam]\nstart = [1.0, 0.0, 1e6]\n", {"seam.start[2]", "1e+06"});

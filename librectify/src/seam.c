@@ -166,6 +166,19 @@ void rectify_seam_intake(rectify_impl *s, const rectify_measurement *ms, uint32_
 
 /* ---------------------------------------------------------------- the fit */
 
+/* rhs[i] += (w, w u, w u^2) (v[i] - ref[i]) for the first n values. */
+static inline void add_moments(double rhs[][3], const double *v, const double *ref, int n, double w, double wu,
+                               double wuu)
+{
+    int i;
+    for (i = 0; i < n; ++i) {
+        const double d = v[i] - ref[i];
+        rhs[i][0] += w * d;
+        rhs[i][1] += wu * d;
+        rhs[i][2] += wuu * d;
+    }
+}
+
 static void put_fit(rectify_seam_now *now, const double *fit, int values)
 {
     int i;
@@ -248,11 +261,10 @@ static int evaluate(const rectify_impl *s, double at, rectify_seam_now *now)
         sum[2] += wuu;
         sum[3] += wuu * u;
         sum[4] += wuu * u * u;
-        for (i = 0; i < values; ++i) {
-            const double d = pt->v[i] - ref[i];
-            rhs[i][0] += w * d;
-            rhs[i][1] += wu * d;
-            rhs[i][2] += wuu * d;
+        if (values == 3) { /* a constant count, so the common case unrolls */
+            add_moments(rhs, pt->v, ref, 3, w, wu, wuu);
+        } else {
+            add_moments(rhs, pt->v, ref, SEAM_VALUES, w, wu, wuu);
         }
     }
     t = (at_eval - centre) / h;

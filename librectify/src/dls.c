@@ -6,11 +6,20 @@
 
 #define DLS_MAX_DIM RECTIFY_TASK_DIM
 
+/* Inlined wherever it is called, so a call with constant sizes compiles to
+ * unrolled code (a hint elsewhere: the results are the same either way). */
+#if defined(__GNUC__)
+#define DLS_INLINE static inline __attribute__((always_inline))
+#else
+#define DLS_INLINE static inline
+#endif
+
 /* Cholesky factor of (A + shift I), where A's strict upper triangle is in `a`
  * and its diagonal in `diag`; the factor goes into the lower triangle and the
  * diagonal of `a`, so A stays available for a second, damped factorisation.
  * Returns 0 if a pivot is not safely positive (numerically singular). */
-static int cholesky(double a[DLS_MAX_DIM][DLS_MAX_DIM], const double *diag, int d, double shift, double *pivot_product)
+DLS_INLINE int cholesky(double a[DLS_MAX_DIM][DLS_MAX_DIM], const double *diag, int d, double shift,
+                        double *pivot_product)
 {
     double scale = 0.0, product = 1.0, tiny;
     int i, j, k;
@@ -44,7 +53,7 @@ static int cholesky(double a[DLS_MAX_DIM][DLS_MAX_DIM], const double *diag, int 
     return 1;
 }
 
-static void cholesky_solve(double l[DLS_MAX_DIM][DLS_MAX_DIM], int d, double *x)
+DLS_INLINE void cholesky_solve(double l[DLS_MAX_DIM][DLS_MAX_DIM], int d, double *x)
 {
     int i, k;
     for (i = 0; i < d; ++i) {
@@ -63,27 +72,22 @@ static void cholesky_solve(double l[DLS_MAX_DIM][DLS_MAX_DIM], int d, double *x)
     }
 }
 
-rectify_dls_result rectify_dls_solve(const double *jacobian, int n, uint32_t rows, const double *c, double threshold,
-                                     double damping_max, double *dq)
+/* The solve proper, over the kept rows of J: element (r, j) of those is
+ * jr[r * rs + j * cs], and cr[r] their part of c. Inlined into both callers
+ * below, so the arithmetic is the same expression in each, in the same order:
+ * the 6 x 6 fast path differs from the general one only in its constant
+ * sizes and strides, which let the compiler unroll every loop (and read J in
+ * place instead of packing it), never in a result bit. */
+DLS_INLINE rectify_dls_result dls_core(const double *jr, int rs, int cs, const double *cr, int m, int n,
+                                       double threshold, double damping_max, double *dq)
 {
     rectify_dls_result result = {0.0, 0.0, 0};
-    double jr[RECTIFY_TASK_DIM][RECTIFY_MAX_JOINTS]; /* kept rows, packed row-major */
-    double cr[RECTIFY_TASK_DIM];
     double a[DLS_MAX_DIM][DLS_MAX_DIM]; /* upper triangle: Gram matrix; lower: its factor */
     double diag[DLS_MAX_DIM];
-    double rhs[DLS_MAX_DIM];
+    double rhs[DLS_MAX_DIM] = {0.0}; /* (all d set below; gcc cannot tell once inlined) */
     double lambda2 = 0.0, w = 0.0;
-    int m = 0, d, i, j, k, task_space;
+    int d, i, j, k, task_space;
 
-    for (i = 0; i < RECTIFY_TASK_DIM; ++i) {
-        if (rows & (1u << i)) {
-            for (j = 0; j < n; ++j) {
-                jr[m][j] = jacobian[j * 6 + i];
-            }
-            cr[m] = c[i];
-            ++m;
-        }
-    }
     /* Solve in the smaller space: m x m for n >= m (J J^T), else n x n (J^T J). */
     task_space = n >= m;
     d = task_space ? m : n;
@@ -92,11 +96,11 @@ rectify_dls_result rectify_dls_solve(const double *jacobian, int n, uint32_t row
             double v = 0.0;
             if (task_space) {
                 for (j = 0; j < n; ++j) {
-                    v += jr[i][j] * jr[k][j];
+                    v += jr[i * rs + j * cs] * jr[k * rs + j * cs];
                 }
             } else {
                 for (j = 0; j < m; ++j) {
-                    v += jr[j][i] * jr[j][k];
+                    v += jr[j * rs + i * cs] * jr[j * rs + k * cs];
                 }
             }
             a[i][k] = v;
@@ -142,7 +146,7 @@ rectify_dls_result rectify_dls_solve(const double *jacobian, int n, uint32_t row
         for (j = 0; j < n; ++j) {
             double v = 0.0;
             for (i = 0; i < m; ++i) {
-                v += jr[i][j] * rhs[i];
+                v += jr[i * rs + j * cs] * rhs[i];
             }
             dq[j] = v;
         }
@@ -150,7 +154,7 @@ rectify_dls_result rectify_dls_solve(const double *jacobian, int n, uint32_t row
         for (i = 0; i < n; ++i) {
             double v = 0.0;
             for (j = 0; j < m; ++j) {
-                v += jr[j][i] * cr[j];
+                v += jr[j * rs + i * cs] * cr[j];
             }
             rhs[i] = v;
         }
@@ -160,4 +164,34 @@ rectify_dls_result rectify_dls_solve(const double *jacobian, int n, uint32_t row
         }
     }
     return result;
+}
+
+rectify_dls_result rectify_dls_solve_general(const double *jacobian, int n, uint32_t rows, const double *c,
+                                             double threshold, double damping_max, double *dq)
+{
+    double jr[RECTIFY_TASK_DIM][RECTIFY_MAX_JOINTS]; /* kept rows, packed row-major */
+    double cr[RECTIFY_TASK_DIM];
+    int m = 0, i, j;
+
+    for (i = 0; i < RECTIFY_TASK_DIM; ++i) {
+        if (rows & (1u << i)) {
+            for (j = 0; j < n; ++j) {
+                jr[m][j] = jacobian[j * 6 + i];
+            }
+            cr[m] = c[i];
+            ++m;
+        }
+    }
+    return dls_core(&jr[0][0], RECTIFY_MAX_JOINTS, 1, cr, m, n, threshold, damping_max, dq);
+}
+
+rectify_dls_result rectify_dls_solve(const double *jacobian, int n, uint32_t rows, const double *c, double threshold,
+                                     double damping_max, double *dq)
+{
+    if (n == RECTIFY_TASK_DIM && (rows & RECTIFY_AXES_ALL) == RECTIFY_AXES_ALL) {
+        /* Six joints, every row kept (the common arm): J itself, column-major,
+         * is the kept rows (rs = 1, cs = 6). Damped or not, the same steps. */
+        return dls_core(jacobian, 1, 6, c, RECTIFY_TASK_DIM, RECTIFY_TASK_DIM, threshold, damping_max, dq);
+    }
+    return rectify_dls_solve_general(jacobian, n, rows, c, threshold, damping_max, dq);
 }

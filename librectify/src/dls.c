@@ -13,6 +13,14 @@
 #else
 #define DLS_INLINE static inline
 #endif
+/* The factorisation's loops, whose bounds depend on the outer index, are
+ * beyond gcc's own complete unrolling even at constant d; asked, it unrolls
+ * them (the order of every sum stays). */
+#if defined(__GNUC__) && !defined(__clang__)
+#define DLS_UNROLL _Pragma("GCC unroll 6")
+#else
+#define DLS_UNROLL
+#endif
 
 /* Cholesky factor of (A + shift I), where A's strict upper triangle is in `a`
  * and its diagonal in `diag`; the factor goes into the lower triangle and the
@@ -23,14 +31,17 @@ DLS_INLINE int cholesky(double a[DLS_MAX_DIM][DLS_MAX_DIM], const double *diag, 
 {
     double scale = 0.0, product = 1.0, tiny;
     int i, j, k;
+    DLS_UNROLL
     for (i = 0; i < d; ++i) {
         if (diag[i] > scale) {
             scale = diag[i];
         }
     }
     tiny = 1e-13 * (scale > 0.0 ? scale : 1.0);
+    DLS_UNROLL
     for (j = 0; j < d; ++j) {
         double pivot = diag[j] + shift;
+        DLS_UNROLL
         for (k = 0; k < j; ++k) {
             pivot -= a[j][k] * a[j][k];
         }
@@ -41,8 +52,10 @@ DLS_INLINE int cholesky(double a[DLS_MAX_DIM][DLS_MAX_DIM], const double *diag, 
         pivot = sqrt(pivot);
         a[j][j] = pivot;
         product *= pivot;
+        DLS_UNROLL
         for (i = j + 1; i < d; ++i) {
             double v = a[j][i]; /* upper triangle holds A(j, i) = A(i, j) */
+            DLS_UNROLL
             for (k = 0; k < j; ++k) {
                 v -= a[i][k] * a[j][k];
             }
@@ -56,15 +69,19 @@ DLS_INLINE int cholesky(double a[DLS_MAX_DIM][DLS_MAX_DIM], const double *diag, 
 DLS_INLINE void cholesky_solve(double l[DLS_MAX_DIM][DLS_MAX_DIM], int d, double *x)
 {
     int i, k;
+    DLS_UNROLL
     for (i = 0; i < d; ++i) {
         double v = x[i];
+        DLS_UNROLL
         for (k = 0; k < i; ++k) {
             v -= l[i][k] * x[k];
         }
         x[i] = v / l[i][i];
     }
+    DLS_UNROLL
     for (i = d - 1; i >= 0; --i) {
         double v = x[i];
+        DLS_UNROLL
         for (k = i + 1; k < d; ++k) {
             v -= l[k][i] * x[k];
         }

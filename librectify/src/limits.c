@@ -146,16 +146,21 @@ static double step_scale(const rectify_config *cfg, const double *d, const doubl
         }
     }
     if (jacobian != NULL) {
-        double lin2 = 0.0, ang2 = 0.0, lin, ang, s_frame = 1.0;
-        for (i = 0; i < RECTIFY_TASK_DIM; ++i) {
-            double v = 0.0;
-            for (j = 0; j < n; ++j) {
-                v += jacobian[j * 6 + i] * (s * d[j]);
+        double v[RECTIFY_TASK_DIM] = {0.0}, lin2 = 0.0, ang2 = 0.0, lin, ang, s_frame = 1.0;
+        /* v = J (s d), column by column: each v[i] still sums over j in
+         * order, so the same bits as row by row, with an inner loop of
+         * constant length along J's contiguous columns. */
+        for (j = 0; j < n; ++j) {
+            const double sd = s * d[j];
+            for (i = 0; i < RECTIFY_TASK_DIM; ++i) {
+                v[i] += jacobian[j * 6 + i] * sd;
             }
+        }
+        for (i = 0; i < RECTIFY_TASK_DIM; ++i) {
             if (i < 3) {
-                lin2 += v * v;
+                lin2 += v[i] * v[i];
             } else {
-                ang2 += v * v;
+                ang2 += v[i] * v[i];
             }
         }
         lin = sqrt(lin2);

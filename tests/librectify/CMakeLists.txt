@@ -15,6 +15,7 @@ rectify_add_gtest(librectify_unit
   test_theorem1.cpp
   test_dls_inverse.cpp
   test_dls_fast_path.cpp
+  test_all_finite.cpp
   test_kinematics_fault.cpp
   test_masks.cpp
   test_limits.cpp

@@ -75,7 +75,9 @@ static rectify_error kinematics(const rectify_impl *s, const rectify_step_input 
             w->q_eval[j] += s->dq_prev[j];
         }
     }
-    memset(w->jacobian, 0, sizeof w->jacobian);
+    /* Zero what a callback that writes too little would leave undefined: the
+     * 6 x n it is given, all the step ever reads of w->jacobian. */
+    memset(w->jacobian, 0, sizeof(double) * 6u * (size_t)n);
     if (cfg->output == RECTIFY_OUTPUT_JOINTS &&
         (cfg->jacobian(cfg->user, w->q_eval, n, w->jacobian) != 0 || !all_finite(w->jacobian, 6 * n))) {
         w->fault = 1;

@@ -34,8 +34,14 @@ TEST(AllFinite, SeesANonFiniteValueAtEveryPositionOfEveryLength)
 
 TEST(AllFinite, FiniteExtremesAreFinite)
 {
-    const double ok[] = {0.0, -0.0, std::numeric_limits<double>::max(), -std::numeric_limits<double>::max(),
-                         std::numeric_limits<double>::denorm_min(), -std::numeric_limits<double>::min(), 1e300, -1.0};
+    const double ok[] = {0.0,
+                         -0.0,
+                         std::numeric_limits<double>::max(),
+                         -std::numeric_limits<double>::max(),
+                         std::numeric_limits<double>::denorm_min(),
+                         -std::numeric_limits<double>::min(),
+                         1e300,
+                         -1.0};
     const int n = static_cast<int>(sizeof ok / sizeof ok[0]);
     for (int k = 0; k <= n; ++k) {
         EXPECT_TRUE(all_finite(ok, k)) << "first " << k;

@@ -82,7 +82,8 @@ Jacobian with_singular_values(Rng &rng, int n, const std::vector<double> &s)
         for (int j = 0; j < n; ++j) {
             double x = 0.0;
             for (size_t k = 0; k < s.size(); ++k) {
-                x += u[k * kDim + static_cast<size_t>(r)] * s[k] * v[k * static_cast<size_t>(n) + static_cast<size_t>(j)];
+                x += u[k * kDim + static_cast<size_t>(r)] * s[k] *
+                     v[k * static_cast<size_t>(n) + static_cast<size_t>(j)];
             }
             out.at(r, j) = x;
         }
@@ -165,7 +166,8 @@ std::vector<long double> reference(const Jacobian &jac, int n, uint32_t rows, co
     }
     for (int col = 0; col < m; ++col) { // A is positive definite: no pivoting needed
         for (int row = col + 1; row < m; ++row) {
-            const long double f = a[static_cast<size_t>(row * (m + 1) + col)] / a[static_cast<size_t>(col * (m + 1) + col)];
+            const long double f =
+                a[static_cast<size_t>(row * (m + 1) + col)] / a[static_cast<size_t>(col * (m + 1) + col)];
             for (int k = col; k <= m; ++k) {
                 a[static_cast<size_t>(row * (m + 1) + k)] -= f * a[static_cast<size_t>(col * (m + 1) + k)];
             }

@@ -20,11 +20,10 @@
  * joint parked at its limit neither throttles the others nor drags its
  * correction along when the path comes back inside.
  */
-uint32_t rectify_limit_joints(const rectify_impl *ctl, const double *programmed, double dt_s, double *dq,
-                              double *commanded, double *correction, uint32_t *clipped_joints)
+RECTIFY_INLINE uint32_t limit_joints(const rectify_impl *ctl, const int n, const double *programmed, double dt_s,
+                                     double *dq, double *commanded, double *correction, uint32_t *clipped_joints)
 {
     const rectify_config *cfg = &ctl->cfg;
-    const int n = cfg->n_joints;
     uint32_t limits = 0u, clipped = 0u, projected_low = 0u, projected_high = 0u;
     double s = 1.0;
     int j;
@@ -98,6 +97,15 @@ uint32_t rectify_limit_joints(const rectify_impl *ctl, const double *programmed,
     return limits;
 }
 
+uint32_t rectify_limit_joints(const rectify_impl *ctl, const double *programmed, double dt_s, double *dq,
+                              double *commanded, double *correction, uint32_t *clipped_joints)
+{
+    if (ctl->cfg.n_joints == 6) { /* the same stage, for six joints (RECTIFY_INLINE) */
+        return limit_joints(ctl, 6, programmed, dt_s, dq, commanded, correction, clipped_joints);
+    }
+    return limit_joints(ctl, ctl->cfg.n_joints, programmed, dt_s, dq, commanded, correction, clipped_joints);
+}
+
 /* Within the takeover bound: each joint within its correction bound and (to
  * one step) within its limits, and the frame's move J * (measured -
  * programmed) within the linear and angular bounds. */
@@ -134,9 +142,8 @@ int rectify_within_takeover(const rectify_config *cfg, const double *jacobian, c
  * through `jacobian` (NULL: joints only). The frame's move is measured on
  * the move already scaled to the joint bounds (a far target would overflow
  * J d); a move it cannot measure (not finite) is no move at all. */
-static double step_scale(const rectify_config *cfg, const double *d, const double *jacobian)
+RECTIFY_INLINE double step_scale(const rectify_config *cfg, const int n, const double *d, const double *jacobian)
 {
-    const int n = cfg->n_joints;
     double s = 1.0;
     int i, j;
     for (j = 0; j < n; ++j) {
@@ -193,18 +200,18 @@ static double step_scale(const rectify_config *cfg, const double *d, const doubl
  * keeps the command between two points inside the joint limits, so inside
  * them too.
  */
-void rectify_limit_command_step(const rectify_config *cfg, const double *from, const double *jacobian,
-                                const double *jacobian_at, const double *programmed, rectify_step_output *o)
+RECTIFY_INLINE void limit_command_step(const rectify_config *cfg, const int n, const double *from,
+                                       const double *jacobian, const double *jacobian_at, const double *programmed,
+                                       rectify_step_output *o)
 {
     double *commanded = o->commanded;
-    const int n = cfg->n_joints;
     double d[RECTIFY_MAX_JOINTS] = {0.0}, s;
     int j, far = 0;
     for (j = 0; j < n; ++j) {
         d[j] = commanded[j] - from[j];
         far |= jacobian_at != NULL && fabs(from[j] - jacobian_at[j]) > RECTIFY_STEP_JACOBIAN_REACH;
     }
-    s = step_scale(cfg, d, jacobian);
+    s = step_scale(cfg, n, d, jacobian);
     if (!(s < 1.0)) {
         return;
     }
@@ -212,7 +219,7 @@ void rectify_limit_command_step(const rectify_config *cfg, const double *from, c
         double jacobian_from[RECTIFY_TASK_DIM * RECTIFY_MAX_JOINTS];
         memset(jacobian_from, 0, sizeof jacobian_from);
         s = cfg->jacobian(cfg->user, from, n, jacobian_from) == 0 && all_finite(jacobian_from, 6 * n)
-                ? step_scale(cfg, d, jacobian_from)
+                ? step_scale(cfg, n, d, jacobian_from)
                 : 0.0;
     }
     for (j = 0; j < n; ++j) {
@@ -227,6 +234,16 @@ void rectify_limit_command_step(const rectify_config *cfg, const double *from, c
         o->limits &= ~RECTIFY_LIMIT_JOINT_POSITION;
     }
     o->limits |= RECTIFY_LIMIT_COMMAND_STEP;
+}
+
+void rectify_limit_command_step(const rectify_config *cfg, const double *from, const double *jacobian,
+                                const double *jacobian_at, const double *programmed, rectify_step_output *o)
+{
+    if (cfg->n_joints == 6) { /* the same stage, for six joints (RECTIFY_INLINE) */
+        limit_command_step(cfg, 6, from, jacobian, jacobian_at, programmed, o);
+    } else {
+        limit_command_step(cfg, cfg->n_joints, from, jacobian, jacobian_at, programmed, o);
+    }
 }
 
 /*

@@ -147,6 +147,16 @@ static inline const rectify_impl *rectify_impl_of_const(const rectify_controller
 
 /* ---------------------------------------------------------------- helpers */
 
+/* Inlined at every call (gcc, clang; a hint elsewhere), so that a stage
+ * called with n = 6, a constant, compiles to code for six joints with its
+ * loops unrolled: the six-joint fast paths. The arithmetic is the same
+ * source, in the same order, for every n. */
+#if defined(__GNUC__)
+#define RECTIFY_INLINE static inline __attribute__((always_inline))
+#else
+#define RECTIFY_INLINE static inline
+#endif
+
 static inline int is_finite(double v)
 {
     return isfinite(v) != 0;

@@ -16,6 +16,7 @@ rectify_add_gtest(librectify_unit
   test_dls_inverse.cpp
   test_dls_fast_path.cpp
   test_all_finite.cpp
+  test_step_fast_path.cpp
   test_kinematics_fault.cpp
   test_masks.cpp
   test_limits.cpp

@@ -163,21 +163,15 @@ static inline int is_finite(double v)
 }
 
 /* v * 0 is (+-)0 for every finite v and NaN for NaN and +-inf, so one sum
- * tells about the whole vector without a branch per element. A sum of zeros
- * and NaNs is NaN whatever its order: two partial sums (half the loop's
- * overhead) give the same answer. */
+ * tells about the whole vector without a branch per element. */
 static inline int all_finite(const double *v, int n)
 {
-    double z0 = 0.0, z1 = 0.0;
+    double z = 0.0;
     int i;
-    for (i = 0; i + 2 <= n; i += 2) {
-        z0 += v[i] * 0.0;
-        z1 += v[i + 1] * 0.0;
+    for (i = 0; i < n; ++i) {
+        z += v[i] * 0.0;
     }
-    if (i < n) {
-        z0 += v[i] * 0.0;
-    }
-    return z0 + z1 == 0.0;
+    return z == 0.0;
 }
 
 static inline double clamp(double v, double lo, double hi)

@@ -1,7 +1,7 @@
 // all_finite (rectify_internal.h), the finiteness check of every input, the
-// Jacobian, dq and every output of a step: summed in partial sums for speed,
-// it must still see a non-finite value at any position of any length,
-// including the odd element left after the pairs.
+// Jacobian, dq and every output of a step: it must see a non-finite value at
+// any position of any length (a guard for any faster form of the sum, which
+// must not skip, say, an odd element left after pairs), and nothing beyond n.
 #include "rectify_test_support.h"
 
 #include <limits>

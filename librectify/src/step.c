@@ -24,7 +24,7 @@ typedef struct step_work {
     rectify_seam_now seam; /* SEAM_MODEL */
 } step_work;
 
-static int output_finite(const rectify_step_output *o, int n)
+RECTIFY_INLINE int output_finite(const rectify_step_output *o, const int n)
 {
     return all_finite(o->commanded, n) && all_finite(o->correction, n) &&
            all_finite(o->task_correction, RECTIFY_TASK_DIM) && all_finite(o->x_error, RECTIFY_TASK_DIM) &&
@@ -64,10 +64,9 @@ static rectify_error hold_for_servo_gap(rectify_impl *s, const rectify_step_inpu
 
 /* The Jacobian, and where the command moves from; the first step takes over
  * only a robot near the program. */
-static rectify_error kinematics(const rectify_impl *s, const rectify_step_input *in, step_work *w)
+RECTIFY_INLINE rectify_error kinematics(const rectify_impl *s, const int n, const rectify_step_input *in, step_work *w)
 {
     const rectify_config *cfg = &s->cfg;
-    const int n = cfg->n_joints;
     int j;
     for (j = 0; j < n; ++j) {
         w->q_eval[j] = in->programmed[j];
@@ -187,18 +186,18 @@ static void task_output(const rectify_impl *s, const rectify_step_input *in, ste
 }
 
 /* The joint correction through the damped inverse. */
-static void joint_correction(const rectify_impl *s, step_work *w, rectify_step_output *o)
+RECTIFY_INLINE void joint_correction(const rectify_impl *s, const int n, step_work *w, rectify_step_output *o)
 {
     const rectify_config *cfg = &s->cfg;
-    const rectify_dls_result dls = rectify_dls_solve(w->jacobian, cfg->n_joints, cfg->task_axes, w->c,
-                                                     cfg->manipulability_threshold, cfg->damping_max, w->dq);
+    const rectify_dls_result dls =
+        rectify_dls_solve(w->jacobian, n, cfg->task_axes, w->c, cfg->manipulability_threshold, cfg->damping_max, w->dq);
     o->manipulability = dls.manipulability;
     o->damping = dls.damping;
     if (dls.damped) {
         o->limits |= RECTIFY_LIMIT_DAMPING;
     }
     /* A Jacobian of absurd scale overflows the Gram matrix: no usable inverse. */
-    if (!all_finite(w->dq, cfg->n_joints) || !is_finite(dls.manipulability) || !is_finite(dls.damping)) {
+    if (!all_finite(w->dq, n) || !is_finite(dls.manipulability) || !is_finite(dls.damping)) {
         w->fault = 1;
         o->limits &= ~RECTIFY_LIMIT_DAMPING;
         o->damping = 0.0;
@@ -258,8 +257,8 @@ static void limits(const rectify_impl *s, const rectify_step_input *in, step_wor
     }
 }
 
-static void commit(rectify_impl *s, const rectify_step_input *in, const step_work *w, const rectify_fades_now *f,
-                   const rectify_step_output *o)
+RECTIFY_INLINE void commit(rectify_impl *s, const int n, const rectify_step_input *in, const step_work *w,
+                           const rectify_fades_now *f, const rectify_step_output *o)
 {
     const rectify_config *cfg = &s->cfg;
     int j;
@@ -271,7 +270,7 @@ static void commit(rectify_impl *s, const rectify_step_input *in, const step_wor
     }
     s->joint_saturated =
         (o->limits & (RECTIFY_LIMIT_JOINT_BOUND | RECTIFY_LIMIT_JOINT_POSITION | RECTIFY_LIMIT_COMMAND_STEP)) != 0u;
-    for (j = 0; j < cfg->n_joints; ++j) {
+    for (j = 0; j < n; ++j) {
         if (!w->fault || cfg->fault_policy == RECTIFY_FAULT_HOLD_COMMAND) {
             s->dq_prev[j] = w->dq[j];
         }
@@ -293,7 +292,7 @@ static void commit(rectify_impl *s, const rectify_step_input *in, const step_wor
         rectify_seam_commit(s, in, &w->seam, w->u_now, o, w->have_tool && !w->fault);
     }
     if (!w->fault && cfg->output == RECTIFY_OUTPUT_JOINTS) {
-        memcpy(s->jacobian_good, w->jacobian, sizeof(double) * 6u * (size_t)cfg->n_joints);
+        memcpy(s->jacobian_good, w->jacobian, sizeof(double) * 6u * (size_t)n);
         s->have_jacobian = 1;
     }
     rectify_fades_commit(s, f);
@@ -303,22 +302,13 @@ static void commit(rectify_impl *s, const rectify_step_input *in, const step_wor
     s->last_output = *o;
 }
 
-rectify_error rectify_step(rectify_controller *ctl, const rectify_step_input *in, rectify_step_output *out)
+/* The step for n joints (n = s->cfg.n_joints; a constant in the six-joint instance). */
+RECTIFY_INLINE rectify_error step(rectify_impl *s, const int n, const rectify_step_input *in, rectify_step_output *out)
 {
-    rectify_impl *s;
     step_work w;
     rectify_fades_now f;
     rectify_step_output o;
     rectify_error err = RECTIFY_OK;
-    int n;
-    if (ctl == NULL || in == NULL || out == NULL) {
-        return RECTIFY_E_NULL_ARGUMENT;
-    }
-    s = rectify_impl_of(ctl);
-    if (!initialised(s)) {
-        return RECTIFY_E_NOT_INITIALISED;
-    }
-    n = s->cfg.n_joints;
 
     /* --- the input; on failure hold the last good output --- */
     if (!all_finite(in->programmed, n) || (in->has_measured && !all_finite(in->measured, n)) ||
@@ -336,7 +326,7 @@ rectify_error rectify_step(rectify_controller *ctl, const rectify_step_input *in
     w.blend_done = 0u;
     w.pulsed = s->cfg.proportional == RECTIFY_PROPORTIONAL_PULSE && (s->pulse_axes & s->measured_axes) != 0u;
     if (err == RECTIFY_OK) {
-        err = kinematics(s, in, &w);
+        err = kinematics(s, n, in, &w);
     }
     if (err != RECTIFY_OK) {
         *out = s->last_output;
@@ -361,7 +351,7 @@ rectify_error rectify_step(rectify_controller *ctl, const rectify_step_input *in
     if (s->cfg.output == RECTIFY_OUTPUT_TASK) {
         task_output(s, in, &w, &o);
     } else if (!w.fault) {
-        joint_correction(s, &w, &o);
+        joint_correction(s, n, &w, &o);
     }
     if (w.fault) {
         fault_hold(s, in, &w, &o);
@@ -375,7 +365,23 @@ rectify_error rectify_step(rectify_controller *ctl, const rectify_step_input *in
     }
 
     /* --- commit --- */
-    commit(s, in, &w, &f, &o);
+    commit(s, n, in, &w, &f, &o);
     *out = o;
     return RECTIFY_OK;
+}
+
+rectify_error rectify_step(rectify_controller *ctl, const rectify_step_input *in, rectify_step_output *out)
+{
+    rectify_impl *s;
+    if (ctl == NULL || in == NULL || out == NULL) {
+        return RECTIFY_E_NULL_ARGUMENT;
+    }
+    s = rectify_impl_of(ctl);
+    if (!initialised(s)) {
+        return RECTIFY_E_NOT_INITIALISED;
+    }
+    if (s->cfg.n_joints == 6) { /* the same step, for six joints (RECTIFY_INLINE) */
+        return step(s, 6, in, out);
+    }
+    return step(s, s->cfg.n_joints, in, out);
 }

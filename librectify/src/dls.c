@@ -94,7 +94,8 @@ DLS_INLINE void cholesky_solve(double l[DLS_MAX_DIM][DLS_MAX_DIM], int d, double
  * below, so the arithmetic is the same expression in each, in the same order:
  * the 6 x 6 fast path differs from the general one only in its constant
  * sizes and strides, which let the compiler unroll every loop (and read J in
- * place instead of packing it), never in a result bit. */
+ * place instead of packing it), not in a result bit (in a build without FMA
+ * contraction, as the default x86-64 one). */
 DLS_INLINE rectify_dls_result dls_core(const double *jr, int rs, int cs, const double *cr, int m, int n,
                                        double threshold, double damping_max, double *dq)
 {

@@ -23,8 +23,10 @@ rectify_dls_result rectify_dls_solve(const double *jacobian, int n, uint32_t row
 /*
  * The same solve for any n and rows, always through the packed rows: what
  * rectify_dls_solve does for every case but its fast path (n = 6, all six
- * rows), which gives the same result bit for bit. Exposed so the tests can
- * hold the fast path against it.
+ * rows). The two are the same arithmetic in the same order, so the same bits
+ * (unless a build lets the compiler contract them into FMAs differently;
+ * within 1e-12 is the contract). Exposed so the tests can hold the fast path
+ * against it.
  */
 rectify_dls_result rectify_dls_solve_general(const double *jacobian, int n, uint32_t rows, const double *c,
                                              double threshold, double damping_max, double *dq);

@@ -3,7 +3,7 @@
 cmake_minimum_required(VERSION 3.16)
 project(rectify_examples LANGUAGES C)
 
-find_package(rectify 0.3 REQUIRED)
+find_package(rectify 0.4 REQUIRED)
 find_package(Threads REQUIRED)
 
 add_executable(01_sensor_thread 01_sensor_thread/main.c)

@@ -5,7 +5,7 @@ include(CMakePackageConfigHelpers)
 
 # While the major version is 0 every minor release may break the ABI (the
 # package version file says SameMinorVersion): the soname carries both,
-# librectify.so.0.3 for 0.3.x.
+# librectify.so.0.4 for 0.4.x.
 set(RECTIFY_SOVERSION ${PROJECT_VERSION_MAJOR}.${PROJECT_VERSION_MINOR})
 set(rectify_sources
   src/api.c src/config.c src/measure.c src/pi.c src/predict.c src/fade.c src/limits.c src/resume.c src/step.c

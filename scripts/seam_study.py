@@ -3,7 +3,8 @@
 study: a sensor 35 mm ahead of the torch and one at the torch, the paper's
 straight seam (its 8 mm drift), arcs of radius 2, 5 and 10 m taught as their
 chords, an S-curve and a step seam, speeds 5 to 20 mm/s, latency 40 to 250 ms,
-and a plate that tilts along the seam (0 to 4 degrees, corrected in rx too).
+a plate that tilts along the seam (0 to 4 degrees, corrected in rx too) and a
+seam that bends out of the plate plane (the travel angle ry from the model).
 
 Every run is one rectify-run with the same seed for every law; the figures
 are the true lateral error at the torch (every servo tick while moving: the
@@ -19,6 +20,8 @@ them to a file, --json every run's summary.
 """
 import argparse
 import concurrent.futures
+import csv
+import math
 import json
 import os
 import subprocess
@@ -69,17 +72,38 @@ def studies(quick):
                      tilted + ["--look-ahead-mm", str(look_ahead), "--speed-mm-s", str(speed)]))
     out.append(("A plate tilting along the seam, corrected in y, z and rx (scenarios/tilted_plate.toml): "
                 "roll error at the torch, deg", rows, ("pi", "predictive", "seam"), "rx"))
+    rows = []
+    vertical = ["-s", os.path.join(ROOT, "scenarios", "vertical_arc.toml")]
+    for speed in (10, 20):
+        rows.append((f"vertical arc R 2 m, 35 mm ahead, {speed} mm/s", vertical + ["--speed-mm-s", str(speed)]))
+    rows.append(("the same at 10 mm/s, seam model without the turn (--seam-direction-axes none)",
+                 vertical + ["--speed-mm-s", "10", "--seam-direction-axes", "none"]))
+    out.append(("A seam bending out of the plate plane, taught as its chord (scenarios/vertical_arc.toml): "
+                "pitch error (ry) at the torch over the whole seam, deg", rows, ("pi", "seam"), "ry"))
     return out
 
 
-def run_one(run_bin, args, law, workdir):
-    summary = os.path.join(workdir, f"{abs(hash((tuple(args), law)))}.json")
-    cmd = [run_bin, "-q", "--seed", "1", "--summary-json", summary] + args + LAWS[law]
+# The pitch past the stretch a 35 mm look-ahead never saw (plus 10 mm), from the ticks.
+PITCH_FROM_M = 0.045
+
+
+def run_one(run_bin, args, law, workdir, ticks):
+    stem = os.path.join(workdir, f"{abs(hash((tuple(args), law)))}")
+    cmd = [run_bin, "-q", "--seed", "1", "--summary-json", stem + ".json"] + args + LAWS[law]
+    if ticks:
+        cmd += ["--csv", stem + ".csv"]
     p = subprocess.run(cmd, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
     if p.returncode != 0:
         raise RuntimeError(f"{' '.join(cmd)} exited {p.returncode}:\n{p.stdout[-2000:]}")
-    with open(summary) as f:
-        return json.load(f)
+    with open(stem + ".json") as f:
+        summary = json.load(f)
+    if ticks:
+        with open(stem + ".csv") as f:
+            pitch = [math.degrees(float(r["true_ry_rad"])) for r in csv.DictReader(f)
+                     if r["moving"] == "1" and float(r["path_distance_m"]) >= PITCH_FROM_M]
+        summary["rms_true_ry_past_deg"] = math.sqrt(sum(v * v for v in pitch) / len(pitch))
+        summary["max_true_ry_past_deg"] = max(abs(v) for v in pitch)
+    return summary
 
 
 def main():
@@ -102,7 +126,9 @@ def main():
     results = {}
     t0 = time.monotonic()
     with tempfile.TemporaryDirectory() as workdir, concurrent.futures.ThreadPoolExecutor(a.jobs) as pool:
-        futures = {pool.submit(run_one, run_bin, args, law, workdir): (label, law) for _, label, args, law in jobs}
+        ry_rows = {label for _, rows, _, metric in plan if metric == "ry" for label, _ in rows}
+        futures = {pool.submit(run_one, run_bin, args, law, workdir, label in ry_rows): (label, law)
+                   for _, label, args, law in jobs}
         for n, fut in enumerate(concurrent.futures.as_completed(futures), 1):
             results[futures[fut]] = fut.result()
             print(f"\r  {n}/{len(jobs)} runs, {time.monotonic() - t0:.0f} s", end="", file=sys.stderr, flush=True)
@@ -113,9 +139,10 @@ def main():
         text.append(f"**{title}**")
         text.append("")
         last = "seam measured RMS" if metric == "lateral" else "seam lateral true RMS, mm"
-        head = "| case | " + " | ".join(f"{law} true RMS / max" for law in laws) + f" | {last} |"
+        past = [f"seam past {PITCH_FROM_M * 1e3:.0f} mm RMS / max"] if metric == "ry" else []
+        head = "| case | " + " | ".join([f"{law} true RMS / max" for law in laws] + past) + f" | {last} |"
         text.append(head)
-        text.append("|" + " --- |" * (len(laws) + 2))
+        text.append("|" + " --- |" * (len(laws) + len(past) + 2))
         for label, _ in rows:
             cells = []
             for law in laws:
@@ -123,8 +150,10 @@ def main():
                 if metric == "lateral":
                     cells.append(f"{s['rms_true_mm']:.4f} / {s['max_true_mm']:.3f}")
                 else:
-                    cells.append(f"{s['rms_true_rx_deg']:.4f} / {s['max_true_rx_deg']:.3f}")
+                    cells.append(f"{s[f'rms_true_{metric}_deg']:.4f} / {s[f'max_true_{metric}_deg']:.3f}")
             seam = results[(label, "seam")]
+            if metric == "ry":
+                cells.append(f"{seam['rms_true_ry_past_deg']:.4f} / {seam['max_true_ry_past_deg']:.3f}")
             extra = seam["rms_measured_mm"] if metric == "lateral" else seam["rms_true_mm"]
             text.append(f"| {label} | " + " | ".join(cells) + f" | {extra:.4f} |")
         text.append("")

@@ -224,6 +224,7 @@ void LogAnalysis::add(const LogEvent& ev) {
     t.rec.true_y_m = m.true_error[1];
     t.rec.true_z_m = m.true_error[2];
     t.rec.true_rx_rad = m.true_error[3];
+    t.rec.true_ry_rad = m.true_error[4];
   } else if (ch == ch_.joint_command) {
     rectify::joint_command_t m{};
     if (WireError e = decode_checked(data, size, m); e != WireError::kOk) return refuse(ch, e);

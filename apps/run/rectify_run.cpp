@@ -46,7 +46,7 @@ int main(int argc, char** argv) {
   std::optional<double> d1_mm, d2_mm, length_mm, speed_mm_s, kp, ki, noise_mm, latency_ms, look_ahead_mm, arc_radius_mm;
   std::optional<uint64_t> seed;
   std::vector<double> plate_tilt_deg;
-  std::vector<std::string> axes;
+  std::vector<std::string> axes, direction_axes;
   app.add_option("-s,--scenario", scenario_path, "scenario TOML file")
       ->capture_default_str()
       ->check(cli::ExistingRegularFile);
@@ -91,6 +91,11 @@ int main(int argc, char** argv) {
   app.add_option("--axes", axes, "task axes the controller corrects, e.g. y,z or y,z,rx (x, y, z, rx, ry, rz)")
       ->delimiter(',')
       ->check(CLI::IsMember({"x", "y", "z", "rx", "ry", "rz"}));
+  app.add_option("--seam-direction-axes", direction_axes,
+                 "mode seam: turn the tool onto the seam model's direction about y (ry, travel angle) and/or z (rz), "
+                 "e.g. ry or ry,rz; none: neither")
+      ->delimiter(',')
+      ->check(CLI::IsMember({"ry", "rz", "none"}));
   app.add_option("--noise-mm", noise_mm, "sensor noise sigma, mm")->check(cli::Finite)->check(cli::InRange(0, 5, "mm"));
   app.add_option("--latency-ms", latency_ms, "sensor latency (capture to controller), ms")
       ->check(cli::Finite)
@@ -129,6 +134,11 @@ int main(int argc, char** argv) {
       const std::vector<std::string> names{"x", "y", "z", "rx", "ry", "rz"};
       s.controller.axes = 0;
       for (const auto& a : axes) s.controller.axes |= 1u << (std::find(names.begin(), names.end(), a) - names.begin());
+    }
+    if (!direction_axes.empty()) {
+      s.controller.seam_direction_axes = 0;
+      for (const auto& a : direction_axes)
+        s.controller.seam_direction_axes |= a == "ry" ? 0x10u : a == "rz" ? 0x20u : 0u;
     }
     if (seed) s.run.seed = *seed;
     if (uncorrected) s.controller.enabled = false;
@@ -186,6 +196,9 @@ int main(int argc, char** argv) {
   if (s.seam.plate_tilt_start_rad != 0.0 || s.seam.plate_tilt_end_rad != 0.0 || m.max_true_rx_deg > 1e-3)
     std::printf("  roll about the seam (rx) at the tool: true RMS %.4f deg, max %.4f deg\n", m.rms_true_rx_deg,
                 m.max_true_rx_deg);
+  if (s.controller.seam_direction_axes != 0 || m.max_true_ry_deg > 0.05)
+    std::printf("  pitch across the seam (ry) at the tool: true RMS %.4f deg, max %.4f deg\n", m.rms_true_ry_deg,
+                m.max_true_ry_deg);
   std::printf("  %.1f s simulated in %.2f s wall: real-time factor %.1f; %.0f ray casts per measurement\n",
               m.simulated_s, m.wall_s, m.simulated_s / m.wall_s, m.rays_per_measurement);
   if (!s.run.csv.empty()) std::printf("  CSV: %s\n", s.run.csv.c_str());

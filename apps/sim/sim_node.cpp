@@ -278,6 +278,7 @@ class SimNode::Impl {
     rec.true_y_m = t.error[1];
     rec.true_z_m = t.error[2];
     rec.true_rx_rad = t.error[3];
+    rec.true_ry_rad = t.error[4];
     if (t.sensor_plane_found) rec.sensor_plane_true_y_m = t.sensor_plane_error[1];
     rectify::sim_truth_t truth{};
     truth.utime = t.utime;

@@ -21,6 +21,7 @@ rectify_config controller_config(const ControllerSettings& c, const LaserSensorP
   cfg.seam_point_spacing_m = c.seam_point_spacing_m;
   cfg.seam_extrapolation_max_m = c.seam_extrapolation_max_m;
   cfg.seam_gap_m = c.seam_gap_m;
+  cfg.seam_direction_axes = c.seam_direction_axes;
   cfg.predict_alpha = c.predict_alpha;
   cfg.predict_beta = c.predict_beta;
   const double delay_s =

@@ -21,6 +21,12 @@ Seam build_seam(const SeamSettings& m) {
     for (const auto& p : m.points) pts.emplace_back(p[0], p[1], p[2]);
     return Seam(pts, Eigen::Vector3d::UnitZ(), wav, tilt);
   }
+  if (m.shape == "arc" && m.arc_plane == "vertical") {
+    const Eigen::Vector3d up = Eigen::Vector3d::UnitZ();
+    const Eigen::Vector3d heading = (dir - dir.dot(up) * up).normalized();
+    const Eigen::Vector3d lateral = heading.cross(up);  // turning about it by > 0 rises
+    return Seam(arc_points(start + m.arc_radius_m * up, start, m.length_m / m.arc_radius_m, lateral), up, wav, tilt);
+  }
   if (m.shape == "arc") {
     const double turn = m.length_m / m.arc_radius_m;  // signed: > 0 turns left
     SeamPathBuilder b(start, dir);

@@ -228,6 +228,9 @@ static rectify_error check_seam_model(const rectify_config *cfg, rectify_config_
     if (!(cfg->seam_gap_m > 0.0 && cfg->seam_gap_m <= 1.0)) {
         return fail(detail, RECTIFY_E_CONFIG_PREDICT, "seam_gap_m", -1);
     }
+    if ((cfg->seam_direction_axes & ~(uint32_t)(RECTIFY_AXIS_RY | RECTIFY_AXIS_RZ)) != 0u) {
+        return fail(detail, RECTIFY_E_CONFIG_PREDICT, "seam_direction_axes", -1);
+    }
     return RECTIFY_OK;
 }
 

@@ -126,7 +126,9 @@ void rectify_absorb_scale(rectify_impl *s, double scale)
         s->seam.usable = 0;
         s->seam.have_covered = 0;
         s->seam.has_rx = 0;
-        s->seam.kinematic_bias[0] = s->seam.kinematic_bias[1] = s->seam.kinematic_bias[2] = 0.0;
+        for (i = 0; i < RECTIFY_TASK_DIM; ++i) {
+            s->seam.kinematic_bias[i] = 0.0;
+        }
         for (i = 0; i < RECTIFY_TASK_DIM; ++i) {
             s->blend[i].pending = 0;
         }

@@ -135,8 +135,8 @@ rectify_error rectify_submit_measurement(rectify_controller *ctl, const rectify_
     if (cfg->mode == RECTIFY_MODE_PREDICTIVE) {
         rectify_predict_intake(s, m, used);
     } else if (cfg->mode == RECTIFY_MODE_SEAM_MODEL) {
-        const uint32_t modelled = used & RECTIFY_SEAM_AXES;
-        rectify_predict_intake(s, m, used & ~modelled);
+        const uint32_t modelled = used & RECTIFY_SEAM_AXES, derived = cfg->seam_direction_axes & cfg->task_axes;
+        rectify_predict_intake(s, m, used & ~(modelled | derived));
         if ((modelled & (RECTIFY_AXIS_X | RECTIFY_AXIS_Y | RECTIFY_AXIS_Z)) != 0u) {
             rectify_seam_intake(s, m, modelled);
             for (i = 0; i < 4; ++i) {
@@ -144,8 +144,8 @@ rectify_error rectify_submit_measurement(rectify_controller *ctl, const rectify_
                     s->x_last[i] = m->x_error[i];
                 }
             }
-            s->measured_axes |= modelled;
-            s->est_axes |= modelled;
+            s->measured_axes |= modelled | derived;
+            s->est_axes |= modelled | derived;
         } else if (modelled != 0u) {
             /* rx alone cannot be placed on the path: a point needs its position */
             s->seam.pending_flags |= RECTIFY_SEAM_UNPLACED;

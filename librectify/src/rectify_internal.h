@@ -65,11 +65,12 @@ typedef struct rectify_seam_model {
     double prog_rotation[9]; /* and the measurement frame's rotation there */
     double tangent[3];       /* unit direction of the programmed path */
     int have_path, have_tangent;
-    int usable;               /* the last step's correction came from the model */
-    int has_rx;               /* a point of this model measured rx: the plate's direction is fitted */
-    double kinematic_bias[3]; /* base frame: what q + J+ c missed of c (second order), added back */
-    uint32_t pending_flags;   /* OVERFLOW, UNPLACED since the last step */
-    int64_t covered_utime;    /* last step the model reached the tool */
+    int usable; /* the last step's correction came from the model */
+    int has_rx; /* a point of this model measured rx: the plate's direction is fitted */
+    double
+        kinematic_bias[RECTIFY_TASK_DIM]; /* measurement frame: what q + J+ c missed of c (second order), added back */
+    uint32_t pending_flags;               /* OVERFLOW, UNPLACED since the last step */
+    int64_t covered_utime;                /* last step the model reached the tool */
     int have_covered;
 } rectify_seam_model;
 
@@ -320,10 +321,11 @@ int rectify_history_joints_at(const rectify_impl *s, int64_t t, double *q);
 typedef struct rectify_seam_now {
     double position[3], rotation[9]; /* programmed measurement frame, base frame */
     double tangent[3];
-    double path_s;   /* the programmed point's path distance */
-    double seam[3];  /* the model there */
-    double plate[3]; /* and the plate's direction across the seam there (rx modelled) */
-    double c[4];     /* the correction it asks for, measurement frame: x, y, z, rx */
+    double path_s;              /* the programmed point's path distance */
+    double seam[3];             /* the model there */
+    double plate[3];            /* and the plate's direction across the seam there (rx modelled) */
+    double direction[3];        /* d(seam)/d(path distance) there, base frame (0: the fit has no slope) */
+    double c[RECTIFY_TASK_DIM]; /* the correction it asks for, measurement frame */
     uint32_t flags;
     int have_pose, have_tangent;
     int usable;  /* c holds the model's correction */
@@ -338,7 +340,7 @@ void rectify_seam_locate(const rectify_impl *s, const rectify_step_input *in, re
  * correction, and what the command missed of c (o->tool_position: FK of the
  * command, valid if have_tool). */
 void rectify_seam_commit(rectify_impl *s, const rectify_step_input *in, const rectify_seam_now *now,
-                         const double *u_now, const rectify_step_output *o, int have_tool);
+                         const double *u_now, const rectify_step_output *o, const double *tool_rotation, int have_tool);
 /* The age the state machine uses: since the model last reached the tool, or
  * the sensor's (whichever is younger). */
 int64_t rectify_seam_state_age(const rectify_impl *s, int64_t utime, const rectify_seam_now *now,

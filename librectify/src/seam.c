@@ -8,8 +8,9 @@
 /* Samples merged into one point weigh at most this much (a robot standing
  * still follows a seam that moves under it with this memory, in samples). */
 #define SEAM_WEIGHT_MAX 16.0
-/* The most of the kinematics' second order the model adds back, m. */
-#define SEAM_KINEMATIC_BIAS_MAX 2e-3
+/* The most of the kinematics' second order the model adds back, m and rad. */
+#define SEAM_KINEMATIC_BIAS_MAX     2e-3
+#define SEAM_KINEMATIC_BIAS_MAX_RAD 0.05
 /* A model within this of the correction in effect takes over without a blend, m and rad. */
 #define SEAM_SEAMLESS_M   1e-4
 #define SEAM_SEAMLESS_RAD 1e-3
@@ -37,6 +38,22 @@ static void rotate_back(const double *rot, const double *v, double *out)
     out[0] = rot[0] * v[0] + rot[3] * v[1] + rot[6] * v[2];
     out[1] = rot[1] * v[0] + rot[4] * v[1] + rot[7] * v[2];
     out[2] = rot[2] * v[0] + rot[5] * v[1] + rot[8] * v[2];
+}
+
+/* The angular axes the model sets: rx once measured, and the direction axes. */
+static uint32_t angular_modelled(const rectify_impl *s)
+{
+    return (s->seam.has_rx ? (uint32_t)RECTIFY_AXIS_RX : 0u) | s->cfg.seam_direction_axes;
+}
+
+/* w = log(R), the rotation vector of a row-major rotation (angles well below pi). */
+static void rotation_log(const double *r, double *w)
+{
+    const double c = clamp(0.5 * (r[0] + r[4] + r[8] - 1.0), -1.0, 1.0), angle = acos(c), sn = sin(angle);
+    const double k = angle < 1e-6 ? 0.5 : 0.5 * angle / sn;
+    w[0] = k * (r[7] - r[5]);
+    w[1] = k * (r[2] - r[6]);
+    w[2] = k * (r[3] - r[1]);
 }
 
 /* Values the fit carries: the point, and the plate's direction once a
@@ -179,12 +196,15 @@ static inline void add_moments(double rhs[][3], const double *v, const double *r
     }
 }
 
-static void put_fit(rectify_seam_now *now, const double *fit, int values)
+/* The fit's values, and the point's derivative along the path (0 where
+ * the fit has no slope). */
+static void put_fit(rectify_seam_now *now, const double *fit, const double *slope, int values)
 {
     int i;
     for (i = 0; i < 3; ++i) {
         now->seam[i] = fit[i];
         now->plate[i] = values > 3 ? fit[3 + i] : 0.0;
+        now->direction[i] = slope[i];
     }
 }
 
@@ -197,7 +217,7 @@ static int evaluate(const rectify_impl *s, double at, rectify_seam_now *now)
     const double h = cfg->seam_fit_length_m, bound = cfg->seam_extrapolation_max_m;
     const int values = model_values(s);
     double s_min, s_max, at_eval, centre, ref[SEAM_VALUES], sum[5] = {0, 0, 0, 0, 0}, rhs[SEAM_VALUES][3] = {{0}};
-    double coef[3], fit[SEAM_VALUES], t;
+    double coef[3], fit[SEAM_VALUES], slope[3], t;
     int lo, hi, k, i;
     if (m->count == 0) {
         now->flags |= RECTIFY_SEAM_UNDERFLOW;
@@ -229,7 +249,10 @@ static int evaluate(const rectify_impl *s, double at, rectify_seam_now *now)
             for (i = 0; i < values; ++i) {
                 fit[i] = a->v[i] + u * (b->v[i] - a->v[i]);
             }
-            put_fit(now, fit, values);
+            for (i = 0; i < 3; ++i) {
+                slope[i] = (b->v[i] - a->v[i]) / (b->s - a->s);
+            }
+            put_fit(now, fit, slope, values);
             return 1;
         }
     }
@@ -299,9 +322,12 @@ static int evaluate(const rectify_impl *s, double at, rectify_seam_now *now)
                 coef[2] = 0.0;
             }
             fit[i] = ref[i] + coef[0] + t * (coef[1] + t * coef[2]);
+            if (i < 3) {
+                slope[i] = (coef[1] + 2.0 * t * coef[2]) / h;
+            }
         }
     }
-    put_fit(now, fit, values);
+    put_fit(now, fit, slope, values);
     return 1;
 }
 
@@ -323,9 +349,11 @@ void rectify_seam_locate(const rectify_impl *s, const rectify_step_input *in, re
         now->tangent[i] = m->tangent[i];
         now->seam[i] = 0.0;
         now->plate[i] = 0.0;
+        now->direction[i] = 0.0;
+    }
+    for (i = 0; i < RECTIFY_TASK_DIM; ++i) {
         now->c[i] = 0.0;
     }
-    now->c[3] = 0.0;
     if (cfg->forward_kinematics(cfg->user, in->programmed, cfg->n_joints, now->position, now->rotation) != 0 ||
         !all_finite(now->position, 3) || !all_finite(now->rotation, 9)) {
         *fault = 1;
@@ -367,7 +395,26 @@ void rectify_seam_locate(const rectify_impl *s, const rectify_step_input *in, re
         rotate_back(now->rotation, now->plate, plate);
         now->c[3] = atan2(plate[2], plate[1]);
     }
-    now->usable = all_finite(now->c, 4);
+    if (cfg->seam_direction_axes != 0u) {
+        /* The turn from the programmed path's direction to the seam's, about
+         * the measurement frame's y and z; held where the fit has no slope. */
+        double seam_dir[3], path_dir[3];
+        rotate_back(now->rotation, now->direction, seam_dir);
+        rotate_back(now->rotation, now->tangent, path_dir);
+        if (dot3(seam_dir, seam_dir) > 0.25 && now->have_tangent) {
+            now->c[4] = atan2(-seam_dir[2], seam_dir[0]) - atan2(-path_dir[2], path_dir[0]);
+            now->c[5] = atan2(seam_dir[1], seam_dir[0]) - atan2(path_dir[1], path_dir[0]);
+        } else {
+            now->c[4] = s->predicted_u[4];
+            now->c[5] = s->predicted_u[5];
+        }
+    }
+    for (i = 3; i < RECTIFY_TASK_DIM; ++i) {
+        if (angular_modelled(s) & (1u << i)) {
+            now->c[i] += m->kinematic_bias[i];
+        }
+    }
+    now->usable = all_finite(now->c, RECTIFY_TASK_DIM);
 }
 
 /* q + J+ c moves the tool by c only to first order; a large correction (an
@@ -377,8 +424,9 @@ void rectify_seam_locate(const rectify_impl *s, const rectify_step_input *in, re
  * kinematics (no sensor, no delay), held while a limit or the damping shaped
  * the command. */
 static void update_kinematic_bias(const rectify_impl *s, rectify_seam_model *m, const rectify_seam_now *now,
-                                  const rectify_step_output *o)
+                                  const rectify_step_output *o, const double *tool_rotation)
 {
+    const uint32_t angular = angular_modelled(s) & s->measured_axes;
     const uint32_t shaped = RECTIFY_LIMIT_TASK_ENVELOPE | RECTIFY_LIMIT_JOINT_BOUND | RECTIFY_LIMIT_JOINT_RATE |
                             RECTIFY_LIMIT_JOINT_POSITION | RECTIFY_LIMIT_DAMPING | RECTIFY_LIMIT_COMMAND_STEP;
     double miss[3], target[3];
@@ -400,13 +448,34 @@ static void update_kinematic_bias(const rectify_impl *s, rectify_seam_model *m, 
                 clamp(m->kinematic_bias[i] + target[i], -SEAM_KINEMATIC_BIAS_MAX, SEAM_KINEMATIC_BIAS_MAX);
         }
     }
+    if (angular != 0u) { /* the same for the angles: log(R_programmed^T R_command) against c - bias */
+        double rel[9], got[3];
+        int j, k;
+        for (i = 0; i < 3; ++i) {
+            for (j = 0; j < 3; ++j) {
+                double v = 0.0;
+                for (k = 0; k < 3; ++k) {
+                    v += now->rotation[k * 3 + i] * tool_rotation[k * 3 + j];
+                }
+                rel[i * 3 + j] = v;
+            }
+        }
+        rotation_log(rel, got);
+        for (i = 3; i < RECTIFY_TASK_DIM; ++i) {
+            if (angular & (1u << i)) {
+                const double missed = o->task_correction[i] - m->kinematic_bias[i] - got[i - 3];
+                m->kinematic_bias[i] =
+                    clamp(m->kinematic_bias[i] + missed, -SEAM_KINEMATIC_BIAS_MAX_RAD, SEAM_KINEMATIC_BIAS_MAX_RAD);
+            }
+        }
+    }
 }
 
 void rectify_seam_commit(rectify_impl *s, const rectify_step_input *in, const rectify_seam_now *now,
-                         const double *u_now, const rectify_step_output *o, int have_tool)
+                         const double *u_now, const rectify_step_output *o, const double *tool_rotation, int have_tool)
 {
     rectify_seam_model *m = &s->seam;
-    const uint32_t modelled = s->measured_axes & RECTIFY_SEAM_AXES;
+    const uint32_t modelled = s->measured_axes & (RECTIFY_SEAM_AXES | s->cfg.seam_direction_axes);
     int i;
     m->pending_flags = 0u;
     if (!now->have_pose) {
@@ -427,7 +496,7 @@ void rectify_seam_commit(rectify_impl *s, const rectify_step_input *in, const re
         m->have_covered = 1;
     }
     if (have_tool && now->usable && m->usable) {
-        update_kinematic_bias(s, m, now, o);
+        update_kinematic_bias(s, m, now, o, tool_rotation);
     }
     if (now->usable != m->usable) {
         /* A model that starts where the correction is (the taper from the
@@ -435,7 +504,7 @@ void rectify_seam_commit(rectify_impl *s, const rectify_step_input *in, const re
         const double seamless = s->cfg.max_step_linear_m < SEAM_SEAMLESS_M ? s->cfg.max_step_linear_m : SEAM_SEAMLESS_M;
         const double angular_seamless =
             s->cfg.max_step_angular_rad < SEAM_SEAMLESS_RAD ? s->cfg.max_step_angular_rad : SEAM_SEAMLESS_RAD;
-        for (i = 0; i < 4; ++i) {
+        for (i = 0; i < RECTIFY_TASK_DIM; ++i) {
             if (modelled & (1u << i)) {
                 s->integral[i] = u_now[i]; /* hold what is in effect (and blend from it) */
                 if (now->usable && fabs(now->c[i] - u_now[i]) > (i < 3 ? seamless : angular_seamless)) {

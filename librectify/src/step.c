@@ -20,6 +20,7 @@ typedef struct step_work {
     double u_now[RECTIFY_TASK_DIM];
     double dt_s;
     uint32_t blend_done;
+    double tool_rotation[9]; /* FK of the command, when have_tool */
     int fault, pulsed, have_from, have_tool;
     rectify_seam_now seam; /* SEAM_MODEL */
 } step_work;
@@ -129,7 +130,7 @@ static double mode_correction(const rectify_impl *s, const step_work *w, int i, 
     case RECTIFY_MODE_PREDICTIVE:
         return rectify_predict_correction(s, i, utime, estimate, blend_done);
     case RECTIFY_MODE_SEAM_MODEL:
-        if ((1u << i) & RECTIFY_SEAM_AXES) {
+        if ((1u << i) & (RECTIFY_SEAM_AXES | s->cfg.seam_direction_axes)) {
             *estimate = w->seam.usable ? w->seam.c[i] : 0.0;
             return seam_axis_correction(s, w, i, utime, blend_done);
         }
@@ -246,9 +247,9 @@ static void limits(const rectify_impl *s, const rectify_step_input *in, step_wor
         rectify_limit_command_step(cfg, w->from, bound_jacobian, !w->fault ? w->q_eval : NULL, in->programmed, o);
     }
     if (cfg->forward_kinematics != NULL) {
-        double position[3], rotation[9];
-        if (cfg->forward_kinematics(cfg->user, o->commanded, cfg->n_joints, position, rotation) == 0 &&
-            all_finite(position, 3)) {
+        double position[3];
+        if (cfg->forward_kinematics(cfg->user, o->commanded, cfg->n_joints, position, w->tool_rotation) == 0 &&
+            all_finite(position, 3) && all_finite(w->tool_rotation, 9)) {
             o->tool_position[0] = position[0];
             o->tool_position[1] = position[1];
             o->tool_position[2] = position[2];
@@ -289,7 +290,7 @@ RECTIFY_INLINE void commit(rectify_impl *s, const int n, const rectify_step_inpu
         rectify_predict_commit(s, in, w->jacobian, w->fault, o, w->u_now);
     }
     if (cfg->mode == RECTIFY_MODE_SEAM_MODEL) {
-        rectify_seam_commit(s, in, &w->seam, w->u_now, o, w->have_tool && !w->fault);
+        rectify_seam_commit(s, in, &w->seam, w->u_now, o, w->tool_rotation, w->have_tool && !w->fault);
     }
     if (!w->fault && cfg->output == RECTIFY_OUTPUT_JOINTS) {
         memcpy(s->jacobian_good, w->jacobian, sizeof(double) * 6u * (size_t)n);

@@ -66,6 +66,7 @@ void apply(Scenario& s, const toml::table& root) {
                       m.points.push_back(as_vec3((*arr)[i], k + "[" + std::to_string(i) + "]"));
                   }},
                  {"arc_radius_m", num(m.arc_radius_m)},
+                 {"arc_plane", text(m.arc_plane)},
                  {"waviness_amplitude_m", num(m.waviness_amplitude_m)},
                  {"waviness_wavelength_m", num(m.waviness_wavelength_m)},
                  {"waviness_seed", seed(m.waviness_seed)},
@@ -220,9 +221,16 @@ void validate(const Scenario& s) {
   const double radius = std::fabs(m.arc_radius_m);
   check(radius >= 0.05 && radius <= 1000.0, "seam.arc_radius_m", "|r| in [0.05, 1000] m", m.arc_radius_m);
   for (size_t i = 0; i < m.points.size(); ++i) check_vec3(m.points[i], "seam.points[" + std::to_string(i) + "]");
+  if (m.arc_plane != "plate" && m.arc_plane != "vertical")
+    throw ScenarioError("seam.arc_plane: must be \"plate\" or \"vertical\" (got \"" + m.arc_plane + "\")");
+  if (m.shape == "arc" && m.arc_plane == "vertical")
+    check(elevation_deg + std::fabs(m.length_m / m.arc_radius_m) * kDeg <= 45.0, "seam.length_m",
+          "short enough that a vertical arc ends at most 45 deg out of the plate plane xy (its end's elevation, deg, "
+          "shown)",
+          elevation_deg + std::fabs(m.length_m / m.arc_radius_m) * kDeg);
   double seam_length = m.length_m;
   if (m.shape == "polyline") seam_length = check_polyline(m);
-  if (m.shape == "arc") {
+  if (m.shape == "arc" && m.arc_plane == "plate") {
     // Past a full turn less the clearance, the arc's end comes back onto its start.
     const double longest = radius * (2.0 * kPi - 2.0 * std::asin(std::min(1.0, kSeamClearance_m / (2.0 * radius))));
     check(m.length_m <= longest, "seam.length_m",
@@ -322,11 +330,11 @@ std::string to_toml(const Scenario& s) {
     if (i) o << ", ";
     vec(m.points[i]);
   }
-  o << "]\narc_radius_m = " << m.arc_radius_m << "\nwaviness_amplitude_m = " << m.waviness_amplitude_m
-    << "\nwaviness_wavelength_m = " << m.waviness_wavelength_m << "\nwaviness_seed = " << m.waviness_seed
-    << "\nplate_thickness_m = " << m.plate_thickness_m << "\nplate_width_m = " << m.plate_width_m
-    << "\nplate_tilt_start_rad = " << m.plate_tilt_start_rad << "\nplate_tilt_end_rad = " << m.plate_tilt_end_rad
-    << "\n\n";
+  o << "]\narc_radius_m = " << m.arc_radius_m << "\narc_plane = \"" << m.arc_plane << "\""
+    << "\nwaviness_amplitude_m = " << m.waviness_amplitude_m << "\nwaviness_wavelength_m = " << m.waviness_wavelength_m
+    << "\nwaviness_seed = " << m.waviness_seed << "\nplate_thickness_m = " << m.plate_thickness_m
+    << "\nplate_width_m = " << m.plate_width_m << "\nplate_tilt_start_rad = " << m.plate_tilt_start_rad
+    << "\nplate_tilt_end_rad = " << m.plate_tilt_end_rad << "\n\n";
   const auto& e = s.sensor;
   o << "[sensor]\nrate_hz = " << e.rate_hz << "\nnoise_sigma_m = " << e.noise_sigma_m
     << "\nquantisation_m = " << e.quantisation_m << "\nlatency_s = " << e.latency_s
@@ -347,14 +355,19 @@ std::string to_toml(const Scenario& s) {
     << "\nseam_fit_length_m = " << c.seam_fit_length_m << "\nseam_point_spacing_m = " << c.seam_point_spacing_m
     << "\nseam_extrapolation_max_m = " << c.seam_extrapolation_max_m << "\nseam_gap_m = " << c.seam_gap_m
     << "\nactuator_delay_s = " << c.actuator_delay_s;
-  o << "\naxes = [";
   static const char* names[] = {"x", "y", "z", "rx", "ry", "rz"};
-  bool first = true;
-  for (int i = 0; i < 6; ++i)
-    if (c.axes & (1u << i)) {
-      o << (first ? "" : ", ") << '"' << names[i] << '"';
-      first = false;
-    }
+  const auto axis_list = [&o](uint32_t mask) {
+    bool first = true;
+    for (int i = 0; i < 6; ++i)
+      if (mask & (1u << i)) {
+        o << (first ? "" : ", ") << '"' << names[i] << '"';
+        first = false;
+      }
+  };
+  o << "\nseam_direction_axes = [";
+  axis_list(c.seam_direction_axes);
+  o << "]\naxes = [";
+  axis_list(c.axes);
   o << "]\ntask_limit_m = " << c.task_limit_m << "\njoint_bound_rad = " << c.joint_bound_rad
     << "\njoint_rate_rad_s = " << c.joint_rate_rad_s << "\nstale_timeout_s = " << c.stale_timeout_s
     << "\nramp_out_after_s = " << c.ramp_out_after_s << "\nramp_out_duration_s = " << c.ramp_out_duration_s

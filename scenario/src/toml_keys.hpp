@@ -149,6 +149,8 @@ inline std::map<std::string, Setter> controller_keys(ControllerSettings& c) {
           {"seam_point_spacing_m", num(c.seam_point_spacing_m)},
           {"seam_extrapolation_max_m", num(c.seam_extrapolation_max_m)},
           {"seam_gap_m", num(c.seam_gap_m)},
+          {"seam_direction_axes",
+           [&c](const toml::node& n, const std::string& k) { c.seam_direction_axes = parse_axes(n, k); }},
           {"actuator_delay_s", num(c.actuator_delay_s)},
           {"axes", [&c](const toml::node& n, const std::string& k) { c.axes = parse_axes(n, k); }},
           {"task_limit_m", num(c.task_limit_m)},
@@ -198,6 +200,8 @@ inline void validate_controller(const ControllerSettings& c, double servo_period
   if (c.proportional != "hold" && c.proportional != "pulse")
     throw ScenarioError("controller.proportional: must be \"hold\" or \"pulse\" (got \"" + c.proportional + "\")");
   check(c.axes != 0 && (c.axes & ~0x3Fu) == 0, "controller.axes", "a non-empty list of axes", c.axes);
+  check((c.seam_direction_axes & ~0x30u) == 0, "controller.seam_direction_axes", "only \"ry\" and \"rz\" (mask shown)",
+        c.seam_direction_axes);
   check(c.task_limit_m > 0.0 && c.task_limit_m <= 1.0, "controller.task_limit_m", "in (0, 1] m", c.task_limit_m);
   check(c.joint_bound_rad > 0.0 && c.joint_bound_rad <= kPi, "controller.joint_bound_rad", "in (0, pi] rad",
         c.joint_bound_rad);

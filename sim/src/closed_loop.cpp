@@ -39,6 +39,7 @@ TickRecord LoopStep::step() {
   r.true_y_m = truth.error[1];
   r.true_z_m = truth.error[2];
   r.true_rx_rad = truth.error[3];
+  r.true_ry_rad = truth.error[4];
   if (truth.sensor_plane_found) r.sensor_plane_true_y_m = truth.sensor_plane_error[1];
   r.correction_y_m = cmd.out.task_correction[1];
   r.correction_z_m = cmd.out.task_correction[2];

@@ -8,7 +8,7 @@ execute_process(COMMAND ${NM} --defined-only --format=just-symbols ${LIB} OUTPUT
 string(REPLACE "\n" ";" undefined "${undefined}")
 string(REPLACE "\n" ";" defined "${defined}")
 # sincos: gcc merges a sin and a cos of one angle into glibc libm's sincos.
-set(allowed memset memcpy memmove sqrt fabs sin cos sincos atan2 __stack_chk_fail)
+set(allowed memset memcpy memmove sqrt fabs sin cos sincos atan2 acos __stack_chk_fail)
 set(bad "")
 foreach(sym ${undefined})
   string(REGEX REPLACE "@.*" "" sym "${sym}")

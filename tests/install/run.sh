@@ -12,7 +12,7 @@ cmake --build "$work/lib" >/dev/null
 cmake --install "$work/lib" >/dev/null
 test -f "$work/prefix/include/rectify/rectify.h"
 test -f "$work/prefix/include/rectify/rectify_export.h"
-ls "$work/prefix/lib/librectify.so.0.3" "$work/prefix/lib/librectify.a" >/dev/null
+ls "$work/prefix/lib/librectify.so.0.4" "$work/prefix/lib/librectify.a" >/dev/null
 
 cmake -S "$src/tests/install/consumer" -B "$work/consumer" -G Ninja -DCMAKE_PREFIX_PATH="$work/prefix" \
   -DCMAKE_C_FLAGS="-Wall -Wextra -pedantic -Werror" -DCMAKE_CXX_FLAGS="-Wall -Wextra -pedantic -Werror" >/dev/null
@@ -21,7 +21,7 @@ LD_LIBRARY_PATH="$work/prefix/lib" "$work/consumer/consumer_shared"
 "$work/consumer/consumer_static"
 LD_LIBRARY_PATH="$work/prefix/lib" "$work/consumer/consumer_cxx"
 # the shared consumer really links the shared library
-readelf -d "$work/consumer/consumer_shared" | grep -q 'librectify.so.0.3\]'
+readelf -d "$work/consumer/consumer_shared" | grep -q 'librectify.so.0.4\]'
 
 export PKG_CONFIG_PATH="$work/prefix/lib/pkgconfig"
 pkg-config --exists 'rectify >= 0.1'

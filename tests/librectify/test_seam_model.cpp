@@ -14,6 +14,7 @@
 // minus the tool's. With `roll`, joint 3 rolls the measurement frame about
 // its x (FK and Jacobian follow), and a seam with a `tilt` is measured in rx
 // too: the plate's tilt about x where the sensor looks, minus the tool's roll.
+// With `heading`, joint 5 turns the measurement frame about its z instead.
 #include "rectify_test_support.h"
 
 #include <algorithm>
@@ -33,6 +34,7 @@ constexpr int kTicksPerSample = 10;
 struct Cartesian {
     double yaw = 0.0;
     bool roll = false;
+    bool heading = false;
     int fk_calls = 0;
     int fail_fk = 0;
 };
@@ -51,6 +53,13 @@ int cartesian_jacobian(void *user, const double *q, int n, double *jac)
         jac[2 * kDim + 1] = sr;
         jac[2 * kDim + 2] = cr;
     }
+    if (c->heading) { // Rz(q5)^T
+        const double ch = std::cos(q[5]), sh = std::sin(q[5]);
+        jac[0 * kDim + 0] = ch;
+        jac[0 * kDim + 1] = -sh;
+        jac[1 * kDim + 0] = sh;
+        jac[1 * kDim + 1] = ch;
+    }
     return 0;
 }
 
@@ -68,6 +77,11 @@ int cartesian_fk(void *user, const double *q, int /*n*/, double position[3], dou
     const double a = c->roll ? q[3] : 0.0, cr = std::cos(a), sr = std::sin(a);
     const double r[9] = {cy, -sy * cr, sy * sr, sy, cy * cr, -cy * sr, 0.0, sr, cr}; // Rz(yaw) Rx(a)
     std::memcpy(rotation, r, sizeof r);
+    if (c->heading) { // Rz(yaw + q5)
+        const double ch = std::cos(c->yaw + q[5]), sh = std::sin(c->yaw + q[5]);
+        const double h[9] = {ch, -sh, 0.0, sh, ch, 0.0, 0.0, 0.0, 1.0};
+        std::memcpy(rotation, h, sizeof h);
+    }
     return 0;
 }
 
@@ -96,6 +110,7 @@ struct Tick {
     uint32_t flags;
     double path;
     double rx_error = 0.0; // plate tilt at the tool's x minus the tool's roll
+    double heading = 0.0;  // the tool's turn about z (joint 5)
 };
 
 struct Result {
@@ -155,6 +170,10 @@ Result simulate(const rectify_config &cfg, const SeamRun &r, const Seam &seam, d
                 const double a = kin.roll ? tool[3] : 0.0; // the offset seen from the rolled frame
                 p.y = std::cos(a) * dy + std::sin(a) * dz;
                 p.z = -std::sin(a) * dy + std::cos(a) * dz;
+                if (kin.heading) { // the turned laser line's crossing, to first order in the seam's slope
+                    const double slope = (seam.y(sx + 1e-6) - seam.y(sx - 1e-6)) / 2e-6;
+                    p.y = dy / (std::cos(tool[5]) + slope * std::sin(tool[5]));
+                }
                 if (seam.tilt) {
                     p.mask |= RECTIFY_AXIS_RX;
                     p.rx = seam.tilt(sx) - a;
@@ -194,7 +213,7 @@ Result simulate(const rectify_config &cfg, const SeamRun &r, const Seam &seam, d
             in_flight.pop_front();
         }
         res.ticks.push_back({ts, tool[0], seam.y(tool[0]) - tool[1], out.correction[1], out.state, out.seam_flags,
-                             out.path_distance_m, seam.tilt ? seam.tilt(tool[0]) - tool[3] : 0.0});
+                             out.path_distance_m, seam.tilt ? seam.tilt(tool[0]) - tool[3] : 0.0, tool[5]});
         res.all_flags |= out.seam_flags;
     }
     res.stats = *rectify_get_stats(&ctl);
@@ -305,6 +324,57 @@ TEST(SeamModel, PlateTiltIsTrackedInRxAtTheTool)
     const Result pred = simulate(cfg, r, seam, 0.11);
     EXPECT_NEAR(worst_rx(pred, 0.09, 0.11), 20.0 * kDeg * 0.035, 0.05 * kDeg)
         << "PREDICTIVE leads by slope x look-ahead";
+}
+
+// seam_direction_axes = RZ with the sensor at the tool: the tool turns onto
+// the seam's heading at the tool (atan of its slope), with no steady error,
+// on a straight seam that drifts and on an arc of radius 2 m, while the
+// position stays on the seam. RY stays 0 on a level seam.
+TEST(SeamModel, ToolTurnsOntoTheSeamsDirection)
+{
+    const double radius = 2.0, chord_mid = 0.1;
+    struct Case {
+        const char *name;
+        std::function<double(double)> y, slope;
+    } cases[] = {
+        {"straight", [](double x) { return 0.002 + 0.02 * x; }, [](double) { return 0.02; }},
+        {"arc R 2 m",
+         [=](double x) {
+             return std::sqrt(radius * radius - (x - chord_mid) * (x - chord_mid)) -
+                    std::sqrt(radius * radius - chord_mid * chord_mid);
+         },
+         [=](double x) { return -(x - chord_mid) / std::sqrt(radius * radius - (x - chord_mid) * (x - chord_mid)); }},
+    };
+    for (const Case &c : cases) {
+        Seam seam;
+        seam.y = c.y;
+        seam.end = 0.2;
+        Cartesian kin;
+        kin.heading = true;
+        SeamRun r;
+        r.tune = [](rectify_config &cfg) { cfg.seam_direction_axes = RECTIFY_AXIS_RZ | RECTIFY_AXIS_RY; };
+        const rectify_config cfg = seam_config(kin, r);
+        const Result res = simulate(cfg, r, seam, seam.end);
+        double worst = 0.0;
+        int n = 0;
+        for (const Tick &t : res.ticks) {
+            if (t.tool_x > 0.03 && t.tool_x < seam.end) {
+                worst = std::max(worst, std::fabs(t.heading - std::atan(c.slope(t.tool_x))));
+                ++n;
+            }
+        }
+        ASSERT_GT(n, 100);
+        EXPECT_LT(worst, 2e-5) << c.name << ": the tool's heading against the seam's, rad";
+        EXPECT_LT(max_error(res, 0.03, seam.end), 1e-5) << c.name << ": position";
+    }
+    // Without seam_direction_axes the heading is not touched.
+    Seam seam;
+    seam.y = cases[0].y;
+    Cartesian kin;
+    kin.heading = true;
+    SeamRun r;
+    const Result res = simulate(seam_config(kin, r), r, seam, 0.1);
+    EXPECT_EQ(last_tick(res).heading, 0.0);
 }
 
 // The path distance given by the caller gives the same run as the one the
@@ -538,6 +608,15 @@ TEST(SeamModel, ConfigurationIsChecked)
     cfg = seam_config(kin, r);
     cfg.seam_extrapolation_max_m = -1e-3;
     EXPECT_EQ(rectify_config_check(&cfg, &detail), RECTIFY_E_CONFIG_PREDICT);
+    for (uint32_t bad : {static_cast<uint32_t>(RECTIFY_AXIS_RX), static_cast<uint32_t>(RECTIFY_AXIS_Y), 0x40u}) {
+        cfg = seam_config(kin, r);
+        cfg.seam_direction_axes = RECTIFY_AXIS_RY | bad;
+        EXPECT_EQ(rectify_config_check(&cfg, &detail), RECTIFY_E_CONFIG_PREDICT) << bad;
+        EXPECT_STREQ(detail.field, "seam_direction_axes");
+    }
+    cfg = seam_config(kin, r);
+    cfg.seam_direction_axes = RECTIFY_AXIS_RY | RECTIFY_AXIS_RZ;
+    EXPECT_EQ(rectify_config_check(&cfg, &detail), RECTIFY_OK);
 }
 
 // A step whose path distance is not finite is refused like any non-finite input.

@@ -2,6 +2,7 @@
 // against Theorem 1 of the paper, on a noise-free sensor with small latency.
 #include <gtest/gtest.h>
 
+#include <algorithm>
 #include <cmath>
 #include <vector>
 
@@ -342,4 +343,46 @@ TEST(ClosedLoopSeamModel, TiltedPlateIsTrackedInRxAtTheTorch) {
   EXPECT_GT(p.max_true_rx_deg, 2.0) << "the PI law leaves the seam's end";
   EXPECT_LT(m.rms_true_mm, 0.03) << "the roll does not disturb the position";
   EXPECT_LT(m.max_true_mm, 0.15);
+}
+
+// A seam that bends out of the plate plane (scenarios/vertical_arc.toml: an
+// arc of radius 2 m about the lateral axis over 300 mm, taught as its chord,
+// the sensor 35 mm ahead): a line sensor sees no travel angle, but the seam
+// model's fitted direction turns the torch about its y onto the seam
+// (seam_direction_axes = ry), and the height follows too. Without it the
+// pitch error at the torch runs from -4.3 to +4.3 degrees, the chord's.
+TEST(ClosedLoopSeamModel, SeamBendingOutOfThePlatePlaneTurnsTheTorchInRy) {
+  constexpr double kDeg = 180.0 / M_PI;
+  const Scenario s = load_scenario(Scenario::resolve("scenarios/vertical_arc.toml"));
+  ASSERT_EQ(s.controller.seam_direction_axes, 0x10u);
+  Scenario fixed = s;
+  fixed.controller.seam_direction_axes = 0;
+  const RunResult turned = run_in_process(s), held = run_in_process(fixed);
+  // Past the first 45 mm: the sensor never saw the seam under the torch's
+  // start, so over the first look-ahead the model's direction is the taper's
+  // (the chord from the start to the first seen point, up to 0.5 degrees off).
+  const auto pitch = [&](const RunResult& r, double& rms, double& worst) {
+    double sum = 0.0;
+    int n = 0;
+    worst = 0.0;
+    for (const auto& t : r.ticks)
+      if (t.moving && t.path_distance_m >= 0.045) {
+        sum += t.true_ry_rad * t.true_ry_rad;
+        worst = std::max(worst, std::fabs(t.true_ry_rad) * kDeg);
+        ++n;
+      }
+    rms = std::sqrt(sum / n) * kDeg;
+  };
+  double rms_turned, max_turned, rms_held, max_held;
+  pitch(turned, rms_turned, max_turned);
+  pitch(held, rms_held, max_held);
+  std::printf(
+      "  vertical arc R 2 m, 35 mm ahead, ry at the torch past 45 mm, RMS / max, deg: turned %.4f / %.4f; "
+      "held %.4f / %.4f; height RMS %.4f mm, lateral max %.4f mm\n",
+      rms_turned, max_turned, rms_held, max_held, turned.summary.rms_true_z_mm, turned.summary.max_true_mm);
+  EXPECT_GT(max_held, 3.5) << "truth at the torch: the chord's pitch against the seam's";
+  EXPECT_LT(rms_turned, 0.12);
+  EXPECT_LT(max_turned, 0.35);
+  EXPECT_LT(turned.summary.rms_true_z_mm, 0.05) << "the height follows the bend";
+  EXPECT_LT(turned.summary.max_true_mm, 0.15);
 }

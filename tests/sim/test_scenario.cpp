@@ -247,6 +247,10 @@ TEST(ScenarioValidation, EveryNumberRefusesNanAndInfinityByKey) {
       expect_refused("[" + section + "]\n" + name + " = " + bad + "\n", {key, bad == "nan" ? "nan" : "inf"});
   }
   expect_refused("[seam]\nplate_tilt_end_rad = 0.5\n", {"seam.plate_tilt_end_rad", "0.5", "20 deg"});
+  expect_refused("[controller]\nseam_direction_axes = [\"ry\", \"y\"]\n", {"controller.seam_direction_axes"});
+  expect_refused("[seam]\narc_plane = \"sideways\"\n", {"seam.arc_plane", "sideways"});
+  expect_refused("[seam]\nshape = \"arc\"\narc_plane = \"vertical\"\narc_radius_m = 0.5\nlength_m = 0.5\n",
+                 {"seam.length_m", "45 deg"});
   expect_refused("[seam]\nstart = [nan, -0.25, 0.25]\n", {"seam.start[0]", "nan"});
   expect_refused("[seam]\nstart = [1.0, inf, 0.25]\n", {"seam.start[1]", "inf"});
   expect_refused("[seam]\nstart = [1.0, 0.0, 1e6]\n", {"seam.start[2]", "1e+06"});

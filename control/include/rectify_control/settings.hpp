@@ -57,7 +57,10 @@ struct SeamSettings {
   std::array<double, 3> direction{0.0, 1.0, 0.0};  // unit, world
   double length_m = 0.5;
   std::vector<std::array<double, 3>> points;  // polyline only
-  double arc_radius_m = 0.4;                  // arc only: signed curvature radius in the plate plane
+  double arc_radius_m = 0.4;                  // arc only: signed curvature radius
+  // arc only: "plate" turns in the plate plane (r > 0 turns left); "vertical"
+  // bends out of it, about the lateral axis (r > 0 bends up), the plates with it.
+  std::string arc_plane = "plate";
   double waviness_amplitude_m = 0.0;
   double waviness_wavelength_m = 0.05;
   uint64_t waviness_seed = 1;
@@ -103,6 +106,9 @@ struct ControllerSettings {
   double seam_point_spacing_m = 1e-4;
   double seam_extrapolation_max_m = 0.005;
   double seam_gap_m = 0.003;
+  // "seam": ry and/or rz (bits 0x10, 0x20) set from the model's fitted seam
+  // direction (rectify_config's seam_direction_axes), whatever `axes` says.
+  uint32_t seam_direction_axes = 0;
   // Command to effect at the tool, s; < 0: the robot's command_lag_s plus one servo period.
   double actuator_delay_s = -1.0;
   uint32_t axes = 0x06;  // corrected task axes (y, z)

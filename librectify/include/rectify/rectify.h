@@ -236,7 +236,10 @@ typedef enum rectify_mode {
      * frame's x that turns its y onto that direction at the tool (a sample
      * without a valid rx repeats the last point's direction; one with rx and
      * no linear axis cannot be placed). ry and rz use PREDICTIVE's
-     * estimator (predict_alpha, predict_beta). Needs the forward_kinematics
+     * estimator (predict_alpha, predict_beta), unless seam_direction_axes
+     * sets them from the fitted seam direction. What q + J+ c misses of c at
+     * second order on the modelled axes (linear, rx, the direction axes) is
+     * fed back from the forward kinematics of the command. Needs the forward_kinematics
      * callback (a failure at a step is a kinematics fault) and
      * RECTIFY_OUTPUT_JOINTS. The path distance is in->path_distance_m when
      * has_path_distance is set, else the arc length of the programmed tool
@@ -389,6 +392,13 @@ typedef struct rectify_config {
     /** SEAM_MODEL: points further apart than this around the tool are a gap
      *  (reported; the fit spans it). Default 0.003 m. */
     double seam_gap_m;
+    /** SEAM_MODEL: RECTIFY_AXIS_RY and/or RECTIFY_AXIS_RZ, to be set from the
+     *  model's fitted seam direction instead of the measurements (a line
+     *  sensor cannot see them in one profile): the tool is turned by the
+     *  angle, about the measurement frame's y (travel angle) or z (heading),
+     *  from the programmed path's direction to the seam's at the tool. 0
+     *  (default): none. Other bits: RECTIFY_E_CONFIG_PREDICT. */
+    uint32_t seam_direction_axes;
     /** Task rows the inverse keeps (bit per axis). Rows outside are free;
      *  rows inside but never measured get zero correction (held). */
     uint32_t task_axes;

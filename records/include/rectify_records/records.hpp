@@ -23,6 +23,7 @@ struct TickRecord {
   int64_t measured_capture_utime = 0;
   double true_y_m = 0, true_z_m = 0;  // true x_E at the tool point now
   double true_rx_rad = 0;             // and its roll about the direction of travel (plate tilt left to correct)
+  double true_ry_rad = 0;             // and its pitch about the lateral axis (travel angle left to correct)
   // Diagnostic: true lateral x_E in the laser plane (ahead of the tool by the
   // look-ahead); NaN where not known (a log, or the plane past the seam).
   double sensor_plane_true_y_m = std::numeric_limits<double>::quiet_NaN();
@@ -38,6 +39,7 @@ struct RunSummary {
   double rms_true_mm = 0, max_true_mm = 0;          // every servo tick while moving
   double rms_true_z_mm = 0;
   double rms_true_rx_deg = 0, max_true_rx_deg = 0;  // roll error at the tool, every tick while moving
+  double rms_true_ry_deg = 0, max_true_ry_deg = 0;  // pitch error at the tool, every tick while moving
   // Diagnostic: RMS of sensor_plane_true_y_m over the moving ticks that have
   // it; NaN (JSON null) if none. Equals rms_true_mm at zero look-ahead.
   double rms_true_sensor_plane_mm = std::numeric_limits<double>::quiet_NaN();

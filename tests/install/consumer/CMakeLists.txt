@@ -1,7 +1,7 @@
 # A controller project that uses the *installed* rectify package.
 cmake_minimum_required(VERSION 3.22)
 project(rectify_consumer C CXX)
-find_package(rectify 0.3 REQUIRED)
+find_package(rectify 0.4 REQUIRED)
 add_executable(consumer_shared consumer.c)
 target_link_libraries(consumer_shared PRIVATE rectify::rectify)
 set_target_properties(consumer_shared PROPERTIES C_STANDARD 99)

@@ -31,6 +31,88 @@ void gaussian_pair(std::mt19937_64& rng, double& a, double& b) {
 
 double quantise(double v, double quantum) { return quantum > 0.0 ? std::round(v / quantum) * quantum : v; }
 
+// The plane cut covers the fan and a little more, so that rounding in the
+// fan's ray parameters never leaves a ray outside it; rays further out
+// take the reference ray test.
+constexpr double kCutFanMargin = 2e-6;   // relative, of the half field of view
+constexpr double kFastFanMargin = 1e-6;  // relative: the rays the cut serves
+constexpr double kCutBoxPad = 1e-4;      // m, on the fan's bounding box
+
+Eigen::Isometry3d to_eigen(const btTransform& t) {
+  Eigen::Isometry3d out = Eigen::Isometry3d::Identity();
+  for (int r = 0; r < 3; ++r)
+    for (int c = 0; c < 3; ++c) out.linear()(r, c) = static_cast<double>(t.getBasis()[r][c]);
+  out.translation() = Eigen::Vector3d(t.getOrigin().x(), t.getOrigin().y(), t.getOrigin().z());
+  return out;
+}
+
+// As btCollisionWorld::ClosestRayResultCallback::needsCollision with the sensor's filter.
+bool ray_can_hit(const btBroadphaseProxy& proxy) {
+  return (proxy.m_collisionFilterGroup & kWorkpieceCollisionGroup) != 0 &&
+         (kSensorRayCollisionGroup & proxy.m_collisionFilterMask) != 0;
+}
+
+// The laser plane x = plane_x (sensor frame) through each triangle, as a
+// segment in (y, z). Segments no ray of the fan can reach (behind the
+// emitter, past the range, beside the fan) are left out.
+template <typename Segment>
+class PlaneCutter final : public btTriangleCallback {
+ public:
+  PlaneCutter(const Eigen::Isometry3d& sensor_from_local, double plane_x, double range_max, double fan_slope,
+              std::vector<Segment>& out)
+      : sensor_from_local_(sensor_from_local),
+        plane_x_(plane_x),
+        range_max_(range_max),
+        fan_slope_(fan_slope),
+        out_(out) {}
+
+  void processTriangle(btVector3* triangle, int /*partId*/, int /*triangleIndex*/) override {
+    Eigen::Vector3d v[3];
+    double d[3];
+    for (int k = 0; k < 3; ++k) {
+      v[k] = sensor_from_local_ * Eigen::Vector3d(triangle[k].x(), triangle[k].y(), triangle[k].z());
+      d[k] = v[k].x() - plane_x_;
+    }
+    double y[2], z[2];
+    int n = 0;
+    for (int k = 0; k < 3; ++k) {
+      if (d[k] != 0.0) continue;
+      if (n == 2) return;  // the triangle lies in the plane: the rays graze it, as in Bullet
+      y[n] = v[k].y(), z[n] = v[k].z();
+      ++n;
+    }
+    for (int a = 0; a < 3; ++a) {
+      const int b = (a + 1) % 3;
+      if (!((d[a] < 0.0 && d[b] > 0.0) || (d[a] > 0.0 && d[b] < 0.0))) continue;
+      if (n == 2) return;
+      // From the vertex behind the plane: the triangles sharing an edge cut it at the same point, bit for bit.
+      const int lo = d[a] < 0.0 ? a : b, hi = lo == a ? b : a;
+      const double s = d[lo] / (d[lo] - d[hi]);
+      y[n] = v[lo].y() + s * (v[hi].y() - v[lo].y());
+      z[n] = v[lo].z() + s * (v[hi].z() - v[lo].z());
+      ++n;
+    }
+    if (n != 2) return;  // touches the plane at one vertex, or not at all
+    if (std::max(z[0], z[1]) <= 0.0 || std::min(z[0], z[1]) >= range_max_) return;
+    if ((y[0] > fan_slope_ * z[0] && y[1] > fan_slope_ * z[1]) ||
+        (y[0] < -fan_slope_ * z[0] && y[1] < -fan_slope_ * z[1]))
+      return;
+    const Eigen::Vector3d normal = (v[1] - v[0]).cross(v[2] - v[0]);
+    if (normal.y() == 0.0 && normal.z() == 0.0) return;
+    Segment seg;
+    seg.py = y[0], seg.pz = z[0];
+    seg.ey = y[1] - y[0], seg.ez = z[1] - z[0];
+    seg.pe = seg.py * seg.ez - seg.pz * seg.ey;
+    seg.ny = normal.y(), seg.nz = normal.z();
+    out_.push_back(seg);
+  }
+
+ private:
+  Eigen::Isometry3d sensor_from_local_;
+  double plane_x_, range_max_, fan_slope_;
+  std::vector<Segment>& out_;
+};
+
 }  // namespace
 
 LaserSensor::LaserSensor(const LaserSensorParams& params) : params_(params), edge_finder_(params) {
@@ -80,7 +162,88 @@ Eigen::Isometry3d LaserSensor::tool_point_from_sensor_pose(const Eigen::Isometry
   return sensor_pose * Eigen::Translation3d(0.0, 0.0, params_.standoff_m);
 }
 
-bool LaserSensor::cast(const btCollisionWorld& world, double ray_param, ProfilePoint& out) {
+void LaserSensor::cut_plane(const btCollisionWorld& world) {
+  cut_.clear();
+  cast_objects_.clear();
+  const double range_max = params_.standoff_m + params_.range_window_m;
+  const double fan_slope = 0.5 * params_.field_of_view_m * (1.0 + kCutFanMargin) / params_.standoff_m;
+  const double la = params_.look_ahead_m;
+  const Eigen::Vector3d fan[3] = {
+      {la, 0.0, 0.0}, {la, -fan_slope * range_max, range_max}, {la, fan_slope * range_max, range_max}};
+  const auto bounding_box = [&fan](const Eigen::Isometry3d& to_frame, btVector3& lo, btVector3& hi) {
+    Eigen::Vector3d mn = to_frame * fan[0], mx = mn;
+    for (int k = 1; k < 3; ++k) {
+      const Eigen::Vector3d c = to_frame * fan[k];
+      mn = mn.cwiseMin(c);
+      mx = mx.cwiseMax(c);
+    }
+    lo = to_bt(mn - Eigen::Vector3d::Constant(kCutBoxPad));
+    hi = to_bt(mx + Eigen::Vector3d::Constant(kCutBoxPad));
+  };
+  btVector3 world_lo, world_hi;
+  bounding_box(world_from_sensor_, world_lo, world_hi);
+  const Eigen::Isometry3d sensor_from_world = world_from_sensor_.inverse();
+  const btCollisionObjectArray& objects = world.getCollisionObjectArray();
+  for (int i = 0; i < objects.size(); ++i) {
+    btCollisionObject* object = objects[i];
+    const btBroadphaseProxy* proxy = object->getBroadphaseHandle();
+    if (proxy == nullptr || !ray_can_hit(*proxy) ||
+        !TestAabbAgainstAabb2(world_lo, world_hi, proxy->m_aabbMin, proxy->m_aabbMax))
+      continue;
+    const btCollisionShape* shape = object->getCollisionShape();
+    if (!shape->isConcave()) {
+      cast_objects_.push_back(object);
+      continue;
+    }
+    const Eigen::Isometry3d world_from_local = to_eigen(object->getWorldTransform());
+    btVector3 local_lo, local_hi;
+    bounding_box(world_from_local.inverse() * world_from_sensor_, local_lo, local_hi);
+    PlaneCutter<CutSegment> cutter(sensor_from_world * world_from_local, la, range_max, fan_slope, cut_);
+    static_cast<const btConcaveShape*>(shape)->processAllTriangles(&cutter, local_lo, local_hi);
+  }
+  cut_half_width_ = fan_slope * params_.standoff_m;
+  index_cut();
+}
+
+int LaserSensor::cut_bin(double ray_param) const {
+  const int bins = static_cast<int>(cut_bin_start_.size()) - 1;
+  const double f = std::floor((ray_param + cut_half_width_) * cut_bin_scale_);
+  return f <= 0.0 ? 0 : f >= bins - 1 ? bins - 1 : static_cast<int>(f);
+}
+
+// Counting sort of the segments into the bins of the rays that can meet
+// them: the rays through a segment's ends (z > 0 on it: the ray parameter
+// is monotonic along it) bound them, widened by rounding's worth.
+void LaserSensor::index_cut() {
+  const int bins = params_.rays;
+  cut_bin_scale_ = bins / (2.0 * cut_half_width_);
+  cut_bin_start_.assign(static_cast<std::size_t>(bins) + 1, 0);
+  cut_bin_lo_.resize(cut_.size());
+  cut_bin_hi_.resize(cut_.size());
+  const double s = params_.standoff_m, pad = 1e-9 * cut_half_width_;
+  for (std::size_t i = 0; i < cut_.size(); ++i) {
+    const CutSegment& seg = cut_[i];
+    const double z1 = seg.pz + seg.ez;
+    int lo = 0, hi = bins - 1;
+    if (seg.pz > 0.0 && z1 > 0.0) {
+      const double r0 = s * seg.py / seg.pz, r1 = s * (seg.py + seg.ey) / z1;
+      lo = cut_bin(std::min(r0, r1) - pad);
+      hi = cut_bin(std::max(r0, r1) + pad);
+    }
+    cut_bin_lo_[i] = lo;
+    cut_bin_hi_[i] = hi;
+    for (int b = lo; b <= hi; ++b) ++cut_bin_start_[static_cast<std::size_t>(b) + 1];
+  }
+  for (int b = 0; b < bins; ++b) cut_bin_start_[b + 1] += cut_bin_start_[b];
+  cut_index_.resize(static_cast<std::size_t>(cut_bin_start_[bins]));
+  cut_cursor_.assign(cut_bin_start_.begin(), cut_bin_start_.end() - 1);
+  for (std::size_t i = 0; i < cut_.size(); ++i)
+    for (int b = cut_bin_lo_[i]; b <= cut_bin_hi_[i]; ++b)
+      cut_index_[static_cast<std::size_t>(cut_cursor_[static_cast<std::size_t>(b)]++)] = static_cast<int>(i);
+}
+
+bool LaserSensor::ray_test(const btCollisionWorld& world, const std::vector<btCollisionObject*>* objects,
+                           double ray_param, double& fraction, Eigen::Vector3d& normal) const {
   const double range_max = params_.standoff_m + params_.range_window_m;
   const Eigen::Vector3d from(params_.look_ahead_m, 0.0, 0.0);
   const Eigen::Vector3d to =
@@ -90,18 +253,65 @@ bool LaserSensor::cast(const btCollisionWorld& world, double ray_param, ProfileP
   btCollisionWorld::ClosestRayResultCallback hit(from_world, to_world);
   hit.m_collisionFilterGroup = kSensorRayCollisionGroup;
   hit.m_collisionFilterMask = kWorkpieceCollisionGroup;
-  world.rayTest(from_world, to_world, hit);
-  ++rays_cast_;
+  if (objects == nullptr) {
+    world.rayTest(from_world, to_world, hit);
+  } else {
+    const btTransform from_t(btMatrix3x3::getIdentity(), from_world), to_t(btMatrix3x3::getIdentity(), to_world);
+    for (btCollisionObject* object : *objects)
+      btCollisionWorld::rayTestSingle(from_t, to_t, object, object->getCollisionShape(), object->getWorldTransform(),
+                                      hit);
+  }
+  if (!hit.hasHit()) return false;
+  fraction = static_cast<double>(hit.m_closestHitFraction);
+  const Eigen::Vector3d n_world(hit.m_hitNormalWorld.x(), hit.m_hitNormalWorld.y(), hit.m_hitNormalWorld.z());
+  normal = world_from_sensor_.linear().transpose() * n_world;
+  return true;
+}
 
+bool LaserSensor::cast(const btCollisionWorld& world, double ray_param, ProfilePoint& out) {
+  ++rays_cast_;
   out = ProfilePoint{};
   out.ray_param = ray_param;
-  if (!hit.hasHit()) return false;
-  // Interpolate in double in the sensor frame: only the fraction comes from Bullet.
-  const Eigen::Vector3d p = from + static_cast<double>(hit.m_closestHitFraction) * (to - from);
-  if (p.z() < params_.standoff_m - params_.range_window_m) return false;
-  const Eigen::Vector3d n_world(hit.m_hitNormalWorld.x(), hit.m_hitNormalWorld.y(), hit.m_hitNormalWorld.z());
-  const Eigen::Vector3d n = world_from_sensor_.linear().transpose() * n_world;
-  out = profile_hit(ray_param, p.y(), p.z(), n.y(), n.z());
+  const double range_max = params_.standoff_m + params_.range_window_m;
+  // Ray (y, z) = fraction * (dy, dz) from the emitter, fraction in (0, 1), as Bullet's.
+  const double dy = ray_param * (range_max / params_.standoff_m), dz = range_max;
+  double fraction = 1.0;
+  Eigen::Vector3d normal = Eigen::Vector3d::Zero();
+  bool hit = false;
+  if (ray_trace_ == RayTrace::kWorldRayTest ||
+      !(std::abs(ray_param) <= 0.5 * params_.field_of_view_m * (1.0 + kFastFanMargin))) {
+    hit = ray_test(world, nullptr, ray_param, fraction, normal);
+  } else {
+    const CutSegment* nearest = nullptr;
+    const auto bin = static_cast<std::size_t>(cut_bin(ray_param));
+    for (int k = cut_bin_start_[bin]; k < cut_bin_start_[bin + 1]; ++k) {
+      const CutSegment& seg = cut_[static_cast<std::size_t>(cut_index_[static_cast<std::size_t>(k)])];
+      double den = dy * seg.ez - dz * seg.ey;  // d x e
+      double nu = seg.py * dz - seg.pz * dy;   // p x d: the segment's parameter times den
+      double nt = seg.pe;                      // the ray's fraction times den
+      if (den < 0.0) den = -den, nu = -nu, nt = -nt;
+      if (!(den > 0.0) || nu < 0.0 || nu > den || !(nt > 0.0) || !(nt < fraction * den)) continue;
+      fraction = nt / den;
+      nearest = &seg;
+    }
+    if (nearest != nullptr) {
+      hit = true;
+      const double facing = nearest->ny * dy + nearest->nz * dz > 0.0 ? -1.0 : 1.0;  // toward the emitter, as Bullet
+      normal = Eigen::Vector3d(0.0, facing * nearest->ny, facing * nearest->nz);
+    }
+    double other_fraction = 1.0;
+    Eigen::Vector3d other_normal;
+    if (!cast_objects_.empty() && ray_test(world, &cast_objects_, ray_param, other_fraction, other_normal) &&
+        other_fraction < fraction) {
+      hit = true;
+      fraction = other_fraction;
+      normal = other_normal;
+    }
+  }
+  if (!hit) return false;
+  const double y = fraction * dy, z = fraction * dz;
+  if (z < params_.standoff_m - params_.range_window_m) return false;
+  out = profile_hit(ray_param, y, z, normal.y(), normal.z());
   return true;
 }
 
@@ -118,6 +328,7 @@ SeamMeasurement LaserSensor::measure(const btCollisionWorld& world, const Eigen:
 
   world_from_sensor_ = sensor_pose;
   rays_cast_ = 0;
+  if (ray_trace_ == RayTrace::kPlaneCut) cut_plane(world);
   const int n_rays = params_.rays;
   const double half_fov = 0.5 * params_.field_of_view_m;
   for (int i = 0; i < n_rays; ++i) {

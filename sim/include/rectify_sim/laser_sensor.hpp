@@ -29,6 +29,7 @@
 #include <random>
 #include <vector>
 
+class btCollisionObject;
 class btCollisionWorld;
 
 namespace rectify::sim {
@@ -84,6 +85,17 @@ class LaserSensor {
   SeamMeasurement measure(const btCollisionWorld& world, const Eigen::Isometry3d& sensor_pose,
                           std::int64_t capture_utime);
 
+  // How a ray finds its hit. kPlaneCut (the default): once a frame, the
+  // laser plane cuts the triangles of every concave shape the rays can hit
+  // (btConcaveShape::processAllTriangles over the fan's bounding box), and
+  // each ray meets that polyline in the plane, in double; other shapes the
+  // rays can hit get Bullet's ray test against that object alone.
+  // kWorldRayTest: btCollisionWorld::rayTest for every ray, the reference
+  // the tests compare against. Both follow the same collision filter.
+  enum class RayTrace : std::uint8_t { kPlaneCut, kWorldRayTest };
+  void set_ray_trace(RayTrace trace) { ray_trace_ = trace; }
+  RayTrace ray_trace() const { return ray_trace_; }
+
   // True once per sensor period: on the first call, then whenever now_utime
   // reaches the next instant of the grid first_call + k / rate_hz (missed
   // instants are skipped).
@@ -108,7 +120,19 @@ class LaserSensor {
   std::int64_t nominal_period_utime() const;
 
  private:
+  // One segment of the laser plane's cut: from p to p + e in (y, z), sensor
+  // frame; pe = p x e; (ny, nz) the triangle's normal in the plane.
+  struct CutSegment {
+    double py, pz, ey, ez, pe, ny, nz;
+  };
+  void cut_plane(const btCollisionWorld& world);
+  void index_cut();
+  int cut_bin(double ray_param) const;
   bool cast(const btCollisionWorld& world, double ray_param, ProfilePoint& out);
+  // The reference: the nearest hit of btCollisionWorld::rayTest, or of
+  // btCollisionWorld::rayTestSingle over `objects` when given.
+  bool ray_test(const btCollisionWorld& world, const std::vector<btCollisionObject*>* objects, double ray_param,
+                double& fraction, Eigen::Vector3d& normal) const;
   // The seam against the point (plane_x, 0, standoff) in the plane x = plane_x of the sensor frame.
   SeamTruth truth_in_plane(const Seam& seam, const Eigen::Isometry3d& sensor_pose, double plane_x) const;
 
@@ -119,9 +143,17 @@ class LaserSensor {
   std::int64_t schedule_origin_utime_ = 0;
   std::int64_t captures_scheduled_ = 0;
 
+  RayTrace ray_trace_ = RayTrace::kPlaneCut;
+
   // Per-frame scratch, reused.
   Eigen::Isometry3d world_from_sensor_ = Eigen::Isometry3d::Identity();
   int rays_cast_ = 0;
+  std::vector<CutSegment> cut_;  // kPlaneCut: the concave shapes' cut
+  // The segments each ray can meet: bins of equal width in ray_param across
+  // the fan; bin b holds cut_index_[cut_bin_start_[b] .. cut_bin_start_[b + 1]).
+  double cut_half_width_ = 0.0, cut_bin_scale_ = 0.0;
+  std::vector<int> cut_bin_start_, cut_index_, cut_bin_lo_, cut_bin_hi_, cut_cursor_;
+  std::vector<btCollisionObject*> cast_objects_;  // kPlaneCut: the other shapes the rays can hit
   std::vector<ProfilePoint> profile_;
   ProfileEdgeFinder edge_finder_;
 };

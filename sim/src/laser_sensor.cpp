@@ -37,6 +37,10 @@ double quantise(double v, double quantum) { return quantum > 0.0 ? std::round(v 
 constexpr double kCutFanMargin = 2e-6;   // relative, of the half field of view
 constexpr double kFastFanMargin = 1e-6;  // relative: the rays the cut serves
 constexpr double kCutBoxPad = 1e-4;      // m, on the fan's bounding box
+// A ray through a vertex the cut's segments share meets one of them despite
+// rounding (relative, of the segment: 1e-9 of a 0.5 mm strip is 0.5 pm;
+// Bullet's own edge tolerance is 1e-4 of the triangle).
+constexpr double kSegmentSlack = 1e-9;
 
 Eigen::Isometry3d to_eigen(const btTransform& t) {
   Eigen::Isometry3d out = Eigen::Isometry3d::Identity();
@@ -257,9 +261,16 @@ bool LaserSensor::ray_test(const btCollisionWorld& world, const std::vector<btCo
     world.rayTest(from_world, to_world, hit);
   } else {
     const btTransform from_t(btMatrix3x3::getIdentity(), from_world), to_t(btMatrix3x3::getIdentity(), to_world);
-    for (btCollisionObject* object : *objects)
+    for (btCollisionObject* object : *objects) {
+      // The broadphase's cull first, as in rayTest: a shape can reach past its bounding box (a margin larger than the
+      // box).
+      const btBroadphaseProxy* proxy = object->getBroadphaseHandle();
+      btScalar lambda = hit.m_closestHitFraction;
+      btVector3 box_normal;
+      if (!btRayAabb(from_world, to_world, proxy->m_aabbMin, proxy->m_aabbMax, lambda, box_normal)) continue;
       btCollisionWorld::rayTestSingle(from_t, to_t, object, object->getCollisionShape(), object->getWorldTransform(),
                                       hit);
+    }
   }
   if (!hit.hasHit()) return false;
   fraction = static_cast<double>(hit.m_closestHitFraction);
@@ -290,7 +301,8 @@ bool LaserSensor::cast(const btCollisionWorld& world, double ray_param, ProfileP
       double nu = seg.py * dz - seg.pz * dy;   // p x d: the segment's parameter times den
       double nt = seg.pe;                      // the ray's fraction times den
       if (den < 0.0) den = -den, nu = -nu, nt = -nt;
-      if (!(den > 0.0) || nu < 0.0 || nu > den || !(nt > 0.0) || !(nt < fraction * den)) continue;
+      const double slack = kSegmentSlack * den;
+      if (!(den > 0.0) || nu < -slack || nu > den + slack || !(nt > 0.0) || !(nt < fraction * den)) continue;
       fraction = nt / den;
       nearest = &seg;
     }

@@ -33,7 +33,8 @@ enum Station : int {
 // Bullet's ray-triangle test accepts hits up to 1e-4 x the triangle's width
 // beyond an edge (6 um for a 60 mm plate), which would move the upper
 // plate's visible edge off the seam. Narrow strips along the seam keep that
-// below 0.1 um.
+// below 0.1 um. (The sensor's plane cut has no such tolerance; the strips
+// keep its reference, the per-ray world ray test, as close.)
 constexpr double kNarrowStrip = 0.5e-3;
 
 // Quads swept between consecutive stations: each pair (a, b) is one strip.

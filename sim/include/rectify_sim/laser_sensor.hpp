@@ -1,4 +1,4 @@
-// Laser line (profile) seam sensor, simulated with Bullet ray casts.
+// Laser line (profile) seam sensor, simulated on Bullet's collision geometry.
 //
 // Sensor frame: x along travel, y across the seam along the laser line, z
 // along the view direction toward the workpiece. The virtual emitter sits at

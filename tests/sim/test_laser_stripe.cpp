@@ -73,7 +73,8 @@ void expect_same_frame(const btCollisionWorld& world, const rs::LaserSensorParam
   const rs::SeamMeasurement a = fast.measure(world, pose, 0);
   const rs::SeamMeasurement b = reference.measure(world, pose, 0);
   ++worst.frames;
-  ASSERT_EQ(a.status, b.status) << rs::seam_frame_status_name(a.status) << " vs " << rs::seam_frame_status_name(b.status);
+  ASSERT_EQ(a.status, b.status) << rs::seam_frame_status_name(a.status) << " vs "
+                                << rs::seam_frame_status_name(b.status);
   EXPECT_EQ(a.valid_mask, b.valid_mask);
   EXPECT_EQ(a.rays_cast, b.rays_cast);
   const auto& pa = fast.last_profile();
@@ -86,7 +87,9 @@ void expect_same_frame(const btCollisionWorld& world, const rs::LaserSensorParam
     if (!pa[i].hit) continue;
     ++worst.hits;
     EXPECT_EQ(pa[i].plate_like, pb[i].plate_like);
-    if (a.status == rs::SeamFrameStatus::kOk) EXPECT_EQ(pa[i].label, pb[i].label);
+    if (a.status == rs::SeamFrameStatus::kOk) {  // an invalid frame's labels are the finder's scratch
+      EXPECT_EQ(pa[i].label, pb[i].label);
+    }
     const double dp = std::max(std::abs(pa[i].y - pb[i].y), std::abs(pa[i].z - pb[i].z));
     const double dn = std::max(std::abs(pa[i].normal_y - pb[i].normal_y), std::abs(pa[i].normal_z - pb[i].normal_z));
     EXPECT_LE(dp, kPointTolerance);
@@ -105,12 +108,18 @@ void expect_same_frame(const btCollisionWorld& world, const rs::LaserSensorParam
 }
 
 void report(const char* name, const Worst& w) {
-  std::printf("[ info ] %s: %d frames (%d valid, %d fan hits): worst point %.3g um, normal %.3g, seam %.3g um, rx %.3g urad\n",
-              name, w.frames, w.valid, w.hits, w.point / kMm * 1e3, w.normal, w.edge / kMm * 1e3, w.rx * 1e6);
+  std::printf(
+      "[ info ] %s: %d frames (%d valid, %d fan hits): worst point %.3g um, normal %.3g, seam %.3g um, rx %.3g urad\n",
+      name, w.frames, w.valid, w.hits, w.point / kMm * 1e3, w.normal, w.edge / kMm * 1e3, w.rx * 1e6);
 }
 
 // Poses about the seam point at s: lateral and height offsets, yaw up to the
 // paper run's ~39 degrees (the laser line across the seam at a slant), roll.
+// The offsets keep the fan's rays off the mesh's edges: a ray within float
+// rounding of an edge may take either face in either method (with dy = 0
+// and no roll the middle ray runs down the edge face, and Bullet's edge
+// tolerance puts it on the upper plate, the cut on the lower: 3 mm apart).
+// The refinement rays still probe the edges, to 0.3 um.
 void compare_along(const rs::Seam& seam, const rs::WorkpieceParams& wp, const std::vector<double>& stations,
                    const char* name, double look_ahead = 0.0) {
   World w;
@@ -125,8 +134,8 @@ void compare_along(const rs::Seam& seam, const rs::WorkpieceParams& wp, const st
       for (const double dz : {-9.7, 0.3, 6.1})
         for (const double yaw : {-3.0, 0.0, 2.0, 39.0})
           for (const double roll : {0.0, 4.0}) {
-            SCOPED_TRACE(testing::Message() << name << ": s " << s << " dy " << dy << " dz " << dz << " yaw " << yaw
-                                            << " roll " << roll);
+            SCOPED_TRACE(testing::Message()
+                         << name << ": s " << s << " dy " << dy << " dz " << dz << " yaw " << yaw << " roll " << roll);
             const Isometry3d tool = tool_pose(seam.frame(s), dy * kMm, dz * kMm, yaw * kDeg, roll * kDeg);
             expect_same_frame(w.world, params, helper.sensor_pose_from_tool_point(tool), worst);
           }
@@ -154,7 +163,8 @@ TEST(LaserStripe, PlaneCutMatchesWorldRayTestOnWavySeam) {
   wav.amplitude = 0.03 * kMm;
   wav.wavelength = 0.02;
   wav.seed = 7;
-  const rs::Seam seam = rs::Seam::straight(Vector3d(1.0, -0.25, 0.25), Vector3d(1.0, 0.25, 0.25), Vector3d::UnitZ(), wav);
+  const rs::Seam seam =
+      rs::Seam::straight(Vector3d(1.0, -0.25, 0.25), Vector3d(1.0, 0.25, 0.25), Vector3d::UnitZ(), wav);
   compare_along(seam, {}, {0.1, 0.3}, "wavy");
   compare_along(seam, {}, {0.25}, "wavy, look-ahead 35 mm", 0.035);
 }
@@ -273,13 +283,14 @@ TEST(LaserStripe, ObjectsInTheSensorsGroupAreSeenAsByTheReference) {
     Vector3d at;  // sensor frame
     double tilt;  // about the sensor's x and y, rad
   };
-  const Placed placed[] = {{&box, {0.0, 0.012, 0.110}, 0.3}, {&small_box, {0.0, -0.0085, 0.05}, 0.0},
-                           {&quad, {0.002, -0.004, 0.105}, 0.5}};
+  const Placed placed[] = {
+      {&box, {0.0, 0.012, 0.110}, 0.3}, {&small_box, {0.0, -0.0085, 0.05}, 0.0}, {&quad, {0.002, -0.004, 0.105}, 0.5}};
   std::vector<std::unique_ptr<btCollisionObject>> objects;
   for (const Placed& p : placed) {
     auto obj = std::make_unique<btCollisionObject>();
     obj->setCollisionShape(p.shape);
-    const Eigen::Matrix3d r = pose.linear() * Eigen::AngleAxisd(p.tilt, Vector3d(1, 1, 0).normalized()).toRotationMatrix();
+    const Eigen::Matrix3d r =
+        pose.linear() * Eigen::AngleAxisd(p.tilt, Vector3d(1, 1, 0).normalized()).toRotationMatrix();
     const Eigen::Quaterniond q(r);
     const Vector3d c = pose * p.at;
     obj->setWorldTransform(btTransform(btQuaternion(q.x(), q.y(), q.z(), q.w()), btVector3(c.x(), c.y(), c.z())));

@@ -107,6 +107,7 @@ extern "C" int LLVMFuzzerTestOneInput(const uint8_t* data, size_t size) {
       cfg.mode = RECTIFY_MODE_SEAM_MODEL;
       cfg.forward_kinematics = forward;
       cfg.seam_sensor_point_m[0] = 0.035;
+      cfg.seam_direction_axes = in.ConsumeIntegralInRange<uint32_t>(0, 3) << 4;  // none, ry, rz or both
       break;
     default:
       cfg.mode = RECTIFY_MODE_PI;

@@ -136,6 +136,16 @@ rectify_config seam_config(Cartesian &kin, const SeamRun &r)
     return cfg;
 }
 
+// The same robot and sensor in PREDICTIVE (alpha 0.2, beta for critical damping).
+rectify_config predictive_config(Cartesian &kin, const SeamRun &r)
+{
+    rectify_config cfg = seam_config(kin, r);
+    cfg.mode = RECTIFY_MODE_PREDICTIVE;
+    cfg.predict_alpha = 0.2;
+    cfg.predict_beta = 0.5 * 0.2 * 0.2 / 1.8;
+    return cfg;
+}
+
 Result simulate(const rectify_config &cfg, const SeamRun &r, const Seam &seam, double x_stop)
 {
     const Cartesian &kin = *static_cast<Cartesian *>(cfg.user);
@@ -269,11 +279,7 @@ TEST(SeamModel, StraightSeamAtAnyLookAheadNoSteadyErrorToTheEnd)
     Cartesian kin;
     SeamRun r;
     r.look_ahead = 0.035;
-    rectify_config cfg = seam_config(kin, r);
-    cfg.mode = RECTIFY_MODE_PREDICTIVE;
-    cfg.predict_alpha = 0.2;
-    cfg.predict_beta = 0.5 * 0.2 * 0.2 / 1.8;
-    const Result pred = simulate(cfg, r, seam, 0.11);
+    const Result pred = simulate(predictive_config(kin, r), r, seam, 0.11);
     EXPECT_NEAR(max_error(pred, 0.09, 0.11), 0.02 * 0.035, 0.1e-3) << "PREDICTIVE leads by slope x look-ahead";
 }
 
@@ -317,11 +323,7 @@ TEST(SeamModel, PlateTiltIsTrackedInRxAtTheTool)
     kin.roll = true;
     SeamRun r;
     r.look_ahead = 0.035;
-    rectify_config cfg = seam_config(kin, r);
-    cfg.mode = RECTIFY_MODE_PREDICTIVE;
-    cfg.predict_alpha = 0.2;
-    cfg.predict_beta = 0.5 * 0.2 * 0.2 / 1.8;
-    const Result pred = simulate(cfg, r, seam, 0.11);
+    const Result pred = simulate(predictive_config(kin, r), r, seam, 0.11);
     EXPECT_NEAR(worst_rx(pred, 0.09, 0.11), 20.0 * kDeg * 0.035, 0.05 * kDeg)
         << "PREDICTIVE leads by slope x look-ahead";
 }

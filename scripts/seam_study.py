@@ -31,7 +31,7 @@ import time
 
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 LAWS = {"pi": ["--mode", "pi", "--kp", "0", "--ki", "0.2"], "predictive": ["--mode", "predictive"],
-        "seam": ["--mode", "seam"]}
+        "seam": ["--mode", "seam"], "seam 30 mm fit": ["--mode", "seam", "--seam-fit-length-mm", "30"]}
 
 
 def studies(quick):
@@ -44,10 +44,12 @@ def studies(quick):
         for speed in (5, 10, 20):
             rows.append((f"straight, {look_ahead} mm ahead, {speed} mm/s",
                          line + ["--look-ahead-mm", str(look_ahead), "--speed-mm-s", str(speed)]))
-    out.append(("The paper's straight seam (8 mm drift over 500 mm)", rows, ("pi", "predictive", "seam"), "lateral"))
+    out.append(("The paper's straight seam (8 mm drift over 500 mm); with the sensor at the torch the seam model is "
+                "extrapolated over the loop delay, where a 30 mm fit (--seam-fit-length-mm 30) averages more noise",
+                rows, ("pi", "predictive", "seam", "seam 30 mm fit"), "lateral"))
     rows = []
     for radius in (2, 5, 10):
-        for speed in (10, 20):
+        for speed in (5, 10, 20):
             rows.append((f"arc R {radius} m, 35 mm ahead, {speed} mm/s",
                          ["--length-mm", str(arc_length), "--arc-radius-mm", str(radius * 1000), "--d1-mm", "0",
                           "--d2-mm", "0", "--look-ahead-mm", "35", "--speed-mm-s", str(speed)]))

@@ -43,7 +43,8 @@ int main(int argc, char** argv) {
   std::string csv, summary, proportional, mode;
   bool quiet = false, uncorrected = false;
   // Not given: nullopt, never a sentinel value a user could also type.
-  std::optional<double> d1_mm, d2_mm, length_mm, speed_mm_s, kp, ki, noise_mm, latency_ms, look_ahead_mm, arc_radius_mm;
+  std::optional<double> d1_mm, d2_mm, length_mm, speed_mm_s, kp, ki, noise_mm, latency_ms, look_ahead_mm, arc_radius_mm,
+      seam_fit_length_mm;
   std::optional<uint64_t> seed;
   std::vector<double> plate_tilt_deg;
   std::vector<std::string> axes, direction_axes;
@@ -96,6 +97,11 @@ int main(int argc, char** argv) {
                  "e.g. ry or ry,rz; none: neither")
       ->delimiter(',')
       ->check(CLI::IsMember({"ry", "rz", "none"}));
+  app.add_option("--seam-fit-length-mm", seam_fit_length_mm,
+                 "mode seam: the fit's bandwidth, mm (10 by default; 30 with the sensor at the torch, where the "
+                 "model is extrapolated over the loop delay)")
+      ->check(cli::Finite)
+      ->check(cli::InRange(1, 200, "mm"));
   app.add_option("--noise-mm", noise_mm, "sensor noise sigma, mm")->check(cli::Finite)->check(cli::InRange(0, 5, "mm"));
   app.add_option("--latency-ms", latency_ms, "sensor latency (capture to controller), ms")
       ->check(cli::Finite)
@@ -140,6 +146,7 @@ int main(int argc, char** argv) {
       for (const auto& a : direction_axes)
         s.controller.seam_direction_axes |= a == "ry" ? 0x10u : a == "rz" ? 0x20u : 0u;
     }
+    if (seam_fit_length_mm) s.controller.seam_fit_length_m = *seam_fit_length_mm * 1e-3;
     if (seed) s.run.seed = *seed;
     if (uncorrected) s.controller.enabled = false;
     if (!csv.empty()) s.run.csv = csv;

@@ -1,8 +1,8 @@
 /* RECTIFY_MODE_SEAM_MODEL: the seam as points in the robot's base frame,
  * ordered by distance along the path, and a local quadratic fit of them at
- * the tool's own path distance (docs/method.md section 13). With rx
- * measured, each point also carries the plate's direction across the seam,
- * fitted the same way, for the tool's roll. */
+ * the tool's own path distance (docs/method.md section 13; extrapolated, a
+ * line unless the points show a curvature). With rx measured, each point also carries the plate's direction across the
+ * seam, fitted the same way, for the tool's roll. */
 #include "rectify_internal.h"
 
 /* Samples merged into one point weigh at most this much (a robot standing
@@ -14,6 +14,9 @@
 /* A model within this of the correction in effect takes over without a blend, m and rad. */
 #define SEAM_SEAMLESS_M   1e-4
 #define SEAM_SEAMLESS_RAD 1e-3
+/* A fit's curvature (extrapolated) or early slope counts where it stands out
+ * of the points' scatter by this many standard errors, squared (3 sigma). */
+#define SEAM_SIGNIFICANT_Z2 9.0
 
 static const rectify_seam_point *point(const rectify_seam_model *m, int k)
 {
@@ -183,8 +186,8 @@ void rectify_seam_intake(rectify_impl *s, const rectify_measurement *ms, uint32_
 
 /* ---------------------------------------------------------------- the fit */
 
-/* rhs[i] += (w, w u, w u^2) (v[i] - ref[i]) for the first n values. */
-static inline void add_moments(double rhs[][3], const double *v, const double *ref, int n, double w, double wu,
+/* rhs[i] += (w, w u, w u^2, w (v - ref)) (v[i] - ref[i]) for the first n values. */
+static inline void add_moments(double rhs[][4], const double *v, const double *ref, int n, double w, double wu,
                                double wuu)
 {
     int i;
@@ -193,6 +196,7 @@ static inline void add_moments(double rhs[][3], const double *v, const double *r
         rhs[i][0] += w * d;
         rhs[i][1] += wu * d;
         rhs[i][2] += wuu * d;
+        rhs[i][3] += w * d * d;
     }
 }
 
@@ -216,7 +220,7 @@ static int evaluate(const rectify_impl *s, double at, rectify_seam_now *now)
     const rectify_seam_model *m = &s->seam;
     const double h = cfg->seam_fit_length_m, bound = cfg->seam_extrapolation_max_m;
     const int values = model_values(s);
-    double s_min, s_max, at_eval, centre, ref[SEAM_VALUES], sum[5] = {0, 0, 0, 0, 0}, rhs[SEAM_VALUES][3] = {{0}};
+    double s_min, s_max, at_eval, centre, ref[SEAM_VALUES], sum[5] = {0, 0, 0, 0, 0}, rhs[SEAM_VALUES][4] = {{0}};
     double coef[3], fit[SEAM_VALUES], slope[3], t;
     int lo, hi, k, i;
     if (m->count == 0) {
@@ -293,16 +297,24 @@ static int evaluate(const rectify_impl *s, double at, rectify_seam_now *now)
     t = (at_eval - centre) / h;
     {
         /* Quadratic where the points span enough of the window to determine
-         * a curvature, else a line where they determine a slope, else their
-         * mean (the first points of a model are few and close). */
+         * a curvature, else a line where they span a quarter of it or show a
+         * slope beyond their scatter, else their mean (the first points of a
+         * model are few and close). Extrapolated (the sensor at the torch,
+         * over the loop delay), a curvature the scatter made up costs more
+         * than a real one gains, so there the quadratic must show its
+         * curvature beyond the scatter too (an arc does; the waviness and
+         * noise of a straight seam do not). */
         const double span = point(m, hi - 1)->s - point(m, lo)->s;
         const double det3 = sum[0] * (sum[2] * sum[4] - sum[3] * sum[3]) -
                             sum[1] * (sum[1] * sum[4] - sum[3] * sum[2]) + sum[2] * (sum[1] * sum[3] - sum[2] * sum[2]);
         const double det2 = sum[0] * sum[2] - sum[1] * sum[1];
         const double scale = sum[0] * sum[0];
+        const int quadratic = hi - lo >= 4 && span >= h && det3 > 1e-9 * scale * sum[0];
+        const int extrapolated = at_eval < s_min || at_eval > s_max;
         for (i = 0; i < values; ++i) {
             const double *b = rhs[i];
-            if (hi - lo >= 4 && span >= h && det3 > 1e-9 * scale * sum[0]) {
+            int curved = quadratic;
+            if (quadratic) {
                 coef[0] = (b[0] * (sum[2] * sum[4] - sum[3] * sum[3]) - sum[1] * (b[1] * sum[4] - sum[3] * b[2]) +
                            sum[2] * (b[1] * sum[3] - sum[2] * b[2])) /
                           det3;
@@ -312,14 +324,33 @@ static int evaluate(const rectify_impl *s, double at, rectify_seam_now *now)
                 coef[2] = (sum[0] * (sum[2] * b[2] - sum[3] * b[1]) - sum[1] * (sum[1] * b[2] - b[1] * sum[2]) +
                            b[0] * (sum[1] * sum[3] - sum[2] * sum[2])) /
                           det3;
-            } else if (hi - lo >= 2 && span >= 0.25 * h && det2 > 1e-9 * scale) {
-                coef[0] = (b[0] * sum[2] - sum[1] * b[1]) / det2;
-                coef[1] = (sum[0] * b[1] - sum[1] * b[0]) / det2;
-                coef[2] = 0.0;
-            } else {
-                coef[0] = b[0] / sum[0];
-                coef[1] = 0.0;
-                coef[2] = 0.0;
+                if (extrapolated) {
+                    /* coef[2]^2 / var(coef[2]) against z^2, var(coef[2]) = sigma^2 det2 / det3,
+                     * sigma^2 the residual per point (a merged point weighs its samples). */
+                    const double rss = b[3] - (coef[0] * b[0] + coef[1] * b[1] + coef[2] * b[2]);
+                    const double sigma2 = rss > 0.0 ? rss / (double)(hi - lo - 3) : 0.0;
+                    curved = coef[2] * coef[2] * det3 > SEAM_SIGNIFICANT_Z2 * sigma2 * det2;
+                }
+            }
+            if (!curved) {
+                int sloped = 0;
+                if (hi - lo >= 2 && det2 > 1e-9 * scale) {
+                    coef[0] = (b[0] * sum[2] - sum[1] * b[1]) / det2;
+                    coef[1] = (sum[0] * b[1] - sum[1] * b[0]) / det2;
+                    coef[2] = 0.0;
+                    sloped = span >= 0.25 * h;
+                    /* var(coef[1]) = sigma^2 sum[0] / det2; 5 points give the scatter 3 degrees of freedom. */
+                    if (!sloped && hi - lo >= 5) {
+                        const double rss = b[3] - (coef[0] * b[0] + coef[1] * b[1]);
+                        const double sigma2 = rss > 0.0 ? rss / (double)(hi - lo - 2) : 0.0;
+                        sloped = coef[1] * coef[1] * det2 > SEAM_SIGNIFICANT_Z2 * sigma2 * sum[0];
+                    }
+                }
+                if (!sloped) {
+                    coef[0] = b[0] / sum[0];
+                    coef[1] = 0.0;
+                    coef[2] = 0.0;
+                }
             }
             fit[i] = ref[i] + coef[0] + t * (coef[1] + t * coef[2]);
             if (i < 3) {

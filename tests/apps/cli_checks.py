@@ -110,13 +110,16 @@ def check_rectify_run(exe, work, source):
     banner = "rectify-run: L ="
     for flag, value in [("--kp", "nan"), ("--kp", "inf"), ("--length-mm", "nan"), ("--ki", "-inf"),
                         ("--d1-mm", "nan"), ("--noise-mm", "nan"), ("--latency-ms", "inf"),
-                        ("--speed-mm-s", "1e-9"), ("--kp", "-1"), ("--ki", "3")]:
+                        ("--speed-mm-s", "1e-9"), ("--kp", "-1"), ("--ki", "3"), ("--seam-fit-length-mm", "0.5"),
+                        ("--seam-fit-length-mm", "nan")]:
         expect(exe, ["-s", tiny, flag, value], 2, [flag, value], banner=banner)
     expect(exe, ["-s", tiny, "--seed", "-5"], 2, ["--seed", "-5"], banner=banner)
     expect(exe, ["-s", tiny, "--plate-tilt-deg", "0", "30"], 2, ["--plate-tilt-deg", "30"], banner=banner)
     expect(exe, ["-s", tiny, "--plate-tilt-deg", "0", "nan"], 2, ["--plate-tilt-deg", "nan"], banner=banner)
     expect(exe, ["-s", tiny, "--plate-tilt-deg", "2"], 2, ["--plate-tilt-deg"], banner=banner)
     expect(exe, ["-s", tiny, "--axes", "y,q"], 2, ["--axes", "q"], banner=banner)
+    # In its range the flag is taken (the scenario check: seam_point_spacing_m < it).
+    expect(exe, ["-s", tiny, "--seam-fit-length-mm", "10", "--mode", "seam"], 0)
     check_scenario_flag(exe, files, work)
     missing_dir = os.path.join(work, "no-such-dir", "out.csv")
     for flag in ("--csv", "--summary-json"):

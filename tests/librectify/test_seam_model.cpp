@@ -576,6 +576,57 @@ TEST(SeamModel, FitAveragesTheSensorNoise)
     EXPECT_LT(std::sqrt(sq / n), 0.35 * 5e-5);
 }
 
+// With the sensor at the tool the model is extrapolated over the loop delay
+// (here 2.5 mm at 20 mm/s). On a noisy straight seam the extrapolation is a
+// line: a quadratic would carry the noise's made-up curvature ahead (1.7x
+// the error here). On an arc the curvature stands out of the noise and is
+// kept: a line there would lag the turn by 0.19 mm.
+TEST(SeamModel, ExtrapolatesALineUnlessThePointsShowACurvature)
+{
+    const auto rms_and_mean = [](const Result &res, double from) {
+        double sq = 0.0, sum = 0.0;
+        int n = 0;
+        for (const Tick &t : res.ticks) {
+            if (t.tool_x > from) {
+                sq += t.error * t.error;
+                sum += t.error;
+                ++n;
+            }
+        }
+        EXPECT_GT(n, 500);
+        return std::pair<double, double>{std::sqrt(sq / n), sum / n};
+    };
+    SeamRun r;
+    r.look_ahead = 0.0;
+    r.speed = 0.02;
+    r.noise_m = 5e-5;
+    r.tune = [](rectify_config &cfg) { cfg.seam_fit_length_m = 0.03; };
+    {
+        Seam seam;
+        seam.y = [](double x) { return 0.001 + 0.016 * x; };
+        seam.end = 0.3;
+        Cartesian kin;
+        const Result res = simulate(seam_config(kin, r), r, seam, seam.end);
+        const auto [rms, mean] = rms_and_mean(res, 0.05);
+        EXPECT_LT(rms, 14e-6) << "straight seam, error at the tool (a quadratic: 19 um, a line: 11 um)";
+        EXPECT_LT(std::fabs(mean), 5e-6);
+    }
+    {
+        const double radius = 2.0, chord_mid = 0.15;
+        Seam seam;
+        seam.y = [=](double x) {
+            return std::sqrt(radius * radius - (x - chord_mid) * (x - chord_mid)) -
+                   std::sqrt(radius * radius - chord_mid * chord_mid);
+        };
+        seam.end = 0.3;
+        Cartesian kin;
+        const Result res = simulate(seam_config(kin, r), r, seam, seam.end);
+        const auto [rms, mean] = rms_and_mean(res, 0.05);
+        EXPECT_LT(std::fabs(mean), 2e-5) << "arc R 2 m, steady error at the tool (a line: 0.19 mm)";
+        EXPECT_LT(rms, 3e-5);
+    }
+}
+
 TEST(SeamModel, ConfigurationIsChecked)
 {
     Cartesian kin;

@@ -293,6 +293,36 @@ TEST(ClosedLoopSeamModel, ArcTaughtAsChordWithLookAhead) {
   EXPECT_GT(p.rms_true_mm, 10 * m.rms_true_mm);
 }
 
+// The paper's straight seam with the paper's sensor, at the torch: the seam
+// model extrapolated over the loop delay (3.3 mm at 20 mm/s), a line unless
+// the points show a curvature, with a 30 mm fit. The figures: true
+// RMS at most 0.018 mm at 5 mm/s and 0.025 mm at 20 mm/s (the whole 500 mm
+// seam at 20 mm/s, 250 mm of it at 5 mm/s; seed 1). The default 10 mm fit
+// follows more of the noise.
+TEST(ClosedLoopSeamModel, PaperSeamWithTheSensorAtTheTorch) {
+  Scenario s = load_scenario(Scenario::resolve("scenarios/paper.toml"));
+  s.controller.mode = "seam";
+  s.controller.seam_fit_length_m = 0.03;
+  Scenario slow = s;
+  slow.seam.length_m = 0.25;
+  slow.program.d2_m = -0.008 * 0.25 / 0.5;  // the paper's slope
+  slow.program.speed_m_s = 0.005;
+  Scenario fast = s;
+  fast.program.speed_m_s = 0.02;
+  Scenario fast_short_fit = fast;
+  fast_short_fit.controller.seam_fit_length_m = 0.01;
+  const RunSummary a = run_in_process(slow).summary, b = run_in_process(fast).summary,
+                   c = run_in_process(fast_short_fit).summary;
+  std::printf(
+      "  the sensor at the torch, true RMS / max, mm: 5 mm/s %.4f / %.4f; 20 mm/s %.4f / %.4f;"
+      " 20 mm/s with a 10 mm fit %.4f / %.4f\n",
+      a.rms_true_mm, a.max_true_mm, b.rms_true_mm, b.max_true_mm, c.rms_true_mm, c.max_true_mm);
+  EXPECT_LE(a.rms_true_mm, 0.018);
+  EXPECT_LE(b.rms_true_mm, 0.025);
+  EXPECT_LT(b.max_true_mm, 0.1) << "the start, before the points show the drift's slope";
+  EXPECT_GT(c.rms_true_mm, b.rms_true_mm);
+}
+
 // A 7-joint arm (urdf/er10l_7dof.urdf: the ER10L with an upper-arm roll) on
 // the same seam as the 6-joint one: the start pose is found (the seeds of
 // program.cpp), the correction is minimum-norm through the same DLS, and the

@@ -217,7 +217,9 @@ typedef enum rectify_mode {
      * point): a weighted least-squares quadratic (position, slope,
      * curvature) over the points within seam_fit_length_m of that distance,
      * interpolating where the sensor has passed and extrapolating (up to
-     * seam_extrapolation_max_m) where it has not. Being indexed by distance,
+     * seam_extrapolation_max_m) where it has not; extrapolated, a line
+     * unless the curvature stands out of the points' scatter by three
+     * standard errors. Being indexed by distance,
      * not time, a delay between command and motion needs no compensation. A
      * look-ahead sensor so corrects the tool where the tool is, to the
      * seam's end; a sensor at the tool (the paper's) is the same model
@@ -380,7 +382,9 @@ typedef struct rectify_config {
     double seam_sensor_point_m[3];
     /** SEAM_MODEL: the fit uses the points within this path distance of where
      *  it is evaluated (the bandwidth: a longer one smooths more noise and
-     *  follows less of the seam's waviness). Default 0.01 m. */
+     *  follows less of the seam's waviness). Default 0.01 m, for a sensor
+     *  ahead of the tool; with the sensor at the tool the model is
+     *  extrapolated over the loop delay, and about 0.03 m does better. */
     double seam_fit_length_m;
     /** SEAM_MODEL: samples closer than this along the path merge into one
      *  point (bounds the buffer by distance, and a robot standing still).

@@ -186,7 +186,7 @@ void rectify_seam_intake(rectify_impl *s, const rectify_measurement *ms, uint32_
 
 /* ---------------------------------------------------------------- the fit */
 
-/* rhs[i] += (w, w u, w u^2, w (v - ref)) (v[i] - ref[i]) for the first n values. */
+/* rhs[i] += (w, w u, w u^2) (v[i] - ref[i]) for the first n values. */
 static inline void add_moments(double rhs[][4], const double *v, const double *ref, int n, double w, double wu,
                                double wuu)
 {
@@ -196,6 +196,15 @@ static inline void add_moments(double rhs[][4], const double *v, const double *r
         rhs[i][0] += w * d;
         rhs[i][1] += wu * d;
         rhs[i][2] += wuu * d;
+    }
+}
+
+/* rhs[i][3] += w (v[i] - ref[i])^2: the scatter, for the significance tests. */
+static void add_squares(double rhs[][4], const double *v, const double *ref, int n, double w)
+{
+    int i;
+    for (i = 0; i < n; ++i) {
+        const double d = v[i] - ref[i];
         rhs[i][3] += w * d * d;
     }
 }
@@ -221,8 +230,8 @@ static int evaluate(const rectify_impl *s, double at, rectify_seam_now *now)
     const double h = cfg->seam_fit_length_m, bound = cfg->seam_extrapolation_max_m;
     const int values = model_values(s);
     double s_min, s_max, at_eval, centre, ref[SEAM_VALUES], sum[5] = {0, 0, 0, 0, 0}, rhs[SEAM_VALUES][4] = {{0}};
-    double coef[3], fit[SEAM_VALUES], slope[3], t;
-    int lo, hi, k, i;
+    double coef[3], fit[SEAM_VALUES], slope[3], t, span;
+    int lo, hi, k, i, extrapolated, scatter;
     if (m->count == 0) {
         now->flags |= RECTIFY_SEAM_UNDERFLOW;
         return 0;
@@ -279,6 +288,9 @@ static int evaluate(const rectify_impl *s, double at, rectify_seam_now *now)
     for (i = 0; i < values; ++i) {
         ref[i] = point(m, lo)->v[i];
     }
+    span = point(m, hi - 1)->s - point(m, lo)->s;
+    extrapolated = at_eval < s_min || at_eval > s_max;
+    scatter = extrapolated || span < 0.25 * h; /* only the significance tests below need it */
     /* Weighted least squares in t = (s - centre) / h, about ref: sums of w t^k and w t^k p. */
     for (k = lo; k < hi; ++k) {
         const rectify_seam_point *pt = point(m, k);
@@ -293,6 +305,9 @@ static int evaluate(const rectify_impl *s, double at, rectify_seam_now *now)
         } else {
             add_moments(rhs, pt->v, ref, SEAM_VALUES, w, wu, wuu);
         }
+        if (scatter) {
+            add_squares(rhs, pt->v, ref, values, w);
+        }
     }
     t = (at_eval - centre) / h;
     {
@@ -304,13 +319,11 @@ static int evaluate(const rectify_impl *s, double at, rectify_seam_now *now)
          * than a real one gains, so there the quadratic must show its
          * curvature beyond the scatter too (an arc does; the waviness and
          * noise of a straight seam do not). */
-        const double span = point(m, hi - 1)->s - point(m, lo)->s;
         const double det3 = sum[0] * (sum[2] * sum[4] - sum[3] * sum[3]) -
                             sum[1] * (sum[1] * sum[4] - sum[3] * sum[2]) + sum[2] * (sum[1] * sum[3] - sum[2] * sum[2]);
         const double det2 = sum[0] * sum[2] - sum[1] * sum[1];
         const double scale = sum[0] * sum[0];
         const int quadratic = hi - lo >= 4 && span >= h && det3 > 1e-9 * scale * sum[0];
-        const int extrapolated = at_eval < s_min || at_eval > s_max;
         for (i = 0; i < values; ++i) {
             const double *b = rhs[i];
             int curved = quadratic;

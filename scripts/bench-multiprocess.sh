@@ -3,15 +3,21 @@
 # network namespace (`unshare --net`: loopback only, 224.0.0.0/4 routed to lo,
 # LCM ttl=0), so no packet leaves it:
 #   (a) real time: rectify-sim --mode realtime at the scenario's 250 Hz servo
-#       rate for --duration-s (default 60 s) against rectify-controller;
-#       state-to-command latency p50/p99/max, missed servo deadlines and
-#       command timeouts, from rectify-sim's --summary-json;
+#       rate for --duration-s (default 60 s) against rectify-controller, four
+#       times: idle and under load (one busy `yes > /dev/null` per CPU at
+#       normal priority), each with normal scheduling and with the real-time
+#       flags (--rt-priority 80 --lock-memory, the sim on CPU 0 and the
+#       controller on CPU 1); state-to-command latency p50/p99/max, missed
+#       servo deadlines, command timeouts and tick lateness from rectify-sim's
+#       --summary-json, the controller's answer times from its summary;
 #   (b) lockstep: the whole 500 mm paper run (scenarios/paper.toml, ~101 s
 #       simulated) over LCM; real-time factor = simulated / wall;
 #   (c) the same run in one process (rectify-run), real-time factor.
 # Numbers are printed, never asserted (speed is not a test).
 #
 #   scripts/bench-multiprocess.sh [--build DIR] [--venv DIR] [--duration-s S] [--scenario FILE] [--keep DIR]
+#                                 [--runs a,a_rt,a_load,a_load_rt,b,c]
+# --runs: only these (e.g. --runs a_rt --duration-s 600: ten minutes idle, real-time flags).
 # --keep: write the summaries (a.json, b.json, c.json) and logs into DIR and keep them.
 set -euo pipefail
 
@@ -21,6 +27,7 @@ VENV=$ROOT/.venv
 DURATION=60
 SCENARIO=$ROOT/scenarios/paper.toml
 KEEP=
+RUNS=a,a_rt,a_load,a_load_rt,b,c
 while [[ $# -gt 0 ]]; do
   case $1 in
     --build) BUILD=$(cd "$2" && pwd); shift 2 ;;
@@ -28,7 +35,8 @@ while [[ $# -gt 0 ]]; do
     --duration-s) DURATION=$2; shift 2 ;;
     --scenario) SCENARIO=$(realpath "$2"); shift 2 ;;
     --keep) mkdir -p "$2"; KEEP=$(cd "$2" && pwd); shift 2 ;;
-    -h|--help) sed -n '2,16p' "$0" | sed 's/^# \{0,1\}//'; exit 0 ;;
+    --runs) RUNS=$2; shift 2 ;;
+    -h|--help) sed -n '2,20p' "$0" | sed 's/^# \{0,1\}//'; exit 0 ;;
     *) echo "unknown argument: $1 (see --help)" >&2; exit 2 ;;
   esac
 done
@@ -43,7 +51,7 @@ done
 
 # Into a private network namespace (re-executing this script there).
 if [[ ${RECTIFY_BENCH_PRIVATE_NETNS:-} != 1 ]]; then
-  args=(--build "$BUILD" --venv "$VENV" --duration-s "$DURATION" --scenario "$SCENARIO")
+  args=(--build "$BUILD" --venv "$VENV" --duration-s "$DURATION" --scenario "$SCENARIO" --runs "$RUNS")
   [[ -n $KEEP ]] && args+=(--keep "$KEEP")
   export RECTIFY_BENCH_PRIVATE_NETNS=1
   if unshare --net true 2>/dev/null; then
@@ -61,9 +69,20 @@ URL="udpm://239.255.76.67:7667?ttl=0"
 
 if [[ -n $KEEP ]]; then OUT=$KEEP; else OUT=$(mktemp -d /tmp/rectify-bench-mp.XXXXXX); fi
 PIDS=()
+LOAD_PIDS=()
+# The documented load: one busy process per CPU at normal priority.
+start_load() {
+  local i
+  for ((i = 0; i < $(nproc); i++)); do yes >/dev/null & LOAD_PIDS+=($!); done
+}
+stop_load() {
+  [[ ${#LOAD_PIDS[@]} -eq 0 ]] || { kill "${LOAD_PIDS[@]}" 2>/dev/null; wait "${LOAD_PIDS[@]}" 2>/dev/null || true; }
+  LOAD_PIDS=()
+}
 cleanup() {
   local p
   for p in "${PIDS[@]}"; do pkill -P "$p" 2>/dev/null || true; kill "$p" 2>/dev/null || true; done
+  stop_load
   [[ -n $KEEP ]] || rm -rf "$OUT"
 }
 trap cleanup EXIT
@@ -84,48 +103,97 @@ EOF
 echo "rectify multi-process benchmark: $(nproc) CPUs ($(grep -m1 'model name' /proc/cpuinfo | cut -d: -f2 | xargs))," \
      "load average $(cut -d' ' -f1-3 /proc/loadavg); scenario $(basename "$SCENARIO")"
 
-# (a) real time
-echo "(a) real time, ${DURATION} s ..."
-# Peak RSS of each process (KiB, GNU time) into <name>.rss. A background
-# process's PID is then its GNU time's: signals go to time's child (pkill -P).
+# (a) real time: idle and under load, normal and real-time scheduling
 TIME=(/usr/bin/time -f %M -o)
-"${TIME[@]}" "$OUT/a.ctl.rss" "$CTL" -q -s "$SCENARIO" --lcm-url "$URL" >"$OUT/a.ctl.out" 2>"$OUT/a.ctl.err" &
-PIDS+=($!); CTL_PID=$!
-wait_for_controller || { echo "error: rectify-controller did not start:"; cat "$OUT/a.ctl.err"; exit 1; }
-"${TIME[@]}" "$OUT/a.sim.rss" "$SIM" -q -s "$SCENARIO" --lcm-url "$URL" --mode realtime --duration-s "$DURATION" \
-  --summary-json "$OUT/a.json" 2>"$OUT/a.sim.err"
-pkill -TERM -P "$CTL_PID"; wait "$CTL_PID" || true
+CTL_CPU=$(( $(nproc) > 1 ? 1 : 0 ))
+wanted() { [[ ",$RUNS," == *",$1,"* ]]; }
+realtime_run() {  # NAME normal|rt
+  local name=$1 sim_rt=() ctl_rt=()
+  wanted "$name" || return 0
+  if [[ $2 == rt ]]; then
+    sim_rt=(--rt-priority 80 --lock-memory --cpu 0)
+    ctl_rt=(--rt-priority 80 --lock-memory --cpu "$CTL_CPU")
+  fi
+  echo "($name) real time, ${DURATION} s, $2 scheduling$([[ ${#LOAD_PIDS[@]} -gt 0 ]] && echo ', under load') ..."
+  # Peak RSS of each process (KiB, GNU time) into <name>.rss. A background
+  # process's PID is then its GNU time's: signals go to time's child (pkill -P).
+  "${TIME[@]}" "$OUT/$name.ctl.rss" "$CTL" -s "$SCENARIO" --lcm-url "$URL" "${ctl_rt[@]}" \
+    >"$OUT/$name.ctl.out" 2>"$OUT/$name.ctl.err" &
+  PIDS+=($!); CTL_PID=$!
+  wait_for_controller || { echo "error: rectify-controller did not start:"; cat "$OUT/$name.ctl.err"; exit 1; }
+  # CPU time the hypervisor took from this VM meanwhile (/proc/stat steal, 1/100 s), beside the misses.
+  local steal0; steal0=$(awk '/^cpu /{print $9}' /proc/stat)
+  "${TIME[@]}" "$OUT/$name.sim.rss" "$SIM" -q -s "$SCENARIO" --lcm-url "$URL" --mode realtime \
+    --duration-s "$DURATION" "${sim_rt[@]}" --summary-json "$OUT/$name.json" 2>"$OUT/$name.sim.err"
+  echo $(( $(awk '/^cpu /{print $9}' /proc/stat) - steal0 )) >"$OUT/$name.steal"
+  pkill -TERM -P "$CTL_PID"; wait "$CTL_PID" || true
+}
+realtime_run a normal
+realtime_run a_rt rt
+if wanted a_load || wanted a_load_rt; then
+  start_load
+  realtime_run a_load normal
+  realtime_run a_load_rt rt
+  stop_load
+fi
 
 # (b) lockstep, the whole paper run
-echo "(b) lockstep, whole run ..."
-"${TIME[@]}" "$OUT/b.ctl.rss" "$CTL" -q -s "$SCENARIO" --lcm-url "$URL" --exit-at-end >"$OUT/b.ctl.out" 2>"$OUT/b.ctl.err" &
-PIDS+=($!); CTL_PID=$!
-"${TIME[@]}" "$OUT/b.sim.rss" "$SIM" -q -s "$SCENARIO" --lcm-url "$URL" --mode lockstep --summary-json "$OUT/b.json" 2>"$OUT/b.sim.err"
-wait "$CTL_PID"
+if wanted b; then
+  echo "(b) lockstep, whole run ..."
+  "${TIME[@]}" "$OUT/b.ctl.rss" "$CTL" -q -s "$SCENARIO" --lcm-url "$URL" --exit-at-end >"$OUT/b.ctl.out" \
+    2>"$OUT/b.ctl.err" &
+  PIDS+=($!); CTL_PID=$!
+  "${TIME[@]}" "$OUT/b.sim.rss" "$SIM" -q -s "$SCENARIO" --lcm-url "$URL" --mode lockstep --summary-json "$OUT/b.json" \
+    2>"$OUT/b.sim.err"
+  wait "$CTL_PID"
+fi
 
 # (c) one process
-echo "(c) one process (rectify-run), whole run ..."
-"$RUN" -q -s "$SCENARIO" --summary-json "$OUT/c.json" >/dev/null
+if wanted c; then
+  echo "(c) one process (rectify-run), whole run ..."
+  "$RUN" -q -s "$SCENARIO" --summary-json "$OUT/c.json" >/dev/null
+fi
 
-"$PY" - "$OUT" "$OUT/a.sim.err" <<'EOF'
-import json, os, sys
+"$PY" - "$OUT" <<'EOF'
+import json, os, re, sys
 out = sys.argv[1]
-a, b, c = (json.load(open(os.path.join(out, n + ".json"))) for n in "abc")
 print()
-print("(a) real time, %.1f s simulated in %.1f s wall, %d ticks at 250 Hz:" %
-      (a["simulated_s"], a["wall_s"], a["ticks"]))
-print("    state-to-command latency  p50 %8.0f us   p99 %8.0f us   max %8.0f us" %
-      (a["latency_p50_us"], a["latency_p99_us"], a["latency_max_us"]))
-print("    missed servo deadlines    %d of %d ticks (%.3f %%); command timeouts %d; rejected commands %d" %
-      (a["missed_deadlines"], a["ticks"], 100.0 * a["missed_deadlines"] / max(1, a["ticks"]),
-       a["command_timeouts"], a["rejected_commands"]))
+for name, what in (("a", "idle"), ("a_rt", "idle"), ("a_load", "under load"), ("a_load_rt", "under load")):
+    if not os.path.exists(os.path.join(out, name + ".json")):
+        continue
+    a = json.load(open(os.path.join(out, name + ".json")))
+    print("(%s) real time, %s; %s: %.1f s simulated in %.1f s wall, %d ticks" %
+          (name, what, a["realtime"], a["simulated_s"], a["wall_s"], a["ticks"]))
+    print("    state-to-command latency  p50 %8.0f us   p99 %8.0f us   max %8.0f us" %
+          (a["latency_p50_us"], a["latency_p99_us"], a["latency_max_us"]))
+    print("    missed servo deadlines    %d of %d ticks (%.3f %%; %d before the first command); command timeouts %d;"
+          " rejected commands %d" %
+          (a["missed_deadlines"], a["ticks"], 100.0 * a["missed_deadlines"] / max(1, a["ticks"]),
+           a["ticks_before_first_command"], a["command_timeouts"], a["rejected_commands"]))
+    steal = open(os.path.join(out, name + ".steal")).read().strip()
+    print("    tick start after its deadline p99 %d us, max %d us; late ticks %d; steal time %s0 ms" %
+          (a["tick_lateness_p99_us"], a["tick_lateness_max_us"], a["late_ticks"], steal))
+    ctl = open(os.path.join(out, name + ".ctl.out")).read()
+    m = re.search(r"answer after its state was due p50 (\d+) us, p99 (\d+) us, max (\d+) us; later than (\d+) us"
+                  r" \(deadline misses\): (\d+) of (\d+)",
+                  ctl)
+    if m:
+        print("    controller: answer after due p50 %s us, p99 %s us, max %s us; over its %s us budget %s of %s" % m.groups())
+        with open(os.path.join(out, name + ".ctl.json"), "w") as f:
+            json.dump(dict(zip(("p50_us", "p99_us", "max_us", "budget_us", "over_budget", "answers"),
+                               map(int, m.groups()))), f)
+    for who in ("sim", "ctl"):
+        err = open(os.path.join(out, f"{name}.{who}.err")).read().strip()
+        if err:
+            print(f"    rectify-{'sim' if who == 'sim' else 'controller'} stderr:\n      " +
+                  "\n      ".join(err.splitlines()[:6]))
+if not all(os.path.exists(os.path.join(out, n + ".json")) for n in "bc"):
+    sys.exit(0)
+b, c = (json.load(open(os.path.join(out, n + ".json"))) for n in "bc")
 for n, r in (("(b) lockstep over LCM  ", b), ("(c) one process        ", c)):
     print("%s %6.1f s simulated in %6.2f s wall: real-time factor %5.1f  (RMS measured %.4f mm, true %.4f mm)" %
           (n, r["simulated_s"], r["wall_s"], r["simulated_s"] / r["wall_s"], r["rms_measured_mm"], r["rms_true_mm"]))
 same = all(b[k] == c[k] for k in ("rms_measured_mm", "max_measured_mm", "rms_true_mm", "max_true_mm",
                                   "samples_measured", "samples_invalid", "ticks"))
 print("    lockstep and one-process results identical: %s" % ("yes" if same else "NO"))
-err = open(sys.argv[2]).read().strip()
-if err:
-    print("rectify-sim (a) stderr:\n  " + "\n  ".join(err.splitlines()[:10]))
 EOF

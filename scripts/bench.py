@@ -6,7 +6,8 @@ performance" section reports: the step beside Eigen and KDL (rectify-bench),
 its instruction counts (callgrind), the bare Bullet servo path
 (rectify-bullet-bench) beside the in-process paper run (rectify-run), the
 paper grid (rectify-experiment), and the processes over LCM (lockstep and
-real time, scripts/bench-multiprocess.sh); the peak resident set of each
+real time idle and under load, normal and real-time scheduling,
+scripts/bench-multiprocess.sh); the peak resident set of each
 program; and the machine it ran on. Speeds are measured, never asserted:
 on a shared machine compare ratios from the same run, not absolute times.
 
@@ -182,7 +183,15 @@ def main():
             scenario = os.path.join(ROOT, "tests/mp/short.toml" if a.quick else "scenarios/paper.toml")
             run([os.path.join(ROOT, "scripts/bench-multiprocess.sh"), "--build", b, "--duration-s", f"{realtime_s:g}",
                  "--scenario", scenario, "--keep", d])
-            rt, lock, one = (json.load(open(os.path.join(d, n + ".json"))) for n in "abc")
+            lock, one = (json.load(open(os.path.join(d, n + ".json"))) for n in "bc")
+            rts = {n: json.load(open(os.path.join(d, n + ".json"))) for n in ("a", "a_rt", "a_load", "a_load_rt")}
+            ctls = {}
+            for n in rts:
+                try:
+                    with open(os.path.join(d, n + ".ctl.json")) as f:
+                        ctls[n] = json.load(f)
+                except OSError:
+                    ctls[n] = None
 
             def rss(name):
                 try:
@@ -190,16 +199,36 @@ def main():
                         return float(f.read().split()[-1]) / 1024.0
                 except (OSError, ValueError, IndexError):
                     return float("nan")
-            rss_rt = f"sim {rss('a.sim'):.1f}, controller {rss('a.ctl'):.1f}"
+            rss_rt = {n: f"sim {rss(n + '.sim'):.1f}, controller {rss(n + '.ctl'):.1f}" for n in rts}
+            steal = {}
+            for n in rts:
+                try:
+                    with open(os.path.join(d, n + ".steal")) as f:
+                        steal[n] = f"{10 * int(f.read()):d} ms"
+                except (OSError, ValueError):
+                    steal[n] = "?"
             rss_lock = f"sim {rss('b.sim'):.1f}, controller {rss('b.ctl'):.1f}"
         lock_rtf, one_rtf = lock["simulated_s"] / lock["wall_s"], one["simulated_s"] / one["wall_s"]
         rows.append((f"lockstep over LCM ({os.path.basename(scenario)}), real-time factor", f"{lock_rtf:.1f}x",
                      f"one process, same scenario: {one_rtf:.1f}x ({100 * lock_rtf / one_rtf:.0f} %)", rss_lock))
-        rows.append((f"real time over LCM, {rt['simulated_s']:.0f} s: missed servo deadlines",
-                     f"{rt['missed_deadlines']} of {rt['ticks']}",
-                     f"command timeouts {rt['command_timeouts']}", rss_rt))
-        rows.append(("  state-to-command latency p50 / p99 / max",
-                     f"{rt['latency_p50_us']:.0f} / {rt['latency_p99_us']:.0f} / {rt['latency_max_us']:.0f} us", "", ""))
+        for n, what in (("a", "idle, normal scheduling"), ("a_rt", "idle, --rt-priority 80 --lock-memory --cpu"),
+                        ("a_load", "a busy process per CPU, normal scheduling"),
+                        ("a_load_rt", "a busy process per CPU, --rt-priority 80 --lock-memory --cpu")):
+            rt, ctl = rts[n], ctls[n]
+            rows.append((f"real time over LCM, {rt['simulated_s']:.0f} s, {what}: missed servo deadlines",
+                         f"{rt['missed_deadlines']} of {rt['ticks']}",
+                         f"command timeouts {rt['command_timeouts']}; in effect: {rt['realtime']}", rss_rt[n]))
+            rows.append(("  state-to-command latency p50 / p99 / max",
+                         f"{rt['latency_p50_us']:.0f} / {rt['latency_p99_us']:.0f} / {rt['latency_max_us']:.0f} us",
+                         f"tick start late p99 / max {rt['tick_lateness_p99_us']} / {rt['tick_lateness_max_us']} us;"
+                         f" {rt['ticks_before_first_command']} tick(s) before the first command; hypervisor steal "
+                         f"{steal[n]}",
+                         ""))
+            if ctl:
+                rows.append(("  controller: answer after due p50 / p99 / max",
+                             f"{ctl['p50_us']} / {ctl['p99_us']} / {ctl['max_us']} us",
+                             f"deadline misses (over {ctl['budget_us']} us) {ctl['over_budget']} of {ctl['answers']}",
+                             ""))
 
     t0 = time.monotonic()
     where = machine()

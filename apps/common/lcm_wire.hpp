@@ -357,6 +357,9 @@ struct Layout<rectify::rectify_status_t> {
       RECTIFY_WIRE_SCALAR(servo_gaps),
       RECTIFY_WIRE_SCALAR(command_step_limited),
       RECTIFY_WIRE_SCALAR(robot_link),
+      RECTIFY_WIRE_SCALAR(deadline_misses),
+      RECTIFY_WIRE_SCALAR(worst_lateness_us),
+      RECTIFY_WIRE_SCALAR(robot_timeouts),
   };
 };
 

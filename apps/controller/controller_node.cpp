@@ -7,6 +7,8 @@
 #include <rectify/robot_state_t.hpp>
 #include <rectify/seam_offset_t.hpp>
 
+#include <algorithm>
+#include <array>
 #include <chrono>
 #include <cstdio>
 #include <limits>
@@ -50,6 +52,8 @@ class ControllerNode::Impl {
         reject_("rectify-controller"),
         malformed_(&reject_) {
     n_ = chain_.dof();
+    servo_period_us_ = link_config(setup.robot, chain_).servo_period_us;
+    lateness_ = LatenessRecord(o.response_budget_us > 0 ? o.response_budget_us : servo_period_us_ / 2);
     fresh_core();
     if (setup_.program) {
       subscribe_checked<rectify::joint_state_t>(
@@ -108,6 +112,7 @@ class ControllerNode::Impl {
         break;  // the robot's program is over
       if (robot_link_ == Status::ROBOT_LOCKED && now - last_state_wall_ > std::chrono::milliseconds(500)) {
         robot_link_ = Status::ROBOT_LOST;
+        ++robot_timeouts_;
         last_error_ = "robot lost: no joint state for 500 ms after tick " + std::to_string(last_tick_);
         std::fprintf(stderr, "rectify-controller: %s\n", last_error_.c_str());
         publish_status(last_utime_, last_tick_);
@@ -123,6 +128,13 @@ class ControllerNode::Impl {
       reject_.flush();
       for (const auto& [reason, n] : reject_.counts()) std::printf(" %s %ld;", reason.c_str(), n);
       std::printf("\n");
+      std::printf(
+          "  %s; answer after its state was due p50 %lld us, p99 %lld us, max %lld us; later than %lld us"
+          " (deadline misses): %lld of %lld; robot timeouts %lld\n",
+          o_.realtime_in_effect.c_str(), static_cast<long long>(lateness_.percentile_us(0.5)),
+          static_cast<long long>(lateness_.percentile_us(0.99)), static_cast<long long>(lateness_.worst_us()),
+          static_cast<long long>(lateness_.budget_us()), static_cast<long long>(lateness_.over_budget()),
+          static_cast<long long>(lateness_.count()), static_cast<long long>(robot_timeouts_));
     }
     return 0;
   }
@@ -225,6 +237,7 @@ class ControllerNode::Impl {
                                                  setup_.robot.servo_rate_hz);
     core_used_ = false;
     answered_ = false;
+    due_count_ = 0;  // a new stream keeps its own schedule
   }
 
   // A new robot stream (the first, a restarted robot, or the same robot after
@@ -267,6 +280,27 @@ class ControllerNode::Impl {
     return true;
   }
 
+  // How late this answer is: published minus when its state was due. A
+  // state is due on the schedule of the least delayed of the stream's last
+  // kDueWindow arrivals (one servo period a tick). So the states that waited
+  // in the socket while this process did not run count as late, though each
+  // was handled quickly; a shift of the robot's own schedule (the robot
+  // paused) is absorbed after kDueWindow ticks.
+  void record_lateness(int64_t tick) {
+    using std::chrono::duration_cast;
+    using std::chrono::microseconds;
+    const auto now = duration_cast<microseconds>(std::chrono::steady_clock::now().time_since_epoch()).count();
+    const auto arrived = duration_cast<microseconds>(last_state_wall_.time_since_epoch()).count();
+    const double offset = static_cast<double>(arrived) - static_cast<double>(tick) * servo_period_us_;
+    if (due_count_ == 0 || tick != due_tick_ + 1) due_count_ = 0;  // a new stream or a skip: a new schedule
+    due_offsets_[due_count_++ % kDueWindow] = offset;
+    due_tick_ = tick;
+    const double due =
+        *std::min_element(due_offsets_.begin(), due_offsets_.begin() + std::min<int64_t>(due_count_, kDueWindow)) +
+        static_cast<double>(tick) * servo_period_us_;
+    lateness_.add(static_cast<int64_t>(static_cast<double>(now) - due));
+  }
+
   void answer(const State& st) {
     last_tick_ = st.tick;
     last_utime_ = st.utime;
@@ -292,6 +326,7 @@ class ControllerNode::Impl {
     c.correction.assign(cmd.correction.data(), cmd.correction.data() + n_);
     c.seq = command_seq_++;
     lcm_.publish(ch_.joint_command, &c);
+    record_lateness(st.tick);
     answered_ = true;
     publish_status(st.utime, st.tick);
     if (o_.exit_at_end && program_ && st.tick >= program_->ticks() - 1) finished_ = true;
@@ -375,6 +410,9 @@ class ControllerNode::Impl {
     s.servo_gaps = st->servo_gaps;
     s.command_step_limited = st->command_step_limited;
     s.robot_link = robot_link_;
+    s.deadline_misses = lateness_.over_budget();
+    s.worst_lateness_us = lateness_.worst_us();
+    s.robot_timeouts = robot_timeouts_;
     lcm_.publish(ch_.status, &s);
   }
 
@@ -400,6 +438,12 @@ class ControllerNode::Impl {
   int64_t command_seq_ = 0, status_seq_ = 0;
   int64_t wrong_length_ = 0, nonfinite_states_ = 0, step_errors_ = 0;
   int64_t rejected_jump_ = 0, rejected_params_ = 0, refused_takeovers_ = 0;
+  LatenessRecord lateness_;  // JOINT_COMMAND published after its state was due (record_lateness)
+  int64_t servo_period_us_ = 0;
+  static constexpr int kDueWindow = 25;
+  std::array<double, kDueWindow> due_offsets_{};  // arrival - tick x servo period (steady clock, us)
+  int64_t due_count_ = 0, due_tick_ = 0;
+  int64_t robot_timeouts_ = 0;
   bool have_params_seq_ = false;
   int64_t last_params_seq_ = 0;
   std::string last_error_;

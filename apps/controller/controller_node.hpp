@@ -23,6 +23,7 @@
 #include <string>
 
 #include "common/lcm_app.hpp"
+#include "common/realtime.hpp"
 #include "rectify_control/settings.hpp"
 
 namespace rectify::apps {
@@ -35,6 +36,11 @@ struct ControllerOptions {
   bool exit_at_end = false;
   double exit_when_idle_s = 0.0;
   bool quiet = false;
+  // An answer (JOINT_COMMAND) later than this after its state was due is a
+  // deadline miss (STATUS deadline_misses); <= 0: half a servo period.
+  int64_t response_budget_us = 0;
+  RealtimeOptions rt;
+  std::string realtime_in_effect = "normal scheduling";  // what apply_realtime() gave
 };
 
 // What the controller is made of: settings only, no files.

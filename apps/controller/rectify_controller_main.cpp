@@ -65,6 +65,11 @@ int main(int argc, char** argv) {
   bool print_config = false;
   app.add_flag("--print-config", print_config,
                "print the bridge-mode configuration of the scenario's cell (robot, sensor, controller) and exit");
+  app.add_option("--response-budget-us", o.response_budget_us,
+                 "an answer later than this after its state was due is a deadline miss (STATUS deadline_misses; "
+                 "default half a servo period)")
+      ->check(CLI::Range(int64_t{1}, int64_t{10000000}));
+  rectify::apps::add_realtime_flags(app, o.rt);
   ch.add_flags(app);
   if (auto rc = cli::parse_cli(app, argc, argv)) return *rc;
 
@@ -123,6 +128,7 @@ int main(int argc, char** argv) {
     return cli::kExitUsage;
   }
   ch.finish();
+  o.realtime_in_effect = rectify::apps::apply_realtime(o.rt, "rectify-controller");
   return rectify::apps::run_node(o.url, [&](lcm::LCM& lcm) {
     ControllerNode node(o, setup, ch, lcm);
     return node.run();

@@ -84,6 +84,7 @@ int main(int argc, char** argv) {
   app.add_flag("-q,--quiet", o.quiet, "no summary on stdout");
   app.add_flag("!--no-robot-state", o.robot_state,
                "do not publish ROBOT_STATE (the robot's measured and programmed joints, for a bridge-mode controller)");
+  rectify::apps::add_realtime_flags(app, o.rt);
   ch.add_flags(app);
   if (auto rc = cli::parse_cli(app, argc, argv)) return *rc;
   ch.finish();
@@ -104,6 +105,7 @@ int main(int argc, char** argv) {
     std::fprintf(stderr, "error: %s\n", e.what());
     return cli::kExitUsage;
   }
+  o.realtime_in_effect = rectify::apps::apply_realtime(o.rt, "rectify-sim");
   return rectify::apps::run_node(o.url, [&](lcm::LCM& lcm) {
     SimNode node(o, s, ch, lcm);
     const int rc = node.run();

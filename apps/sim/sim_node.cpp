@@ -52,6 +52,7 @@ class SimNode::Impl {
     held_ = program_->start_joints();
     in_effect_ = held_;
     lockstep_ = o.mode == "lockstep";
+    tick_late_ = LatenessRecord(plant_->servo_period_us() / 4);
     timeout_ = std::chrono::microseconds(
         static_cast<int64_t>((o.command_timeout_ms > 0 ? o.command_timeout_ms : (lockstep_ ? 2000.0 : 100.0)) * 1e3));
     subscribe_checked<rectify::joint_command_t>(
@@ -158,8 +159,11 @@ class SimNode::Impl {
           timed_out_ = false;
         }
         last_command_wall_ = t_now;
+        ever_commanded_ = true;
       } else {
-        ++missed_;
+        // Before the first command the controller has not taken the robot
+        // over yet (it answers only once a second state confirmed it).
+        ++(ever_commanded_ ? missed_ : before_first_command_);
         if (!timed_out_ && t_now - last_command_wall_ >= timeout_) {
           timed_out_ = true;
           ++timeouts_;
@@ -176,7 +180,8 @@ class SimNode::Impl {
       in_effect_ = held_;
       plant_->advance();
       if (!lockstep_) {
-        std::this_thread::sleep_until(next);
+        sleep_until_deadline(next);
+        tick_late_.add(std::chrono::duration_cast<std::chrono::microseconds>(Clock::now() - next).count());
       } else if (o_.max_rtf > 0) {
         std::this_thread::sleep_until(
             t_start + std::chrono::duration_cast<Clock::duration>(
@@ -206,13 +211,18 @@ class SimNode::Impl {
                   m.rms_measured_mm, m.max_measured_mm, static_cast<long long>(m.samples_measured), m.rms_true_mm,
                   m.max_true_mm);
       std::printf(
-          "  state-to-command latency p50 %.0f us, p99 %.0f us, max %.0f us; missed servo deadlines %lld;"
-          " command timeouts %lld; rejected commands %ld\n",
+          "  state-to-command latency p50 %.0f us, p99 %.0f us, max %.0f us; missed servo deadlines %lld (and %lld"
+          " ticks before the first command); command timeouts %lld; rejected commands %ld\n",
           pct(0.5), pct(0.99), latencies_us_.empty() ? 0.0 : latencies_us_.back(), static_cast<long long>(missed_),
-          static_cast<long long>(timeouts_), cmd_rejects);
+          static_cast<long long>(before_first_command_), static_cast<long long>(timeouts_), cmd_rejects);
       std::printf("  commands followed at the robot's limits %lld; refused packets %lld; stalls %lld\n",
                   static_cast<long long>(limited_commands_), static_cast<long long>(malformed_.total()),
                   static_cast<long long>(stalls_));
+      if (!lockstep_)
+        std::printf("  %s; tick start after its deadline p99 %lld us, max %lld us; later than %lld us: %lld ticks\n",
+                    o_.realtime_in_effect.c_str(), static_cast<long long>(tick_late_.percentile_us(0.99)),
+                    static_cast<long long>(tick_late_.worst_us()), static_cast<long long>(tick_late_.budget_us()),
+                    static_cast<long long>(tick_late_.over_budget()));
     }
     reject_.flush();
     if (!o_.csv.empty()) write_csv(o_.csv, records_);
@@ -222,12 +232,15 @@ class SimNode::Impl {
       extra << "\"mode\": \"" << o_.mode << "\", \"ticks\": " << records_.size() << ", \"latency_p50_us\": " << pct(0.5)
             << ", \"latency_p99_us\": " << pct(0.99)
             << ", \"latency_max_us\": " << (latencies_us_.empty() ? 0.0 : latencies_us_.back())
-            << ", \"missed_deadlines\": " << missed_ << ", \"command_timeouts\": " << timeouts_
-            << ", \"rejected_commands\": " << cmd_rejects << ", \"seam_published\": " << seam_seq_
-            << ", \"state_published\": " << state_seq_ << ", \"truth_published\": " << truth_seq_
-            << ", \"robot_state_published\": " << robot_state_seq_ << ", \"limited_commands\": " << limited_commands_
-            << ", \"rejected_malformed\": " << malformed_.total() << ", \"stalls\": " << stalls_ << ", \"error\": \""
-            << json_escaped(error_) << "\"";
+            << ", \"missed_deadlines\": " << missed_ << ", \"ticks_before_first_command\": " << before_first_command_
+            << ", \"command_timeouts\": " << timeouts_ << ", \"rejected_commands\": " << cmd_rejects
+            << ", \"seam_published\": " << seam_seq_ << ", \"state_published\": " << state_seq_
+            << ", \"truth_published\": " << truth_seq_ << ", \"robot_state_published\": " << robot_state_seq_
+            << ", \"limited_commands\": " << limited_commands_ << ", \"rejected_malformed\": " << malformed_.total()
+            << ", \"stalls\": " << stalls_ << ", \"realtime\": \"" << json_escaped(o_.realtime_in_effect)
+            << "\", \"tick_lateness_p99_us\": " << tick_late_.percentile_us(0.99)
+            << ", \"tick_lateness_max_us\": " << tick_late_.worst_us()
+            << ", \"late_ticks\": " << tick_late_.over_budget() << ", \"error\": \"" << json_escaped(error_) << "\"";
       std::ofstream f(o_.summary);
       f << summary_json(m, extra.str());
       f.close();
@@ -389,7 +402,11 @@ class SimNode::Impl {
   Clock::time_point t_cmd_, last_command_wall_, t_state_published_;
   std::vector<double> latencies_us_;
   std::vector<TickRecord> records_;
-  int64_t missed_ = 0, timeouts_ = 0;
+  int64_t missed_ = 0, timeouts_ = 0, before_first_command_ = 0;
+  bool ever_commanded_ = false;
+  // Real time: how late each tick started against its absolute deadline
+  // (counted over a quarter period).
+  LatenessRecord tick_late_;
   int64_t seam_seq_ = 0, state_seq_ = 0, truth_seq_ = 0, robot_state_seq_ = 0;
   std::unique_ptr<ProgramPlayer> program_;
   double wall_s_ = 0;

@@ -14,6 +14,7 @@
 #include <string>
 
 #include "common/lcm_app.hpp"
+#include "common/realtime.hpp"
 #include "rectify_scenario/scenario.hpp"
 
 namespace rectify::apps {
@@ -33,6 +34,8 @@ struct SimOptions {
   std::string csv, summary;
   bool quiet = false;
   bool robot_state = true;  // also publish ROBOT_STATE (measured + programmed joints) for a bridge-mode controller
+  RealtimeOptions rt;
+  std::string realtime_in_effect = "normal scheduling";  // what apply_realtime() gave
 };
 
 class SimNode {

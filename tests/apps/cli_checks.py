@@ -140,7 +140,8 @@ def check_rectify_sim(exe, work, source):
     memq = ["--lcm-url", "memq://", "-q"]
     for flag, value in [("--duration-s", "1e18"), ("--duration-s", "nan"), ("--duration-s", "0"),
                         ("--max-rtf", "nan"), ("--wait-controller-s", "nan"), ("--command-timeout-ms", "inf"),
-                        ("--fault-drop-seam", "nan"), ("--fault-sensor-stop-s", "-inf")]:
+                        ("--fault-drop-seam", "nan"), ("--fault-sensor-stop-s", "-inf"), ("--rt-priority", "0"),
+                        ("--rt-priority", "100"), ("--cpu", "-1"), ("--cpu", "x")]:
         expect(exe, ["-s", tiny, flag, value, *memq], 2, [flag, value])
     for flag in ("--seed", "--fault-seed"):
         expect(exe, ["-s", tiny, flag, "-5", *memq], 2, [flag, "-5"])
@@ -160,7 +161,9 @@ def check_rectify_sim(exe, work, source):
 def check_rectify_controller(exe, work, source):
     tiny, files = scenarios(work, source)
     memq = ["--lcm-url", "memq://", "-q"]
-    for flag, value in [("--kp", "nan"), ("--kp", "-1"), ("--ki", "inf"), ("--ki", "2.5")]:
+    for flag, value in [("--kp", "nan"), ("--kp", "-1"), ("--ki", "inf"), ("--ki", "2.5"), ("--rt-priority", "0"),
+                        ("--rt-priority", "100"), ("--cpu", "-1"), ("--response-budget-us", "0"),
+                        ("--response-budget-us", "nan")]:
         expect(exe, ["-s", tiny, flag, value, *memq], 2, [flag, value])
     check_scenario_flag(exe, files, work, memq)
 

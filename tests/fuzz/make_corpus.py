@@ -255,12 +255,12 @@ def main():
     d = out_dir("fuzz_log_reader")
     if len(sys.argv) > 1:
         # The hello statuses, then ticks from the 200th on (the program moves
-        # there), enough for two seam samples.
+        # there), enough for three seam samples.
         evs = read_events(sys.argv[1], 100000)
         states = [i for i, e in enumerate(evs) if b"RECTIFY_JOINT_STATE" in e[:28 + 64]]
         first_state = states[min(200, len(states) - 1)]
         seams = [i for i, e in enumerate(evs) if i > first_state and b"RECTIFY_SEAM_OFFSET" in e[:28 + 64]]
-        short = evs[:4] + evs[first_state:seams[1] + 6]
+        short = evs[:4] + evs[first_state:seams[2] + 6]
         write(d, "run-start.lcm", b"".join(short))
         damaged = list(short)
         fp = rectify.joint_state_t._get_packed_fingerprint()

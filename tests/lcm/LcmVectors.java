@@ -162,6 +162,9 @@ public final class LcmVectors
         m.servo_gaps = 17;
         m.command_step_limited = 18;
         m.robot_link = rectify.rectify_status_t.ROBOT_REFUSED;
+        m.deadline_misses = 19;
+        m.worst_lateness_us = 20000;
+        m.robot_timeouts = 21;
         return m;
     }
 

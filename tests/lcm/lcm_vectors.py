@@ -133,6 +133,9 @@ EXPECTED = {
         servo_gaps=17,
         command_step_limited=18,
         robot_link=S.ROBOT_REFUSED,
+        deadline_misses=19,
+        worst_lateness_us=20000,
+        robot_timeouts=21,
     ),
 }
 

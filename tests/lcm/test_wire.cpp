@@ -190,6 +190,8 @@ TEST(Wire, AcceptsRandomValidMessages) {
     st.last_error = r.str(255);
     st.robot_link = static_cast<int8_t>(r.i64());
     st.rejected_malformed = r.i64();
+    st.deadline_misses = r.i64();
+    st.worst_lateness_us = r.i64();
     expect_valid<rectify::rectify_status_t>(encode(st));
   }
 }

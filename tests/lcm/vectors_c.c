@@ -183,6 +183,9 @@ static void expected_status(rectify_rectify_status_t* m) {
   m->servo_gaps = 17;
   m->command_step_limited = 18;
   m->robot_link = RECTIFY_RECTIFY_STATUS_T_ROBOT_REFUSED;
+  m->deadline_misses = 19;
+  m->worst_lateness_us = 20000;
+  m->robot_timeouts = 21;
 }
 
 /* ---- field comparison (doubles bit-exact) ---- */
@@ -327,6 +330,9 @@ static void compare_status(const rectify_rectify_status_t* got, const rectify_re
   CHECK_I(servo_gaps);
   CHECK_I(command_step_limited);
   CHECK_I(robot_link);
+  CHECK_I(deadline_misses);
+  CHECK_I(worst_lateness_us);
+  CHECK_I(robot_timeouts);
 }
 
 /* ---- hex files ---- */

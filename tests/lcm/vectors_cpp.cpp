@@ -172,6 +172,9 @@ rectify::rectify_status_t expectedStatus() {
   m.servo_gaps = 17;
   m.command_step_limited = 18;
   m.robot_link = S::ROBOT_REFUSED;
+  m.deadline_misses = 19;
+  m.worst_lateness_us = 20000;
+  m.robot_timeouts = 21;
   return m;
 }
 
@@ -289,6 +292,9 @@ void compare(const rectify::rectify_status_t& got, const rectify::rectify_status
   EXPECT_FIELD(servo_gaps);
   EXPECT_FIELD(command_step_limited);
   EXPECT_FIELD(robot_link);
+  EXPECT_FIELD(deadline_misses);
+  EXPECT_FIELD(worst_lateness_us);
+  EXPECT_FIELD(robot_timeouts);
 }
 
 // ---- files ----

@@ -48,7 +48,8 @@ set(mp_safety_tests
   mp_safety_flood
   mp_safety_controller_pause
   mp_safety_sim_restart
-  mp_safety_sim_guard)
+  mp_safety_sim_guard
+  mp_safety_realtime_flags)
 foreach(t IN LISTS mp_tests mp_safety_tests)
   set(script ${mp_script})
   if(t MATCHES "^mp_safety_")
@@ -72,4 +73,4 @@ endforeach()
 # silently loses messages when it falls a few milliseconds behind (mp_harness.py, Logger). The
 # other tests record with the harness's own unlimited-queue Recorder and may run alongside anything.
 set_tests_properties(mp_logger_records_everything mp_fault_controller_restart mp_safety_controller_pause
-  mp_safety_sim_restart mp_safety_sim_guard PROPERTIES RUN_SERIAL TRUE)
+  mp_safety_sim_restart mp_safety_sim_guard mp_safety_realtime_flags PROPERTIES RUN_SERIAL TRUE)

@@ -488,7 +488,13 @@ def t_controller_pause(ctx):
     check(summary["command_timeouts"] >= 1, "the sim reported no command timeout: %s" % summary)
     expect_tool_bounded(log, "controller paused 3 s")
     k = expect_tracking_after(log, 750 + 800, "controller paused 3 s")
-    print("controller paused 3 s: resumed and tracking again at tick %d; summary written" % k)
+    # The states that waited while it was stopped were answered late, and STATUS says so.
+    last = M.msgs(log, "RECTIFY_STATUS")[-1]
+    check(last.deadline_misses >= 1 and last.worst_lateness_us > 1000000,
+          "STATUS after a 3 s pause: deadline_misses %d, worst_lateness_us %d" % (last.deadline_misses,
+                                                                                last.worst_lateness_us))
+    print("controller paused 3 s: resumed and tracking again at tick %d; summary written; STATUS: %d deadline "
+          "misses, worst lateness %.2f s" % (k, last.deadline_misses, last.worst_lateness_us * 1e-6))
 
 
 def t_sim_restart(ctx):
@@ -572,9 +578,68 @@ def t_sim_guard(ctx):
     act = actual_tool_steps(log)
     k, worst = max(act, key=lambda x: x[1])
     check(worst <= BOUND_M * ACTUAL_SLACK, "the tool moved %.4f mm in one tick (tick %d)" % (worst * 1e3, k))
+    last = M.msgs(log, "RECTIFY_STATUS")[-1]
+    check(last.robot_timeouts >= 1, "STATUS after the robot's 2 s silence: robot_timeouts %d" % last.robot_timeouts)
     print("sim: 1 rad command followed at its limits (largest tool step %.4f mm), its own 2 s stall taken "
           "without a burst; summary %s" % (worst * 1e3, {k: summary[k] for k in ("limited_commands", "stalls",
                                                                                  "command_timeouts")}))
+
+
+def _proc_sched(pid):
+    """(policy, rt priority, allowed CPUs) of a running process, from /proc."""
+    with open("/proc/%d/stat" % pid) as f:
+        fields = f.read().rsplit(")", 1)[1].split()
+    with open("/proc/%d/status" % pid) as f:
+        cpus = next(line.split(":", 1)[1].strip() for line in f if line.startswith("Cpus_allowed_list"))
+    return int(fields[38]), int(fields[37]), cpus  # stat fields 41 (policy) and 40 (rt_priority), 1-based
+
+
+def t_realtime_flags(ctx):
+    """Real time with the scheduling flags: the sim with --rt-priority 50 --lock-memory --cpu 0, the
+    controller with --rt-priority 40 --cpu 1000 (no such CPU). Expected: where permitted (root here) the
+    running processes are SCHED_FIFO at those priorities and the sim on CPU 0, as /proc shows, and the
+    sim's summary says what was in effect; where not, each refused part is named on stderr with its
+    reason; the bad CPU is named and the controller runs on; the run completes, its summary carries the
+    tick lateness, and STATUS the controller's deadline misses, worst lateness and robot timeouts."""
+    rec = H.Recorder(ctx.lc, ctx.path("rt.lcmlog"))
+    ctl = ctx.procs.start("controller", [ctx.args.controller, "-s", M.SCENARIO, "--lcm-url", ctx.url,
+                                         "--rt-priority", "40", "--cpu", "1000"])
+    check(H.wait_for_message(ctx.lc, "RECTIFY_STATUS", 20) is not None, "controller sent no status")
+    sim, js = realtime(ctx, "rt", extra_sim=("--rt-priority", "50", "--lock-memory", "--cpu", "0"), duration=4.0)
+    wait_tick(ctx, 250)
+    root = os.geteuid() == 0
+    sim_policy, sim_prio, sim_cpus = _proc_sched(sim.pid)
+    ctl_policy, ctl_prio, _ = _proc_sched(ctl.pid)
+    rc = ctx.procs.wait(sim, 60, "rectify-sim")
+    check(rc == 0, "rectify-sim exited %d: %s" % (rc, ctx.procs.output(sim)))
+    check(ctl.poll() is None, "the controller exited: %s" % ctx.procs.output(ctl))
+    ctx.procs.stop(ctl)
+    log = rec.finish()
+    summary = H.load_json(js)
+    sim_err, ctl_err = ctx.procs.output(sim), ctx.procs.output(ctl)
+    check("--cpu 1000 not applied" in ctl_err, "the controller did not name the bad CPU:\n" + ctl_err)
+    check(sim_cpus == "0", "the sim runs on CPUs %s, not 0" % sim_cpus)
+    if root:
+        check((sim_policy, sim_prio) == (1, 50), "sim: policy %d priority %d, not SCHED_FIFO 50" % (sim_policy,
+                                                                                                   sim_prio))
+        check((ctl_policy, ctl_prio) == (1, 40), "controller: policy %d priority %d, not SCHED_FIFO 40"
+              % (ctl_policy, ctl_prio))
+        check("SCHED_FIFO 50" in summary["realtime"] and "memory locked" in summary["realtime"],
+              "the sim's summary: realtime %r" % summary["realtime"])
+    else:
+        check("--rt-priority 50 not applied" in sim_err, "the sim did not say SCHED_FIFO was refused:\n" + sim_err)
+    for key in ("tick_lateness_p99_us", "tick_lateness_max_us", "late_ticks"):
+        check(isinstance(summary.get(key), int) and summary[key] >= 0, "the sim's summary: %s = %r"
+              % (key, summary.get(key)))
+    last = M.msgs(log, "RECTIFY_STATUS")[-1]
+    check(0 < last.worst_lateness_us < 10000000 and last.deadline_misses >= 0 and last.robot_timeouts == 0,
+          "STATUS: deadline_misses %d, worst_lateness_us %d, robot_timeouts %d"
+          % (last.deadline_misses, last.worst_lateness_us, last.robot_timeouts))
+    print("real-time flags: sim %s, policy %d priority %d on CPUs %s; controller policy %d priority %d; tick "
+          "lateness p99 %d us, max %d us; STATUS deadline misses %d, worst lateness %d us"
+          % (summary["realtime"], sim_policy, sim_prio, sim_cpus, ctl_policy, ctl_prio,
+             summary["tick_lateness_p99_us"], summary["tick_lateness_max_us"], last.deadline_misses,
+             last.worst_lateness_us))
 
 
 TESTS = {
@@ -586,6 +651,7 @@ TESTS = {
     "mp_safety_controller_pause": t_controller_pause,
     "mp_safety_sim_restart": t_sim_restart,
     "mp_safety_sim_guard": t_sim_guard,
+    "mp_safety_realtime_flags": t_realtime_flags,
 }
 
 if __name__ == "__main__":

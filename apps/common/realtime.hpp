@@ -32,6 +32,15 @@
 #include <fstream>
 #include <string>
 
+// AddressSanitizer maps terabytes of shadow memory: locking it all is not an option.
+#if defined(__SANITIZE_ADDRESS__)
+#define RECTIFY_REALTIME_ASAN 1
+#elif defined(__has_feature)
+#if __has_feature(address_sanitizer)
+#define RECTIFY_REALTIME_ASAN 1
+#endif
+#endif
+
 namespace rectify::apps {
 
 struct RealtimeOptions {
@@ -83,6 +92,12 @@ inline std::string apply_realtime(const RealtimeOptions& rt, const char* program
                    std::strerror(errno), sysconf(_SC_NPROCESSORS_ONLN) - 1);
     }
   }
+#ifdef RECTIFY_REALTIME_ASAN
+  if (rt.lock_memory)
+    std::fprintf(stderr,
+                 "%s: --lock-memory not applied: built with AddressSanitizer, whose shadow memory cannot be locked\n",
+                 program);
+#else
   if (rt.lock_memory) {
     // MCL_FUTURE only where the limit cannot make a later allocation fail:
     // locked growth beyond RLIMIT_MEMLOCK would be an out-of-memory error.
@@ -92,12 +107,13 @@ inline std::string apply_realtime(const RealtimeOptions& rt, const char* program
     if (mlockall(MCL_CURRENT | (unlimited ? MCL_FUTURE : 0)) == 0) {
       add(unlimited ? "memory locked" : "memory locked (the pages so far: RLIMIT_MEMLOCK is limited)");
     } else {
-      std::fprintf(stderr, "%s: --lock-memory not applied: mlockall: %s (RLIMIT_MEMLOCK %s; ulimit -l)\n", program,
-                   std::strerror(errno),
-                   lim.rlim_cur == RLIM_INFINITY ? "unlimited"
-                                                 : (std::to_string(lim.rlim_cur / 1024) + " KiB").c_str());
+      std::fprintf(
+          stderr, "%s: --lock-memory not applied: mlockall: %s (RLIMIT_MEMLOCK %s; ulimit -l)\n", program,
+          std::strerror(errno),
+          lim.rlim_cur == RLIM_INFINITY ? "unlimited" : (std::to_string(lim.rlim_cur / 1024) + " KiB").c_str());
     }
   }
+#endif
   if (rt.fifo_priority > 0) {
     sched_param p{};
     p.sched_priority = rt.fifo_priority;

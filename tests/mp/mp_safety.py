@@ -624,8 +624,9 @@ def t_realtime_flags(ctx):
                                                                                                    sim_prio))
         check((ctl_policy, ctl_prio) == (1, 40), "controller: policy %d priority %d, not SCHED_FIFO 40"
               % (ctl_policy, ctl_prio))
-        check("SCHED_FIFO 50" in summary["realtime"] and "memory locked" in summary["realtime"],
-              "the sim's summary: realtime %r" % summary["realtime"])
+        asan = "built with AddressSanitizer" in sim_err  # the sanitized suite: no mlockall
+        check("SCHED_FIFO 50" in summary["realtime"] and ("memory locked" in summary["realtime"]) != asan,
+              "the sim's summary: realtime %r; stderr %s" % (summary["realtime"], sim_err))
     else:
         check("--rt-priority 50 not applied" in sim_err, "the sim did not say SCHED_FIFO was refused:\n" + sim_err)
     for key in ("tick_lateness_p99_us", "tick_lateness_max_us", "late_ticks"):

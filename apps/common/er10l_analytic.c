@@ -2,74 +2,89 @@
 
 #include <math.h>
 
-/* Joint origins (m) in the parent frame and axes, as in urdf/er10l_c10.urdf. */
-static const double origin[6][3] = {{0.0, 0.0, 0.430}, {0.180, 0.0, 0.0}, {0.0, 0.0, 0.580},
-                                    {0.0, 0.0, 0.160}, {0.640, 0.0, 0.0}, {0.116, 0.0, 0.0}};
-static const double axis[6][3] = {{0, 0, 1}, {0, -1, 0}, {0, -1, 0}, {1, 0, 0}, {0, -1, 0}, {1, 0, 0}};
+/* The joint table of urdf/er10l_c10.urdf: each joint's origin in its parent
+ * frame lies on one coordinate axis (index, length in m), and each joint's
+ * axis is a coordinate axis (index, sign). */
+static const int origin_axis[6] = {2, 0, 2, 2, 0, 0};
+static const double origin_length[6] = {0.430, 0.180, 0.580, 0.160, 0.640, 0.116};
+static const int axis_index[6] = {2, 1, 1, 0, 1, 0};
+static const double axis_sign[6] = {1, -1, -1, 1, -1, 1};
 
-/* r = r * Rot(axis, angle), row-major 3x3. */
-static void rotate(double r[9], const double a[3], double angle) {
-  const double c = cos(angle), s = sin(angle), v = 1.0 - c;
-  const double m[9] = {a[0] * a[0] * v + c,        a[0] * a[1] * v - a[2] * s, a[0] * a[2] * v + a[1] * s,
-                       a[1] * a[0] * v + a[2] * s, a[1] * a[1] * v + c,        a[1] * a[2] * v - a[0] * s,
-                       a[2] * a[0] * v - a[1] * s, a[2] * a[1] * v + a[0] * s, a[2] * a[2] * v + c};
-  double t[9];
-  int i, j;
-  for (i = 0; i < 3; ++i) {
-    for (j = 0; j < 3; ++j) {
-      t[i * 3 + j] = r[i * 3 + 0] * m[0 * 3 + j] + r[i * 3 + 1] * m[1 * 3 + j] + r[i * 3 + 2] * m[2 * 3 + j];
-    }
-  }
-  for (i = 0; i < 9; ++i) {
-    r[i] = t[i];
-  }
-}
-
-/* Walk the chain once; record each joint's world axis and position. */
-static void chain(const double* q, double z[6][3], double p[6][3], double tip[3], double rot[9]) {
-  double r[9] = {1, 0, 0, 0, 1, 0, 0, 0, 1};
-  double pos[3] = {0, 0, 0};
-  int i, k;
-  for (i = 0; i < 6; ++i) {
-    for (k = 0; k < 3; ++k) {
-      pos[k] += r[k * 3 + 0] * origin[i][0] + r[k * 3 + 1] * origin[i][1] + r[k * 3 + 2] * origin[i][2];
-    }
-    for (k = 0; k < 3; ++k) {
-      z[i][k] = r[k * 3 + 0] * axis[i][0] + r[k * 3 + 1] * axis[i][1] + r[k * 3 + 2] * axis[i][2];
-      p[i][k] = pos[k];
-    }
-    rotate(r, axis[i], q[i]);
-  }
-  for (k = 0; k < 3; ++k) {
-    tip[k] = pos[k];
-  }
-  for (k = 0; k < 9; ++k) {
-    rot[k] = r[k];
+/* A rotation about coordinate axis k by angle mixes only the other two
+ * columns of r (row-major 3x3): a fraction of a full product's cost. */
+static void rotate_about_axis(double r[9], const int k, const double angle) {
+  const int a = (k + 1) % 3, b = (k + 2) % 3;
+  const double c = cos(angle), s = sin(angle);
+  int row;
+  for (row = 0; row < 3; ++row) {
+    const double ra = r[row * 3 + a], rb = r[row * 3 + b];
+    r[row * 3 + a] = c * ra + s * rb;
+    r[row * 3 + b] = c * rb - s * ra;
   }
 }
 
 void er10l_forward(const double* q, double position[3], double rotation[9]) {
-  double z[6][3], p[6][3];
-  chain(q, z, p, position, rotation);
+  int i, k;
+  for (k = 0; k < 9; ++k) {
+    rotation[k] = (k % 4 == 0) ? 1.0 : 0.0;
+  }
+  for (k = 0; k < 3; ++k) {
+    position[k] = 0.0;
+  }
+  for (i = 0; i < 6; ++i) {
+    for (k = 0; k < 3; ++k) {
+      position[k] += origin_length[i] * rotation[k * 3 + origin_axis[i]];
+    }
+    rotate_about_axis(rotation, axis_index[i], axis_sign[i] * q[i]);
+  }
+}
+
+/* One joint of the backward walk from the flange: write joint j's column,
+ * then move m (R_flange^T R_j) and d (tip - p_j, flange frame) to joint
+ * j - 1. In the flange frame the walk never needs the base, so joint 1's
+ * angle is not evaluated and no final R^T is applied. */
+static inline void flange_column(const int j, const double q_j, const int last, double m[9], double d[3],
+                                 double* column) {
+  const int k = axis_index[j], a = (k + 1) % 3, b = (k + 2) % 3;
+  const double sg = axis_sign[j];
+  double c, s;
+  int row;
+  for (row = 0; row < 3; ++row) {
+    column[3 + row] = sg * m[row * 3 + k];
+  }
+  column[0] = column[4] * d[2] - column[5] * d[1];
+  column[1] = column[5] * d[0] - column[3] * d[2];
+  column[2] = column[3] * d[1] - column[4] * d[0];
+  if (last) {
+    return;
+  }
+  /* m <- m Rot(axis_j, q_j)^T = m Rot(e_k, -sign q_j) */
+  c = cos(q_j);
+  s = -sg * sin(q_j);
+  for (row = 0; row < 3; ++row) {
+    const double ma = m[row * 3 + a], mb = m[row * 3 + b];
+    m[row * 3 + a] = c * ma + s * mb;
+    m[row * 3 + b] = c * mb - s * ma;
+  }
+  /* p_j = p_{j-1} + R_{j-1} origin_j; each origin lies on one axis */
+  for (row = 0; row < 3; ++row) {
+    d[row] += origin_length[j] * m[row * 3 + origin_axis[j]];
+  }
 }
 
 int er10l_jacobian_tool(void* user, const double* q, int n, double* jacobian) {
-  double z[6][3], p[6][3], tip[3], r[9];
-  int j, k;
+  double m[9] = {1, 0, 0, 0, 1, 0, 0, 0, 1};
+  double d[3] = {0, 0, 0}; /* the tip is joint 6's origin */
   (void)user;
   if (n != 6) {
     return -1;
   }
-  chain(q, z, p, tip, r);
-  for (j = 0; j < 6; ++j) {
-    const double d[3] = {tip[0] - p[j][0], tip[1] - p[j][1], tip[2] - p[j][2]};
-    const double lin[3] = {z[j][1] * d[2] - z[j][2] * d[1], z[j][2] * d[0] - z[j][0] * d[2],
-                           z[j][0] * d[1] - z[j][1] * d[0]};
-    /* Express in the flange frame: R^T v. */
-    for (k = 0; k < 3; ++k) {
-      jacobian[j * 6 + k] = r[0 * 3 + k] * lin[0] + r[1 * 3 + k] * lin[1] + r[2 * 3 + k] * lin[2];
-      jacobian[j * 6 + 3 + k] = r[0 * 3 + k] * z[j][0] + r[1 * 3 + k] * z[j][1] + r[2 * 3 + k] * z[j][2];
-    }
-  }
+  /* unrolled, so that each joint's axis and origin are constants */
+  flange_column(5, q[5], 0, m, d, jacobian + 30);
+  flange_column(4, q[4], 0, m, d, jacobian + 24);
+  flange_column(3, q[3], 0, m, d, jacobian + 18);
+  flange_column(2, q[2], 0, m, d, jacobian + 12);
+  flange_column(1, q[1], 0, m, d, jacobian + 6);
+  flange_column(0, q[0], 1, m, d, jacobian);
   return 0;
 }

@@ -14,3 +14,11 @@ foreach(name controller_core program_player start_seeds)
   target_compile_definitions(control_${name} PRIVATE RECTIFY_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
   target_compile_options(control_${name} PRIVATE -Werror)
 endforeach()
+
+# The hand-written ER10L-C10 Jacobian of the benchmark against the URDF chain (label unit).
+if(TARGET rectify_er10l_analytic)
+  rectify_add_gtest(control_er10l_analytic test_er10l_analytic.cpp LIBS rectify::control rectify_er10l_analytic
+                    LABELS unit)
+  target_compile_definitions(control_er10l_analytic PRIVATE RECTIFY_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
+  target_compile_options(control_er10l_analytic PRIVATE -Werror)
+endif()

@@ -170,16 +170,21 @@ static inline int is_finite(double v)
     return isfinite(v) != 0;
 }
 
-/* v * 0 is (+-)0 for every finite v and NaN for NaN and +-inf, so one sum
- * tells about the whole vector without a branch per element. */
+/* 0 * v is (+-)0 for every finite v and NaN for NaN and +-inf, and a NaN
+ * stays NaN, so a running product from 0 tells about the whole vector: one
+ * multiplication per element, no branch (two chains, to halve the latency). */
 static inline int all_finite(const double *v, int n)
 {
-    double z = 0.0;
+    double z0 = 0.0, z1 = 0.0;
     int i;
-    for (i = 0; i < n; ++i) {
-        z += v[i] * 0.0;
+    for (i = 0; i + 1 < n; i += 2) {
+        z0 *= v[i];
+        z1 *= v[i + 1];
     }
-    return z == 0.0;
+    if (i < n) {
+        z0 *= v[i];
+    }
+    return z0 * z1 == 0.0;
 }
 
 static inline double clamp(double v, double lo, double hi)

@@ -308,7 +308,7 @@ RECTIFY_INLINE rectify_error step(rectify_impl *s, const int n, const rectify_st
 {
     step_work w;
     rectify_fades_now f;
-    rectify_step_output o;
+    rectify_step_output *const o = out; /* built in place: a rejection overwrites it with the last output */
     rectify_error err = RECTIFY_OK;
 
     /* --- the input; on failure hold the last good output --- */
@@ -335,39 +335,38 @@ RECTIFY_INLINE rectify_error step(rectify_impl *s, const int n, const rectify_st
     }
 
     /* --- state, task correction, joint correction or fault hold, limits --- */
-    memset(&o, 0, sizeof o);
+    memset(o, 0, sizeof *o);
     w.dt_s = (double)(s->have_step ? time_diff(in->utime, s->last_step_utime) : s->cfg.servo_period_us) * 1e-6;
     if (s->cfg.mode == RECTIFY_MODE_SEAM_MODEL) {
         rectify_seam_locate(s, in, &w.seam, &w.fault);
         rectify_fades_evaluate(s, in->utime, rectify_seam_state_age(s, in->utime, &w.seam, sensor_age(s, in->utime)),
                                &f);
-        o.path_distance_m = w.seam.path_s;
-        o.seam_flags = w.seam.flags;
-        memcpy(o.seam_position, w.seam.seam, sizeof o.seam_position);
+        o->path_distance_m = w.seam.path_s;
+        o->seam_flags = w.seam.flags;
+        memcpy(o->seam_position, w.seam.seam, sizeof o->seam_position);
     } else {
         rectify_fades_evaluate(s, in->utime, sensor_age(s, in->utime), &f);
     }
-    o.state = f.state;
-    task_correction(s, in, &f, &w, &o);
+    o->state = f.state;
+    task_correction(s, in, &f, &w, o);
     if (s->cfg.output == RECTIFY_OUTPUT_TASK) {
-        task_output(s, in, &w, &o);
+        task_output(s, in, &w, o);
     } else if (!w.fault) {
-        joint_correction(s, n, &w, &o);
+        joint_correction(s, n, &w, o);
     }
     if (w.fault) {
-        fault_hold(s, in, &w, &o);
+        fault_hold(s, in, &w, o);
     }
-    limits(s, in, &w, &o);
-    o.sensor_age_us = f.age_us;
-    if (!output_finite(&o, n) ||
-        (s->cfg.mode == RECTIFY_MODE_SEAM_MODEL && !(is_finite(o.path_distance_m) && all_finite(o.seam_position, 3)))) {
+    limits(s, in, &w, o);
+    o->sensor_age_us = f.age_us;
+    if (!output_finite(o, n) || (s->cfg.mode == RECTIFY_MODE_SEAM_MODEL &&
+                                 !(is_finite(o->path_distance_m) && all_finite(o->seam_position, 3)))) {
         *out = s->last_output;
         return reject(s, RECTIFY_E_STEP_OVERFLOW);
     }
 
     /* --- commit --- */
-    commit(s, n, in, &w, &f, &o);
-    *out = o;
+    commit(s, n, in, &w, &f, o);
     return RECTIFY_OK;
 }
 

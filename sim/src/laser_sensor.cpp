@@ -37,6 +37,8 @@ double quantise(double v, double quantum) { return quantum > 0.0 ? std::round(v 
 constexpr double kCutFanMargin = 2e-6;   // relative, of the half field of view
 constexpr double kFastFanMargin = 1e-6;  // relative: the rays the cut serves
 constexpr double kCutBoxPad = 1e-4;      // m, on the fan's bounding box
+constexpr double kPlaneSlack = 1e-9;     // m: a triangle's bounds this near the laser plane are cut
+constexpr double kNearMargin = 5e-3;     // m, around the fan's box: the triangles kept for the next cuts
 // A ray through a vertex the cut's segments share meets one of them despite
 // rounding (relative, of the segment: 1e-9 of a 0.5 mm strip is 0.5 pm;
 // Bullet's own edge tolerance is 1e-4 of the triangle).
@@ -203,10 +205,83 @@ void LaserSensor::cut_plane(const btCollisionWorld& world) {
     btVector3 local_lo, local_hi;
     bounding_box(world_from_local.inverse() * world_from_sensor_, local_lo, local_hi);
     PlaneCutter<CutSegment> cutter(sensor_from_world * world_from_local, la, range_max, fan_slope, cut_);
-    static_cast<const btConcaveShape*>(shape)->processAllTriangles(&cutter, local_lo, local_hi);
+    const NearTriangles& near = near_triangles(object, world_from_local, local_lo, local_hi);
+    // The laser plane x = la of the sensor frame, in the local frame: n . p + offset = 0.
+    const Eigen::Isometry3d sensor_from_local = sensor_from_world * world_from_local;
+    const Eigen::Vector3d n = sensor_from_local.linear().row(0).transpose();
+    const double offset = sensor_from_local.translation().x() - la;
+    for (const NearTriangle& t : near.triangles) {
+      bool overlaps = true;
+      for (int k = 0; k < 3; ++k) overlaps = overlaps && t.lo[k] <= local_hi[k] && t.hi[k] >= local_lo[k];
+      if (!overlaps) continue;
+      // Bounds wholly on one side of the plane: no cut (the slack is far above the rounding of the cut's own test).
+      double centre = offset, reach = kPlaneSlack;
+      for (int k = 0; k < 3; ++k) {
+        centre += n[k] * 0.5 * (t.lo[k] + t.hi[k]);
+        reach += std::abs(n[k]) * 0.5 * (t.hi[k] - t.lo[k]);
+      }
+      if (std::abs(centre) > reach) continue;
+      btVector3 vertex[3];
+      for (int k = 0; k < 3; ++k)
+        vertex[k] = btVector3(btScalar(t.vertex[k][0]), btScalar(t.vertex[k][1]), btScalar(t.vertex[k][2]));
+      cutter.processTriangle(vertex, t.part, t.index);
+    }
   }
   cut_half_width_ = fan_slope * params_.standoff_m;
   index_cut();
+}
+
+// The triangles of a concave object near the box [lo, hi] (its local
+// frame): kept from an earlier query whose box holds this one, else queried
+// over the box widened by kNearMargin. The query reports every triangle whose
+// bounds meet its box, in the BVH's order, so the kept ones that meet a
+// smaller box, in the same order, are all the smaller query would cut.
+const LaserSensor::NearTriangles& LaserSensor::near_triangles(const btCollisionObject* object,
+                                                              const Eigen::Isometry3d& world_from_local,
+                                                              const btVector3& lo, const btVector3& hi) {
+  const btCollisionShape* shape = object->getCollisionShape();
+  NearTriangles* near = nullptr;
+  for (NearTriangles& n : near_triangles_)
+    if (n.object == object) near = &n;
+  if (near == nullptr) {
+    near_triangles_.emplace_back();
+    near = &near_triangles_.back();
+    near->object = object;
+  }
+  bool inside = near->shape == shape && near->world_from_local == world_from_local.matrix();
+  for (int k = 0; k < 3 && inside; ++k) inside = near->lo[k] <= lo[k] && hi[k] <= near->hi[k];
+  if (inside) return *near;
+
+  struct Collector final : public btTriangleCallback {
+    std::vector<NearTriangle>* out = nullptr;
+    void processTriangle(btVector3* triangle, int part, int index) override {
+      NearTriangle t;
+      for (int k = 0; k < 3; ++k) {
+        t.lo[k] = t.hi[k] = triangle[0][k];
+        for (int v = 0; v < 3; ++v) {
+          t.vertex[v][k] = triangle[v][k];
+          t.lo[k] = std::min(t.lo[k], t.vertex[v][k]);
+          t.hi[k] = std::max(t.hi[k], t.vertex[v][k]);
+        }
+      }
+      t.part = part;
+      t.index = index;
+      out->push_back(t);
+    }
+  } collector;
+  near->shape = shape;
+  near->world_from_local = world_from_local.matrix();
+  near->triangles.clear();
+  collector.out = &near->triangles;
+  const btScalar m = static_cast<btScalar>(kNearMargin);
+  const btVector3 margin(m, m, m);
+  const btVector3 query_lo = lo - margin, query_hi = hi + margin;
+  for (int k = 0; k < 3; ++k) {
+    near->lo[k] = query_lo[k];
+    near->hi[k] = query_hi[k];
+  }
+  static_cast<const btConcaveShape*>(shape)->processAllTriangles(&collector, query_lo, query_hi);
+  return *near;
 }
 
 int LaserSensor::cut_bin(double ray_param) const {

@@ -205,7 +205,7 @@ void LaserSensor::cut_plane(const btCollisionWorld& world) {
     btVector3 local_lo, local_hi;
     bounding_box(world_from_local.inverse() * world_from_sensor_, local_lo, local_hi);
     PlaneCutter<CutSegment> cutter(sensor_from_world * world_from_local, la, range_max, fan_slope, cut_);
-    const NearTriangles& near = near_triangles(object, world_from_local, local_lo, local_hi);
+    const NearTriangles& near = near_triangles(object, local_lo, local_hi);
     // The laser plane x = la of the sensor frame, in the local frame: n . p + offset = 0.
     const Eigen::Isometry3d sensor_from_local = sensor_from_world * world_from_local;
     const Eigen::Vector3d n = sensor_from_local.linear().row(0).transpose();
@@ -236,9 +236,8 @@ void LaserSensor::cut_plane(const btCollisionWorld& world) {
 // over the box widened by kNearMargin. The query reports every triangle whose
 // bounds meet its box, in the BVH's order, so the kept ones that meet a
 // smaller box, in the same order, are all the smaller query would cut.
-const LaserSensor::NearTriangles& LaserSensor::near_triangles(const btCollisionObject* object,
-                                                              const Eigen::Isometry3d& world_from_local,
-                                                              const btVector3& lo, const btVector3& hi) {
+const LaserSensor::NearTriangles& LaserSensor::near_triangles(const btCollisionObject* object, const btVector3& lo,
+                                                              const btVector3& hi) {
   const btCollisionShape* shape = object->getCollisionShape();
   NearTriangles* near = nullptr;
   for (NearTriangles& n : near_triangles_)
@@ -248,7 +247,7 @@ const LaserSensor::NearTriangles& LaserSensor::near_triangles(const btCollisionO
     near = &near_triangles_.back();
     near->object = object;
   }
-  bool inside = near->shape == shape && near->world_from_local == world_from_local.matrix();
+  bool inside = near->shape == shape;  // in the shape's own frame: a moved object keeps them
   for (int k = 0; k < 3 && inside; ++k) inside = near->lo[k] <= lo[k] && hi[k] <= near->hi[k];
   if (inside) return *near;
 
@@ -270,7 +269,6 @@ const LaserSensor::NearTriangles& LaserSensor::near_triangles(const btCollisionO
     }
   } collector;
   near->shape = shape;
-  near->world_from_local = world_from_local.matrix();
   near->triangles.clear();
   collector.out = &near->triangles;
   const btScalar m = static_cast<btScalar>(kNearMargin);

@@ -314,3 +314,57 @@ TEST(LaserStripe, ObjectsInTheSensorsGroupAreSeenAsByTheReference) {
   EXPECT_GT(lost, 5);      // the near box
   for (auto& obj : objects) w.world.removeCollisionObject(obj.get());
 }
+
+// The triangles a sensor keeps near its fan between frames (a BVH query
+// every few millimetres, not every frame) cut as a fresh sensor's query
+// does, bit for bit: walking along the seam, jumping back and forth, turning,
+// and after the workpiece itself has moved. (The jumps fail if the kept
+// triangles serve a fan outside the box they were found with.)
+TEST(LaserStripe, KeptTrianglesCutAsAFreshQuery) {
+  rs::Waviness wav;
+  wav.amplitude = 0.03 * kMm;
+  wav.wavelength = 0.02;
+  wav.seed = 7;
+  const rs::Seam seam =
+      rs::Seam::straight(Vector3d(1.0, -0.25, 0.25), Vector3d(1.0, 0.25, 0.25), Vector3d::UnitZ(), wav);
+  World w;
+  rs::Workpiece workpiece(seam);
+  workpiece.add_to(w.world);
+  const rs::LaserSensorParams params = exact_params();
+  rs::LaserSensor walker(params);
+  int frames = 0, valid = 0;
+  const auto same_as_fresh = [&](double s, double yaw_deg) {
+    SCOPED_TRACE(testing::Message() << "s " << s << " yaw " << yaw_deg);
+    const Isometry3d pose =
+        walker.sensor_pose_from_tool_point(tool_pose(seam.frame(s), 0.7 * kMm, 0.3 * kMm, yaw_deg * kDeg, 0.0));
+    rs::LaserSensor fresh(params);
+    const rs::SeamMeasurement a = walker.measure(w.world, pose, 0);
+    const rs::SeamMeasurement b = fresh.measure(w.world, pose, 0);
+    ++frames;
+    valid += a.status == rs::SeamFrameStatus::kOk;
+    ASSERT_EQ(a.status, b.status);
+    EXPECT_EQ(a.rays_cast, b.rays_cast);
+    for (int k = 0; k < 6; ++k) EXPECT_EQ(a.offset[k], b.offset[k]) << "axis " << k;
+    const auto& pa = walker.last_profile();
+    const auto& pb = fresh.last_profile();
+    ASSERT_EQ(pa.size(), pb.size());
+    for (std::size_t i = 0; i < pa.size(); ++i) {
+      ASSERT_EQ(pa[i].hit, pb[i].hit) << "ray " << i;
+      EXPECT_EQ(pa[i].y, pb[i].y) << "ray " << i;
+      EXPECT_EQ(pa[i].z, pb[i].z) << "ray " << i;
+      EXPECT_EQ(pa[i].normal_y, pb[i].normal_y) << "ray " << i;
+      EXPECT_EQ(pa[i].normal_z, pb[i].normal_z) << "ray " << i;
+    }
+  };
+  for (double s = 0.10; s < 0.13; s += 0.0002) same_as_fresh(s, 0.0);  // a 5 mm/s run's frames
+  for (const double s : {0.4, 0.1, 0.1004, 0.25}) same_as_fresh(s, 0.0);
+  for (const double yaw : {10.0, 39.0, -3.0}) same_as_fresh(0.25, yaw);
+  // The workpiece moves 2 mm: the kept triangles are in its own frame, so they still serve.
+  btTransform moved = workpiece.collision_object().getWorldTransform();
+  moved.setOrigin(moved.getOrigin() + btVector3(btScalar(0.002), 0, 0));
+  const_cast<btCollisionObject&>(workpiece.collision_object()).setWorldTransform(moved);
+  w.world.updateAabbs();
+  same_as_fresh(0.25, -3.0);
+  same_as_fresh(0.2502, -3.0);
+  EXPECT_GT(valid, frames / 2);
+}

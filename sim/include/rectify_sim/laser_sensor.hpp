@@ -128,8 +128,7 @@ class LaserSensor {
   };
   void cut_plane(const btCollisionWorld& world);
   struct NearTriangles;
-  const NearTriangles& near_triangles(const btCollisionObject* object, const Eigen::Isometry3d& world_from_local,
-                                      const btVector3& lo, const btVector3& hi);
+  const NearTriangles& near_triangles(const btCollisionObject* object, const btVector3& lo, const btVector3& hi);
   void index_cut();
   int cut_bin(double ray_param) const;
   bool cast(const btCollisionWorld& world, double ray_param, ProfilePoint& out);
@@ -158,7 +157,7 @@ class LaserSensor {
   double cut_half_width_ = 0.0, cut_bin_scale_ = 0.0;
   std::vector<int> cut_bin_start_, cut_index_, cut_bin_lo_, cut_bin_hi_, cut_cursor_;
   std::vector<btCollisionObject*> cast_objects_;  // kPlaneCut: the other shapes the rays can hit
-  // kPlaneCut: a concave shape's triangles near the fan, kept from one BVH
+  // kPlaneCut: a concave shape's triangles near the fan (its own frame), kept from one BVH
   // query to the next while the fan's box stays inside the box they were
   // found with (the query was most of a cut's cost). Filtered by their
   // bounds and cut in the query's order, they give the query's own cut.
@@ -169,7 +168,6 @@ class LaserSensor {
   struct NearTriangles {
     const btCollisionObject* object = nullptr;
     const void* shape = nullptr;
-    Eigen::Matrix4d world_from_local = Eigen::Matrix4d::Zero();  // when found; a moved shape is queried afresh
     double lo[3] = {0, 0, 0}, hi[3] = {0, 0, 0};
     std::vector<NearTriangle> triangles;
   };

@@ -15,7 +15,7 @@ trap 'rm -rf "$out"' EXIT
 count() {
   valgrind --tool=callgrind --callgrind-out-file="$out/$1.cg" "$bench" --calls "$calls" --only "$1" >/dev/null 2>&1
   callgrind_annotate --inclusive=yes "$out/$1.cg" 2>/dev/null |
-    awk -v sym="$2" -v n="$3" '$0 ~ "[ :]" sym "([ \\[]|$)" { gsub(",", "", $1); printf "%.0f", $1 / n; exit }'
+    awk -v sym="$2" -v n="$3" '!done && $0 ~ "[ :]" sym "([ \\[]|$)" { gsub(",", "", $1); printf "%.0f", $1 / n; done = 1 }'
 }
 # each step case makes 10000 warm-up steps plus the timed ones
 printf '%-58s %6s instructions/call\n' "rectify_step, 6 joints, analytic Jacobian callback" "$(count callback rectify_step $((10000 + calls)))"
@@ -30,26 +30,23 @@ printf '%-58s %6s instructions/call\n' "  of which the seam model's fit (rectify
 
 # The in-process paper run against the bare servo path of the same arm, in
 # instructions per servo tick: a stable form of the wall-clock share that
-# scripts/bench.sh prints. The run's cost per tick is the difference of two
-# seam lengths (so start-up cancels); the servo path's is the inclusive count
-# of BulletArm::step_servo_tick in rectify-bullet-bench.
+# scripts/bench.sh prints. The run is the whole 500 mm one, start-up and all
+# (its costs that grow with the seam show only there); the servo path's is
+# the inclusive count of BulletArm::step_servo_tick in rectify-bullet-bench.
 run="$build/apps/run/rectify-run"
 bare="$build/sim/rectify-bullet-bench"
 if [ -x "$run" ] && [ -x "$bare" ]; then
-  total() { callgrind_annotate "$1" 2>/dev/null | awk '/PROGRAM TOTALS/ { gsub(",", "", $1); print $1; exit }'; }
-  ticks() { python3 -c 'import json, sys; print(json.load(open(sys.argv[1]))["ticks"])' "$1"; }
-  for mm in 20 40; do
-    valgrind --tool=callgrind --callgrind-out-file="$out/run$mm.cg" "$run" -q --length-mm "$mm" \
-      --summary-json "$out/run$mm.json" >/dev/null 2>&1
-  done
-  loop=$(( ($(total "$out/run40.cg") - $(total "$out/run20.cg")) / ($(ticks "$out/run40.json") - $(ticks "$out/run20.json")) ))
+  valgrind --tool=callgrind --callgrind-out-file="$out/run.cg" "$run" -q --summary-json "$out/run.json" >/dev/null 2>&1
+  total=$(callgrind_annotate "$out/run.cg" 2>/dev/null | awk '!done && /PROGRAM TOTALS/ { gsub(",", "", $1); print $1; done = 1 }')
+  ticks=$(python3 -c 'import json, sys; print(json.load(open(sys.argv[1]))["ticks"])' "$out/run.json")
+  loop=$((total / ticks))
   seconds=0.5 # per batch; the bench runs 7 batches
   valgrind --tool=callgrind --callgrind-out-file="$out/bare.cg" "$bare" -- "$root/urdf/er10l_c10.urdf" tcp "$seconds" \
     >/dev/null 2>&1
   servo_ticks=$(python3 -c "print(7 * round($seconds * 250))")
   servo=$(callgrind_annotate --inclusive=yes "$out/bare.cg" 2>/dev/null |
-    awk -v n="$servo_ticks" '/BulletArm::step_servo_tick\(\)/ { gsub(",", "", $1); printf "%.0f", $1 / n; exit }')
-  printf '%-58s %6s instructions/tick\n' "in-process paper run, per servo tick" "$loop"
+    awk -v n="$servo_ticks" '!done && /BulletArm::step_servo_tick\(\)/ { gsub(",", "", $1); printf "%.0f", $1 / n; done = 1 }')
+  printf '%-58s %6s instructions/tick\n' "in-process paper run (500 mm), per servo tick" "$loop"
   printf '%-58s %6s instructions/tick\n' "bare Bullet servo path, per servo tick" "$servo"
   printf '%-58s %6s %%\n' "  bare servo path / in-process run" "$(python3 -c "print(round(100 * $servo / $loop))")"
 fi

@@ -128,6 +128,20 @@ void Seam::build_segments() {
     laterals_.push_back(t.cross(ups_.back()));
     cumulative_.push_back(cumulative_.back() + len);
   }
+  blocks_.clear();
+  for (std::size_t first = 0; first < n; first += kSegmentsPerBlock) {
+    const std::size_t end = std::min(first + kSegmentsPerBlock, n);  // points first .. end
+    Eigen::Vector3d lo = points_[first], hi = lo;
+    for (std::size_t i = first + 1; i <= end; ++i) {
+      lo = lo.cwiseMin(points_[i]);
+      hi = hi.cwiseMax(points_[i]);
+    }
+    SegmentBlock block;
+    block.centre = 0.5 * (lo + hi);
+    for (std::size_t i = first; i <= end; ++i)
+      block.radius = std::max(block.radius, (points_[i] - block.centre).norm());
+    blocks_.push_back(block);
+  }
 }
 
 std::size_t Seam::segment_at(double s) const {

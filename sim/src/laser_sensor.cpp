@@ -38,7 +38,9 @@ constexpr double kCutFanMargin = 2e-6;   // relative, of the half field of view
 constexpr double kFastFanMargin = 1e-6;  // relative: the rays the cut serves
 constexpr double kCutBoxPad = 1e-4;      // m, on the fan's bounding box
 constexpr double kPlaneSlack = 1e-9;     // m: a triangle's bounds this near the laser plane are cut
-constexpr double kNearMargin = 5e-3;     // m, around the fan's box: the triangles kept for the next cuts
+constexpr double kNearMargin = 5e-3;
+constexpr double kBlockSlack = 1e-9;  // m: far above the rounding of a point's distance to the plane     // m, around
+                                      // the fan's box: the triangles kept for the next cuts
 // A ray through a vertex the cut's segments share meets one of them despite
 // rounding (relative, of the segment: 1e-9 of a 0.5 mm strip is 0.5 pm;
 // Bullet's own edge tolerance is 1e-4 of the triangle).
@@ -458,7 +460,17 @@ SeamTruth LaserSensor::truth_in_plane(const Seam& seam, const Eigen::Isometry3d&
   const auto& cum = seam.cumulative_distances();
   const std::size_t last = seam.segment_count() - 1;
   double best = std::numeric_limits<double>::infinity();
+  const auto& blocks = seam.segment_blocks();
   for (std::size_t i = 0; i <= last; ++i) {
+    if (i % Seam::kSegmentsPerBlock == 0 && i > 0 && i + Seam::kSegmentsPerBlock <= last) {
+      // A block wholly on one side of the plane holds no crossing (the first
+      // and the last segment, which extend, are always tried).
+      const Seam::SegmentBlock& block = blocks[i / Seam::kSegmentsPerBlock];
+      if (std::abs((block.centre - plane_point).dot(plane_normal)) > block.radius + kBlockSlack) {
+        i += Seam::kSegmentsPerBlock - 1;
+        continue;
+      }
+    }
     const double d0 = (pts[i] - plane_point).dot(plane_normal);
     const double d1 = (pts[i + 1] - plane_point).dot(plane_normal);
     if (d0 == d1) continue;

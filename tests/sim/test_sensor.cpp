@@ -10,6 +10,7 @@
 #include <cmath>
 #include <cstdint>
 #include <cstdio>
+#include <limits>
 #include <memory>
 #include <stdexcept>
 #include <vector>
@@ -629,4 +630,60 @@ TEST(Workpiece, GeometryFilterAndLifetime) {
     EXPECT_GT(workpiece.triangle_count(), 0);
   }
   EXPECT_EQ(w.world.getNumCollisionObjects(), 0);
+}
+
+// The truth passes over blocks of seam segments wholly on one side of the
+// laser plane: the same crossing, bit for bit, as trying every segment, on a
+// wavy seam of ~1900 segments and on an S-curve the plane crosses several
+// times (where the crossing nearest the sensor's view point wins).
+TEST(LaserSensor, TruthFindsTheCrossingEverySegmentWouldGive) {
+  const auto brute_force_s = [](const rs::Seam& seam, const Isometry3d& pose, double standoff) {
+    const Vector3d plane_point = pose.translation(), normal = pose.linear().col(0);
+    const Vector3d view = pose * Vector3d(0.0, 0.0, standoff);
+    const auto& pts = seam.points();
+    const auto& cum = seam.cumulative_distances();
+    const std::size_t last = seam.segment_count() - 1;
+    double best = std::numeric_limits<double>::infinity(), s = std::nan("");
+    for (std::size_t i = 0; i <= last; ++i) {
+      const double d0 = (pts[i] - plane_point).dot(normal), d1 = (pts[i + 1] - plane_point).dot(normal);
+      if (d0 == d1) continue;
+      const double t = d0 / (d0 - d1);
+      if ((i > 0 && t < 0.0) || (i < last && t > 1.0)) continue;
+      const double distance = (pts[i] + t * (pts[i + 1] - pts[i]) - view).norm();
+      if (distance < best) {
+        best = distance;
+        s = cum[i] + t * (cum[i + 1] - cum[i]);
+      }
+    }
+    return s;
+  };
+  rs::Waviness wav;
+  wav.amplitude = 0.03e-3;
+  wav.wavelength = 0.02;
+  wav.seed = 7;
+  const rs::Seam wavy =
+      rs::Seam::straight(Vector3d(1.0, -0.25, 0.25), Vector3d(1.0, 0.25, 0.25), Vector3d::UnitZ(), wav);
+  ASSERT_GT(wavy.segment_count(), 1000u);
+  const rs::Seam s_curve =
+      rs::SeamPathBuilder(Vector3d(0.8, -0.2, 0.1), Vector3d::UnitY()).arc(0.05, 3.0).arc(0.05, -3.0).line(0.1).build();
+  rs::LaserSensor sensor(rs::LaserSensorParams{});
+  const double standoff = sensor.params().standoff_m;
+  int checked = 0;
+  for (const rs::Seam* seam : {&wavy, &s_curve}) {
+    for (double s = -0.01; s < seam->length() + 0.01; s += seam->length() / 97.0) {
+      for (const double yaw : {0.0, 0.4, 1.2}) {
+        Isometry3d tool = seam->frame(s);
+        tool.linear() = tool.linear() * Eigen::AngleAxisd(yaw, Vector3d::UnitZ()).toRotationMatrix();
+        const Isometry3d pose = sensor.sensor_pose_from_tool_point(tool);
+        const rs::SeamTruth truth = sensor.true_offset(*seam, pose);
+        const double expected = brute_force_s(*seam, pose, standoff);
+        ASSERT_EQ(truth.found, !std::isnan(expected)) << "s " << s << " yaw " << yaw;
+        if (truth.found) {
+          EXPECT_EQ(truth.s, expected) << "s " << s << " yaw " << yaw;
+        }
+        ++checked;
+      }
+    }
+  }
+  EXPECT_GT(checked, 500);
 }

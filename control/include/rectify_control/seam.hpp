@@ -109,6 +109,17 @@ class Seam {
   const Waviness& waviness() const { return waviness_; }
   const PlateTilt& plate_tilt() const { return tilt_; }
 
+  // The segments in blocks of kSegmentsPerBlock (block b: segments
+  // b * kSegmentsPerBlock onwards), each with a sphere holding its points:
+  // a search over the seam can pass over a block the sphere shows is away
+  // from what it looks for.
+  static constexpr std::size_t kSegmentsPerBlock = 32;
+  struct SegmentBlock {
+    Eigen::Vector3d centre = Eigen::Vector3d::Zero();
+    double radius = 0.0;
+  };
+  const std::vector<SegmentBlock>& segment_blocks() const { return blocks_; }
+
  private:
   // v (orthogonal to segment i's tangent) rolled by the tilt at s.
   Eigen::Vector3d tilted(const Eigen::Vector3d& v, std::size_t i, double s) const;
@@ -124,6 +135,7 @@ class Seam {
   std::vector<Eigen::Vector3d> points_;
   std::vector<double> cumulative_;
   std::vector<Eigen::Vector3d> tangents_, laterals_, ups_;
+  std::vector<SegmentBlock> blocks_;
 };
 
 // Points of a circular arc about the line through `center` along `axis`,

@@ -141,10 +141,17 @@ def main():
             raise RuntimeError("valgrind not found (scripts/setup.sh installs it)")
         out, _ = run([os.path.join(ROOT, "scripts/bench-callgrind.sh"), b])
         for label, key in (("rectify_step instructions, analytic Jacobian", r"^rectify_step, 6 joints, analytic.*?(\d+) instr"),
+                           ("  of which the analytic Jacobian callback", r"of which the analytic Jacobian callback\s+(\d+)"),
+                           ("rectify_step instructions, Jacobian given", r"^rectify_step, 6 joints, Jacobian given.*?(\d+) instr"),
                            ("  of which rectify_dls_solve", r"of which rectify_dls_solve\s+(\d+)"),
                            ("rectify_step instructions, PREDICTIVE", r"^rectify_step, PREDICTIVE.*?(\d+) instr"),
                            ("rectify_submit_measurement instructions", r"^rectify_submit_measurement\s+(\d+)")):
             rows.append((label, f"{number(key, out, label):.0f}", "callgrind, per call", ""))
+        if re.search(r"^in-process paper run", out, re.M):
+            loop = number(r"^in-process paper run.*?(\d+) instructions/tick", out, "in-process per tick")
+            servo = number(r"^bare Bullet servo path, per servo tick\s+(\d+)", out, "servo path per tick")
+            rows.append(("in-process paper run (500 mm) instructions per servo tick", f"{loop:.0f}",
+                         f"bare servo path {servo:.0f}: {100 * servo / loop:.0f} %", ""))
 
     bare = {}
 

@@ -159,20 +159,27 @@ def main():
         out, _, rss = peak_rss_mib([exe["bullet"], "--", os.path.join(ROOT, "urdf/er10l_c10.urdf"), "tcp",
                                     "1" if a.quick else "2"])
         bare["servo"] = number(r"servo path.*real-time factor ([\d.]+)", out, "servo path RTF")
-        rows.append(("bare Bullet servo path, real-time factor", f"{bare['servo']:.1f}x", "the floor for the in-process run",
-                     f"{rss:.1f}"))
+        bare["best"] = number(r"servo path.*\(best ([\d.]+)\)", out, "servo path best RTF")
+        rows.append(("bare Bullet servo path, real-time factor", f"{bare['servo']:.1f}x (best {bare['best']:.1f}x)",
+                     "the floor for the in-process run; median (best) of 7 batches", f"{rss:.1f}"))
 
     def inprocess():
+        # Best of three, against the servo path's best batch: the least
+        # disturbed figure of each (this machine's pace drifts from run to run).
+        rtfs, rss = [], 0.0
         with tempfile.TemporaryDirectory() as d:
             summary = os.path.join(d, "s.json")
             cmd = [exe["run"], "-q", "--summary-json", summary] + (["--length-mm", "100"] if a.quick else [])
-            _, _, rss = peak_rss_mib(cmd)
-            with open(summary) as f:
-                s = json.load(f)
-        rtf = s["simulated_s"] / s["wall_s"]
-        peer = f"{100 * rtf / bare['servo']:.0f} % of the bare servo path" if "servo" in bare else ""
-        rows.append((f"in-process paper run ({'100' if a.quick else '500'} mm), real-time factor", f"{rtf:.1f}x", peer,
-                     f"{rss:.1f}"))
+            for _ in range(3):
+                _, _, r = peak_rss_mib(cmd)
+                rss = max(rss, r)
+                with open(summary) as f:
+                    s = json.load(f)
+                rtfs.append(s["simulated_s"] / s["wall_s"])
+        rtf = max(rtfs)
+        peer = f"{100 * rtf / bare['best']:.0f} % of the bare servo path's best" if "best" in bare else ""
+        rows.append((f"in-process paper run ({'100' if a.quick else '500'} mm), real-time factor",
+                     f"{rtf:.1f}x (best of {', '.join(f'{x:.1f}' for x in rtfs)})", peer, f"{rss:.1f}"))
 
     def grid():
         with tempfile.TemporaryDirectory() as d:

@@ -143,6 +143,15 @@ void compare_along(const rs::Seam& seam, const rs::WorkpieceParams& wp, const st
   EXPECT_GT(worst.valid, worst.frames / 2) << "the comparison is mostly of valid frames";
 }
 
+// The paper's seam: 500 mm, wavy (a station every 0.26 mm).
+rs::Seam paper_wavy_seam() {
+  rs::Waviness wav;
+  wav.amplitude = 0.03 * kMm;
+  wav.wavelength = 0.02;
+  wav.seed = 7;
+  return rs::Seam::straight(Vector3d(1.0, -0.25, 0.25), Vector3d(1.0, 0.25, 0.25), Vector3d::UnitZ(), wav);
+}
+
 }  // namespace
 
 // Straight seam at 25 degrees to the world axes, the upper plate on either
@@ -159,12 +168,7 @@ TEST(LaserStripe, PlaneCutMatchesWorldRayTestOnStraightSeam) {
 
 // The paper's seam: wavy (a station every 0.26 mm), and with look-ahead.
 TEST(LaserStripe, PlaneCutMatchesWorldRayTestOnWavySeam) {
-  rs::Waviness wav;
-  wav.amplitude = 0.03 * kMm;
-  wav.wavelength = 0.02;
-  wav.seed = 7;
-  const rs::Seam seam =
-      rs::Seam::straight(Vector3d(1.0, -0.25, 0.25), Vector3d(1.0, 0.25, 0.25), Vector3d::UnitZ(), wav);
+  const rs::Seam seam = paper_wavy_seam();
   compare_along(seam, {}, {0.1, 0.3}, "wavy");
   compare_along(seam, {}, {0.25}, "wavy, look-ahead 35 mm", 0.035);
 }
@@ -321,12 +325,7 @@ TEST(LaserStripe, ObjectsInTheSensorsGroupAreSeenAsByTheReference) {
 // and after the workpiece itself has moved. (The jumps fail if the kept
 // triangles serve a fan outside the box they were found with.)
 TEST(LaserStripe, KeptTrianglesCutAsAFreshQuery) {
-  rs::Waviness wav;
-  wav.amplitude = 0.03 * kMm;
-  wav.wavelength = 0.02;
-  wav.seed = 7;
-  const rs::Seam seam =
-      rs::Seam::straight(Vector3d(1.0, -0.25, 0.25), Vector3d(1.0, 0.25, 0.25), Vector3d::UnitZ(), wav);
+  const rs::Seam seam = paper_wavy_seam();
   World w;
   rs::Workpiece workpiece(seam);
   workpiece.add_to(w.world);

@@ -39,6 +39,7 @@ constexpr double kFastFanMargin = 1e-6;  // relative: the rays the cut serves
 constexpr double kCutBoxPad = 1e-4;      // m, on the fan's bounding box
 constexpr double kPlaneSlack = 1e-9;     // m: a triangle's bounds this near the laser plane are cut
 constexpr double kNearMargin = 5e-3;
+constexpr std::size_t kMaxNearObjects = 8;  // concave objects whose near triangles are kept
 constexpr double kBlockSlack = 1e-9;  // m: far above the rounding of a point's distance to the plane     // m, around
                                       // the fan's box: the triangles kept for the next cuts
 // A ray through a vertex the cut's segments share meets one of them despite
@@ -245,11 +246,18 @@ const LaserSensor::NearTriangles& LaserSensor::near_triangles(const btCollisionO
   for (NearTriangles& n : near_triangles_)
     if (n.object == object) near = &n;
   if (near == nullptr) {
+    if (near_triangles_.size() >= kMaxNearObjects) near_triangles_.clear();  // a sensor moved between worlds
     near_triangles_.emplace_back();
     near = &near_triangles_.back();
     near->object = object;
   }
-  bool inside = near->shape == shape;  // in the shape's own frame: a moved object keeps them
+  // In the shape's own frame, so a moved object keeps them; the shape's bounds
+  // as well as its address, so that a new shape where an old one was freed
+  // is queried afresh.
+  btVector3 shape_lo, shape_hi;
+  shape->getAabb(btTransform::getIdentity(), shape_lo, shape_hi);
+  bool inside = near->shape == shape;
+  for (int k = 0; k < 3 && inside; ++k) inside = near->shape_lo[k] == shape_lo[k] && near->shape_hi[k] == shape_hi[k];
   for (int k = 0; k < 3 && inside; ++k) inside = near->lo[k] <= lo[k] && hi[k] <= near->hi[k];
   if (inside) return *near;
 
@@ -271,6 +279,10 @@ const LaserSensor::NearTriangles& LaserSensor::near_triangles(const btCollisionO
     }
   } collector;
   near->shape = shape;
+  for (int k = 0; k < 3; ++k) {
+    near->shape_lo[k] = shape_lo[k];
+    near->shape_hi[k] = shape_hi[k];
+  }
   near->triangles.clear();
   collector.out = &near->triangles;
   const btScalar m = static_cast<btScalar>(kNearMargin);

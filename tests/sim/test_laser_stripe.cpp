@@ -367,3 +367,26 @@ TEST(LaserStripe, KeptTrianglesCutAsAFreshQuery) {
   same_as_fresh(0.2502, -3.0);
   EXPECT_GT(valid, frames / 2);
 }
+
+// One sensor taken from world to world, each with its own workpiece: each
+// cut is a fresh sensor's, bit for bit. (The kept triangles are keyed by the
+// object, its shape and the shape's bounds, so that a workpiece the heap puts
+// where a freed one was is not taken for it; this test cannot force that.)
+TEST(LaserStripe, ASensorMovedToAnotherWorldCutsItsWorkpiece) {
+  rs::LaserSensor walker(exact_params());
+  for (int k = 0; k < 4; ++k) {
+    SCOPED_TRACE(testing::Message() << "world " << k);
+    const Vector3d start(1.0, -0.25 + 0.003 * k, 0.25 + 0.002 * k);
+    const rs::Seam seam = rs::Seam::straight(start, start + Vector3d(0.0, 0.5, 0.0));
+    World w;
+    rs::Workpiece workpiece(seam);
+    workpiece.add_to(w.world);
+    const Isometry3d pose =
+        walker.sensor_pose_from_tool_point(tool_pose(seam.frame(0.25), 0.7 * kMm, 0.3 * kMm, 0.0, 0.0));
+    rs::LaserSensor fresh(exact_params());
+    const rs::SeamMeasurement a = walker.measure(w.world, pose, 0), b = fresh.measure(w.world, pose, 0);
+    ASSERT_EQ(a.status, b.status);
+    ASSERT_EQ(a.status, rs::SeamFrameStatus::kOk);
+    for (int i = 0; i < 6; ++i) EXPECT_EQ(a.offset[i], b.offset[i]) << "axis " << i;
+  }
+}

@@ -168,6 +168,7 @@ class LaserSensor {
   struct NearTriangles {
     const btCollisionObject* object = nullptr;
     const void* shape = nullptr;
+    double shape_lo[3] = {0, 0, 0}, shape_hi[3] = {0, 0, 0};  // the shape's own bounds when found
     double lo[3] = {0, 0, 0}, hi[3] = {0, 0, 0};
     std::vector<NearTriangle> triangles;
   };

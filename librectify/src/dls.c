@@ -1,6 +1,7 @@
 #include "dls.h"
 
 #include <math.h>
+#include <string.h>
 
 #include "rectify/rectify.h"
 
@@ -66,9 +67,17 @@ DLS_INLINE int cholesky(double a[DLS_MAX_DIM][DLS_MAX_DIM], const double *diag, 
     return 1;
 }
 
+/* The two substitutions multiply by the pivots' inverses, taken first and
+ * side by side: a division on each link of their chains would put 2d
+ * division latencies on the step's critical path. */
 DLS_INLINE void cholesky_solve(double l[DLS_MAX_DIM][DLS_MAX_DIM], int d, double *x)
 {
+    double inv[DLS_MAX_DIM] = {0.0}; /* (all d set below; the analyzer cannot tell) */
     int i, k;
+    DLS_UNROLL
+    for (i = 0; i < d; ++i) {
+        inv[i] = 1.0 / l[i][i];
+    }
     DLS_UNROLL
     for (i = 0; i < d; ++i) {
         double v = x[i];
@@ -76,7 +85,7 @@ DLS_INLINE void cholesky_solve(double l[DLS_MAX_DIM][DLS_MAX_DIM], int d, double
         for (k = 0; k < i; ++k) {
             v -= l[i][k] * x[k];
         }
-        x[i] = v / l[i][i];
+        x[i] = v * inv[i];
     }
     DLS_UNROLL
     for (i = d - 1; i >= 0; --i) {
@@ -85,9 +94,83 @@ DLS_INLINE void cholesky_solve(double l[DLS_MAX_DIM][DLS_MAX_DIM], int d, double
         for (k = i + 1; k < d; ++k) {
             v -= l[k][i] * x[k];
         }
-        x[i] = v / l[i][i];
+        x[i] = v * inv[i];
     }
 }
+
+/* The upper triangle of J J^T for a 6 x 6 J stored column-major, into a
+ * (and its diagonal into diag). Each entry is the same sum, in the same
+ * order over the columns, as the plain loop in dls_core; with the GNU vector
+ * extension two entries of a row are summed side by side (one packed
+ * multiply and add: the same two IEEE operations per entry), as J's
+ * columns hold pairs of rows next to each other. */
+#if defined(__GNUC__)
+typedef double dls_pair __attribute__((vector_size(16)));
+
+DLS_INLINE dls_pair pair_at(const double *p)
+{
+    dls_pair v;
+    memcpy(&v, p, sizeof v); /* J is only 8-byte aligned */
+    return v;
+}
+
+DLS_INLINE void gram6(const double *jacobian, double a[DLS_MAX_DIM][DLS_MAX_DIM], double *diag)
+{
+    /* row i sums the pairs of columns k = 2p, 2p + 1 from the one holding i on */
+    dls_pair r0[3] = {{0.0, 0.0}, {0.0, 0.0}, {0.0, 0.0}}, r1[3] = {{0.0, 0.0}, {0.0, 0.0}, {0.0, 0.0}};
+    dls_pair r2[2] = {{0.0, 0.0}, {0.0, 0.0}}, r3[2] = {{0.0, 0.0}, {0.0, 0.0}};
+    dls_pair r4 = {0.0, 0.0}, r5 = {0.0, 0.0};
+    int j, k;
+    /* in two passes over J, rows 0-1 and rows 2-5: twelve sums at once would
+     * not fit in the sixteen registers of x86-64 */
+    DLS_UNROLL
+    for (j = 0; j < 6; ++j) {
+        const double *col = jacobian + (size_t)6 * (size_t)j;
+        const dls_pair p0 = pair_at(col), p1 = pair_at(col + 2), p2 = pair_at(col + 4);
+        const dls_pair x0 = {col[0], col[0]}, x1 = {col[1], col[1]};
+        r0[0] += x0 * p0;
+        r0[1] += x0 * p1;
+        r0[2] += x0 * p2;
+        r1[0] += x1 * p0;
+        r1[1] += x1 * p1;
+        r1[2] += x1 * p2;
+    }
+    DLS_UNROLL
+    for (j = 0; j < 6; ++j) {
+        const double *col = jacobian + (size_t)6 * (size_t)j;
+        const dls_pair p1 = pair_at(col + 2), p2 = pair_at(col + 4);
+        const dls_pair x2 = {col[2], col[2]}, x3 = {col[3], col[3]};
+        const dls_pair x4 = {col[4], col[4]}, x5 = {col[5], col[5]};
+        r2[0] += x2 * p1;
+        r2[1] += x2 * p2;
+        r3[0] += x3 * p1;
+        r3[1] += x3 * p2;
+        r4 += x4 * p2;
+        r5 += x5 * p2;
+    }
+    for (k = 0; k < 6; ++k) {
+        a[0][k] = r0[k / 2][k % 2];
+    }
+    for (k = 1; k < 6; ++k) {
+        a[1][k] = r1[k / 2][k % 2];
+    }
+    for (k = 2; k < 6; ++k) {
+        a[2][k] = r2[k / 2 - 1][k % 2];
+    }
+    for (k = 3; k < 6; ++k) {
+        a[3][k] = r3[k / 2 - 1][k % 2];
+    }
+    a[4][4] = r4[0];
+    a[4][5] = r4[1];
+    a[5][5] = r5[1];
+    for (k = 0; k < 6; ++k) {
+        diag[k] = a[k][k];
+    }
+}
+#define DLS_HAVE_GRAM6 1
+#else
+#define DLS_HAVE_GRAM6 0
+#endif
 
 /* The solve proper, over the kept rows of J: element (r, j) of those is
  * jr[r * rs + j * cs], and cr[r] their part of c. Inlined into both callers
@@ -99,7 +182,7 @@ DLS_INLINE void cholesky_solve(double l[DLS_MAX_DIM][DLS_MAX_DIM], int d, double
 DLS_INLINE rectify_dls_result dls_core(const double *jr, int rs, int cs, const double *cr, int m, int n,
                                        double threshold, double damping_max, double *dq)
 {
-    rectify_dls_result result = {0.0, 0.0, 0};
+    rectify_dls_result result = {0.0, 0.0, 0, {-1.0, -1.0}};
     double a[DLS_MAX_DIM][DLS_MAX_DIM]; /* upper triangle: Gram matrix; lower: its factor */
     double diag[DLS_MAX_DIM];
     double rhs[DLS_MAX_DIM] = {0.0}; /* (all d set below; gcc cannot tell once inlined) */
@@ -109,21 +192,32 @@ DLS_INLINE rectify_dls_result dls_core(const double *jr, int rs, int cs, const d
     /* Solve in the smaller space: m x m for n >= m (J J^T), else n x n (J^T J). */
     task_space = n >= m;
     d = task_space ? m : n;
-    for (i = 0; i < d; ++i) {
-        for (k = i; k < d; ++k) {
-            double v = 0.0;
-            if (task_space) {
-                for (j = 0; j < n; ++j) {
-                    v += jr[i * rs + j * cs] * jr[k * rs + j * cs];
+    if (DLS_HAVE_GRAM6 && rs == 1 && cs == 6 && m == 6 && n == 6) {
+#if DLS_HAVE_GRAM6
+        gram6(jr, a, diag);
+#endif
+    } else {
+        for (i = 0; i < d; ++i) {
+            for (k = i; k < d; ++k) {
+                double v = 0.0;
+                if (task_space) {
+                    for (j = 0; j < n; ++j) {
+                        v += jr[i * rs + j * cs] * jr[k * rs + j * cs];
+                    }
+                } else {
+                    for (j = 0; j < m; ++j) {
+                        v += jr[j * rs + i * cs] * jr[j * rs + k * cs];
+                    }
                 }
-            } else {
-                for (j = 0; j < m; ++j) {
-                    v += jr[j * rs + i * cs] * jr[j * rs + k * cs];
-                }
+                a[i][k] = v;
             }
-            a[i][k] = v;
+            diag[i] = a[i][i];
         }
-        diag[i] = a[i][i];
+    }
+
+    if (task_space && m == RECTIFY_TASK_DIM) {
+        result.row_norm2[0] = diag[0] + diag[1] + diag[2];
+        result.row_norm2[1] = diag[3] + diag[4] + diag[5];
     }
 
     if (!cholesky(a, diag, d, 0.0, &w)) {

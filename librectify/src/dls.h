@@ -8,6 +8,10 @@ typedef struct rectify_dls_result {
     double manipulability; /* product of the Cholesky pivots of the undamped Gram matrix */
     double damping;        /* lambda actually used */
     int damped;            /* 1 if lambda > 0 */
+    /* |J_lin|_F^2 and |J_ang|_F^2 (rows 0-2, 3-5: the Gram matrix's diagonal)
+     * when the solve kept all six rows of J J^T, else -1: a cheap bound on
+     * the frame's move J d for the per-step motion limit. */
+    double row_norm2[2];
 } rectify_dls_result;
 
 /*

@@ -142,7 +142,8 @@ int rectify_within_takeover(const rectify_config *cfg, const double *jacobian, c
  * through `jacobian` (NULL: joints only). The frame's move is measured on
  * the move already scaled to the joint bounds (a far target would overflow
  * J d); a move it cannot measure (not finite) is no move at all. */
-RECTIFY_INLINE double step_scale(const rectify_config *cfg, const int n, const double *d, const double *jacobian)
+RECTIFY_INLINE double step_scale(const rectify_config *cfg, const int n, const double *d, const double *jacobian,
+                                 const double *row_norm2)
 {
     double s = 1.0;
     int i, j;
@@ -150,6 +151,22 @@ RECTIFY_INLINE double step_scale(const rectify_config *cfg, const int n, const d
         const double a = fabs(d[j]);
         if (a > cfg->max_step_rad[j] && cfg->max_step_rad[j] / a < s) {
             s = cfg->max_step_rad[j] / a;
+        }
+    }
+    if (jacobian != NULL && row_norm2 != NULL && row_norm2[0] >= 0.0) {
+        /* |J_lin sd|^2 <= |J_lin|_F^2 |sd|^2 (Cauchy-Schwarz, row by row), so
+         * a move this far inside both bounds needs no J (sd): the product
+         * below would leave s as it is. The margin covers the rounding of
+         * either side; a non-finite bound fails the test. */
+        const double margin = 1.0 + 1e-9;
+        double d2 = 0.0;
+        for (j = 0; j < n; ++j) {
+            d2 += d[j] * d[j];
+        }
+        d2 *= s * s;
+        if (row_norm2[0] * d2 * margin < cfg->max_step_linear_m * cfg->max_step_linear_m &&
+            row_norm2[1] * d2 * margin < cfg->max_step_angular_rad * cfg->max_step_angular_rad) {
+            return s;
         }
     }
     if (jacobian != NULL) {
@@ -201,25 +218,27 @@ RECTIFY_INLINE double step_scale(const rectify_config *cfg, const int n, const d
  * them too.
  */
 RECTIFY_INLINE void limit_command_step(const rectify_config *cfg, const int n, const double *from,
-                                       const double *jacobian, const double *jacobian_at, const double *programmed,
-                                       rectify_step_output *o)
+                                       const double *jacobian, const double *row_norm2, const double *jacobian_at,
+                                       const double *programmed, rectify_step_output *o)
 {
     double *commanded = o->commanded;
     double d[RECTIFY_MAX_JOINTS] = {0.0}, s;
     int j, far = 0;
     for (j = 0; j < n; ++j) {
         d[j] = commanded[j] - from[j];
-        far |= jacobian_at != NULL && fabs(from[j] - jacobian_at[j]) > RECTIFY_STEP_JACOBIAN_REACH;
     }
-    s = step_scale(cfg, n, d, jacobian);
+    s = step_scale(cfg, n, d, jacobian, row_norm2);
     if (!(s < 1.0)) {
         return;
+    }
+    for (j = 0; j < n; ++j) {
+        far |= jacobian_at != NULL && fabs(from[j] - jacobian_at[j]) > RECTIFY_STEP_JACOBIAN_REACH;
     }
     if (far) {
         double jacobian_from[RECTIFY_TASK_DIM * RECTIFY_MAX_JOINTS];
         memset(jacobian_from, 0, sizeof jacobian_from);
         s = cfg->jacobian(cfg->user, from, n, jacobian_from) == 0 && all_finite(jacobian_from, 6 * n)
-                ? step_scale(cfg, n, d, jacobian_from)
+                ? step_scale(cfg, n, d, jacobian_from, NULL)
                 : 0.0;
     }
     for (j = 0; j < n; ++j) {
@@ -237,12 +256,13 @@ RECTIFY_INLINE void limit_command_step(const rectify_config *cfg, const int n, c
 }
 
 void rectify_limit_command_step(const rectify_config *cfg, const double *from, const double *jacobian,
-                                const double *jacobian_at, const double *programmed, rectify_step_output *o)
+                                const double *row_norm2, const double *jacobian_at, const double *programmed,
+                                rectify_step_output *o)
 {
     if (cfg->n_joints == 6) { /* the same stage, for six joints (RECTIFY_INLINE) */
-        limit_command_step(cfg, 6, from, jacobian, jacobian_at, programmed, o);
+        limit_command_step(cfg, 6, from, jacobian, row_norm2, jacobian_at, programmed, o);
     } else {
-        limit_command_step(cfg, cfg->n_joints, from, jacobian, jacobian_at, programmed, o);
+        limit_command_step(cfg, cfg->n_joints, from, jacobian, row_norm2, jacobian_at, programmed, o);
     }
 }
 

@@ -29,6 +29,10 @@
 #include <stddef.h>
 #include <stdint.h>
 
+#ifdef __cplusplus
+extern "C" { /* the white-box tests (C++) call the stages */
+#endif
+
 #define RECTIFY_MAGIC 0x52435446u /* "RCTF": set by a successful init */
 
 /* One fade of the correction: from 1 down to 0, C1-smoothly (fade_scale), over
@@ -172,19 +176,22 @@ static inline int is_finite(double v)
 
 /* 0 * v is (+-)0 for every finite v and NaN for NaN and +-inf, and a NaN
  * stays NaN, so a running product from 0 tells about the whole vector: one
- * multiplication per element, no branch (two chains, to halve the latency). */
+ * multiplication per element, no branch. Four independent chains, which
+ * compilers pair into packed multiplies (exact: no product is reassociated). */
 static inline int all_finite(const double *v, int n)
 {
-    double z0 = 0.0, z1 = 0.0;
+    double z0 = 0.0, z1 = 0.0, z2 = 0.0, z3 = 0.0;
     int i;
-    for (i = 0; i + 1 < n; i += 2) {
+    for (i = 0; i + 3 < n; i += 4) {
         z0 *= v[i];
         z1 *= v[i + 1];
+        z2 *= v[i + 2];
+        z3 *= v[i + 3];
     }
-    if (i < n) {
+    for (; i < n; ++i) {
         z0 *= v[i];
     }
-    return z0 * z1 == 0.0;
+    return (z0 * z1) * (z2 * z3) == 0.0;
 }
 
 static inline double clamp(double v, double lo, double hi)
@@ -386,13 +393,19 @@ uint32_t rectify_limit_joints(const rectify_impl *s, const double *programmed, d
                               double *commanded, double *correction, uint32_t *clipped_joints);
 int rectify_within_takeover(const rectify_config *cfg, const double *jacobian, const double *programmed,
                             const double *measured);
+/* row_norm2: |J_lin|_F^2, |J_ang|_F^2 of `jacobian` (rectify_dls_result), or NULL (or -1) if not known */
 void rectify_limit_command_step(const rectify_config *cfg, const double *from, const double *jacobian,
-                                const double *jacobian_at, const double *programmed, rectify_step_output *o);
+                                const double *row_norm2, const double *jacobian_at, const double *programmed,
+                                rectify_step_output *o);
 uint32_t rectify_limit_task_change(const rectify_impl *s, double dt_s, double *c);
 
 /* ----------------------------------------------------------- config (config.c) */
 
 rectify_error rectify_validate_gains(const double *kp, const double *ki, int64_t sensor_period_us,
                                      rectify_config_error *detail);
+
+#ifdef __cplusplus
+}
+#endif
 
 #endif /* RECTIFY_INTERNAL_H */

@@ -21,6 +21,7 @@ typedef struct step_work {
     double dt_s;
     uint32_t blend_done;
     double tool_rotation[9]; /* FK of the command, when have_tool */
+    double row_norm2[2];     /* of jacobian, from the solve (-1: not known) */
     int fault, pulsed, have_from, have_tool;
     rectify_seam_now seam; /* SEAM_MODEL */
 } step_work;
@@ -194,6 +195,8 @@ RECTIFY_INLINE void joint_correction(const rectify_impl *s, const int n, step_wo
         rectify_dls_solve(w->jacobian, n, cfg->task_axes, w->c, cfg->manipulability_threshold, cfg->damping_max, w->dq);
     o->manipulability = dls.manipulability;
     o->damping = dls.damping;
+    w->row_norm2[0] = dls.row_norm2[0];
+    w->row_norm2[1] = dls.row_norm2[1];
     if (dls.damped) {
         o->limits |= RECTIFY_LIMIT_DAMPING;
     }
@@ -244,7 +247,8 @@ static void limits(const rectify_impl *s, const rectify_step_input *in, step_wor
     if (w->have_from) {
         /* On a fault step, the last good Jacobian (taken elsewhere, and not re-taken: the callback fails). */
         const double *bound_jacobian = !w->fault ? w->jacobian : (s->have_jacobian ? s->jacobian_good : NULL);
-        rectify_limit_command_step(cfg, w->from, bound_jacobian, !w->fault ? w->q_eval : NULL, in->programmed, o);
+        rectify_limit_command_step(cfg, w->from, bound_jacobian, !w->fault ? w->row_norm2 : NULL,
+                                   !w->fault ? w->q_eval : NULL, in->programmed, o);
     }
     if (cfg->forward_kinematics != NULL) {
         double position[3];
@@ -262,7 +266,6 @@ RECTIFY_INLINE void commit(rectify_impl *s, const int n, const rectify_step_inpu
                            const rectify_fades_now *f, const rectify_step_output *o)
 {
     const rectify_config *cfg = &s->cfg;
-    int j;
     if (w->fault) {
         s->stats.kinematics_faults++;
     }
@@ -271,15 +274,13 @@ RECTIFY_INLINE void commit(rectify_impl *s, const int n, const rectify_step_inpu
     }
     s->joint_saturated =
         (o->limits & (RECTIFY_LIMIT_JOINT_BOUND | RECTIFY_LIMIT_JOINT_POSITION | RECTIFY_LIMIT_COMMAND_STEP)) != 0u;
-    for (j = 0; j < n; ++j) {
-        if (!w->fault || cfg->fault_policy == RECTIFY_FAULT_HOLD_COMMAND) {
-            s->dq_prev[j] = w->dq[j];
-        }
-        if (!w->fault && !w->pulsed) {
-            s->good_correction[j] = o->correction[j]; /* a fault holds no pulse */
-        }
-        s->cmd_prev[j] = o->commanded[j];
+    if (!w->fault || cfg->fault_policy == RECTIFY_FAULT_HOLD_COMMAND) {
+        memcpy(s->dq_prev, w->dq, sizeof(double) * (size_t)n);
     }
+    if (!w->fault && !w->pulsed) {
+        memcpy(s->good_correction, o->correction, sizeof(double) * (size_t)n); /* a fault holds no pulse */
+    }
+    memcpy(s->cmd_prev, o->commanded, sizeof(double) * (size_t)n);
     if (cfg->output == RECTIFY_OUTPUT_TASK) {
         memcpy(s->task_prev, o->task_correction, sizeof s->task_prev);
     }
@@ -310,6 +311,7 @@ RECTIFY_INLINE rectify_error step(rectify_impl *s, const int n, const rectify_st
     rectify_fades_now f;
     rectify_step_output *const o = out; /* built in place: a rejection overwrites it with the last output */
     rectify_error err = RECTIFY_OK;
+    int j;
 
     /* --- the input; on failure hold the last good output --- */
     if (!all_finite(in->programmed, n) || (in->has_measured && !all_finite(in->measured, n)) ||
@@ -320,10 +322,14 @@ RECTIFY_INLINE rectify_error step(rectify_impl *s, const int n, const rectify_st
     } else if (s->have_step && time_diff(in->utime, s->last_step_utime) > s->cfg.max_servo_gap_us) {
         return hold_for_servo_gap(s, in, out);
     }
-    memset(w.q_eval, 0, sizeof w.q_eval);
+    for (j = n; j < RECTIFY_MAX_JOINTS; ++j) {
+        w.q_eval[j] = 0.0; /* kinematics sets the first n */
+    }
     memset(w.u_now, 0, sizeof w.u_now);
     w.fault = 0;
     w.have_tool = 0;
+    w.row_norm2[0] = -1.0;
+    w.row_norm2[1] = -1.0;
     w.blend_done = 0u;
     w.pulsed = s->cfg.proportional == RECTIFY_PROPORTIONAL_PULSE && (s->pulse_axes & s->measured_axes) != 0u;
     if (err == RECTIFY_OK) {

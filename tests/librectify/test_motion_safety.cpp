@@ -634,3 +634,69 @@ TEST(SafetyProperty, NoInputMovesTheCommandBeyondTheBound)
 }
 
 } // namespace
+
+TEST(SafetyProperty, TheCheapFrameBoundDecidesAsTheProductDoes)
+{
+    // The per-step bound skips J d when |J_lin|_F |d| and |J_ang|_F |d|
+    // (Cauchy-Schwarz) are inside the linear and angular bounds. Held against
+    // the product itself, output for output, on moves near the bounds and on
+    // Jacobians whose linear rows are parallel to the move (where the
+    // inequality is an equality, and only the rounding margin keeps a move
+    // just past the bound from being let through).
+    std::mt19937_64 rng(20261222);
+    std::normal_distribution<double> g(0.0, 1.0);
+    std::uniform_real_distribution<double> unit(0.0, 1.0);
+    rectify_config cfg;
+    rectify_config_default(&cfg, 6);
+    int cheap = 0, full = 0, limited = 0;
+    for (int k = 0; k < 20000; ++k) {
+        const bool parallel = k % 3 == 0;
+        double jac[kDim * 6], d[6], from[6], row_norm2[2] = {0.0, 0.0};
+        for (double &x : d) {
+            x = g(rng);
+        }
+        for (int j = 0; j < 6; ++j) {
+            for (int r = 0; r < kDim; ++r) {
+                // parallel: row r of J_lin is a multiple of d, so |J_lin d| = |J_lin|_F |d|
+                jac[j * kDim + r] = (parallel && r < 3 ? d[j] * (r + 1.0) : g(rng)) * 0.3;
+            }
+            from[j] = 0.5 * (unit(rng) - 0.5);
+        }
+        for (int j = 0; j < 6; ++j) {
+            for (int r = 0; r < kDim; ++r) {
+                row_norm2[r < 3 ? 0 : 1] += jac[j * kDim + r] * jac[j * kDim + r];
+            }
+        }
+        // scale d so the cheap bound sits at the linear bound times (1 + e): e at the rounding's scale, within +-1e-6,
+        // or +-50 %
+        double d2 = 0.0;
+        for (double x : d) {
+            d2 += x * x;
+        }
+        const double spread = k % 4 == 0 ? 1e-15 : k % 4 == 1 ? 1e-6 : 0.5;
+        const double e = spread * (2.0 * unit(rng) - 1.0);
+        const double scale = cfg.max_step_linear_m * (1.0 + e) / std::sqrt(row_norm2[0] * d2);
+        cfg.max_step_angular_rad = k % 5 == 0 ? INFINITY : 1e-3;
+        rectify_step_output with{}, without{};
+        for (int j = 0; j < 6; ++j) {
+            d[j] *= scale;
+            with.commanded[j] = without.commanded[j] = from[j] + d[j];
+            with.correction[j] = without.correction[j] = from[j] + d[j];
+        }
+        rectify_limit_command_step(&cfg, from, jac, row_norm2, from, from, &with);
+        rectify_limit_command_step(&cfg, from, jac, nullptr, from, from, &without);
+        ASSERT_EQ(std::memcmp(&with, &without, sizeof with), 0) << "case " << k << (parallel ? " (parallel)" : "");
+        d2 = 0.0;
+        for (double x : d) {
+            d2 += x * x;
+        }
+        const bool skipped = row_norm2[0] * d2 * (1.0 + 1e-9) < cfg.max_step_linear_m * cfg.max_step_linear_m &&
+                             row_norm2[1] * d2 * (1.0 + 1e-9) < cfg.max_step_angular_rad * cfg.max_step_angular_rad;
+        (skipped ? cheap : full)++;
+        limited += (without.limits & RECTIFY_LIMIT_COMMAND_STEP) != 0u;
+    }
+    // both ways taken, and the bound acting often
+    EXPECT_GT(cheap, 2000);
+    EXPECT_GT(full, 2000);
+    EXPECT_GT(limited, 2000);
+}

@@ -72,15 +72,40 @@ static inline void flange_column(const int j, const double q_j, const int last, 
   }
 }
 
+/* Joint 6, where the walk starts: m is the identity and d zero (the tip is
+ * joint 6's origin), so its column is its axis alone and m one rotation,
+ * written out rather than multiplied through zeros and ones. */
+static inline void flange_start(const double q_6, double m[9], double d[3], double* column) {
+  const int j = 5, k = axis_index[j], a = (k + 1) % 3, b = (k + 2) % 3;
+  const double sg = axis_sign[j];
+  const double c = cos(q_6), s = -sg * sin(q_6);
+  int row;
+  for (row = 0; row < 3; ++row) {
+    column[row] = 0.0;
+    column[3 + row] = row == k ? sg : 0.0;
+  }
+  /* m <- I Rot(e_k, -sign q_6): rows a and b of the identity, mixed */
+  for (row = 0; row < 9; ++row) {
+    m[row] = 0.0;
+  }
+  m[k * 3 + k] = 1.0;
+  m[a * 3 + a] = c;
+  m[a * 3 + b] = -s;
+  m[b * 3 + a] = s;
+  m[b * 3 + b] = c;
+  for (row = 0; row < 3; ++row) {
+    d[row] = origin_length[j] * m[row * 3 + origin_axis[j]];
+  }
+}
+
 int er10l_jacobian_tool(void* user, const double* q, int n, double* jacobian) {
-  double m[9] = {1, 0, 0, 0, 1, 0, 0, 0, 1};
-  double d[3] = {0, 0, 0}; /* the tip is joint 6's origin */
+  double m[9], d[3];
   (void)user;
   if (n != 6) {
     return -1;
   }
   /* unrolled, so that each joint's axis and origin are constants */
-  flange_column(5, q[5], 0, m, d, jacobian + 30);
+  flange_start(q[5], m, d, jacobian + 30);
   flange_column(4, q[4], 0, m, d, jacobian + 24);
   flange_column(3, q[3], 0, m, d, jacobian + 18);
   flange_column(2, q[2], 0, m, d, jacobian + 12);

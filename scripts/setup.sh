@@ -39,8 +39,20 @@ done
 if ((${#missing[@]})); then
   say "installing Debian packages: ${missing[*]}"
   sudo_cmd=(); [ "$(id -u)" -eq 0 ] || sudo_cmd=(sudo)
-  "${sudo_cmd[@]}" apt-get update -qq
-  DEBIAN_FRONTEND=noninteractive "${sudo_cmd[@]}" apt-get install -y -qq --no-install-recommends "${missing[@]}"
+  # Another apt run (unattended upgrades, a second checkout's set-up) holding
+  # apt's locks is waited for, not a failure: install waits by the option,
+  # update (whose lists lock the option does not cover) by retrying.
+  apt_wait=(-o DPkg::Lock::Timeout=900)
+  for ((try = 0; ; try++)); do
+    if update_log="$("${sudo_cmd[@]}" apt-get "${apt_wait[@]}" update -qq 2>&1)"; then break; fi
+    if ! grep -q 'Could not get lock' <<<"$update_log" || ((try >= 180)); then
+      printf '%s\n' "$update_log" >&2
+      exit 1
+    fi
+    ((try > 0)) || say "apt is busy in another process; waiting for its lock"
+    sleep 5
+  done
+  DEBIAN_FRONTEND=noninteractive "${sudo_cmd[@]}" apt-get "${apt_wait[@]}" install -y -qq --no-install-recommends "${missing[@]}"
 fi
 
 # Debian's interpreter, not whatever python3 is first on PATH, so the venv is the same everywhere.

@@ -38,6 +38,10 @@ if(TARGET rectify_lcmtypes_cpp)
   add_library(rectify::lcm_wire ALIAS rectify_lcm_wire)
   target_include_directories(rectify_lcm_wire INTERFACE ${CMAKE_CURRENT_SOURCE_DIR})
   target_link_libraries(rectify_lcm_wire INTERFACE rectify::lcmtypes_cpp rectify::rectify_static)
+
+  # LCM, and the servo loop over a Unix socket (--loop-socket): for both nodes.
+  add_library(rectify_message_bus STATIC common/message_bus.cpp)
+  target_link_libraries(rectify_message_bus PUBLIC rectify::lcm_wire PRIVATE rectify_warnings)
 endif()
 
 foreach(sub run sim controller experiment report)

@@ -12,11 +12,17 @@
 #       --summary-json, the controller's answer times from its summary;
 #   (b) lockstep: the whole 500 mm paper run (scenarios/paper.toml, ~101 s
 #       simulated) over LCM; real-time factor = simulated / wall;
+#   (b_loop) the same with --loop-socket (the servo loop over a Unix socket,
+#       every message still on LCM);
+#   (b_loop_cpu) the same, sim on CPU 0 and controller on CPU 1 (--cpu), no
+#       ROBOT_STATE (--no-robot-state: a scenario-mode controller ignores it);
 #   (c) the same run in one process (rectify-run), real-time factor.
+# Each (b*) and (c) run is repeated --repeats times (default 3); the median
+# by wall time is kept (NAME.json), every real-time factor in NAME.rtfs.
 # Numbers are printed, never asserted (speed is not a test).
 #
 #   scripts/bench-multiprocess.sh [--build DIR] [--venv DIR] [--duration-s S] [--scenario FILE] [--keep DIR]
-#                                 [--runs a,a_rt,a_load,a_load_rt,b,c]
+#                                 [--runs a,a_rt,a_load,a_load_rt,b,b_loop,b_loop_cpu,c] [--repeats N]
 # --runs: only these (e.g. --runs a_rt --duration-s 600: ten minutes idle, real-time flags).
 # --keep: write the summaries (a.json, b.json, c.json) and logs into DIR and keep them.
 set -euo pipefail
@@ -27,7 +33,8 @@ VENV=$ROOT/.venv
 DURATION=60
 SCENARIO=$ROOT/scenarios/paper.toml
 KEEP=
-RUNS=a,a_rt,a_load,a_load_rt,b,c
+RUNS=a,a_rt,a_load,a_load_rt,b,b_loop,b_loop_cpu,c
+REPEATS=3
 while [[ $# -gt 0 ]]; do
   case $1 in
     --build) BUILD=$(cd "$2" && pwd); shift 2 ;;
@@ -36,6 +43,7 @@ while [[ $# -gt 0 ]]; do
     --scenario) SCENARIO=$(realpath "$2"); shift 2 ;;
     --keep) mkdir -p "$2"; KEEP=$(cd "$2" && pwd); shift 2 ;;
     --runs) RUNS=$2; shift 2 ;;
+    --repeats) REPEATS=$2; shift 2 ;;
     -h|--help) sed -n '2,20p' "$0" | sed 's/^# \{0,1\}//'; exit 0 ;;
     *) echo "unknown argument: $1 (see --help)" >&2; exit 2 ;;
   esac
@@ -51,7 +59,8 @@ done
 
 # Into a private network namespace (re-executing this script there).
 if [[ ${RECTIFY_BENCH_PRIVATE_NETNS:-} != 1 ]]; then
-  args=(--build "$BUILD" --venv "$VENV" --duration-s "$DURATION" --scenario "$SCENARIO" --runs "$RUNS")
+  args=(--build "$BUILD" --venv "$VENV" --duration-s "$DURATION" --scenario "$SCENARIO" --runs "$RUNS"
+        --repeats "$REPEATS")
   [[ -n $KEEP ]] && args+=(--keep "$KEEP")
   export RECTIFY_BENCH_PRIVATE_NETNS=1
   if unshare --net true 2>/dev/null; then
@@ -137,21 +146,57 @@ if wanted a_load || wanted a_load_rt; then
   stop_load
 fi
 
-# (b) lockstep, the whole paper run
-if wanted b; then
-  echo "(b) lockstep, whole run ..."
-  "${TIME[@]}" "$OUT/b.ctl.rss" "$CTL" -q -s "$SCENARIO" --lcm-url "$URL" --exit-at-end >"$OUT/b.ctl.out" \
-    2>"$OUT/b.ctl.err" &
-  PIDS+=($!); CTL_PID=$!
-  "${TIME[@]}" "$OUT/b.sim.rss" "$SIM" -q -s "$SCENARIO" --lcm-url "$URL" --mode lockstep --summary-json "$OUT/b.json" \
-    2>"$OUT/b.sim.err"
-  wait "$CTL_PID"
-fi
+# Keeps the median of NAME.1.json .. NAME.N.json by wall time as NAME.json
+# (and its .rss files), every real-time factor in NAME.rtfs.
+keep_median() {
+  "$PY" - "$OUT" "$1" "$REPEATS" <<'EOF'
+import json, os, shutil, sys
+out, name, n = sys.argv[1], sys.argv[2], int(sys.argv[3])
+runs = [(json.load(open(os.path.join(out, f"{name}.{i}.json"))), i) for i in range(1, n + 1)]
+median = sorted(runs, key=lambda r: r[0]["wall_s"])[len(runs) // 2][1]
+shutil.copy(os.path.join(out, f"{name}.{median}.json"), os.path.join(out, f"{name}.json"))
+for who in ("sim", "ctl"):
+    src = os.path.join(out, f"{name}.{who}.{median}.rss")
+    if os.path.exists(src):
+        shutil.copy(src, os.path.join(out, f"{name}.{who}.rss"))
+with open(os.path.join(out, f"{name}.rtfs"), "w") as f:
+    f.write(" ".join("%.1f" % (r["simulated_s"] / r["wall_s"]) for r, _ in runs))
+EOF
+}
+
+# (b*) lockstep, the whole paper run. lockstep_run NAME [both...] -- [sim only...] -- [controller only...]
+lockstep_run() {
+  local name=$1 both=() sim_only=() ctl_only=() i
+  shift
+  while [[ $# -gt 0 && $1 != -- ]]; do both+=("$1"); shift; done
+  shift
+  while [[ $# -gt 0 && $1 != -- ]]; do sim_only+=("$1"); shift; done
+  shift
+  ctl_only=("$@")
+  wanted "$name" || return 0
+  local how="${both[*]:-over LCM}"
+  [[ ${#sim_only[@]} -eq 0 ]] || how+="; sim ${sim_only[*]}"
+  [[ ${#ctl_only[@]} -eq 0 ]] || how+="; controller ${ctl_only[*]}"
+  echo "($name) lockstep, whole run, $how; $REPEATS times ..."
+  for ((i = 1; i <= REPEATS; i++)); do
+    "${TIME[@]}" "$OUT/$name.ctl.$i.rss" "$CTL" -q -s "$SCENARIO" --lcm-url "$URL" --exit-at-end "${both[@]}" \
+      "${ctl_only[@]}" >"$OUT/$name.ctl.out" 2>"$OUT/$name.ctl.err" &
+    PIDS+=($!); CTL_PID=$!
+    "${TIME[@]}" "$OUT/$name.sim.$i.rss" "$SIM" -q -s "$SCENARIO" --lcm-url "$URL" --mode lockstep \
+      --summary-json "$OUT/$name.$i.json" "${both[@]}" "${sim_only[@]}" 2>"$OUT/$name.sim.err"
+    wait "$CTL_PID"
+  done
+  keep_median "$name"
+}
+lockstep_run b -- --
+lockstep_run b_loop --loop-socket "$OUT/loop.sock" -- --
+lockstep_run b_loop_cpu --loop-socket "$OUT/loop.sock" -- --cpu 0 --no-robot-state -- --cpu "$CTL_CPU"
 
 # (c) one process
 if wanted c; then
-  echo "(c) one process (rectify-run), whole run ..."
-  "$RUN" -q -s "$SCENARIO" --summary-json "$OUT/c.json" >/dev/null
+  echo "(c) one process (rectify-run), whole run, $REPEATS times ..."
+  for ((i = 1; i <= REPEATS; i++)); do "$RUN" -q -s "$SCENARIO" --summary-json "$OUT/c.$i.json" >/dev/null; done
+  keep_median c
 fi
 
 "$PY" - "$OUT" <<'EOF'
@@ -187,13 +232,20 @@ for name, what in (("a", "idle"), ("a_rt", "idle"), ("a_load", "under load"), ("
         if err:
             print(f"    rectify-{'sim' if who == 'sim' else 'controller'} stderr:\n      " +
                   "\n      ".join(err.splitlines()[:6]))
-if not all(os.path.exists(os.path.join(out, n + ".json")) for n in "bc"):
+if not os.path.exists(os.path.join(out, "c.json")):
     sys.exit(0)
-b, c = (json.load(open(os.path.join(out, n + ".json"))) for n in "bc")
-for n, r in (("(b) lockstep over LCM  ", b), ("(c) one process        ", c)):
-    print("%s %6.1f s simulated in %6.2f s wall: real-time factor %5.1f  (RMS measured %.4f mm, true %.4f mm)" %
-          (n, r["simulated_s"], r["wall_s"], r["simulated_s"] / r["wall_s"], r["rms_measured_mm"], r["rms_true_mm"]))
-same = all(b[k] == c[k] for k in ("rms_measured_mm", "max_measured_mm", "rms_true_mm", "max_true_mm",
-                                  "samples_measured", "samples_invalid", "ticks"))
-print("    lockstep and one-process results identical: %s" % ("yes" if same else "NO"))
+c = json.load(open(os.path.join(out, "c.json")))
+keys = ("rms_measured_mm", "max_measured_mm", "rms_true_mm", "max_true_mm", "samples_measured", "samples_invalid",
+        "ticks")
+for n, what in (("b", "lockstep over LCM"), ("b_loop", "lockstep, --loop-socket"),
+                ("b_loop_cpu", "lockstep, --loop-socket, --cpu"), ("c", "one process")):
+    path = os.path.join(out, n + ".json")
+    if not os.path.exists(path):
+        continue
+    r = json.load(open(path))
+    rtfs = open(os.path.join(out, n + ".rtfs")).read().strip()
+    print("%-12s %-30s %6.1f s simulated in %6.2f s wall: real-time factor %5.1f (runs: %s)%s" %
+          ("(%s)" % n, what, r["simulated_s"], r["wall_s"], r["simulated_s"] / r["wall_s"], rtfs,
+           "" if n == "c" else "; results identical to one process: %s" %
+           ("yes" if all(r[k] == c[k] for k in keys) else "NO")))
 EOF

@@ -196,8 +196,10 @@ def main():
         with tempfile.TemporaryDirectory() as d:
             scenario = os.path.join(ROOT, "tests/mp/short.toml" if a.quick else "scenarios/paper.toml")
             run([os.path.join(ROOT, "scripts/bench-multiprocess.sh"), "--build", b, "--duration-s", f"{realtime_s:g}",
-                 "--scenario", scenario, "--keep", d])
-            lock, one = (json.load(open(os.path.join(d, n + ".json"))) for n in "bc")
+                 "--scenario", scenario, "--keep", d, "--repeats", "1" if a.quick else "3"])
+            one = json.load(open(os.path.join(d, "c.json")))
+            locks = {n: json.load(open(os.path.join(d, n + ".json"))) for n in ("b", "b_loop", "b_loop_cpu")}
+            rtfs = {n: open(os.path.join(d, n + ".rtfs")).read().split() for n in ("b", "b_loop", "b_loop_cpu", "c")}
             rts = {n: json.load(open(os.path.join(d, n + ".json"))) for n in ("a", "a_rt", "a_load", "a_load_rt")}
             ctls = {}
             for n in rts:
@@ -221,10 +223,16 @@ def main():
                         steal[n] = f"{10 * int(f.read()):d} ms"
                 except (OSError, ValueError):
                     steal[n] = "?"
-            rss_lock = f"sim {rss('b.sim'):.1f}, controller {rss('b.ctl'):.1f}"
-        lock_rtf, one_rtf = lock["simulated_s"] / lock["wall_s"], one["simulated_s"] / one["wall_s"]
-        rows.append((f"lockstep over LCM ({os.path.basename(scenario)}), real-time factor", f"{lock_rtf:.1f}x",
-                     f"one process, same scenario: {one_rtf:.1f}x ({100 * lock_rtf / one_rtf:.0f} %)", rss_lock))
+            rss_lock = {n: f"sim {rss(n + '.sim'):.1f}, controller {rss(n + '.ctl'):.1f}" for n in locks}
+        one_rtf = one["simulated_s"] / one["wall_s"]
+        for n, what in (("b", "over LCM"), ("b_loop", "--loop-socket"),
+                        ("b_loop_cpu", "--loop-socket, --cpu 0 / 1, --no-robot-state")):
+            r = locks[n]
+            lock_rtf = r["simulated_s"] / r["wall_s"]
+            rows.append((f"lockstep ({os.path.basename(scenario)}), {what}: real-time factor",
+                         f"{lock_rtf:.1f}x (runs {', '.join(rtfs[n])})",
+                         f"one process, same scenario: {one_rtf:.1f}x (runs {', '.join(rtfs['c'])}): "
+                         f"{100 * lock_rtf / one_rtf:.0f} %", rss_lock[n]))
         for n, what in (("a", "idle, normal scheduling"), ("a_rt", "idle, --rt-priority 80 --lock-memory --cpu"),
                         ("a_load", "a busy process per CPU, normal scheduling"),
                         ("a_load_rt", "a busy process per CPU, --rt-priority 80 --lock-memory --cpu")):

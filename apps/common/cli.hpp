@@ -187,6 +187,23 @@ inline std::string input_file_problem(const std::string& path) {
   return {};
 }
 
+// Why `path` cannot name a Unix socket ("" if it can): a socket address holds
+// at most 107 bytes, and its directory must exist.
+inline std::string socket_path_problem(const std::string& path) {
+  namespace fs = std::filesystem;
+  constexpr size_t kMaxSocketPath = 107;  // sizeof(sockaddr_un::sun_path) - 1 on Linux
+  if (path.empty()) return "must be a socket path (got an empty one)";
+  if (path.size() > kMaxSocketPath)
+    return "a Unix socket path holds at most " + std::to_string(kMaxSocketPath) + " bytes (got " +
+           std::to_string(path.size()) + ": " + path + ")";
+  std::error_code ec;
+  const fs::path dir = fs::absolute(path, ec).parent_path();
+  if (ec || !fs::is_directory(fs::status(dir, ec))) return "no directory " + dir.string() + " (got " + path + ")";
+  return {};
+}
+
+inline const CLI::Validator SocketPath([](std::string& input) { return socket_path_problem(input); }, "PATH",
+                                       "SocketPath");
 inline const CLI::Validator WritableOutput([](std::string& input) { return output_file_problem(input); },
                                            "FILE(writable)", "WritableOutput");
 inline const CLI::Validator WritableDirectory([](std::string& input) { return output_directory_problem(input); },

@@ -9,6 +9,7 @@
 #include <csignal>
 #include <cstdio>
 #include <map>
+#include <set>
 #include <string>
 
 #include "common/reject_log.hpp"
@@ -35,6 +36,8 @@ struct Channels {
     app.add_option("--ch-robot-state", robot_state, "robot state channel (bridge mode: measured and programmed joints)")
         ->capture_default_str();
   }
+  // What --loop-socket carries: the servo loop between rectify-sim and rectify-controller.
+  std::set<std::string> servo_loop() const { return {seam_offset, joint_state, robot_state, joint_command, status}; }
   // After parsing: apply --prefix to the names left at their defaults.
   void finish() {
     if (prefix_.empty()) return;

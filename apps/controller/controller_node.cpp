@@ -15,6 +15,7 @@
 #include <memory>
 
 #include "common/lcm_wire.hpp"
+#include "common/message_bus.hpp"
 #include "rectify_control/controller_core.hpp"
 #include "rectify_control/program.hpp"
 #include "rectify_control/robot_link.hpp"
@@ -46,7 +47,7 @@ class ControllerNode::Impl {
       : o_(o),
         setup_(setup),
         ch_(ch),
-        lcm_(lcm),
+        bus_(lcm, "rectify-controller"),
         chain_(Chain::from_urdf_file(setup.robot.urdf, setup.robot.base_link, setup.robot.tool_link)),
         link_(link_config(setup.robot, chain_)),
         reject_("rectify-controller"),
@@ -55,16 +56,17 @@ class ControllerNode::Impl {
     servo_period_us_ = link_config(setup.robot, chain_).servo_period_us;
     lateness_ = LatenessRecord(o.response_budget_us > 0 ? o.response_budget_us : servo_period_us_ / 2);
     fresh_core();
+    if (!o.loop_socket.empty()) bus_.open_loop_socket(o.loop_socket, MessageBus::Role::kConnect, ch_.servo_loop());
     if (setup_.program) {
       subscribe_checked<rectify::joint_state_t>(
-          lcm_, ch_.joint_state,
+          bus_, ch_.joint_state,
           [this](const rectify::joint_state_t& m) {
             guarded("joint state", [&] { on_state(m.tick, m.utime, m.n, m.position, nullptr, nullptr); });
           },
           malformed_);
     } else {
       subscribe_checked<rectify::robot_state_t>(
-          lcm_, ch_.robot_state,
+          bus_, ch_.robot_state,
           [this](const rectify::robot_state_t& m) {
             guarded("robot state", [&] {
               on_state(m.tick, m.utime, m.n, m.measured, &m.programmed,
@@ -74,10 +76,10 @@ class ControllerNode::Impl {
           malformed_);
     }
     subscribe_checked<rectify::seam_offset_t>(
-        lcm_, ch_.seam_offset, [this](const rectify::seam_offset_t& m) { guarded("seam offset", [&] { on_seam(m); }); },
+        bus_, ch_.seam_offset, [this](const rectify::seam_offset_t& m) { guarded("seam offset", [&] { on_seam(m); }); },
         malformed_);
     subscribe_checked<rectify::rectify_params_t>(
-        lcm_, ch_.params, [this](const rectify::rectify_params_t& m) { guarded("params", [&] { on_params(m); }); },
+        bus_, ch_.params, [this](const rectify::rectify_params_t& m) { guarded("params", [&] { on_params(m); }); },
         malformed_);
   }
 
@@ -117,7 +119,7 @@ class ControllerNode::Impl {
         std::fprintf(stderr, "rectify-controller: %s\n", last_error_.c_str());
         publish_status(last_utime_, last_tick_);
       }
-      lcm_.handleTimeout(50);
+      bus_.handle_timeout(50);
     }
     if (!o_.quiet) {
       const rectify_stats* st = rectify_get_stats(&core_->controller());
@@ -135,6 +137,7 @@ class ControllerNode::Impl {
           static_cast<long long>(lateness_.percentile_us(0.99)), static_cast<long long>(lateness_.worst_us()),
           static_cast<long long>(lateness_.budget_us()), static_cast<long long>(lateness_.over_budget()),
           static_cast<long long>(lateness_.count()), static_cast<long long>(robot_timeouts_));
+      if (bus_.loop_socket_open()) std::printf("  %s\n", bus_.loop_summary().c_str());
     }
     return 0;
   }
@@ -180,7 +183,7 @@ class ControllerNode::Impl {
         last_error_utime_ = utime;
         return reject_.reject("jump", last_error_);
       case LinkVerdict::kRepeat:  // a re-published state: answer it again, identically
-        if (answered_) lcm_.publish(ch_.joint_command, &last_command_);
+        if (answered_) bus_.publish(ch_.joint_command, &last_command_);
         return;
       case LinkVerdict::kNewStream:
         if (robot_link_ != Status::ROBOT_NONE)
@@ -325,7 +328,7 @@ class ControllerNode::Impl {
     c.programmed.assign(cmd.programmed.data(), cmd.programmed.data() + n_);
     c.correction.assign(cmd.correction.data(), cmd.correction.data() + n_);
     c.seq = command_seq_++;
-    lcm_.publish(ch_.joint_command, &c);
+    bus_.publish(ch_.joint_command, &c);
     record_lateness(st.tick);
     answered_ = true;
     publish_status(st.utime, st.tick);
@@ -413,13 +416,13 @@ class ControllerNode::Impl {
     s.deadline_misses = lateness_.over_budget();
     s.worst_lateness_us = lateness_.worst_us();
     s.robot_timeouts = robot_timeouts_;
-    lcm_.publish(ch_.status, &s);
+    bus_.publish(ch_.status, &s);
   }
 
   const ControllerOptions& o_;
   const ControllerSetup setup_;
   const Channels& ch_;
-  lcm::LCM& lcm_;
+  MessageBus bus_;
   Chain chain_;
   std::unique_ptr<ControllerCore> core_;
   std::unique_ptr<ProgramPlayer> program_;            // scenario mode only

@@ -41,6 +41,9 @@ struct ControllerOptions {
   int64_t response_budget_us = 0;
   RealtimeOptions rt;
   std::string realtime_in_effect = "normal scheduling";  // what apply_realtime() gave
+  // Non-empty: the servo loop's channels also over this Unix socket, which
+  // rectify-sim listens on (common/message_bus.hpp).
+  std::string loop_socket;
 };
 
 // What the controller is made of: settings only, no files.

@@ -78,13 +78,19 @@ void add_options(CLI::App& app, Options& o) {
   app.add_flag("--no-predictive", o.no_predictive,
                "skip the runs of the predictive mode (docs/method.md section 8) beside the paper's PI law");
   app.add_flag("-q,--quiet", o.quiet, "no progress bar");
-  app.add_flag("--lcm", o.lcm.enabled,
-               "run every run as two processes over LCM (rectify-controller + rectify-sim in lockstep); "
-               "same numbers as in process for the same seeds");
-  app.add_option("--lcm-url", o.lcm.url, "with --lcm: LCM URL (default: LCM's own, udpm with ttl=0, this host only)");
+  CLI::Option* lcm = app.add_flag("--lcm", o.lcm.enabled,
+                                  "run every run as two processes over LCM (rectify-controller + rectify-sim in "
+                                  "lockstep); same numbers as in process for the same seeds");
+  app.add_option("--lcm-url", o.lcm.url, "with --lcm: LCM URL (default: LCM's own, udpm with ttl=0, this host only)")
+      ->needs(lcm);
   app.add_flag("--bridge", o.lcm.bridge,
                "with --lcm: the controllers in bridge mode (the sim streams the robot's programmed joints; the "
-               "controller has a controller configuration only, nothing of the seam or the path)");
+               "controller has a controller configuration only, nothing of the seam or the path)")
+      ->needs(lcm);
+  app.add_flag("--loop-socket", o.lcm.loop_socket,
+               "with --lcm: each run's servo loop also over a Unix socket between its two processes (their "
+               "--loop-socket; LCM still carries every message): same numbers, faster")
+      ->needs(lcm);
 }
 
 Setup prepare(Options& o) {

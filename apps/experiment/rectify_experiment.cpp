@@ -49,8 +49,9 @@ int main(int argc, char** argv) {
   lcm.work_dir = fs::path(o.out_dir) / "lcm";
   lcm_programs(lcm);
   if (lcm.enabled)
-    std::printf("  over LCM: each run is %s + %s in lockstep (work files in %s)\n", lcm.controller_exe.c_str(),
-                lcm.sim_exe.c_str(), lcm.work_dir.c_str());
+    std::printf("  over LCM: each run is %s + %s in lockstep%s (work files in %s)\n", lcm.controller_exe.c_str(),
+                lcm.sim_exe.c_str(), lcm.loop_socket ? ", the servo loop over a Unix socket" : "",
+                lcm.work_dir.c_str());
   Batch batch(setup.base, plan, o.jobs, !o.quiet, lcm);
   const double wall_s = batch.run();
   const std::vector<RunOutcome>& outcomes = batch.outcomes();

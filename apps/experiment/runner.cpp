@@ -7,6 +7,7 @@
 #include <unistd.h>
 
 #include <cerrno>
+#include <cstdlib>
 #include <chrono>
 #include <cstring>
 #include <fstream>
@@ -78,6 +79,7 @@ sim::RunResult run_over_lcm(const Scenario& s, std::size_t index, const LcmOptio
     f << rectify::to_toml(s);
     apps::cli::close_output(f, toml.string());
   }
+  fs::path short_socket_dir;  // removed after the run
   const std::string prefix = "RX" + std::to_string(getpid()) + "_" + std::to_string(index) + "_";
   std::vector<std::string> common{"--prefix", prefix};
   if (!o.url.empty()) common.insert(common.end(), {"--lcm-url", o.url});
@@ -94,6 +96,20 @@ sim::RunResult run_over_lcm(const Scenario& s, std::size_t index, const LcmOptio
   }
   std::vector<std::string> simp{o.sim_exe, "-s",         toml.string(),         "--mode", "lockstep", "-q",
                                 "--csv",   csv.string(), "--wait-controller-s", "30"};
+  if (!o.bridge) simp.push_back("--no-robot-state");  // only a bridge-mode controller reads it
+  if (o.loop_socket) {
+    // A socket address holds 107 bytes: a deep work directory gets a short
+    // path in a private temporary directory instead.
+    fs::path sock = dir / "loop.sock";
+    if (sock.string().size() > 100) {
+      std::string tmpl = (fs::temp_directory_path() / "rectify-XXXXXX").string();
+      if (!mkdtemp(tmpl.data()))
+        throw std::runtime_error("--loop-socket: mkdtemp " + tmpl + ": " + std::strerror(errno));
+      short_socket_dir = tmpl;
+      sock = fs::path(tmpl) / "loop.sock";
+    }
+    common.insert(common.end(), {"--loop-socket", sock.string()});
+  }
   ctl.insert(ctl.end(), common.begin(), common.end());
   simp.insert(simp.end(), common.begin(), common.end());
   const pid_t c = spawn(ctl, dir / "controller.log");
@@ -102,6 +118,10 @@ sim::RunResult run_over_lcm(const Scenario& s, std::size_t index, const LcmOptio
   // A bridge-mode controller does not know where the robot's program ends: the run is over when the sim is.
   if (sim_rc != 0 || o.bridge) kill(c, SIGTERM);
   const int ctl_rc = wait_exit(c);
+  if (!short_socket_dir.empty()) {
+    std::error_code ec;
+    fs::remove_all(short_socket_dir, ec);
+  }
   if (sim_rc != 0 || ctl_rc != 0)
     throw std::runtime_error("over LCM: rectify-sim exit " + std::to_string(sim_rc) + ", rectify-controller exit " +
                              std::to_string(ctl_rc) + " (logs in " + dir.string() + ")");

@@ -17,6 +17,7 @@ struct LcmOptions {
   bool enabled = false;
   std::string url;                      // empty: LCM's default (udpm, ttl=0: stays on this host)
   bool bridge = false;                  // controllers in bridge mode (controller configuration only)
+  bool loop_socket = false;             // the servo loop also over a Unix socket (--loop-socket of both)
   std::filesystem::path work_dir;       // per-run scenario, CSV and logs
   std::string sim_exe, controller_exe;  // the programs run (lcm_programs)
 };

@@ -17,6 +17,7 @@
 #include <vector>
 
 #include "common/lcm_wire.hpp"
+#include "common/message_bus.hpp"
 #include "rectify_sim/closed_loop.hpp"
 #include "rectify_sim/command_guard.hpp"
 #include "rectify_sim/plant.hpp"
@@ -34,7 +35,7 @@ class SimNode::Impl {
   Impl(const SimOptions& o, const Scenario& s, const Channels& ch, lcm::LCM& lcm)
       : o_(o),
         ch_(ch),
-        lcm_(lcm),
+        bus_(lcm, "rectify-sim"),
         reject_("rectify-sim"),
         malformed_(&reject_),
         fault_rng_(o.fault_seed),
@@ -55,10 +56,11 @@ class SimNode::Impl {
     tick_late_ = LatenessRecord(plant_->servo_period_us() / 4);
     timeout_ = std::chrono::microseconds(
         static_cast<int64_t>((o.command_timeout_ms > 0 ? o.command_timeout_ms : (lockstep_ ? 2000.0 : 100.0)) * 1e3));
+    if (!o.loop_socket.empty()) bus_.open_loop_socket(o.loop_socket, MessageBus::Role::kListen, ch_.servo_loop());
     subscribe_checked<rectify::joint_command_t>(
-        lcm_, ch_.joint_command, [this](const rectify::joint_command_t& c) { on_command(c); }, malformed_);
+        bus_, ch_.joint_command, [this](const rectify::joint_command_t& c) { on_command(c); }, malformed_);
     subscribe_checked<rectify::rectify_status_t>(
-        lcm_, ch_.status, [this](const rectify::rectify_status_t&) { controller_seen_ = true; }, malformed_);
+        bus_, ch_.status, [this](const rectify::rectify_status_t&) { controller_seen_ = true; }, malformed_);
   }
 
   static std::string json_escaped(const std::string& text) {
@@ -116,7 +118,7 @@ class SimNode::Impl {
             republish = now + std::chrono::milliseconds(200);
           }
           const auto wait = std::min(give_up, republish) - now;
-          lcm_.handleTimeout(
+          bus_.handle_timeout(
               std::max(1, static_cast<int>(std::chrono::duration_cast<std::chrono::milliseconds>(wait).count())));
         }
       } else {
@@ -141,12 +143,12 @@ class SimNode::Impl {
           const int ms =
               static_cast<int>(std::chrono::duration_cast<std::chrono::microseconds>(next - now).count() / 1000);
           if (ms < 1) {
-            while (lcm_.handleTimeout(0) > 0 && !got_command_) {
+            while (bus_.handle_timeout(0) > 0 && !got_command_) {
             }
             if (!got_command_)
               std::this_thread::sleep_until(std::min(next, Clock::now() + std::chrono::microseconds(100)));
           } else {
-            lcm_.handleTimeout(ms);
+            bus_.handle_timeout(ms);
           }
         }
       }
@@ -218,6 +220,7 @@ class SimNode::Impl {
       std::printf("  commands followed at the robot's limits %lld; refused packets %lld; stalls %lld\n",
                   static_cast<long long>(limited_commands_), static_cast<long long>(malformed_.total()),
                   static_cast<long long>(stalls_));
+      if (bus_.loop_socket_open()) std::printf("  %s\n", bus_.loop_summary().c_str());
       if (!lockstep_)
         std::printf("  %s; tick start after its deadline p99 %lld us, max %lld us; later than %lld us: %lld ticks\n",
                     o_.realtime_in_effect.c_str(), static_cast<long long>(tick_late_.percentile_us(0.99)),
@@ -240,7 +243,15 @@ class SimNode::Impl {
             << ", \"stalls\": " << stalls_ << ", \"realtime\": \"" << json_escaped(o_.realtime_in_effect)
             << "\", \"tick_lateness_p99_us\": " << tick_late_.percentile_us(0.99)
             << ", \"tick_lateness_max_us\": " << tick_late_.worst_us()
-            << ", \"late_ticks\": " << tick_late_.over_budget() << ", \"error\": \"" << json_escaped(error_) << "\"";
+            << ", \"late_ticks\": " << tick_late_.over_budget();
+      if (bus_.loop_socket_open()) {
+        const LoopSocketStats& l = bus_.loop_stats();
+        extra << ", \"loop_socket\": {\"frames_received\": " << l.frames_received
+              << ", \"frames_sent\": " << l.frames_sent << ", \"refused_frames\": " << l.refused_frames
+              << ", \"lost_frames\": " << l.lost_frames << ", \"connections\": " << l.connections
+              << ", \"disconnects\": " << l.disconnects << ", \"refused_peers\": " << l.refused_peers << "}";
+      }
+      extra << ", \"error\": \"" << json_escaped(error_) << "\"";
       std::ofstream f(o_.summary);
       f << summary_json(m, extra.str());
       f.close();
@@ -251,14 +262,14 @@ class SimNode::Impl {
  private:
   bool wait_for_controller() {
     const auto give_up = Clock::now() + std::chrono::duration<double>(o_.wait_controller_s);
-    if (!o_.quiet)
-      std::fprintf(stderr, "rectify-sim: lockstep: waiting for a controller on %s ...\n", ch_.status.c_str());
-    while (!controller_seen_ && Clock::now() < give_up && !rectify::apps::stop_requested()) lcm_.handleTimeout(50);
+    const std::string where = bus_.loop_socket_open() ? "the loop socket " + bus_.loop_socket_path() : ch_.status;
+    if (!o_.quiet) std::fprintf(stderr, "rectify-sim: lockstep: waiting for a controller on %s ...\n", where.c_str());
+    while (!controller_seen_ && Clock::now() < give_up && !rectify::apps::stop_requested()) bus_.handle_timeout(50);
     if (!controller_seen_) {
       std::fprintf(stderr,
                    "rectify-sim: no controller status on %s within %.0f s (start rectify-controller with the "
-                   "same --lcm-url and channels)\n",
-                   ch_.status.c_str(), o_.wait_controller_s);
+                   "same --lcm-url, channels%s)\n",
+                   where.c_str(), o_.wait_controller_s, bus_.loop_socket_open() ? " and --loop-socket" : "");
       return false;
     }
     return true;
@@ -300,7 +311,7 @@ class SimNode::Impl {
     for (int i = 0; i < 6; ++i) truth.true_error[i] = t.error[i];
     truth.path_distance = t.path_distance;
     for (int i = 0; i < 3; ++i) truth.tool_position[i] = t.tool_position[i];
-    lcm_.publish(ch_.sim_truth, &truth);
+    bus_.publish(ch_.sim_truth, &truth);
     publish_state();
     return rec;
   }
@@ -313,7 +324,7 @@ class SimNode::Impl {
     msg.valid_mask = static_cast<int32_t>(m.valid_mask);
     msg.quality = m.quality;
     msg.sensor_id = "rectify-sim laser";
-    lcm_.publish(ch_.seam_offset, &msg);
+    bus_.publish(ch_.seam_offset, &msg);
     ++seam_seq_;
     rec.measured = true;
     rec.measured_valid = (m.valid_mask & (kAxisY | kAxisZ)) != 0;
@@ -336,7 +347,7 @@ class SimNode::Impl {
       rs.path_distance = program_->path_distance(static_cast<double>(js.tick) * program_->servo_period_s());
       rs.has_path_distance = true;
       rs.seq = robot_state_seq_++;
-      lcm_.publish(ch_.robot_state, &rs);
+      bus_.publish(ch_.robot_state, &rs);
     }
     rectify::joint_state_t msg{};
     msg.utime = js.utime;
@@ -346,7 +357,7 @@ class SimNode::Impl {
     msg.position.assign(js.position.data(), js.position.data() + n_);
     msg.velocity.assign(js.velocity.data(), js.velocity.data() + n_);
     msg.seq = state_seq_++;
-    lcm_.publish(ch_.joint_state, &msg);
+    bus_.publish(ch_.joint_state, &msg);
   }
 
   void on_command(const rectify::joint_command_t& cmd) {
@@ -387,7 +398,7 @@ class SimNode::Impl {
 
   const SimOptions& o_;
   const Channels& ch_;
-  lcm::LCM& lcm_;
+  MessageBus bus_;
   rectify::apps::RejectLog reject_;
   MalformedCounter malformed_;
   std::unique_ptr<Plant> plant_;

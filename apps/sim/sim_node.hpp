@@ -36,6 +36,9 @@ struct SimOptions {
   bool robot_state = true;  // also publish ROBOT_STATE (measured + programmed joints) for a bridge-mode controller
   RealtimeOptions rt;
   std::string realtime_in_effect = "normal scheduling";  // what apply_realtime() gave
+  // Non-empty: the servo loop's channels also over this Unix socket, listened
+  // on here for one rectify-controller (common/message_bus.hpp).
+  std::string loop_socket;
 };
 
 class SimNode {

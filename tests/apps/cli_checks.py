@@ -146,6 +146,9 @@ def check_rectify_sim(exe, work, source):
     for flag in ("--seed", "--fault-seed"):
         expect(exe, ["-s", tiny, flag, "-5", *memq], 2, [flag, "-5"])
     check_scenario_flag(exe, files, work, memq)
+    check_loop_socket_flag(exe, tiny, work, memq)
+    not_a_socket = write(os.path.join(work, "not-a-socket"), "keep")
+    expect(exe, ["-s", tiny, "--loop-socket", not_a_socket, *memq], 1, [not_a_socket, "is not a socket"])
     missing_dir = os.path.join(work, "no-such-dir", "out.json")
     for flag in ("--csv", "--summary-json"):
         expect(exe, ["-s", tiny, flag, missing_dir, *memq], 2, [flag, missing_dir], within_s=2.0)
@@ -166,6 +169,15 @@ def check_rectify_controller(exe, work, source):
                         ("--response-budget-us", "nan")]:
         expect(exe, ["-s", tiny, flag, value, *memq], 2, [flag, value])
     check_scenario_flag(exe, files, work, memq)
+    check_loop_socket_flag(exe, tiny, work, memq)
+
+
+def check_loop_socket_flag(exe, tiny, work, memq):
+    """--loop-socket: a path too long for a socket address, or in a missing directory, refused at parse time."""
+    too_long = os.path.join(work, "s" * 120)
+    expect(exe, ["-s", tiny, "--loop-socket", too_long, *memq], 2, ["--loop-socket", "at most 107 bytes"])
+    in_missing = os.path.join(work, "no-such-dir", "loop.sock")
+    expect(exe, ["-s", tiny, "--loop-socket", in_missing, *memq], 2, ["--loop-socket", in_missing])
 
 
 def check_rectify_experiment(exe, work, source):
@@ -179,6 +191,8 @@ def check_rectify_experiment(exe, work, source):
     for path, names in files.values():
         expect(exe, ["-s", path, *out], 2, names, banner=banner)
     expect(exe, ["-s", work, *out], 2, ["--scenario", work], banner=banner)
+    for flag in ("--loop-socket", "--bridge"):
+        expect(exe, [flag, *out], 2, [flag, "--lcm"], banner=banner)
     a_file = write(os.path.join(work, "a_file"), "")
     expect(exe, ["--out", a_file, "--no-plots", "-q"], 2, ["--out", a_file], within_s=2.0, banner=banner)
     expect(exe, ["--out", os.path.join(a_file, "sub"), "--no-plots", "-q"], 2, ["--out", a_file], within_s=2.0,

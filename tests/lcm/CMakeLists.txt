@@ -24,6 +24,9 @@
 #                                through the venv's lcm-spy with a stand-in java
 # Transport:
 #   lcm.cpp.Memq.*, lcm.python.memq   publish/subscribe over memq://
+#   lcm.MessageBusTest.*         the servo loop over a Unix socket beside LCM (memq://):
+#                                routing, malformed frames, one peer at a time, restarts,
+#                                a peer that does not read, the socket file's rights
 include(GoogleTest)
 find_package(Java 1.8 REQUIRED COMPONENTS Runtime Development)
 include(UseJava)
@@ -145,6 +148,12 @@ if(TARGET rectify_lcm_wire)
   target_compile_definitions(lcm_wire_tests PRIVATE RECTIFY_LCM_GOLDEN_VECTORS="${vec_src}"
     RECTIFY_FUZZ_CORPUS="${PROJECT_SOURCE_DIR}/tests/fuzz/corpus")
   gtest_discover_tests(lcm_wire_tests TEST_PREFIX lcm. DISCOVERY_TIMEOUT 60 PROPERTIES LABELS lcm TIMEOUT 120)
+
+  # The servo loop over a Unix socket beside LCM (apps/common/message_bus.hpp).
+  add_executable(lcm_message_bus_tests test_message_bus.cpp)
+  target_link_libraries(lcm_message_bus_tests PRIVATE GTest::gtest_main rectify_message_bus rectify_warnings)
+  target_compile_options(lcm_message_bus_tests PRIVATE -Werror)
+  gtest_discover_tests(lcm_message_bus_tests TEST_PREFIX lcm. DISCOVERY_TIMEOUT 60 PROPERTIES LABELS lcm TIMEOUT 60)
 
   add_executable(lcm_wire_layouts wire_layouts.cpp)
   target_link_libraries(lcm_wire_layouts PRIVATE rectify::lcm_wire rectify_warnings)

@@ -38,7 +38,9 @@ set(mp_tests
   mp_fault_drop_seam
   mp_fault_duplicate_reorder
   mp_fault_inject_invalid
-  mp_fault_controller_restart)
+  mp_fault_controller_restart
+  mp_loop_socket_matches_in_process
+  mp_loop_socket_controller_restart)
 # Safety cases (issue 9): stray, forged and malformed messages, pauses and restarts (mp_safety.py).
 set(mp_safety_tests
   mp_safety_stray_first_state
@@ -72,5 +74,6 @@ endforeach()
 # mp_logger_records_everything records a lockstep run (~17000 messages/s) with lcm-logger, which
 # silently loses messages when it falls a few milliseconds behind (mp_harness.py, Logger). The
 # other tests record with the harness's own unlimited-queue Recorder and may run alongside anything.
-set_tests_properties(mp_logger_records_everything mp_fault_controller_restart mp_safety_controller_pause
+set_tests_properties(mp_logger_records_everything mp_fault_controller_restart mp_loop_socket_controller_restart
+  mp_safety_controller_pause
   mp_safety_sim_restart mp_safety_sim_guard mp_safety_realtime_flags PROPERTIES RUN_SERIAL TRUE)

@@ -679,7 +679,7 @@ SETTLE_TICKS = 50      # 200 ms for the servo to settle on the held command (40 
 HELD_TOL_RAD = 1e-4
 
 
-def t_fault_controller_restart(ctx):
+def t_fault_controller_restart(ctx, extra=()):
     """Real-time mode (250 Hz paced by the wall clock, 8 s). The controller is SIGKILLed at tick ~750.
     Expected: rectify-sim reports "command timeout ... holding the last command" and holds: over the hold,
     after 50 ticks (200 ms) to settle, every joint state is within 1e-4 rad of the killed controller's
@@ -693,12 +693,13 @@ def t_fault_controller_restart(ctx):
     (command = programmed path) would have jumped by more than twice the bound."""
     lc = ctx.lc
     recorder = H.Recorder(lc, ctx.path("restart.lcmlog"))
-    ctl_argv = [ctx.args.controller, "-s", SCENARIO, "--lcm-url", ctx.url]
+    ctl_argv = [ctx.args.controller, "-s", SCENARIO, "--lcm-url", ctx.url] + list(extra)
     a = ctx.procs.start("controller-A", ctl_argv)
     check(H.wait_for_message(lc, "RECTIFY_STATUS", 20) is not None, "controller A sent no status")
     sim_json = ctx.path("restart.sim.json")
     sim = ctx.procs.start("sim", [ctx.args.sim, "-s", SCENARIO, "--lcm-url", ctx.url, "--mode", "realtime",
-                                  "--seed", str(SEED), "--duration-s", str(RT_DURATION_S), "--summary-json", sim_json])
+                                  "--seed", str(SEED), "--duration-s", str(RT_DURATION_S), "--summary-json", sim_json]
+                      + list(extra))
     js = H.wait_for_message(lc, "RECTIFY_JOINT_STATE", 30, lambda m: m.tick >= KILL_TICK)
     check(js is not None, "no joint state for tick %d" % KILL_TICK)
     a.send_signal(signal.SIGKILL)
@@ -721,6 +722,10 @@ def t_fault_controller_restart(ctx):
     check("joined at tick" in b_err and "resuming from the measured joints" in b_err,
           "controller B did not report joining mid-run / resuming:\n" + b_err)
     check(summary["command_timeouts"] >= 1, "summary counts no command timeout: %s" % summary)
+    if extra:  # --loop-socket: A's connection ended with it, B's was taken
+        loop = summary.get("loop_socket", {})
+        check(loop.get("connections") == 2 and loop.get("disconnects") == 1 and "peer gone" in sim_err,
+              "the sim did not see controller A's socket close and B connect: %s\n%s" % (loop, sim_err))
 
     cmds = msgs(log, "RECTIFY_JOINT_COMMAND")
     split = next((i for i in range(1, len(cmds)) if cmds[i].seq == 0), None)
@@ -785,6 +790,35 @@ def t_fault_controller_restart(ctx):
           "rad (bound %.3g rad); make the hold longer" % (naive, bound))
 
 
+def t_loop_socket_matches_in_process(ctx):
+    """A lockstep run with --loop-socket (the servo loop over a Unix socket, everything also on LCM) gives
+    exactly rectify-run's numbers, as t_lockstep_matches_in_process does over LCM alone; an LCM recorder
+    still receives every message of the run (the complete-log check), and the socket carried the loop:
+    in the sim's summary one JOINT_STATE frame out and one JOINT_COMMAND and STATUS frame in per tick, none
+    refused or lost."""
+    ref, ref_csv = inprocess(ctx, "inprocess")
+    sock = ctx.path("loop.sock")
+    run = lockstep_logged(ctx, "loop", sim_args=["--loop-socket", sock], ctl_args=["--loop-socket", sock])
+    expect_clean_lockstep(run)
+    expect_identical_to(run, ref, ref_csv, "lockstep with --loop-socket")
+    loop = run.summary.get("loop_socket")
+    check(loop is not None, "the sim's summary has no loop_socket: %s" % run.summary)
+    ticks = run.summary["ticks"]
+    print("loop socket: %s over %d ticks" % (loop, ticks))
+    check(loop["frames_received"] >= 2 * ticks and loop["frames_sent"] >= ticks,
+          "the socket did not carry the loop: %s for %d ticks" % (loop, ticks))
+    check(loop["refused_frames"] == 0 and loop["lost_frames"] == 0 and loop["connections"] == 1,
+          "loop socket trouble: %s" % loop)
+    check(not os.path.exists(sock), "rectify-sim left its socket file behind")
+
+
+def t_loop_socket_controller_restart(ctx):
+    """t_fault_controller_restart with --loop-socket on all three processes: the sim sees the killed
+    controller's socket close, holds as over LCM, and takes the restarted controller's connection; the same
+    bounds on the hold and across the restart, checked on what LCM carried."""
+    t_fault_controller_restart(ctx, extra=["--loop-socket", ctx.path("loop.sock")])
+
+
 TESTS = {
     "mp_lockstep_matches_in_process": t_lockstep_matches_in_process,
     "mp_bridge_matches_in_process": t_bridge_matches_in_process,
@@ -796,6 +830,8 @@ TESTS = {
     "mp_fault_duplicate_reorder": t_fault_duplicate_reorder,
     "mp_fault_inject_invalid": t_fault_inject_invalid,
     "mp_fault_controller_restart": t_fault_controller_restart,
+    "mp_loop_socket_matches_in_process": t_loop_socket_matches_in_process,
+    "mp_loop_socket_controller_restart": t_loop_socket_controller_restart,
 }
 
 

@@ -20,6 +20,7 @@ namespace {
 
 using Clock = std::chrono::steady_clock;
 constexpr auto kReconnectEvery = std::chrono::milliseconds(100);
+constexpr auto kRemindEvery = std::chrono::seconds(10);
 constexpr int kMaxFramesPerCall = 256;  // bounded work per handle_timeout, whatever the peer sends
 
 std::string errno_text() { return std::strerror(errno); }
@@ -116,9 +117,19 @@ bool MessageBus::try_connect() {
   const sockaddr_un a = address_of(path_);
   const int fd = seqpacket_socket();
   if (connect(fd, reinterpret_cast<const sockaddr*>(&a), sizeof a) != 0) {
-    if (!said_waiting_)
+    const auto now = Clock::now();
+    if (!said_waiting_) {
       std::fprintf(stderr, "%s: loop socket '%s': no listener yet (%s); trying every %lld ms\n", who_.c_str(),
                    path_.c_str(), errno_text().c_str(), static_cast<long long>(kReconnectEvery.count()));
+      waiting_since_ = next_reminder_ = now;
+    }
+    if (now - next_reminder_ >= kRemindEvery) {  // a peer without --loop-socket would never come
+      std::fprintf(stderr,
+                   "%s: loop socket '%s': still no listener after %.0f s (is rectify-sim running with the same "
+                   "--loop-socket?)\n",
+                   who_.c_str(), path_.c_str(), std::chrono::duration<double>(now - waiting_since_).count());
+      next_reminder_ = now;
+    }
     said_waiting_ = true;
     close(fd);
     return false;
@@ -294,8 +305,8 @@ int MessageBus::drain_peer() {
     if (length == 0 || length > kMaxChannelBytes || 1 + length > size ||
         !printable_channel(frame_in_.data() + 1, length)) {
       refuse_frame("loop_frame_channel", "a frame of " + std::to_string(size) +
-                                             " bytes without a channel name (length byte " +
-                                             std::to_string(length) + ")");
+                                             " bytes without a channel name (length byte " + std::to_string(length) +
+                                             ")");
       continue;
     }
     const std::string channel(reinterpret_cast<const char*>(frame_in_.data() + 1), length);
@@ -322,7 +333,7 @@ int MessageBus::drain_peer() {
 int MessageBus::handle_timeout(int timeout_ms) {
   if (!loop_socket_open()) return lcm_.handleTimeout(timeout_ms);
   flush();
-  int handled = drain_peer();  // what came while the caller was busy, without a poll
+  int handled = drain_peer();       // what came while the caller was busy, without a poll
   if (handled > 0) timeout_ms = 0;  // and LCM's, if any, without waiting
   if (role_ == Role::kConnect && conn_fd_ < 0 && Clock::now() >= next_connect_) try_connect();
   if (role_ == Role::kConnect && conn_fd_ < 0) {

@@ -132,7 +132,7 @@ class MessageBus {
   bool announce_due_ = false;
   int listen_fd_ = -1;
   int conn_fd_ = -1;
-  std::chrono::steady_clock::time_point next_connect_{};
+  std::chrono::steady_clock::time_point next_connect_{}, waiting_since_{}, next_reminder_{};
   bool said_waiting_ = false, said_turned_away_ = false;
   bool greeted_ = false;  // the peer's subscriptions have arrived on this connection
   LoopSocketStats stats_;
@@ -150,12 +150,12 @@ class MessageBus {
 // subscribe_checked (common/lcm_wire.hpp) through a bus: from the loop socket
 // or from LCM, each message checked and decoded alike.
 template <class T, class Handler>
-void subscribe_checked(MessageBus& bus, const std::string& channel, Handler&& on_message,
-                       MalformedCounter& malformed) {
+void subscribe_checked(MessageBus& bus, const std::string& channel, Handler&& on_message, MalformedCounter& malformed) {
   using H = std::decay_t<Handler>;
   using Sub = wire::CheckedSubscription<T, H>;
   auto state = std::make_shared<Sub>(Sub{H(std::forward<Handler>(on_message)), &malformed});
-  bus.subscribe(channel, [state](const lcm::ReceiveBuffer& rbuf, const std::string& ch) { Sub::on_raw(&rbuf, ch, state); });
+  bus.subscribe(channel,
+                [state](const lcm::ReceiveBuffer& rbuf, const std::string& ch) { Sub::on_raw(&rbuf, ch, state); });
 }
 
 }  // namespace rectify::apps

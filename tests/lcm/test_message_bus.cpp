@@ -85,9 +85,10 @@ TEST_F(MessageBusTest, LoopChannelsGoOverTheSocketAndStillOnLcm) {
   ctl.subscribe("STATE", at_ctl.handler());
   sim.subscribe("COMMAND", at_sim.handler());
   // The sim's own LCM sees what it mirrors (memq:// loops back to its own subscribers).
-  lcm_sim.subscribeFunction("STATE", +[](const lcm::ReceiveBuffer*, const std::string&, Received* r) {
-    r->payloads.emplace_back("mirrored");
-  }, &mirrored);
+  lcm_sim.subscribeFunction(
+      "STATE",
+      +[](const lcm::ReceiveBuffer*, const std::string&, Received* r) { r->payloads.emplace_back("mirrored"); },
+      &mirrored);
   // Each side announces what it receives.
   pump({&sim, &ctl}, [&] { return sim.peer_greeted() && ctl.peer_greeted(); });
   ASSERT_TRUE(sim.peer_greeted() && ctl.peer_greeted());
@@ -139,13 +140,17 @@ TEST_F(MessageBusTest, MalformedFramesAreRefusedAndTheNextGoodOneIsHandled) {
   sim.subscribe("COMMAND", at_sim.handler());
   const int fd = raw_client();
   pump({&sim}, [&] { return sim.peer_connected(); });
-  send_frame(fd, std::string("\0COMMAND", 8));                                 // length byte 0
-  send_frame(fd, std::string(1, '\x40') + std::string(64, 'A'));                // longer than 63
-  send_frame(fd, std::string("\x09" "COMMAND", 8));                             // longer than the frame
-  send_frame(fd, std::string("\x07" "COMM\x01ND", 8));                          // not printable
-  send_frame(fd, frame("UNKNOWN", "payload"));                                  // a channel not carried
-  send_frame(fd, frame("STATE", "payload"));                                    // carried, not received here
-  send_frame(fd, frame("#subscribe", std::string("STATE\0\0", 7)));             // an empty name
+  send_frame(fd, std::string("\0COMMAND", 8));                    // length byte 0
+  send_frame(fd, std::string(1, '\x40') + std::string(64, 'A'));  // longer than 63
+  send_frame(fd, std::string("\x09"
+                             "COMMAND",
+                             8));  // longer than the frame
+  send_frame(fd, std::string("\x07"
+                             "COMM\x01ND",
+                             8));                                                  // not printable
+  send_frame(fd, frame("UNKNOWN", "payload"));                                     // a channel not carried
+  send_frame(fd, frame("STATE", "payload"));                                       // carried, not received here
+  send_frame(fd, frame("#subscribe", std::string("STATE\0\0", 7)));                // an empty name
   send_frame(fd, frame("COMMAND", std::string(MessageBus::kMaxFrameBytes, 'x')));  // too long
   send_frame(fd, frame("COMMAND", "good"));
   pump({&sim}, [&] { return !at_sim.payloads.empty(); });

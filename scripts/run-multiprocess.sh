@@ -2,18 +2,20 @@
 # Starts the simulated cell and the controller as separate LCM processes in
 # real time (and lcm-spy with the project's types if --spy is given), then
 # waits; Ctrl-C stops them all. The LCM URL keeps packets on this host (ttl=0).
-#   scripts/run-multiprocess.sh [--spy] [--lockstep] [--log FILE] [-- extra rectify-sim flags]
+#   scripts/run-multiprocess.sh [--spy] [--lockstep] [--loop-socket] [--log FILE] [-- extra rectify-sim flags]
+# --loop-socket: the servo loop also over a Unix socket (in a private temporary directory).
 set -euo pipefail
 root="$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)"
 build="${RECTIFY_BUILD_DIR:-$root/build}"
 export LCM_DEFAULT_URL="${LCM_DEFAULT_URL:-udpm://239.255.76.67:7667?ttl=0&recv_buf_size=8388608}"
-spy=0 mode=realtime log=""
+spy=0 mode=realtime log="" loop=()
 while [ $# -gt 0 ]; do
   case "$1" in
     --spy) spy=1 ;;
     --lockstep) mode=lockstep ;;
+    --loop-socket) loop_dir="$(mktemp -d "${TMPDIR:-/tmp}/rectify-loop.XXXXXX")"; loop=(--loop-socket "$loop_dir/loop.sock") ;;
     --log) log="$2"; shift ;;
-    -h|--help) sed -n '2,6p' "$0"; exit 0 ;;
+    -h|--help) sed -n '2,7p' "$0"; exit 0 ;;
     --) shift; break ;;
     *) echo "error: unknown option $1 (see --help)" >&2; exit 2 ;;
   esac
@@ -23,7 +25,11 @@ for exe in apps/sim/rectify-sim apps/controller/rectify-controller; do
   [ -x "$build/$exe" ] || { echo "error: $build/$exe not built: run ./test.sh or scripts/setup.sh" >&2; exit 2; }
 done
 pids=()
-cleanup() { for p in "${pids[@]}"; do kill -TERM "$p" 2>/dev/null || true; done; wait 2>/dev/null || true; }
+cleanup() {
+  for p in "${pids[@]}"; do kill -TERM "$p" 2>/dev/null || true; done
+  wait 2>/dev/null || true
+  [ -z "${loop_dir:-}" ] || rm -rf "$loop_dir"
+}
 trap cleanup EXIT INT TERM
 if [ -n "$log" ]; then
   # The wheel's real binary: its .venv/bin wrapper does not pass signals on.
@@ -32,7 +38,7 @@ if [ -n "$log" ]; then
   sleep 0.3
 fi
 if [ "$spy" = 1 ]; then "$root/apps/rectify-spy" & pids+=($!); fi
-"$build/apps/controller/rectify-controller" & pids+=($!)
+"$build/apps/controller/rectify-controller" "${loop[@]}" & pids+=($!)
 echo "LCM URL $LCM_DEFAULT_URL; sim in $mode mode (Ctrl-C stops everything)"
-"$build/apps/sim/rectify-sim" --mode "$mode" "$@"
-[ -n "$log" ] && echo "log: $log (analyse with: $build/apps/report/rectify-report $log)"
+"$build/apps/sim/rectify-sim" --mode "$mode" "${loop[@]}" "$@"
+if [ -n "$log" ]; then echo "log: $log (analyse with: $build/apps/report/rectify-report $log)"; fi

@@ -67,6 +67,12 @@ if(TARGET rectify_sim_node)
     OPTIONS -max_len=4096 -rss_limit_mb=2048)
 endif()
 
+# Arbitrary frames from a peer on the loop socket (--loop-socket) into a
+# listening MessageBus subscribed as rectify-sim is.
+if(TARGET rectify_message_bus)
+  rectify_add_fuzzer(fuzz_loop_socket SOURCES fuzz_loop_socket.cpp LIBS rectify_message_bus OPTIONS -max_len=70000)
+endif()
+
 # Arbitrary text through parse_scenario and parse_controller_config: the
 # scenario and controller-config readers and what their validation calls (the
 # taught path: program, seam, kinematics), not Bullet.

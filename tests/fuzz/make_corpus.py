@@ -14,6 +14,9 @@ type changes):
                            valid streams of joint states, seam samples and
                            commands, and a few of the cases around them;
                            `make_corpus.py --nodes` writes only these two
+  corpus/fuzz_loop_socket/ frames a controller sends on the loop socket (the
+                           record format of fuzz_loop_socket.cpp), from the
+                           pinned test vectors; written with --nodes too
 
 Regression inputs (crashes a fuzzer found) live in the same directories,
 named regression-*, and are kept.
@@ -243,9 +246,30 @@ def write_node_seeds():
         open(os.path.join(HERE, name + ".dict"), "w").write("\n".join(lines) + "\n")
 
 
+def write_loop_socket_seeds():
+    """Frames as rectify-controller sends them: its subscriptions, then commands and statuses."""
+    def vector(stem):
+        return bytes.fromhex("".join(open(os.path.join(ROOT, "tests", "lcm", "vectors", stem + ".hex")).read().split()))
+
+    def frame(channel, payload):
+        f = bytes([len(channel)]) + channel.encode() + payload
+        return u16(len(f)) + f
+    hello = frame("#subscribe", b"RECTIFY_JOINT_STATE\0RECTIFY_SEAM_OFFSET")
+    cmd, status = vector("joint_command_t"), vector("rectify_status_t")
+    d = out_dir("fuzz_loop_socket")
+    write(d, "controller-ticks", hello + b"".join(frame("RECTIFY_JOINT_COMMAND", cmd) +
+                                                   frame("RECTIFY_STATUS", status) for _ in range(3)))
+    write(d, "status-only", frame("RECTIFY_STATUS", status))
+    write(d, "other-channels", hello + frame("RECTIFY_PARAMS", vector("rectify_params_t")) +
+          frame("RECTIFY_JOINT_STATE", vector("joint_state_t")) + frame("RECTIFY_JOINT_COMMAND", status))
+    print("%-20s %2d files" % ("fuzz_loop_socket", len(os.listdir(d))))
+
+
 def main():
     if sys.argv[1:] == ["--nodes"]:
+        write_loop_socket_seeds()
         return write_node_seeds()
+    write_loop_socket_seeds()
     write_node_seeds()
     write_dicts()
     d = out_dir("fuzz_lcm_wire")

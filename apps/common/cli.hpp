@@ -204,6 +204,17 @@ inline std::string socket_path_problem(const std::string& path) {
 
 inline const CLI::Validator SocketPath([](std::string& input) { return socket_path_problem(input); }, "PATH",
                                        "SocketPath");
+// --loop-socket of rectify-sim and rectify-controller (common/message_bus.hpp).
+inline CLI::Option* add_loop_socket_option(CLI::App& app, std::string& path) {
+  return app
+      .add_option("--loop-socket", path,
+                  "carry the servo loop (joint or robot state, seam offsets, commands, status) over this Unix socket "
+                  "as well as LCM, for rectify-sim and rectify-controller on one host: far less delay per message. "
+                  "rectify-sim listens on it, rectify-controller connects; give both the same path. LCM still "
+                  "carries every message (lcm-spy, lcm-logger); PARAMS stays on LCM")
+      ->check(SocketPath);
+}
+
 inline const CLI::Validator WritableOutput([](std::string& input) { return output_file_problem(input); },
                                            "FILE(writable)", "WritableOutput");
 inline const CLI::Validator WritableDirectory([](std::string& input) { return output_directory_problem(input); },

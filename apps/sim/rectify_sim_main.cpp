@@ -41,12 +41,7 @@ int main(int argc, char** argv) {
       ->capture_default_str()
       ->check(cli::ExistingRegularFile);
   app.add_option("--lcm-url", o.url, "LCM URL (default: $LCM_DEFAULT_URL or LCM's udpm default)");
-  app.add_option("--loop-socket", o.loop_socket,
-                 "carry the servo loop (joint or robot state, seam offsets, commands, status) over this Unix socket as "
-                 "well as LCM, for rectify-sim and rectify-controller on one host: far less delay per message. "
-                 "rectify-sim listens on it, rectify-controller connects; give both the same path. LCM still "
-                 "carries every message (lcm-spy, lcm-logger); PARAMS stays on LCM")
-      ->check(cli::SocketPath);
+  cli::add_loop_socket_option(app, o.loop_socket);
   app.add_option("--mode", o.mode,
                  "realtime: paced by the wall clock; lockstep: a tick advances when its command arrives")
       ->check(CLI::IsMember({"realtime", "lockstep"}))

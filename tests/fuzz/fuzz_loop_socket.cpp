@@ -110,7 +110,8 @@ extern "C" int LLVMFuzzerTestOneInput(const uint8_t* data, size_t size) {
     h.bus->handle_timeout(0);
   }
   const auto& after = h.bus->loop_stats();
-  const int64_t seen = (after.frames_received - before.frames_received) + (after.refused_frames - before.refused_frames);
+  const int64_t seen =
+      (after.frames_received - before.frames_received) + (after.refused_frames - before.refused_frames);
   if (seen > sent) finding("more frames handled or refused than were sent");
   if (h.commands + h.statuses > after.frames_received) finding("a handler ran for a frame that was not received");
   return 0;

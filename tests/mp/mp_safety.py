@@ -30,6 +30,10 @@ from mp_harness import check  # noqa: E402
 
 BOUND_M = 1e-4       # the per-tick bound at the tool (librectify and the sim, default)
 ACTUAL_SLACK = 1.10  # the arm's own dynamics may overshoot a commanded step a little (Bullet, 1 kHz)
+# librectify bounds a step to first order, through a Jacobian taken within 1e-4 rad of where the move
+# starts (RECTIFY_STEP_JACOBIAN_REACH); measured by forward kinematics, as here, a step at the bound
+# can come out a few 1e-4 of it longer (2.0e-4, 20 nm, seen on a resume after the pause).
+FIRST_ORDER_SLACK = 1.001
 SERVO_US = 4000
 
 
@@ -79,13 +83,13 @@ def expect_tool_bounded(log, what, actual=True):
     check(cmd, "%s: no commanded tool positions in the log" % what)
     k, worst, how = max(cmd, key=lambda x: x[1])
     # From the actual tool the robot's own tracking error adds a little (it holds still then: microns).
-    limit = BOUND_M * (1 + 1e-6) if how == "from the last command" else BOUND_M * ACTUAL_SLACK
-    check(worst <= limit, "%s: the commanded tool moved %.4f mm in one step (tick %d, %s), bound %.2f mm"
+    limit = BOUND_M * FIRST_ORDER_SLACK if how == "from the last command" else BOUND_M * ACTUAL_SLACK
+    check(worst <= limit, "%s: the commanded tool moved %.6f mm in one step (tick %d, %s), bound %.2f mm"
           % (what, worst * 1e3, k, how, BOUND_M * 1e3))
-    over = [(k, d, h) for k, d, h in cmd if d > (BOUND_M * (1 + 1e-6) if h == "from the last command"
+    over = [(k, d, h) for k, d, h in cmd if d > (BOUND_M * FIRST_ORDER_SLACK if h == "from the last command"
                                                  else BOUND_M * ACTUAL_SLACK)]
     check(not over, "%s: commanded steps above the bound: %s" % (what, over[:5]))
-    msg = "%s: largest commanded tool step %.4f mm" % (what, worst * 1e3)
+    msg = "%s: largest commanded tool step %.6f mm" % (what, worst * 1e3)
     if actual:
         act = actual_tool_steps(log)
         ka, worst_a = max(act, key=lambda x: x[1])

@@ -137,16 +137,24 @@ int rectify_within_takeover(const rectify_config *cfg, const double *jacobian, c
     return sqrt(lin2) <= cfg->takeover_linear_m && sqrt(ang2) <= cfg->takeover_angular_rad;
 }
 
+/* A move through the Jacobian this close to a frame bound (this fraction of
+ * it) is measured again by the forward kinematics, when given: the first-order
+ * measure may be short of the true move by a few 1e-4 of it. */
+#define RECTIFY_STEP_FK_BAND 1e-2
+
 /* The largest fraction s <= 1 of the move d that keeps each joint within
  * max_step_rad and the frame's origin within the linear and angular bounds
  * through `jacobian` (NULL: joints only). The frame's move is measured on
  * the move already scaled to the joint bounds (a far target would overflow
- * J d); a move it cannot measure (not finite) is no move at all. */
+ * J d); a move it cannot measure (not finite) is no move at all. *near is set
+ * when the measured move comes within RECTIFY_STEP_FK_BAND of a frame bound
+ * (only looked for when `band` < 1, i.e. with forward kinematics). */
 RECTIFY_INLINE double step_scale(const rectify_config *cfg, const int n, const double *d, const double *jacobian,
-                                 const double *row_norm2)
+                                 const double *row_norm2, const double band, int *near)
 {
     double s = 1.0;
     int i, j;
+    *near = 0;
     for (j = 0; j < n; ++j) {
         const double a = fabs(d[j]);
         if (a > cfg->max_step_rad[j] && cfg->max_step_rad[j] / a < s) {
@@ -164,8 +172,8 @@ RECTIFY_INLINE double step_scale(const rectify_config *cfg, const int n, const d
             d2 += d[j] * d[j];
         }
         d2 *= s * s;
-        if (row_norm2[0] * d2 * margin < cfg->max_step_linear_m * cfg->max_step_linear_m &&
-            row_norm2[1] * d2 * margin < cfg->max_step_angular_rad * cfg->max_step_angular_rad) {
+        if (row_norm2[0] * d2 * margin < band * band * cfg->max_step_linear_m * cfg->max_step_linear_m &&
+            row_norm2[1] * d2 * margin < band * band * cfg->max_step_angular_rad * cfg->max_step_angular_rad) {
             return s;
         }
     }
@@ -192,6 +200,7 @@ RECTIFY_INLINE double step_scale(const rectify_config *cfg, const int n, const d
         if (!is_finite(lin) || !is_finite(ang)) {
             return 0.0;
         }
+        *near = lin > band * cfg->max_step_linear_m || ang > band * cfg->max_step_angular_rad;
         if (lin > cfg->max_step_linear_m) {
             s_frame = cfg->max_step_linear_m / lin;
         }
@@ -201,6 +210,75 @@ RECTIFY_INLINE double step_scale(const rectify_config *cfg, const int n, const d
         s *= s_frame;
     }
     return s;
+}
+
+/* The angle (rad) of the rotation from a to b (row-major 3x3): of a^T b,
+ * from its skew part and trace, accurate for small angles too. */
+static double rotation_angle(const double *a, const double *b)
+{
+    double m[9];
+    int i, j, k;
+    for (i = 0; i < 3; ++i) {
+        for (j = 0; j < 3; ++j) {
+            m[i * 3 + j] = 0.0;
+            for (k = 0; k < 3; ++k) {
+                m[i * 3 + j] += a[k * 3 + i] * b[k * 3 + j];
+            }
+        }
+    }
+    {
+        const double x = m[7] - m[5], y = m[2] - m[6], z = m[3] - m[1];
+        return atan2(0.5 * sqrt(x * x + y * y + z * z), 0.5 * (m[0] + m[4] + m[8] - 1.0));
+    }
+}
+
+/* Tries of the forward-kinematics measure: the move scales almost linearly
+ * with s, so the second try is within the bounds in practice. */
+#define RECTIFY_STEP_FK_TRIES 4
+
+/* The command at fraction s of the move d from `from` (both ends inside the
+ * joint limits, so the clamp only removes rounding). */
+RECTIFY_INLINE double step_joint(const rectify_config *cfg, const double from, const double d, const double s,
+                                 const int j)
+{
+    return clamp(s > 0.0 ? from + s * d : from, cfg->joint_lower_rad[j], cfg->joint_upper_rad[j]);
+}
+
+/* s, reduced until the forward kinematics' move of the frame from `from` is
+ * within the linear and angular bounds too (a little inside: 1e-9 of them).
+ * A forward kinematics that fails, or gives what is not finite, leaves the
+ * first-order measure (s) to stand; a move still too long after the tries is
+ * not made. At most 1 + RECTIFY_STEP_FK_TRIES callbacks. */
+static double fk_step_scale(const rectify_config *cfg, const int n, const double *from, const double *d, double s)
+{
+    double p0[3], r0[9], q[RECTIFY_MAX_JOINTS], p[3], r[9];
+    int j, t;
+    if (!(s > 0.0) || cfg->forward_kinematics(cfg->user, from, n, p0, r0) != 0 || !all_finite(p0, 3) ||
+        !all_finite(r0, 9)) {
+        return s;
+    }
+    for (t = 0; t < RECTIFY_STEP_FK_TRIES; ++t) {
+        double lin, ang, ratio = 1.0;
+        for (j = 0; j < n; ++j) {
+            q[j] = step_joint(cfg, from[j], d[j], s, j);
+        }
+        if (cfg->forward_kinematics(cfg->user, q, n, p, r) != 0 || !all_finite(p, 3) || !all_finite(r, 9)) {
+            return s;
+        }
+        lin = sqrt((p[0] - p0[0]) * (p[0] - p0[0]) + (p[1] - p0[1]) * (p[1] - p0[1]) + (p[2] - p0[2]) * (p[2] - p0[2]));
+        ang = rotation_angle(r0, r);
+        if (lin > cfg->max_step_linear_m) {
+            ratio = cfg->max_step_linear_m / lin;
+        }
+        if (ang > cfg->max_step_angular_rad && cfg->max_step_angular_rad / ang < ratio) {
+            ratio = cfg->max_step_angular_rad / ang;
+        }
+        if (!(ratio < 1.0)) {
+            return s;
+        }
+        s *= ratio * (1.0 - 1e-9);
+    }
+    return 0.0;
 }
 
 /* Joints this far (rad) from where the step's Jacobian was taken make it too
@@ -213,9 +291,11 @@ RECTIFY_INLINE double step_scale(const rectify_config *cfg, const int n, const d
  * direction kept, to the per-step bounds. The frame's move is measured
  * through the step's Jacobian; when the command in effect is not where that
  * was taken (catching up after a takeover or a program jump) and the bound
- * acts, through a second Jacobian at `from` (if that fails: no move). Scaling
- * keeps the command between two points inside the joint limits, so inside
- * them too.
+ * acts, through a second Jacobian at `from` (if that fails: no move). With
+ * forward kinematics given, a move within RECTIFY_STEP_FK_BAND of a frame
+ * bound by that first-order measure is measured by the forward kinematics
+ * too and scaled until it is within the bounds there as well. Scaling keeps
+ * the command between two points inside the joint limits, so inside them too.
  */
 RECTIFY_INLINE void limit_command_step(const rectify_config *cfg, const int n, const double *from,
                                        const double *jacobian, const double *row_norm2, const double *jacobian_at,
@@ -223,27 +303,34 @@ RECTIFY_INLINE void limit_command_step(const rectify_config *cfg, const int n, c
 {
     double *commanded = o->commanded;
     double d[RECTIFY_MAX_JOINTS] = {0.0}, s;
-    int j, far = 0;
+    const double band = cfg->forward_kinematics != NULL ? 1.0 - RECTIFY_STEP_FK_BAND : 1.0;
+    int j, far = 0, near;
     for (j = 0; j < n; ++j) {
         d[j] = commanded[j] - from[j];
     }
-    s = step_scale(cfg, n, d, jacobian, row_norm2);
-    if (!(s < 1.0)) {
+    s = step_scale(cfg, n, d, jacobian, row_norm2, band, &near);
+    if (!(s < 1.0) && !near) {
         return;
     }
     for (j = 0; j < n; ++j) {
         far |= jacobian_at != NULL && fabs(from[j] - jacobian_at[j]) > RECTIFY_STEP_JACOBIAN_REACH;
     }
-    if (far) {
+    if (far && s < 1.0) {
         double jacobian_from[RECTIFY_TASK_DIM * RECTIFY_MAX_JOINTS];
         memset(jacobian_from, 0, sizeof jacobian_from);
         s = cfg->jacobian(cfg->user, from, n, jacobian_from) == 0 && all_finite(jacobian_from, 6 * n)
-                ? step_scale(cfg, n, d, jacobian_from, NULL)
+                ? step_scale(cfg, n, d, jacobian_from, NULL, band, &near)
                 : 0.0;
+    }
+    if (near && cfg->forward_kinematics != NULL) {
+        s = fk_step_scale(cfg, n, from, d, s);
+    }
+    if (!(s < 1.0)) {
+        return; /* the forward kinematics found the whole move within the bounds */
     }
     for (j = 0; j < n; ++j) {
         /* s = 0 when the move overflowed to inf: stay (0 * inf is NaN). */
-        commanded[j] = clamp(s > 0.0 ? from[j] + s * d[j] : from[j], cfg->joint_lower_rad[j], cfg->joint_upper_rad[j]);
+        commanded[j] = step_joint(cfg, from[j], d[j], s, j);
         o->correction[j] = commanded[j] - programmed[j];
         if (commanded[j] != cfg->joint_lower_rad[j] && commanded[j] != cfg->joint_upper_rad[j]) {
             o->position_limited_joints &= ~(1u << j); /* held back short of the limit */

@@ -396,6 +396,177 @@ TEST_F(Safety, TargetSoFarThatItsMeasureOverflowsDoesNotMove)
     EXPECT_NE(rig.out.limits & RECTIFY_LIMIT_COMMAND_STEP, 0u);
 }
 
+// ------------------------------------------------- bound by forward kinematics
+
+// A spatial 6R arm (axes z, y, y, x, y, x, offsets along x and z, as an
+// industrial wrist arm) whose forward kinematics and geometric Jacobian agree
+// exactly, so the true move of a step can be measured.
+struct Spatial6 {
+    int fk_calls = 0;
+    static constexpr int kAxis[6] = {2, 1, 1, 0, 1, 0};
+    static constexpr double kOffset[6][3] = {{0, 0, 0.43}, {0.18, 0, 0}, {0, 0, 0.58},
+                                             {0, 0, 0.16}, {0.64, 0, 0}, {0.12, 0, 0}};
+
+    // Frames of the joints (origin, rotation row-major) and of the tip.
+    void frames(const double *q, double origin[7][3], double rot[7][9]) const
+    {
+        double r[9] = {1, 0, 0, 0, 1, 0, 0, 0, 1}, p[3] = {0, 0, 0};
+        for (int j = 0; j < 6; ++j) {
+            for (int k = 0; k < 3; ++k) {
+                p[k] += r[k * 3 + 0] * kOffset[j][0] + r[k * 3 + 1] * kOffset[j][1] + r[k * 3 + 2] * kOffset[j][2];
+            }
+            std::memcpy(origin[j], p, sizeof p);
+            const int a = (kAxis[j] + 1) % 3, b = (kAxis[j] + 2) % 3;
+            const double c = std::cos(q[j]), s = std::sin(q[j]);
+            for (int row = 0; row < 3; ++row) {
+                const double ra = r[row * 3 + a], rb = r[row * 3 + b];
+                r[row * 3 + a] = c * ra + s * rb;
+                r[row * 3 + b] = c * rb - s * ra;
+            }
+            std::memcpy(rot[j], r, sizeof r);
+        }
+        const double tool[3] = {0.1, 0.0, -0.05};
+        for (int k = 0; k < 3; ++k) {
+            origin[6][k] = p[k] + r[k * 3 + 0] * tool[0] + r[k * 3 + 1] * tool[1] + r[k * 3 + 2] * tool[2];
+        }
+        std::memcpy(rot[6], r, sizeof r);
+    }
+
+    static int jacobian(void *user, const double *q, int n, double *jac)
+    {
+        if (n != 6) {
+            return -1;
+        }
+        double origin[7][3], rot[7][9];
+        static_cast<Spatial6 *>(user)->frames(q, origin, rot);
+        for (int j = 0; j < 6; ++j) {
+            double z[3], d[3];
+            for (int k = 0; k < 3; ++k) {
+                z[k] = rot[j][k * 3 + kAxis[j]];
+                d[k] = origin[6][k] - origin[j][k];
+            }
+            jac[j * 6 + 0] = z[1] * d[2] - z[2] * d[1];
+            jac[j * 6 + 1] = z[2] * d[0] - z[0] * d[2];
+            jac[j * 6 + 2] = z[0] * d[1] - z[1] * d[0];
+            jac[j * 6 + 3] = z[0];
+            jac[j * 6 + 4] = z[1];
+            jac[j * 6 + 5] = z[2];
+        }
+        return 0;
+    }
+
+    static int forward(void *user, const double *q, int n, double p[3], double r[9])
+    {
+        if (n != 6) {
+            return -1;
+        }
+        auto *arm = static_cast<Spatial6 *>(user);
+        ++arm->fk_calls;
+        double origin[7][3], rot[7][9];
+        arm->frames(q, origin, rot);
+        std::memcpy(p, origin[6], sizeof origin[6]);
+        std::memcpy(r, rot[6], sizeof rot[6]);
+        return 0;
+    }
+};
+
+// The angle of the rotation from a to b (row-major), from the skew part of
+// a^T b and its trace: exact enough for the small angles of one step.
+double rotation_between(const double *a, const double *b)
+{
+    double m[3][3] = {};
+    for (int i = 0; i < 3; ++i) {
+        for (int j = 0; j < 3; ++j) {
+            for (int k = 0; k < 3; ++k) {
+                m[i][j] += a[k * 3 + i] * b[k * 3 + j];
+            }
+        }
+    }
+    const double sin_angle = 0.5 * std::hypot(m[2][1] - m[1][2], m[0][2] - m[2][0], m[1][0] - m[0][1]);
+    return std::atan2(sin_angle, 0.5 * (m[0][0] + m[1][1] + m[2][2] - 1.0));
+}
+
+// The largest true moves (forward kinematics, as fractions of the linear and
+// angular bounds) between consecutive commands while the command catches up
+// with programs that jump or run ahead of the bound, over fixed seeds.
+struct TrueMoves {
+    double linear = 0.0, angular = 0.0;
+    int limited_steps = 0;
+};
+
+TrueMoves catch_up_moves(const bool with_fk, Spatial6 &arm)
+{
+    TrueMoves worst;
+    std::mt19937_64 rng(20261222);
+    std::uniform_real_distribution<double> uni(-1.0, 1.0);
+    for (int trial = 0; trial < 40; ++trial) {
+        rectify_config cfg;
+        rectify_config_default(&cfg, 6);
+        cfg.jacobian = Spatial6::jacobian;
+        cfg.forward_kinematics = with_fk ? Spatial6::forward : nullptr;
+        cfg.user = &arm;
+        cfg.max_step_angular_rad = 2e-4; // both frame bounds act, on different trials
+        rectify_controller ctl;
+        EXPECT_EQ(rectify_init(&ctl, &cfg), RECTIFY_OK);
+        rectify_step_input in{};
+        rectify_step_output out{};
+        double q0[6], v[6];
+        for (int j = 0; j < 6; ++j) {
+            q0[j] = 0.8 * uni(rng) + (j == 2 ? -0.6 : 0.0) + (j == 4 ? 0.8 : 0.0);
+            v[j] = uni(rng);
+        }
+        // Even trials: a jump of up to 0.02 rad a joint; odd ones: a program
+        // running 1.5 bounds a step for a while, so the step's Jacobian is
+        // taken close to (within 1e-4 rad of) where the move starts.
+        const bool jump = trial % 2 == 0;
+        in.utime = kT0;
+        double prev_p[3], prev_r[9];
+        for (int k = 0; k < 120; ++k) {
+            for (int j = 0; j < 6; ++j) {
+                const double ramp = jump ? (k > 0 ? 0.02 : 0.0) : 2.5e-5 * std::min(k, 60);
+                in.programmed[j] = q0[j] + ramp * v[j];
+            }
+            EXPECT_EQ(rectify_step(&ctl, &in, &out), RECTIFY_OK) << "trial " << trial << " step " << k;
+            double p[3], r[9];
+            Spatial6::forward(&arm, out.commanded, 6, p, r);
+            if (k > 0) {
+                const double lin =
+                    std::sqrt((p[0] - prev_p[0]) * (p[0] - prev_p[0]) + (p[1] - prev_p[1]) * (p[1] - prev_p[1]) +
+                              (p[2] - prev_p[2]) * (p[2] - prev_p[2]));
+                const double ang = rotation_between(prev_r, r);
+                worst.linear = std::max(worst.linear, lin / cfg.max_step_linear_m);
+                worst.angular = std::max(worst.angular, ang / cfg.max_step_angular_rad);
+                worst.limited_steps += (out.limits & RECTIFY_LIMIT_COMMAND_STEP) != 0u;
+            }
+            std::memcpy(prev_p, p, sizeof p);
+            std::memcpy(prev_r, r, sizeof r);
+            in.utime += kServoUs;
+        }
+    }
+    return worst;
+}
+
+TEST(SafetyForwardKinematics, WithItTheTrueMoveIsWithinTheBound)
+{
+    // Through the Jacobian alone the bound holds to first order: the true
+    // move of a step at the bound comes out a few 1e-5 longer (this arm
+    // shows it first). With the forward kinematics given, a step near the
+    // bound is measured by it too and held to the bound exactly.
+    Spatial6 arm;
+    const TrueMoves first_order = catch_up_moves(false, arm);
+    EXPECT_GT(std::max(first_order.linear, first_order.angular), 1.0 + 1e-7)
+        << "the case no longer shows the first-order shortfall the check below guards";
+    arm.fk_calls = 0;
+    const TrueMoves exact = catch_up_moves(true, arm);
+    EXPECT_LE(exact.linear, 1.0 + 1e-12);
+    EXPECT_LE(exact.angular, 1.0 + 1e-12);
+    EXPECT_GT(exact.linear, 0.999) << "and the command still moves at the bound";
+    EXPECT_GT(exact.limited_steps, 1000);
+    // A step: the test's own and the step's tool position; a limited step
+    // adds the one at `from` and two tries at most (not the four allowed).
+    EXPECT_LE(arm.fk_calls, 40 * 120 * 2 + 3 * exact.limited_steps);
+}
+
 // ------------------------------------------------------------ sensor stream
 
 struct Stream : Safety {

@@ -30,10 +30,9 @@ from mp_harness import check  # noqa: E402
 
 BOUND_M = 1e-4       # the per-tick bound at the tool (librectify and the sim, default)
 ACTUAL_SLACK = 1.10  # the arm's own dynamics may overshoot a commanded step a little (Bullet, 1 kHz)
-# librectify bounds a step to first order, through a Jacobian taken within 1e-4 rad of where the move
-# starts (RECTIFY_STEP_JACOBIAN_REACH); measured by forward kinematics, as here, a step at the bound
-# can come out a few 1e-4 of it longer (2.0e-4, 20 nm, seen on a resume after the pause).
-FIRST_ORDER_SLACK = 1.001
+# librectify measures a step near the bound by the controller's forward kinematics, the same that
+# gives STATUS.tool_position, so the commanded steps are within it to rounding.
+FK_SLACK = 1 + 1e-9
 SERVO_US = 4000
 
 
@@ -83,10 +82,10 @@ def expect_tool_bounded(log, what, actual=True):
     check(cmd, "%s: no commanded tool positions in the log" % what)
     k, worst, how = max(cmd, key=lambda x: x[1])
     # From the actual tool the robot's own tracking error adds a little (it holds still then: microns).
-    limit = BOUND_M * FIRST_ORDER_SLACK if how == "from the last command" else BOUND_M * ACTUAL_SLACK
+    limit = BOUND_M * FK_SLACK if how == "from the last command" else BOUND_M * ACTUAL_SLACK
     check(worst <= limit, "%s: the commanded tool moved %.6f mm in one step (tick %d, %s), bound %.2f mm"
           % (what, worst * 1e3, k, how, BOUND_M * 1e3))
-    over = [(k, d, h) for k, d, h in cmd if d > (BOUND_M * FIRST_ORDER_SLACK if h == "from the last command"
+    over = [(k, d, h) for k, d, h in cmd if d > (BOUND_M * FK_SLACK if h == "from the last command"
                                                  else BOUND_M * ACTUAL_SLACK)]
     check(not over, "%s: commanded steps above the bound: %s" % (what, over[:5]))
     msg = "%s: largest commanded tool step %.6f mm" % (what, worst * 1e3)

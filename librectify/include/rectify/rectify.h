@@ -17,7 +17,9 @@
  * Cholesky factorisations of a matrix of size <= 6 and three kinematics
  * callbacks per step: the Jacobian, a second Jacobian only while the
  * per-step bound holds back a command that is not where the program is, and
- * the optional forward kinematics; in PREDICTIVE mode a measurement also
+ * the optional forward kinematics, which also measures a step within 1 % of
+ * the frame bounds, at most five more calls and two in practice; in
+ * PREDICTIVE mode a measurement also
  * scans at most RECTIFY_HISTORY_LEN history entries. RECTIFY_MODE_SEAM_MODEL
  * adds one forward kinematics of the programmed joints and a fit over at
  * most RECTIFY_SEAM_POINTS points per step, and one forward kinematics per
@@ -27,7 +29,10 @@
  * a fault, the command of an OK step moves at most the configured per-step
  * bound from the command last in effect (max_step_rad per joint, and
  * max_step_linear_m / max_step_angular_rad for the measurement frame's
- * origin, to first order through the Jacobian): the last OK command, the
+ * origin and rotation: through the Jacobian, and also by the forward
+ * kinematics when it is given, so that the true move is within them; to
+ * first order only without it, where a step at the bound may come out a
+ * few 1e-4 of it longer): the last OK command, the
  * joints taken over by rectify_resume, or the measured joints given with the
  * first step. A step later than max_servo_gap_us after the previous one is a
  * servo gap: it holds the last command (RECTIFY_STATE_SERVO_GAP), and the

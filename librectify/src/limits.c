@@ -165,15 +165,17 @@ RECTIFY_INLINE double step_scale(const rectify_config *cfg, const int n, const d
         /* |J_lin sd|^2 <= |J_lin|_F^2 |sd|^2 (Cauchy-Schwarz, row by row), so
          * a move this far inside both bounds needs no J (sd): the product
          * below would leave s as it is. The margin covers the rounding of
-         * either side; a non-finite bound fails the test. */
-        const double margin = 1.0 + 1e-9;
+         * either side (and, with forward kinematics, the band); a non-finite
+         * bound fails the test. */
+        const double margin =
+            band < 1.0 ? (1.0 + 1e-9) / ((1.0 - RECTIFY_STEP_FK_BAND) * (1.0 - RECTIFY_STEP_FK_BAND)) : 1.0 + 1e-9;
         double d2 = 0.0;
         for (j = 0; j < n; ++j) {
             d2 += d[j] * d[j];
         }
         d2 *= s * s;
-        if (row_norm2[0] * d2 * margin < band * band * cfg->max_step_linear_m * cfg->max_step_linear_m &&
-            row_norm2[1] * d2 * margin < band * band * cfg->max_step_angular_rad * cfg->max_step_angular_rad) {
+        if (row_norm2[0] * d2 * margin < cfg->max_step_linear_m * cfg->max_step_linear_m &&
+            row_norm2[1] * d2 * margin < cfg->max_step_angular_rad * cfg->max_step_angular_rad) {
             return s;
         }
     }

@@ -34,8 +34,9 @@ uint32_t CommandGuard::limit(const Eigen::VectorXd& held, const Eigen::VectorXd&
     const Eigen::Isometry3d to = chain_.forward_raw(q.data());
     const double moved = (to.translation() - from.translation()).norm();
     const double turned = Eigen::AngleAxisd(from.rotation().transpose() * to.rotation()).angle();
-    // A little slack: a sender bounding its step to first order (librectify)
-    // must not be shortened by the curvature of the arm's motion.
+    // A little slack: a sender bounding its step at another frame (librectify
+    // bounds its measurement frame) or to first order must not be shortened
+    // by the curvature of the arm's motion.
     const double ratio =
         std::max(moved / (limits_.max_step_m * (1.0 + 1e-3)), turned / (limits_.max_step_rad * (1.0 + 1e-3)));
     if (!std::isfinite(ratio)) break;

@@ -403,6 +403,7 @@ TEST_F(Safety, TargetSoFarThatItsMeasureOverflowsDoesNotMove)
 // exactly, so the true move of a step can be measured.
 struct Spatial6 {
     int fk_calls = 0;
+    bool fk_fails = false;
     static constexpr int kAxis[6] = {2, 1, 1, 0, 1, 0};
     static constexpr double kOffset[6][3] = {{0, 0, 0.43}, {0.18, 0, 0}, {0, 0, 0.58},
                                              {0, 0, 0.16}, {0.64, 0, 0}, {0.12, 0, 0}};
@@ -462,11 +463,19 @@ struct Spatial6 {
         }
         auto *arm = static_cast<Spatial6 *>(user);
         ++arm->fk_calls;
+        if (arm->fk_fails) {
+            return 1;
+        }
+        arm->pose(q, p, r);
+        return 0;
+    }
+
+    void pose(const double *q, double p[3], double r[9]) const
+    {
         double origin[7][3], rot[7][9];
-        arm->frames(q, origin, rot);
+        frames(q, origin, rot);
         std::memcpy(p, origin[6], sizeof origin[6]);
         std::memcpy(r, rot[6], sizeof rot[6]);
-        return 0;
     }
 };
 
@@ -528,7 +537,7 @@ TrueMoves catch_up_moves(const bool with_fk, Spatial6 &arm)
             }
             EXPECT_EQ(rectify_step(&ctl, &in, &out), RECTIFY_OK) << "trial " << trial << " step " << k;
             double p[3], r[9];
-            Spatial6::forward(&arm, out.commanded, 6, p, r);
+            arm.pose(out.commanded, p, r);
             if (k > 0) {
                 const double lin =
                     std::sqrt((p[0] - prev_p[0]) * (p[0] - prev_p[0]) + (p[1] - prev_p[1]) * (p[1] - prev_p[1]) +
@@ -562,9 +571,20 @@ TEST(SafetyForwardKinematics, WithItTheTrueMoveIsWithinTheBound)
     EXPECT_LE(exact.angular, 1.0 + 1e-12);
     EXPECT_GT(exact.linear, 0.999) << "and the command still moves at the bound";
     EXPECT_GT(exact.limited_steps, 1000);
-    // A step: the test's own and the step's tool position; a limited step
-    // adds the one at `from` and two tries at most (not the four allowed).
-    EXPECT_LE(arm.fk_calls, 40 * 120 * 2 + 3 * exact.limited_steps);
+    // A step: its tool position; a limited step adds the one at `from` and
+    // two tries at most (not the four allowed).
+    EXPECT_LE(arm.fk_calls, 40 * 120 + 3 * exact.limited_steps);
+}
+
+TEST(SafetyForwardKinematics, WhenItFailsTheFirstOrderBoundStands)
+{
+    Spatial6 arm;
+    const TrueMoves first_order = catch_up_moves(false, arm);
+    arm.fk_fails = true;
+    const TrueMoves failing = catch_up_moves(true, arm);
+    EXPECT_EQ(failing.linear, first_order.linear);
+    EXPECT_EQ(failing.angular, first_order.angular);
+    EXPECT_EQ(failing.limited_steps, first_order.limited_steps);
 }
 
 // ------------------------------------------------------------ sensor stream

@@ -23,13 +23,18 @@
 #define DLS_UNROLL
 #endif
 
-/* Cholesky factor of (A + shift I), where A's strict upper triangle is in `a`
- * and its diagonal in `diag`; the factor goes into the lower triangle and the
- * diagonal of `a`, so A stays available for a second, damped factorisation.
+/* LDL^T factor of (A + shift I), where A's strict upper triangle is in `a`
+ * and its diagonal in `diag`: L's strict lower triangle goes into `a` (so A
+ * stays available for a second, damped factorisation) and the reciprocals of
+ * D's pivots into `inv_pivot`. Against a Cholesky factor it takes no square
+ * root and divides once per column, not once per entry, on the chain from
+ * one column to the next. *pivot_product is the product of the pivots'
+ * square roots (the Cholesky factor's diagonal: sqrt(det)), taken aside.
  * Returns 0 if a pivot is not safely positive (numerically singular). */
-DLS_INLINE int cholesky(double a[DLS_MAX_DIM][DLS_MAX_DIM], const double *diag, int d, double shift,
-                        double *pivot_product)
+DLS_INLINE int ldlt(double a[DLS_MAX_DIM][DLS_MAX_DIM], const double *diag, int d, double shift, double *inv_pivot,
+                    double *pivot_product)
 {
+    double scaled[DLS_MAX_DIM][DLS_MAX_DIM] = {{0.0}}; /* L(i, j) * pivot j: the entries before their division */
     double scale = 0.0, product = 1.0, tiny;
     int i, j, k;
     DLS_UNROLL
@@ -41,43 +46,38 @@ DLS_INLINE int cholesky(double a[DLS_MAX_DIM][DLS_MAX_DIM], const double *diag, 
     tiny = 1e-13 * (scale > 0.0 ? scale : 1.0);
     DLS_UNROLL
     for (j = 0; j < d; ++j) {
-        double pivot = diag[j] + shift;
+        double pivot = diag[j] + shift, inv;
         DLS_UNROLL
         for (k = 0; k < j; ++k) {
-            pivot -= a[j][k] * a[j][k];
+            pivot -= a[j][k] * scaled[j][k];
         }
         if (!(pivot > tiny)) {
             *pivot_product = 0.0;
             return 0;
         }
-        pivot = sqrt(pivot);
-        a[j][j] = pivot;
-        product *= pivot;
+        inv = 1.0 / pivot;
+        inv_pivot[j] = inv;
+        product *= sqrt(pivot);
         DLS_UNROLL
         for (i = j + 1; i < d; ++i) {
             double v = a[j][i]; /* upper triangle holds A(j, i) = A(i, j) */
             DLS_UNROLL
             for (k = 0; k < j; ++k) {
-                v -= a[i][k] * a[j][k];
+                v -= a[i][k] * scaled[j][k];
             }
-            a[i][j] = v / pivot;
+            scaled[i][j] = v;
+            a[i][j] = v * inv;
         }
     }
     *pivot_product = product;
     return 1;
 }
 
-/* The two substitutions multiply by the pivots' inverses, taken first and
- * side by side: a division on each link of their chains would put 2d
- * division latencies on the step's critical path. */
-DLS_INLINE void cholesky_solve(double l[DLS_MAX_DIM][DLS_MAX_DIM], int d, double *x)
+/* x <- (L D L^T)^-1 x: two unit-triangular substitutions and D's reciprocals
+ * between them, so no division at all. */
+DLS_INLINE void ldlt_solve(double l[DLS_MAX_DIM][DLS_MAX_DIM], const double *inv_pivot, int d, double *x)
 {
-    double inv[DLS_MAX_DIM] = {0.0}; /* (all d set below; the analyzer cannot tell) */
     int i, k;
-    DLS_UNROLL
-    for (i = 0; i < d; ++i) {
-        inv[i] = 1.0 / l[i][i];
-    }
     DLS_UNROLL
     for (i = 0; i < d; ++i) {
         double v = x[i];
@@ -85,16 +85,16 @@ DLS_INLINE void cholesky_solve(double l[DLS_MAX_DIM][DLS_MAX_DIM], int d, double
         for (k = 0; k < i; ++k) {
             v -= l[i][k] * x[k];
         }
-        x[i] = v * inv[i];
+        x[i] = v;
     }
     DLS_UNROLL
     for (i = d - 1; i >= 0; --i) {
-        double v = x[i];
+        double v = x[i] * inv_pivot[i];
         DLS_UNROLL
         for (k = i + 1; k < d; ++k) {
             v -= l[k][i] * x[k];
         }
-        x[i] = v * inv[i];
+        x[i] = v;
     }
 }
 
@@ -183,9 +183,9 @@ DLS_INLINE rectify_dls_result dls_core(const double *jr, int rs, int cs, const d
                                        double threshold, double damping_max, double *dq)
 {
     rectify_dls_result result = {0.0, 0.0, 0, {-1.0, -1.0}};
-    double a[DLS_MAX_DIM][DLS_MAX_DIM]; /* upper triangle: Gram matrix; lower: its factor */
-    double diag[DLS_MAX_DIM];
-    double rhs[DLS_MAX_DIM] = {0.0}; /* (all d set below; gcc cannot tell once inlined) */
+    double a[DLS_MAX_DIM][DLS_MAX_DIM];                       /* upper triangle: Gram matrix; lower: its factor */
+    double diag[DLS_MAX_DIM], inv_pivot[DLS_MAX_DIM] = {0.0}; /* (all d set by ldlt; gcc cannot tell) */
+    double rhs[DLS_MAX_DIM] = {0.0};                          /* (all d set below; gcc cannot tell once inlined) */
     double lambda2 = 0.0, w = 0.0;
     int d, i, j, k, task_space;
 
@@ -220,7 +220,7 @@ DLS_INLINE rectify_dls_result dls_core(const double *jr, int rs, int cs, const d
         result.row_norm2[1] = diag[3] + diag[4] + diag[5];
     }
 
-    if (!cholesky(a, diag, d, 0.0, &w)) {
+    if (!ldlt(a, diag, d, 0.0, inv_pivot, &w)) {
         w = 0.0;
     }
     result.manipulability = w;
@@ -241,7 +241,7 @@ DLS_INLINE rectify_dls_result dls_core(const double *jr, int rs, int cs, const d
         double ignored;
         result.damping = sqrt(lambda2);
         result.damped = 1;
-        if (!cholesky(a, diag, d, lambda2, &ignored)) {
+        if (!ldlt(a, diag, d, lambda2, inv_pivot, &ignored)) {
             /* Only for a zero Jacobian with damping too small to register. */
             for (j = 0; j < n; ++j) {
                 dq[j] = 0.0;
@@ -254,7 +254,7 @@ DLS_INLINE rectify_dls_result dls_core(const double *jr, int rs, int cs, const d
         for (i = 0; i < m; ++i) {
             rhs[i] = cr[i];
         }
-        cholesky_solve(a, d, rhs);
+        ldlt_solve(a, inv_pivot, d, rhs);
         for (j = 0; j < n; ++j) {
             double v = 0.0;
             for (i = 0; i < m; ++i) {
@@ -270,7 +270,7 @@ DLS_INLINE rectify_dls_result dls_core(const double *jr, int rs, int cs, const d
             }
             rhs[i] = v;
         }
-        cholesky_solve(a, d, rhs);
+        ldlt_solve(a, inv_pivot, d, rhs);
         for (j = 0; j < n; ++j) {
             dq[j] = rhs[j];
         }

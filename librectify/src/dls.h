@@ -5,7 +5,7 @@
 #include <stdint.h>
 
 typedef struct rectify_dls_result {
-    double manipulability; /* product of the Cholesky pivots of the undamped Gram matrix */
+    double manipulability; /* sqrt(det) of the undamped Gram matrix: the product of its LDL^T pivots' roots */
     double damping;        /* lambda actually used */
     int damped;            /* 1 if lambda > 0 */
     /* |J_lin|_F^2 and |J_ang|_F^2 (rows 0-2, 3-5: the Gram matrix's diagonal)

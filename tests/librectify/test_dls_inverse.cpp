@@ -163,7 +163,10 @@ TEST(PlanarTwoLinkSingular, DampingActsOnlyNearTheSingularity)
         EXPECT_NE(rig.out.limits & RECTIFY_LIMIT_DAMPING, 0u);
         const double lambda = cfg.damping_max * (1.0 - w / cfg.manipulability_threshold);
         EXPECT_GT(rig.out.damping, 0.0);
-        EXPECT_NEAR(rig.out.damping, lambda, 1e-9 * cfg.damping_max);
+        // lambda follows w, so within what w is held to above (near the
+        // singularity w's last pivot cancels: 1e-8 of w at q2 = 1e-4).
+        EXPECT_NEAR(rig.out.damping, lambda,
+                    1e-9 * cfg.damping_max + cfg.damping_max * (1e-6 * w + 1e-15) / cfg.manipulability_threshold);
         EXPECT_LE(norm(rig.out.correction, 2), cnorm / (2.0 * rig.out.damping) * (1 + 1e-9));
 
         MatrixKin snapshot; // the same Jacobian as the callback produced

@@ -14,7 +14,7 @@
  * used from two threads at once.
  *
  * Work per call is bounded and independent of the data (at most two
- * Cholesky factorisations of a matrix of size <= 6 and three kinematics
+ * LDL^T factorisations of a matrix of size <= 6 and three kinematics
  * callbacks per step: the Jacobian, a second Jacobian only while the
  * per-step bound holds back a command that is not where the program is, and
  * the optional forward kinematics, which also measures a step within 1 % of

@@ -294,7 +294,10 @@ def expect_complete_log(run):
     check(not d, "the recorded messages are not what rectify-sim says it published: %s; %s" % (d, udp_note()))
 
 
-LOGGER_ATTEMPTS = 3
+# The lockstep pace of each attempt of t_logger_records_everything: flat out
+# first, then as rectify-sim's --help advises while lcm-logger records.
+LOGGER_ATTEMPT_MAX_RTF = (None, 5, 2)
+LOGGER_ATTEMPTS = len(LOGGER_ATTEMPT_MAX_RTF)
 
 
 def _loadavg():
@@ -329,16 +332,20 @@ def t_logger_records_everything(ctx):
     lcm-logger (LCM 1.5.3) silently drops messages when its dispatch falls 30 messages behind (see
     mp_harness.Logger), which a lockstep run at ~17x real time provokes when other jobs load the CPUs.
     If a log shows exactly that pattern and nothing else (only messages missing; every recorded seq
-    valid, in order, none repeated), the run is repeated, up to LOGGER_ATTEMPTS runs in all; any other
-    defect fails at once."""
+    valid, in order, none repeated), the run is repeated, up to LOGGER_ATTEMPTS runs in all, paced by
+    rectify-sim --max-rtf (LOGGER_ATTEMPT_MAX_RTF) as a user recording a run would; any other defect
+    fails at once."""
     for attempt in range(1, LOGGER_ATTEMPTS + 1):
-        run = lockstep(ctx, "logged-%d" % attempt, log="lcm-logger")
+        max_rtf = LOGGER_ATTEMPT_MAX_RTF[attempt - 1]
+        run = lockstep(ctx, "logged-%d" % attempt, log="lcm-logger",
+                       sim_args=() if max_rtf is None else ("--max-rtf", str(max_rtf)))
         expect_clean_lockstep(run)
         d = log_incomplete(run)
         if not d or not _only_losses(run) or attempt == LOGGER_ATTEMPTS:
             break
         print("NOTE: attempt %d: lcm-logger lost messages (%s; %s; load average %s): the pattern of LCM's "
-              "subscription queue overflowing in the logger; running again" % (attempt, d, udp_note(), _loadavg()))
+              "subscription queue overflowing in the logger; running again at --max-rtf %s"
+              % (attempt, d, udp_note(), _loadavg(), LOGGER_ATTEMPT_MAX_RTF[attempt]))
     s, log = run.summary, run.log
     seam, state, truth = (msgs(log, c) for c in ("RECTIFY_SEAM_OFFSET", "RECTIFY_JOINT_STATE", "RECTIFY_SIM_TRUTH"))
     cmd, status = msgs(log, "RECTIFY_JOINT_COMMAND"), msgs(log, "RECTIFY_STATUS")

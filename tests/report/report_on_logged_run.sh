@@ -35,9 +35,9 @@ record_run() {
     sleep 0.1
   done
   grep -aq RECTIFY_STATUS "$work/run.lcm" || { echo "FAIL: lcm-logger recorded nothing in 10 s"; exit 1; }
-  # Paced and below the logger's priority, so the logger (whose queue LCM caps
-  # at 30) keeps up on a loaded machine.
-  nice -n 10 "$build/apps/sim/rectify-sim" -s "$scenario" --mode lockstep --max-rtf 3 --summary-json "$work/sim.json" -q
+  # Paced (real-time factor $1) and below the logger's priority, so the
+  # logger (whose queue LCM caps at 30) keeps up on a loaded machine.
+  nice -n 10 "$build/apps/sim/rectify-sim" -s "$scenario" --mode lockstep --max-rtf "$1" --summary-json "$work/sim.json" -q
   wait $ctl
   sleep 0.3
   kill -INT $logger; wait $logger 2>/dev/null || true
@@ -46,13 +46,16 @@ record_run() {
 
 trap 'kill $logger 2>/dev/null || true' EXIT
 # lcm-logger 1.5.3 drops messages silently when it falls behind; a log with
-# fewer joint states than the sim published is the logger's loss, not the
-# report's: record again (at most 3 times) and say so.
-for attempt in 1 2 3; do
-  record_run
-  complete=$("$venv/bin/python" -c "import json,sys; s=json.load(open('$work/sim.json')); r=json.load(open('$work/report.json')); print(int(r['ticks'] == s['state_published']))")
+# fewer ticks or sensor samples than the sim ran is the logger's loss, not
+# the report's: record again (at most 3 times, each slower) and say so. (Not
+# state_published: the sim publishes its first state twice.)
+attempt=0
+for max_rtf in 3 1.5 1; do
+  attempt=$((attempt + 1))
+  record_run "$max_rtf"
+  complete=$("$venv/bin/python" -c "import json,sys; s=json.load(open('$work/sim.json')); r=json.load(open('$work/report.json')); print(int(r['ticks'] == s['ticks'] and r['samples_measured'] == s['samples_measured']))")
   [ "$complete" = 1 ] && break
-  echo "note: lcm-logger dropped messages (attempt $attempt); recording again"
+  echo "note: lcm-logger dropped messages (attempt $attempt, --max-rtf $max_rtf); recording again if attempts are left"
 done
 "$venv/bin/python" - "$work" <<'PY'
 import json, sys

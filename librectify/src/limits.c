@@ -250,10 +250,13 @@ RECTIFY_INLINE double step_joint(const rectify_config *cfg, const double from, c
  * within the linear and angular bounds too (a little inside: 1e-9 of them).
  * A forward kinematics that fails, or gives what is not finite, leaves the
  * first-order measure (s) to stand; a move still too long after the tries is
- * not made. At most 1 + RECTIFY_STEP_FK_TRIES callbacks. */
-static double fk_step_scale(const rectify_config *cfg, const int n, const double *from, const double *d, double s)
+ * not made. At most 1 + RECTIFY_STEP_FK_TRIES callbacks. The pose of the
+ * joints at the s returned is left in *pose when it was measured. */
+static double fk_step_scale(const rectify_config *cfg, const int n, const double *from, const double *d, double s,
+                            rectify_fk_pose *pose)
 {
-    double p0[3], r0[9], q[RECTIFY_MAX_JOINTS], p[3], r[9];
+    double p0[3], r0[9];
+    double *const q = pose->q, *const p = pose->position, *const r = pose->rotation;
     int j, t;
     if (!(s > 0.0) || cfg->forward_kinematics(cfg->user, from, n, p0, r0) != 0 || !all_finite(p0, 3) ||
         !all_finite(r0, 9)) {
@@ -276,6 +279,7 @@ static double fk_step_scale(const rectify_config *cfg, const int n, const double
             ratio = cfg->max_step_angular_rad / ang;
         }
         if (!(ratio < 1.0)) {
+            pose->valid = 1;
             return s;
         }
         s *= ratio * (1.0 - 1e-9);
@@ -301,7 +305,7 @@ static double fk_step_scale(const rectify_config *cfg, const int n, const double
  */
 RECTIFY_INLINE void limit_command_step(const rectify_config *cfg, const int n, const double *from,
                                        const double *jacobian, const double *row_norm2, const double *jacobian_at,
-                                       const double *programmed, rectify_step_output *o)
+                                       const double *programmed, rectify_step_output *o, rectify_fk_pose *pose)
 {
     double *commanded = o->commanded;
     double d[RECTIFY_MAX_JOINTS] = {0.0}, s;
@@ -325,7 +329,7 @@ RECTIFY_INLINE void limit_command_step(const rectify_config *cfg, const int n, c
                 : 0.0;
     }
     if (near && cfg->forward_kinematics != NULL) {
-        s = fk_step_scale(cfg, n, from, d, s);
+        s = fk_step_scale(cfg, n, from, d, s, pose);
     }
     if (!(s < 1.0)) {
         return; /* the forward kinematics found the whole move within the bounds */
@@ -346,12 +350,13 @@ RECTIFY_INLINE void limit_command_step(const rectify_config *cfg, const int n, c
 
 void rectify_limit_command_step(const rectify_config *cfg, const double *from, const double *jacobian,
                                 const double *row_norm2, const double *jacobian_at, const double *programmed,
-                                rectify_step_output *o)
+                                rectify_step_output *o, rectify_fk_pose *pose)
 {
+    pose->valid = 0;
     if (cfg->n_joints == 6) { /* the same stage, for six joints (RECTIFY_INLINE) */
-        limit_command_step(cfg, 6, from, jacobian, row_norm2, jacobian_at, programmed, o);
+        limit_command_step(cfg, 6, from, jacobian, row_norm2, jacobian_at, programmed, o, pose);
     } else {
-        limit_command_step(cfg, cfg->n_joints, from, jacobian, row_norm2, jacobian_at, programmed, o);
+        limit_command_step(cfg, cfg->n_joints, from, jacobian, row_norm2, jacobian_at, programmed, o, pose);
     }
 }
 

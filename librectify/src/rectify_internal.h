@@ -194,6 +194,20 @@ static inline int all_finite(const double *v, int n)
     return (z0 * z1) * (z2 * z3) == 0.0;
 }
 
+/* a and b hold the same n finite values bit for bit: == tells all but the
+ * sign of a zero. (No memcmp: the library calls nothing beyond libm and
+ * memset, memcpy, memmove.) */
+static inline int same_finite_values(const double *a, const double *b, int n)
+{
+    int i;
+    for (i = 0; i < n; ++i) {
+        if (!(a[i] == b[i]) || (signbit(a[i]) != 0) != (signbit(b[i]) != 0)) {
+            return 0;
+        }
+    }
+    return 1;
+}
+
 static inline double clamp(double v, double lo, double hi)
 {
     return v < lo ? lo : (v > hi ? hi : v);
@@ -393,10 +407,20 @@ uint32_t rectify_limit_joints(const rectify_impl *s, const double *programmed, d
                               double *commanded, double *correction, uint32_t *clipped_joints);
 int rectify_within_takeover(const rectify_config *cfg, const double *jacobian, const double *programmed,
                             const double *measured);
+/* The forward kinematics at joints q that the per-step bound took last and
+ * found within the bounds (valid), so the step need not take it again when
+ * q is its command. */
+typedef struct rectify_fk_pose {
+    int valid;
+    double q[RECTIFY_MAX_JOINTS];
+    double position[3];
+    double rotation[9];
+} rectify_fk_pose;
+
 /* row_norm2: |J_lin|_F^2, |J_ang|_F^2 of `jacobian` (rectify_dls_result), or NULL (or -1) if not known */
 void rectify_limit_command_step(const rectify_config *cfg, const double *from, const double *jacobian,
                                 const double *row_norm2, const double *jacobian_at, const double *programmed,
-                                rectify_step_output *o);
+                                rectify_step_output *o, rectify_fk_pose *pose);
 uint32_t rectify_limit_task_change(const rectify_impl *s, double dt_s, double *c);
 
 /* ----------------------------------------------------------- config (config.c) */

@@ -240,6 +240,8 @@ static void fault_hold(const rectify_impl *s, const rectify_step_input *in, step
 static void limits(const rectify_impl *s, const rectify_step_input *in, step_work *w, rectify_step_output *o)
 {
     const rectify_config *cfg = &s->cfg;
+    rectify_fk_pose bound_pose;
+    bound_pose.valid = 0;
     if (!w->fault && cfg->output == RECTIFY_OUTPUT_JOINTS) {
         o->limits |= rectify_limit_joints(s, in->programmed, w->dt_s, w->dq, o->commanded, o->correction,
                                           &o->position_limited_joints);
@@ -248,9 +250,14 @@ static void limits(const rectify_impl *s, const rectify_step_input *in, step_wor
         /* On a fault step, the last good Jacobian (taken elsewhere, and not re-taken: the callback fails). */
         const double *bound_jacobian = !w->fault ? w->jacobian : (s->have_jacobian ? s->jacobian_good : NULL);
         rectify_limit_command_step(cfg, w->from, bound_jacobian, !w->fault ? w->row_norm2 : NULL,
-                                   !w->fault ? w->q_eval : NULL, in->programmed, o);
+                                   !w->fault ? w->q_eval : NULL, in->programmed, o, &bound_pose);
     }
-    if (cfg->forward_kinematics != NULL) {
+    if (bound_pose.valid && same_finite_values(bound_pose.q, o->commanded, cfg->n_joints)) {
+        /* the bound measured the command itself (bit for bit): its pose is known */
+        memcpy(o->tool_position, bound_pose.position, sizeof o->tool_position);
+        memcpy(w->tool_rotation, bound_pose.rotation, sizeof w->tool_rotation);
+        w->have_tool = 1;
+    } else if (cfg->forward_kinematics != NULL) {
         double position[3];
         if (cfg->forward_kinematics(cfg->user, o->commanded, cfg->n_joints, position, w->tool_rotation) == 0 &&
             all_finite(position, 3) && all_finite(w->tool_rotation, 9)) {

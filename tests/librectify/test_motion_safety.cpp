@@ -404,6 +404,7 @@ TEST_F(Safety, TargetSoFarThatItsMeasureOverflowsDoesNotMove)
 struct Spatial6 {
     int fk_calls = 0;
     bool fk_fails = false;
+    int fk_fails_every = 0; // > 0: every this many-th call fails
     static constexpr int kAxis[6] = {2, 1, 1, 0, 1, 0};
     static constexpr double kOffset[6][3] = {{0, 0, 0.43}, {0.18, 0, 0}, {0, 0, 0.58},
                                              {0, 0, 0.16}, {0.64, 0, 0}, {0.12, 0, 0}};
@@ -463,7 +464,7 @@ struct Spatial6 {
         }
         auto *arm = static_cast<Spatial6 *>(user);
         ++arm->fk_calls;
-        if (arm->fk_fails) {
+        if (arm->fk_fails || (arm->fk_fails_every > 0 && arm->fk_calls % arm->fk_fails_every == 0)) {
             return 1;
         }
         arm->pose(q, p, r);
@@ -501,6 +502,8 @@ double rotation_between(const double *a, const double *b)
 struct TrueMoves {
     double linear = 0.0, angular = 0.0;
     int limited_steps = 0;
+    int tool_pose_wrong = 0; // steps whose out.tool_position is not the command's, bit for bit
+    int tool_unknown = 0;    // steps without a tool position (its forward kinematics failed)
 };
 
 TrueMoves catch_up_moves(const bool with_fk, Spatial6 &arm)
@@ -538,6 +541,10 @@ TrueMoves catch_up_moves(const bool with_fk, Spatial6 &arm)
             EXPECT_EQ(rectify_step(&ctl, &in, &out), RECTIFY_OK) << "trial " << trial << " step " << k;
             double p[3], r[9];
             arm.pose(out.commanded, p, r);
+            const bool tool_known = out.tool_position[0] != 0.0 || out.tool_position[1] != 0.0 ||
+                                    out.tool_position[2] != 0.0; // 0 when its forward kinematics failed
+            worst.tool_pose_wrong += with_fk && tool_known && std::memcmp(out.tool_position, p, sizeof p) != 0;
+            worst.tool_unknown += with_fk && !tool_known;
             if (k > 0) {
                 const double lin =
                     std::sqrt((p[0] - prev_p[0]) * (p[0] - prev_p[0]) + (p[1] - prev_p[1]) * (p[1] - prev_p[1]) +
@@ -571,9 +578,26 @@ TEST(SafetyForwardKinematics, WithItTheTrueMoveIsWithinTheBound)
     EXPECT_LE(exact.angular, 1.0 + 1e-12);
     EXPECT_GT(exact.linear, 0.999) << "and the command still moves at the bound";
     EXPECT_GT(exact.limited_steps, 1000);
-    // A step: its tool position; a limited step adds the one at `from` and
-    // two tries at most (not the four allowed).
-    EXPECT_LE(arm.fk_calls, 40 * 120 + 3 * exact.limited_steps);
+    // A step: its tool position. A limited step adds the one at `from` and
+    // two tries at most (not the four allowed), and its tool position is the
+    // last try's, not taken again (10431 calls here when it was).
+    EXPECT_LE(arm.fk_calls, 40 * 120 + 2 * exact.limited_steps);
+    EXPECT_EQ(exact.tool_pose_wrong, 0) << "out.tool_position is the forward kinematics of out.commanded";
+}
+
+TEST(SafetyForwardKinematics, ATryThatFailsLeavesNoStalePoseForTheCommand)
+{
+    // The tool position of a limited step comes from the bound's last try
+    // when that try measured the command itself. A forward kinematics failing
+    // now and then (every 3rd call) makes tries fail after a first one that
+    // scaled the move: the command is then at the scale before that, and its
+    // pose must be taken again, not the first try's reused.
+    Spatial6 arm;
+    arm.fk_fails_every = 3;
+    const TrueMoves moves = catch_up_moves(true, arm);
+    EXPECT_GT(moves.limited_steps, 1000);
+    EXPECT_GT(moves.tool_unknown, 100) << "the failures must reach the tool pose too";
+    EXPECT_EQ(moves.tool_pose_wrong, 0);
 }
 
 TEST(SafetyForwardKinematics, WhenItFailsTheFirstOrderBoundStands)
@@ -874,8 +898,9 @@ TEST(SafetyProperty, TheCheapFrameBoundDecidesAsTheProductDoes)
             with.commanded[j] = without.commanded[j] = from[j] + d[j];
             with.correction[j] = without.correction[j] = from[j] + d[j];
         }
-        rectify_limit_command_step(&cfg, from, jac, row_norm2, from, from, &with);
-        rectify_limit_command_step(&cfg, from, jac, nullptr, from, from, &without);
+        rectify_fk_pose pose_with, pose_without;
+        rectify_limit_command_step(&cfg, from, jac, row_norm2, from, from, &with, &pose_with);
+        rectify_limit_command_step(&cfg, from, jac, nullptr, from, from, &without, &pose_without);
         ASSERT_EQ(std::memcmp(&with, &without, sizeof with), 0) << "case " << k << (parallel ? " (parallel)" : "");
         d2 = 0.0;
         for (double x : d) {

@@ -18,7 +18,8 @@
  * callbacks per step: the Jacobian, a second Jacobian only while the
  * per-step bound holds back a command that is not where the program is, and
  * the optional forward kinematics, which also measures a step within 1 % of
- * the frame bounds, at most five more calls and two in practice; in
+ * the frame bounds, at most five more calls and one or two in practice (the
+ * last one is then also the command's pose, not taken again); in
  * PREDICTIVE mode a measurement also
  * scans at most RECTIFY_HISTORY_LEN history entries. RECTIFY_MODE_SEAM_MODEL
  * adds one forward kinematics of the programmed joints and a fit over at
@@ -356,9 +357,11 @@ typedef int (*rectify_jacobian_fn)(void *user, const double *q, int n, double *j
 
 /**
  * Forward-kinematics callback (optional but for RECTIFY_MODE_SEAM_MODEL,
- * which needs it; otherwise for diagnostics only): fill
- * `position` (3, m) and `rotation` (3x3 row-major) of the measurement frame
- * in the robot base frame at joints `q`. Return 0 on success.
+ * which needs it): fill `position` (3, m) and `rotation` (3x3 row-major) of
+ * the measurement frame in the robot base frame at joints `q`. Return 0 on
+ * success. Given, it also gives out.tool_position and measures the true move
+ * of a step near the per-step bound. The step may call it several times;
+ * the same `q` must give the same pose within a step.
  */
 typedef int (*rectify_fk_fn)(void *user, const double *q, int n, double position[3], double rotation[9]);
 

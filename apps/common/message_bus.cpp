@@ -21,6 +21,7 @@ namespace {
 using Clock = std::chrono::steady_clock;
 constexpr auto kReconnectEvery = std::chrono::milliseconds(100);
 constexpr auto kRemindEvery = std::chrono::seconds(10);
+constexpr auto kSendFailureLineEvery = std::chrono::seconds(1);
 constexpr int kMaxFramesPerCall = 256;  // bounded work per handle_timeout, whatever the peer sends
 
 std::string errno_text() { return std::strerror(errno); }
@@ -267,7 +268,7 @@ void MessageBus::publish_raw(const std::string& channel, const void* data, size_
   if (conn_fd_ >= 0 && announce_due_) send_subscriptions();
   if (conn_fd_ >= 0 && peer_wants_.count(channel)) send_frame(channel, data, size);
   if (!loop_socket_open()) {
-    lcm_.publish(channel, data, static_cast<unsigned int>(size));
+    lcm_send(channel, data, size);
     return;
   }
   if (n_pending_ == pending_lcm_.size()) pending_lcm_.emplace_back();
@@ -278,9 +279,36 @@ void MessageBus::publish_raw(const std::string& channel, const void* data, size_
 
 void MessageBus::flush() {
   for (size_t i = 0; i < n_pending_; ++i)
-    lcm_.publish(pending_lcm_[i].channel, pending_lcm_[i].bytes.data(),
-                 static_cast<unsigned int>(pending_lcm_[i].bytes.size()));
+    lcm_send(pending_lcm_[i].channel, pending_lcm_[i].bytes.data(), pending_lcm_[i].bytes.size());
   n_pending_ = 0;
+}
+
+// A failed send loses its message and the process goes on: the peer's own
+// timeouts act on the silence, and this says why it fell silent.
+void MessageBus::lcm_send(const std::string& channel, const void* data, size_t size) {
+  errno = 0;
+  const int r = lcm_.publish(channel, data, static_cast<unsigned int>(size));
+  const int err = errno;
+  if (r == 0) {
+    if (failing_ > 0)
+      std::fprintf(stderr, "%s: LCM sends work again, after %lld lost over %.2f s\n", who_.c_str(),
+                   static_cast<long long>(failing_),
+                   std::chrono::duration<double>(Clock::now() - failing_since_).count());
+    failing_ = 0;
+    return;
+  }
+  ++lcm_send_failures_;
+  const char* why = err != 0 ? std::strerror(err) : "no reason given";
+  const auto now = Clock::now();
+  if (failing_++ == 0) {
+    failing_since_ = failing_line_ = now;
+    std::fprintf(stderr, "%s: LCM send on %s failed (%s): messages are lost until sends work again\n", who_.c_str(),
+                 channel.c_str(), why);
+  } else if (now - failing_line_ >= kSendFailureLineEvery) {
+    std::fprintf(stderr, "%s: LCM sends still failing (%s): %lld lost in %.1f s\n", who_.c_str(), why,
+                 static_cast<long long>(failing_), std::chrono::duration<double>(now - failing_since_).count());
+    failing_line_ = now;
+  }
 }
 
 int MessageBus::drain_peer() {

@@ -108,6 +108,10 @@ class MessageBus {
   const LoopSocketStats& loop_stats() const { return stats_; }
   // One line for a summary, "" without a loop socket.
   std::string loop_summary() const;
+  // LCM sends that failed, each message lost (e.g. ENETUNREACH while the
+  // network is down). stderr names the first of a run of failures, then at
+  // most one line a second while they go on, and when sends work again.
+  int64_t lcm_send_failures() const { return lcm_send_failures_; }
 
  private:
   void listen_at(const std::string& path);
@@ -120,6 +124,7 @@ class MessageBus {
   void send_subscriptions();
   void on_peer_subscriptions(const uint8_t* data, size_t size);
   bool send_frame(const std::string& channel, const void* data, size_t size);
+  void lcm_send(const std::string& channel, const void* data, size_t size);
 
   lcm::LCM& lcm_;
   std::string who_;
@@ -145,6 +150,9 @@ class MessageBus {
   };
   std::vector<Pending> pending_lcm_;  // kept between flushes, so its buffers are reused
   size_t n_pending_ = 0;
+  int64_t lcm_send_failures_ = 0;
+  int64_t failing_ = 0;  // failures since the last send that worked
+  std::chrono::steady_clock::time_point failing_since_{}, failing_line_{};
 };
 
 // subscribe_checked (common/lcm_wire.hpp) through a bus: from the loop socket

@@ -132,11 +132,12 @@ class ControllerNode::Impl {
       std::printf("\n");
       std::printf(
           "  %s; answer after its state was due p50 %lld us, p99 %lld us, max %lld us; later than %lld us"
-          " (deadline misses): %lld of %lld; robot timeouts %lld\n",
+          " (deadline misses): %lld of %lld; robot timeouts %lld; LCM sends lost %lld\n",
           o_.realtime_in_effect.c_str(), static_cast<long long>(lateness_.percentile_us(0.5)),
           static_cast<long long>(lateness_.percentile_us(0.99)), static_cast<long long>(lateness_.worst_us()),
           static_cast<long long>(lateness_.budget_us()), static_cast<long long>(lateness_.over_budget()),
-          static_cast<long long>(lateness_.count()), static_cast<long long>(robot_timeouts_));
+          static_cast<long long>(lateness_.count()), static_cast<long long>(robot_timeouts_),
+          static_cast<long long>(bus_.lcm_send_failures()));
       if (bus_.loop_socket_open()) std::printf("  %s\n", bus_.loop_summary().c_str());
     }
     return 0;

@@ -217,9 +217,10 @@ class SimNode::Impl {
           " ticks before the first command); command timeouts %lld; rejected commands %ld\n",
           pct(0.5), pct(0.99), latencies_us_.empty() ? 0.0 : latencies_us_.back(), static_cast<long long>(missed_),
           static_cast<long long>(before_first_command_), static_cast<long long>(timeouts_), cmd_rejects);
-      std::printf("  commands followed at the robot's limits %lld; refused packets %lld; stalls %lld\n",
-                  static_cast<long long>(limited_commands_), static_cast<long long>(malformed_.total()),
-                  static_cast<long long>(stalls_));
+      std::printf(
+          "  commands followed at the robot's limits %lld; refused packets %lld; stalls %lld; LCM sends lost %lld\n",
+          static_cast<long long>(limited_commands_), static_cast<long long>(malformed_.total()),
+          static_cast<long long>(stalls_), static_cast<long long>(bus_.lcm_send_failures()));
       if (bus_.loop_socket_open()) std::printf("  %s\n", bus_.loop_summary().c_str());
       if (!lockstep_)
         std::printf("  %s; tick start after its deadline p99 %lld us, max %lld us; later than %lld us: %lld ticks\n",
@@ -240,7 +241,8 @@ class SimNode::Impl {
             << ", \"seam_published\": " << seam_seq_ << ", \"state_published\": " << state_seq_
             << ", \"truth_published\": " << truth_seq_ << ", \"robot_state_published\": " << robot_state_seq_
             << ", \"limited_commands\": " << limited_commands_ << ", \"rejected_malformed\": " << malformed_.total()
-            << ", \"stalls\": " << stalls_ << ", \"realtime\": \"" << json_escaped(o_.realtime_in_effect)
+            << ", \"stalls\": " << stalls_ << ", \"lcm_send_failures\": " << bus_.lcm_send_failures()
+            << ", \"realtime\": \"" << json_escaped(o_.realtime_in_effect)
             << "\", \"tick_lateness_p99_us\": " << tick_late_.percentile_us(0.99)
             << ", \"tick_lateness_max_us\": " << tick_late_.worst_us()
             << ", \"late_ticks\": " << tick_late_.over_budget();

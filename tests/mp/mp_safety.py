@@ -441,9 +441,10 @@ def t_flood(ctx):
 RT_S = 9.0
 
 
-def realtime(ctx, label, extra_sim=(), duration=RT_S):
+def realtime(ctx, label, extra_sim=(), duration=RT_S, url=None):
     js = ctx.path(label + ".sim.json")
-    sim = ctx.procs.start(label + ".sim", [ctx.args.sim, "-s", M.SCENARIO, "--lcm-url", ctx.url, "--mode", "realtime",
+    sim = ctx.procs.start(label + ".sim", [ctx.args.sim, "-s", M.SCENARIO, "--lcm-url", url or ctx.url, "--mode",
+                                           "realtime",
                                            "--seed", str(M.SEED), "--duration-s", str(duration), "--summary-json",
                                            js] + list(extra_sim))
     return sim, js
@@ -646,6 +647,58 @@ def t_realtime_flags(ctx):
              last.worst_lateness_us))
 
 
+def t_link_down(ctx):
+    """Real time, two hosts: rectify-sim here, rectify-controller in a second namespace joined by a veth
+    pair (as mp_two_hosts, ttl=1). At tick ~750 both ends of the link go down for 2 s; the multicast routes
+    go with them, so every LCM send on either side fails (ENETUNREACH) and nothing crosses. Then the link
+    and the routes come back. Expected: neither process exits; each names the failed sends on stderr (a first
+    line, at most a line a second, and one when sends work again) and counts them in its summary
+    (`lcm_send_failures` in the sim's JSON); the sim holds and reports the command timeout; the controller
+    reports the robot lost, then takes the stream that moved on as a new one and resumes from the joints
+    the robot holds; no commanded or actual tool step above 0.1 mm; tracking resumes."""
+    peer = H.PeerHost(ctx.procs)
+    rec = H.Recorder(ctx.lc, ctx.path("link.lcmlog"))
+    ctl = ctx.procs.start("controller", peer.prefix() + [ctx.args.controller, "-s", M.SCENARIO,
+                                                          "--lcm-url", H.url(1)])
+    check(H.wait_for_message(ctx.lc, "RECTIFY_STATUS", 20) is not None, "controller sent no status")
+    sim, js = realtime(ctx, "link", url=H.url(1))
+    wait_tick(ctx, 750)
+    H._sh(["ip", "link", "set", peer.local_if, "down"])
+    peer.run(["ip", "link", "set", peer.peer_if, "down"])
+    time.sleep(2.0)
+    H._sh(["ip", "link", "set", peer.local_if, "up"])
+    peer.run(["ip", "link", "set", peer.peer_if, "up"])
+    H._sh(["ip", "route", "replace", "224.0.0.0/4", "dev", peer.local_if])
+    peer.run(["ip", "route", "replace", "224.0.0.0/4", "dev", peer.peer_if])
+    rc = ctx.procs.wait(sim, 60, "rectify-sim")
+    check(rc == 0, "rectify-sim exited %d: %s" % (rc, ctx.procs.output(sim)))
+    check(ctl.poll() is None, "the controller exited: %s" % ctx.procs.output(ctl))
+    ctx.procs.stop(ctl)
+    log = rec.finish()
+    summary = H.load_json(js)
+    sim_err, ctl_err = ctx.procs.output(sim), ctx.procs.output(ctl)
+    for who, err in (("rectify-sim", sim_err), ("rectify-controller", ctl_err)):
+        lines = err.splitlines()
+        first = [ln for ln in lines if "LCM send on" in ln and "failed (" in ln]
+        again = [ln for ln in lines if "LCM sends work again" in ln]
+        still = [ln for ln in lines if "LCM sends still failing" in ln]
+        check(first and again, "%s did not say its sends failed and worked again:\n%s" % (who, err))
+        check(len(still) <= 3, "%s: %d 'still failing' lines in a 2 s outage (at most one a second)" % (who,
+                                                                                                     len(still)))
+    check(summary["lcm_send_failures"] >= 250, "the sim's summary: lcm_send_failures %r over a 2 s outage"
+          % summary.get("lcm_send_failures"))
+    ctl_out = ctx.procs.output(ctl, "out")
+    check("LCM sends lost" in ctl_out and "LCM sends lost 0" not in ctl_out,
+          "the controller's summary does not count its lost sends:\n" + ctl_out)
+    check(summary["command_timeouts"] >= 1, "the sim reported no command timeout: %s" % summary)
+    check("robot lost" in ctl_err and "new robot stream" in ctl_err,
+          "the controller did not report the robot lost and take the moved-on stream:\n" + ctl_err)
+    expect_tool_bounded(log, "link down 2 s")
+    k = expect_tracking_after(log, 750 + 700, "link down 2 s")
+    print("link down 2 s: %d LCM sends lost by the sim and named on both sides; tracking again at tick %d"
+          % (summary["lcm_send_failures"], k))
+
+
 TESTS = {
     "mp_safety_stray_first_state": t_stray_first_state,
     "mp_safety_forged_states": t_forged_states_and_samples,
@@ -656,6 +709,7 @@ TESTS = {
     "mp_safety_sim_restart": t_sim_restart,
     "mp_safety_sim_guard": t_sim_guard,
     "mp_safety_realtime_flags": t_realtime_flags,
+    "mp_safety_link_down": t_link_down,
 }
 
 if __name__ == "__main__":

@@ -50,6 +50,7 @@ class ControllerNode::Impl {
         bus_(lcm, "rectify-controller"),
         chain_(Chain::from_urdf_file(setup.robot.urdf, setup.robot.base_link, setup.robot.tool_link)),
         link_(link_config(setup.robot, chain_)),
+        following_(following_config(setup.controller, setup.robot)),
         reject_("rectify-controller"),
         malformed_(&reject_) {
     n_ = chain_.dof();
@@ -132,12 +133,15 @@ class ControllerNode::Impl {
       std::printf("\n");
       std::printf(
           "  %s; answer after its state was due p50 %lld us, p99 %lld us, max %lld us; later than %lld us"
-          " (deadline misses): %lld of %lld; robot timeouts %lld; LCM sends lost %lld\n",
+          " (deadline misses): %lld of %lld; robot timeouts %lld; LCM sends lost %lld\n"
+          "  following error (the robot's tool from the last command) max %.3f mm; not following %lld times"
+          " (bound %.3f mm)\n",
           o_.realtime_in_effect.c_str(), static_cast<long long>(lateness_.percentile_us(0.5)),
           static_cast<long long>(lateness_.percentile_us(0.99)), static_cast<long long>(lateness_.worst_us()),
           static_cast<long long>(lateness_.budget_us()), static_cast<long long>(lateness_.over_budget()),
           static_cast<long long>(lateness_.count()), static_cast<long long>(robot_timeouts_),
-          static_cast<long long>(bus_.lcm_send_failures()));
+          static_cast<long long>(bus_.lcm_send_failures()), following_.max_error_m() * 1e3,
+          static_cast<long long>(not_following_), following_.config().bound_m * 1e3);
       if (bus_.loop_socket_open()) std::printf("  %s\n", bus_.loop_summary().c_str());
     }
     return 0;
@@ -197,6 +201,9 @@ class ControllerNode::Impl {
         if (robot_link_ == Status::ROBOT_REFUSED) {
           // Refused before: try again now and then (a fresh controller each time).
           if (tick < next_takeover_tick_ || !take_over(st, programmed)) return;
+        } else if (answered_ && not_following(st)) {
+          // Its commands run on from where it stands: start again from there.
+          if (!take_over(st, programmed, /*quiet=*/true)) return;
         } else if (!programmed_for(st, programmed)) {
           return;
         }
@@ -241,13 +248,43 @@ class ControllerNode::Impl {
                                                  setup_.robot.servo_rate_hz);
     core_used_ = false;
     answered_ = false;
+    following_.reset();
     due_count_ = 0;  // a new stream keeps its own schedule
   }
 
+  // The watchdog (FollowingWatchdog, ControllerSettings::max_following_error_m):
+  // a robot that stands still far from the last command sent (its commands
+  // lost on the way while its states still come, its external guidance
+  // left) would otherwise be sent commands that run on with the program, and
+  // jump to them when it follows again.
+  bool not_following(const State& st) {
+    const Eigen::Vector3d at = chain_.forward_raw(st.measured.data()).translation();
+    const Eigen::Vector3d sent = chain_.forward_raw(last_command_.commanded.data()).translation();
+    if (!following_.offer(at.data(), sent.data())) return false;
+    ++not_following_;
+    char text[200];
+    std::snprintf(text, sizeof text,
+                  "robot not following: at tick %lld its tool is %.3f mm from the command of tick %lld (bound %.3f mm)"
+                  " and has stood still for %d ticks",
+                  static_cast<long long>(st.tick), following_.error_m() * 1e3,
+                  static_cast<long long>(last_command_.tick), following_.config().bound_m * 1e3,
+                  following_.config().still_ticks);
+    last_error_ = text;
+    last_error_utime_ = st.utime;
+    const auto now = std::chrono::steady_clock::now();
+    if (not_following_ == 1 || now - not_following_line_ >= std::chrono::seconds(1)) {
+      std::fprintf(stderr, "rectify-controller: %s; taken over again from its measured joints (not following #%lld)\n",
+                   last_error_.c_str(), static_cast<long long>(not_following_));
+      not_following_line_ = now;
+    }
+    return true;
+  }
+
   // A new robot stream (the first, a restarted robot, or the same robot after
-  // this process was paused): a fresh controller that continues from the
-  // joints the robot holds, if they are within the takeover bound.
-  bool take_over(State& st, const std::vector<double>* programmed) {
+  // this process was paused), or a robot that stopped following: a fresh
+  // controller that continues from the joints the robot holds, if they are
+  // within the takeover bound.
+  bool take_over(State& st, const std::vector<double>* programmed, bool quiet = false) {
     if (core_used_) fresh_core();
     if (!programmed_for(st, programmed)) return false;
     core_used_ = true;  // the program has been asked for this tick: a later try needs a fresh one
@@ -255,7 +292,7 @@ class ControllerNode::Impl {
     if (st.tick > 0) {
       // Joining a robot mid-run (a restart of either side): continue from where it is.
       e = core_->resume(st.programmed, st.measured);
-      if (e == RECTIFY_OK)
+      if (e == RECTIFY_OK && !quiet)
         std::fprintf(stderr, "rectify-controller: joined at tick %lld, resuming from the measured joints: %s\n",
                      static_cast<long long>(st.tick), rectify_strerror(e));
     } else {
@@ -448,6 +485,9 @@ class ControllerNode::Impl {
   std::array<double, kDueWindow> due_offsets_{};  // arrival - tick x servo period (steady clock, us)
   int64_t due_count_ = 0, due_tick_ = 0;
   int64_t robot_timeouts_ = 0;
+  int64_t not_following_ = 0;
+  FollowingWatchdog following_;
+  std::chrono::steady_clock::time_point not_following_line_{};
   bool have_params_seq_ = false;
   int64_t last_params_seq_ = 0;
   std::string last_error_;

@@ -33,7 +33,7 @@ int main(int argc, char** argv) {
   ControllerOptions o;
   Channels ch;
   std::string scenario_path = rectify::Scenario::resolve("scenarios/paper.toml"), config_path, proportional, mode;
-  std::optional<double> kp, ki;
+  std::optional<double> kp, ki, max_following_error;
   bool uncorrected = false;
   auto* scenario_opt = app.add_option("-s,--scenario", scenario_path, "scenario TOML file (scenario mode)")
                            ->capture_default_str()
@@ -56,6 +56,13 @@ int main(int argc, char** argv) {
       ->check(CLI::IsMember({"hold", "pulse"}));
   app.add_option("--mode", mode, "control law: pi, predictive or seam (overrides the file)")
       ->check(CLI::IsMember({"pi", "predictive", "seam"}));
+  app.add_option("--max-following-error-m", max_following_error,
+                 "the watchdog: a robot whose tool is further than this from the last command it was sent is not "
+                 "following and is taken over again from its measured joints (m; 0: off; overrides the file's "
+                 "controller.max_following_error_m, by default three times the most a following robot lags: "
+                 "max_step_linear_m per servo period of the actuator delay, at least 1 mm)")
+      ->check(cli::Finite)
+      ->check(cli::InRange(0.0, 1.0, "m"));
   app.add_flag("--uncorrected", uncorrected, "start with rectification disabled");
   app.add_flag("--exit-at-end", o.exit_at_end, "scenario mode: exit after answering the program's last tick");
   app.add_option("--exit-when-idle-s", o.exit_when_idle_s,
@@ -82,6 +89,7 @@ int main(int argc, char** argv) {
       if (!proportional.empty()) c.proportional = proportional;
       if (!mode.empty()) c.mode = mode;
       if (uncorrected) c.enabled = false;
+      if (max_following_error) c.max_following_error_m = *max_following_error;
     };
     if (!config_path.empty()) {
       rectify::ControllerConfig c = rectify::load_controller_config(config_path);

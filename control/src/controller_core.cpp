@@ -1,10 +1,29 @@
 #include "rectify_control/controller_core.hpp"
 
+#include <algorithm>
 #include <cmath>
 #include <stdexcept>
 #include <string>
 
 namespace rectify::control {
+
+double actuator_delay_s(const ControllerSettings& c, const RobotSettings& robot) {
+  return c.actuator_delay_s >= 0.0 ? c.actuator_delay_s : robot.command_lag_s + 1.0 / robot.servo_rate_hz;
+}
+
+double following_error_bound_m(const ControllerSettings& c, const RobotSettings& robot) {
+  if (c.max_following_error_m >= 0.0) return c.max_following_error_m;
+  const double ticks = actuator_delay_s(c, robot) * robot.servo_rate_hz;
+  return std::max(1e-3, 3.0 * c.max_step_linear_m * std::max(1.0, ticks));
+}
+
+FollowingConfig following_config(const ControllerSettings& c, const RobotSettings& robot) {
+  FollowingConfig f;
+  f.bound_m = following_error_bound_m(c, robot);
+  f.still_step_m = 0.1 * c.max_step_linear_m;
+  f.still_ticks = std::max(1, static_cast<int>(std::lround(actuator_delay_s(c, robot) * robot.servo_rate_hz)));
+  return f;
+}
 
 rectify_config controller_config(const ControllerSettings& c, const LaserSensorParams& sensor,
                                  const RobotSettings& robot, const Chain& chain, const MountedSensor* mounted) {
@@ -24,8 +43,7 @@ rectify_config controller_config(const ControllerSettings& c, const LaserSensorP
   cfg.seam_direction_axes = c.seam_direction_axes;
   cfg.predict_alpha = c.predict_alpha;
   cfg.predict_beta = c.predict_beta;
-  const double delay_s =
-      c.actuator_delay_s >= 0.0 ? c.actuator_delay_s : robot.command_lag_s + 1.0 / robot.servo_rate_hz;
+  const double delay_s = actuator_delay_s(c, robot);
   cfg.actuator_delay_us = static_cast<int64_t>(std::llround(delay_s * 1e6));
   for (int i = 0; i < RECTIFY_TASK_DIM; ++i) {
     cfg.kp[i] = c.kp;

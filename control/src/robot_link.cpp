@@ -99,4 +99,19 @@ void RobotLink::unlock() {
   candidate_count_ = 0;
 }
 
+bool FollowingWatchdog::offer(const double tool_measured[3], const double tool_commanded[3]) {
+  double moved2 = 0.0, error2 = 0.0;
+  for (int i = 0; i < 3; ++i) {
+    const double m = tool_measured[i] - last_[i], e = tool_measured[i] - tool_commanded[i];
+    moved2 += m * m;
+    error2 += e * e;
+    last_[i] = tool_measured[i];
+  }
+  still_ = have_last_ && std::sqrt(moved2) < cfg_.still_step_m ? still_ + 1 : 0;
+  have_last_ = true;
+  error_m_ = std::sqrt(error2);
+  if (error_m_ > max_error_m_) max_error_m_ = error_m_;
+  return cfg_.bound_m > 0.0 && error_m_ > cfg_.bound_m && still_ >= cfg_.still_ticks;
+}
+
 }  // namespace rectify::control

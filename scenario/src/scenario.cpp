@@ -373,7 +373,8 @@ std::string to_toml(const Scenario& s) {
     << "\nramp_out_after_s = " << c.ramp_out_after_s << "\nramp_out_duration_s = " << c.ramp_out_duration_s
     << "\nmax_step_linear_m = " << c.max_step_linear_m << "\nmax_step_angular_rad = " << c.max_step_angular_rad
     << "\nmax_step_joint_rad = " << c.max_step_joint_rad << "\ntakeover_linear_m = " << c.takeover_linear_m
-    << "\ntakeover_angular_rad = " << c.takeover_angular_rad << "\nmax_servo_gap_s = " << c.max_servo_gap_s << "\n\n";
+    << "\ntakeover_angular_rad = " << c.takeover_angular_rad << "\nmax_servo_gap_s = " << c.max_servo_gap_s
+    << "\nmax_following_error_m = " << c.max_following_error_m << "\n\n";
   o << "[run]\nseed = " << s.run.seed << "\ncsv = ";
   str(s.run.csv);
   o << "\n";

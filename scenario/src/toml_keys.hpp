@@ -164,7 +164,8 @@ inline std::map<std::string, Setter> controller_keys(ControllerSettings& c) {
           {"max_step_joint_rad", num(c.max_step_joint_rad)},
           {"takeover_linear_m", num(c.takeover_linear_m)},
           {"takeover_angular_rad", num(c.takeover_angular_rad)},
-          {"max_servo_gap_s", num(c.max_servo_gap_s)}};
+          {"max_servo_gap_s", num(c.max_servo_gap_s)},
+          {"max_following_error_m", num(c.max_following_error_m)}};
 }
 
 inline void validate_robot_names(const RobotSettings& r) {
@@ -223,6 +224,9 @@ inline void validate_controller(const ControllerSettings& c, double servo_period
         "in [1e-4, pi] rad", c.takeover_angular_rad);
   check(c.max_servo_gap_s >= servo_period_s && c.max_servo_gap_s <= 10.0, "controller.max_servo_gap_s",
         "in [" + servo_period + ", 10 s]", c.max_servo_gap_s);
+  check(c.max_following_error_m == -1.0 || c.max_following_error_m == 0.0 ||
+            (c.max_following_error_m >= 1e-4 && c.max_following_error_m <= 1.0),
+        "controller.max_following_error_m", "-1 (automatic), 0 (off) or in [0.1 mm, 1 m]", c.max_following_error_m);
 }
 
 }  // namespace rectify::toml_keys

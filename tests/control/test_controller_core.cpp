@@ -114,6 +114,31 @@ TEST(ControllerCore, ConfigurationHonoursTheRateSettings) {
   EXPECT_DOUBLE_EQ(given.plausible_linear_m, 0.01);
 }
 
+// The controller process's following-error watchdog: automatic, three times
+// what a robot that follows can lag (the per-step bound each servo period of
+// the actuator delay), at least 1 mm; or as given; 0 is off.
+TEST(ControllerCore, FollowingErrorBoundIsThreeDelaysOfTheStepBound) {
+  rc::ControllerSettings c;
+  rc::RobotSettings robot;
+  robot.servo_rate_hz = 250.0;
+  robot.command_lag_s = 0.04;
+  EXPECT_EQ(c.max_following_error_m, -1.0);
+  EXPECT_DOUBLE_EQ(rc::following_error_bound_m(c, robot), 3.0 * 1e-4 * 11.0);  // 40 ms + one 4 ms period
+  c.actuator_delay_s = 0.1;
+  EXPECT_DOUBLE_EQ(rc::following_error_bound_m(c, robot), 3.0 * 1e-4 * 25.0);
+  c.max_step_linear_m = 1e-6;
+  EXPECT_DOUBLE_EQ(rc::following_error_bound_m(c, robot), 1e-3);
+  c.max_following_error_m = 0.002;
+  EXPECT_DOUBLE_EQ(rc::following_error_bound_m(c, robot), 0.002);
+  c.max_following_error_m = 0.0;
+  EXPECT_DOUBLE_EQ(rc::following_error_bound_m(c, robot), 0.0);
+  // Still: a tool step under a tenth of the per-step bound, for the delay's servo periods.
+  const rc::FollowingConfig f = rc::following_config(rc::ControllerSettings{}, robot);
+  EXPECT_DOUBLE_EQ(f.bound_m, 3.3e-3);
+  EXPECT_DOUBLE_EQ(f.still_step_m, 1e-5);
+  EXPECT_EQ(f.still_ticks, 11);
+}
+
 // A seam 1 mm to the side and 0.5 mm deeper: the correction moves the tool
 // onto it (the PI law closes 10 % of the error per sample), never further
 // than the offset, by at most the per-tick motion bound each tick, with the

@@ -3,6 +3,7 @@
 #include <gtest/gtest.h>
 
 #include <array>
+#include <cmath>
 #include <cstdint>
 #include <limits>
 
@@ -198,4 +199,61 @@ TEST(RobotLink, NegativeTicksAreNeverARobot) {
   Robot late = real;
   late.tick = std::numeric_limits<int64_t>::min();
   EXPECT_EQ(offer(link, late), LinkVerdict::kRejected);
+}
+
+// FollowingWatchdog: a robot that stands still far from its commands is not
+// following; one that lags them while it moves (a slow robot catching up) is.
+namespace {
+
+using rectify::control::FollowingConfig;
+using rectify::control::FollowingWatchdog;
+
+FollowingConfig following(double bound_m = 0.003) {
+  FollowingConfig c;
+  c.bound_m = bound_m;
+  c.still_step_m = 1e-5;
+  c.still_ticks = 11;
+  return c;
+}
+
+}  // namespace
+
+TEST(FollowingWatchdog, AStillRobotFarFromItsCommandsIsNotFollowing) {
+  FollowingWatchdog w(following());
+  const double robot[3] = {1.0, 0.0, 0.25};
+  double command[3] = {1.0, 0.0, 0.25};
+  int first = -1;
+  for (int k = 0; k < 100 && first < 0; ++k) {
+    command[1] += 1e-4;  // the commands run on at 0.1 mm a tick; the robot holds
+    if (w.offer(robot, command)) first = k;
+  }
+  // Beyond 3 mm after 30 ticks; still from the first state on.
+  EXPECT_EQ(first, 30);
+  EXPECT_NEAR(w.error_m(), 3.1e-3, 1e-12);
+  w.reset();  // taken over again: it must stand still for 11 states once more
+  for (int k = 0; k < 11; ++k) EXPECT_FALSE(w.offer(robot, command)) << k;
+  EXPECT_TRUE(w.offer(robot, command));
+}
+
+TEST(FollowingWatchdog, ARobotThatMovesWhileItLagsIsFollowing) {
+  FollowingWatchdog w(following());
+  double robot[3] = {1.0, 0.0, 0.25}, command[3] = {1.0, 0.0, 0.25};
+  for (int k = 0; k < 500; ++k) {
+    command[1] += 1e-4;  // the commands at 0.1 mm a tick, the robot at half that: 25 mm behind at the end
+    robot[1] += 5e-5;
+    EXPECT_FALSE(w.offer(robot, command)) << k;
+  }
+  EXPECT_GT(w.max_error_m(), 0.02);
+}
+
+TEST(FollowingWatchdog, AStillRobotNearItsCommandsAndTheWatchdogOffAreNeverFlagged) {
+  FollowingWatchdog near(following()), off(following(0.0));
+  const double robot[3] = {1.0, 0.0, 0.25}, within[3] = {1.0, 0.0029, 0.25}, far[3] = {1.0, 0.5, 0.25};
+  for (int k = 0; k < 100; ++k) {
+    EXPECT_FALSE(near.offer(robot, within));
+    EXPECT_FALSE(off.offer(robot, far));
+  }
+  // A non-finite command (never sent, but the check must not flag it).
+  const double nan_command[3] = {NAN, 0.0, 0.0};
+  EXPECT_FALSE(near.offer(robot, nan_command));
 }

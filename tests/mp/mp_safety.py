@@ -699,6 +699,54 @@ def t_link_down(ctx):
           % (summary["lcm_send_failures"], k))
 
 
+def t_commands_lost(ctx):
+    """Real time, two hosts as in mp_safety_link_down, the controller with --max-following-error-m 0.001. At
+    tick ~750 the controller's host routes multicast into a second, empty veth pair for 2 s: its commands
+    and statuses vanish without an error, while the robot's states still reach it. Before the watchdog the
+    controller went on commanding the program from a robot that stood still, and when its commands came
+    back the first one was 10 mm from the tool. Expected: the controller names the robot not following
+    (stderr, summary) and takes it over again from its measured joints each time the robot has stood still
+    for the actuator delay (11 ticks) with its tool 1 mm from the last command; when commands come back, the first is within 1 mm + one step (0.1 mm) of the tool, the
+    sim follows it at its own limits (actual tool steps <= 0.1 mm); neither process exits; tracking
+    resumes."""
+    bound = 0.001
+    peer = H.PeerHost(ctx.procs)
+    rec = H.Recorder(ctx.lc, ctx.path("lost.lcmlog"))
+    ctl = ctx.procs.start("controller", peer.prefix() + [ctx.args.controller, "-s", M.SCENARIO, "--lcm-url",
+                                                          H.url(1), "--max-following-error-m", str(bound)])
+    check(H.wait_for_message(ctx.lc, "RECTIFY_STATUS", 20) is not None, "controller sent no status")
+    sim, js = realtime(ctx, "lost", url=H.url(1))
+    wait_tick(ctx, 750)
+    peer.run(["ip", "link", "add", "mp-void0", "type", "veth", "peer", "name", "mp-void1"])
+    peer.run(["ip", "link", "set", "mp-void0", "up"])
+    peer.run(["ip", "link", "set", "mp-void1", "up"])
+    peer.run(["ip", "route", "replace", "224.0.0.0/4", "dev", "mp-void0"])
+    time.sleep(2.0)
+    peer.run(["ip", "route", "replace", "224.0.0.0/4", "dev", peer.peer_if])
+    rc = ctx.procs.wait(sim, 60, "rectify-sim")
+    check(rc == 0, "rectify-sim exited %d: %s" % (rc, ctx.procs.output(sim)))
+    check(ctl.poll() is None, "the controller exited: %s" % ctx.procs.output(ctl))
+    ctx.procs.stop(ctl)
+    log = rec.finish()
+    summary = H.load_json(js)
+    ctl_err, ctl_out = ctx.procs.output(ctl), ctx.procs.output(ctl, "out")
+    check("robot not following" in ctl_err, "the controller did not name the robot not following:\n" + ctl_err)
+    times = [int(w) for w in ctl_out.split("not following ")[-1].split()[:1]] if "not following " in ctl_out else []
+    check(times and times[0] >= 2, "the controller's summary: not following %s (a 2 s outage at 5 mm/s, bound "
+          "1 mm: several times)\n%s" % (times, ctl_out))
+    check(summary["command_timeouts"] >= 1, "the sim reported no command timeout: %s" % summary)
+    cmd = commanded_tool_steps(log)
+    k, worst, how = max(cmd, key=lambda x: x[1])
+    check(worst <= bound + BOUND_M * ACTUAL_SLACK, "the commanded tool moved %.4f mm in one step (tick %d, %s); "
+          "the watchdog bounds it to %.2f mm + one step" % (worst * 1e3, k, how, bound * 1e3))
+    act = actual_tool_steps(log)
+    ka, worst_a = max(act, key=lambda x: x[1])
+    check(worst_a <= BOUND_M * ACTUAL_SLACK, "the tool moved %.4f mm in one tick (tick %d)" % (worst_a * 1e3, ka))
+    k_track = expect_tracking_after(log, 750 + 700, "commands lost 2 s")
+    print("commands lost 2 s one way: not following %d times; largest commanded step %.4f mm (tick %d, %s), "
+          "actual %.4f mm; tracking again at tick %d" % (times[0], worst * 1e3, k, how, worst_a * 1e3, k_track))
+
+
 TESTS = {
     "mp_safety_stray_first_state": t_stray_first_state,
     "mp_safety_forged_states": t_forged_states_and_samples,
@@ -710,6 +758,7 @@ TESTS = {
     "mp_safety_sim_guard": t_sim_guard,
     "mp_safety_realtime_flags": t_realtime_flags,
     "mp_safety_link_down": t_link_down,
+    "mp_safety_commands_lost": t_commands_lost,
 }
 
 if __name__ == "__main__":

@@ -282,6 +282,13 @@ TEST(ScenarioValidation, AbsurdMagnitudesAreRefusedWithTheirUnit) {
   // Short waviness over a long seam: too many resampled points (and a mesh Bullet cannot index).
   expect_refused("[seam]\nlength_m = 3.0\nwaviness_amplitude_m = 3e-5\nwaviness_wavelength_m = 0.001\n",
                  {"seam.waviness_wavelength_m", "resampled points", "0.001"});
+  expect_refused("[controller]\nmax_following_error_m = 5\n",
+                 {"controller.max_following_error_m", "-1 (automatic), 0 (off) or in [0.1 mm, 1 m]", "5"});
+  expect_refused("[controller]\nmax_following_error_m = -0.5\n", {"controller.max_following_error_m", "-0.5"});
+  expect_refused("[controller]\nmax_following_error_m = 1e-6\n", {"controller.max_following_error_m", "1e-06"});
+  EXPECT_EQ(parse_scenario("[controller]\nmax_following_error_m = 0\n").controller.max_following_error_m, 0.0);
+  EXPECT_EQ(parse_scenario("[controller]\nmax_following_error_m = 0.004\n").controller.max_following_error_m, 0.004);
+  EXPECT_EQ(parse_scenario("").controller.max_following_error_m, -1.0);
   // The values the shipped scenarios use stay valid.
   EXPECT_NO_THROW(parse_scenario("[controller]\nactuator_delay_s = 0.05\nstale_timeout_s = 0.3\n"));
   EXPECT_NO_THROW(parse_scenario("[program]\nspeed_m_s = 0.0001\n[seam]\nlength_m = 0.05\n"));

@@ -13,6 +13,7 @@
 
 #include "rectify/rectify.h"
 #include "rectify_control/kinematics.hpp"
+#include "rectify_control/robot_link.hpp"
 #include "rectify_control/settings.hpp"
 
 namespace rectify::control {
@@ -32,6 +33,21 @@ struct CommandSample {
 rectify_config controller_config(const ControllerSettings& c, const LaserSensorParams& sensor,
                                  const RobotSettings& robot, const Chain& chain,
                                  const MountedSensor* mounted = nullptr);
+
+// The command-to-effect delay, s: actuator_delay_s, or when automatic (< 0)
+// the robot's command lag plus one servo period.
+double actuator_delay_s(const ControllerSettings& c, const RobotSettings& robot);
+
+// The following-error watchdog's bound at the tool point, m (0: off):
+// max_following_error_m, or when automatic (< 0) three times the most a robot
+// that follows can lag its commands (one per-step bound each servo period of
+// the actuator delay), and at least 1 mm.
+double following_error_bound_m(const ControllerSettings& c, const RobotSettings& robot);
+
+// The controller process's FollowingWatchdog: that bound; still = a tool
+// step under a tenth of the per-step bound, for the actuator delay's servo
+// periods (a robot that follows starts moving within its delay).
+FollowingConfig following_config(const ControllerSettings& c, const RobotSettings& robot);
 
 class ControllerCore {
  public:

@@ -84,4 +84,39 @@ class RobotLink {
   int64_t rejected_ = 0;
 };
 
+// Whether the locked robot follows the commands it is sent. A robot whose
+// commands are lost on the way while its states still come, or that left its
+// external guidance, stands still while the commands run on with the
+// program, and would jump to them when it follows again. A robot that
+// follows lags its commands by at most what they move in its delay, and moves
+// while it lags (a slow robot catching up included). So it is not following
+// when its tool is further than `bound_m` from where the last command sent
+// would put it and it has stood still (its tool moved less than
+// `still_step_m` from each state to the next) for `still_ticks` states.
+struct FollowingConfig {
+  double bound_m = 0.0;  // 0: never judged
+  double still_step_m = 1e-5;
+  int still_ticks = 11;
+};
+
+class FollowingWatchdog {
+ public:
+  explicit FollowingWatchdog(FollowingConfig config) : cfg_(config) {}
+  // One accepted state: the tool point of its measured joints and of the
+  // last command sent (m, one frame). true: the robot is not following.
+  bool offer(const double tool_measured[3], const double tool_commanded[3]);
+  // A new stream or a new take-over: the robot's motion so far is forgotten.
+  void reset() { have_last_ = false, still_ = 0; }
+  double error_m() const { return error_m_; }          // of the last offer
+  double max_error_m() const { return max_error_m_; }  // of every offer
+  const FollowingConfig& config() const { return cfg_; }
+
+ private:
+  FollowingConfig cfg_;
+  bool have_last_ = false;
+  std::array<double, 3> last_{};
+  int still_ = 0;
+  double error_m_ = 0.0, max_error_m_ = 0.0;
+};
+
 }  // namespace rectify::control

@@ -127,6 +127,14 @@ struct ControllerSettings {
   double takeover_linear_m = 0.03;
   double takeover_angular_rad = 0.2;
   double max_servo_gap_s = 0.02;
+  // The controller process's watchdog on the robot (not librectify's): a
+  // robot whose tool is further than this from the last command it was sent
+  // is not following (its commands lost on the way, its external guidance
+  // left) and is taken over again from its measured joints, so the commands
+  // never run on from where it stands. m at the tool point; 0: off; -1:
+  // automatic (following_error_bound_m in controller_core.hpp: 3.3 mm for
+  // the simulated cell's 44 ms delay).
+  double max_following_error_m = -1.0;
 };
 
 }  // namespace rectify::control

@@ -395,6 +395,7 @@ def t_fault_sensor_stop(ctx):
     """The seam stream stops at t = 4 s (--fault-sensor-stop-s 4). The controller's status must go
     TRACKING -> STALE -> RAMP_OUT -> LOST and stay LOST, each at the age of the last sample the
     controller had (stale after 300 ms, ramp-out after 1 s, lost 1 s later: the scenario defaults);
+    the controller names each change on stderr (an operator sees tracking end);
     in STALE and RAMP_OUT the integral is frozen (exactly the value of the last TRACKING tick; in LOST
     it is 0, as librectify starts afresh once faded out); in STALE the
     task correction is held exactly; in RAMP_OUT it fades monotonically to 0 with no step larger than
@@ -416,6 +417,10 @@ def t_fault_sensor_stop(ctx):
           "state sequence (collapsed) %s; expected ... TRACKING, STALE, RAMP_OUT, LOST" % runs)
     k_stale = states.index("STALE")
     k_ramp, k_lost = states.index("RAMP_OUT"), states.index("LOST")
+    err = ctx.procs.output(run.ctl)
+    for a, b, k in (("TRACKING", "STALE", k_stale), ("STALE", "RAMP_OUT", k_ramp), ("RAMP_OUT", "LOST", k_lost)):
+        line = "tracking state %s -> %s at tick %d" % (a, b, st[k].tick)
+        check(line in err, "the controller's stderr lacks %r:\n%s" % (line, err))
     k_last_tracking = k_stale - 1
     for k in range(k_last_tracking, len(st)):
         age = st[k].sensor_age_us

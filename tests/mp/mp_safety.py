@@ -470,7 +470,8 @@ def t_controller_pause(ctx):
     commands skipped ~700 ticks and the correction moved 3.4x the rate limit in one tick (1.64 mm).
     Expected: the sim holds and reports the timeout; the controller takes the stream that moved on as a
     new one and resumes from the joints the robot holds (within the takeover bound: 15 mm behind along
-    the path at 5 mm/s); no commanded or actual tool step above 0.1 mm; both processes run on; tracking
+    the path at 5 mm/s), and the arm lagging its commands while it catches up is not taken for a robot
+    not following; no commanded or actual tool step above 0.1 mm; both processes run on; tracking
     resumes; the sim's summary is written."""
     rec = H.Recorder(ctx.lc, ctx.path("pause.lcmlog"))
     ctl = ctx.procs.start("controller", [ctx.args.controller, "-s", M.SCENARIO, "--lcm-url", ctx.url])
@@ -488,6 +489,8 @@ def t_controller_pause(ctx):
     err = ctx.procs.output(ctl)
     check("new robot stream" in err and "joined at tick" in err,
           "the controller did not take the moved-on stream over:\n" + err)
+    # Catching up 15 mm, the arm lags the commands by up to ~3 mm while it moves: that is following.
+    check("robot not following" not in err, "the catch-up was taken for a robot not following:\n" + err)
     summary = H.load_json(js)
     check(summary["command_timeouts"] >= 1, "the sim reported no command timeout: %s" % summary)
     expect_tool_bounded(log, "controller paused 3 s")

@@ -21,7 +21,7 @@ namespace {
 using Clock = std::chrono::steady_clock;
 constexpr auto kReconnectEvery = std::chrono::milliseconds(100);
 constexpr auto kRemindEvery = std::chrono::seconds(10);
-constexpr auto kSendFailureLineEvery = std::chrono::seconds(1);
+constexpr auto kSendFailureLineEvery = std::chrono::seconds(1);  // stderr lines about failed sends
 constexpr int kMaxFramesPerCall = 256;  // bounded work per handle_timeout, whatever the peer sends
 
 std::string errno_text() { return std::strerror(errno); }
@@ -284,31 +284,37 @@ void MessageBus::flush() {
 }
 
 // A failed send loses its message and the process goes on: the peer's own
-// timeouts act on the silence, and this says why it fell silent.
+// timeouts act on the silence, and this says why it fell silent. At most one
+// line a second, however the failures and successes alternate: a failure
+// after a quiet second is written at once, the ones after it are counted,
+// and sends that work again are written once a line is due.
 void MessageBus::lcm_send(const std::string& channel, const void* data, size_t size) {
   errno = 0;
   const int r = lcm_.publish(channel, data, static_cast<unsigned int>(size));
   const int err = errno;
   if (r == 0) {
+    if ((failing_ == 0 && !in_outage_) || Clock::now() - failing_line_ < kSendFailureLineEvery) return;
     if (failing_ > 0)
-      std::fprintf(stderr, "%s: LCM sends work again, after %lld lost over %.2f s\n", who_.c_str(),
-                   static_cast<long long>(failing_),
-                   std::chrono::duration<double>(Clock::now() - failing_since_).count());
+      std::fprintf(stderr, "%s: LCM sends work again (%lld lost since the last line, %lld in all)\n", who_.c_str(),
+                   static_cast<long long>(failing_), static_cast<long long>(lcm_send_failures_));
+    else
+      std::fprintf(stderr, "%s: LCM sends work again (%lld lost in all)\n", who_.c_str(),
+                   static_cast<long long>(lcm_send_failures_));
     failing_ = 0;
+    in_outage_ = false;
+    failing_line_ = Clock::now();
     return;
   }
   ++lcm_send_failures_;
-  const char* why = err != 0 ? std::strerror(err) : "no reason given";
+  ++failing_;
   const auto now = Clock::now();
-  if (failing_++ == 0) {
-    failing_since_ = failing_line_ = now;
-    std::fprintf(stderr, "%s: LCM send on %s failed (%s): messages are lost until sends work again\n", who_.c_str(),
-                 channel.c_str(), why);
-  } else if (now - failing_line_ >= kSendFailureLineEvery) {
-    std::fprintf(stderr, "%s: LCM sends still failing (%s): %lld lost in %.1f s\n", who_.c_str(), why,
-                 static_cast<long long>(failing_), std::chrono::duration<double>(now - failing_since_).count());
-    failing_line_ = now;
-  }
+  if (now - failing_line_ < kSendFailureLineEvery) return;
+  const char* why = r > 0 ? "only part of the message went out" : err != 0 ? std::strerror(err) : "no reason given";
+  std::fprintf(stderr, "%s: LCM send on %s failed (%s): %lld lost since the last line, %lld in all\n", who_.c_str(),
+               channel.c_str(), why, static_cast<long long>(failing_), static_cast<long long>(lcm_send_failures_));
+  failing_ = 0;
+  failing_line_ = now;
+  in_outage_ = true;
 }
 
 int MessageBus::drain_peer() {

@@ -109,8 +109,8 @@ class MessageBus {
   // One line for a summary, "" without a loop socket.
   std::string loop_summary() const;
   // LCM sends that failed, each message lost (e.g. ENETUNREACH while the
-  // network is down). stderr names the first of a run of failures, then at
-  // most one line a second while they go on, and when sends work again.
+  // network is down). stderr names them and says when sends work again, at
+  // most one line a second.
   int64_t lcm_send_failures() const { return lcm_send_failures_; }
 
  private:
@@ -151,8 +151,9 @@ class MessageBus {
   std::vector<Pending> pending_lcm_;  // kept between flushes, so its buffers are reused
   size_t n_pending_ = 0;
   int64_t lcm_send_failures_ = 0;
-  int64_t failing_ = 0;  // failures since the last send that worked
-  std::chrono::steady_clock::time_point failing_since_{}, failing_line_{};
+  int64_t failing_ = 0;     // failed sends no stderr line has counted yet
+  bool in_outage_ = false;  // the last line said sends fail
+  std::chrono::steady_clock::time_point failing_line_{};
 };
 
 // subscribe_checked (common/lcm_wire.hpp) through a bus: from the loop socket

@@ -204,7 +204,7 @@ class ControllerNode::Impl {
           if (tick < next_takeover_tick_ || !take_over(st, programmed)) return;
         } else if (answered_ && not_following(st)) {
           // Its commands run on from where it stands: start again from there.
-          if (!take_over(st, programmed, /*quiet=*/true)) return;
+          if (!take_over(st, programmed, /*again=*/true)) return;
         } else if (!programmed_for(st, programmed)) {
           return;
         }
@@ -240,17 +240,26 @@ class ControllerNode::Impl {
     }
   }
 
-  // A fresh librectify (and, in scenario mode, a fresh program player: a new
-  // stream may start from an earlier tick).
-  void fresh_core() {
+  // A fresh librectify and, in scenario mode, a fresh program player (a new
+  // stream may start from an earlier tick) unless `same_stream` (a robot
+  // taken over again on its stream goes on with the same program).
+  void fresh_core(bool same_stream = false) {
     core_ = std::make_unique<ControllerCore>(setup_.controller, setup_.sensor, setup_.robot, chain_, setup_.mount);
-    if (setup_.program)
+    if (setup_.program && (!same_stream || !program_))
       program_ = std::make_unique<ProgramPlayer>(chain_, setup_.program->seam, setup_.program->program,
                                                  setup_.robot.servo_rate_hz);
     core_used_ = false;
     answered_ = false;
     following_.reset();
-    due_count_ = 0;  // a new stream keeps its own schedule
+    if (!same_stream) due_count_ = 0;  // a new stream keeps its own schedule
+  }
+
+  // The runtime PARAMS last applied, again on a fresh core: a take-over does
+  // not undo what the operator set (gains, rectification off).
+  void reapply_params() {
+    if (!have_params_seq_) return;
+    core_->set_gains(applied_kp_.data(), applied_ki_.data());
+    core_->set_enabled(applied_enable_);
   }
 
   // The watchdog (FollowingWatchdog, ControllerSettings::max_following_error_m):
@@ -285,15 +294,15 @@ class ControllerNode::Impl {
   // this process was paused), or a robot that stopped following: a fresh
   // controller that continues from the joints the robot holds, if they are
   // within the takeover bound.
-  bool take_over(State& st, const std::vector<double>* programmed, bool quiet = false) {
-    if (core_used_) fresh_core();
+  bool take_over(State& st, const std::vector<double>* programmed, bool again = false) {
+    if (core_used_) fresh_core(again);
     if (!programmed_for(st, programmed)) return false;
     core_used_ = true;  // the program has been asked for this tick: a later try needs a fresh one
     rectify_error e = RECTIFY_OK;
     if (st.tick > 0) {
       // Joining a robot mid-run (a restart of either side): continue from where it is.
       e = core_->resume(st.programmed, st.measured);
-      if (e == RECTIFY_OK && !quiet)
+      if (e == RECTIFY_OK && !again)
         std::fprintf(stderr, "rectify-controller: joined at tick %lld, resuming from the measured joints: %s\n",
                      static_cast<long long>(st.tick), rectify_strerror(e));
     } else {
@@ -316,6 +325,7 @@ class ControllerNode::Impl {
                                 : st.tick + kTakeoverRetryTicks;
       return false;
     }
+    reapply_params();
     if (robot_link_ == Status::ROBOT_REFUSED)
       std::fprintf(stderr, "rectify-controller: robot taken over at tick %lld\n", static_cast<long long>(st.tick));
     robot_link_ = Status::ROBOT_LOCKED;
@@ -445,6 +455,9 @@ class ControllerNode::Impl {
     const rectify_error e = core_->set_gains(p.kp, p.ki);
     if (e != RECTIFY_OK) return refuse(rectify_strerror(e));
     core_->set_enabled(p.enable);
+    std::copy(std::begin(p.kp), std::end(p.kp), applied_kp_.begin());
+    std::copy(std::begin(p.ki), std::end(p.ki), applied_ki_.begin());
+    applied_enable_ = p.enable;
     have_params_seq_ = true;
     last_params_seq_ = p.seq;
     std::fprintf(stderr, "rectify-controller: params seq %lld applied (enable %d, kp_y %.3g, ki_y %.3g 1/s)\n",
@@ -545,6 +558,8 @@ class ControllerNode::Impl {
   std::chrono::steady_clock::time_point state_line_ = std::chrono::steady_clock::now();
   std::chrono::steady_clock::time_point not_following_line_{};
   bool have_params_seq_ = false;
+  std::array<double, 6> applied_kp_{}, applied_ki_{};  // the last PARAMS applied (if have_params_seq_)
+  bool applied_enable_ = true;
   int64_t last_params_seq_ = 0;
   std::string last_error_;
   int64_t last_error_utime_ = 0;

@@ -57,12 +57,18 @@ int main(int argc, char** argv) {
   app.add_option("--mode", mode, "control law: pi, predictive or seam (overrides the file)")
       ->check(CLI::IsMember({"pi", "predictive", "seam"}));
   app.add_option("--max-following-error-m", max_following_error,
-                 "the watchdog: a robot whose tool is further than this from the last command it was sent is not "
-                 "following and is taken over again from its measured joints (m; 0: off; overrides the file's "
-                 "controller.max_following_error_m, by default three times the most a following robot lags: "
-                 "max_step_linear_m per servo period of the actuator delay, at least 1 mm)")
-      ->check(cli::Finite)
-      ->check(cli::InRange(0.0, 1.0, "m"));
+                 "the watchdog: a robot that has stood still for the actuator delay with its tool further than this "
+                 "from the last command it was sent is not following, and is taken over again from its measured "
+                 "joints (m: -1 automatic, three times the per-step bound per servo period of the delay, at least "
+                 "1 mm; 0 off; or 0.0001 to 1). Overrides the file's controller.max_following_error_m (default -1)")
+      ->check(CLI::Validator(
+          [](std::string& input) -> std::string {
+            double v = 0.0;
+            if (!cli::detail::to_double(input, v) || !(v == -1.0 || v == 0.0 || (v >= 1e-4 && v <= 1.0)))
+              return "must be -1 (automatic), 0 (off) or in [0.0001, 1] m (got " + input + ")";
+            return {};
+          },
+          "-1, 0 or in [0.0001, 1] m", "FollowingBound"));
   app.add_flag("--uncorrected", uncorrected, "start with rectification disabled");
   app.add_flag("--exit-at-end", o.exit_at_end, "scenario mode: exit after answering the program's last tick");
   app.add_option("--exit-when-idle-s", o.exit_when_idle_s,

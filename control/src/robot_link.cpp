@@ -107,7 +107,7 @@ bool FollowingWatchdog::offer(const double tool_measured[3], const double tool_c
     error2 += e * e;
     last_[i] = tool_measured[i];
   }
-  still_ = have_last_ && std::sqrt(moved2) < cfg_.still_step_m ? still_ + 1 : 0;
+  still_ = have_last_ && std::sqrt(moved2) < cfg_.still_step_m ? std::min(still_ + 1, cfg_.still_ticks) : 0;
   have_last_ = true;
   error_m_ = std::sqrt(error2);
   if (error_m_ > max_error_m_) max_error_m_ = error_m_;

@@ -166,8 +166,18 @@ def check_rectify_controller(exe, work, source):
     memq = ["--lcm-url", "memq://", "-q"]
     for flag, value in [("--kp", "nan"), ("--kp", "-1"), ("--ki", "inf"), ("--ki", "2.5"), ("--rt-priority", "0"),
                         ("--rt-priority", "100"), ("--cpu", "-1"), ("--response-budget-us", "0"),
-                        ("--response-budget-us", "nan")]:
+                        ("--response-budget-us", "nan"), ("--max-following-error-m", "2"),
+                        ("--max-following-error-m", "-0.5"), ("--max-following-error-m", "1e-5"),
+                        ("--max-following-error-m", "nan")]:
         expect(exe, ["-s", tiny, flag, value, *memq], 2, [flag, value])
+    # The flag overrides the file's key: --print-config shows what the controller would run with.
+    for value, shown in (("0.002", "0.002"), ("0", "0"), ("-1", "-1")):
+        p, _ = run(exe, ["-s", tiny, "--max-following-error-m", value, "--print-config"])
+        if p.returncode != 0 or ("max_following_error_m = " + shown) not in p.stdout:
+            fail(f"--max-following-error-m {value} --print-config: exit {p.returncode}, no "
+                 f"'max_following_error_m = {shown}' in:\n{p.stdout[-600:]}")
+        else:
+            print(f"ok   --max-following-error-m {value}: max_following_error_m = {shown} in --print-config")
     check_scenario_flag(exe, files, work, memq)
     check_loop_socket_flag(exe, tiny, work, memq)
 

@@ -233,6 +233,18 @@ TEST(FollowingWatchdog, AStillRobotFarFromItsCommandsIsNotFollowing) {
   w.reset();  // taken over again: it must stand still for 11 states once more
   for (int k = 0; k < 11; ++k) EXPECT_FALSE(w.offer(robot, command)) << k;
   EXPECT_TRUE(w.offer(robot, command));
+  // It moves once (20 um, more than the 10 um of a still step), as far from the command as ever:
+  // following again until it has stood still for 11 states more.
+  double moved[3] = {robot[0], robot[1] + 2e-5, robot[2]};
+  EXPECT_FALSE(w.offer(moved, command));
+  for (int k = 0; k < 10; ++k) EXPECT_FALSE(w.offer(moved, command)) << k;
+  EXPECT_TRUE(w.offer(moved, command));
+  // A step just under the still step counts as still.
+  for (int k = 0; k < 100; ++k) {
+    moved[1] += 0.9e-5;
+    command[1] += 0.9e-5;
+    EXPECT_TRUE(w.offer(moved, command)) << k;
+  }
 }
 
 TEST(FollowingWatchdog, ARobotThatMovesWhileItLagsIsFollowing) {

@@ -654,8 +654,8 @@ def t_link_down(ctx):
     """Real time, two hosts: rectify-sim here, rectify-controller in a second namespace joined by a veth
     pair (as mp_two_hosts, ttl=1). At tick ~750 both ends of the link go down for 2 s; the multicast routes
     go with them, so every LCM send on either side fails (ENETUNREACH) and nothing crosses. Then the link
-    and the routes come back. Expected: neither process exits; each names the failed sends on stderr (a first
-    line, at most a line a second, and one when sends work again) and counts them in its summary
+    and the routes come back. Expected: neither process exits; each names the failed sends on stderr (at
+    once, then at most a line a second, and when sends work again) and counts them in its summary
     (`lcm_send_failures` in the sim's JSON); the sim holds and reports the command timeout; the controller
     reports the robot lost, then takes the stream that moved on as a new one and resumes from the joints
     the robot holds; no commanded or actual tool step above 0.1 mm; tracking resumes."""
@@ -682,12 +682,11 @@ def t_link_down(ctx):
     sim_err, ctl_err = ctx.procs.output(sim), ctx.procs.output(ctl)
     for who, err in (("rectify-sim", sim_err), ("rectify-controller", ctl_err)):
         lines = err.splitlines()
-        first = [ln for ln in lines if "LCM send on" in ln and "failed (" in ln]
+        failed = [ln for ln in lines if "LCM send on" in ln and "failed (" in ln]
         again = [ln for ln in lines if "LCM sends work again" in ln]
-        still = [ln for ln in lines if "LCM sends still failing" in ln]
-        check(first and again, "%s did not say its sends failed and worked again:\n%s" % (who, err))
-        check(len(still) <= 3, "%s: %d 'still failing' lines in a 2 s outage (at most one a second)" % (who,
-                                                                                                     len(still)))
+        check(failed and again, "%s did not say its sends failed and worked again:\n%s" % (who, err))
+        check(len(failed) + len(again) <= 4, "%s: %d lines about LCM sends in a 2 s outage (at most one a second):"
+              "\n%s" % (who, len(failed) + len(again), err))
     check(summary["lcm_send_failures"] >= 250, "the sim's summary: lcm_send_failures %r over a 2 s outage"
           % summary.get("lcm_send_failures"))
     ctl_out = ctx.procs.output(ctl, "out")
@@ -703,20 +702,21 @@ def t_link_down(ctx):
 
 
 def t_commands_lost(ctx):
-    """Real time, two hosts as in mp_safety_link_down, the controller with --max-following-error-m 0.001. At
-    tick ~750 the controller's host routes multicast into a second, empty veth pair for 2 s: its commands
-    and statuses vanish without an error, while the robot's states still reach it. Before the watchdog the
-    controller went on commanding the program from a robot that stood still, and when its commands came
-    back the first one was 10 mm from the tool. Expected: the controller names the robot not following
-    (stderr, summary) and takes it over again from its measured joints each time the robot has stood still
-    for the actuator delay (11 ticks) with its tool 1 mm from the last command; when commands come back, the first is within 1 mm + one step (0.1 mm) of the tool, the
-    sim follows it at its own limits (actual tool steps <= 0.1 mm); neither process exits; tracking
-    resumes."""
-    bound = 0.001
+    """Real time, two hosts as in mp_safety_link_down, the controller with its automatic following bound
+    (3 x 0.1 mm per servo period of the 44 ms actuator delay: 3.3 mm). At tick ~750 the controller's host
+    routes multicast into a second, empty veth pair for 2 s: its commands and statuses vanish without an
+    error, while the robot's states still reach it. Before the watchdog the controller went on commanding
+    the program from a robot that stood still, and when its commands came back the first one was 10 mm
+    from the tool. Expected: the controller names the robot not following (stderr, summary) and takes it
+    over again from its measured joints each time the robot has stood still for the actuator delay
+    (11 ticks) with its tool 3.3 mm from the last command; when commands come back, the first is within
+    3.3 mm + one step (0.1 mm) of the tool, the sim follows it at its own limits (actual tool steps
+    <= 0.1 mm); neither process exits; tracking resumes."""
+    bound = 3 * 1e-4 * 11
     peer = H.PeerHost(ctx.procs)
     rec = H.Recorder(ctx.lc, ctx.path("lost.lcmlog"))
     ctl = ctx.procs.start("controller", peer.prefix() + [ctx.args.controller, "-s", M.SCENARIO, "--lcm-url",
-                                                          H.url(1), "--max-following-error-m", str(bound)])
+                                                          H.url(1)])
     check(H.wait_for_message(ctx.lc, "RECTIFY_STATUS", 20) is not None, "controller sent no status")
     sim, js = realtime(ctx, "lost", url=H.url(1))
     wait_tick(ctx, 750)
@@ -735,8 +735,9 @@ def t_commands_lost(ctx):
     ctl_err, ctl_out = ctx.procs.output(ctl), ctx.procs.output(ctl, "out")
     check("robot not following" in ctl_err, "the controller did not name the robot not following:\n" + ctl_err)
     times = [int(w) for w in ctl_out.split("not following ")[-1].split()[:1]] if "not following " in ctl_out else []
-    check(times and times[0] >= 2, "the controller's summary: not following %s (a 2 s outage at 5 mm/s, bound "
-          "1 mm: several times)\n%s" % (times, ctl_out))
+    check(times and times[0] >= 2 and "(bound 3.300 mm)" in ctl_out,
+          "the controller's summary: not following %s (a 2 s outage at 5 mm/s, the automatic bound 3.3 mm: "
+          "more than once)\n%s" % (times, ctl_out))
     check(summary["command_timeouts"] >= 1, "the sim reported no command timeout: %s" % summary)
     cmd = commanded_tool_steps(log)
     k, worst, how = max(cmd, key=lambda x: x[1])

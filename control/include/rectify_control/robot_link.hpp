@@ -88,11 +88,12 @@ class RobotLink {
 // commands are lost on the way while its states still come, or that left its
 // external guidance, stands still while the commands run on with the
 // program, and would jump to them when it follows again. A robot that
-// follows lags its commands by at most what they move in its delay, and moves
-// while it lags (a slow robot catching up included). So it is not following
-// when its tool is further than `bound_m` from where the last command sent
-// would put it and it has stood still (its tool moved less than
-// `still_step_m` from each state to the next) for `still_ticks` states.
+// follows moves while it lags (a slow robot catching up may lag far behind),
+// and stands still only within its delay after the commands start to move,
+// while they get at most that delay's worth of per-step bounds ahead. So it
+// is not following when its tool is further than `bound_m` from where the
+// last command sent would put it and it has stood still (its tool moved less
+// than `still_step_m` from each state to the next) for `still_ticks` states.
 struct FollowingConfig {
   double bound_m = 0.0;  // 0: never judged
   double still_step_m = 1e-5;

@@ -131,7 +131,8 @@ struct ControllerSettings {
   // robot whose tool is further than this from the last command it was sent
   // is not following (its commands lost on the way, its external guidance
   // left) and is taken over again from its measured joints, so the commands
-  // never run on from where it stands. m at the tool point; 0: off; -1:
+  // never get further than this from where it stands (if it stood still for
+  // the actuator delay: FollowingWatchdog in robot_link.hpp). m at the tool point; 0: off; -1:
   // automatic (following_error_bound_m in controller_core.hpp: 3.3 mm for
   // the simulated cell's 44 ms delay).
   double max_following_error_m = -1.0;

@@ -751,6 +751,48 @@ def t_commands_lost(ctx):
           "actual %.4f mm; tracking again at tick %d" % (times[0], worst * 1e3, k, how, worst_a * 1e3, k_track))
 
 
+def t_params_survive_takeover(ctx):
+    """Real time: the operator turns rectification off by PARAMS (seq 1, enable false) at tick ~300, then
+    the controller is paused 1 s (SIGSTOP) at tick ~600, so the stream moves on and it takes the robot
+    over afresh. Before, the take-over built librectify from the file's settings again: rectification came
+    back on, unasked. Expected: the take-over happens ("joined at tick"), and every STATUS after the
+    PARAMS was applied says enabled = false, the take-over's included."""
+    T = H.types()
+    P = T["RECTIFY_PARAMS"]
+    rec = H.Recorder(ctx.lc, ctx.path("off.lcmlog"))
+    ctl = ctx.procs.start("controller", [ctx.args.controller, "-s", M.SCENARIO, "--lcm-url", ctx.url])
+    check(H.wait_for_message(ctx.lc, "RECTIFY_STATUS", 20) is not None, "controller sent no status")
+    sim, js = realtime(ctx, "off", duration=6.0)
+    st = wait_tick(ctx, 300)
+    m = P()
+    m.utime, m.seq, m.enable, m.mode = st.utime, 1, False, P.MODE_PI
+    m.kp = [0.0] * 6
+    m.ki = [0.1 * 25.0] * 6
+    ctx.lc.publish("RECTIFY_PARAMS", m.encode())
+    wait_tick(ctx, 600)
+    ctl.send_signal(signal.SIGSTOP)
+    time.sleep(1.0)
+    ctl.send_signal(signal.SIGCONT)
+    rc = ctx.procs.wait(sim, 60, "rectify-sim")
+    check(rc == 0, "rectify-sim exited %d: %s" % (rc, ctx.procs.output(sim)))
+    check(ctl.poll() is None, "the controller exited: %s" % ctx.procs.output(ctl))
+    ctx.procs.stop(ctl)
+    log = rec.finish()
+    err = ctx.procs.output(ctl)
+    check("params seq 1 applied (enable 0" in err, "the PARAMS was not applied:\n" + err)
+    joined = [int(ln.split("joined at tick ")[1].split(",")[0]) for ln in err.splitlines() if "joined at tick" in ln]
+    check(len(joined) >= 2, "the controller did not take the moved-on stream over:\n" + err)
+    statuses = M.tick_statuses(log)
+    off = [s for s in statuses if s.tick > 350]
+    after = [s for s in off if s.tick >= joined[-1]]
+    check(after, "no STATUS after the take-over at tick %d" % joined[-1])
+    on = [s.tick for s in off if s.enabled]
+    check(not on, "rectification on again after the PARAMS turned it off, at ticks %s (take-over at tick %d)"
+          % (on[:5], joined[-1]))
+    print("PARAMS enable false kept through the take-over at tick %d (%d statuses after it, all disabled)"
+          % (joined[-1], len(after)))
+
+
 TESTS = {
     "mp_safety_stray_first_state": t_stray_first_state,
     "mp_safety_forged_states": t_forged_states_and_samples,
@@ -763,6 +805,7 @@ TESTS = {
     "mp_safety_realtime_flags": t_realtime_flags,
     "mp_safety_link_down": t_link_down,
     "mp_safety_commands_lost": t_commands_lost,
+    "mp_safety_params_survive_takeover": t_params_survive_takeover,
 }
 
 if __name__ == "__main__":

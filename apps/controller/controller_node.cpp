@@ -16,6 +16,7 @@
 
 #include "common/lcm_wire.hpp"
 #include "common/message_bus.hpp"
+#include "common/tracking_state_log.hpp"
 #include "rectify_control/controller_core.hpp"
 #include "rectify_control/program.hpp"
 #include "rectify_control/robot_link.hpp"
@@ -122,7 +123,7 @@ class ControllerNode::Impl {
       }
       bus_.handle_timeout(50);
     }
-    flush_state_line();
+    state_log_.flush();
     if (!o_.quiet) {
       const rectify_stats* st = rectify_get_stats(&core_->controller());
       std::printf("rectify-controller: %u steps, %u measurements accepted, %u empty frames; rejected:", st->steps,
@@ -380,57 +381,9 @@ class ControllerNode::Impl {
     bus_.publish(ch_.joint_command, &c);
     record_lateness(st.tick);
     answered_ = true;
-    note_state(cmd.out, st.tick);
+    state_log_.note(cmd.out.state, rectify_state_name(cmd.out.state), st.tick, cmd.out.sensor_age_us);
     publish_status(st.utime, st.tick);
     if (o_.exit_at_end && program_ && st.tick >= program_->ticks() - 1) finished_ = true;
-  }
-
-  // Tracking state changes on stderr, where an operator watching this process
-  // sees tracking start, end or come back (STATUS carries every tick's state).
-  // A burst of up to kStateLineBurst lines, then one a second: the changes in
-  // between are counted, and the state they led to is written when a line is
-  // due again (or at exit).
-  static constexpr double kStateLineBurst = 10.0;
-  void note_state(const rectify_step_output& out, int64_t tick) {
-    const auto now = std::chrono::steady_clock::now();
-    const bool changed = have_state_ && out.state != last_state_;
-    const rectify_state from = last_state_;
-    have_state_ = true;
-    last_state_ = out.state;
-    last_state_tick_ = tick;
-    last_state_age_us_ = out.sensor_age_us;
-    if (!changed && unshown_changes_ == 0) return;
-    state_lines_due_ =
-        std::min(kStateLineBurst, state_lines_due_ + std::chrono::duration<double>(now - state_line_).count());
-    state_line_ = now;
-    if (state_lines_due_ < 1.0) {
-      if (changed) ++unshown_changes_;
-      return;
-    }
-    state_lines_due_ -= 1.0;
-    if (changed && unshown_changes_ == 0) {
-      std::fprintf(stderr, "rectify-controller: tracking state %s -> %s at tick %lld (%s)\n", rectify_state_name(from),
-                   rectify_state_name(out.state), static_cast<long long>(tick), sensor_age_text().c_str());
-      return;
-    }
-    unshown_changes_ += changed ? 1 : 0;
-    flush_state_line();
-  }
-
-  // The state the uncounted changes led to, if any.
-  void flush_state_line() {
-    if (unshown_changes_ == 0) return;
-    std::fprintf(stderr, "rectify-controller: tracking state %s at tick %lld (%s; %lld changes since the last line)\n",
-                 rectify_state_name(last_state_), static_cast<long long>(last_state_tick_), sensor_age_text().c_str(),
-                 static_cast<long long>(unshown_changes_));
-    unshown_changes_ = 0;
-  }
-
-  std::string sensor_age_text() const {
-    if (last_state_age_us_ < 0) return "no sample yet";
-    char age[48];
-    std::snprintf(age, sizeof age, "sensor age %.0f ms", static_cast<double>(last_state_age_us_) * 1e-3);
-    return age;
   }
 
   void on_params(const rectify::rectify_params_t& p) {
@@ -550,12 +503,7 @@ class ControllerNode::Impl {
   int64_t robot_timeouts_ = 0;
   int64_t not_following_ = 0;
   FollowingWatchdog following_;
-  bool have_state_ = false;
-  rectify_state last_state_ = RECTIFY_STATE_WAITING;
-  int64_t last_state_tick_ = 0, last_state_age_us_ = -1;
-  int64_t unshown_changes_ = 0;
-  double state_lines_due_ = kStateLineBurst;
-  std::chrono::steady_clock::time_point state_line_ = std::chrono::steady_clock::now();
+  TrackingStateLog state_log_{"rectify-controller"};
   std::chrono::steady_clock::time_point not_following_line_{};
   bool have_params_seq_ = false;
   std::array<double, 6> applied_kp_{}, applied_ki_{};  // the last PARAMS applied (if have_params_seq_)

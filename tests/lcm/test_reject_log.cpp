@@ -7,6 +7,7 @@
 #include <vector>
 
 #include "common/reject_log.hpp"
+#include "common/tracking_state_log.hpp"
 
 namespace {
 
@@ -109,6 +110,69 @@ TEST(RejectLog, DefaultsStillWork) {
   EXPECT_NE(err.find("rectify-test: rejected message (params, #1): mode 1 is not the configured mode 0\n"),
             std::string::npos);
   EXPECT_NE(err.find("(params, #2, 1 since the last line)"), std::string::npos);
+}
+
+}  // namespace
+
+// TrackingStateLog (apps/common/tracking_state_log.hpp): each change of the
+// tracking state a line, a burst of ten, then one a second with the changes
+// in between counted and the state they led to written; flush() writes it at
+// exit.
+namespace {
+
+using rectify::apps::TrackingStateLog;
+
+struct StateFixture {
+  int64_t now = 0;
+  std::vector<std::string> lines;
+  TrackingStateLog log{"ctl", [this] { return now; }, [this](const std::string& l) { lines.push_back(l); }};
+};
+
+TEST(TrackingStateLog, EachChangeIsALineAndTheFirstStateNone) {
+  StateFixture f;
+  f.log.note(0, "WAITING", 0, -1);
+  f.log.note(0, "WAITING", 1, -1);
+  EXPECT_TRUE(f.lines.empty());
+  f.log.note(1, "TRACKING", 30, 120000);
+  f.log.note(1, "TRACKING", 31, 124000);
+  f.log.note(2, "STALE", 1066, 304000);
+  ASSERT_EQ(f.lines.size(), 2u);
+  EXPECT_EQ(f.lines[0], "ctl: tracking state WAITING -> TRACKING at tick 30 (sensor age 120 ms)\n");
+  EXPECT_EQ(f.lines[1], "ctl: tracking state TRACKING -> STALE at tick 1066 (sensor age 304 ms)\n");
+  f.log.note(0, "WAITING", 1502, -1);
+  EXPECT_EQ(f.lines.back(), "ctl: tracking state STALE -> WAITING at tick 1502 (no sample yet)\n");
+}
+
+TEST(TrackingStateLog, AFlappingStateIsABurstThenALineASecond) {
+  StateFixture f;
+  f.log.note(1, "TRACKING", 0, 0);
+  for (int k = 1; k <= 1000; ++k) {  // a change every tick, 4 ms apart: 4 s
+    f.now = k * 4000;
+    f.log.note(k % 2 ? 2 : 1, k % 2 ? "STALE" : "TRACKING", k, 300000);
+  }
+  // Ten at once, then about one a second over the 4 s.
+  EXPECT_GE(f.lines.size(), 13u);
+  EXPECT_LE(f.lines.size(), 15u);
+  EXPECT_EQ(f.lines[9], "ctl: tracking state STALE -> TRACKING at tick 10 (sensor age 300 ms)\n");
+  EXPECT_NE(f.lines[10].find("changes since the last line"), std::string::npos) << f.lines[10];
+  // At exit, the state the last changes led to (tick 1000: TRACKING).
+  f.log.flush();
+  EXPECT_NE(f.lines.back().find("tracking state TRACKING at tick 1000"), std::string::npos) << f.lines.back();
+  const size_t n = f.lines.size();
+  f.log.flush();  // nothing more to say
+  EXPECT_EQ(f.lines.size(), n);
+}
+
+TEST(TrackingStateLog, TheStateAChangeLedToIsWrittenWhenALineIsDue) {
+  StateFixture f;
+  f.log.note(1, "TRACKING", 0, 0);
+  for (int k = 1; k <= 12; ++k) f.log.note(k % 2 ? 2 : 1, k % 2 ? "STALE" : "TRACKING", k, 0);  // at t = 0
+  ASSERT_EQ(f.lines.size(), 10u);
+  f.now = 2000000;  // no change, but the last two are owed a line
+  f.log.note(1, "TRACKING", 500, 5000);
+  ASSERT_EQ(f.lines.size(), 11u);
+  EXPECT_EQ(f.lines.back(),
+            "ctl: tracking state TRACKING at tick 500 (sensor age 5 ms; 2 changes since the last line)\n");
 }
 
 }  // namespace

@@ -456,6 +456,30 @@ def wait_tick(ctx, tick, timeout=30):
     return m
 
 
+def start_controller(ctx, prefix=(), url=None, extra=()):
+    """rectify-controller on the short scenario, once it has said it is there (its first STATUS)."""
+    ctl = ctx.procs.start("controller", list(prefix) + [ctx.args.controller, "-s", M.SCENARIO, "--lcm-url",
+                                                        url or ctx.url] + list(extra))
+    check(H.wait_for_message(ctx.lc, "RECTIFY_STATUS", 20) is not None, "controller sent no status")
+    return ctl
+
+
+def pause(p, seconds):
+    """Stops a process (SIGSTOP) for `seconds`, then lets it go on."""
+    p.send_signal(signal.SIGSTOP)
+    time.sleep(seconds)
+    p.send_signal(signal.SIGCONT)
+
+
+def finish_realtime(ctx, sim, ctl, rec):
+    """The sim's run must end with exit 0 and the controller still running; returns the recorded log."""
+    rc = ctx.procs.wait(sim, 60, "rectify-sim")
+    check(rc == 0, "rectify-sim exited %d: %s" % (rc, ctx.procs.output(sim)))
+    check(ctl.poll() is None, "the controller exited: %s" % ctx.procs.output(ctl))
+    ctx.procs.stop(ctl)
+    return rec.finish()
+
+
 def expect_tracking_after(log, tick, what):
     st = [s for s in M.tick_statuses(log) if s.tick >= tick]
     check(st, "%s: no status after tick %d" % (what, tick))
@@ -474,18 +498,11 @@ def t_controller_pause(ctx):
     not following; no commanded or actual tool step above 0.1 mm; both processes run on; tracking
     resumes; the sim's summary is written."""
     rec = H.Recorder(ctx.lc, ctx.path("pause.lcmlog"))
-    ctl = ctx.procs.start("controller", [ctx.args.controller, "-s", M.SCENARIO, "--lcm-url", ctx.url])
-    check(H.wait_for_message(ctx.lc, "RECTIFY_STATUS", 20) is not None, "controller sent no status")
+    ctl = start_controller(ctx)
     sim, js = realtime(ctx, "pause")
     wait_tick(ctx, 750)
-    ctl.send_signal(signal.SIGSTOP)
-    time.sleep(3.0)
-    ctl.send_signal(signal.SIGCONT)
-    rc = ctx.procs.wait(sim, 60, "rectify-sim")
-    check(rc == 0, "rectify-sim exited %d: %s" % (rc, ctx.procs.output(sim)))
-    check(ctl.poll() is None, "the controller exited: %s" % ctx.procs.output(ctl))
-    ctx.procs.stop(ctl)
-    log = rec.finish()
+    pause(ctl, 3.0)
+    log = finish_realtime(ctx, sim, ctl, rec)
     err = ctx.procs.output(ctl)
     check("new robot stream" in err and "joined at tick" in err,
           "the controller did not take the moved-on stream over:\n" + err)
@@ -511,8 +528,7 @@ def t_sim_restart(ctx):
     written; the controller takes the new robot as a new stream at its start; no commanded or actual tool
     step above 0.1 mm in either run; seam samples are accepted again and tracking resumes."""
     rec = H.Recorder(ctx.lc, ctx.path("restart.lcmlog"))
-    ctl = ctx.procs.start("controller", [ctx.args.controller, "-s", M.SCENARIO, "--lcm-url", ctx.url])
-    check(H.wait_for_message(ctx.lc, "RECTIFY_STATUS", 20) is not None, "controller sent no status")
+    ctl = start_controller(ctx)
     sim1, js1 = realtime(ctx, "first")
     wait_tick(ctx, 750)
     ctx.procs.stop(sim1, signal.SIGTERM)
@@ -551,8 +567,7 @@ def t_sim_guard(ctx):
     (limited_commands >= 1 in its summary); after its own pause it goes on from the wall clock without a
     burst (stalls >= 1, no tool step above the bound); the run completes with its summary."""
     rec = H.Recorder(ctx.lc, ctx.path("guard.lcmlog"))
-    ctl = ctx.procs.start("controller", [ctx.args.controller, "-s", M.SCENARIO, "--lcm-url", ctx.url])
-    check(H.wait_for_message(ctx.lc, "RECTIFY_STATUS", 20) is not None, "controller sent no status")
+    ctl = start_controller(ctx)
     sim, js = realtime(ctx, "guard")
     T = H.types()
     st = wait_tick(ctx, 600)
@@ -572,9 +587,7 @@ def t_sim_guard(ctx):
     time.sleep(0.3)
     ctl.send_signal(signal.SIGCONT)
     wait_tick(ctx, 1000)
-    sim.send_signal(signal.SIGSTOP)
-    time.sleep(2.0)
-    sim.send_signal(signal.SIGCONT)
+    pause(sim, 2.0)
     rc = ctx.procs.wait(sim, 60, "rectify-sim")
     check(rc == 0, "rectify-sim exited %d: %s" % (rc, ctx.procs.output(sim)))
     ctx.procs.stop(ctl)
@@ -609,19 +622,13 @@ def t_realtime_flags(ctx):
     reason; the bad CPU is named and the controller runs on; the run completes, its summary carries the
     tick lateness, and STATUS the controller's deadline misses, worst lateness and robot timeouts."""
     rec = H.Recorder(ctx.lc, ctx.path("rt.lcmlog"))
-    ctl = ctx.procs.start("controller", [ctx.args.controller, "-s", M.SCENARIO, "--lcm-url", ctx.url,
-                                         "--rt-priority", "40", "--cpu", "1000"])
-    check(H.wait_for_message(ctx.lc, "RECTIFY_STATUS", 20) is not None, "controller sent no status")
+    ctl = start_controller(ctx, extra=("--rt-priority", "40", "--cpu", "1000"))
     sim, js = realtime(ctx, "rt", extra_sim=("--rt-priority", "50", "--lock-memory", "--cpu", "0"), duration=4.0)
     wait_tick(ctx, 250)
     root = os.geteuid() == 0
     sim_policy, sim_prio, sim_cpus = _proc_sched(sim.pid)
     ctl_policy, ctl_prio, _ = _proc_sched(ctl.pid)
-    rc = ctx.procs.wait(sim, 60, "rectify-sim")
-    check(rc == 0, "rectify-sim exited %d: %s" % (rc, ctx.procs.output(sim)))
-    check(ctl.poll() is None, "the controller exited: %s" % ctx.procs.output(ctl))
-    ctx.procs.stop(ctl)
-    log = rec.finish()
+    log = finish_realtime(ctx, sim, ctl, rec)
     summary = H.load_json(js)
     sim_err, ctl_err = ctx.procs.output(sim), ctx.procs.output(ctl)
     check("--cpu 1000 not applied" in ctl_err, "the controller did not name the bad CPU:\n" + ctl_err)
@@ -661,9 +668,7 @@ def t_link_down(ctx):
     the robot holds; no commanded or actual tool step above 0.1 mm; tracking resumes."""
     peer = H.PeerHost(ctx.procs)
     rec = H.Recorder(ctx.lc, ctx.path("link.lcmlog"))
-    ctl = ctx.procs.start("controller", peer.prefix() + [ctx.args.controller, "-s", M.SCENARIO,
-                                                          "--lcm-url", H.url(1)])
-    check(H.wait_for_message(ctx.lc, "RECTIFY_STATUS", 20) is not None, "controller sent no status")
+    ctl = start_controller(ctx, prefix=peer.prefix(), url=H.url(1))
     sim, js = realtime(ctx, "link", url=H.url(1))
     wait_tick(ctx, 750)
     H._sh(["ip", "link", "set", peer.local_if, "down"])
@@ -673,11 +678,7 @@ def t_link_down(ctx):
     peer.run(["ip", "link", "set", peer.peer_if, "up"])
     H._sh(["ip", "route", "replace", "224.0.0.0/4", "dev", peer.local_if])
     peer.run(["ip", "route", "replace", "224.0.0.0/4", "dev", peer.peer_if])
-    rc = ctx.procs.wait(sim, 60, "rectify-sim")
-    check(rc == 0, "rectify-sim exited %d: %s" % (rc, ctx.procs.output(sim)))
-    check(ctl.poll() is None, "the controller exited: %s" % ctx.procs.output(ctl))
-    ctx.procs.stop(ctl)
-    log = rec.finish()
+    log = finish_realtime(ctx, sim, ctl, rec)
     summary = H.load_json(js)
     sim_err, ctl_err = ctx.procs.output(sim), ctx.procs.output(ctl)
     for who, err in (("rectify-sim", sim_err), ("rectify-controller", ctl_err)):
@@ -715,9 +716,7 @@ def t_commands_lost(ctx):
     bound = 3 * 1e-4 * 11
     peer = H.PeerHost(ctx.procs)
     rec = H.Recorder(ctx.lc, ctx.path("lost.lcmlog"))
-    ctl = ctx.procs.start("controller", peer.prefix() + [ctx.args.controller, "-s", M.SCENARIO, "--lcm-url",
-                                                          H.url(1)])
-    check(H.wait_for_message(ctx.lc, "RECTIFY_STATUS", 20) is not None, "controller sent no status")
+    ctl = start_controller(ctx, prefix=peer.prefix(), url=H.url(1))
     sim, js = realtime(ctx, "lost", url=H.url(1))
     wait_tick(ctx, 750)
     peer.run(["ip", "link", "add", "mp-void0", "type", "veth", "peer", "name", "mp-void1"])
@@ -726,11 +725,7 @@ def t_commands_lost(ctx):
     peer.run(["ip", "route", "replace", "224.0.0.0/4", "dev", "mp-void0"])
     time.sleep(2.0)
     peer.run(["ip", "route", "replace", "224.0.0.0/4", "dev", peer.peer_if])
-    rc = ctx.procs.wait(sim, 60, "rectify-sim")
-    check(rc == 0, "rectify-sim exited %d: %s" % (rc, ctx.procs.output(sim)))
-    check(ctl.poll() is None, "the controller exited: %s" % ctx.procs.output(ctl))
-    ctx.procs.stop(ctl)
-    log = rec.finish()
+    log = finish_realtime(ctx, sim, ctl, rec)
     summary = H.load_json(js)
     ctl_err, ctl_out = ctx.procs.output(ctl), ctx.procs.output(ctl, "out")
     check("robot not following" in ctl_err, "the controller did not name the robot not following:\n" + ctl_err)
@@ -760,8 +755,7 @@ def t_params_survive_takeover(ctx):
     T = H.types()
     P = T["RECTIFY_PARAMS"]
     rec = H.Recorder(ctx.lc, ctx.path("off.lcmlog"))
-    ctl = ctx.procs.start("controller", [ctx.args.controller, "-s", M.SCENARIO, "--lcm-url", ctx.url])
-    check(H.wait_for_message(ctx.lc, "RECTIFY_STATUS", 20) is not None, "controller sent no status")
+    ctl = start_controller(ctx)
     sim, js = realtime(ctx, "off", duration=6.0)
     st = wait_tick(ctx, 300)
     m = P()
@@ -770,14 +764,8 @@ def t_params_survive_takeover(ctx):
     m.ki = [0.1 * 25.0] * 6
     ctx.lc.publish("RECTIFY_PARAMS", m.encode())
     wait_tick(ctx, 600)
-    ctl.send_signal(signal.SIGSTOP)
-    time.sleep(1.0)
-    ctl.send_signal(signal.SIGCONT)
-    rc = ctx.procs.wait(sim, 60, "rectify-sim")
-    check(rc == 0, "rectify-sim exited %d: %s" % (rc, ctx.procs.output(sim)))
-    check(ctl.poll() is None, "the controller exited: %s" % ctx.procs.output(ctl))
-    ctx.procs.stop(ctl)
-    log = rec.finish()
+    pause(ctl, 1.0)
+    log = finish_realtime(ctx, sim, ctl, rec)
     err = ctx.procs.output(ctl)
     check("params seq 1 applied (enable 0" in err, "the PARAMS was not applied:\n" + err)
     joined = [int(ln.split("joined at tick ")[1].split(",")[0]) for ln in err.splitlines() if "joined at tick" in ln]

@@ -41,7 +41,11 @@
  * joints are further from the program than the takeover bound is not taken
  * over (RECTIFY_E_RESUME_BOUND, RECTIFY_E_STEP_TAKEOVER). Every output of an
  * OK step is finite. Setting a bound to INFINITY (or max_servo_gap_us to
- * INT64_MAX) switches that guarantee off.
+ * INT64_MAX) switches that guarantee off. The bound is against the command
+ * in effect, not against where the robot is: if the robot stops following
+ * (its commands lost on the way), the caller must see it and take the robot
+ * over again, with a fresh controller and rectify_resume from the measured
+ * joints.
  *
  * Units: SI everywhere (m, rad, s). Timestamps are int64 microseconds
  * ("utime", as LCM uses), all on one clock shared by the sensor capture

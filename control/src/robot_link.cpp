@@ -114,4 +114,41 @@ bool FollowingWatchdog::offer(const double tool_measured[3], const double tool_c
   return cfg_.bound_m > 0.0 && error_m_ > cfg_.bound_m && still_ >= cfg_.still_ticks;
 }
 
+CommandArbiter::CommandArbiter(CommandArbiterConfig config) : cfg_(config), rng_(config.seed) {
+  cfg_.live_ticks = std::max<int64_t>(0, cfg_.live_ticks);
+  cfg_.quiet_states = std::max(1, cfg_.quiet_states);
+  cfg_.quiet_jitter_states = std::max(0, cfg_.quiet_jitter_states);
+}
+
+void CommandArbiter::sent(int64_t tick, int64_t seq, uint64_t digest) {
+  own_[static_cast<size_t>(static_cast<uint64_t>(seq) % kOwnRing)] = Sent{tick, seq, digest};
+}
+
+bool CommandArbiter::heard(int64_t tick, int64_t seq, uint64_t digest, int64_t robot_tick) {
+  const Sent& mine = own_[static_cast<size_t>(static_cast<uint64_t>(seq) % kOwnRing)];
+  if (mine.seq == seq && mine.tick == tick && mine.digest == digest) return false;    // our own, heard back
+  if (robot_tick >= 0 && sat_diff(robot_tick, tick) > cfg_.live_ticks) return false;  // too old to be followed
+  ++foreign_;
+  quiet_ = 0;
+  if (!standing_by_) {
+    standing_by_ = true;
+    ++stood_by_;
+    // splitmix64: a share of the jitter that two controllers are unlikely to draw alike.
+    uint64_t z = (rng_ += 0x9E3779B97F4A7C15ull);
+    z = (z ^ (z >> 30)) * 0xBF58476D1CE4E5B9ull;
+    z = (z ^ (z >> 27)) * 0x94D049BB133111EBull;
+    z ^= z >> 31;
+    wait_ = cfg_.quiet_states + static_cast<int>(z % static_cast<uint64_t>(cfg_.quiet_jitter_states + 1));
+  }
+  return true;
+}
+
+CommandTurn CommandArbiter::turn() {
+  if (!standing_by_) return CommandTurn::kCommand;
+  if (++quiet_ < wait_) return CommandTurn::kStandBy;
+  standing_by_ = false;
+  quiet_ = 0;
+  return CommandTurn::kTakeOver;
+}
+
 }  // namespace rectify::control

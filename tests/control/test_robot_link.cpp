@@ -269,3 +269,119 @@ TEST(FollowingWatchdog, AStillRobotNearItsCommandsAndTheWatchdogOffAreNeverFlagg
   const double nan_command[3] = {NAN, 0.0, 0.0};
   EXPECT_FALSE(near.offer(robot, nan_command));
 }
+
+// CommandArbiter: one controller commands a robot; one that hears another's
+// live command stands by until the channel has been quiet for its wait.
+namespace {
+
+using rectify::control::CommandArbiter;
+using rectify::control::CommandArbiterConfig;
+using rectify::control::CommandTurn;
+
+CommandArbiterConfig arbiter(uint64_t seed = 7) {
+  CommandArbiterConfig c;
+  c.live_ticks = 25;
+  c.quiet_states = 50;
+  c.quiet_jitter_states = 50;
+  c.seed = seed;
+  return c;
+}
+
+// Turns until the arbiter lets its controller command again (0 if it already may).
+int turns_to_take_over(CommandArbiter& a) {
+  int k = 0;
+  for (CommandTurn t = a.turn(); t != CommandTurn::kTakeOver; t = a.turn()) {
+    if (t == CommandTurn::kCommand) return 0;
+    ++k;
+  }
+  return k + 1;
+}
+
+}  // namespace
+
+TEST(CommandArbiter, ItsOwnCommandsHeardBackAreNotAnotherController) {
+  CommandArbiter a(arbiter());
+  for (int64_t tick = 100; tick < 1000; ++tick) {
+    const int64_t seq = tick - 100;
+    const uint64_t digest = 0x1234 ^ static_cast<uint64_t>(tick) * 977u;
+    a.sent(tick, seq, digest);
+    EXPECT_EQ(a.turn(), CommandTurn::kCommand);
+    EXPECT_FALSE(a.heard(tick, seq, digest, tick)) << tick;
+    // Heard again later (a re-publish, a slow path): still ours.
+    if (tick > 110) {
+      EXPECT_FALSE(a.heard(tick - 10, seq - 10, 0x1234 ^ static_cast<uint64_t>(tick - 10) * 977u, tick));
+    }
+  }
+  EXPECT_EQ(a.foreign_heard(), 0);
+  EXPECT_FALSE(a.standing_by());
+}
+
+TEST(CommandArbiter, AnotherControllersCommandMakesItStandByUntilTheChannelIsQuiet) {
+  CommandArbiter a(arbiter());
+  a.sent(500, 400, 0xAAAA);
+  // The same seq and tick with another digest, another seq: not ours.
+  EXPECT_TRUE(a.heard(500, 400, 0xBBBB, 500));
+  EXPECT_TRUE(a.standing_by());
+  EXPECT_EQ(a.stood_by(), 1);
+  const int wait = a.wait_states();
+  EXPECT_GE(wait, 50);
+  EXPECT_LE(wait, 100);
+  // While the other one commands (a command per state), the wait starts again each time.
+  for (int k = 0; k < 300; ++k) {
+    EXPECT_EQ(a.turn(), CommandTurn::kStandBy) << k;
+    EXPECT_TRUE(a.heard(501 + k, 7 + k, 0xCCCC, 501 + k));
+  }
+  EXPECT_EQ(a.stood_by(), 1);  // one stand-by, however long
+  EXPECT_EQ(a.foreign_heard(), 301);
+  // It stops: after `wait` quiet states, take over.
+  EXPECT_EQ(turns_to_take_over(a), wait);
+  EXPECT_FALSE(a.standing_by());
+  EXPECT_EQ(a.turn(), CommandTurn::kCommand);
+}
+
+TEST(CommandArbiter, ACommandTooOldForTheRobotToFollowIsNotCommandingIt) {
+  CommandArbiter a(arbiter());
+  EXPECT_FALSE(a.heard(974, 3, 0x1, 1000));  // 26 ticks behind
+  EXPECT_FALSE(a.standing_by());
+  EXPECT_TRUE(a.heard(975, 3, 0x1, 1000));  // 25 behind: the robot still follows it
+  EXPECT_TRUE(a.standing_by());
+  // Before any robot state, every command heard is live; forged extreme ticks do not overflow.
+  CommandArbiter b(arbiter());
+  EXPECT_TRUE(b.heard(std::numeric_limits<int64_t>::min(), 0, 0x1, -1));
+  CommandArbiter c(arbiter());
+  EXPECT_FALSE(c.heard(std::numeric_limits<int64_t>::min(), 0, 0x1, 1000));
+  EXPECT_TRUE(c.heard(std::numeric_limits<int64_t>::max(), -5, 0x1, 1000));
+}
+
+TEST(CommandArbiter, TwoThatCommandAtOnceBothStandBackAndOneTakesTheRobot) {
+  // Two controllers on one channel, each hearing the other's commands; the robot gives each a state per tick.
+  // Over many seeds, both stand back at the clash, and the one with the shorter wait commands alone after it
+  // (the other hears it first and waits again); equal waits clash again, and the next draw decides.
+  int clashes_resolved = 0;
+  for (uint64_t seed = 1; seed <= 200; ++seed) {
+    CommandArbiter a(arbiter(seed)), b(arbiter(seed * 7919 + 13));
+    int64_t seq_a = 0, seq_b = 0;
+    int both_commanded = 0, alone = 0;
+    for (int64_t tick = 0; tick < 2000; ++tick) {
+      const bool cmd_a = a.turn() != CommandTurn::kStandBy;
+      const bool cmd_b = b.turn() != CommandTurn::kStandBy;
+      if (cmd_a) a.sent(tick, seq_a, 0xA0 + static_cast<uint64_t>(tick));
+      if (cmd_b) b.sent(tick, seq_b, 0xB0 + static_cast<uint64_t>(tick));
+      both_commanded += cmd_a && cmd_b;
+      alone += cmd_a != cmd_b;
+      // Each hears both commands (its own too), in either order.
+      if (cmd_a) a.heard(tick, seq_a, 0xA0 + static_cast<uint64_t>(tick), tick);
+      if (cmd_b) a.heard(tick, seq_b, 0xB0 + static_cast<uint64_t>(tick), tick);
+      if (cmd_a) b.heard(tick, seq_a, 0xA0 + static_cast<uint64_t>(tick), tick);
+      if (cmd_b) b.heard(tick, seq_b, 0xB0 + static_cast<uint64_t>(tick), tick);
+      seq_a += cmd_a;
+      seq_b += cmd_b;
+    }
+    EXPECT_GE(both_commanded, 1) << seed;  // they started together
+    EXPECT_LE(both_commanded, 3) << seed;  // and clashed a few times at most
+    EXPECT_GT(alone, 1700) << seed;        // then one commanded, alone, to the end
+    EXPECT_NE(a.standing_by(), b.standing_by()) << seed;
+    clashes_resolved += a.standing_by() != b.standing_by();
+  }
+  EXPECT_EQ(clashes_resolved, 200);
+}

@@ -120,4 +120,68 @@ class FollowingWatchdog {
   double error_m_ = 0.0, max_error_m_ = 0.0;
 };
 
+// Whether another controller commands the robot. Two controllers that answer
+// one robot's states send it two command streams, and the robot follows
+// whichever arrives first each tick: it jumps between them. Every controller
+// hears every command on the channel, its own included, so it can tell a
+// command it did not send (its own are remembered by seq, tick and a digest
+// of the message). One that hears another controller's live command (for a
+// tick at most `live_ticks` behind the robot: the robot would still follow
+// it) stands by: it sends no command, and takes the robot over afresh only
+// once `quiet_states` robot states, plus a random share of
+// `quiet_jitter_states`, have come with no other command heard. So a
+// controller started beside one that runs hears it before its own first
+// command and never commands; two that command at once both stand back,
+// and the shorter random wait decides which one takes the robot (the other
+// hears it before its own wait ends). The wait is longer than RobotLink's
+// max_tick_skip, so a controller that was paused (and stood by) finds the
+// stream moved on and takes it over from the measured joints.
+//
+// Pure logic: no clock, no I/O, no allocation.
+struct CommandArbiterConfig {
+  int64_t live_ticks = 25;
+  int quiet_states = 50;
+  int quiet_jitter_states = 50;
+  uint64_t seed = 1;  // of the random share of the wait
+};
+
+enum class CommandTurn {
+  kCommand,   // no other controller heard: answer the state
+  kStandBy,   // another one commands (or did within the wait): do not answer
+  kTakeOver,  // the wait is over: take the robot over afresh, then answer
+};
+
+class CommandArbiter {
+ public:
+  static constexpr int kOwnRing = 256;  // own commands remembered (about 1 s at 250 Hz)
+  explicit CommandArbiter(CommandArbiterConfig config);
+
+  // A command this controller sent.
+  void sent(int64_t tick, int64_t seq, uint64_t digest);
+  // A command heard on the channel, with the robot's latest tick (-1: none
+  // yet). true: another controller's live command.
+  bool heard(int64_t tick, int64_t seq, uint64_t digest, int64_t robot_tick);
+  // Before answering an accepted state.
+  CommandTurn turn();
+
+  bool standing_by() const { return standing_by_; }
+  int64_t foreign_heard() const { return foreign_; }  // other controllers' live commands heard
+  int64_t stood_by() const { return stood_by_; }      // times this controller stood back
+  int wait_states() const { return wait_; }           // the current (or last) wait
+  int quiet_states() const { return quiet_; }         // states with no other command, while standing by
+  const CommandArbiterConfig& config() const { return cfg_; }
+
+ private:
+  struct Sent {
+    int64_t tick = -1, seq = -1;
+    uint64_t digest = 0;
+  };
+  CommandArbiterConfig cfg_;
+  std::array<Sent, kOwnRing> own_{};
+  uint64_t rng_;
+  bool standing_by_ = false;
+  int quiet_ = 0, wait_ = 0;
+  int64_t foreign_ = 0, stood_by_ = 0;
+};
+
 }  // namespace rectify::control

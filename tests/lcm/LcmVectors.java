@@ -165,6 +165,7 @@ public final class LcmVectors
         m.deadline_misses = 19;
         m.worst_lateness_us = 20000;
         m.robot_timeouts = 21;
+        m.foreign_commands = 22;
         return m;
     }
 

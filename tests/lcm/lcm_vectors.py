@@ -136,6 +136,7 @@ EXPECTED = {
         deadline_misses=19,
         worst_lateness_us=20000,
         robot_timeouts=21,
+        foreign_commands=22,
     ),
 }
 

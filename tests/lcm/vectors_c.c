@@ -186,6 +186,7 @@ static void expected_status(rectify_rectify_status_t* m) {
   m->deadline_misses = 19;
   m->worst_lateness_us = 20000;
   m->robot_timeouts = 21;
+  m->foreign_commands = 22;
 }
 
 /* ---- field comparison (doubles bit-exact) ---- */
@@ -333,6 +334,7 @@ static void compare_status(const rectify_rectify_status_t* got, const rectify_re
   CHECK_I(deadline_misses);
   CHECK_I(worst_lateness_us);
   CHECK_I(robot_timeouts);
+  CHECK_I(foreign_commands);
 }
 
 /* ---- hex files ---- */

@@ -175,6 +175,7 @@ rectify::rectify_status_t expectedStatus() {
   m.deadline_misses = 19;
   m.worst_lateness_us = 20000;
   m.robot_timeouts = 21;
+  m.foreign_commands = 22;
   return m;
 }
 
@@ -295,6 +296,7 @@ void compare(const rectify::rectify_status_t& got, const rectify::rectify_status
   EXPECT_FIELD(deadline_misses);
   EXPECT_FIELD(worst_lateness_us);
   EXPECT_FIELD(robot_timeouts);
+  EXPECT_FIELD(foreign_commands);
 }
 
 // ---- files ----

@@ -11,8 +11,12 @@
 #include <array>
 #include <chrono>
 #include <cstdio>
+#include <cstring>
 #include <limits>
 #include <memory>
+#include <random>
+
+#include <unistd.h>
 
 #include "common/lcm_wire.hpp"
 #include "common/message_bus.hpp"
@@ -26,6 +30,9 @@ namespace rectify::apps {
 using namespace rectify;
 using namespace rectify::control;
 using namespace rectify::control;
+using rectify::control::CommandArbiter;
+using rectify::control::CommandArbiterConfig;
+using rectify::control::CommandTurn;
 using rectify::control::LinkVerdict;
 using rectify::control::RobotLink;
 using rectify::control::RobotLinkConfig;
@@ -37,6 +44,29 @@ RobotLinkConfig link_config(const RobotSettings& robot, const Chain& chain) {
   RobotLinkConfig c;
   c.servo_period_us = static_cast<int64_t>(std::llround(1e6 / robot.servo_rate_hz));
   for (int j = 0; j < chain.dof(); ++j) c.max_joint_speed_rad_s.push_back(chain.velocity_limit()[j]);
+  return c;
+}
+
+// FNV-1a over what makes a command this one: its tick, seq, time and joints.
+uint64_t command_digest(const rectify::joint_command_t& c) {
+  uint64_t h = 0xcbf29ce484222325ull;
+  auto mix = [&h](const void* p, size_t n) {
+    const auto* b = static_cast<const unsigned char*>(p);
+    for (size_t i = 0; i < n; ++i) h = (h ^ b[i]) * 0x100000001b3ull;
+  };
+  mix(&c.tick, sizeof c.tick);
+  mix(&c.seq, sizeof c.seq);
+  mix(&c.utime, sizeof c.utime);
+  for (const std::vector<double>* v : {&c.commanded, &c.programmed, &c.correction})
+    if (!v->empty()) mix(v->data(), v->size() * sizeof(double));
+  return h;
+}
+
+// Each process draws its own share of the stand-by wait (CommandArbiter).
+CommandArbiterConfig arbiter_config() {
+  CommandArbiterConfig c;
+  c.seed = std::random_device{}() ^ (static_cast<uint64_t>(::getpid()) << 32) ^
+           static_cast<uint64_t>(std::chrono::steady_clock::now().time_since_epoch().count());
   return c;
 }
 
@@ -52,6 +82,7 @@ class ControllerNode::Impl {
         chain_(Chain::from_urdf_file(setup.robot.urdf, setup.robot.base_link, setup.robot.tool_link)),
         link_(link_config(setup.robot, chain_)),
         following_(following_config(setup.controller, setup.robot)),
+        arbiter_(arbiter_config()),
         reject_("rectify-controller"),
         malformed_(&reject_) {
     n_ = chain_.dof();
@@ -77,6 +108,20 @@ class ControllerNode::Impl {
           },
           malformed_);
     }
+    // Every command on the channel, ours included: another controller's means
+    // two command this robot (CommandArbiter). Over the loop socket the sim
+    // takes one controller only and no command from LCM, so there is none to hear.
+    // Our own latest command, heard back, is known by its bytes, without decoding.
+    if (o.loop_socket.empty()) {
+      auto checked = std::make_shared<wire::CheckedSubscription<rectify::joint_command_t, CommandHandler>>(
+          wire::CheckedSubscription<rectify::joint_command_t, CommandHandler>{CommandHandler{this}, &malformed_});
+      bus_.subscribe(ch_.joint_command, [this, checked](const lcm::ReceiveBuffer& rbuf, const std::string& channel) {
+        if (rbuf.data_size == command_bytes_.size() && rbuf.data_size > 0 &&
+            std::memcmp(rbuf.data, command_bytes_.data(), rbuf.data_size) == 0)
+          return;
+        wire::CheckedSubscription<rectify::joint_command_t, CommandHandler>::on_raw(&rbuf, channel, checked);
+      });
+    }
     subscribe_checked<rectify::seam_offset_t>(
         bus_, ch_.seam_offset, [this](const rectify::seam_offset_t& m) { guarded("seam offset", [&] { on_seam(m); }); },
         malformed_);
@@ -84,6 +129,13 @@ class ControllerNode::Impl {
         bus_, ch_.params, [this](const rectify::rectify_params_t& m) { guarded("params", [&] { on_params(m); }); },
         malformed_);
   }
+
+  struct CommandHandler {
+    Impl* self;
+    void operator()(const rectify::joint_command_t& m) const {
+      self->guarded("joint command", [&] { self->on_command_heard(m); });
+    }
+  };
 
   // No message may end the process: whatever a handler throws (a bug, not a
   // plan: every expected refusal is handled in place) is counted and logged,
@@ -111,7 +163,7 @@ class ControllerNode::Impl {
         publish_status(last_utime_, last_tick_);
         next_hello = now + std::chrono::milliseconds(100);
       }
-      if (o_.exit_when_idle_s > 0.0 && answered_ &&
+      if (o_.exit_when_idle_s > 0.0 && (answered_ || arbiter_.stood_by() > 0) &&
           now - last_state_wall_ > std::chrono::duration<double>(o_.exit_when_idle_s))
         break;  // the robot's program is over
       if (robot_link_ == Status::ROBOT_LOCKED && now - last_state_wall_ > std::chrono::milliseconds(500)) {
@@ -137,13 +189,15 @@ class ControllerNode::Impl {
           "  %s; answer after its state was due p50 %lld us, p99 %lld us, max %lld us; later than %lld us"
           " (deadline misses): %lld of %lld; robot timeouts %lld; LCM sends lost %lld\n"
           "  following error (the robot's tool from the last command) max %.3f mm; not following %lld times"
-          " (bound %.3f mm)\n",
+          " (bound %.3f mm)\n"
+          "  other controllers' commands heard %lld; stood by %lld times\n",
           o_.realtime_in_effect.c_str(), static_cast<long long>(lateness_.percentile_us(0.5)),
           static_cast<long long>(lateness_.percentile_us(0.99)), static_cast<long long>(lateness_.worst_us()),
           static_cast<long long>(lateness_.budget_us()), static_cast<long long>(lateness_.over_budget()),
           static_cast<long long>(lateness_.count()), static_cast<long long>(robot_timeouts_),
           static_cast<long long>(bus_.lcm_send_failures()), following_.max_error_m() * 1e3,
-          static_cast<long long>(not_following_), following_.config().bound_m * 1e3);
+          static_cast<long long>(not_following_), following_.config().bound_m * 1e3,
+          static_cast<long long>(arbiter_.foreign_heard()), static_cast<long long>(arbiter_.stood_by()));
       if (bus_.loop_socket_open()) std::printf("  %s\n", bus_.loop_summary().c_str());
     }
     return 0;
@@ -151,6 +205,8 @@ class ControllerNode::Impl {
 
  private:
   void on_seam(const rectify::seam_offset_t& m) {
+    // Standing by, this core is not stepped (its clock stands): a take-over builds a fresh one anyway.
+    if (arbiter_.standing_by()) return;
     const rectify_error e = core_->on_seam(m.utime, m.seq, static_cast<uint32_t>(m.valid_mask), m.offset);
     if (e != RECTIFY_OK) {
       last_error_ = rectify_strerror(e);
@@ -180,7 +236,8 @@ class ControllerNode::Impl {
     }
     State st{tick, utime, Eigen::Map<const Eigen::VectorXd>(position.data(), n_), Eigen::VectorXd(),
              path_distance ? *path_distance : kNoPathDistance};
-    switch (link_.offer(tick, utime, position.data(), n_)) {
+    const LinkVerdict verdict = link_.offer(tick, utime, position.data(), n_);
+    switch (verdict) {
       case LinkVerdict::kWaiting:
         return;  // not trusted yet: a second state must confirm it
       case LinkVerdict::kRejected:
@@ -190,10 +247,28 @@ class ControllerNode::Impl {
         last_error_utime_ = utime;
         return reject_.reject("jump", last_error_);
       case LinkVerdict::kRepeat:  // a re-published state: answer it again, identically
-        if (answered_) bus_.publish(ch_.joint_command, &last_command_);
+        if (answered_ && !arbiter_.standing_by()) publish_command();
         return;
+      default:
+        break;
+    }
+    switch (arbiter_.turn()) {
+      case CommandTurn::kStandBy:
+        return stand_by(st);
+      case CommandTurn::kTakeOver:
+        std::fprintf(stderr,
+                     "rectify-controller: no other controller's command heard for %d robot states: taking the robot"
+                     " over at tick %lld\n",
+                     arbiter_.wait_states(), static_cast<long long>(tick));
+        if (!take_over(st, programmed)) return;
+        robot_link_ = Status::ROBOT_LOCKED;
+        return answer(st);
+      case CommandTurn::kCommand:
+        break;
+    }
+    switch (verdict) {
       case LinkVerdict::kNewStream:
-        if (robot_link_ != Status::ROBOT_NONE)
+        if (robot_link_ != Status::ROBOT_NONE && robot_link_ != Status::ROBOT_STANDBY)
           std::fprintf(stderr, "rectify-controller: a new robot stream at tick %lld (the last one was at tick %lld)\n",
                        static_cast<long long>(tick), static_cast<long long>(last_tick_));
         next_takeover_tick_ = tick;
@@ -211,6 +286,8 @@ class ControllerNode::Impl {
         }
         robot_link_ = Status::ROBOT_LOCKED;  // also after ROBOT_LOST: the same stream is back
         break;
+      default:
+        return;
     }
     answer(st);
   }
@@ -222,6 +299,36 @@ class ControllerNode::Impl {
     Eigen::VectorXd measured, programmed;
     double path_distance = kNoPathDistance;  // m; NaN: not known
   };
+
+  // Another controller commands the robot: this one sends nothing (its
+  // hello STATUS says ROBOT_STANDBY) until the channel has been quiet.
+  void stand_by(const State& st) {
+    last_tick_ = st.tick;
+    last_utime_ = st.utime;
+    robot_link_ = Status::ROBOT_STANDBY;
+    if (o_.exit_at_end && program_ && st.tick >= program_->ticks() - 1) finished_ = true;
+  }
+
+  void on_command_heard(const rectify::joint_command_t& m) {
+    const bool was_standing_by = arbiter_.standing_by();
+    if (!arbiter_.heard(m.tick, m.seq, command_digest(m), link_.tick())) return;
+    char text[240];
+    std::snprintf(text, sizeof text,
+                  "another controller commands this robot on %s: a command for tick %lld (seq %lld) this one did not"
+                  " send",
+                  ch_.joint_command.c_str(), static_cast<long long>(m.tick), static_cast<long long>(m.seq));
+    last_error_ = text;
+    last_error_utime_ = m.utime;
+    if (!was_standing_by) {
+      robot_link_ = Status::ROBOT_STANDBY;
+      answered_ = false;  // nothing of ours to re-publish until this one commands again
+      std::fprintf(stderr,
+                   "rectify-controller: %s; standing by (no command sent) until none has been heard for %d robot"
+                   " states (stand-by #%lld)\n",
+                   last_error_.c_str(), arbiter_.wait_states(), static_cast<long long>(arbiter_.stood_by()));
+      publish_status(last_utime_, last_tick_);
+    }
+  }
 
   // The programmed joints of the state: the robot's (bridge mode) or our program's at its tick.
   bool programmed_for(State& st, const std::vector<double>* programmed) {
@@ -378,12 +485,21 @@ class ControllerNode::Impl {
     c.programmed.assign(cmd.programmed.data(), cmd.programmed.data() + n_);
     c.correction.assign(cmd.correction.data(), cmd.correction.data() + n_);
     c.seq = command_seq_++;
-    bus_.publish(ch_.joint_command, &c);
+    arbiter_.sent(c.tick, c.seq, command_digest(c));
+    publish_command();
     record_lateness(st.tick);
     answered_ = true;
     state_log_.note(cmd.out.state, rectify_state_name(cmd.out.state), st.tick, cmd.out.sensor_age_us);
     publish_status(st.utime, st.tick);
     if (o_.exit_at_end && program_ && st.tick >= program_->ticks() - 1) finished_ = true;
+  }
+
+  // last_command_ on the command channel; its bytes are kept to know it when it is heard back.
+  void publish_command() {
+    const int size = last_command_.getEncodedSize();
+    command_bytes_.resize(static_cast<size_t>(std::max(0, size)));
+    if (size <= 0 || last_command_.encode(command_bytes_.data(), 0, size) != size) return command_bytes_.clear();
+    bus_.publish_raw(ch_.joint_command, command_bytes_.data(), command_bytes_.size());
   }
 
   void on_params(const rectify::rectify_params_t& p) {
@@ -470,6 +586,7 @@ class ControllerNode::Impl {
     s.deadline_misses = lateness_.over_budget();
     s.worst_lateness_us = lateness_.worst_us();
     s.robot_timeouts = robot_timeouts_;
+    s.foreign_commands = arbiter_.foreign_heard();
     bus_.publish(ch_.status, &s);
   }
 
@@ -492,6 +609,7 @@ class ControllerNode::Impl {
   bool finished_ = false;
   bool answered_ = false;
   rectify::joint_command_t last_command_{};
+  std::vector<uint8_t> command_bytes_;  // last_command_ as published
   int64_t command_seq_ = 0, status_seq_ = 0;
   int64_t wrong_length_ = 0, nonfinite_states_ = 0, step_errors_ = 0;
   int64_t rejected_jump_ = 0, rejected_params_ = 0, refused_takeovers_ = 0;
@@ -503,6 +621,7 @@ class ControllerNode::Impl {
   int64_t robot_timeouts_ = 0;
   int64_t not_following_ = 0;
   FollowingWatchdog following_;
+  CommandArbiter arbiter_;
   TrackingStateLog state_log_{"rectify-controller"};
   std::chrono::steady_clock::time_point not_following_line_{};
   bool have_params_seq_ = false;

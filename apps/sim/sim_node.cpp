@@ -218,9 +218,11 @@ class SimNode::Impl {
           pct(0.5), pct(0.99), latencies_us_.empty() ? 0.0 : latencies_us_.back(), static_cast<long long>(missed_),
           static_cast<long long>(before_first_command_), static_cast<long long>(timeouts_), cmd_rejects);
       std::printf(
-          "  commands followed at the robot's limits %lld; refused packets %lld; stalls %lld; LCM sends lost %lld\n",
+          "  commands followed at the robot's limits %lld; refused packets %lld; stalls %lld; LCM sends lost %lld;"
+          " conflicting commands (two controllers?) %lld\n",
           static_cast<long long>(limited_commands_), static_cast<long long>(malformed_.total()),
-          static_cast<long long>(stalls_), static_cast<long long>(bus_.lcm_send_failures()));
+          static_cast<long long>(stalls_), static_cast<long long>(bus_.lcm_send_failures()),
+          static_cast<long long>(conflicting_commands_));
       if (bus_.loop_socket_open()) std::printf("  %s\n", bus_.loop_summary().c_str());
       if (!lockstep_)
         std::printf("  %s; tick start after its deadline p99 %lld us, max %lld us; later than %lld us: %lld ticks\n",
@@ -242,8 +244,8 @@ class SimNode::Impl {
             << ", \"truth_published\": " << truth_seq_ << ", \"robot_state_published\": " << robot_state_seq_
             << ", \"limited_commands\": " << limited_commands_ << ", \"rejected_malformed\": " << malformed_.total()
             << ", \"stalls\": " << stalls_ << ", \"lcm_send_failures\": " << bus_.lcm_send_failures()
-            << ", \"realtime\": \"" << json_escaped(o_.realtime_in_effect)
-            << "\", \"tick_lateness_p99_us\": " << tick_late_.percentile_us(0.99)
+            << ", \"conflicting_commands\": " << conflicting_commands_ << ", \"realtime\": \""
+            << json_escaped(o_.realtime_in_effect) << "\", \"tick_lateness_p99_us\": " << tick_late_.percentile_us(0.99)
             << ", \"tick_lateness_max_us\": " << tick_late_.worst_us()
             << ", \"late_ticks\": " << tick_late_.over_budget();
       if (bus_.loop_socket_open()) {
@@ -370,7 +372,15 @@ class SimNode::Impl {
         !rectify::apps::finite_all(c->programmed.data(), c->programmed.size()))
       return reject_.reject("nonfinite", "tick " + std::to_string(c->tick));
     const int64_t now_tick = plant_->tick();
-    if (c->tick == last_applied_tick_) return;  // the answer to a re-published state: already applied
+    if (c->tick == last_applied_tick_) {
+      if (c->seq == applied_seq_ && c->commanded == applied_commanded_) return;  // a re-published answer
+      // Another command for a tick already followed: two controllers answer this robot's states.
+      ++conflicting_commands_;
+      return reject_.reject("conflicting_command",
+                            "a second command for tick " + std::to_string(c->tick) + " (seq " + std::to_string(c->seq) +
+                                ", the one followed seq " + std::to_string(applied_seq_) +
+                                ") that differs from it: is another controller commanding this robot?");
+    }
     // A command is for this tick (lockstep) or at most kMaxCommandAgeTicks old
     // (real time: late is better than nothing, stale is not).
     if (c->tick > now_tick || c->tick <= last_applied_tick_ || (lockstep_ && c->tick != now_tick) ||
@@ -392,6 +402,8 @@ class SimNode::Impl {
     have_programmed_ = last_programmed_.size() == n_;
     if (last_programmed_.size() != n_) last_programmed_ = programmed_;
     last_applied_tick_ = c->tick;
+    applied_seq_ = c->seq;
+    applied_commanded_ = c->commanded;
     if (c->tick == now_tick) {
       got_command_ = true;
       t_cmd_ = Clock::now();
@@ -411,6 +423,9 @@ class SimNode::Impl {
   Eigen::VectorXd held_, programmed_, last_programmed_;
   bool have_programmed_ = false;
   int64_t last_applied_tick_ = -1;
+  int64_t applied_seq_ = -1;               // of the command followed for last_applied_tick_
+  std::vector<double> applied_commanded_;  // its joints
+  int64_t conflicting_commands_ = 0;       // other commands for a tick already followed
   bool got_command_ = false, timed_out_ = false, controller_seen_ = false;
   Clock::time_point t_cmd_, last_command_wall_, t_state_published_;
   std::vector<double> latencies_us_;

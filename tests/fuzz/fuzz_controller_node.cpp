@@ -2,7 +2,8 @@
 // (rectify::apps::ControllerNode, apps/controller/controller_node.hpp) on an
 // in-process LCM (memq://), built once per process with the multi-process
 // tests' scenario (tests/mp/short.toml). Each input is a sequence of messages
-// on the channels the node subscribes to (JOINT_STATE, SEAM_OFFSET, PARAMS),
+// on the channels the node subscribes to (JOINT_STATE, SEAM_OFFSET, PARAMS,
+// and JOINT_COMMAND, where it listens for another controller's commands),
 // each either raw bytes, a valid message with bytes flipped, or a
 // structurally valid message whose fields come from the input, so the
 // fuzzer gets past decoding into the robot-stream lock (RobotLink), the
@@ -87,6 +88,7 @@ struct World {
   int64_t params_seq = 0;  // across inputs: the node applies PARAMS in sequence order only
   int64_t ticks_this_input = 0;
   int64_t commands = 0;
+  std::vector<uint8_t> injected_command;  // the last forged JOINT_COMMAND the fuzzer sent
 
   World() {
     if (!lcm.good()) finding("memq:// did not open");
@@ -124,7 +126,14 @@ struct World {
   }
   int64_t utime(int64_t k) const { return wrap_add(utime_base, wrap_mul(k, period_us)); }
 
+  // A command the fuzzer itself sent (another controller's, forged): not the node's.
+  bool injected(const lcm::ReceiveBuffer* rbuf) const {
+    return rbuf->data_size == injected_command.size() &&
+           std::equal(injected_command.begin(), injected_command.end(), static_cast<const uint8_t*>(rbuf->data));
+  }
+
   static void on_command(const lcm::ReceiveBuffer* rbuf, const std::string&, World* w) {
+    if (w->injected(rbuf)) return;
     rectify::joint_command_t c;
     if (const WireError e = decode_checked(rbuf->data, rbuf->data_size, c); e != WireError::kOk)
       finding(std::string("a JOINT_COMMAND the sim's checked decoder refuses: ") + rectify::apps::wire_error_name(e));
@@ -140,6 +149,7 @@ struct World {
 
   // The bridge node's commands: checked the same way; the robot model follows the scenario node's.
   static void on_bridge_command(const lcm::ReceiveBuffer* rbuf, const std::string&, World* w) {
+    if (w->injected(rbuf)) return;
     rectify::joint_command_t c;
     if (const WireError e = decode_checked(rbuf->data, rbuf->data_size, c); e != WireError::kOk)
       finding(std::string("a bridge JOINT_COMMAND the sim's checked decoder refuses: ") +
@@ -159,6 +169,7 @@ struct World {
   // To the scenario node, and the same bytes to the bridge node (a joint
   // state's bytes go to its ROBOT_STATE channel: a type it must refuse).
   void publish(const std::string& channel, const std::vector<uint8_t>& bytes) {
+    if (channel == ch.joint_command) injected_command = bytes;
     try {
       rectify::fuzz::publish(lcm, channel, bytes);
       if (channel.rfind("RECTIFY_", 0) == 0)
@@ -321,25 +332,44 @@ struct World {
   }
 
   const std::string& channel(uint8_t which) const {
-    switch (which % 3) {
+    switch (which % 4) {
       case 0:
         return ch.joint_state;
       case 1:
         return ch.seam_offset;
-      default:
+      case 2:
         return ch.params;
+      default:
+        return ch.joint_command;
     }
   }
 
   std::vector<uint8_t> nominal_bytes(uint8_t which) {
-    switch (which % 3) {
+    switch (which % 4) {
       case 0:
         return rectify::fuzz::encode(state(tick < 0 ? 0 : tick));
       case 1:
         return rectify::fuzz::encode(seam());
-      default:
+      case 2:
         return rectify::fuzz::encode(params());
+      default:
+        return rectify::fuzz::encode(other_controllers_command());
     }
+  }
+
+  // What a second controller would send for the robot's tick: the program, no correction.
+  rectify::joint_command_t other_controllers_command() const {
+    rectify::joint_command_t c{};
+    const int64_t k = tick < 0 ? 0 : tick;
+    c.utime = utime(k);
+    c.tick = k;
+    c.n = n;
+    const Eigen::VectorXd& q = programmed(k);
+    c.commanded.assign(q.data(), q.data() + n);
+    c.programmed = c.commanded;
+    c.correction.assign(static_cast<size_t>(n), 0.0);
+    c.seq = k;
+    return c;
   }
 
   void one_input(const uint8_t* data, size_t size) {

@@ -203,6 +203,9 @@ def controller_programs():
         "malformed": run(50) + b"\x04\x00" + u16(24) + bytes(range(24)) + b"\x05\x00\x01" + u16(20) + b"\x7f\x00" +
                      b"\x05\x01\x00" + u16(8) + b"\x01\x01" + u16(30) + b"\x05\x02\x02" + u16(3) + b"\xff" + u16(9) +
                      b"\x40\x00" + run(50),
+        # Another controller's command for the robot's tick (one bit of its first joint flipped): the node
+        # stands by, then takes the robot over once no other command has come for its wait.
+        "another-controller": run(100) + b"\x05\x03\x00" + u16(35) + b"\x01\x00" + run(150) + run(150),
     }
 
 

@@ -54,7 +54,9 @@ set(mp_safety_tests
   mp_safety_realtime_flags
   mp_safety_link_down
   mp_safety_commands_lost
-  mp_safety_params_survive_takeover)
+  mp_safety_params_survive_takeover
+  mp_safety_second_controller
+  mp_safety_two_controllers_at_once)
 foreach(t IN LISTS mp_tests mp_safety_tests)
   set(script ${mp_script})
   if(t MATCHES "^mp_safety_")
@@ -80,4 +82,5 @@ endforeach()
 set_tests_properties(mp_logger_records_everything mp_fault_controller_restart mp_loop_socket_controller_restart
   mp_safety_controller_pause
   mp_safety_sim_restart mp_safety_sim_guard mp_safety_realtime_flags mp_safety_link_down
-  mp_safety_commands_lost mp_safety_params_survive_takeover PROPERTIES RUN_SERIAL TRUE)
+  mp_safety_commands_lost mp_safety_params_survive_takeover mp_safety_second_controller
+  mp_safety_two_controllers_at_once PROPERTIES RUN_SERIAL TRUE)

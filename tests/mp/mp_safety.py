@@ -34,6 +34,7 @@ ACTUAL_SLACK = 1.10  # the arm's own dynamics may overshoot a commanded step a l
 # gives STATUS.tool_position, so the commanded steps are within it to rounding.
 FK_SLACK = 1 + 1e-9
 SERVO_US = 4000
+ROBOT_LOCKED, ROBOT_STANDBY = 1, 4  # rectify_status_t.robot_link
 
 
 # ------------------------------------------------------------------ measures
@@ -62,8 +63,8 @@ def commanded_tool_steps(log):
     truth = {m.tick: list(m.tool_position) for m in M.msgs(log, "RECTIFY_SIM_TRUTH")}
     out, prev = [], None
     for s in M.msgs(log, "RECTIFY_STATUS"):
-        if s.steps <= 0 or not any(s.tool_position):
-            continue
+        if s.steps <= 0 or not any(s.tool_position) or s.robot_link == ROBOT_STANDBY:
+            continue  # nothing commanded, or a controller standing by (its last command, not the robot's)
         p = list(s.tool_position)
         if prev is not None and s.steps == prev[2] and s.tick == prev[0]:
             continue  # the same step's status again
@@ -319,14 +320,17 @@ def t_params(ctx):
 
 def t_malformed(ctx):
     """The issue's malformed packets, each a few times, during a lockstep run: seam sensor_id length 0, -1,
-    INT_MIN; a 24-byte joint state with n = 5e7; name lengths 0 and INT_MIN; a joint command with n = -1,
-    a status whose string length is 0 and a truncated status (those three to the sim). Before, any one of
+    INT_MIN; a 24-byte joint state with n = 5e7; name lengths 0 and INT_MIN; a joint command with n = -1
+    (to the sim, and to the controller, which listens for other controllers' commands), a status whose
+    string length is 0 and a truncated status (those two to the sim). Before, any one of
     these ended a process or cost 1.6 GB. Expected: every one refused before decoding and counted (controller
     STATUS rejected_malformed, sim summary rejected_malformed), both processes run to the end and write
     their summaries, and the run is bit-identical to rectify-run (a refused packet changes nothing)."""
     ref, ref_csv = M.inprocess(ctx, "inprocess")
     packets = bad_packets() + [("RECTIFY_STATUS", status_with_empty_string(), "status string length 0")]
     sent = {"controller": 0, "sim": 0}
+    heard_by = {"RECTIFY_SEAM_OFFSET": ("controller",), "RECTIFY_JOINT_STATE": ("controller",),
+                "RECTIFY_JOINT_COMMAND": ("controller", "sim"), "RECTIFY_STATUS": ("sim",)}
     T = H.types()
 
     def send(ctx, run):
@@ -341,7 +345,8 @@ def t_malformed(ctx):
             if js.tick >= 300 + 200 * len(rounds) and len(rounds) < 5:
                 for ch_, data_, _ in packets:
                     lc.publish(ch_, data_)
-                    sent["controller" if ch_ in ("RECTIFY_SEAM_OFFSET", "RECTIFY_JOINT_STATE") else "sim"] += 1
+                    for who in heard_by[ch_]:
+                        sent[who] += 1
                 rounds.append(js.tick)
 
         sub = lc.subscribe("RECTIFY_JOINT_STATE", on_state)
@@ -352,7 +357,7 @@ def t_malformed(ctx):
             lc.unsubscribe(sub)
 
     run = M.lockstep(ctx, "malformed", log="recorder", during=send)
-    check(sent["controller"] == 5 * 6 and sent["sim"] == 5 * 3, "could not send every round: %s" % sent)
+    check(sent["controller"] == 5 * 7 and sent["sim"] == 5 * 3, "could not send every round: %s" % sent)
     last = last_status(run.log)
     check(last.rejected_malformed == sent["controller"], "controller counted %d malformed packets, %d were sent"
           % (last.rejected_malformed, sent["controller"]))
@@ -781,6 +786,103 @@ def t_params_survive_takeover(ctx):
           % (joined[-1], len(after)))
 
 
+def commands_by_tick(log):
+    """tick -> the distinct (seq, commanded joints) sent for it on JOINT_COMMAND (more than one: two
+    controllers answered the same state)."""
+    out = {}
+    for m in M.msgs(log, "RECTIFY_JOINT_COMMAND"):
+        out.setdefault(m.tick, set()).add((m.seq, tuple(m.commanded)))
+    return out
+
+
+def t_second_controller(ctx):
+    """Real time: a second rectify-controller (ki 0.4 where the first runs 0.1) is started at tick ~750
+    while the first commands the robot, on the same channels. Before, both answered every state; the sim
+    followed whichever command came first each tick, jumping between the two streams (commands up to
+    0.68 mm from the last, 731 followed only at the robot's limits, the true RMS 3x the clean run's),
+    and no process said a word. Expected: the second hears the first's commands before its own first
+    one and stands by: it names the other controller on stderr, its STATUS says ROBOT_STANDBY with
+    foreign_commands > 0, and it sends no command (one command per tick on the channel; the sim saw no
+    conflicting command). At tick ~1300 the first is killed (SIGKILL): the sim holds and reports the
+    timeout, the second takes the robot over once it has heard no other command for its wait (50-100
+    states) and tracks it; the commanded and actual tool steps stay within the bound throughout."""
+    rec = H.Recorder(ctx.lc, ctx.path("second.lcmlog"))
+    first = start_controller(ctx)
+    sim, js = realtime(ctx, "second")
+    wait_tick(ctx, 750)
+    second = ctx.procs.start("controller2", [ctx.args.controller, "-s", M.SCENARIO, "--lcm-url", ctx.url, "--ki",
+                                             "0.4"])
+    standby = H.wait_for_message(ctx.lc, "RECTIFY_STATUS", 20, lambda m: m.robot_link == ROBOT_STANDBY)
+    check(standby is not None, "the second controller did not stand by:\n" + ctx.procs.output(second))
+    wait_tick(ctx, max(1300, standby.tick + 100))
+    killed_at = wait_tick(ctx, 0).tick
+    first.kill()
+    first.wait()
+    rc = ctx.procs.wait(sim, 60, "rectify-sim")
+    check(rc == 0, "rectify-sim exited %d: %s" % (rc, ctx.procs.output(sim)))
+    check(second.poll() is None, "the second controller exited: %s" % ctx.procs.output(second))
+    ctx.procs.stop(second)
+    log = rec.finish()
+    err, out = ctx.procs.output(second), ctx.procs.output(second, "out")
+    check("another controller commands this robot on RECTIFY_JOINT_COMMAND" in err and "standing by" in err,
+          "the second controller did not name the first:\n" + err)
+    check(standby.foreign_commands > 0 and "another controller" in standby.last_error,
+          "the stand-by STATUS: foreign_commands %d, last_error %r" % (standby.foreign_commands, standby.last_error))
+    summary = H.load_json(js)
+    check(summary["conflicting_commands"] == 0, "the sim saw conflicting commands: %s" % summary)
+    by_tick = commands_by_tick(log)
+    two = sorted(k for k, v in by_tick.items() if len(v) > 1)
+    check(not two, "two commands for one tick (both controllers commanded): ticks %s" % two[:10])
+    took = [int(ln.split("taking the robot over at tick ")[1].split()[0]) for ln in err.splitlines()
+            if "taking the robot over at tick " in ln]
+    check(len(took) == 1 and took[0] > killed_at, "the second controller took over at %s (the first killed at tick"
+          " %d):\n%s" % (took, killed_at, err))
+    check(summary["command_timeouts"] >= 1, "the sim reported no command timeout: %s" % summary)
+    check("stood by 1 times" in out, "the second controller's summary:\n" + out)
+    expect_tool_bounded(log, "a second controller, then the first killed")
+    k = expect_tracking_after(log, took[0], "the second controller after the take-over")
+    heard = int(err.split("a command for tick ")[1].split()[0])
+    print("second controller: stood by on hearing the first's command for tick %d (sent none, none conflicting), took "
+          "the robot over at tick %d (the first killed at %d), tracking at tick %d" % (heard, took[0], killed_at, k))
+
+
+def t_two_controllers_at_once(ctx):
+    """Real time: two rectify-controllers (ki 0.1 and 0.2) wait for the robot, then the sim starts: both
+    lock onto its stream at the same tick and both command it. Their commands are the same message
+    until the first seam sample (a controller takes a bit-identical command for its own: harmless), and
+    differ after it. Before, both commanded the robot to the end. Expected: each hears the other's
+    commands once they differ and stands back; the sim names the conflicting commands of those ticks;
+    the one whose random wait ends first takes the robot over and commands it alone (the other hears it
+    and stands by again), so after the first 250 ticks every tick has one command; bounded; tracking."""
+    rec = H.Recorder(ctx.lc, ctx.path("both.lcmlog"))
+    a = start_controller(ctx)
+    b = ctx.procs.start("controller2", [ctx.args.controller, "-s", M.SCENARIO, "--lcm-url", ctx.url, "--ki", "0.2"])
+    check(H.wait_for_message(ctx.lc, "RECTIFY_STATUS", 20, lambda m: m.seq > 3) is not None, "no hello STATUS")
+    time.sleep(1.0)  # both have said they are there
+    sim, js = realtime(ctx, "both", duration=6.0)
+    rc = ctx.procs.wait(sim, 60, "rectify-sim")
+    check(rc == 0, "rectify-sim exited %d: %s" % (rc, ctx.procs.output(sim)))
+    for p in (a, b):
+        check(p.poll() is None, "a controller exited: %s" % ctx.procs.output(p))
+        ctx.procs.stop(p)
+    log = rec.finish()
+    errs = [ctx.procs.output(p) for p in (a, b)]
+    took = [[int(ln.split("taking the robot over at tick ")[1].split()[0]) for ln in e.splitlines()
+             if "taking the robot over at tick " in ln] for e in errs]
+    check(all("standing by" in e for e in errs), "not both stood back:\n%s\n----\n%s" % tuple(errs))
+    check(any(took), "neither took the robot over:\n%s\n----\n%s" % tuple(errs))
+    last = max(t for ts in took for t in ts)
+    by_tick = commands_by_tick(log)
+    two = sorted(k for k, v in by_tick.items() if len(v) > 1)
+    check(two and max(two) <= 250, "ticks with two commands: %s (expected a few, before tick 250)" % two[:20])
+    summary = H.load_json(js)
+    check(summary["conflicting_commands"] >= 1, "the sim did not name the conflicting commands: %s" % summary)
+    expect_tool_bounded(log, "two controllers at once")
+    k = expect_tracking_after(log, last, "two controllers at once")
+    print("two controllers at once: %d ticks with two commands (the sim counted %d conflicting), the robot taken "
+          "over at ticks %s, tracking at tick %d" % (len(two), summary["conflicting_commands"], took, k))
+
+
 TESTS = {
     "mp_safety_stray_first_state": t_stray_first_state,
     "mp_safety_forged_states": t_forged_states_and_samples,
@@ -794,6 +896,8 @@ TESTS = {
     "mp_safety_link_down": t_link_down,
     "mp_safety_commands_lost": t_commands_lost,
     "mp_safety_params_survive_takeover": t_params_survive_takeover,
+    "mp_safety_second_controller": t_second_controller,
+    "mp_safety_two_controllers_at_once": t_two_controllers_at_once,
 }
 
 if __name__ == "__main__":

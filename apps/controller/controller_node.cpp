@@ -163,7 +163,7 @@ class ControllerNode::Impl {
         publish_status(last_utime_, last_tick_);
         next_hello = now + std::chrono::milliseconds(100);
       }
-      if (o_.exit_when_idle_s > 0.0 && (answered_ || arbiter_.stood_by() > 0) &&
+      if (o_.exit_when_idle_s > 0.0 && (answered_ || (arbiter_.stood_by() > 0 && link_.locked())) &&
           now - last_state_wall_ > std::chrono::duration<double>(o_.exit_when_idle_s))
         break;  // the robot's program is over
       if (robot_link_ == Status::ROBOT_LOCKED && now - last_state_wall_ > std::chrono::milliseconds(500)) {
@@ -246,25 +246,28 @@ class ControllerNode::Impl {
                       " (robot at tick " + std::to_string(link_.tick()) + ")";
         last_error_utime_ = utime;
         return reject_.reject("jump", last_error_);
-      case LinkVerdict::kRepeat:  // a re-published state: answer it again, identically
-        if (answered_ && !arbiter_.standing_by()) publish_command();
-        return;
       default:
         break;
     }
-    switch (arbiter_.turn()) {
+    const bool was_standing_by = arbiter_.standing_by();
+    switch (arbiter_.turn(tick, robot_link_ == Status::ROBOT_LOCKED && answered_)) {
       case CommandTurn::kStandBy:
+        if (!was_standing_by) stand_by_now(st);
         return stand_by(st);
       case CommandTurn::kTakeOver:
+        if (!take_over(st, programmed)) return;
         std::fprintf(stderr,
-                     "rectify-controller: no other controller's command heard for %d robot states: taking the robot"
+                     "rectify-controller: no other controller's command heard for %d robot states: took the robot"
                      " over at tick %lld\n",
                      arbiter_.wait_states(), static_cast<long long>(tick));
-        if (!take_over(st, programmed)) return;
         robot_link_ = Status::ROBOT_LOCKED;
         return answer(st);
       case CommandTurn::kCommand:
         break;
+    }
+    if (verdict == LinkVerdict::kRepeat) {  // a re-published state: answer it again, identically
+      if (answered_) publish_command();
+      return;
     }
     switch (verdict) {
       case LinkVerdict::kNewStream:
@@ -301,33 +304,40 @@ class ControllerNode::Impl {
   };
 
   // Another controller commands the robot: this one sends nothing (its
-  // hello STATUS says ROBOT_STANDBY) until the channel has been quiet.
+  // hello STATUS, on the last tick it answered, says ROBOT_STANDBY) until the
+  // channel has been quiet.
   void stand_by(const State& st) {
-    last_tick_ = st.tick;
-    last_utime_ = st.utime;
     robot_link_ = Status::ROBOT_STANDBY;
     if (o_.exit_at_end && program_ && st.tick >= program_->ticks() - 1) finished_ = true;
   }
 
-  void on_command_heard(const rectify::joint_command_t& m) {
-    const bool was_standing_by = arbiter_.standing_by();
-    if (!arbiter_.heard(m.tick, m.seq, command_digest(m), link_.tick())) return;
+  void stand_by_now(const State& st) {
     char text[240];
     std::snprintf(text, sizeof text,
                   "another controller commands this robot on %s: a command for tick %lld (seq %lld) this one did not"
-                  " send",
-                  ch_.joint_command.c_str(), static_cast<long long>(m.tick), static_cast<long long>(m.seq));
+                  " send, at tick %lld",
+                  ch_.joint_command.c_str(), static_cast<long long>(foreign_tick_),
+                  static_cast<long long>(foreign_seq_), static_cast<long long>(st.tick));
     last_error_ = text;
-    last_error_utime_ = m.utime;
-    if (!was_standing_by) {
-      robot_link_ = Status::ROBOT_STANDBY;
-      answered_ = false;  // nothing of ours to re-publish until this one commands again
-      std::fprintf(stderr,
-                   "rectify-controller: %s; standing by (no command sent) until none has been heard for %d robot"
-                   " states (stand-by #%lld)\n",
-                   last_error_.c_str(), arbiter_.wait_states(), static_cast<long long>(arbiter_.stood_by()));
-      publish_status(last_utime_, last_tick_);
-    }
+    last_error_utime_ = st.utime;
+    answered_ = false;  // nothing of ours to re-publish until this one commands again
+    std::fprintf(stderr,
+                 "rectify-controller: %s; standing by (no command sent) until none has been heard for %d robot states"
+                 " (stand-by #%lld)\n",
+                 last_error_.c_str(), arbiter_.wait_states(), static_cast<long long>(arbiter_.stood_by()));
+    robot_link_ = Status::ROBOT_STANDBY;
+    publish_status(last_utime_, last_tick_);
+  }
+
+  // A command on our channel: ours heard back, or another controller's. One
+  // the robot would refuse (other joint count, not finite) commands nothing.
+  void on_command_heard(const rectify::joint_command_t& m) {
+    if (m.n != n_ || static_cast<int>(m.commanded.size()) != n_ ||
+        !rectify::apps::finite_all(m.commanded.data(), m.commanded.size()))
+      return;
+    if (!arbiter_.heard(m.tick, m.seq, command_digest(m), link_.tick())) return;
+    foreign_tick_ = m.tick;
+    foreign_seq_ = m.seq;
   }
 
   // The programmed joints of the state: the robot's (bridge mode) or our program's at its tick.
@@ -622,6 +632,7 @@ class ControllerNode::Impl {
   int64_t not_following_ = 0;
   FollowingWatchdog following_;
   CommandArbiter arbiter_;
+  int64_t foreign_tick_ = 0, foreign_seq_ = 0;  // the last other controller's command heard
   TrackingStateLog state_log_{"rectify-controller"};
   std::chrono::steady_clock::time_point not_following_line_{};
   bool have_params_seq_ = false;

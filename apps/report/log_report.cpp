@@ -237,6 +237,8 @@ void LogAnalysis::add(const LogEvent& ev) {
     if (WireError e = decode_checked(data, size, m); e != WireError::kOk) return refuse(ch, e);
     auto it = ticks_.find(m.tick);
     if (it == ticks_.end()) return;  // hello messages before the run
+    // A controller standing by (another commands the robot) answered nothing: its status is not the tick's.
+    if (m.robot_link == rectify::rectify_status_t::ROBOT_STANDBY) return;
     TickData& t = it->second;
     t.rec.correction_y_m = m.task_correction[1];
     t.rec.correction_z_m = m.task_correction[2];

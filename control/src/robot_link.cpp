@@ -116,6 +116,8 @@ bool FollowingWatchdog::offer(const double tool_measured[3], const double tool_c
 
 CommandArbiter::CommandArbiter(CommandArbiterConfig config) : cfg_(config), rng_(config.seed) {
   cfg_.live_ticks = std::max<int64_t>(0, cfg_.live_ticks);
+  cfg_.ahead_ticks = std::max<int64_t>(0, cfg_.ahead_ticks);
+  cfg_.confirm_ticks = std::clamp(cfg_.confirm_ticks, 1, kHeldTicks);
   cfg_.quiet_states = std::max(1, cfg_.quiet_states);
   cfg_.quiet_jitter_states = std::max(0, cfg_.quiet_jitter_states);
 }
@@ -124,30 +126,61 @@ void CommandArbiter::sent(int64_t tick, int64_t seq, uint64_t digest) {
   own_[static_cast<size_t>(static_cast<uint64_t>(seq) % kOwnRing)] = Sent{tick, seq, digest};
 }
 
+bool CommandArbiter::live(int64_t tick, int64_t robot_tick) const {
+  const int64_t behind = sat_diff(robot_tick, tick);
+  return behind <= cfg_.live_ticks && behind >= -cfg_.ahead_ticks;
+}
+
+int CommandArbiter::live_ticks_heard(int64_t robot_tick) const {
+  int n = 0;
+  for (int i = 0; i < n_heard_; ++i) n += live(heard_ticks_[i], robot_tick);
+  return n;
+}
+
 bool CommandArbiter::heard(int64_t tick, int64_t seq, uint64_t digest, int64_t robot_tick) {
   const Sent& mine = own_[static_cast<size_t>(static_cast<uint64_t>(seq) % kOwnRing)];
-  if (mine.seq == seq && mine.tick == tick && mine.digest == digest) return false;    // our own, heard back
-  if (robot_tick >= 0 && sat_diff(robot_tick, tick) > cfg_.live_ticks) return false;  // too old to be followed
+  if (mine.seq == seq && mine.tick == tick && mine.digest == digest) return false;  // our own, heard back
+  if (robot_tick >= 0 && !live(tick, robot_tick)) return false;                     // the robot would not follow it
   ++foreign_;
-  quiet_ = 0;
-  if (!standing_by_) {
-    standing_by_ = true;
-    ++stood_by_;
-    // splitmix64: a share of the jitter that two controllers are unlikely to draw alike.
-    uint64_t z = (rng_ += 0x9E3779B97F4A7C15ull);
-    z = (z ^ (z >> 30)) * 0xBF58476D1CE4E5B9ull;
-    z = (z ^ (z >> 27)) * 0x94D049BB133111EBull;
-    z ^= z >> 31;
-    wait_ = cfg_.quiet_states + static_cast<int>(z % static_cast<uint64_t>(cfg_.quiet_jitter_states + 1));
-  }
+  heard_since_turn_ = true;
+  for (int i = 0; i < n_heard_; ++i)
+    if (heard_ticks_[i] == tick) return true;
+  // Keep the latest distinct ticks (the oldest goes).
+  if (n_heard_ < kHeldTicks) ++n_heard_;
+  for (int i = n_heard_ - 1; i > 0; --i) heard_ticks_[i] = heard_ticks_[i - 1];
+  heard_ticks_[0] = tick;
   return true;
 }
 
-CommandTurn CommandArbiter::turn() {
-  if (!standing_by_) return CommandTurn::kCommand;
+void CommandArbiter::stand_by() {
+  standing_by_ = true;
+  ++stood_by_;
+  quiet_ = 0;
+  // splitmix64: a share of the jitter that two controllers are unlikely to draw alike.
+  uint64_t z = (rng_ += 0x9E3779B97F4A7C15ull);
+  z = (z ^ (z >> 30)) * 0xBF58476D1CE4E5B9ull;
+  z = (z ^ (z >> 27)) * 0x94D049BB133111EBull;
+  z ^= z >> 31;
+  wait_ = cfg_.quiet_states + static_cast<int>(z % static_cast<uint64_t>(cfg_.quiet_jitter_states + 1));
+}
+
+CommandTurn CommandArbiter::turn(int64_t robot_tick, bool commanding) {
+  const bool heard_now = heard_since_turn_;
+  heard_since_turn_ = false;
+  const int live_heard = live_ticks_heard(robot_tick);
+  if (!standing_by_) {
+    if (live_heard < (commanding ? cfg_.confirm_ticks : 1)) return CommandTurn::kCommand;
+    stand_by();
+    return CommandTurn::kStandBy;
+  }
+  if (heard_now && live_heard > 0) {
+    quiet_ = 0;
+    return CommandTurn::kStandBy;
+  }
   if (++quiet_ < wait_) return CommandTurn::kStandBy;
   standing_by_ = false;
   quiet_ = 0;
+  n_heard_ = 0;
   return CommandTurn::kTakeOver;
 }
 

@@ -271,7 +271,7 @@ TEST(FollowingWatchdog, AStillRobotNearItsCommandsAndTheWatchdogOffAreNeverFlagg
 }
 
 // CommandArbiter: one controller commands a robot; one that hears another's
-// live command stands by until the channel has been quiet for its wait.
+// live commands stands by until the channel has been quiet for its wait.
 namespace {
 
 using rectify::control::CommandArbiter;
@@ -281,20 +281,12 @@ using rectify::control::CommandTurn;
 CommandArbiterConfig arbiter(uint64_t seed = 7) {
   CommandArbiterConfig c;
   c.live_ticks = 25;
+  c.ahead_ticks = 2;
+  c.confirm_ticks = 2;
   c.quiet_states = 50;
   c.quiet_jitter_states = 50;
   c.seed = seed;
   return c;
-}
-
-// Turns until the arbiter lets its controller command again (0 if it already may).
-int turns_to_take_over(CommandArbiter& a) {
-  int k = 0;
-  for (CommandTurn t = a.turn(); t != CommandTurn::kTakeOver; t = a.turn()) {
-    if (t == CommandTurn::kCommand) return 0;
-    ++k;
-  }
-  return k + 1;
 }
 
 }  // namespace
@@ -304,8 +296,8 @@ TEST(CommandArbiter, ItsOwnCommandsHeardBackAreNotAnotherController) {
   for (int64_t tick = 100; tick < 1000; ++tick) {
     const int64_t seq = tick - 100;
     const uint64_t digest = 0x1234 ^ static_cast<uint64_t>(tick) * 977u;
+    EXPECT_EQ(a.turn(tick, true), CommandTurn::kCommand);
     a.sent(tick, seq, digest);
-    EXPECT_EQ(a.turn(), CommandTurn::kCommand);
     EXPECT_FALSE(a.heard(tick, seq, digest, tick)) << tick;
     // Heard again later (a re-publish, a slow path): still ours.
     if (tick > 110) {
@@ -316,11 +308,16 @@ TEST(CommandArbiter, ItsOwnCommandsHeardBackAreNotAnotherController) {
   EXPECT_FALSE(a.standing_by());
 }
 
-TEST(CommandArbiter, AnotherControllersCommandMakesItStandByUntilTheChannelIsQuiet) {
+TEST(CommandArbiter, AnotherControllersCommandsMakeItStandByUntilTheChannelIsQuiet) {
   CommandArbiter a(arbiter());
+  EXPECT_EQ(a.turn(500, true), CommandTurn::kCommand);
   a.sent(500, 400, 0xAAAA);
-  // The same seq and tick with another digest, another seq: not ours.
+  // The same seq and tick with another digest: not ours. One tick heard: a commanding controller goes on.
   EXPECT_TRUE(a.heard(500, 400, 0xBBBB, 500));
+  EXPECT_EQ(a.turn(501, true), CommandTurn::kCommand);
+  a.sent(501, 401, 0xAAAB);
+  EXPECT_TRUE(a.heard(501, 7, 0xCCCC, 501));  // a second tick: another controller commands
+  EXPECT_EQ(a.turn(502, true), CommandTurn::kStandBy);
   EXPECT_TRUE(a.standing_by());
   EXPECT_EQ(a.stood_by(), 1);
   const int wait = a.wait_states();
@@ -328,60 +325,81 @@ TEST(CommandArbiter, AnotherControllersCommandMakesItStandByUntilTheChannelIsQui
   EXPECT_LE(wait, 100);
   // While the other one commands (a command per state), the wait starts again each time.
   for (int k = 0; k < 300; ++k) {
-    EXPECT_EQ(a.turn(), CommandTurn::kStandBy) << k;
-    EXPECT_TRUE(a.heard(501 + k, 7 + k, 0xCCCC, 501 + k));
+    EXPECT_TRUE(a.heard(502 + k, 8 + k, 0xCCCC, 502 + k));
+    EXPECT_EQ(a.turn(503 + k, false), CommandTurn::kStandBy) << k;
   }
   EXPECT_EQ(a.stood_by(), 1);  // one stand-by, however long
-  EXPECT_EQ(a.foreign_heard(), 301);
-  // It stops: after `wait` quiet states, take over.
-  EXPECT_EQ(turns_to_take_over(a), wait);
+  EXPECT_EQ(a.foreign_heard(), 302);
+  // It stops: after `wait` quiet states (re-published ones count), take over.
+  int k = 0;
+  for (; k < 200 && a.turn(803 + k / 2, false) == CommandTurn::kStandBy; ++k) {
+  }
+  EXPECT_EQ(k + 1, wait);
   EXPECT_FALSE(a.standing_by());
-  EXPECT_EQ(a.turn(), CommandTurn::kCommand);
+  EXPECT_EQ(a.turn(900, true), CommandTurn::kCommand);
 }
 
-TEST(CommandArbiter, ACommandTooOldForTheRobotToFollowIsNotCommandingIt) {
+TEST(CommandArbiter, OneForgedCommandDoesNotStopACommandingController) {
   CommandArbiter a(arbiter());
-  EXPECT_FALSE(a.heard(974, 3, 0x1, 1000));  // 26 ticks behind
-  EXPECT_FALSE(a.standing_by());
-  EXPECT_TRUE(a.heard(975, 3, 0x1, 1000));  // 25 behind: the robot still follows it
-  EXPECT_TRUE(a.standing_by());
-  // Before any robot state, every command heard is live; forged extreme ticks do not overflow.
+  for (int64_t tick = 0; tick < 1000; ++tick) {
+    EXPECT_EQ(a.turn(tick, true), CommandTurn::kCommand) << tick;
+    a.sent(tick, tick, 0xA0);
+    if (tick % 100 == 50) a.heard(tick, 12345, 0xF0, tick);  // one forged packet every 0.4 s
+  }
+  EXPECT_EQ(a.foreign_heard(), 10);
+  EXPECT_EQ(a.stood_by(), 0);
+  // Ticks the robot would not follow are not heard at all: too old, or ahead of its states.
+  EXPECT_FALSE(a.heard(974, 3, 0x1, 1000));  // 26 behind
+  EXPECT_TRUE(a.heard(975, 3, 0x1, 1000));   // 25 behind
+  EXPECT_FALSE(a.heard(1003, 3, 0x1, 1000));
+  EXPECT_TRUE(a.heard(1002, 3, 0x1, 1000));
+  EXPECT_FALSE(a.heard(std::numeric_limits<int64_t>::max(), 3, 0x1, 1000));
+  EXPECT_FALSE(a.heard(std::numeric_limits<int64_t>::min(), 3, 0x1, 1000));
+  EXPECT_EQ(a.turn(1000, true), CommandTurn::kStandBy);  // 975 and 1002: two ticks
+}
+
+TEST(CommandArbiter, OneAboutToTakeTheRobotStandsBackOnOneCommandHeardBeforeItsLock) {
+  // Started beside a controller that runs: it hears its commands before any state is locked (robot tick -1).
   CommandArbiter b(arbiter());
-  EXPECT_TRUE(b.heard(std::numeric_limits<int64_t>::min(), 0, 0x1, -1));
+  EXPECT_TRUE(b.heard(740, 739, 0xA0, -1));
+  EXPECT_EQ(b.turn(741, false), CommandTurn::kStandBy);  // judged at the first turn: live
+  // Heard before the lock but for a tick the robot has long passed: not live, nothing to stand back for.
   CommandArbiter c(arbiter());
-  EXPECT_FALSE(c.heard(std::numeric_limits<int64_t>::min(), 0, 0x1, 1000));
-  EXPECT_TRUE(c.heard(std::numeric_limits<int64_t>::max(), -5, 0x1, 1000));
+  EXPECT_TRUE(c.heard(100, 99, 0xA0, -1));
+  EXPECT_EQ(c.turn(741, false), CommandTurn::kCommand);
 }
 
 TEST(CommandArbiter, TwoThatCommandAtOnceBothStandBackAndOneTakesTheRobot) {
-  // Two controllers on one channel, each hearing the other's commands; the robot gives each a state per tick.
-  // Over many seeds, both stand back at the clash, and the one with the shorter wait commands alone after it
-  // (the other hears it first and waits again); equal waits clash again, and the next draw decides.
-  int clashes_resolved = 0;
+  // Two controllers on one channel, each hearing the other's commands one state later; the robot gives each
+  // a state per tick. Over many seeds, both stand back after the clash, and the one with the shorter wait
+  // commands alone after it (the other hears it first and waits again); equal waits clash again, and the
+  // next draw decides.
   for (uint64_t seed = 1; seed <= 200; ++seed) {
     CommandArbiter a(arbiter(seed)), b(arbiter(seed * 7919 + 13));
     int64_t seq_a = 0, seq_b = 0;
     int both_commanded = 0, alone = 0;
+    bool a_cmd = false, b_cmd = false;  // commanding (sent the last state's command)
     for (int64_t tick = 0; tick < 2000; ++tick) {
-      const bool cmd_a = a.turn() != CommandTurn::kStandBy;
-      const bool cmd_b = b.turn() != CommandTurn::kStandBy;
-      if (cmd_a) a.sent(tick, seq_a, 0xA0 + static_cast<uint64_t>(tick));
-      if (cmd_b) b.sent(tick, seq_b, 0xB0 + static_cast<uint64_t>(tick));
+      const bool cmd_a = a.turn(tick, a_cmd) != CommandTurn::kStandBy;
+      const bool cmd_b = b.turn(tick, b_cmd) != CommandTurn::kStandBy;
+      const uint64_t da = 0xA0 + static_cast<uint64_t>(tick), db = 0xB0 + static_cast<uint64_t>(tick);
+      if (cmd_a) a.sent(tick, seq_a, da);
+      if (cmd_b) b.sent(tick, seq_b, db);
       both_commanded += cmd_a && cmd_b;
       alone += cmd_a != cmd_b;
-      // Each hears both commands (its own too), in either order.
-      if (cmd_a) a.heard(tick, seq_a, 0xA0 + static_cast<uint64_t>(tick), tick);
-      if (cmd_b) a.heard(tick, seq_b, 0xB0 + static_cast<uint64_t>(tick), tick);
-      if (cmd_a) b.heard(tick, seq_a, 0xA0 + static_cast<uint64_t>(tick), tick);
-      if (cmd_b) b.heard(tick, seq_b, 0xB0 + static_cast<uint64_t>(tick), tick);
+      // Each hears both commands (its own too) before the next state.
+      for (CommandArbiter* x : {&a, &b}) {
+        if (cmd_a) x->heard(tick, seq_a, da, tick);
+        if (cmd_b) x->heard(tick, seq_b, db, tick);
+      }
       seq_a += cmd_a;
       seq_b += cmd_b;
+      a_cmd = cmd_a;
+      b_cmd = cmd_b;
     }
-    EXPECT_GE(both_commanded, 1) << seed;  // they started together
-    EXPECT_LE(both_commanded, 3) << seed;  // and clashed a few times at most
+    EXPECT_GE(both_commanded, 2) << seed;  // they started together, and a commanding one needs two ticks
+    EXPECT_LE(both_commanded, 6) << seed;  // and clashed a few times at most
     EXPECT_GT(alone, 1700) << seed;        // then one commanded, alone, to the end
     EXPECT_NE(a.standing_by(), b.standing_by()) << seed;
-    clashes_resolved += a.standing_by() != b.standing_by();
   }
-  EXPECT_EQ(clashes_resolved, 200);
 }

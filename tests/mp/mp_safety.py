@@ -477,12 +477,19 @@ def pause(p, seconds):
 
 
 def finish_realtime(ctx, sim, ctl, rec):
-    """The sim's run must end with exit 0 and the controller still running; returns the recorded log."""
+    """The sim's run must end with exit 0 and the controller still running; returns the recorded log.
+    With one controller, none of its own commands (across take-overs, pauses, ticks going back) may have
+    been taken for another controller's."""
     rc = ctx.procs.wait(sim, 60, "rectify-sim")
     check(rc == 0, "rectify-sim exited %d: %s" % (rc, ctx.procs.output(sim)))
     check(ctl.poll() is None, "the controller exited: %s" % ctx.procs.output(ctl))
     ctx.procs.stop(ctl)
-    return rec.finish()
+    log = rec.finish()
+    statuses = M.msgs(log, "RECTIFY_STATUS")
+    check(statuses and statuses[-1].foreign_commands == 0 and "stood by 0 times" in ctx.procs.output(ctl, "out"),
+          "one controller took its own commands for another's: foreign_commands %s\n%s"
+          % (statuses[-1].foreign_commands if statuses else None, ctx.procs.output(ctl, "out")))
+    return log
 
 
 def expect_tracking_after(log, tick, what):
@@ -800,12 +807,13 @@ def t_second_controller(ctx):
     while the first commands the robot, on the same channels. Before, both answered every state; the sim
     followed whichever command came first each tick, jumping between the two streams (commands up to
     0.68 mm from the last, 731 followed only at the robot's limits, the true RMS 3x the clean run's),
-    and no process said a word. Expected: the second hears the first's commands before its own first
-    one and stands by: it names the other controller on stderr, its STATUS says ROBOT_STANDBY with
-    foreign_commands > 0, and it sends no command (one command per tick on the channel; the sim saw no
-    conflicting command). At tick ~1300 the first is killed (SIGKILL): the sim holds and reports the
-    timeout, the second takes the robot over once it has heard no other command for its wait (50-100
-    states) and tracks it; the commanded and actual tool steps stay within the bound throughout."""
+    and no process said a word. Expected: the second hears the first's commands while it locks onto the
+    robot and stands by before its own first command: it names the other controller on stderr, its
+    STATUS says ROBOT_STANDBY with foreign_commands > 0, and the channel carries one command per tick
+    (a first answer more than a servo period late could let the second send one or two; then both stand
+    back and one takes the robot). At tick ~1300 the first is killed (SIGKILL): the second, the only one
+    left, commands the robot (taking it over once it has heard no other command for its wait, 50-100
+    states), and tracks it; the commanded and actual tool steps stay within the bound throughout."""
     rec = H.Recorder(ctx.lc, ctx.path("second.lcmlog"))
     first = start_controller(ctx)
     sim, js = realtime(ctx, "second")
@@ -814,7 +822,7 @@ def t_second_controller(ctx):
                                              "0.4"])
     standby = H.wait_for_message(ctx.lc, "RECTIFY_STATUS", 20, lambda m: m.robot_link == ROBOT_STANDBY)
     check(standby is not None, "the second controller did not stand by:\n" + ctx.procs.output(second))
-    wait_tick(ctx, max(1300, standby.tick + 100))
+    wait_tick(ctx, 1300)
     killed_at = wait_tick(ctx, 0).tick
     first.kill()
     first.wait()
@@ -829,21 +837,25 @@ def t_second_controller(ctx):
     check(standby.foreign_commands > 0 and "another controller" in standby.last_error,
           "the stand-by STATUS: foreign_commands %d, last_error %r" % (standby.foreign_commands, standby.last_error))
     summary = H.load_json(js)
-    check(summary["conflicting_commands"] == 0, "the sim saw conflicting commands: %s" % summary)
     by_tick = commands_by_tick(log)
     two = sorted(k for k, v in by_tick.items() if len(v) > 1)
-    check(not two, "two commands for one tick (both controllers commanded): ticks %s" % two[:10])
-    took = [int(ln.split("taking the robot over at tick ")[1].split()[0]) for ln in err.splitlines()
-            if "taking the robot over at tick " in ln]
-    check(len(took) == 1 and took[0] > killed_at, "the second controller took over at %s (the first killed at tick"
-          " %d):\n%s" % (took, killed_at, err))
-    check(summary["command_timeouts"] >= 1, "the sim reported no command timeout: %s" % summary)
-    check("stood by 1 times" in out, "the second controller's summary:\n" + out)
+    check(len(two) <= 3 and summary["conflicting_commands"] <= 3,
+          "ticks with two commands (both controllers commanded): %s; the sim: %d conflicting"
+          % (two[:10], summary["conflicting_commands"]))
+    took = [int(ln.split("took the robot over at tick ")[1].split()[0]) for ln in err.splitlines()
+            if "took the robot over at tick " in ln]
+    check(took, "the second controller never took the robot over:\n" + err)
+    if not two:  # the usual case: it never commanded while the first lived
+        check(summary["conflicting_commands"] == 0, "the sim saw conflicting commands: %s" % summary)
+        check(len(took) == 1 and took[0] > killed_at, "the second controller took over at %s (the first killed at "
+              "tick %d):\n%s" % (took, killed_at, err))
+        check(summary["command_timeouts"] >= 1, "the sim reported no command timeout: %s" % summary)
     expect_tool_bounded(log, "a second controller, then the first killed")
-    k = expect_tracking_after(log, took[0], "the second controller after the take-over")
+    k = expect_tracking_after(log, max(took[-1], killed_at + 100), "the second controller, alone")
     heard = int(err.split("a command for tick ")[1].split()[0])
-    print("second controller: stood by on hearing the first's command for tick %d (sent none, none conflicting), took "
-          "the robot over at tick %d (the first killed at %d), tracking at tick %d" % (heard, took[0], killed_at, k))
+    print("second controller: stood by on hearing the first's command for tick %d (%d ticks with two commands), took "
+          "the robot over at tick %s (the first killed at %d), tracking at tick %d"
+          % (heard, len(two), took, killed_at, k))
 
 
 def t_two_controllers_at_once(ctx):
@@ -867,8 +879,8 @@ def t_two_controllers_at_once(ctx):
         ctx.procs.stop(p)
     log = rec.finish()
     errs = [ctx.procs.output(p) for p in (a, b)]
-    took = [[int(ln.split("taking the robot over at tick ")[1].split()[0]) for ln in e.splitlines()
-             if "taking the robot over at tick " in ln] for e in errs]
+    took = [[int(ln.split("took the robot over at tick ")[1].split()[0]) for ln in e.splitlines()
+             if "took the robot over at tick " in ln] for e in errs]
     check(all("standing by" in e for e in errs), "not both stood back:\n%s\n----\n%s" % tuple(errs))
     check(any(took), "neither took the robot over:\n%s\n----\n%s" % tuple(errs))
     last = max(t for ts in took for t in ts)

@@ -121,6 +121,24 @@ TEST(LogReport, ReadsAValidRun) {
   EXPECT_EQ(text.find("refused"), std::string::npos) << text;
 }
 
+// Two controllers: the status of the one standing by (its last answered step, on the robot's current
+// tick) is not the tick's.
+TEST(LogReport, AStatusOfAControllerStandingByIsNotTheTicks) {
+  LogRun r = make_run(20);
+  rectify::rectify_status_t standby{};
+  standby.tick = 10;
+  standby.utime = 1000000 + 10 * 4000;
+  standby.state = rectify::rectify_status_t::STATE_KINEMATICS_FAULT;
+  standby.task_correction[1] = 0.005;
+  standby.robot_link = rectify::rectify_status_t::ROBOT_STANDBY;
+  standby.last_error = "another controller commands this robot";
+  r.events.push_back(event(999, "RECTIFY_STATUS", encode(standby)));
+  const LogSummary s = analyse(r.log());
+  ASSERT_EQ(s.records.size(), 20u);
+  EXPECT_EQ(s.records[10].state, 0);
+  EXPECT_EQ(s.records[10].correction_y_m, 0.0);
+}
+
 // A joint_state_t that claims n joints in 28 bytes.
 Bytes joint_state_claiming(int64_t n) {
   Bytes b;

@@ -125,21 +125,30 @@ class FollowingWatchdog {
 // whichever arrives first each tick: it jumps between them. Every controller
 // hears every command on the channel, its own included, so it can tell a
 // command it did not send (its own are remembered by seq, tick and a digest
-// of the message). One that hears another controller's live command (for a
-// tick at most `live_ticks` behind the robot: the robot would still follow
-// it) stands by: it sends no command, and takes the robot over afresh only
-// once `quiet_states` robot states, plus a random share of
-// `quiet_jitter_states`, have come with no other command heard. So a
-// controller started beside one that runs hears it before its own first
-// command and never commands; two that command at once both stand back,
-// and the shorter random wait decides which one takes the robot (the other
-// hears it before its own wait ends). The wait is longer than RobotLink's
-// max_tick_skip, so a controller that was paused (and stood by) finds the
-// stream moved on and takes it over from the measured joints.
+// of the message). Another controller's command is live when the robot could
+// follow it: for a tick from `live_ticks` behind the robot's latest to
+// `ahead_ticks` past it (a controller answers the states it has heard).
+// Before the robot is locked, every command heard is kept and judged at the
+// first turn().
+//
+// A controller that commands stands by when it has heard live commands for
+// `confirm_ticks` distinct ticks (one forged packet does not stop it); one
+// that does not command yet (it is about to take the robot) stands back on
+// one, so a controller started beside one that runs, which hears it while it
+// locks onto the robot, never commands. Standing by, it sends no command and
+// takes the robot over afresh once `quiet_states` robot states, plus a
+// random share of `quiet_jitter_states`, have come with no live command
+// heard. Two that command at once both stand back, and the shorter random
+// wait decides which one takes the robot (the other hears it before its own
+// wait ends). The wait is longer than RobotLink's max_tick_skip, so a
+// controller that was paused (and stood by) finds the stream moved on and
+// takes it over from the measured joints.
 //
 // Pure logic: no clock, no I/O, no allocation.
 struct CommandArbiterConfig {
   int64_t live_ticks = 25;
+  int64_t ahead_ticks = 2;
+  int confirm_ticks = 2;
   int quiet_states = 50;
   int quiet_jitter_states = 50;
   uint64_t seed = 1;  // of the random share of the wait
@@ -158,11 +167,13 @@ class CommandArbiter {
 
   // A command this controller sent.
   void sent(int64_t tick, int64_t seq, uint64_t digest);
-  // A command heard on the channel, with the robot's latest tick (-1: none
-  // yet). true: another controller's live command.
+  // A command heard on the channel (its joints already checked: the robot's
+  // count, finite), with the robot's latest tick (-1: none locked yet).
+  // true: another controller's, live (or not judged yet).
   bool heard(int64_t tick, int64_t seq, uint64_t digest, int64_t robot_tick);
-  // Before answering an accepted state.
-  CommandTurn turn();
+  // Before answering a state of the robot at `robot_tick` (a re-published one
+  // too); `commanding`: this controller commands the robot now.
+  CommandTurn turn(int64_t robot_tick, bool commanding);
 
   bool standing_by() const { return standing_by_; }
   int64_t foreign_heard() const { return foreign_; }  // other controllers' live commands heard
@@ -176,8 +187,16 @@ class CommandArbiter {
     int64_t tick = -1, seq = -1;
     uint64_t digest = 0;
   };
+  bool live(int64_t tick, int64_t robot_tick) const;
+  int live_ticks_heard(int64_t robot_tick) const;
+  void stand_by();
+
   CommandArbiterConfig cfg_;
   std::array<Sent, kOwnRing> own_{};
+  static constexpr int kHeldTicks = 4;  // distinct ticks of other controllers' commands kept
+  std::array<int64_t, kHeldTicks> heard_ticks_{};
+  int n_heard_ = 0;
+  bool heard_since_turn_ = false;
   uint64_t rng_;
   bool standing_by_ = false;
   int quiet_ = 0, wait_ = 0;

@@ -81,6 +81,17 @@ int main(int argc, char** argv) {
   faults->add_option("--fault-reorder-seam", o.reorder_seam, "delay this fraction behind the next one")
       ->check(cli::Finite)
       ->check(cli::InRange(0.0, 1.0));
+  faults
+      ->add_option("--fault-clock-step-ms", o.clock_step_ms,
+                   "the cell's clock steps by this much (negative: back) at --fault-clock-step-at-s: every time "
+                   "stamp published after it is off by it, as after an NTP step")
+      ->check(cli::Finite)
+      ->check(cli::InRange(-3.6e6, 3.6e6, "ms"));
+  faults
+      ->add_option("--fault-clock-step-at-s", o.clock_step_at_s,
+                   "when the clock steps (s of simulated time; default 0)")
+      ->check(cli::Finite)
+      ->check(cli::InRange(0.0, kMaxDurationS, "s"));
   faults->add_option("--fault-seed", o.fault_seed, "seed of the fault injection, >= 0")->check(cli::NonNegativeSeed);
   app.add_flag("-q,--quiet", o.quiet, "no summary on stdout");
   app.add_flag("!--no-robot-state", o.robot_state,

@@ -309,7 +309,7 @@ class SimNode::Impl {
     rec.true_ry_rad = t.error[4];
     if (t.sensor_plane_found) rec.sensor_plane_true_y_m = t.sensor_plane_error[1];
     rectify::sim_truth_t truth{};
-    truth.utime = t.utime;
+    truth.utime = stamp(t.utime);
     truth.seq = truth_seq_++;
     truth.tick = plant_->tick();
     for (int i = 0; i < 6; ++i) truth.true_error[i] = t.error[i];
@@ -320,9 +320,15 @@ class SimNode::Impl {
     return rec;
   }
 
+  // A time stamp as the cell's clock gives it (--fault-clock-step-ms).
+  int64_t stamp(int64_t utime) const {
+    if (o_.clock_step_ms == 0 || static_cast<double>(utime) < o_.clock_step_at_s * 1e6) return utime;
+    return utime + static_cast<int64_t>(std::llround(o_.clock_step_ms * 1e3));
+  }
+
   void publish_seam(const SeamMeasurement& m, TickRecord& rec) {
     rectify::seam_offset_t msg{};
-    msg.utime = m.capture_utime;
+    msg.utime = stamp(m.capture_utime);
     msg.seq = m.seq;
     for (int i = 0; i < 6; ++i) msg.offset[i] = m.offset[i];
     msg.valid_mask = static_cast<int32_t>(m.valid_mask);
@@ -343,7 +349,7 @@ class SimNode::Impl {
     if (o_.robot_state) {
       const Eigen::VectorXd& q = program_->joints_at_tick(js.tick);
       rectify::robot_state_t rs{};
-      rs.utime = js.utime;
+      rs.utime = stamp(js.utime);
       rs.tick = js.tick;
       rs.n = n_;
       rs.measured.assign(js.position.data(), js.position.data() + n_);
@@ -354,7 +360,7 @@ class SimNode::Impl {
       bus_.publish(ch_.robot_state, &rs);
     }
     rectify::joint_state_t msg{};
-    msg.utime = js.utime;
+    msg.utime = stamp(js.utime);
     msg.tick = js.tick;
     msg.n = n_;
     msg.names = plant_->arm().joint_names();

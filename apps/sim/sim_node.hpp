@@ -30,6 +30,9 @@ struct SimOptions {
   int64_t seed = -1;
   double sensor_stop_s = -1;
   double drop_seam = 0, duplicate_seam = 0, reorder_seam = 0;
+  // The cell's clock stepped (an NTP step, an operator): every time stamp
+  // taken at or after clock_step_at_s (simulated) is published this much off.
+  double clock_step_ms = 0, clock_step_at_s = 0;
   uint64_t fault_seed = 1;
   std::string csv, summary;
   bool quiet = false;

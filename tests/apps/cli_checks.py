@@ -141,7 +141,9 @@ def check_rectify_sim(exe, work, source):
     for flag, value in [("--duration-s", "1e18"), ("--duration-s", "nan"), ("--duration-s", "0"),
                         ("--max-rtf", "nan"), ("--wait-controller-s", "nan"), ("--command-timeout-ms", "inf"),
                         ("--fault-drop-seam", "nan"), ("--fault-sensor-stop-s", "-inf"), ("--rt-priority", "0"),
-                        ("--rt-priority", "100"), ("--cpu", "-1"), ("--cpu", "x")]:
+                        ("--rt-priority", "100"), ("--cpu", "-1"), ("--cpu", "x"),
+                        ("--fault-clock-step-ms", "4e6"), ("--fault-clock-step-ms", "nan"),
+                        ("--fault-clock-step-at-s", "-1")]:
         expect(exe, ["-s", tiny, flag, value, *memq], 2, [flag, value])
     for flag in ("--seed", "--fault-seed"):
         expect(exe, ["-s", tiny, flag, "-5", *memq], 2, [flag, "-5"])

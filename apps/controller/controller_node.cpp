@@ -408,16 +408,41 @@ class ControllerNode::Impl {
     return true;
   }
 
+  // A new stream that is the robot we command, following: its ticks continue
+  // our last command's within RobotLink's skip, and its tool is within the
+  // following bound of it (its time stamps stepped, a clock set). Its
+  // distance from that command (m), or -1.
+  double same_robot_following(const State& st, bool again) const {
+    if (again || !answered_ || following_.config().bound_m <= 0 || st.tick <= 0 || last_command_.tick > st.tick ||
+        st.tick - last_command_.tick > kSameRobotTicks || static_cast<int>(last_command_.commanded.size()) != n_)
+      return -1;
+    const double d = (chain_.forward_raw(st.measured.data()).translation() -
+                      chain_.forward_raw(last_command_.commanded.data()).translation())
+                         .norm();
+    return d <= following_.config().bound_m ? d : -1;
+  }
+
   // A new robot stream (the first, a restarted robot, or the same robot after
   // this process was paused), or a robot that stopped following: a fresh
   // controller that continues from the joints the robot holds, if they are
   // within the takeover bound.
   bool take_over(State& st, const std::vector<double>* programmed, bool again = false) {
+    const double following_m = same_robot_following(st, again);
     if (core_used_) fresh_core(again);
     if (!programmed_for(st, programmed)) return false;
     core_used_ = true;  // the program has been asked for this tick: a later try needs a fresh one
     rectify_error e = RECTIFY_OK;
-    if (st.tick > 0) {
+    if (st.tick > 0 && following_m >= 0) {
+      // The command in effect at the robot is our last one; its measured joints lag it while it moves.
+      const Eigen::VectorXd in_effect = Eigen::Map<const Eigen::VectorXd>(last_command_.commanded.data(), n_);
+      e = core_->resume(st.programmed, in_effect);
+      if (e == RECTIFY_OK)
+        std::fprintf(stderr,
+                     "rectify-controller: joined at tick %lld, resuming from its last command (of tick %lld; the"
+                     " robot %.3f mm from it, following): %s\n",
+                     static_cast<long long>(st.tick), static_cast<long long>(last_command_.tick), following_m * 1e3,
+                     rectify_strerror(e));
+    } else if (st.tick > 0) {
       // Joining a robot mid-run (a restart of either side): continue from where it is.
       e = core_->resume(st.programmed, st.measured);
       if (e == RECTIFY_OK && !again)
@@ -610,6 +635,7 @@ class ControllerNode::Impl {
   bool core_used_ = false;                            // core_ has seen a state: a new stream needs a fresh one
   bool first_step_done_ = false;                      // take_over() stepped the state answer() is about to answer
   static constexpr int64_t kTakeoverRetryTicks = 25;  // a refused robot is tried again this often
+  static constexpr int64_t kSameRobotTicks = 25;      // RobotLinkConfig::max_tick_skip
   int64_t next_takeover_tick_ = 0;
   RobotLink link_;
   int8_t robot_link_ = Status::ROBOT_NONE;

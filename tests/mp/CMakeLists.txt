@@ -56,7 +56,8 @@ set(mp_safety_tests
   mp_safety_commands_lost
   mp_safety_params_survive_takeover
   mp_safety_second_controller
-  mp_safety_two_controllers_at_once)
+  mp_safety_two_controllers_at_once
+  mp_safety_clock_step)
 foreach(t IN LISTS mp_tests mp_safety_tests)
   set(script ${mp_script})
   if(t MATCHES "^mp_safety_")
@@ -83,4 +84,4 @@ set_tests_properties(mp_logger_records_everything mp_fault_controller_restart mp
   mp_safety_controller_pause
   mp_safety_sim_restart mp_safety_sim_guard mp_safety_realtime_flags mp_safety_link_down
   mp_safety_commands_lost mp_safety_params_survive_takeover mp_safety_second_controller
-  mp_safety_two_controllers_at_once PROPERTIES RUN_SERIAL TRUE)
+  mp_safety_two_controllers_at_once mp_safety_clock_step PROPERTIES RUN_SERIAL TRUE)

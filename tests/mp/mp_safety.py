@@ -57,9 +57,9 @@ def actual_tool_steps(log):
 def commanded_tool_steps(log):
     """Per-step moves of the commanded tool position (STATUS.tool_position = FK of the command). A new
     librectify controller (its step counter starts again: a new controller process, or a robot taken over
-    afresh) starts from where the robot is, so its first command is measured against the tool's actual
-    position at that tick (SIM_TRUTH), not against the last command of its predecessor, which the robot
-    may never have applied."""
+    afresh) starts from where the robot is, or from the last command when the robot was following it (a
+    stream re-timed), so its first command is measured against the nearer of the tool's actual position
+    at that tick (SIM_TRUTH) and the last command (which the robot may never have applied)."""
     truth = {m.tick: list(m.tool_position) for m in M.msgs(log, "RECTIFY_SIM_TRUTH")}
     out, prev = [], None
     for s in M.msgs(log, "RECTIFY_STATUS"):
@@ -71,7 +71,10 @@ def commanded_tool_steps(log):
         if prev is None or s.steps < prev[2] or s.tick < prev[0]:
             ref = truth.get(s.tick)
             if prev is not None and ref is not None:
-                out.append((s.tick, sum((a - b) ** 2 for a, b in zip(p, ref)) ** 0.5, "from the actual tool"))
+                d_tool = sum((a - b) ** 2 for a, b in zip(p, ref)) ** 0.5
+                d_last = sum((a - b) ** 2 for a, b in zip(p, prev[1])) ** 0.5
+                out.append((s.tick, d_tool, "from the actual tool") if d_tool <= d_last else
+                           (s.tick, d_last, "from the last command"))
         else:
             out.append((s.tick, sum((a - b) ** 2 for a, b in zip(p, prev[1])) ** 0.5, "from the last command"))
         prev = (s.tick, p, s.steps)
@@ -895,6 +898,34 @@ def t_two_controllers_at_once(ctx):
           "over at ticks %s, tracking at tick %d" % (len(two), summary["conflicting_commands"], took, k))
 
 
+def t_clock_step(ctx):
+    """Real time: the cell's clock steps (an NTP step) by +1 s, then in a second run by -1 s, at 3 s
+    (tick 750): every time stamp of the robot's states and the sensor's samples after it is off by that
+    much. The controller refuses the first state (its time stamp disagrees with its tick) and takes the
+    re-timed stream as new. Before, it resumed from the measured joints, which lag the command in effect
+    while the arm moves: its first command was 0.17 mm back from the last, and only the sim's guard held
+    the tool (followed at the robot's limits). Expected: it resumes from its last command (the robot
+    follows it); the sim never has to limit a command; bounded; tracking again."""
+    for step_ms in (1000, -1000):
+        label = "clock%+d" % step_ms
+        rec = H.Recorder(ctx.lc, ctx.path(label + ".lcmlog"))
+        ctl = start_controller(ctx)
+        sim, js = realtime(ctx, label, extra_sim=["--fault-clock-step-ms", str(step_ms), "--fault-clock-step-at-s",
+                                                  "3"], duration=6.0)
+        log = finish_realtime(ctx, sim, ctl, rec)
+        err = ctx.procs.output(ctl)
+        check("refused: time stamp disagrees with the tick" in err and "resuming from its last command" in err,
+              "clock %+d ms: the controller did not take the re-timed stream over from its last command:\n%s"
+              % (step_ms, err))
+        summary = H.load_json(js)
+        check(summary["limited_commands"] == 0, "clock %+d ms: the sim had to limit %d commands: %s"
+              % (step_ms, summary["limited_commands"], ctx.procs.output(sim)))
+        expect_tool_bounded(log, "clock stepped %+d ms" % step_ms)
+        k = expect_tracking_after(log, 760, "clock stepped %+d ms" % step_ms)
+        print("clock stepped %+d ms at tick 750: re-timed stream taken over from the last command, no command "
+              "limited by the sim, tracking at tick %d" % (step_ms, k))
+
+
 TESTS = {
     "mp_safety_stray_first_state": t_stray_first_state,
     "mp_safety_forged_states": t_forged_states_and_samples,
@@ -910,6 +941,7 @@ TESTS = {
     "mp_safety_params_survive_takeover": t_params_survive_takeover,
     "mp_safety_second_controller": t_second_controller,
     "mp_safety_two_controllers_at_once": t_two_controllers_at_once,
+    "mp_safety_clock_step": t_clock_step,
 }
 
 if __name__ == "__main__":

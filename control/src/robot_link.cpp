@@ -184,4 +184,16 @@ CommandTurn CommandArbiter::turn(int64_t robot_tick, bool commanding) {
   return CommandTurn::kTakeOver;
 }
 
+bool SensorLock::accepted(std::string_view id) {
+  const bool other = locked_ && !same(id);
+  if (!locked_ || other) {
+    id_len_ = std::min(id.size(), kMaxId);
+    std::copy_n(id.data(), id_len_, id_.begin());
+    if (other) ++switches_;
+    locked_ = true;
+  }
+  idle_ = 0;
+  return other;
+}
+
 }  // namespace rectify::control

@@ -6,6 +6,7 @@
 #include <cmath>
 #include <cstdint>
 #include <limits>
+#include <string>
 
 #include "rectify_control/robot_link.hpp"
 
@@ -402,4 +403,67 @@ TEST(CommandArbiter, TwoThatCommandAtOnceBothStandBackAndOneTakesTheRobot) {
     EXPECT_GT(alone, 1700) << seed;        // then one commanded, alone, to the end
     EXPECT_NE(a.standing_by(), b.standing_by()) << seed;
   }
+}
+
+using rectify::control::SensorLock;
+using rectify::control::SensorLockConfig;
+
+TEST(SensorLock, FollowsTheFirstSensorWhoseSampleWasAcceptedAndRefusesEveryOther) {
+  SensorLock lock(SensorLockConfig{500});
+  EXPECT_TRUE(lock.admits("laser-b"));  // nothing locked: any sensor may be the first
+  EXPECT_FALSE(lock.locked());          // a sample librectify refused does not lock
+  EXPECT_FALSE(lock.accepted("laser-a"));
+  EXPECT_EQ(lock.id(), "laser-a");
+  // The locked sensor every 10 steps (25 Hz at 250 Hz), another in between, for 40 s.
+  for (int step = 1; step <= 10000; ++step) {
+    lock.stepped();
+    if (step % 10 == 0) {
+      ASSERT_TRUE(lock.admits("laser-a")) << step;
+      EXPECT_FALSE(lock.accepted("laser-a"));
+    }
+    if (step % 10 == 5) {
+      ASSERT_FALSE(lock.admits("laser-b")) << step;
+      lock.refused();
+    }
+  }
+  EXPECT_EQ(lock.refused_count(), 1000);
+  EXPECT_EQ(lock.switches(), 0);
+  EXPECT_FALSE(lock.admits(""));
+  EXPECT_FALSE(lock.admits("laser-a "));
+  EXPECT_FALSE(lock.admits("laser-"));
+}
+
+TEST(SensorLock, AnotherSensorIsLetInOnlyOnceTheLockedOneHadNothingAcceptedForTheLostSpan) {
+  SensorLock lock(SensorLockConfig{500});
+  lock.accepted("laser-a");
+  for (int step = 1; step < 500; ++step) {
+    lock.stepped();
+    ASSERT_FALSE(lock.admits("laser-b")) << step;  // its correction may still be in effect
+  }
+  lock.stepped();
+  EXPECT_EQ(lock.idle_states(), 500);
+  EXPECT_TRUE(lock.admits("laser-b"));
+  EXPECT_TRUE(lock.admits("laser-a"));  // whichever comes first and is accepted
+  EXPECT_TRUE(lock.accepted("laser-b"));
+  EXPECT_EQ(lock.switches(), 1);
+  EXPECT_EQ(lock.id(), "laser-b");
+  EXPECT_FALSE(lock.admits("laser-a"));  // the old one back: refused until b has been silent as long
+  for (int step = 0; step < 499; ++step) lock.stepped();
+  EXPECT_FALSE(lock.admits("laser-a"));
+  // A sample of the locked sensor restarts the span.
+  EXPECT_FALSE(lock.accepted("laser-b"));
+  for (int step = 0; step < 499; ++step) lock.stepped();
+  EXPECT_FALSE(lock.admits("laser-a"));
+}
+
+TEST(SensorLock, NamesAreComparedWhole) {
+  // Receivers refuse sensor_id longer than kMaxId (lcm_wire.hpp): the longest a
+  // controller meets is compared to its last byte.
+  SensorLock lock(SensorLockConfig{500});
+  const std::string longest(SensorLock::kMaxId, 'x');
+  lock.accepted(longest);
+  EXPECT_TRUE(lock.admits(longest));
+  EXPECT_FALSE(lock.admits(longest.substr(0, SensorLock::kMaxId - 1)));
+  EXPECT_FALSE(lock.admits(longest.substr(0, SensorLock::kMaxId - 1) + "y"));
+  EXPECT_EQ(lock.id().size(), SensorLock::kMaxId);
 }

@@ -18,7 +18,9 @@
 #pragma once
 
 #include <array>
+#include <cstddef>
 #include <cstdint>
+#include <string_view>
 #include <vector>
 
 namespace rectify::control {
@@ -201,6 +203,56 @@ class CommandArbiter {
   bool standing_by_ = false;
   int quiet_ = 0, wait_ = 0;
   int64_t foreign_ = 0, stood_by_ = 0;
+};
+
+// Which seam sensor drives the correction. Samples carry no authentication,
+// and librectify orders them by seq and capture time only, so two sensors on
+// one channel whose seqs run close would be accepted in turns and the
+// correction would follow a mix of both. SensorLock keeps to the sensor
+// (seam_offset_t.sensor_id) of the first sample librectify accepted and
+// refuses every other. Another sensor is let in only once the locked one has
+// had no sample accepted for `lost_states` servo steps: by then the
+// correction it drove has faded out (librectify's ramp-out), so a replaced or
+// renamed sensor starts from nothing and nothing is mixed. Counting servo
+// steps, not time stamps, keeps the rule clear of a stepped or forged clock.
+//
+// Pure logic: no clock, no I/O, no allocation.
+struct SensorLockConfig {
+  int64_t lost_states = 500;  // 2 s at 250 Hz: the default ramp-out after plus its duration
+};
+
+class SensorLock {
+ public:
+  static constexpr size_t kMaxId = 255;  // seam_offset_t.sensor_id as receivers accept it (lcm_wire.hpp)
+  explicit SensorLock(SensorLockConfig config) : cfg_(config) {}
+
+  // Whether a sample of sensor `id` may reach librectify.
+  bool admits(std::string_view id) const { return !locked_ || same(id) || idle_ >= cfg_.lost_states; }
+  // librectify accepted a sample of `id` (an admitted one): it is the locked
+  // sensor from now on. true: a different sensor than before took the lock.
+  bool accepted(std::string_view id);
+  // One sample refused by admits().
+  void refused() { ++refused_; }
+  // One servo step done.
+  void stepped() {
+    if (idle_ < cfg_.lost_states) ++idle_;
+  }
+
+  bool locked() const { return locked_; }
+  std::string_view id() const { return {id_.data(), id_len_}; }
+  int64_t refused_count() const { return refused_; }
+  int64_t switches() const { return switches_; }  // times another sensor took the lock
+  int64_t idle_states() const { return idle_; }   // servo steps since the locked sensor's last accepted sample
+  const SensorLockConfig& config() const { return cfg_; }
+
+ private:
+  bool same(std::string_view id) const { return id.substr(0, kMaxId) == this->id(); }
+
+  SensorLockConfig cfg_;
+  bool locked_ = false;
+  std::array<char, kMaxId> id_{};
+  size_t id_len_ = 0;
+  int64_t idle_ = 0, refused_ = 0, switches_ = 0;
 };
 
 }  // namespace rectify::control

@@ -361,6 +361,7 @@ struct Layout<rectify::rectify_status_t> {
       RECTIFY_WIRE_SCALAR(worst_lateness_us),
       RECTIFY_WIRE_SCALAR(robot_timeouts),
       RECTIFY_WIRE_SCALAR(foreign_commands),
+      RECTIFY_WIRE_SCALAR(rejected_other_sensor),
   };
 };
 

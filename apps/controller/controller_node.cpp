@@ -10,6 +10,7 @@
 #include <algorithm>
 #include <array>
 #include <chrono>
+#include <cmath>
 #include <cstdio>
 #include <cstring>
 #include <limits>
@@ -62,6 +63,14 @@ uint64_t command_digest(const rectify::joint_command_t& c) {
   return h;
 }
 
+// Another sensor is let in once the locked one's correction has faded out.
+SensorLockConfig sensor_lock_config(const ControllerSettings& c, const RobotLinkConfig& link) {
+  SensorLockConfig s;
+  const double span_us = (c.ramp_out_after_s + c.ramp_out_duration_s) * 1e6;
+  s.lost_states = std::max<int64_t>(1, static_cast<int64_t>(std::ceil(span_us / link.servo_period_us)));
+  return s;
+}
+
 // Each process draws its own share of the stand-by wait (CommandArbiter).
 CommandArbiterConfig arbiter_config() {
   CommandArbiterConfig c;
@@ -83,6 +92,7 @@ class ControllerNode::Impl {
         link_(link_config(setup.robot, chain_)),
         following_(following_config(setup.controller, setup.robot)),
         arbiter_(arbiter_config()),
+        sensor_lock_(sensor_lock_config(setup.controller, link_config(setup.robot, chain_))),
         reject_("rectify-controller"),
         malformed_(&reject_) {
     n_ = chain_.dof();
@@ -190,14 +200,17 @@ class ControllerNode::Impl {
           " (deadline misses): %lld of %lld; robot timeouts %lld; LCM sends lost %lld\n"
           "  following error (the robot's tool from the last command) max %.3f mm; not following %lld times"
           " (bound %.3f mm)\n"
-          "  other controllers' commands heard %lld; stood by %lld times\n",
+          "  other controllers' commands heard %lld; stood by %lld times\n"
+          "  seam sensor %s; samples of other sensors refused %lld; sensor changes %lld\n",
           o_.realtime_in_effect.c_str(), static_cast<long long>(lateness_.percentile_us(0.5)),
           static_cast<long long>(lateness_.percentile_us(0.99)), static_cast<long long>(lateness_.worst_us()),
           static_cast<long long>(lateness_.budget_us()), static_cast<long long>(lateness_.over_budget()),
           static_cast<long long>(lateness_.count()), static_cast<long long>(robot_timeouts_),
           static_cast<long long>(bus_.lcm_send_failures()), following_.max_error_m() * 1e3,
           static_cast<long long>(not_following_), following_.config().bound_m * 1e3,
-          static_cast<long long>(arbiter_.foreign_heard()), static_cast<long long>(arbiter_.stood_by()));
+          static_cast<long long>(arbiter_.foreign_heard()), static_cast<long long>(arbiter_.stood_by()),
+          sensor_lock_.locked() ? quoted(sensor_lock_.id()).c_str() : "none heard",
+          static_cast<long long>(sensor_lock_.refused_count()), static_cast<long long>(sensor_lock_.switches()));
       if (bus_.loop_socket_open()) std::printf("  %s\n", bus_.loop_summary().c_str());
     }
     return 0;
@@ -207,12 +220,38 @@ class ControllerNode::Impl {
   void on_seam(const rectify::seam_offset_t& m) {
     // Standing by, this core is not stepped (its clock stands): a take-over builds a fresh one anyway.
     if (arbiter_.standing_by()) return;
+    if (!sensor_lock_.admits(m.sensor_id)) {
+      sensor_lock_.refused();
+      last_error_ = "seam sample of sensor " + quoted(m.sensor_id) + " (seq " + std::to_string(m.seq) +
+                    ") refused: following sensor " + quoted(sensor_lock_.id());
+      last_error_utime_ = m.utime;
+      return reject_.reject("other_sensor", last_error_);
+    }
     const rectify_error e = core_->on_seam(m.utime, m.seq, static_cast<uint32_t>(m.valid_mask), m.offset);
     if (e != RECTIFY_OK) {
       last_error_ = rectify_strerror(e);
       last_error_utime_ = m.utime;
       reject_.reject("seam", std::string(rectify_strerror(e)) + " (seq " + std::to_string(m.seq) + ")");
+      return;
     }
+    const std::string before = sensor_lock_.locked() ? quoted(sensor_lock_.id()) : std::string();
+    const int64_t idle = sensor_lock_.idle_states();
+    if (sensor_lock_.accepted(m.sensor_id))
+      std::fprintf(stderr,
+                   "rectify-controller: seam sensor %s had no sample accepted for its ramp-out (%lld servo steps): "
+                   "following sensor"
+                   " %s from seq %lld on\n",
+                   before.c_str(), static_cast<long long>(idle), quoted(m.sensor_id).c_str(),
+                   static_cast<long long>(m.seq));
+    else if (before.empty() && !o_.quiet)
+      std::fprintf(stderr, "rectify-controller: following seam sensor %s\n", quoted(m.sensor_id).c_str());
+  }
+
+  // A sensor's name as it came off the network, fit for a log line.
+  static std::string quoted(std::string_view id) {
+    std::string q = "'";
+    for (const char c : id.substr(0, 64)) q += (c >= 0x20 && c < 0x7f) ? c : '?';
+    return q + (id.size() > 64 ? "...'" : "'");
   }
 
   // A state of the robot: scenario mode (programmed = nullptr: the program
@@ -308,6 +347,7 @@ class ControllerNode::Impl {
   // channel has been quiet.
   void stand_by(const State& st) {
     robot_link_ = Status::ROBOT_STANDBY;
+    sensor_lock_.stepped();
     if (o_.exit_at_end && program_ && st.tick >= program_->ticks() - 1) finished_ = true;
   }
 
@@ -504,6 +544,7 @@ class ControllerNode::Impl {
         first_step_done_ ? core_->last() : core_->step(st.tick, st.utime, st.programmed, st.measured, st.path_distance);
     first_step_done_ = false;
     core_used_ = true;
+    sensor_lock_.stepped();
     if (cmd.error != RECTIFY_OK) {
       ++step_errors_;
       last_error_ = rectify_strerror(cmd.error);
@@ -622,6 +663,7 @@ class ControllerNode::Impl {
     s.worst_lateness_us = lateness_.worst_us();
     s.robot_timeouts = robot_timeouts_;
     s.foreign_commands = arbiter_.foreign_heard();
+    s.rejected_other_sensor = sensor_lock_.refused_count();
     bus_.publish(ch_.status, &s);
   }
 
@@ -658,6 +700,7 @@ class ControllerNode::Impl {
   int64_t not_following_ = 0;
   FollowingWatchdog following_;
   CommandArbiter arbiter_;
+  SensorLock sensor_lock_;
   int64_t foreign_tick_ = 0, foreign_seq_ = 0;  // the last other controller's command heard
   TrackingStateLog state_log_{"rectify-controller"};
   std::chrono::steady_clock::time_point not_following_line_{};

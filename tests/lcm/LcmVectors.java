@@ -166,6 +166,7 @@ public final class LcmVectors
         m.worst_lateness_us = 20000;
         m.robot_timeouts = 21;
         m.foreign_commands = 22;
+        m.rejected_other_sensor = 23;
         return m;
     }
 

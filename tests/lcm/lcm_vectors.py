@@ -137,6 +137,7 @@ EXPECTED = {
         worst_lateness_us=20000,
         robot_timeouts=21,
         foreign_commands=22,
+        rejected_other_sensor=23,
     ),
 }
 

@@ -187,6 +187,7 @@ static void expected_status(rectify_rectify_status_t* m) {
   m->worst_lateness_us = 20000;
   m->robot_timeouts = 21;
   m->foreign_commands = 22;
+  m->rejected_other_sensor = 23;
 }
 
 /* ---- field comparison (doubles bit-exact) ---- */
@@ -335,6 +336,7 @@ static void compare_status(const rectify_rectify_status_t* got, const rectify_re
   CHECK_I(worst_lateness_us);
   CHECK_I(robot_timeouts);
   CHECK_I(foreign_commands);
+  CHECK_I(rejected_other_sensor);
 }
 
 /* ---- hex files ---- */

@@ -176,6 +176,7 @@ rectify::rectify_status_t expectedStatus() {
   m.worst_lateness_us = 20000;
   m.robot_timeouts = 21;
   m.foreign_commands = 22;
+  m.rejected_other_sensor = 23;
   return m;
 }
 
@@ -297,6 +298,7 @@ void compare(const rectify::rectify_status_t& got, const rectify::rectify_status
   EXPECT_FIELD(worst_lateness_us);
   EXPECT_FIELD(robot_timeouts);
   EXPECT_FIELD(foreign_commands);
+  EXPECT_FIELD(rejected_other_sensor);
 }
 
 // ---- files ----

@@ -211,7 +211,7 @@ def t_forged_states_and_samples(ctx):
 
         def on_seam(ch, data):
             m = T["RECTIFY_SEAM_OFFSET"].decode(data)
-            if m.sensor_id != M.INJECTED_SENSOR_ID:
+            if not M.injected_by_test(m):
                 last_seam[0] = m
 
         def on_state(ch, data):
@@ -241,8 +241,8 @@ def t_forged_states_and_samples(ctx):
                 s.seq = last_seam[0].seq + 2 ** 31 - 10
                 s.offset = [0.0, 0.001, 0.0, 0.0, 0.0, 0.0]
                 s.valid_mask = s.AXIS_Y | s.AXIS_Z
-                s.quality = 1.0
-                s.sensor_id = M.INJECTED_SENSOR_ID
+                s.quality = M.INJECTED_QUALITY
+                s.sensor_id = last_seam[0].sensor_id
                 lc.publish("RECTIFY_SEAM_OFFSET", s.encode())
             else:
                 return
@@ -926,6 +926,147 @@ def t_clock_step(ctx):
               "limited by the sim, tracking at tick %d" % (step_ms, k))
 
 
+def _second_sensor(T, lc, sent, start_tick, offset_of, own_seq=None):
+    """Handlers for a second seam sensor (sensor_id INJECTED_SENSOR_ID) on the sim's channel, from
+    `start_tick` on: a sample at every 10th state, captured 40 ms before it. Its seq is one past the sim's
+    latest (so librectify's ordering would take it), or its own from `own_seq` on. offset_of(the sim's
+    latest sample or None) gives its offset; None: send nothing."""
+    last_seam = [None]
+    follow = own_seq is None
+    own_seq = [own_seq or 0]
+
+    def on_seam(ch, data):
+        m = T["RECTIFY_SEAM_OFFSET"].decode(data)
+        if m.sensor_id != M.INJECTED_SENSOR_ID:
+            last_seam[0] = m
+
+    def on_state(ch, data):
+        js = T["RECTIFY_JOINT_STATE"].decode(data)
+        if js.tick < start_tick or js.tick % 10 != 5:
+            return
+        offset = offset_of(last_seam[0])
+        if offset is None:
+            return
+        m = T["RECTIFY_SEAM_OFFSET"]()
+        m.utime = js.utime - 40000
+        m.seq = last_seam[0].seq + 1 if follow else own_seq[0]
+        own_seq[0] += 1
+        m.offset = offset
+        m.valid_mask = m.AXIS_Y | m.AXIS_Z
+        m.quality = 0.9
+        m.sensor_id = M.INJECTED_SENSOR_ID
+        lc.publish("RECTIFY_SEAM_OFFSET", m.encode())
+        sent.append((js.tick, m.seq))
+
+    return on_seam, on_state
+
+
+def t_second_sensor(ctx):
+    """A second seam sensor on the sim's channel, from tick 600 to the end: a plausible sample (the sim's
+    latest lateral error + 1 mm) half-way between the sim's, its seq one past the sim's latest, so that
+    librectify's ordering (seq and capture time only) would take it and the sim's next one would look like
+    a duplicate. Before, the correction followed a mix of both. Expected: the controller follows the sensor
+    of the first accepted sample ('rectify-sim laser', named on stderr), refuses every sample of the other
+    and counts it (STATUS rejected_other_sensor = all sent, no other rejection), and every command is
+    bit-identical to the clean run's; summary and CSV identical to rectify-run's."""
+    ref, ref_csv = M.inprocess(ctx, "inprocess")
+    clean = M.lockstep_logged(ctx, "clean")
+    T = H.types()
+    sent = []
+
+    def during(ctx, run):
+        lc = ctx.lc
+        plus_1mm = lambda last: None if last is None else [0.0, last.offset[1] + 0.001, last.offset[2], 0, 0, 0]
+        on_seam, on_state = _second_sensor(T, lc, sent, 600, plus_1mm)
+        subs = [lc.subscribe("RECTIFY_SEAM_OFFSET", on_seam), lc.subscribe("RECTIFY_JOINT_STATE", on_state)]
+        try:
+            while run.sim.poll() is None:
+                lc.handle_timeout(20)
+        finally:
+            for s in subs:
+                lc.unsubscribe(s)
+
+    run = M.lockstep_logged(ctx, "second_sensor", during=during)
+    check(len(sent) > 100, "the second sensor sent only %d samples" % len(sent))
+    last = last_status(run.log)
+    # The last few may still be on their way when the sim ends.
+    check(len(sent) - 3 <= last.rejected_other_sensor <= len(sent),
+          "rejected_other_sensor = %d, the second sensor sent %d" % (last.rejected_other_sensor, len(sent)))
+    others = {k: getattr(last, k) for k in ("rejected_nonfinite", "rejected_implausible", "rejected_duplicate",
+                                            "rejected_out_of_order", "rejected_future", "rejected_mask",
+                                            "rejected_seq_jump", "rejected_jump")}
+    check(not any(others.values()), "other rejections: %s (last_error %r)" % (others, last.last_error))
+    check("sensor 'mp-test injection'" in last.last_error and "following sensor 'rectify-sim laser'"
+          in last.last_error, "last_error %r does not name both sensors" % last.last_error)
+    out = ctx.procs.output(run.ctl, "out")
+    err = ctx.procs.output(run.ctl)
+    check("following seam sensor 'rectify-sim laser'" in err, "stderr does not name the sensor followed:\n%s" % err)
+    check("samples of other sensors refused %d; sensor changes 0" % last.rejected_other_sensor in out,
+          "summary line:\n%s" % out)
+    a, b = M.msgs(clean.log, "RECTIFY_JOINT_COMMAND"), M.msgs(run.log, "RECTIFY_JOINT_COMMAND")
+    check([(c.tick, list(c.commanded)) for c in a] == [(c.tick, list(c.commanded)) for c in b],
+          "the commands differ from the clean run's: the second sensor had an effect")
+    M.expect_identical_to(run, ref, ref_csv, "lockstep with a second sensor")
+    print("second sensor: %d samples sent, %d refused as another sensor's, commands bit-identical to the clean run"
+          % (len(sent), last.rejected_other_sensor))
+
+
+def t_sensor_replaced(ctx):
+    """The sim's sensor stops at 3 s (--fault-sensor-stop-s 3); another one ('mp-test injection', lateral
+    error 0, its own seq) reports from tick 100 on. Expected: its samples are refused while the sim's
+    sensor is live and while the correction it drove fades out, and accepted only once the sim's sensor
+    has had no sample accepted for the ramp-out span (stale-to-ramp 1 s + ramp 1 s = 500 servo steps);
+    from then on the controller tracks on the new sensor (TRACKING again), says so on stderr, and every
+    step stays within the per-tick bound."""
+    stop_s = 3.0
+    T = H.types()
+    sent = []
+
+    def during(ctx, run):
+        lc = ctx.lc
+        on_seam, on_state = _second_sensor(T, lc, sent, 100, lambda last: [0.0] * 6, own_seq=10 ** 6)
+        subs = [lc.subscribe("RECTIFY_SEAM_OFFSET", on_seam), lc.subscribe("RECTIFY_JOINT_STATE", on_state)]
+        try:
+            while run.sim.poll() is None:
+                lc.handle_timeout(20)
+        finally:
+            for s in subs:
+                lc.unsubscribe(s)
+
+    run = M.lockstep_logged(ctx, "sensor_replaced", sim_args=["--fault-sensor-stop-s", str(stop_s)], during=during)
+    st = M.tick_statuses(run.log)
+    seam = [m for m in M.msgs(run.log, "RECTIFY_SEAM_OFFSET") if m.sensor_id != M.INJECTED_SENSOR_ID]
+    last_cap = seam[-1].utime
+    # Which sample each step had last: its capture time, from the sensor age.
+    cap = [s.utime - s.sensor_age_us if s.sensor_age_us >= 0 else None for s in st]
+    k_last = next((k for k, c in enumerate(cap) if c == last_cap), None)
+    check(k_last is not None, "the sim's last sample (captured %d) was never the controller's latest" % last_cap)
+    first_new = next((k for k in range(k_last, len(st)) if cap[k] != last_cap), None)
+    check(first_new is not None, "no sample of the new sensor was ever accepted (last_error %r)" % st[-1].last_error)
+    gap = st[first_new].tick - st[k_last].tick
+    # Its first sample after the span sets librectify's re-sync (a new seq), the next one is taken.
+    check(500 <= gap <= 530, "the new sensor was let in %d servo steps after the old one's last accepted sample"
+          " (tick %d -> %d); expected 500 to 530 (the ramp-out span, then its second sample)"
+          % (gap, st[k_last].tick, st[first_new].tick))
+    check(M.STATE[st[first_new - 1].state] == "LOST", "state before the new sensor %s, expected LOST"
+          % M.STATE[st[first_new - 1].state])
+    # Every one before, but the one that set the re-sync (and a few still on their way).
+    n_before = len([t for t, _ in sent if t < st[first_new].tick])
+    check(n_before > 100 and n_before - 5 <= st[first_new].rejected_other_sensor <= n_before,
+          "%d samples of the new sensor refused before it was taken, %d sent" % (st[first_new].rejected_other_sensor,
+                                                                             n_before))
+    check(st[-1].rejected_other_sensor == st[first_new].rejected_other_sensor,
+          "samples of the new sensor refused after it took over: %d -> %d"
+          % (st[first_new].rejected_other_sensor, st[-1].rejected_other_sensor))
+    check("TRACKING" in [M.STATE[s.state] for s in st[first_new:]], "no TRACKING on the new sensor")
+    err = ctx.procs.output(run.ctl)
+    check("seam sensor 'rectify-sim laser' had no sample accepted for its ramp-out (500 servo steps): following sensor"
+          " 'mp-test injection'" in err, "stderr does not name the change of sensor:\n%s" % err)
+    expect_tool_bounded(run.log, "sensor replaced")
+    print("sim's sensor stopped (last capture %.3f s); the new one let in %d steps after its last accepted sample,"
+          " %d of its samples refused before" % (last_cap * 1e-6, gap, st[first_new].rejected_other_sensor))
+
+
 TESTS = {
     "mp_safety_stray_first_state": t_stray_first_state,
     "mp_safety_forged_states": t_forged_states_and_samples,
@@ -942,6 +1083,8 @@ TESTS = {
     "mp_safety_second_controller": t_second_controller,
     "mp_safety_two_controllers_at_once": t_two_controllers_at_once,
     "mp_safety_clock_step": t_clock_step,
+    "mp_safety_second_sensor": t_second_sensor,
+    "mp_safety_sensor_replaced": t_sensor_replaced,
 }
 
 if __name__ == "__main__":

@@ -259,11 +259,15 @@ def _contiguous(seqs):
 
 INJECTED_SENSOR_ID = "mp-test injection"
 INJECTED_SEQ = 10 ** 9
+# A forged sample under the sim's own sensor_id (one the controller follows) is known by its quality:
+# negative, "not reported", which the sim never sends.
+INJECTED_QUALITY = -0.125
 
 
 def injected_by_test(m):
-    """Messages mp_fault_inject_invalid put on the bus itself."""
-    return getattr(m, "sensor_id", None) == INJECTED_SENSOR_ID or getattr(m, "seq", None) == INJECTED_SEQ
+    """Messages a test put on the bus itself."""
+    return (getattr(m, "sensor_id", None) == INJECTED_SENSOR_ID or getattr(m, "seq", None) == INJECTED_SEQ
+            or getattr(m, "quality", None) == INJECTED_QUALITY)
 
 
 def log_incomplete(run):
@@ -620,7 +624,7 @@ def t_fault_inject_invalid(ctx):
 
         def on_seam(ch, data):
             m = T["RECTIFY_SEAM_OFFSET"].decode(data)
-            if m.sensor_id != INJECTED_SENSOR_ID:
+            if not injected_by_test(m):
                 last_seam[0] = m
 
         def on_state(ch, data):
@@ -631,8 +635,8 @@ def t_fault_inject_invalid(ctx):
                 m.seq = last_seam[0].seq + 1
                 m.offset = [0.0, float("nan"), 0.0, 0.0, 0.0, 0.0]
                 m.valid_mask = m.AXIS_Y | m.AXIS_Z
-                m.quality = 1.0
-                m.sensor_id = INJECTED_SENSOR_ID
+                m.quality = INJECTED_QUALITY
+                m.sensor_id = last_seam[0].sensor_id  # the sensor the controller follows: librectify must refuse it
                 lc.publish("RECTIFY_SEAM_OFFSET", m.encode())
                 injected["nan"] = js.tick
             elif "n5" not in injected and js.tick >= 1500 and js.n != 5:

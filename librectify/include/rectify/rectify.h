@@ -585,7 +585,9 @@ RECTIFY_EXPORT rectify_error rectify_init(rectify_controller *ctl, const rectify
  * the next sample that continues it in order is accepted and becomes the
  * stream (stats.seq_resyncs counts this). A forger interleaving its own
  * numbering with a live sensor never wins: each live sample continues the
- * stream first.
+ * stream first. But one whose numbers run just ahead of the live sensor's
+ * would be taken for it: pass one sensor's samples only (rectify-controller
+ * follows one seam_offset_t.sensor_id).
  */
 RECTIFY_EXPORT rectify_error rectify_submit_measurement(rectify_controller *ctl, const rectify_measurement *m);
 

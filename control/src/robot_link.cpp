@@ -184,8 +184,9 @@ CommandTurn CommandArbiter::turn(int64_t robot_tick, bool commanding) {
   return CommandTurn::kTakeOver;
 }
 
-bool SensorLock::accepted(std::string_view id) {
-  const bool other = locked_ && !same(id);
+bool SensorLock::accepted(std::string_view id, bool fresh) {
+  if (!fresh) return false;
+  const bool other = locked_ && !follows(id);
   if (!locked_ || other) {
     id_len_ = std::min(id.size(), kMaxId);
     std::copy_n(id.data(), id_len_, id_.begin());

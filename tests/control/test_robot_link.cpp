@@ -408,52 +408,76 @@ TEST(CommandArbiter, TwoThatCommandAtOnceBothStandBackAndOneTakesTheRobot) {
 using rectify::control::SensorLock;
 using rectify::control::SensorLockConfig;
 
+constexpr bool kFresh = true, kEmpty = false;        // a sample with a measured axis, or an empty frame
+constexpr bool kFadedOut = true, kInEffect = false;  // the correction librectify holds
+
 TEST(SensorLock, FollowsTheFirstSensorWhoseSampleWasAcceptedAndRefusesEveryOther) {
   SensorLock lock(SensorLockConfig{500});
-  EXPECT_TRUE(lock.admits("laser-b"));  // nothing locked: any sensor may be the first
-  EXPECT_FALSE(lock.locked());          // a sample librectify refused does not lock
-  EXPECT_FALSE(lock.accepted("laser-a"));
+  EXPECT_TRUE(lock.admits("laser-b", kFadedOut));  // nothing locked: any sensor may be the first
+  EXPECT_FALSE(lock.accepted("laser-a", kFresh));
+  EXPECT_TRUE(lock.locked());
   EXPECT_EQ(lock.id(), "laser-a");
   // The locked sensor every 10 steps (25 Hz at 250 Hz), another in between, for 40 s.
   for (int step = 1; step <= 10000; ++step) {
     lock.stepped();
     if (step % 10 == 0) {
-      ASSERT_TRUE(lock.admits("laser-a")) << step;
-      EXPECT_FALSE(lock.accepted("laser-a"));
+      ASSERT_TRUE(lock.admits("laser-a", kInEffect)) << step;
+      EXPECT_FALSE(lock.accepted("laser-a", kFresh));
     }
     if (step % 10 == 5) {
-      ASSERT_FALSE(lock.admits("laser-b")) << step;
+      ASSERT_FALSE(lock.admits("laser-b", kInEffect)) << step;
+      ASSERT_FALSE(lock.admits("laser-b", kFadedOut)) << step;
       lock.refused();
     }
   }
   EXPECT_EQ(lock.refused_count(), 1000);
   EXPECT_EQ(lock.switches(), 0);
-  EXPECT_FALSE(lock.admits(""));
-  EXPECT_FALSE(lock.admits("laser-a "));
-  EXPECT_FALSE(lock.admits("laser-"));
+  EXPECT_FALSE(lock.admits("", kFadedOut));
+  EXPECT_FALSE(lock.admits("laser-a ", kFadedOut));
+  EXPECT_FALSE(lock.admits("laser-", kFadedOut));
+}
+
+TEST(SensorLock, EmptyFramesNeitherTakeTheLockNorKeepIt) {
+  // An empty frame drives no correction: a sensor (or a forger) that sends
+  // only those must not lock the real one out.
+  SensorLock lock(SensorLockConfig{500});
+  EXPECT_FALSE(lock.accepted("forger", kEmpty));
+  EXPECT_FALSE(lock.locked());
+  EXPECT_TRUE(lock.admits("laser-a", kFadedOut));
+  lock.accepted("laser-a", kFresh);
+  // laser-a then sees no seam for good; its correction fades out.
+  for (int step = 1; step <= 500; ++step) {
+    lock.stepped();
+    if (step % 10 == 0) lock.accepted("laser-a", kEmpty);
+  }
+  EXPECT_EQ(lock.idle_states(), 500);
+  EXPECT_TRUE(lock.admits("laser-b", kFadedOut));
 }
 
 TEST(SensorLock, AnotherSensorIsLetInOnlyOnceTheLockedOneHadNothingAcceptedForTheLostSpan) {
   SensorLock lock(SensorLockConfig{500});
-  lock.accepted("laser-a");
+  lock.accepted("laser-a", kFresh);
   for (int step = 1; step < 500; ++step) {
     lock.stepped();
-    ASSERT_FALSE(lock.admits("laser-b")) << step;  // its correction may still be in effect
+    ASSERT_FALSE(lock.admits("laser-b", kFadedOut)) << step;  // its correction may still be in effect
   }
   lock.stepped();
   EXPECT_EQ(lock.idle_states(), 500);
-  EXPECT_TRUE(lock.admits("laser-b"));
-  EXPECT_TRUE(lock.admits("laser-a"));  // whichever comes first and is accepted
-  EXPECT_TRUE(lock.accepted("laser-b"));
+  EXPECT_FALSE(lock.admits("laser-b", kInEffect));  // librectify still holds some of a's correction
+  EXPECT_TRUE(lock.admits("laser-b", kFadedOut));
+  EXPECT_TRUE(lock.admits("laser-a", kFadedOut));  // whichever comes first and is accepted
+  EXPECT_FALSE(lock.accepted("laser-b", kEmpty));  // an empty frame of b: a is still the one followed
+  EXPECT_EQ(lock.id(), "laser-a");
+  EXPECT_TRUE(lock.accepted("laser-b", kFresh));
   EXPECT_EQ(lock.switches(), 1);
   EXPECT_EQ(lock.id(), "laser-b");
-  EXPECT_FALSE(lock.admits("laser-a"));  // the old one back: refused until b has been silent as long
+  EXPECT_FALSE(lock.admits("laser-a", kFadedOut));  // the old one back: refused until b has been silent as long
   for (int step = 0; step < 499; ++step) lock.stepped();
-  EXPECT_FALSE(lock.admits("laser-a"));
+  EXPECT_FALSE(lock.admits("laser-a", kFadedOut));
   // A sample of the locked sensor restarts the span.
-  EXPECT_FALSE(lock.accepted("laser-b"));
+  EXPECT_FALSE(lock.accepted("laser-b", kFresh));
   for (int step = 0; step < 499; ++step) lock.stepped();
-  EXPECT_FALSE(lock.admits("laser-a"));
+  EXPECT_FALSE(lock.admits("laser-a", kFadedOut));
 }
 
 TEST(SensorLock, NamesAreComparedWhole) {
@@ -461,9 +485,9 @@ TEST(SensorLock, NamesAreComparedWhole) {
   // controller meets is compared to its last byte.
   SensorLock lock(SensorLockConfig{500});
   const std::string longest(SensorLock::kMaxId, 'x');
-  lock.accepted(longest);
-  EXPECT_TRUE(lock.admits(longest));
-  EXPECT_FALSE(lock.admits(longest.substr(0, SensorLock::kMaxId - 1)));
-  EXPECT_FALSE(lock.admits(longest.substr(0, SensorLock::kMaxId - 1) + "y"));
+  lock.accepted(longest, kFresh);
+  EXPECT_TRUE(lock.admits(longest, kInEffect));
+  EXPECT_FALSE(lock.admits(longest.substr(0, SensorLock::kMaxId - 1), kFadedOut));
+  EXPECT_FALSE(lock.admits(longest.substr(0, SensorLock::kMaxId - 1) + "y", kFadedOut));
   EXPECT_EQ(lock.id().size(), SensorLock::kMaxId);
 }

@@ -209,12 +209,14 @@ class CommandArbiter {
 // and librectify orders them by seq and capture time only, so two sensors on
 // one channel whose seqs run close would be accepted in turns and the
 // correction would follow a mix of both. SensorLock keeps to the sensor
-// (seam_offset_t.sensor_id) of the first sample librectify accepted and
-// refuses every other. Another sensor is let in only once the locked one has
-// had no sample accepted for `lost_states` servo steps: by then the
-// correction it drove has faded out (librectify's ramp-out), so a replaced or
-// renamed sensor starts from nothing and nothing is mixed. Counting servo
-// steps, not time stamps, keeps the rule clear of a stepped or forged clock.
+// (seam_offset_t.sensor_id) of the first sample librectify accepted with a
+// measured axis, and refuses every other. Empty frames (the sensor saw no
+// seam) neither take the lock nor keep it: they drive no correction. Another
+// sensor is let in only once the locked one has had no such sample for
+// `lost_states` servo steps and the correction it drove has faded out
+// (librectify's state says so), so a replaced or renamed sensor starts from
+// nothing and nothing is mixed. Counting servo steps as well as asking the
+// state keeps the rule clear of a stepped or forged clock.
 //
 // Pure logic: no clock, no I/O, no allocation.
 struct SensorLockConfig {
@@ -226,28 +228,29 @@ class SensorLock {
   static constexpr size_t kMaxId = 255;  // seam_offset_t.sensor_id as receivers accept it (lcm_wire.hpp)
   explicit SensorLock(SensorLockConfig config) : cfg_(config) {}
 
-  // Whether a sample of sensor `id` may reach librectify.
-  bool admits(std::string_view id) const { return !locked_ || same(id) || idle_ >= cfg_.lost_states; }
-  // librectify accepted a sample of `id` (an admitted one): it is the locked
-  // sensor from now on. true: a different sensor than before took the lock.
-  bool accepted(std::string_view id);
+  // Whether a sample of sensor `id` may reach librectify; `faded_out`: the
+  // correction is faded out (librectify WAITING, LOST or DISABLED).
+  bool admits(std::string_view id, bool faded_out) const {
+    return !locked_ || follows(id) || (faded_out && idle_ >= cfg_.lost_states);
+  }
+  // librectify accepted a sample of `id` (an admitted one); `fresh`: with a
+  // measured axis. A fresh one locks onto `id`. true: a different sensor than
+  // before took the lock.
+  bool accepted(std::string_view id, bool fresh);
   // One sample refused by admits().
   void refused() { ++refused_; }
-  // One servo step done.
-  void stepped() {
-    if (idle_ < cfg_.lost_states) ++idle_;
-  }
+  // One servo step done (a state answered, not one re-published).
+  void stepped() { ++idle_; }
 
   bool locked() const { return locked_; }
+  bool follows(std::string_view id) const { return locked_ && id.substr(0, kMaxId) == this->id(); }
   std::string_view id() const { return {id_.data(), id_len_}; }
   int64_t refused_count() const { return refused_; }
   int64_t switches() const { return switches_; }  // times another sensor took the lock
-  int64_t idle_states() const { return idle_; }   // servo steps since the locked sensor's last accepted sample
+  int64_t idle_states() const { return idle_; }   // servo steps since the locked sensor's last fresh sample
   const SensorLockConfig& config() const { return cfg_; }
 
  private:
-  bool same(std::string_view id) const { return id.substr(0, kMaxId) == this->id(); }
-
   SensorLockConfig cfg_;
   bool locked_ = false;
   std::array<char, kMaxId> id_{};

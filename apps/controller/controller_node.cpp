@@ -176,6 +176,17 @@ class ControllerNode::Impl {
       if (o_.exit_when_idle_s > 0.0 && (answered_ || (arbiter_.stood_by() > 0 && link_.locked())) &&
           now - last_state_wall_ > std::chrono::duration<double>(o_.exit_when_idle_s))
         break;  // the robot's program is over
+      // Standing by too, one ready to take over says when there is no robot to take. It stays
+      // ROBOT_STANDBY: its STATUS is of the last tick it answered, which others have answered since.
+      if (robot_link_ == Status::ROBOT_STANDBY && !standby_robot_lost_ &&
+          now - last_state_wall_ > std::chrono::milliseconds(500)) {
+        standby_robot_lost_ = true;
+        ++robot_timeouts_;
+        last_error_ =
+            "robot lost while standing by: no joint state for 500 ms after tick " + std::to_string(link_.tick());
+        std::fprintf(stderr, "rectify-controller: %s\n", last_error_.c_str());
+        publish_status(last_utime_, last_tick_);
+      }
       if (robot_link_ == Status::ROBOT_LOCKED && now - last_state_wall_ > std::chrono::milliseconds(500)) {
         robot_link_ = Status::ROBOT_LOST;
         ++robot_timeouts_;
@@ -209,7 +220,7 @@ class ControllerNode::Impl {
           static_cast<long long>(bus_.lcm_send_failures()), following_.max_error_m() * 1e3,
           static_cast<long long>(not_following_), following_.config().bound_m * 1e3,
           static_cast<long long>(arbiter_.foreign_heard()), static_cast<long long>(arbiter_.stood_by()),
-          sensor_lock_.locked() ? quoted(sensor_lock_.id()).c_str() : "none heard",
+          sensor_lock_.locked() ? quoted(sensor_lock_.id()).c_str() : "none accepted",
           static_cast<long long>(sensor_lock_.refused_count()), static_cast<long long>(sensor_lock_.switches()));
       if (bus_.loop_socket_open()) std::printf("  %s\n", bus_.loop_summary().c_str());
     }
@@ -220,13 +231,16 @@ class ControllerNode::Impl {
   void on_seam(const rectify::seam_offset_t& m) {
     // Standing by, this core is not stepped (its clock stands): a take-over builds a fresh one anyway.
     if (arbiter_.standing_by()) return;
-    if (!sensor_lock_.admits(m.sensor_id)) {
+    const rectify_state now = core_->last().out.state;
+    const bool faded_out = now == RECTIFY_STATE_WAITING || now == RECTIFY_STATE_LOST || now == RECTIFY_STATE_DISABLED;
+    if (!sensor_lock_.admits(m.sensor_id, faded_out)) {
       sensor_lock_.refused();
       last_error_ = "seam sample of sensor " + quoted(m.sensor_id) + " (seq " + std::to_string(m.seq) +
                     ") refused: following sensor " + quoted(sensor_lock_.id());
       last_error_utime_ = m.utime;
       return reject_.reject("other_sensor", last_error_);
     }
+    const uint32_t fresh_before = rectify_get_stats(&core_->controller())->measurements_accepted;
     const rectify_error e = core_->on_seam(m.utime, m.seq, static_cast<uint32_t>(m.valid_mask), m.offset);
     if (e != RECTIFY_OK) {
       last_error_ = rectify_strerror(e);
@@ -234,16 +248,21 @@ class ControllerNode::Impl {
       reject_.reject("seam", std::string(rectify_strerror(e)) + " (seq " + std::to_string(m.seq) + ")");
       return;
     }
-    const std::string before = sensor_lock_.locked() ? quoted(sensor_lock_.id()) : std::string();
-    const int64_t idle = sensor_lock_.idle_states();
-    if (sensor_lock_.accepted(m.sensor_id))
+    const bool fresh = rectify_get_stats(&core_->controller())->measurements_accepted != fresh_before;
+    const bool first = !sensor_lock_.locked();
+    if (fresh && !first && !sensor_lock_.follows(m.sensor_id)) {  // rare: built only then
+      const std::string before = quoted(sensor_lock_.id());
+      const int64_t idle = sensor_lock_.idle_states();
+      sensor_lock_.accepted(m.sensor_id, fresh);
       std::fprintf(stderr,
-                   "rectify-controller: seam sensor %s had no sample accepted for its ramp-out (%lld servo steps): "
-                   "following sensor"
-                   " %s from seq %lld on\n",
+                   "rectify-controller: seam sensor %s had no sample with a measured axis for %lld servo steps, its"
+                   " correction faded out: following sensor %s from seq %lld on\n",
                    before.c_str(), static_cast<long long>(idle), quoted(m.sensor_id).c_str(),
                    static_cast<long long>(m.seq));
-    else if (before.empty() && !o_.quiet)
+      return;
+    }
+    sensor_lock_.accepted(m.sensor_id, fresh);
+    if (first && sensor_lock_.locked() && !o_.quiet)
       std::fprintf(stderr, "rectify-controller: following seam sensor %s\n", quoted(m.sensor_id).c_str());
   }
 
@@ -347,7 +366,7 @@ class ControllerNode::Impl {
   // channel has been quiet.
   void stand_by(const State& st) {
     robot_link_ = Status::ROBOT_STANDBY;
-    sensor_lock_.stepped();
+    standby_robot_lost_ = false;
     if (o_.exit_at_end && program_ && st.tick >= program_->ticks() - 1) finished_ = true;
   }
 
@@ -700,6 +719,7 @@ class ControllerNode::Impl {
   int64_t not_following_ = 0;
   FollowingWatchdog following_;
   CommandArbiter arbiter_;
+  bool standby_robot_lost_ = false;  // said once while standing by, until the robot is heard again
   SensorLock sensor_lock_;
   int64_t foreign_tick_ = 0, foreign_seq_ = 0;  // the last other controller's command heard
   TrackingStateLog state_log_{"rectify-controller"};

@@ -868,7 +868,8 @@ def t_two_controllers_at_once(ctx):
     differ after it. Before, both commanded the robot to the end. Expected: each hears the other's
     commands once they differ and stands back; the sim names the conflicting commands of those ticks;
     the one whose random wait ends first takes the robot over and commands it alone (the other hears it
-    and stands by again), so after the first 250 ticks every tick has one command; bounded; tracking."""
+    and stands by again), so after the first 250 ticks every tick has one command; bounded; tracking.
+    When the sim ends, both report the robot lost, the one standing by too."""
     rec = H.Recorder(ctx.lc, ctx.path("both.lcmlog"))
     a = start_controller(ctx)
     b = ctx.procs.start("controller2", [ctx.args.controller, "-s", M.SCENARIO, "--lcm-url", ctx.url, "--ki", "0.2"])
@@ -877,11 +878,18 @@ def t_two_controllers_at_once(ctx):
     sim, js = realtime(ctx, "both", duration=6.0)
     rc = ctx.procs.wait(sim, 60, "rectify-sim")
     check(rc == 0, "rectify-sim exited %d: %s" % (rc, ctx.procs.output(sim)))
+    time.sleep(1.5)  # the robot gone: both say so, the one standing by too (it used to stay "standing by")
     for p in (a, b):
         check(p.poll() is None, "a controller exited: %s" % ctx.procs.output(p))
         ctx.procs.stop(p)
     log = rec.finish()
     errs = [ctx.procs.output(p) for p in (a, b)]
+    end_tick = H.load_json(js)["ticks"] - 1
+    said = [["robot lost: no joint state for 500 ms after tick %d" % end_tick in e,
+             "robot lost while standing by: no joint state for 500 ms after tick %d" % end_tick in e] for e in errs]
+    check(sorted(said) == [[False, True], [True, False]],
+          "when the sim ended (tick %d), not one controller reported the robot lost and the other the robot lost"
+          " while standing by:\n%s\n----\n%s" % ((end_tick,) + tuple(errs)))
     took = [[int(ln.split("took the robot over at tick ")[1].split()[0]) for ln in e.splitlines()
              if "took the robot over at tick " in ln] for e in errs]
     check(all("standing by" in e for e in errs), "not both stood back:\n%s\n----\n%s" % tuple(errs))
@@ -898,6 +906,10 @@ def t_two_controllers_at_once(ctx):
           "over at ticks %s, tracking at tick %d" % (len(two), summary["conflicting_commands"], took, k))
 
 
+CLOCK_STEP_ATTEMPTS = 3
+VM_STALL_US = 20000  # a tick started this late: the machine, not the processes, stood still (5 servo periods)
+
+
 def t_clock_step(ctx):
     """Real time: the cell's clock steps (an NTP step) by +1 s, then in a second run by -1 s, at 3 s
     (tick 750): every time stamp of the robot's states and the sensor's samples after it is off by that
@@ -907,17 +919,30 @@ def t_clock_step(ctx):
     the tool (followed at the robot's limits). Expected: it resumes from its last command (the robot
     follows it); the sim never has to limit a command; bounded; tracking again."""
     for step_ms in (1000, -1000):
-        label = "clock%+d" % step_ms
-        rec = H.Recorder(ctx.lc, ctx.path(label + ".lcmlog"))
-        ctl = start_controller(ctx)
-        sim, js = realtime(ctx, label, extra_sim=["--fault-clock-step-ms", str(step_ms), "--fault-clock-step-at-s",
-                                                  "3"], duration=6.0)
-        log = finish_realtime(ctx, sim, ctl, rec)
-        err = ctx.procs.output(ctl)
-        check("refused: time stamp disagrees with the tick" in err and "resuming from its last command" in err,
-              "clock %+d ms: the controller did not take the re-timed stream over from its last command:\n%s"
-              % (step_ms, err))
-        summary = H.load_json(js)
+        for attempt in range(1, CLOCK_STEP_ATTEMPTS + 1):
+            label = "clock%+d-%d" % (step_ms, attempt)
+            rec = H.Recorder(ctx.lc, ctx.path(label + ".lcmlog"))
+            ctl = start_controller(ctx)
+            sim, js = realtime(ctx, label, extra_sim=["--fault-clock-step-ms", str(step_ms),
+                                                      "--fault-clock-step-at-s", "3"], duration=6.0)
+            log = finish_realtime(ctx, sim, ctl, rec)
+            err = ctx.procs.output(ctl)
+            check("refused: time stamp disagrees with the tick" in err and "resuming from its last command" in err,
+                  "clock %+d ms: the controller did not take the re-timed stream over from its last command:\n%s"
+                  % (step_ms, err))
+            summary = H.load_json(js)
+            # This VM stops now and then for up to tens of ms: commands that came too late for their ticks
+            # (missed deadlines; the first tick's is always one) leave the sim on the last one in time, and
+            # the next one it takes is that many ticks' motion from it (0.02 mm each here): beyond the bound
+            # after five. Such a run says nothing of the clock.
+            stalled = (summary["missed_deadlines"] > 1 or summary["stalls"] > 0
+                       or summary["tick_lateness_max_us"] > VM_STALL_US)
+            if summary["limited_commands"] == 0 or not stalled or attempt == CLOCK_STEP_ATTEMPTS:
+                break
+            print("NOTE: clock %+d ms, attempt %d: the machine stalled (missed deadlines %d, stalls %d, a tick up to"
+                  " %d us late, load average %s) and the sim limited %d commands: once more"
+                  % (step_ms, attempt, summary["missed_deadlines"], summary["stalls"],
+                     summary["tick_lateness_max_us"], M._loadavg(), summary["limited_commands"]))
         check(summary["limited_commands"] == 0, "clock %+d ms: the sim had to limit %d commands: %s"
               % (step_ms, summary["limited_commands"], ctx.procs.output(sim)))
         expect_tool_bounded(log, "clock stepped %+d ms" % step_ms)
@@ -926,9 +951,9 @@ def t_clock_step(ctx):
               "limited by the sim, tracking at tick %d" % (step_ms, k))
 
 
-def _second_sensor(T, lc, sent, start_tick, offset_of, own_seq=None):
+def _second_sensor(T, lc, sent, start_tick, offset_of, own_seq=None, stop_tick=None):
     """Handlers for a second seam sensor (sensor_id INJECTED_SENSOR_ID) on the sim's channel, from
-    `start_tick` on: a sample at every 10th state, captured 40 ms before it. Its seq is one past the sim's
+    `start_tick` to `stop_tick`: a sample at every 10th state, captured 40 ms before it. Its seq is one past the sim's
     latest (so librectify's ordering would take it), or its own from `own_seq` on. offset_of(the sim's
     latest sample or None) gives its offset; None: send nothing."""
     last_seam = [None]
@@ -942,7 +967,7 @@ def _second_sensor(T, lc, sent, start_tick, offset_of, own_seq=None):
 
     def on_state(ch, data):
         js = T["RECTIFY_JOINT_STATE"].decode(data)
-        if js.tick < start_tick or js.tick % 10 != 5:
+        if js.tick < start_tick or js.tick % 10 != 5 or (stop_tick is not None and js.tick >= stop_tick):
             return
         offset = offset_of(last_seam[0])
         if offset is None:
@@ -962,7 +987,7 @@ def _second_sensor(T, lc, sent, start_tick, offset_of, own_seq=None):
 
 
 def t_second_sensor(ctx):
-    """A second seam sensor on the sim's channel, from tick 600 to the end: a plausible sample (the sim's
+    """A second seam sensor on the sim's channel, from tick 600 to 2500 (of 2752): a plausible sample (the sim's
     latest lateral error + 1 mm) half-way between the sim's, its seq one past the sim's latest, so that
     librectify's ordering (seq and capture time only) would take it and the sim's next one would look like
     a duplicate. Before, the correction followed a mix of both. Expected: the controller follows the sensor
@@ -977,7 +1002,8 @@ def t_second_sensor(ctx):
     def during(ctx, run):
         lc = ctx.lc
         plus_1mm = lambda last: None if last is None else [0.0, last.offset[1] + 0.001, last.offset[2], 0, 0, 0]
-        on_seam, on_state = _second_sensor(T, lc, sent, 600, plus_1mm)
+        # It stops 250 ticks before the end, so that every sample it sent has reached the controller.
+        on_seam, on_state = _second_sensor(T, lc, sent, 600, plus_1mm, stop_tick=2500)
         subs = [lc.subscribe("RECTIFY_SEAM_OFFSET", on_seam), lc.subscribe("RECTIFY_JOINT_STATE", on_state)]
         try:
             while run.sim.poll() is None:
@@ -989,8 +1015,7 @@ def t_second_sensor(ctx):
     run = M.lockstep_logged(ctx, "second_sensor", during=during)
     check(len(sent) > 100, "the second sensor sent only %d samples" % len(sent))
     last = last_status(run.log)
-    # The last few may still be on their way when the sim ends.
-    check(len(sent) - 3 <= last.rejected_other_sensor <= len(sent),
+    check(last.rejected_other_sensor == len(sent),
           "rejected_other_sensor = %d, the second sensor sent %d" % (last.rejected_other_sensor, len(sent)))
     others = {k: getattr(last, k) for k in ("rejected_nonfinite", "rejected_implausible", "rejected_duplicate",
                                             "rejected_out_of_order", "rejected_future", "rejected_mask",
@@ -1014,8 +1039,8 @@ def t_second_sensor(ctx):
 def t_sensor_replaced(ctx):
     """The sim's sensor stops at 3 s (--fault-sensor-stop-s 3); another one ('mp-test injection', lateral
     error 0, its own seq) reports from tick 100 on. Expected: its samples are refused while the sim's
-    sensor is live and while the correction it drove fades out, and accepted only once the sim's sensor
-    has had no sample accepted for the ramp-out span (stale-to-ramp 1 s + ramp 1 s = 500 servo steps);
+    sensor is live and while the correction it drove fades out, and none once the sim's sensor has had no
+    sample accepted for the ramp-out span (ramp-out after 1 s + ramp 1 s = 500 servo steps) and is LOST;
     from then on the controller tracks on the new sensor (TRACKING again), says so on stderr, and every
     step stays within the per-tick bound."""
     stop_s = 3.0
@@ -1044,27 +1069,27 @@ def t_sensor_replaced(ctx):
     first_new = next((k for k in range(k_last, len(st)) if cap[k] != last_cap), None)
     check(first_new is not None, "no sample of the new sensor was ever accepted (last_error %r)" % st[-1].last_error)
     gap = st[first_new].tick - st[k_last].tick
-    # Its first sample after the span sets librectify's re-sync (a new seq), the next one is taken.
-    check(500 <= gap <= 530, "the new sensor was let in %d servo steps after the old one's last accepted sample"
-          " (tick %d -> %d); expected 500 to 530 (the ramp-out span, then its second sample)"
-          % (gap, st[k_last].tick, st[first_new].tick))
+    # Let in after 500 steps, taken with its second sample after that (its first sets librectify's re-sync
+    # of the new seq); the upper bound only says "soon", a few samples later.
+    check(500 <= gap <= 700, "the new sensor was taken %d servo steps after the old one's last accepted sample"
+          " (tick %d -> %d); expected 500 and a few samples more" % (gap, st[k_last].tick, st[first_new].tick))
     check(M.STATE[st[first_new - 1].state] == "LOST", "state before the new sensor %s, expected LOST"
           % M.STATE[st[first_new - 1].state])
-    # Every one before, but the one that set the re-sync (and a few still on their way).
-    n_before = len([t for t, _ in sent if t < st[first_new].tick])
-    check(n_before > 100 and n_before - 5 <= st[first_new].rejected_other_sensor <= n_before,
-          "%d samples of the new sensor refused before it was taken, %d sent" % (st[first_new].rejected_other_sensor,
-                                                                             n_before))
-    check(st[-1].rejected_other_sensor == st[first_new].rejected_other_sensor,
-          "samples of the new sensor refused after it took over: %d -> %d"
-          % (st[first_new].rejected_other_sensor, st[-1].rejected_other_sensor))
+    # Refused while the sim's sensor was live and its correction faded, none from 500 steps after its last.
+    open_from = st[k_last].tick + 500
+    at_open = next(s.rejected_other_sensor for s in st if s.tick >= open_from)
+    check(at_open > 100, "only %d samples of the new sensor refused before the lock opened" % at_open)
+    later = sorted({s.rejected_other_sensor for s in st if s.tick >= open_from})
+    check(later == [at_open], "samples of the new sensor refused after the lock opened at tick %d: %s"
+          % (open_from, later))
     check("TRACKING" in [M.STATE[s.state] for s in st[first_new:]], "no TRACKING on the new sensor")
     err = ctx.procs.output(run.ctl)
-    check("seam sensor 'rectify-sim laser' had no sample accepted for its ramp-out (500 servo steps): following sensor"
-          " 'mp-test injection'" in err, "stderr does not name the change of sensor:\n%s" % err)
+    check("seam sensor 'rectify-sim laser' had no sample with a measured axis for %d servo steps, its correction"
+          " faded out: following sensor 'mp-test injection'" % gap in err,
+          "stderr does not name the change of sensor (after %d steps):\n%s" % (gap, err))
     expect_tool_bounded(run.log, "sensor replaced")
-    print("sim's sensor stopped (last capture %.3f s); the new one let in %d steps after its last accepted sample,"
-          " %d of its samples refused before" % (last_cap * 1e-6, gap, st[first_new].rejected_other_sensor))
+    print("sim's sensor stopped (last capture %.3f s); the new one taken %d steps after its last accepted sample,"
+          " %d of its samples refused before" % (last_cap * 1e-6, gap, at_open))
 
 
 TESTS = {

@@ -96,6 +96,11 @@ class ControllerNode::Impl {
         reject_("rectify-controller"),
         malformed_(&reject_) {
     n_ = chain_.dof();
+    if (!o.seam_sensor_id.empty()) {
+      sensor_lock_.pin(o.seam_sensor_id);
+      std::fprintf(stderr, "rectify-controller: following seam sensor %s only (as configured)\n",
+                   quoted(o.seam_sensor_id).c_str());
+    }
     servo_period_us_ = link_config(setup.robot, chain_).servo_period_us;
     lateness_ = LatenessRecord(o.response_budget_us > 0 ? o.response_budget_us : servo_period_us_ / 2);
     fresh_core();
@@ -249,7 +254,7 @@ class ControllerNode::Impl {
       return;
     }
     const bool fresh = rectify_get_stats(&core_->controller())->measurements_accepted != fresh_before;
-    const bool first = !sensor_lock_.locked();
+    const bool first = !sensor_lock_.locked();                    // pinned: locked from the start
     if (fresh && !first && !sensor_lock_.follows(m.sensor_id)) {  // rare: built only then
       const std::string before = quoted(sensor_lock_.id());
       const int64_t idle = sensor_lock_.idle_states();

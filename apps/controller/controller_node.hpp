@@ -44,6 +44,9 @@ struct ControllerOptions {
   // Non-empty: the servo loop's channels also over this Unix socket, which
   // rectify-sim listens on (common/message_bus.hpp).
   std::string loop_socket;
+  // Non-empty: follow only the seam sensor of this seam_offset_t.sensor_id;
+  // empty: the first one with an accepted sample (SensorLock).
+  std::string seam_sensor_id;
 };
 
 // What the controller is made of: settings only, no files.

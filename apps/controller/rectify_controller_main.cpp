@@ -11,6 +11,7 @@
 #include "common/cli.hpp"
 #include "controller/controller_node.hpp"
 #include "rectify_control/kinematics.hpp"
+#include "rectify_control/robot_link.hpp"
 #include "rectify_scenario/controller_config.hpp"
 #include "rectify_scenario/scenario.hpp"
 
@@ -69,6 +70,22 @@ int main(int argc, char** argv) {
             return {};
           },
           "-1, 0 or in [0.0001, 1] m", "FollowingBound"));
+  app.add_option("--seam-sensor-id", o.seam_sensor_id,
+                 "follow only the seam sensor whose samples carry this sensor_id (1 to 255 printable ASCII "
+                 "characters); samples of any other are refused and counted (STATUS rejected_other_sensor). "
+                 "Overrides the file's sensor.id (bridge mode). Default: the sensor of the first sample "
+                 "accepted with a measured axis, another one only after that one has had none for its ramp-out "
+                 "and its correction faded out")
+      ->check(CLI::Validator(
+          [](std::string& input) -> std::string {
+            if (input.empty() || input.size() > rectify::control::SensorLock::kMaxId)
+              return "must be 1 to 255 characters (got " + std::to_string(input.size()) + ")";
+            for (const char c : input)
+              if (c < 0x20 || c > 0x7e)
+                return "must be printable ASCII (got a byte " + std::to_string(static_cast<unsigned char>(c)) + ")";
+            return {};
+          },
+          "TEXT", "SensorId"));
   app.add_flag("--uncorrected", uncorrected, "start with rectification disabled");
   app.add_flag("--exit-at-end", o.exit_at_end, "scenario mode: exit after answering the program's last tick");
   app.add_option("--exit-when-idle-s", o.exit_when_idle_s,
@@ -104,6 +121,7 @@ int main(int argc, char** argv) {
       setup.robot = c.robot;
       setup.sensor = c.sensor;
       setup.controller = c.controller;
+      if (app.count("--seam-sensor-id") == 0) o.seam_sensor_id = c.sensor_id;
       const auto& t = c.mount_xyz_m;
       const auto& r = c.mount_rpy_rad;
       setup.mount = Eigen::Translation3d(t[0], t[1], t[2]) * Eigen::AngleAxisd(r[2], Eigen::Vector3d::UnitZ()) *

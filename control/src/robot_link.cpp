@@ -184,6 +184,12 @@ CommandTurn CommandArbiter::turn(int64_t robot_tick, bool commanding) {
   return CommandTurn::kTakeOver;
 }
 
+void SensorLock::pin(std::string_view id) {
+  id_len_ = std::min(id.size(), kMaxId);
+  std::copy_n(id.data(), id_len_, id_.begin());
+  locked_ = pinned_ = true;
+}
+
 bool SensorLock::accepted(std::string_view id, bool fresh) {
   if (!fresh) return false;
   const bool other = locked_ && !follows(id);

@@ -34,7 +34,8 @@ void apply(ControllerConfig& c, const toml::table& root) {
                  {"fov_m", num(e.field_of_view_m)},
                  {"look_ahead_m", num(e.look_ahead_m)},
                  {"mount_xyz_m", vec3(c.mount_xyz_m)},
-                 {"mount_rpy_rad", vec3(c.mount_rpy_rad)}});
+                 {"mount_rpy_rad", vec3(c.mount_rpy_rad)},
+                 {"id", text(c.sensor_id)}});
   apply_section(root, "controller", controller_keys(c.controller));
   auto& h = c.channels;
   apply_section(root, "channels",
@@ -63,6 +64,12 @@ void validate(const ControllerConfig& cfg) {
     check(std::fabs(cfg.mount_rpy_rad[k]) <= 2.0 * 3.14159265358979323846,
           "sensor.mount_rpy_rad[" + std::to_string(k) + "]", "within +-2 pi rad", cfg.mount_rpy_rad[k]);
   }
+  check_int(cfg.sensor_id.size() <= 255, "sensor.id", "at most 255 characters long",
+            static_cast<int64_t>(cfg.sensor_id.size()));
+  for (const char ch : cfg.sensor_id)
+    if (ch < 0x20 || ch > 0x7e)
+      throw ScenarioError("sensor.id: must be printable ASCII (got a byte " +
+                          std::to_string(static_cast<unsigned char>(ch)) + ")");
   validate_controller(cfg.controller, 1.0 / r.servo_rate_hz);
   const auto& h = cfg.channels;
   for (const auto& [key, value] : {std::pair<const char*, const std::string&>{"channels.robot_state", h.robot_state},
@@ -138,6 +145,8 @@ std::string to_toml(const ControllerConfig& c) {
   vec(c.mount_xyz_m);
   o << "\nmount_rpy_rad = ";
   vec(c.mount_rpy_rad);
+  o << "\nid = ";  // "": the first sensor heard with a seam (a real cell names its own)
+  str(c.sensor_id);
   // [controller]: the scenario's writer, key for key.
   Scenario s;
   s.controller = c.controller;

@@ -172,6 +172,8 @@ def check_rectify_controller(exe, work, source):
                         ("--max-following-error-m", "-0.5"), ("--max-following-error-m", "1e-5"),
                         ("--max-following-error-m", "nan")]:
         expect(exe, ["-s", tiny, flag, value, *memq], 2, [flag, value])
+    for value, said in (("", "got 0"), ("laser\t0", "byte 9"), ("x" * 256, "got 256")):
+        expect(exe, ["-s", tiny, "--seam-sensor-id", value, *memq], 2, ["--seam-sensor-id", said])
     # The flag overrides the file's key: --print-config shows what the controller would run with.
     for value, shown in (("0.002", "0.002"), ("0", "0"), ("-1", "-1")):
         p, _ = run(exe, ["-s", tiny, "--max-following-error-m", value, "--print-config"])
@@ -180,6 +182,24 @@ def check_rectify_controller(exe, work, source):
                  f"'max_following_error_m = {shown}' in:\n{p.stdout[-600:]}")
         else:
             print(f"ok   --max-following-error-m {value}: max_following_error_m = {shown} in --print-config")
+    # Bridge mode: the file's sensor.id, refused when it could never match a sample, and the flag over it.
+    p, _ = run(exe, ["-s", tiny, "--print-config"])
+    if "\nid = ''" not in p.stdout:
+        fail("--print-config has no empty sensor id:\n" + p.stdout[:600])
+    for value, said in (('"laser\\t0"', "byte 9"), ('"' + "x" * 256 + '"', "got 256")):
+        bad = write(os.path.join(work, "bad_sensor_id.toml"), p.stdout.replace("\nid = ''", "\nid = " + value))
+        expect(exe, ["--config", bad, *memq], 2, ["sensor.id", said])
+    named = write(os.path.join(work, "sensor_id.toml"), p.stdout.replace("\nid = ''", "\nid = 'laser-0'"))
+    for args, name in (([], "laser-0"), (["--seam-sensor-id", "laser-1"], "laser-1")):
+        try:
+            run(exe, ["--config", named, *args, *memq], timeout=1.5)
+            fail(f"--config {named} {' '.join(args)}: exited without a robot")
+        except subprocess.TimeoutExpired as e:
+            err = e.stderr.decode() if isinstance(e.stderr, bytes) else (e.stderr or "")
+            if f"following seam sensor '{name}' only (as configured)" not in err:
+                fail(f"--config sensor.id = 'laser-0' {' '.join(args)}: stderr does not name '{name}':\n{err[:600]}")
+            else:
+                print(f"ok   --config sensor.id = 'laser-0' {' '.join(args)}: follows '{name}' only")
     check_scenario_flag(exe, files, work, memq)
     check_loop_socket_flag(exe, tiny, work, memq)
 

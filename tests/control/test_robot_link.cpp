@@ -491,3 +491,16 @@ TEST(SensorLock, NamesAreComparedWhole) {
   EXPECT_FALSE(lock.admits(longest.substr(0, SensorLock::kMaxId - 1) + "y", kFadedOut));
   EXPECT_EQ(lock.id().size(), SensorLock::kMaxId);
 }
+
+TEST(SensorLock, APinnedSensorIsTheOnlyOneEverAdmitted) {
+  SensorLock lock(SensorLockConfig{500});
+  lock.pin("laser-a");
+  EXPECT_TRUE(lock.pinned());
+  EXPECT_FALSE(lock.admits("forger", kFadedOut));  // one that speaks first does not take the lock
+  for (int step = 0; step < 5000; ++step) lock.stepped();
+  EXPECT_FALSE(lock.admits("forger", kFadedOut));  // nor one that speaks while laser-a is silent
+  EXPECT_TRUE(lock.admits("laser-a", kInEffect));
+  EXPECT_FALSE(lock.accepted("laser-a", kFresh));
+  EXPECT_EQ(lock.id(), "laser-a");
+  EXPECT_EQ(lock.switches(), 0);
+}

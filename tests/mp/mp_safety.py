@@ -993,7 +993,9 @@ def t_second_sensor(ctx):
     a duplicate. Before, the correction followed a mix of both. Expected: the controller follows the sensor
     of the first accepted sample ('rectify-sim laser', named on stderr), refuses every sample of the other
     and counts it (STATUS rejected_other_sensor = all sent, no other rejection), and every command is
-    bit-identical to the clean run's; summary and CSV identical to rectify-run's."""
+    bit-identical to the clean run's; summary and CSV identical to rectify-run's. Then one that speaks
+    before the sim's sensor (from tick 5, its own seq), with the controller told the sim sensor's name
+    (--seam-sensor-id): refused from the start, the same results."""
     ref, ref_csv = M.inprocess(ctx, "inprocess")
     clean = M.lockstep_logged(ctx, "clean")
     T = H.types()
@@ -1034,6 +1036,37 @@ def t_second_sensor(ctx):
     M.expect_identical_to(run, ref, ref_csv, "lockstep with a second sensor")
     print("second sensor: %d samples sent, %d refused as another sensor's, commands bit-identical to the clean run"
           % (len(sent), last.rejected_other_sensor))
+
+    # One that speaks first (from tick 5, its own seq, 1 mm off) would take the lock; with the sensor's
+    # name given (--seam-sensor-id) it is refused from the start.
+    early = []
+
+    def first(ctx, run):
+        lc = ctx.lc
+        on_seam, on_state = _second_sensor(T, lc, early, 0, lambda last: [0.0, 0.001, 0, 0, 0, 0], own_seq=0,
+                                           stop_tick=2500)
+        subs = [lc.subscribe("RECTIFY_SEAM_OFFSET", on_seam), lc.subscribe("RECTIFY_JOINT_STATE", on_state)]
+        try:
+            while run.sim.poll() is None:
+                lc.handle_timeout(20)
+        finally:
+            for s in subs:
+                lc.unsubscribe(s)
+
+    pinned = M.lockstep_logged(ctx, "pinned", during=first, ctl_args=["--seam-sensor-id", "rectify-sim laser"])
+    check(early and early[0][0] < 30, "the early sensor did not speak before the sim's first sample: %s"
+          % early[:3])
+    last = last_status(pinned.log)
+    check(last.rejected_other_sensor == len(early), "pinned: rejected_other_sensor = %d, the early sensor sent %d"
+          % (last.rejected_other_sensor, len(early)))
+    check("following seam sensor 'rectify-sim laser' only (as configured)" in ctx.procs.output(pinned.ctl),
+          "stderr does not say the sensor is pinned:\n%s" % ctx.procs.output(pinned.ctl))
+    b = M.msgs(pinned.log, "RECTIFY_JOINT_COMMAND")
+    check([(c.tick, list(c.commanded)) for c in a] == [(c.tick, list(c.commanded)) for c in b],
+          "pinned: the commands differ from the clean run's: the early sensor had an effect")
+    M.expect_identical_to(pinned, ref, ref_csv, "lockstep with an early sensor, the sensor pinned")
+    print("early sensor (from tick %d), sensor pinned: %d samples refused, commands bit-identical to the clean run"
+          % (early[0][0], last.rejected_other_sensor))
 
 
 def t_sensor_replaced(ctx):

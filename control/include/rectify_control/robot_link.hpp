@@ -218,6 +218,10 @@ class CommandArbiter {
 // nothing and nothing is mixed. Counting servo steps as well as asking the
 // state keeps the rule clear of a stepped or forged clock.
 //
+// pin() makes it follow one named sensor from the start and never another:
+// where the sensor's name is known, a peer that speaks first cannot take the
+// lock, and a silent sensor is not replaced.
+//
 // Pure logic: no clock, no I/O, no allocation.
 struct SensorLockConfig {
   int64_t lost_states = 500;  // 2 s at 250 Hz: the default ramp-out after plus its duration
@@ -231,8 +235,10 @@ class SensorLock {
   // Whether a sample of sensor `id` may reach librectify; `faded_out`: the
   // correction is faded out (librectify WAITING, LOST or DISABLED).
   bool admits(std::string_view id, bool faded_out) const {
-    return !locked_ || follows(id) || (faded_out && idle_ >= cfg_.lost_states);
+    return !locked_ || follows(id) || (!pinned_ && faded_out && idle_ >= cfg_.lost_states);
   }
+  // Follow `id` (at most kMaxId characters) and only it.
+  void pin(std::string_view id);
   // librectify accepted a sample of `id` (an admitted one); `fresh`: with a
   // measured axis. A fresh one locks onto `id`. true: a different sensor than
   // before took the lock.
@@ -243,6 +249,7 @@ class SensorLock {
   void stepped() { ++idle_; }
 
   bool locked() const { return locked_; }
+  bool pinned() const { return pinned_; }
   bool follows(std::string_view id) const { return locked_ && id.substr(0, kMaxId) == this->id(); }
   std::string_view id() const { return {id_.data(), id_len_}; }
   int64_t refused_count() const { return refused_; }
@@ -252,7 +259,7 @@ class SensorLock {
 
  private:
   SensorLockConfig cfg_;
-  bool locked_ = false;
+  bool locked_ = false, pinned_ = false;
   std::array<char, kMaxId> id_{};
   size_t id_len_ = 0;
   int64_t idle_ = 0, refused_ = 0, switches_ = 0;

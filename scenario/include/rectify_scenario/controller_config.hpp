@@ -40,6 +40,9 @@ struct ControllerConfig {
   // reports in the tool frame.
   std::array<double, 3> mount_xyz_m{0.0, 0.0, 0.0};
   std::array<double, 3> mount_rpy_rad{0.0, 0.0, 0.0};
+  // The seam_offset_t.sensor_id to follow, and no other (rectify-controller
+  // --seam-sensor-id); empty: the first sensor with an accepted sample.
+  std::string sensor_id;
   control::ControllerSettings controller;
   ControllerChannels channels;
 };

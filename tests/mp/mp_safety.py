@@ -951,11 +951,12 @@ def t_clock_step(ctx):
               "limited by the sim, tracking at tick %d" % (step_ms, k))
 
 
-def _second_sensor(T, lc, sent, start_tick, offset_of, own_seq=None, stop_tick=None):
-    """Handlers for a second seam sensor (sensor_id INJECTED_SENSOR_ID) on the sim's channel, from
-    `start_tick` to `stop_tick`: a sample at every 10th state, captured 40 ms before it. Its seq is one past the sim's
-    latest (so librectify's ordering would take it), or its own from `own_seq` on. offset_of(the sim's
-    latest sample or None) gives its offset; None: send nothing."""
+def _second_sensor(T, sent, start_tick, offset_of, own_seq=None, stop_tick=None):
+    """A `during` for lockstep(): a second seam sensor (sensor_id INJECTED_SENSOR_ID) on the sim's
+    channel, from `start_tick` to `stop_tick`, a sample at every 10th state, captured 40 ms before it,
+    each appended to `sent` as (tick, seq). Its seq is one past the sim's latest (so librectify's ordering
+    would take it), or its own from `own_seq` on. offset_of(the sim's latest sample or None) gives its
+    offset; None: send nothing."""
     last_seam = [None]
     follow = own_seq is None
     own_seq = [own_seq or 0]
@@ -980,10 +981,22 @@ def _second_sensor(T, lc, sent, start_tick, offset_of, own_seq=None, stop_tick=N
         m.valid_mask = m.AXIS_Y | m.AXIS_Z
         m.quality = 0.9
         m.sensor_id = M.INJECTED_SENSOR_ID
-        lc.publish("RECTIFY_SEAM_OFFSET", m.encode())
+        lc[0].publish("RECTIFY_SEAM_OFFSET", m.encode())
         sent.append((js.tick, m.seq))
 
-    return on_seam, on_state
+    lc = [None]
+
+    def during(ctx, run):
+        lc[0] = ctx.lc
+        subs = [ctx.lc.subscribe("RECTIFY_SEAM_OFFSET", on_seam), ctx.lc.subscribe("RECTIFY_JOINT_STATE", on_state)]
+        try:
+            while run.sim.poll() is None:
+                ctx.lc.handle_timeout(20)
+        finally:
+            for sub in subs:
+                ctx.lc.unsubscribe(sub)
+
+    return during
 
 
 def t_second_sensor(ctx):
@@ -1001,18 +1014,11 @@ def t_second_sensor(ctx):
     T = H.types()
     sent = []
 
-    def during(ctx, run):
-        lc = ctx.lc
-        plus_1mm = lambda last: None if last is None else [0.0, last.offset[1] + 0.001, last.offset[2], 0, 0, 0]
-        # It stops 250 ticks before the end, so that every sample it sent has reached the controller.
-        on_seam, on_state = _second_sensor(T, lc, sent, 600, plus_1mm, stop_tick=2500)
-        subs = [lc.subscribe("RECTIFY_SEAM_OFFSET", on_seam), lc.subscribe("RECTIFY_JOINT_STATE", on_state)]
-        try:
-            while run.sim.poll() is None:
-                lc.handle_timeout(20)
-        finally:
-            for s in subs:
-                lc.unsubscribe(s)
+    def plus_1mm(last):
+        return None if last is None else [0.0, last.offset[1] + 0.001, last.offset[2], 0, 0, 0]
+
+    # It stops 250 ticks before the end, so that every sample it sent has reached the controller.
+    during = _second_sensor(T, sent, 600, plus_1mm, stop_tick=2500)
 
     run = M.lockstep_logged(ctx, "second_sensor", during=during)
     check(len(sent) > 100, "the second sensor sent only %d samples" % len(sent))
@@ -1040,18 +1046,7 @@ def t_second_sensor(ctx):
     # One that speaks first (from tick 5, its own seq, 1 mm off) would take the lock; with the sensor's
     # name given (--seam-sensor-id) it is refused from the start.
     early = []
-
-    def first(ctx, run):
-        lc = ctx.lc
-        on_seam, on_state = _second_sensor(T, lc, early, 0, lambda last: [0.0, 0.001, 0, 0, 0, 0], own_seq=0,
-                                           stop_tick=2500)
-        subs = [lc.subscribe("RECTIFY_SEAM_OFFSET", on_seam), lc.subscribe("RECTIFY_JOINT_STATE", on_state)]
-        try:
-            while run.sim.poll() is None:
-                lc.handle_timeout(20)
-        finally:
-            for s in subs:
-                lc.unsubscribe(s)
+    first = _second_sensor(T, early, 0, lambda last: [0.0, 0.001, 0, 0, 0, 0], own_seq=0, stop_tick=2500)
 
     pinned = M.lockstep_logged(ctx, "pinned", during=first, ctl_args=["--seam-sensor-id", "rectify-sim laser"])
     check(early and early[0][0] < 30, "the early sensor did not speak before the sim's first sample: %s"
@@ -1079,17 +1074,7 @@ def t_sensor_replaced(ctx):
     stop_s = 3.0
     T = H.types()
     sent = []
-
-    def during(ctx, run):
-        lc = ctx.lc
-        on_seam, on_state = _second_sensor(T, lc, sent, 100, lambda last: [0.0] * 6, own_seq=10 ** 6)
-        subs = [lc.subscribe("RECTIFY_SEAM_OFFSET", on_seam), lc.subscribe("RECTIFY_JOINT_STATE", on_state)]
-        try:
-            while run.sim.poll() is None:
-                lc.handle_timeout(20)
-        finally:
-            for s in subs:
-                lc.unsubscribe(s)
+    during = _second_sensor(T, sent, 100, lambda last: [0.0] * 6, own_seq=10 ** 6)
 
     run = M.lockstep_logged(ctx, "sensor_replaced", sim_args=["--fault-sensor-stop-s", str(stop_s)], during=during)
     st = M.tick_statuses(run.log)

@@ -271,12 +271,7 @@ class ControllerNode::Impl {
       std::fprintf(stderr, "rectify-controller: following seam sensor %s\n", quoted(m.sensor_id).c_str());
   }
 
-  // A sensor's name as it came off the network, fit for a log line.
-  static std::string quoted(std::string_view id) {
-    std::string q = "'";
-    for (const char c : id.substr(0, 64)) q += (c >= 0x20 && c < 0x7f) ? c : '?';
-    return q + (id.size() > 64 ? "...'" : "'");
-  }
+  static std::string quoted(std::string_view id) { return rectify::control::SensorLock::printable(id); }
 
   // A state of the robot: scenario mode (programmed = nullptr: the program
   // is ours) or bridge mode (the robot's programmed joints, and its path

@@ -333,7 +333,7 @@ class SimNode::Impl {
     for (int i = 0; i < 6; ++i) msg.offset[i] = m.offset[i];
     msg.valid_mask = static_cast<int32_t>(m.valid_mask);
     msg.quality = m.quality;
-    msg.sensor_id = "rectify-sim laser";
+    msg.sensor_id = rectify::kSimulatedSensorId;
     bus_.publish(ch_.seam_offset, &msg);
     ++seam_seq_;
     rec.measured = true;

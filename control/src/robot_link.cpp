@@ -184,6 +184,22 @@ CommandTurn CommandArbiter::turn(int64_t robot_tick, bool commanding) {
   return CommandTurn::kTakeOver;
 }
 
+std::string SensorLock::printable(std::string_view id) {
+  static const char digits[] = "0123456789abcdef";
+  std::string q = "'";
+  for (const char c : id.substr(0, kMaxId)) {
+    const auto b = static_cast<unsigned char>(c);
+    if (b >= 0x20 && b < 0x7f && b != '\\') {
+      q += c;
+    } else {
+      q += "\\x";
+      q += digits[b >> 4];
+      q += digits[b & 0xf];
+    }
+  }
+  return q + (id.size() > kMaxId ? "...'" : "'");
+}
+
 void SensorLock::pin(std::string_view id) {
   id_len_ = std::min(id.size(), kMaxId);
   std::copy_n(id.data(), id_len_, id_.begin());

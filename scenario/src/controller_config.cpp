@@ -124,6 +124,7 @@ ControllerConfig controller_config_of(const Scenario& s) {
   c.sensor.rate_hz = s.sensor.rate_hz;
   c.sensor.field_of_view_m = s.sensor.field_of_view_m;
   c.sensor.look_ahead_m = s.sensor.look_ahead_m;
+  c.sensor_id = kSimulatedSensorId;  // a pinned sensor, as a real cell should have
   c.controller = s.controller;
   return c;
 }

@@ -183,13 +183,15 @@ def check_rectify_controller(exe, work, source):
         else:
             print(f"ok   --max-following-error-m {value}: max_following_error_m = {shown} in --print-config")
     # Bridge mode: the file's sensor.id, refused when it could never match a sample, and the flag over it.
+    # A simulated cell's configuration pins the simulated laser (rectify-sim's sensor_id).
     p, _ = run(exe, ["-s", tiny, "--print-config"])
-    if "\nid = ''" not in p.stdout:
-        fail("--print-config has no empty sensor id:\n" + p.stdout[:600])
+    sim_id = "\nid = 'rectify-sim laser'"
+    if sim_id not in p.stdout:
+        fail("--print-config does not pin the simulated laser (" + sim_id.strip() + "):\n" + p.stdout[:600])
     for value, said in (('"laser\\t0"', "byte 9"), ('"' + "x" * 256 + '"', "got 256")):
-        bad = write(os.path.join(work, "bad_sensor_id.toml"), p.stdout.replace("\nid = ''", "\nid = " + value))
+        bad = write(os.path.join(work, "bad_sensor_id.toml"), p.stdout.replace(sim_id, "\nid = " + value))
         expect(exe, ["--config", bad, *memq], 2, ["sensor.id", said])
-    named = write(os.path.join(work, "sensor_id.toml"), p.stdout.replace("\nid = ''", "\nid = 'laser-0'"))
+    named = write(os.path.join(work, "sensor_id.toml"), p.stdout.replace(sim_id, "\nid = 'laser-0'"))
     for args, name in (([], "laser-0"), (["--seam-sensor-id", "laser-1"], "laser-1")):
         try:
             run(exe, ["--config", named, *args, *memq], timeout=1.5)

@@ -504,3 +504,17 @@ TEST(SensorLock, APinnedSensorIsTheOnlyOneEverAdmitted) {
   EXPECT_EQ(lock.id(), "laser-a");
   EXPECT_EQ(lock.switches(), 0);
 }
+
+TEST(SensorLock, NamesItTellsApartPrintApart) {
+  EXPECT_EQ(SensorLock::printable("rectify-sim laser"), "'rectify-sim laser'");
+  // Bytes outside printable ASCII, and the backslash that introduces them, are escaped.
+  EXPECT_EQ(SensorLock::printable(std::string("a\tb\x7f\xff\\x09", 9)), "'a\\x09b\\x7f\\xff\\x5cx09'");
+  EXPECT_EQ(SensorLock::printable(std::string("a\0b", 3)), "'a\\x00b'");
+  EXPECT_NE(SensorLock::printable("a?b"), SensorLock::printable("a\x01"
+                                                                "b"));
+  // Two names that differ only in their last compared byte print apart.
+  const std::string longest(SensorLock::kMaxId, 'x');
+  EXPECT_NE(SensorLock::printable(longest), SensorLock::printable(longest.substr(0, SensorLock::kMaxId - 1) + "y"));
+  EXPECT_EQ(SensorLock::printable(longest), "'" + longest + "'");
+  EXPECT_EQ(SensorLock::printable(longest + "z"), "'" + longest + "...'");
+}

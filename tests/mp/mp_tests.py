@@ -185,8 +185,11 @@ def t_bridge_matches_in_process(ctx):
     check(run.summary["robot_state_published"] >= run.summary["ticks"], "the sim published no ROBOT_STATE")
     expect_identical_to(run, ref, ref_csv, "bridge-mode lockstep")
     err = ctx.procs.output(run.ctl)
+    check("following seam sensor 'rectify-sim laser' only (as configured)" in err,
+          "the bridge-mode controller does not follow the simulated laser only:\n%s" % err[-1500:])
     print("bridge mode: %d ticks, summary and per-tick CSV identical to rectify-run (true RMS %.4f mm); the "
-          "controller's configuration has no seam or program" % (run.summary["ticks"], run.summary["rms_true_mm"]))
+          "controller's configuration has no seam or program and pins the simulated laser"
+          % (run.summary["ticks"], run.summary["rms_true_mm"]))
 
 
 def t_bridge_seam_model_matches_in_process(ctx):

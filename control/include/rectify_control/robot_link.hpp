@@ -20,6 +20,7 @@
 #include <array>
 #include <cstddef>
 #include <cstdint>
+#include <string>
 #include <string_view>
 #include <vector>
 
@@ -247,6 +248,12 @@ class SensorLock {
   void refused() { ++refused_; }
   // One servo step done (a state answered, not one re-published).
   void stepped() { ++idle_; }
+
+  // `id` as it came off the network, fit for a log line: quoted, whole to
+  // kMaxId characters, any byte outside printable ASCII (and the backslash)
+  // as \xNN, so two names this lock tells apart print apart. Not for the
+  // servo path (it builds a string).
+  static std::string printable(std::string_view id);
 
   bool locked() const { return locked_; }
   bool pinned() const { return pinned_; }

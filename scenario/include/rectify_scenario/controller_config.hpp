@@ -55,7 +55,8 @@ ControllerConfig parse_controller_config(const std::string& toml_text, const std
 // The range checks (also applied after flags override values).
 void validate(const ControllerConfig& c);
 // The [robot], [sensor] and [controller] parts of a scenario, for running its
-// cell in bridge mode (what a controller config for that cell would hold).
+// cell in bridge mode (what a controller config for that cell would hold),
+// with sensor.id the simulated laser's (kSimulatedSensorId).
 ControllerConfig controller_config_of(const Scenario& s);
 // As TOML text that parse_controller_config reads back to the same values.
 std::string to_toml(const ControllerConfig& c);

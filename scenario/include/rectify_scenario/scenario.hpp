@@ -22,6 +22,10 @@ struct ScenarioError : std::runtime_error {
   using std::runtime_error::runtime_error;
 };
 
+// The seam_offset_t.sensor_id of rectify-sim's laser sensor; the bridge
+// configuration of a simulated cell (controller_config_of) follows it only.
+inline constexpr const char* kSimulatedSensorId = "rectify-sim laser";
+
 struct RunSettings {
   uint64_t seed = 1;
   std::string csv;  // empty: no CSV

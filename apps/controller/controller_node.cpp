@@ -30,7 +30,6 @@ namespace rectify::apps {
 
 using namespace rectify;
 using namespace rectify::control;
-using namespace rectify::control;
 using rectify::control::CommandArbiter;
 using rectify::control::CommandArbiterConfig;
 using rectify::control::CommandTurn;
@@ -162,6 +161,7 @@ class ControllerNode::Impl {
     } catch (const std::exception& e) {
       ++step_errors_;
       last_error_ = std::string(what) + ": " + e.what();
+      last_error_utime_ = last_utime_;
       reject_.reject("exception", last_error_);
     }
   }
@@ -173,8 +173,11 @@ class ControllerNode::Impl {
     while (!rectify::apps::stop_requested() && !finished_) {
       const auto now = Clock::now();
       // Until the robot talks, say we are here (a lockstep simulator waits for
-      // this); a robot that went silent is reported as lost, not left unsaid.
-      if (robot_link_ != Status::ROBOT_LOCKED && now >= next_hello) {
+      // this); a robot that went silent is reported as lost, not left unsaid;
+      // locked, a STATUS at least every 100 ms, so one whose states are all
+      // refused is seen counting them.
+      if ((robot_link_ != Status::ROBOT_LOCKED && now >= next_hello) ||
+          (robot_link_ == Status::ROBOT_LOCKED && now - last_status_wall_ >= std::chrono::milliseconds(100))) {
         publish_status(last_utime_, last_tick_);
         next_hello = now + std::chrono::milliseconds(100);
       }
@@ -187,15 +190,16 @@ class ControllerNode::Impl {
           now - last_state_wall_ > std::chrono::milliseconds(500)) {
         standby_robot_lost_ = true;
         ++robot_timeouts_;
-        last_error_ =
-            "robot lost while standing by: no joint state for 500 ms after tick " + std::to_string(link_.tick());
+        last_error_ = "robot lost while standing by: " + silence() + " after tick " + std::to_string(link_.tick());
+        last_error_utime_ = last_utime_;
         std::fprintf(stderr, "rectify-controller: %s\n", last_error_.c_str());
         publish_status(last_utime_, last_tick_);
       }
       if (robot_link_ == Status::ROBOT_LOCKED && now - last_state_wall_ > std::chrono::milliseconds(500)) {
         robot_link_ = Status::ROBOT_LOST;
         ++robot_timeouts_;
-        last_error_ = "robot lost: no joint state for 500 ms after tick " + std::to_string(last_tick_);
+        last_error_ = "robot lost: " + silence() + " after tick " + std::to_string(last_tick_);
+        last_error_utime_ = last_utime_;
         std::fprintf(stderr, "rectify-controller: %s\n", last_error_.c_str());
         publish_status(last_utime_, last_tick_);
       }
@@ -203,11 +207,14 @@ class ControllerNode::Impl {
     }
     state_log_.flush();
     if (!o_.quiet) {
-      const rectify_stats* st = rectify_get_stats(&core_->controller());
-      std::printf("rectify-controller: %u steps, %u measurements accepted, %u empty frames; rejected:", st->steps,
-                  st->measurements_accepted, st->measurements_empty);
+      const StatsTotals& st = totals();
+      std::printf("rectify-controller: %lld steps, %lld measurements accepted, %lld empty frames; rejected:",
+                  static_cast<long long>(st.steps), static_cast<long long>(st.measurements_accepted),
+                  static_cast<long long>(st.measurements_empty));
       for (int e = 1; e < RECTIFY_E_COUNT_; ++e)
-        if (st->rejected[e]) std::printf(" %s %u;", rectify_strerror(static_cast<rectify_error>(e)), st->rejected[e]);
+        if (st.rejected[e])
+          std::printf(" %s %lld;", rectify_strerror(static_cast<rectify_error>(e)),
+                      static_cast<long long>(st.rejected[e]));
       reject_.flush();
       for (const auto& [reason, n] : reject_.counts()) std::printf(" %s %ld;", reason.c_str(), n);
       std::printf("\n");
@@ -278,18 +285,22 @@ class ControllerNode::Impl {
   // distance where it reports one).
   void on_state(int64_t tick, int64_t utime, int32_t n, const std::vector<double>& position,
                 const std::vector<double>* programmed, const double* path_distance) {
-    last_state_wall_ = std::chrono::steady_clock::now();
+    state_arrived_wall_ = std::chrono::steady_clock::now();
     if (n != n_ || static_cast<int>(position.size()) != n_ ||
         (programmed && static_cast<int>(programmed->size()) != n_)) {
       ++wrong_length_;
+      ++refused_since_accepted_;
       last_error_ = "joint state with " + std::to_string(n) + " joints, robot has " + std::to_string(n_);
+      last_error_utime_ = utime;
       return reject_.reject("wrong_length", last_error_);
     }
     if (!rectify::apps::finite_all(position.data(), position.size()) ||
         (programmed && !rectify::apps::finite_all(programmed->data(), programmed->size())) ||
         (path_distance && !std::isfinite(*path_distance))) {
       ++nonfinite_states_;
+      ++refused_since_accepted_;
       last_error_ = "joint state with non-finite joints";
+      last_error_utime_ = utime;
       return reject_.reject("nonfinite", last_error_ + " (tick " + std::to_string(tick) + ")");
     }
     State st{tick, utime, Eigen::Map<const Eigen::VectorXd>(position.data(), n_), Eigen::VectorXd(),
@@ -300,6 +311,7 @@ class ControllerNode::Impl {
         return;  // not trusted yet: a second state must confirm it
       case LinkVerdict::kRejected:
         ++rejected_jump_;
+        ++refused_since_accepted_;
         last_error_ = std::string("joint state for tick ") + std::to_string(tick) + " refused: " + link_.why() +
                       " (robot at tick " + std::to_string(link_.tick()) + ")";
         last_error_utime_ = utime;
@@ -307,6 +319,10 @@ class ControllerNode::Impl {
       default:
         break;
     }
+    // Only a state of the robot's stream says it is there: refused ones (a
+    // faulty bridge, a forger) must not keep a silent robot from being lost.
+    last_state_wall_ = state_arrived_wall_;
+    refused_since_accepted_ = 0;
     const bool was_standing_by = arbiter_.standing_by();
     switch (arbiter_.turn(tick, robot_link_ == Status::ROBOT_LOCKED && answered_)) {
       case CommandTurn::kStandBy:
@@ -354,6 +370,18 @@ class ControllerNode::Impl {
   }
 
   static constexpr double kNoPathDistance = std::numeric_limits<double>::quiet_NaN();
+
+  // librectify's counters since the process started, over take-overs (each builds a fresh core_).
+  const StatsTotals& totals() {
+    totals_.update(*rectify_get_stats(&core_->controller()));
+    return totals_;
+  }
+
+  // Why the robot counts as lost: silence, or only refused states.
+  std::string silence() const {
+    if (refused_since_accepted_ == 0) return "no joint state for 500 ms";
+    return "no joint state accepted for 500 ms (" + std::to_string(refused_since_accepted_) + " refused)";
+  }
 
   struct State {
     int64_t tick, utime;
@@ -412,6 +440,7 @@ class ControllerNode::Impl {
     } catch (const std::exception& e) {  // a tick the program cannot play (before one already played: a new stream)
       ++step_errors_;
       last_error_ = std::string("program: ") + e.what();
+      last_error_utime_ = st.utime;
       reject_.reject("program", last_error_);
       return false;
     }
@@ -421,6 +450,10 @@ class ControllerNode::Impl {
   // stream may start from an earlier tick) unless `same_stream` (a robot
   // taken over again on its stream goes on with the same program).
   void fresh_core(bool same_stream = false) {
+    if (core_) {
+      totals_.update(*rectify_get_stats(&core_->controller()));
+      totals_.restart();
+    }
     core_ = std::make_unique<ControllerCore>(setup_.controller, setup_.sensor, setup_.robot, chain_, setup_.mount);
     if (setup_.program && (!same_stream || !program_))
       program_ = std::make_unique<ProgramPlayer>(chain_, setup_.program->seam, setup_.program->program,
@@ -544,7 +577,7 @@ class ControllerNode::Impl {
     using std::chrono::duration_cast;
     using std::chrono::microseconds;
     const auto now = duration_cast<microseconds>(std::chrono::steady_clock::now().time_since_epoch()).count();
-    const auto arrived = duration_cast<microseconds>(last_state_wall_.time_since_epoch()).count();
+    const auto arrived = duration_cast<microseconds>(state_arrived_wall_.time_since_epoch()).count();
     const double offset = static_cast<double>(arrived) - static_cast<double>(tick) * servo_period_us_;
     if (due_count_ == 0 || tick != due_tick_ + 1) due_count_ = 0;  // a new stream or a skip: a new schedule
     due_offsets_[due_count_++ % kDueWindow] = offset;
@@ -635,8 +668,9 @@ class ControllerNode::Impl {
   }
 
   void publish_status(int64_t utime, int64_t tick) {
+    last_status_wall_ = std::chrono::steady_clock::now();
     const rectify_step_output& o = core_->last().out;
-    const rectify_stats* st = rectify_get_stats(&core_->controller());
+    const StatsTotals& st = totals();
     rectify::rectify_status_t s{};
     s.utime = utime;
     s.seq = status_seq_++;
@@ -656,27 +690,27 @@ class ControllerNode::Impl {
     s.damping = o.damping;
     for (int i = 0; i < 3; ++i) s.tool_position[i] = o.tool_position[i];
     s.sensor_age_us = o.sensor_age_us;
-    s.measurements_accepted = st->measurements_accepted;
-    s.measurements_empty = st->measurements_empty;
-    s.rejected_nonfinite = st->rejected[RECTIFY_E_MEAS_NONFINITE] + nonfinite_states_;
-    s.rejected_implausible = st->rejected[RECTIFY_E_MEAS_IMPLAUSIBLE];
-    s.rejected_duplicate = st->rejected[RECTIFY_E_MEAS_DUPLICATE];
-    s.rejected_out_of_order = st->rejected[RECTIFY_E_MEAS_OUT_OF_ORDER];
-    s.rejected_future = st->rejected[RECTIFY_E_MEAS_FUTURE];
-    s.rejected_mask = st->rejected[RECTIFY_E_MEAS_MASK];
+    s.measurements_accepted = st.measurements_accepted;
+    s.measurements_empty = st.measurements_empty;
+    s.rejected_nonfinite = st.rejected[RECTIFY_E_MEAS_NONFINITE] + nonfinite_states_;
+    s.rejected_implausible = st.rejected[RECTIFY_E_MEAS_IMPLAUSIBLE];
+    s.rejected_duplicate = st.rejected[RECTIFY_E_MEAS_DUPLICATE];
+    s.rejected_out_of_order = st.rejected[RECTIFY_E_MEAS_OUT_OF_ORDER];
+    s.rejected_future = st.rejected[RECTIFY_E_MEAS_FUTURE];
+    s.rejected_mask = st.rejected[RECTIFY_E_MEAS_MASK];
     s.rejected_wrong_length = wrong_length_;
     s.rejected_stale = 0;  // superseded by rejected_jump (states off the locked stream)
-    s.steps = st->steps;
+    s.steps = rectify_get_stats(&core_->controller())->steps;  // the live controller's: 0 again at a take-over
     s.step_errors = step_errors_;
-    s.kinematics_faults = st->kinematics_faults;
+    s.kinematics_faults = st.kinematics_faults;
     s.last_error = last_error_.substr(0, 255);  // receivers refuse longer strings (lcm_wire.hpp)
     s.last_error_utime = last_error_utime_;
     s.rejected_malformed = malformed_.total();
     s.rejected_jump = rejected_jump_;
     s.rejected_params = rejected_params_;
-    s.rejected_seq_jump = st->rejected[RECTIFY_E_MEAS_SEQ_JUMP];
-    s.servo_gaps = st->servo_gaps;
-    s.command_step_limited = st->command_step_limited;
+    s.rejected_seq_jump = st.rejected[RECTIFY_E_MEAS_SEQ_JUMP];
+    s.servo_gaps = st.servo_gaps;
+    s.command_step_limited = st.command_step_limited;
     s.robot_link = robot_link_;
     s.deadline_misses = lateness_.over_budget();
     s.worst_lateness_us = lateness_.worst_us();
@@ -692,6 +726,7 @@ class ControllerNode::Impl {
   MessageBus bus_;
   Chain chain_;
   std::unique_ptr<ControllerCore> core_;
+  StatsTotals totals_;                                // librectify's counters over every core_ so far (totals())
   std::unique_ptr<ProgramPlayer> program_;            // scenario mode only
   bool core_used_ = false;                            // core_ has seen a state: a new stream needs a fresh one
   bool first_step_done_ = false;                      // take_over() stepped the state answer() is about to answer
@@ -702,7 +737,10 @@ class ControllerNode::Impl {
   int8_t robot_link_ = Status::ROBOT_NONE;
   int n_ = 0;
   int64_t last_tick_ = 0, last_utime_ = 0;
-  std::chrono::steady_clock::time_point last_state_wall_;
+  std::chrono::steady_clock::time_point last_state_wall_;     // the last state of the robot's stream
+  std::chrono::steady_clock::time_point state_arrived_wall_;  // the state being handled
+  std::chrono::steady_clock::time_point last_status_wall_;
+  int64_t refused_since_accepted_ = 0;  // joint states refused since last_state_wall_
   bool finished_ = false;
   bool answered_ = false;
   rectify::joint_command_t last_command_{};

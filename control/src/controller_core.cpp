@@ -163,4 +163,22 @@ rectify_error ControllerCore::resume(const Eigen::VectorXd& programmed, const Ei
 
 rectify_error ControllerCore::set_enabled(bool enabled) { return rectify_set_enabled(&ctl_, enabled ? 1 : 0); }
 
+void StatsTotals::update(const rectify_stats& now) {
+  auto add = [](int64_t& total, uint32_t counter, uint32_t& last) {
+    total += static_cast<uint32_t>(counter - last);  // unsigned: a wrap counts as the step it was
+    last = counter;
+  };
+  add(measurements_accepted, now.measurements_accepted, last_.measurements_accepted);
+  add(measurements_empty, now.measurements_empty, last_.measurements_empty);
+  for (int e = 0; e < RECTIFY_E_COUNT_; ++e) add(rejected[e], now.rejected[e], last_.rejected[e]);
+  add(steps, now.steps, last_.steps);
+  add(kinematics_faults, now.kinematics_faults, last_.kinematics_faults);
+  add(servo_gaps, now.servo_gaps, last_.servo_gaps);
+  add(command_step_limited, now.command_step_limited, last_.command_step_limited);
+  add(seq_resyncs, now.seq_resyncs, last_.seq_resyncs);
+  add(seam_points, now.seam_points, last_.seam_points);
+  add(seam_overflows, now.seam_overflows, last_.seam_overflows);
+  add(seam_unplaced, now.seam_unplaced, last_.seam_unplaced);
+}
+
 }  // namespace rectify::control

@@ -275,3 +275,32 @@ TEST(ControllerCore, DisabledControllerCommandsTheProgram) {
   EXPECT_EQ(cell.core->last().out.state, RECTIFY_STATE_TRACKING);
   EXPECT_GT(cell.moved().y(), 0.0005);
 }
+
+TEST(StatsTotals, CountOverFreshControllersAndPastTheWrap) {
+  using rectify::control::StatsTotals;
+  StatsTotals totals;
+  rectify_stats now{};
+  now.steps = 1000;
+  now.measurements_accepted = 40;
+  now.rejected[RECTIFY_E_MEAS_DUPLICATE] = 3;
+  totals.update(now);
+  totals.update(now);  // nothing moved: nothing added
+  EXPECT_EQ(totals.steps, 1000);
+  // A take-over: the old controller's last counters, then a fresh one from 0.
+  now.steps = 1200;
+  totals.update(now);
+  totals.restart();
+  rectify_stats fresh{};
+  fresh.steps = 5;
+  fresh.rejected[RECTIFY_E_MEAS_DUPLICATE] = 1;
+  totals.update(fresh);
+  EXPECT_EQ(totals.steps, 1205);
+  EXPECT_EQ(totals.measurements_accepted, 40);
+  EXPECT_EQ(totals.rejected[RECTIFY_E_MEAS_DUPLICATE], 4);
+  // A uint32 counter wraps (a flood of refused samples): the total goes on.
+  fresh.rejected[RECTIFY_E_MEAS_DUPLICATE] = 0xFFFFFFF0u;
+  totals.update(fresh);
+  fresh.rejected[RECTIFY_E_MEAS_DUPLICATE] = 0x10u;  // 0x20 later, past 2^32
+  totals.update(fresh);
+  EXPECT_EQ(totals.rejected[RECTIFY_E_MEAS_DUPLICATE], 4 + (int64_t{1} << 32) + 0x10 - 1);
+}

@@ -34,7 +34,7 @@ ACTUAL_SLACK = 1.10  # the arm's own dynamics may overshoot a commanded step a l
 # gives STATUS.tool_position, so the commanded steps are within it to rounding.
 FK_SLACK = 1 + 1e-9
 SERVO_US = 4000
-ROBOT_LOCKED, ROBOT_STANDBY = 1, 4  # rectify_status_t.robot_link
+ROBOT_LOCKED, ROBOT_LOST, ROBOT_STANDBY = 1, 3, 4  # rectify_status_t.robot_link
 
 
 # ------------------------------------------------------------------ measures
@@ -492,7 +492,24 @@ def finish_realtime(ctx, sim, ctl, rec):
     check(statuses and statuses[-1].foreign_commands == 0 and "stood by 0 times" in ctx.procs.output(ctl, "out"),
           "one controller took its own commands for another's: foreign_commands %s\n%s"
           % (statuses[-1].foreign_commands if statuses else None, ctx.procs.output(ctl, "out")))
+    expect_counters_never_go_back(statuses)
     return log
+
+
+# STATUS counters that count since the controller started (steps alone is the live librectify controller's).
+COUNTERS = ("measurements_accepted", "measurements_empty", "rejected_nonfinite", "rejected_implausible",
+            "rejected_duplicate", "rejected_out_of_order", "rejected_future", "rejected_mask", "rejected_seq_jump",
+            "kinematics_faults", "servo_gaps", "command_step_limited", "rejected_jump", "robot_timeouts")
+
+
+def expect_counters_never_go_back(statuses):
+    """One controller's STATUS counters, in the order it sent them, across its take-overs (each a fresh
+    librectify controller, whose own counters start at 0 again)."""
+    for a, b in zip(statuses, statuses[1:]):
+        back = [c for c in COUNTERS if getattr(b, c) < getattr(a, c)]
+        check(b.seq < a.seq or not back, "STATUS counters went back (seq %d, tick %d -> seq %d, tick %d): %s"
+              % (a.seq, a.tick, b.seq, b.tick, ", ".join("%s %d -> %d" % (c, getattr(a, c), getattr(b, c))
+                                                         for c in back)))
 
 
 def expect_tracking_after(log, tick, what):
@@ -906,6 +923,67 @@ def t_two_controllers_at_once(ctx):
           "over at ticks %s, tracking at tick %d" % (len(two), summary["conflicting_commands"], took, k))
 
 
+
+def t_refused_states(ctx):
+    """Real time: in the sim's last ticks something starts sending JOINT_STATEs the controller refuses (3
+    joints, non-finite joints: a faulty bridge or a forger) at 20 Hz, and goes on for 1.6 s after the sim
+    has ended. Before, each refused state counted as a sign of the robot: the robot was never reported
+    lost while they came, and a locked controller sent no STATUS at all, so consumers kept its last one,
+    LOCKED and tracking. Expected: while locked, a STATUS at least every ~100 ms (the last tick's, the
+    refusals counted in it); the robot reported lost (ROBOT_LOST, robot_timeouts, "no joint state accepted
+    for 500 ms (N refused)") while the refused states still come; the controller runs on."""
+    T = H.types()
+    ctl = start_controller(ctx)
+    sim, js = realtime(ctx, "refused", duration=3.0)
+    first = wait_tick(ctx, 740)  # of 750
+    statuses = []
+
+    def on_status(ch, data):
+        statuses.append((time.monotonic(), T["RECTIFY_STATUS"].decode(data)))
+
+    sub = ctx.lc.subscribe("RECTIFY_STATUS", on_status)
+    sent, t0 = 0, time.monotonic()
+    while time.monotonic() - t0 < 2.0:
+        m = T["RECTIFY_JOINT_STATE"]()
+        m.utime, m.tick, m.seq = first.utime, first.tick, M.INJECTED_SEQ
+        if sent % 2:
+            m.n, m.names, m.position, m.velocity = 3, list(first.names[:3]), [0.0] * 3, [0.0] * 3
+        else:
+            m.n, m.names, m.velocity = first.n, list(first.names), [0.0] * first.n
+            m.position = [float("nan")] * first.n
+        ctx.lc.publish("RECTIFY_JOINT_STATE", m.encode())
+        sent += 1
+        give_up = time.monotonic() + 0.05
+        while time.monotonic() < give_up:
+            ctx.lc.handle_timeout(5)
+    injecting_until = time.monotonic()
+    ctx.lc.unsubscribe(sub)
+    rc = ctx.procs.wait(sim, 30, "rectify-sim")
+    check(rc == 0, "rectify-sim exited %d: %s" % (rc, ctx.procs.output(sim)))
+    check(ctl.poll() is None, "the controller exited: %s" % ctx.procs.output(ctl))
+    ctx.procs.stop(ctl)
+    err = ctx.procs.output(ctl)
+    end_tick = H.load_json(js)["ticks"] - 1
+    refused = lambda s: s.rejected_wrong_length + s.rejected_nonfinite  # noqa: E731
+    # Locked after the sim's last state: the same tick's STATUS again, the refusals counted.
+    last_answered = [s for _, s in statuses if s.tick == end_tick and s.robot_link == ROBOT_LOCKED]
+    check(len(last_answered) >= 2 and refused(last_answered[-1]) > refused(last_answered[0]),
+          "locked, no STATUS counted the refused states after the last tick (%d statuses of tick %d)"
+          % (len(last_answered), end_tick))
+    lost = [(t, s) for t, s in statuses if s.robot_link == ROBOT_LOST]
+    check(lost and lost[0][0] < injecting_until - 0.3 and lost[0][1].robot_timeouts >= 1,
+          "the robot was not reported lost while refused states came (%d ROBOT_LOST statuses)" % len(lost))
+    said = "robot lost: no joint state accepted for 500 ms ("
+    check(said in err and "refused) after tick %d" % end_tick in err and said in lost[0][1].last_error,
+          "the controller did not say the robot was lost with only refused states:\n%s\nlast_error: %s"
+          % (err[-1500:], lost[0][1].last_error))
+    gaps = [b[0] - a[0] for a, b in zip(statuses, statuses[1:]) if a[1].tick == end_tick]
+    print("%d refused states (3 joints, non-finite) from tick %d: locked, %d STATUS of the last tick (largest "
+          "gap %.0f ms); ROBOT_LOST %.2f s before they stopped: %s"
+          % (sent, first.tick, len(last_answered), 1e3 * max(gaps or [0.0]), injecting_until - lost[0][0],
+             lost[0][1].last_error))
+
+
 CLOCK_STEP_ATTEMPTS = 3
 VM_STALL_US = 20000  # a tick started this late: the machine, not the processes, stood still (5 servo periods)
 
@@ -1128,6 +1206,7 @@ TESTS = {
     "mp_safety_clock_step": t_clock_step,
     "mp_safety_second_sensor": t_second_sensor,
     "mp_safety_sensor_replaced": t_sensor_replaced,
+    "mp_safety_refused_states": t_refused_states,
 }
 
 if __name__ == "__main__":

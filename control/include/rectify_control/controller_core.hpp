@@ -90,4 +90,24 @@ class ControllerCore {
   CommandSample last_;
 };
 
+// librectify's counters (uint32, one controller's, from its init) as totals
+// over the controllers a process runs one after another (each take-over
+// builds a fresh one) and past the counters' wrap at 2^32: update() with the
+// live controller's counters at least once per 2^32 counts of any of them,
+// and before it is replaced, then restart().
+class StatsTotals {
+ public:
+  // Adds what each counter moved since the last update (modulo 2^32).
+  void update(const rectify_stats& now);
+  // The live controller is replaced by a fresh one, whose counters start at 0.
+  void restart() { last_ = rectify_stats{}; }
+
+  int64_t measurements_accepted = 0, measurements_empty = 0, steps = 0, kinematics_faults = 0, servo_gaps = 0,
+          command_step_limited = 0, seq_resyncs = 0, seam_points = 0, seam_overflows = 0, seam_unplaced = 0;
+  int64_t rejected[RECTIFY_E_COUNT_] = {};
+
+ private:
+  rectify_stats last_{};
+};
+
 }  // namespace rectify::control

@@ -1,6 +1,7 @@
 #include "report/log_report.hpp"
 
 #include <algorithm>
+#include <cmath>
 #include <cstdio>
 #include <cstring>
 #include <sstream>
@@ -177,6 +178,7 @@ constexpr size_t kReadSlack = 64 * 1024;
 size_t LogAnalysis::data_limit(const std::string& channel) const {
   if (channel == ch_.seam_offset) return max_encoded_size<rectify::seam_offset_t>() + kReadSlack;
   if (channel == ch_.joint_state) return max_encoded_size<rectify::joint_state_t>() + kReadSlack;
+  if (channel == ch_.robot_state) return max_encoded_size<rectify::robot_state_t>() + kReadSlack;
   if (channel == ch_.sim_truth) return max_encoded_size<rectify::sim_truth_t>() + kReadSlack;
   if (channel == ch_.joint_command) return max_encoded_size<rectify::joint_command_t>() + kReadSlack;
   if (channel == ch_.status) return max_encoded_size<rectify::rectify_status_t>() + kReadSlack;
@@ -198,27 +200,19 @@ void LogAnalysis::add(const LogEvent& ev) {
   if (ch == ch_.seam_offset) {
     rectify::seam_offset_t m{};
     if (WireError e = decode_checked(data, size, m); e != WireError::kOk) return refuse(ch, e);
-    pending_.push_back(m);
+    add_seam(m);
   } else if (ch == ch_.joint_state) {
     rectify::joint_state_t m{};
     if (WireError e = decode_checked(data, size, m); e != WireError::kOk) return refuse(ch, e);
-    TickData& t = ticks_[m.tick];
-    if (t.have_state) return;  // re-published (lockstep) state
-    t.have_state = true;
-    t.rec.tick = m.tick;
-    t.rec.t_s = static_cast<double>(m.utime) * 1e-6;
-    for (const auto& s : pending_) {
-      t.rec.measured = true;
-      t.rec.measured_valid = (s.valid_mask & (rectify::seam_offset_t::AXIS_Y | rectify::seam_offset_t::AXIS_Z)) != 0;
-      t.rec.measured_y_m = s.offset[1];
-      t.rec.measured_z_m = s.offset[2];
-      t.rec.measured_capture_utime = s.utime;
-    }
-    pending_.clear();
+    add_state(m.tick, m.utime, nullptr);
+  } else if (ch == ch_.robot_state) {
+    rectify::robot_state_t m{};
+    if (WireError e = decode_checked(data, size, m); e != WireError::kOk) return refuse(ch, e);
+    add_state(m.tick, m.utime, &m.programmed);
   } else if (ch == ch_.sim_truth) {
     rectify::sim_truth_t m{};
     if (WireError e = decode_checked(data, size, m); e != WireError::kOk) return refuse(ch, e);
-    TickData& t = ticks_[m.tick];
+    TickData& t = ticks_[{stream_, m.tick}];
     t.have_truth = true;
     t.rec.path_distance_m = m.path_distance;
     t.rec.true_y_m = m.true_error[1];
@@ -228,14 +222,14 @@ void LogAnalysis::add(const LogEvent& ev) {
   } else if (ch == ch_.joint_command) {
     rectify::joint_command_t m{};
     if (WireError e = decode_checked(data, size, m); e != WireError::kOk) return refuse(ch, e);
-    TickData& t = ticks_[m.tick];
+    TickData& t = ticks_[{stream_, m.tick}];
     if (t.have_command) return;
     t.have_command = true;
     t.programmed = m.programmed;
   } else if (ch == ch_.status) {
     rectify::rectify_status_t m{};
     if (WireError e = decode_checked(data, size, m); e != WireError::kOk) return refuse(ch, e);
-    auto it = ticks_.find(m.tick);
+    auto it = ticks_.find({stream_, m.tick});
     if (it == ticks_.end()) return;  // hello messages before the run
     // A controller standing by (another commands the robot) answered nothing: its status is not the tick's.
     if (m.robot_link == rectify::rectify_status_t::ROBOT_STANDBY) return;
@@ -247,26 +241,84 @@ void LogAnalysis::add(const LogEvent& ev) {
   }
 }
 
+// A robot restarted (its ticks start again) sends ticks this far back; less
+// is a state re-published or delivered out of order, in the same stream.
+constexpr int64_t kRestartTicksBack = 25;
+
+void LogAnalysis::add_seam(const rectify::seam_offset_t& m) {
+  constexpr int32_t kYZ = rectify::seam_offset_t::AXIS_Y | rectify::seam_offset_t::AXIS_Z;
+  const bool measured = (m.valid_mask & kYZ) != 0;
+  bool finite = true;
+  for (int axis = 0; axis < 6; ++axis)
+    if (m.valid_mask & (1 << axis)) finite = finite && std::isfinite(m.offset[axis]);
+  if (seam_sensor_.empty()) {
+    if (measured && finite) seam_sensor_ = m.sensor_id;  // the first sensor with a seam, as the controller follows
+  } else if (m.sensor_id != seam_sensor_) {
+    ++other_sensor_samples_;
+    return;
+  }
+  if (!finite) ++nonfinite_samples_;
+  pending_ = m;
+  pending_finite_ = finite;
+}
+
+void LogAnalysis::add_state(int64_t tick, int64_t utime, const std::vector<double>* programmed) {
+  if (any_state_ && tick < last_state_tick_ && last_state_tick_ - tick > kRestartTicksBack) ++stream_;
+  any_state_ = true;
+  last_state_tick_ = tick;
+  TickData& t = ticks_[{stream_, tick}];
+  if (t.have_state) return;  // re-published (lockstep) state
+  t.have_state = true;
+  t.rec.tick = tick;
+  t.rec.t_s = static_cast<double>(utime) * 1e-6;
+  if (programmed && !t.have_command) t.programmed = *programmed;
+  if (pending_) {
+    const rectify::seam_offset_t& m = *pending_;
+    t.rec.measured = true;
+    t.rec.measured_valid =
+        pending_finite_ && (m.valid_mask & (rectify::seam_offset_t::AXIS_Y | rectify::seam_offset_t::AXIS_Z)) != 0;
+    t.rec.measured_y_m = pending_finite_ ? m.offset[1] : 0.0;
+    t.rec.measured_z_m = pending_finite_ ? m.offset[2] : 0.0;
+    t.rec.measured_capture_utime = m.utime;
+    pending_.reset();
+  }
+}
+
 LogSummary LogAnalysis::finish(const LogDamage& damage) {
   LogSummary s;
   s.channels = counts_;
   s.damage = damage;
   s.events = events_;
-  // Moving = the programmed joints changed since the previous tick (as in the live loop).
+  s.seam_sensor = seam_sensor_;
+  s.seam_sensor_given = seam_sensor_given_;
+  s.other_sensor_samples = other_sensor_samples_;
+  s.nonfinite_samples = nonfinite_samples_;
+  // Moving = the programmed joints changed since the previous tick of the stream (as in the live loop).
   const std::vector<double>* prev = nullptr;
-  for (auto& [tick, t] : ticks_) {
+  int64_t stream = -1;
+  double first_t = 0.0, last_t = 0.0;
+  for (auto& [key, t] : ticks_) {
     if (!t.have_state) continue;
-    t.rec.moving = prev && t.have_command && !prev->empty() && *prev != t.programmed;
-    if (t.have_command) prev = &t.programmed;
+    if (key.first != stream) {
+      if (stream >= 0) s.duration_s += last_t - first_t;
+      stream = key.first;
+      ++s.streams;
+      prev = nullptr;
+      first_t = t.rec.t_s;
+    }
+    last_t = t.rec.t_s;
+    t.rec.moving = prev && !t.programmed.empty() && !prev->empty() && *prev != t.programmed;
+    if (!t.programmed.empty()) prev = &t.programmed;
     s.have_truth = s.have_truth || t.have_truth;
     s.records.push_back(t.rec);
   }
+  if (stream >= 0) s.duration_s += last_t - first_t;
   s.summary = rectify::summarise(s.records);
   return s;
 }
 
-LogSummary analyse_log(std::istream& in, const rectify::apps::Channels& ch) {
-  LogAnalysis analysis(ch);
+LogSummary analyse_log(std::istream& in, const rectify::apps::Channels& ch, const std::string& seam_sensor) {
+  LogAnalysis analysis(ch, seam_sensor);
   LogReader reader(in, [&analysis](const std::string& channel) { return analysis.data_limit(channel); });
   LogEvent ev;
   while (reader.next(ev)) analysis.add(ev);
@@ -278,10 +330,20 @@ LogSummary analyse_log(std::istream& in, const rectify::apps::Channels& ch) {
 std::string format_summary(const LogSummary& s, const std::string& log_name, const rectify::apps::Channels& ch) {
   std::ostringstream o;
   char line[512];
-  const double duration = s.records.empty() ? 0.0 : s.summary.simulated_s - s.records.front().t_s;
   std::snprintf(line, sizeof line, "rectify-report %s: %zu ticks, %.1f s\n", log_name.c_str(), s.records.size(),
-                duration);
+                s.duration_s);
   o << line;
+  if (s.streams > 1)
+    o << "  " << s.streams << " robot streams (its ticks started again " << s.streams - 1
+      << " time(s): a restart), each summarised in tick order\n";
+  if (!s.seam_sensor.empty() || s.seam_sensor_given) {
+    o << "  seam sensor '" << printable(s.seam_sensor.substr(0, 255)) << "' ("
+      << (s.seam_sensor_given ? "as given" : "the first with a measured axis") << ")";
+    if (s.other_sensor_samples) o << "; " << s.other_sensor_samples << " samples of other sensors left out";
+    o << '\n';
+  }
+  if (s.nonfinite_samples)
+    o << "  " << s.nonfinite_samples << " seam samples with a non-finite offset on a measured axis: counted invalid\n";
   for (const auto& [name, c] : s.channels) {
     std::snprintf(line, sizeof line, "  %-24s %8lld messages", printable(name).c_str(),
                   static_cast<long long>(c.events));
@@ -323,12 +385,15 @@ std::string format_summary(const LogSummary& s, const std::string& log_name, con
 }
 
 std::string summary_json(const LogSummary& s) {
-  std::string extra =
-      "\"ticks\": " + std::to_string(s.records.size()) + ", \"have_truth\": " + (s.have_truth ? "true" : "false") +
-      ", \"events\": " + std::to_string(s.events) + ", \"refused_events\": " + std::to_string(s.malformed_total()) +
-      ", \"log_bad_headers\": " + std::to_string(s.damage.bad_headers) +
-      ", \"log_skipped_bytes\": " + std::to_string(s.damage.skipped_bytes) +
-      ", \"log_truncated_bytes\": " + std::to_string(s.damage.truncated_bytes);
+  std::string extra = "\"ticks\": " + std::to_string(s.records.size()) + ", \"streams\": " + std::to_string(s.streams) +
+                      ", \"other_sensor_samples\": " + std::to_string(s.other_sensor_samples) +
+                      ", \"nonfinite_samples\": " + std::to_string(s.nonfinite_samples) +
+                      ", \"have_truth\": " + (s.have_truth ? "true" : "false") +
+                      ", \"events\": " + std::to_string(s.events) +
+                      ", \"refused_events\": " + std::to_string(s.malformed_total()) +
+                      ", \"log_bad_headers\": " + std::to_string(s.damage.bad_headers) +
+                      ", \"log_skipped_bytes\": " + std::to_string(s.damage.skipped_bytes) +
+                      ", \"log_truncated_bytes\": " + std::to_string(s.damage.truncated_bytes);
   return rectify::summary_json(s.summary, extra);
 }
 

@@ -15,7 +15,9 @@
 #include <functional>
 #include <istream>
 #include <map>
+#include <optional>
 #include <string>
+#include <utility>
 #include <vector>
 
 #include "common/lcm_app.hpp"
@@ -90,7 +92,17 @@ struct LogSummary {
   std::map<std::string, ChannelCount> channels;
   LogDamage damage;
   int64_t events = 0;
-  std::vector<rectify::TickRecord> records;
+  std::vector<rectify::TickRecord> records;  // stream by stream, each in tick order
+  // Robot streams: the ticks started again (a restart) this many times, plus one.
+  int64_t streams = 0;
+  double duration_s = 0.0;  // the streams' spans of time, summed
+  // The seam sensor whose samples were taken (seam_offset_t.sensor_id): the
+  // one asked for, else the first with a measured axis; the other sensors'
+  // samples are left out, as rectify-controller refuses them.
+  std::string seam_sensor;
+  bool seam_sensor_given = false;
+  int64_t other_sensor_samples = 0;
+  int64_t nonfinite_samples = 0;  // a measured axis not finite: counted invalid
   bool have_truth = false;
   rectify::RunSummary summary;  // of `records` (valid when !records.empty())
   int64_t malformed_total() const {
@@ -103,7 +115,10 @@ struct LogSummary {
 // Consumes events one by one, as rectify-report and the live run see them.
 class LogAnalysis {
  public:
-  explicit LogAnalysis(const rectify::apps::Channels& ch) : ch_(ch) {}
+  // `seam_sensor`: the sensor_id whose samples to take (empty: the first
+  // with a measured axis).
+  explicit LogAnalysis(const rectify::apps::Channels& ch, std::string seam_sensor = {})
+      : ch_(ch), seam_sensor_(std::move(seam_sensor)), seam_sensor_given_(!seam_sensor_.empty()) {}
   // Bytes worth reading for an event on `channel`: the largest valid message
   // of its type plus some slack, 0 for channels the report does not use.
   size_t data_limit(const std::string& channel) const;
@@ -114,21 +129,31 @@ class LogAnalysis {
   struct TickData {
     rectify::TickRecord rec;
     bool have_state = false, have_truth = false, have_command = false;
-    std::vector<double> programmed;
+    std::vector<double> programmed;  // the command's, else the robot state's
   };
+  void add_seam(const rectify::seam_offset_t& m);
+  // A robot state (JOINT_STATE, or ROBOT_STATE with its programmed joints).
+  void add_state(int64_t tick, int64_t utime, const std::vector<double>* programmed);
   void refuse(const std::string& channel, rectify::apps::WireError e) {
     ++counts_[channel].malformed[static_cast<size_t>(e)];
   }
 
   rectify::apps::Channels ch_;
-  std::map<int64_t, TickData> ticks_;
-  std::vector<rectify::seam_offset_t> pending_;  // seam offsets wait for the next joint state
+  std::map<std::pair<int64_t, int64_t>, TickData> ticks_;  // by (stream, tick)
+  int64_t stream_ = 0, last_state_tick_ = 0;
+  bool any_state_ = false;
+  // The last seam sample since the previous state (the one the loop uses), and whether its measured axes are finite.
+  std::optional<rectify::seam_offset_t> pending_;
+  bool pending_finite_ = true;
+  std::string seam_sensor_;
+  bool seam_sensor_given_ = false;
+  int64_t other_sensor_samples_ = 0, nonfinite_samples_ = 0;
   std::map<std::string, ChannelCount> counts_;
   int64_t events_ = 0;
 };
 
 // Reads and analyses a whole log.
-LogSummary analyse_log(std::istream& in, const rectify::apps::Channels& ch);
+LogSummary analyse_log(std::istream& in, const rectify::apps::Channels& ch, const std::string& seam_sensor = {});
 
 // The text rectify-report prints: ticks and duration, events per channel
 // with the refused ones by kind, damage to the file, the lateral x_E table.

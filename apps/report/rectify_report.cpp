@@ -32,11 +32,13 @@ constexpr const char* kPlotScript = "apps/report/plot_report.py";
 int run(int argc, char** argv) {
   CLI::App app{
       "rectify-report: summary (RMS and max of the lateral x_E, measured and true) and plots of a run\n"
-      "recorded with lcm-logger. Works on a real robot's log too (no SIM_TRUTH: measured only).\n"
+      "recorded with lcm-logger. Works on a real robot's log too (no SIM_TRUTH: measured only; the\n"
+      "robot's ticks from JOINT_STATE or, in bridge mode, ROBOT_STATE). One seam sensor's samples are\n"
+      "taken, as rectify-controller follows one; a robot that restarted is summarised stream by stream.\n"
       "Malformed messages are counted per channel and kind, not decoded; a damaged or truncated\n"
       "log is read up to and around the damage."};
   app.footer(
-      "A file with no LCM log event, or without joint states on the joint state channel, is an\n"
+      "A file with no LCM log event, or without joint states on the joint or robot state channel, is an\n"
       "invalid input (exit 2). Malformed messages and a damaged log are reported, not fatal.\n\n" +
       rectify::apps::plots::help_text(kPlotScript) + " A plot script that fails is exit 1.");
   cli::setup(app, "rectify-report");
@@ -49,6 +51,14 @@ int run(int argc, char** argv) {
   app.add_option("--plot", plot, "PNG to write (default: <log>.png)")->check(cli::WritableOutput);
   app.add_option("--summary-json", json, "write the summary as JSON to this file")->check(cli::WritableOutput);
   app.add_flag("--no-plot", no_plot, "do not make the PNG");
+  std::string seam_sensor;
+  app.add_option("--seam-sensor-id", seam_sensor,
+                 "take the seam samples of this sensor_id only (default: the sensor of the first sample with a "
+                 "measured axis; the others' are counted and left out)")
+      ->check([](const std::string& v) {
+        return v.empty() || v.size() > 255 ? "must be 1 to 255 characters (got " + std::to_string(v.size()) + ")"
+                                           : std::string();
+      });
   ch.add_flags(app);
   if (auto rc = cli::parse_cli(app, argc, argv)) return *rc;
   ch.finish();
@@ -69,15 +79,17 @@ int run(int argc, char** argv) {
     std::fprintf(stderr, "error: cannot read %s\n", log_path.c_str());
     return cli::kExitUsage;
   }
-  const rectify::report::LogSummary s = rectify::report::analyse_log(in, ch);
+  const rectify::report::LogSummary s = rectify::report::analyse_log(in, ch, seam_sensor);
   std::fputs(rectify::report::format_summary(s, log_path, ch).c_str(), stdout);
   if (s.events == 0) {
     std::fprintf(stderr, "error: %s holds no LCM log event (not an lcm-logger log?)\n", log_path.c_str());
     return cli::kExitUsage;
   }
   if (s.records.empty()) {
-    std::fprintf(stderr, "error: no valid %s messages in %s (wrong channel names? see --ch-joint-state)\n",
-                 ch.joint_state.c_str(), log_path.c_str());
+    std::fprintf(stderr,
+                 "error: no valid %s (or %s) messages in %s (wrong channel names? see --ch-joint-state,"
+                 " --ch-robot-state)\n",
+                 ch.joint_state.c_str(), ch.robot_state.c_str(), log_path.c_str());
     return cli::kExitUsage;
   }
   if (!json.empty()) {

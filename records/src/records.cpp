@@ -53,18 +53,23 @@ RunSummary summarise(const std::vector<TickRecord>& ticks) {
 std::string summary_json(const RunSummary& s, const std::string& extra) {
   std::ostringstream f;
   f.precision(17);
-  f << "{\"rms_measured_mm\": " << s.rms_measured_mm << ", \"max_measured_mm\": " << s.max_measured_mm
-    << ", \"rms_true_mm\": " << s.rms_true_mm << ", \"max_true_mm\": " << s.max_true_mm
-    << ", \"rms_true_z_mm\": " << s.rms_true_z_mm << ", \"rms_true_rx_deg\": " << s.rms_true_rx_deg
-    << ", \"max_true_rx_deg\": " << s.max_true_rx_deg << ", \"rms_true_ry_deg\": " << s.rms_true_ry_deg
-    << ", \"max_true_ry_deg\": " << s.max_true_ry_deg << ", \"samples_measured\": " << s.samples_measured
+  // JSON has no NaN or infinity: null (no sensor-plane error; a log's non-finite truth).
+  auto num = [](double v) -> std::string {
+    if (!std::isfinite(v)) return "null";
+    std::ostringstream t;
+    t.precision(17);
+    t << v;
+    return t.str();
+  };
+  f << "{\"rms_measured_mm\": " << num(s.rms_measured_mm) << ", \"max_measured_mm\": " << num(s.max_measured_mm)
+    << ", \"rms_true_mm\": " << num(s.rms_true_mm) << ", \"max_true_mm\": " << num(s.max_true_mm)
+    << ", \"rms_true_z_mm\": " << num(s.rms_true_z_mm) << ", \"rms_true_rx_deg\": " << num(s.rms_true_rx_deg)
+    << ", \"max_true_rx_deg\": " << num(s.max_true_rx_deg) << ", \"rms_true_ry_deg\": " << num(s.rms_true_ry_deg)
+    << ", \"max_true_ry_deg\": " << num(s.max_true_ry_deg) << ", \"samples_measured\": " << s.samples_measured
     << ", \"samples_invalid\": " << s.samples_invalid << ", \"ticks_moving\": " << s.ticks_moving
-    << ", \"simulated_s\": " << s.simulated_s << ", \"wall_s\": " << s.wall_s
-    << ", \"rays_per_measurement\": " << s.rays_per_measurement << ", \"rms_true_sensor_plane_mm\": ";
-  if (std::isfinite(s.rms_true_sensor_plane_mm))
-    f << s.rms_true_sensor_plane_mm;
-  else
-    f << "null";
+    << ", \"simulated_s\": " << num(s.simulated_s) << ", \"wall_s\": " << num(s.wall_s)
+    << ", \"rays_per_measurement\": " << num(s.rays_per_measurement)
+    << ", \"rms_true_sensor_plane_mm\": " << num(s.rms_true_sensor_plane_mm);
   if (!extra.empty()) f << ", " << extra;
   f << "}\n";
   return f.str();

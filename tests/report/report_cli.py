@@ -32,7 +32,8 @@ def event(num, channel, data, datalen=None):
     return struct.pack(">IqqII", SYNC, num, 1700000000000000 + num, len(ch), n & 0xFFFFFFFF) + ch + data
 
 
-def run_events(ticks):
+def run_events(ticks, robot_state=False):
+    """A simulated run's messages; robot_state: the robot's ticks on ROBOT_STATE (bridge mode), not JOINT_STATE."""
     out = []
     for t in range(ticks):
         utime = 1000000 + 4000 * t
@@ -41,14 +42,21 @@ def run_events(ticks):
             s.utime, s.seq, s.valid_mask, s.sensor_id = utime - 120000, t // 5, 6, "sim-laser0"
             s.offset = [0.0, 0.0001 * (t % 3), 0.0, 0.0, 0.0, 0.0]
             out.append(("RECTIFY_SEAM_OFFSET", s.encode()))
-        js = rectify.joint_state_t()
-        js.utime, js.tick, js.n, js.seq = utime, t, 6, t
-        js.names = ["joint_%d" % (j + 1) for j in range(6)]
-        js.position, js.velocity = [0.1 * t] * 6, [0.0] * 6
-        out.append(("RECTIFY_JOINT_STATE", js.encode()))
+        programmed = [0.0 if t < 2 else 0.01 * t] * 6
+        if robot_state:
+            rs = rectify.robot_state_t()
+            rs.utime, rs.tick, rs.n, rs.seq = utime, t, 6, t
+            rs.measured, rs.programmed = [0.1 * t] * 6, programmed
+            out.append(("RECTIFY_ROBOT_STATE", rs.encode()))
+        else:
+            js = rectify.joint_state_t()
+            js.utime, js.tick, js.n, js.seq = utime, t, 6, t
+            js.names = ["joint_%d" % (j + 1) for j in range(6)]
+            js.position, js.velocity = [0.1 * t] * 6, [0.0] * 6
+            out.append(("RECTIFY_JOINT_STATE", js.encode()))
         jc = rectify.joint_command_t()
         jc.utime, jc.tick, jc.n, jc.seq = utime, t, 6, t
-        jc.programmed = [0.0 if t < 2 else 0.01 * t] * 6
+        jc.programmed = programmed
         jc.commanded, jc.correction = list(jc.programmed), [0.0] * 6
         out.append(("RECTIFY_JOINT_COMMAND", jc.encode()))
         tr = rectify.sim_truth_t()
@@ -116,6 +124,54 @@ def main():
     for k in ("rms_measured_mm", "max_measured_mm", "rms_true_mm", "ticks_moving", "samples_measured", "ticks"):
         check(s[k] == clean_summary[k], "malformed log: %s %s differs from the clean log's %s" % (k, s[k], clean_summary[k]))
 
+    def summary_of(name, evs, *args):
+        path = os.path.join(work, name + ".lcm")
+        write_log(path, evs)
+        rc, out, err = report(exe, path, "--no-plot", "--summary-json", os.path.join(work, name + ".json"), *args)
+        check(rc == 0, "%s: exit %d (%s)" % (name, rc, err))
+        with open(os.path.join(work, name + ".json")) as f:
+            return json.load(f), out  # fails on NaN written as such: JSON has none
+
+    same = ("rms_measured_mm", "max_measured_mm", "rms_true_mm", "ticks_moving", "samples_measured", "ticks")
+
+    # A bridge-mode log (a real robot's): its ticks on ROBOT_STATE, the programmed joints in them.
+    s, out = summary_of("bridge", [e for e in run_events(40, robot_state=True) if e[0] != "RECTIFY_JOINT_COMMAND"])
+    for k in same:
+        check(s[k] == clean_summary[k], "bridge log: %s %s differs from the clean log's %s" % (k, s[k], clean_summary[k]))
+
+    # Another sensor's samples (1 mm off) are left out, as the controller refuses them; a NaN one counted invalid.
+    evs = run_events(40)
+    for k in range(6):
+        o = rectify.seam_offset_t()
+        o.utime, o.seq, o.valid_mask, o.sensor_id = 1000000 + 4000 * (5 * k + 2), 1000 + k, 6, "other\tsensor"
+        o.offset = [0.0, 0.001, 0.0, 0.0, 0.0, 0.0]
+        evs.insert(10 * k + 3, ("RECTIFY_SEAM_OFFSET", o.encode()))
+    s, out = summary_of("two_sensors", evs)
+    for k in same:
+        check(s[k] == clean_summary[k], "two sensors: %s %s differs from the clean log's %s" % (k, s[k], clean_summary[k]))
+    check(s["other_sensor_samples"] == 6 and "seam sensor 'sim-laser0' (the first with a measured axis); 6 samples "
+          "of other sensors left out" in out, "two sensors: the other's samples not counted:\n" + out)
+    s, out = summary_of("other_sensor", evs, "--seam-sensor-id", "other\tsensor")
+    # Its first sample comes at a tick before the program moves: not summarised.
+    check(s["samples_measured"] == 5 and abs(s["rms_measured_mm"] - 1.0) < 1e-9 and
+          "seam sensor 'other\\x09sensor' (as given)" in out, "--seam-sensor-id: %s\n%s" % (s, out))
+    def nan_for_seq_2(e):
+        if e[0] != "RECTIFY_SEAM_OFFSET" or rectify.seam_offset_t.decode(e[1]).seq != 2:
+            return e
+        m = rectify.seam_offset_t.decode(e[1])
+        m.offset = [0.0, float("nan"), 0.0, 0.0, 0.0, 0.0]
+        return e[0], m.encode()
+
+    s, out = summary_of("nan_sample", [nan_for_seq_2(e) for e in run_events(40)])
+    check(s["nonfinite_samples"] == 1 and s["samples_invalid"] == clean_summary["samples_invalid"] + 1 and
+          s["rms_measured_mm"] is not None and "1 seam samples with a non-finite offset" in out,
+          "a NaN sample: %s\n%s" % (s, out))
+
+    # A restart: the robot's ticks start again. Both runs are summarised, stream by stream.
+    s, out = summary_of("restart", run_events(40) + run_events(40))
+    check(s["ticks"] == 80 and s["streams"] == 2 and s["ticks_moving"] == 2 * clean_summary["ticks_moving"] and
+          "2 robot streams" in out, "a restart: %s\n%s" % (s, out))
+
     # Usage and input errors: 2.
     rc, _, _ = report(exe)
     check(rc == 2, "no arguments: exit %d, want 2" % rc)
@@ -123,6 +179,8 @@ def main():
     check(rc == 2, "unknown flag: exit %d, want 2" % rc)
     rc, _, _ = report(exe, os.path.join(work, "missing.lcm"))
     check(rc == 2, "missing file: exit %d, want 2" % rc)
+    rc, _, err = report(exe, clean, "--seam-sensor-id", "")
+    check(rc == 2 and "--seam-sensor-id" in err, "--seam-sensor-id '': exit %d, want 2 (%s)" % (rc, err))
     rc, out, _ = report(exe, "--help")
     check(rc == 0 and "Exit codes" in out, "--help: exit %d" % rc)
     junk = os.path.join(work, "junk.lcm")
@@ -161,8 +219,9 @@ def main():
     check(rc == 1 and "plotting failed" in err, "failing plot: exit %d, want 1 (%s)" % (rc, err))
 
     if not failures:
-        print("rectify-report: malformed, damaged and truncated logs reported (exit 0); usage, input and "
-              "output errors exit 2, a failing plot 1; a log without motion is plotted")
+        print("rectify-report: malformed, damaged and truncated logs reported (exit 0); a bridge-mode log, another "
+              "sensor's samples, a NaN sample and a restart summarised; usage, input and output errors exit 2, a "
+              "failing plot 1; a log without motion is plotted")
     return 1 if failures else 0
 
 

@@ -5,6 +5,7 @@
 #include <CLI/CLI.hpp>
 #include <lcm/lcm-cpp.hpp>
 #include <atomic>
+#include <cctype>
 #include <chrono>
 #include <csignal>
 #include <cstdio>
@@ -16,6 +17,21 @@
 
 namespace rectify::apps {
 
+// Empty, or why `name` cannot be an LCM channel here: LCM takes at most 63
+// characters, and reads a subscription as a regular expression, so a '.'
+// would also match other channels and a '[' none (the process deaf).
+inline std::string channel_name_problem(const std::string& name) {
+  if (name.empty() || name.size() > 63)
+    return "must be 1 to 63 characters long (got " + std::to_string(name.size()) + ")";
+  for (size_t i = 0; i < name.size(); ++i) {
+    const unsigned char c = static_cast<unsigned char>(name[i]);
+    if (!std::isalnum(c) && c != '_' && c != '-' && c != '/')
+      return "must hold only letters, digits, '_', '-' and '/' (got byte " + std::to_string(c) + " at position " +
+             std::to_string(i) + ")";
+  }
+  return {};
+}
+
 struct Channels {
   std::string seam_offset = "RECTIFY_SEAM_OFFSET";
   std::string joint_state = "RECTIFY_JOINT_STATE";
@@ -26,7 +42,9 @@ struct Channels {
   std::string robot_state = "RECTIFY_ROBOT_STATE";
 
   void add_flags(CLI::App& app) {
-    app.add_option("--prefix", prefix_, "prefix of every default channel name (RECTIFY_ -> MY_RECTIFY_...)");
+    app.add_option("--prefix", prefix_,
+                   "prefix of every default channel name (RECTIFY_ -> MY_RECTIFY_...; letters, digits, '_', '-', "
+                   "'/'; a channel name is at most 63 characters)");
     app.add_option("--ch-seam-offset", seam_offset, "seam offset channel")->capture_default_str();
     app.add_option("--ch-joint-state", joint_state, "joint state channel")->capture_default_str();
     app.add_option("--ch-joint-command", joint_command, "joint command channel")->capture_default_str();
@@ -39,13 +57,26 @@ struct Channels {
   // What --loop-socket carries: the servo loop between rectify-sim and rectify-controller.
   std::set<std::string> servo_loop() const { return {seam_offset, joint_state, robot_state, joint_command, status}; }
   // After parsing: apply --prefix to the names left at their defaults.
-  void finish() {
-    if (prefix_.empty()) return;
+  // Empty, or why a name cannot be used (channel_name_problem), naming it.
+  [[nodiscard]] std::string finish() {
     for (std::string* c : {&seam_offset, &joint_state, &joint_command, &status, &params, &sim_truth, &robot_state})
-      if (c->rfind("RECTIFY_", 0) == 0) *c = prefix_ + c->substr(8);
+      if (!prefix_.empty() && c->rfind("RECTIFY_", 0) == 0) *c = prefix_ + c->substr(8);
+    const std::pair<const char*, const std::string*> named[] = {
+        {"seam offset", &seam_offset}, {"joint state", &joint_state}, {"joint command", &joint_command},
+        {"status", &status},           {"params", &params},           {"sim truth", &sim_truth},
+        {"robot state", &robot_state}};
+    for (const auto& [what, name] : named)
+      if (std::string why = channel_name_problem(*name); !why.empty())
+        return "the " + std::string(what) + " channel '" + printable_channel(*name) + "': " + why;
+    return {};
   }
 
  private:
+  static std::string printable_channel(const std::string& name) {
+    std::string out;
+    for (const char c : name.substr(0, 80)) out += (c >= 0x20 && c < 0x7f) ? c : '?';
+    return name.size() > 80 ? out + "..." : out;
+  }
   std::string prefix_;
 };
 

@@ -239,7 +239,9 @@ void MessageBus::subscribe(const std::string& channel, RawHandler handler) {
     if (conn_fd_ >= 0) announce_due_ = true;
     return;
   }
-  lcm_.subscribeFunction(channel, &on_lcm_raw, std::make_shared<RawHandler>(std::move(handler)));
+  // Null when LCM refuses the name (its regular expression does not compile): deaf, and silent, otherwise.
+  if (!lcm_.subscribeFunction(channel, &on_lcm_raw, std::make_shared<RawHandler>(std::move(handler))))
+    throw std::runtime_error("LCM refused a subscription to channel '" + channel + "'");
   ++lcm_subscriptions_;
 }
 

@@ -160,7 +160,10 @@ int main(int argc, char** argv) {
     std::fprintf(stderr, "error: %s\n", e.what());
     return cli::kExitUsage;
   }
-  ch.finish();
+  if (const std::string why = ch.finish(); !why.empty()) {
+    std::fprintf(stderr, "error: %s\n", why.c_str());
+    return cli::kExitUsage;
+  }
   o.realtime_in_effect = rectify::apps::apply_realtime(o.rt, "rectify-controller");
   return rectify::apps::run_node(o.url, [&](lcm::LCM& lcm) {
     ControllerNode node(o, setup, ch, lcm);

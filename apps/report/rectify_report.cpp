@@ -61,7 +61,10 @@ int run(int argc, char** argv) {
       });
   ch.add_flags(app);
   if (auto rc = cli::parse_cli(app, argc, argv)) return *rc;
-  ch.finish();
+  if (const std::string why = ch.finish(); !why.empty()) {
+    std::fprintf(stderr, "error: %s\n", why.c_str());
+    return cli::kExitUsage;
+  }
 
   // The defaults next to the log, checked before the log is read, as the flags were.
   const std::string csv_path = !csv.empty() ? csv : (no_plot ? "" : log_path + ".csv");

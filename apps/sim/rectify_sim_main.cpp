@@ -99,7 +99,10 @@ int main(int argc, char** argv) {
   rectify::apps::add_realtime_flags(app, o.rt);
   ch.add_flags(app);
   if (auto rc = cli::parse_cli(app, argc, argv)) return *rc;
-  ch.finish();
+  if (const std::string why = ch.finish(); !why.empty()) {
+    std::fprintf(stderr, "error: %s\n", why.c_str());
+    return cli::kExitUsage;
+  }
 
   Scenario s;
   try {

@@ -77,8 +77,9 @@ void validate(const ControllerConfig& cfg) {
                                    {"channels.joint_command", h.joint_command},
                                    {"channels.status", h.status},
                                    {"channels.params", h.params}})
-    if (value.empty() || value.size() > 255)
-      throw ScenarioError(std::string(key) + ": must be a channel name of 1 to 255 characters (got \"" + value + "\")");
+    if (value.empty() || value.size() > 63)  // LCM's limit; the characters are checked with the flags'
+      throw ScenarioError(std::string(key) + ": must be a channel name of 1 to 63 characters (got " +
+                          std::to_string(value.size()) + ")");
 }
 
 ControllerConfig parse_controller_config(const std::string& toml_text, const std::string& origin) {

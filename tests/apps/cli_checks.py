@@ -149,6 +149,7 @@ def check_rectify_sim(exe, work, source):
         expect(exe, ["-s", tiny, flag, "-5", *memq], 2, [flag, "-5"])
     check_scenario_flag(exe, files, work, memq)
     check_loop_socket_flag(exe, tiny, work, memq)
+    check_channel_flags(exe, tiny, memq)
     not_a_socket = write(os.path.join(work, "not-a-socket"), "keep")
     expect(exe, ["-s", tiny, "--loop-socket", not_a_socket, *memq], 1, [not_a_socket, "is not a socket"])
     missing_dir = os.path.join(work, "no-such-dir", "out.json")
@@ -192,6 +193,11 @@ def check_rectify_controller(exe, work, source):
         bad = write(os.path.join(work, "bad_sensor_id.toml"), p.stdout.replace(sim_id, "\nid = " + value))
         expect(exe, ["--config", bad, *memq], 2, ["sensor.id", said])
     named = write(os.path.join(work, "sensor_id.toml"), p.stdout.replace(sim_id, "\nid = 'laser-0'"))
+    for key, value, said in (("status", "CELL[1_STATUS", "byte 91"), ("prefix", "CELL.A_", "byte 46"),
+                             ("params", "P" * 64, "1 to 63 characters")):
+        line = next(ln for ln in p.stdout.splitlines() if ln.startswith(key + " = "))
+        bad = write(os.path.join(work, "bad_channel.toml"), p.stdout.replace(line, f"{key} = '{value}'"))
+        expect(exe, ["--config", bad, *memq], 2, [said])
     for args, name in (([], "laser-0"), (["--seam-sensor-id", "laser-1"], "laser-1")):
         try:
             run(exe, ["--config", named, *args, *memq], timeout=1.5)
@@ -204,6 +210,18 @@ def check_rectify_controller(exe, work, source):
                 print(f"ok   --config sensor.id = 'laser-0' {' '.join(args)}: follows '{name}' only")
     check_scenario_flag(exe, files, work, memq)
     check_loop_socket_flag(exe, tiny, work, memq)
+    check_channel_flags(exe, tiny, memq)
+
+
+def check_channel_flags(exe, tiny, memq):
+    """LCM reads a subscription as a regular expression and takes at most 63 characters: a name it would
+    misread (another cell's channels taken, or none) is refused at start, naming the channel."""
+    for args, said in ((["--ch-status", "CELL[1_STATUS"], ["status channel", "byte 91"]),
+                       (["--ch-joint-state", "CELL.A_JOINT_STATE"], ["joint state channel", "byte 46"]),
+                       (["--ch-seam-offset", "S" * 64], ["seam offset channel", "got 64"]),
+                       (["--prefix", "CELL A_"], ["channel 'CELL A_", "byte 32"]),
+                       (["--prefix", "P" * 52], ["joint command channel", "got 65"])):
+        expect(exe, ["-s", tiny, *args, *memq], 2, said)
 
 
 def check_loop_socket_flag(exe, tiny, work, memq):

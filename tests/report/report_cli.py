@@ -179,6 +179,9 @@ def main():
     check(rc == 2, "unknown flag: exit %d, want 2" % rc)
     rc, _, _ = report(exe, os.path.join(work, "missing.lcm"))
     check(rc == 2, "missing file: exit %d, want 2" % rc)
+    rc, _, err = report(exe, clean, "--no-plot", "--ch-joint-state", "RECTIFY_JOINT.STATE")
+    check(rc == 2 and "joint state channel" in err and "byte 46" in err,
+          "--ch-joint-state with a '.': exit %d, want 2 (%s)" % (rc, err))
     rc, _, err = report(exe, clean, "--seam-sensor-id", "")
     check(rc == 2 and "--seam-sensor-id" in err, "--seam-sensor-id '': exit %d, want 2 (%s)" % (rc, err))
     rc, out, _ = report(exe, "--help")

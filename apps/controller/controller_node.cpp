@@ -637,8 +637,18 @@ class ControllerNode::Impl {
       last_error_utime_ = p.utime;
       reject_.reject("params", last_error_);
     };
-    if (have_params_seq_ && p.seq <= last_params_seq_)
-      return refuse("not after seq " + std::to_string(last_params_seq_) + " (applied in sequence order only)");
+    // In sequence order; a sender that restarted starts again at seq 0 (rectify_params_t), later
+    // than what was applied; a jump far ahead (one message would otherwise lock every later one out) is refused.
+    if (p.seq < 0) return refuse("negative seq (a sender counts from 0)");
+    const bool restarted = have_params_seq_ && p.seq == 0 && p.utime > last_params_utime_;
+    if (have_params_seq_ && p.seq <= last_params_seq_ && !restarted)
+      return refuse("not after seq " + std::to_string(last_params_seq_) +
+                    " (applied in sequence order only; a restarted sender starts again at 0)");
+    if (have_params_seq_ && p.seq > last_params_seq_ &&
+        static_cast<uint64_t>(p.seq) - static_cast<uint64_t>(last_params_seq_) > kMaxParamsSeqJump)
+      return refuse(
+          "seq jumps " + std::to_string(static_cast<uint64_t>(p.seq) - static_cast<uint64_t>(last_params_seq_)) +
+          " ahead of seq " + std::to_string(last_params_seq_) + " (at most " + std::to_string(kMaxParamsSeqJump) + ")");
     if (p.mode != configured_mode())
       return refuse("mode " + std::to_string(p.mode) + " is not the configured mode " +
                     std::to_string(configured_mode()) + " (the mode is fixed at start: --mode or the scenario)");
@@ -655,8 +665,12 @@ class ControllerNode::Impl {
     std::copy(std::begin(p.kp), std::end(p.kp), applied_kp_.begin());
     std::copy(std::begin(p.ki), std::end(p.ki), applied_ki_.begin());
     applied_enable_ = p.enable;
+    if (restarted)
+      std::fprintf(stderr, "rectify-controller: params seq 0 after seq %lld, later: a restarted sender\n",
+                   static_cast<long long>(last_params_seq_));
     have_params_seq_ = true;
     last_params_seq_ = p.seq;
+    last_params_utime_ = p.utime;
     std::fprintf(stderr, "rectify-controller: params seq %lld applied (enable %d, kp_y %.3g, ki_y %.3g 1/s)\n",
                  static_cast<long long>(p.seq), p.enable ? 1 : 0, p.kp[1], p.ki[1]);
   }
@@ -765,7 +779,8 @@ class ControllerNode::Impl {
   bool have_params_seq_ = false;
   std::array<double, 6> applied_kp_{}, applied_ki_{};  // the last PARAMS applied (if have_params_seq_)
   bool applied_enable_ = true;
-  int64_t last_params_seq_ = 0;
+  int64_t last_params_seq_ = 0, last_params_utime_ = 0;
+  static constexpr uint64_t kMaxParamsSeqJump = 1000000;  // PARAMS lost in a row, at most
   std::string last_error_;
   int64_t last_error_utime_ = 0;
   RejectLog reject_;

@@ -273,15 +273,18 @@ def t_forged_states_and_samples(ctx):
 def t_params(ctx):
     """Runtime PARAMS, in order: ki = 1e6 1/s; kp = 9 with ki = 1000 1/s; kp = 1e300; ki = NaN; the other mode;
     then a valid message (seq 10, the scenario's own gains), then seq 3 and seq 10 again with other valid
-    gains. Expected: only seq 10 applied (the same gains, so the run stays bit-identical to rectify-run),
-    the other seven refused and counted (STATUS rejected_params = 7) with the reason named."""
+    gains; then a restarted sender (seq 0, later, the scenario's gains), its seq 1, and seq 2^62 (one message
+    that would lock every later one out). Expected: seq 10, 0 and 1 applied (the same gains, so the run stays
+    bit-identical to rectify-run), the other eight refused and counted (STATUS rejected_params = 8) with the
+    reason named. Before, seq 0 of a restarted sender was refused, and after seq 2^62 every later one."""
     ref, ref_csv = M.inprocess(ctx, "inprocess")
     T = H.types()
     P = T["RECTIFY_PARAMS"]
     ki_scenario = 0.1 * 25.0
     plan = [(1, 0.0, 1e6, P.MODE_PI), (2, 9.0, 1000.0, P.MODE_PI), (4, 1e300, ki_scenario, P.MODE_PI),
             (5, 0.0, float("nan"), P.MODE_PI), (6, 0.0, ki_scenario, P.MODE_PREDICTIVE),
-            (10, 0.0, ki_scenario, P.MODE_PI), (3, 0.1, 3.0, P.MODE_PI), (10, 0.2, 4.0, P.MODE_PI)]
+            (10, 0.0, ki_scenario, P.MODE_PI), (3, 0.1, 3.0, P.MODE_PI), (10, 0.2, 4.0, P.MODE_PI),
+            (0, 0.0, ki_scenario, P.MODE_PI), (1, 0.0, ki_scenario, P.MODE_PI), (2 ** 62, 0.3, 5.0, P.MODE_PI)]
     done = []
 
     def send(ctx, run):
@@ -309,16 +312,19 @@ def t_params(ctx):
     check(len(done) == len(plan), "sent only %s" % done)
     err = ctx.procs.output(run.ctl)
     check("params seq 10 applied" in err, "the valid PARAMS (seq 10) was not applied:\n" + err)
+    check("params seq 0 after seq 10, later: a restarted sender" in err and "params seq 1 applied" in err,
+          "the restarted sender's PARAMS (seq 0, 1) were not applied:\n" + err)
     # Each refusal is named in STATUS.last_error (stderr is rate-limited: it need not show every one).
     errors = {s.last_error for s in M.msgs(run.log, "RECTIFY_STATUS")}
     for seq, why in ((1, "ki_per_sample"), (2, "ki_per_sample"), (4, "kp"), (5, "ki_per_sample"), (6, "mode"),
-                     (3, "not after seq 10"), (10, "not after seq 10")):
+                     (3, "not after seq 10"), (10, "not after seq 10"), (2 ** 62, "jumps")):
         check(any(e.startswith("params seq %d refused" % seq) and why in e for e in errors),
               "PARAMS seq %d not reported as refused for %r; STATUS last_error values: %s" % (seq, why, sorted(errors)))
     last = last_status(run.log)
-    check(last.rejected_params == 7, "rejected_params = %d, expected 7" % last.rejected_params)
+    check(last.rejected_params == 8, "rejected_params = %d, expected 8" % last.rejected_params)
     M.expect_identical_to(run, ref, ref_csv, "lockstep with bad PARAMS")
-    print("PARAMS: 7 refused (range, NaN, mode, sequence), seq 10 applied; run identical to rectify-run")
+    print("PARAMS: 8 refused (range, NaN, mode, sequence, a jump), seq 10 and a restarted sender's 0 and 1 applied; "
+          "run identical to rectify-run")
 
 
 def t_malformed(ctx):

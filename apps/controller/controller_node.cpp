@@ -174,10 +174,11 @@ class ControllerNode::Impl {
       const auto now = Clock::now();
       // Until the robot talks, say we are here (a lockstep simulator waits for
       // this); a robot that went silent is reported as lost, not left unsaid;
-      // locked, a STATUS at least every 100 ms, so one whose states are all
-      // refused is seen counting them.
+      // locked, states refused since the last STATUS are told within 100 ms
+      // (the robot's answered states alone may have stopped).
       if ((robot_link_ != Status::ROBOT_LOCKED && now >= next_hello) ||
-          (robot_link_ == Status::ROBOT_LOCKED && now - last_status_wall_ >= std::chrono::milliseconds(100))) {
+          (robot_link_ == Status::ROBOT_LOCKED && state_refusals() != refusals_at_status_ &&
+           now - last_status_wall_ >= std::chrono::milliseconds(100))) {
         publish_status(last_utime_, last_tick_);
         next_hello = now + std::chrono::milliseconds(100);
       }
@@ -681,8 +682,11 @@ class ControllerNode::Impl {
                : rectify::rectify_params_t::MODE_PI;
   }
 
+  int64_t state_refusals() const { return wrong_length_ + nonfinite_states_ + rejected_jump_ + step_errors_; }
+
   void publish_status(int64_t utime, int64_t tick) {
     last_status_wall_ = std::chrono::steady_clock::now();
+    refusals_at_status_ = state_refusals();
     const rectify_step_output& o = core_->last().out;
     const StatsTotals& st = totals();
     rectify::rectify_status_t s{};
@@ -755,6 +759,7 @@ class ControllerNode::Impl {
   std::chrono::steady_clock::time_point state_arrived_wall_;  // the state being handled
   std::chrono::steady_clock::time_point last_status_wall_;
   int64_t refused_since_accepted_ = 0;  // joint states refused since last_state_wall_
+  int64_t refusals_at_status_ = 0;      // state_refusals() when the last STATUS went out
   bool finished_ = false;
   bool answered_ = false;
   rectify::joint_command_t last_command_{};

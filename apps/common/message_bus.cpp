@@ -239,9 +239,8 @@ void MessageBus::subscribe(const std::string& channel, RawHandler handler) {
     if (conn_fd_ >= 0) announce_due_ = true;
     return;
   }
-  // Null when LCM refuses the name (its regular expression does not compile): deaf, and silent, otherwise.
-  if (!lcm_.subscribeFunction(channel, &on_lcm_raw, std::make_shared<RawHandler>(std::move(handler))))
-    throw std::runtime_error("LCM refused a subscription to channel '" + channel + "'");
+  // A name LCM's regular expressions would misread is refused at start (Channels::finish).
+  lcm_.subscribeFunction(channel, &on_lcm_raw, std::make_shared<RawHandler>(std::move(handler)));
   ++lcm_subscriptions_;
 }
 

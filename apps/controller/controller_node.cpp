@@ -248,8 +248,8 @@ class ControllerNode::Impl {
     const bool faded_out = now == RECTIFY_STATE_WAITING || now == RECTIFY_STATE_LOST || now == RECTIFY_STATE_DISABLED;
     if (!sensor_lock_.admits(m.sensor_id, faded_out)) {
       sensor_lock_.refused();
-      last_error_ = "seam sample of sensor " + quoted(m.sensor_id) + " (seq " + std::to_string(m.seq) +
-                    ") refused: following sensor " + quoted(sensor_lock_.id());
+      last_error_ = "seam sample of sensor " + quoted(m.sensor_id, kShortId) + " (seq " + std::to_string(m.seq) +
+                    ") refused: following sensor " + quoted(sensor_lock_.id(), kShortId);
       last_error_utime_ = m.utime;
       return reject_.reject("other_sensor", last_error_);
     }
@@ -279,7 +279,11 @@ class ControllerNode::Impl {
       std::fprintf(stderr, "rectify-controller: following seam sensor %s\n", quoted(m.sensor_id).c_str());
   }
 
-  static std::string quoted(std::string_view id) { return rectify::control::SensorLock::printable(id); }
+  // Whole in stderr lines; shortened in STATUS.last_error, which holds 255 characters.
+  static std::string quoted(std::string_view id, size_t shown = SensorLock::kMaxId) {
+    return SensorLock::printable(id, shown);
+  }
+  static constexpr size_t kShortId = 64;
 
   // A state of the robot: scenario mode (programmed = nullptr: the program
   // is ours) or bridge mode (the robot's programmed joints, and its path
@@ -320,10 +324,15 @@ class ControllerNode::Impl {
       default:
         break;
     }
-    // Only a state of the robot's stream says it is there: refused ones (a
-    // faulty bridge, a forger) must not keep a silent robot from being lost.
-    last_state_wall_ = state_arrived_wall_;
-    refused_since_accepted_ = 0;
+    // Only a new state of the robot's stream says it is there: refused ones (a
+    // faulty bridge, a forger) or the last one again (a bridge re-sending what
+    // it last had) must not keep a silent robot from being lost.
+    if (verdict == LinkVerdict::kRepeat) {
+      ++repeated_since_accepted_;
+    } else {
+      last_state_wall_ = state_arrived_wall_;
+      refused_since_accepted_ = repeated_since_accepted_ = 0;
+    }
     const bool was_standing_by = arbiter_.standing_by();
     switch (arbiter_.turn(tick, robot_link_ == Status::ROBOT_LOCKED && answered_)) {
       case CommandTurn::kStandBy:
@@ -378,10 +387,14 @@ class ControllerNode::Impl {
     return totals_;
   }
 
-  // Why the robot counts as lost: silence, or only refused states.
+  // Why the robot counts as lost: silence, or only refused or repeated states.
   std::string silence() const {
-    if (refused_since_accepted_ == 0) return "no joint state for 500 ms";
-    return "no joint state accepted for 500 ms (" + std::to_string(refused_since_accepted_) + " refused)";
+    if (refused_since_accepted_ == 0 && repeated_since_accepted_ == 0) return "no joint state for 500 ms";
+    std::string why = "no new joint state accepted for 500 ms (";
+    if (refused_since_accepted_) why += std::to_string(refused_since_accepted_) + " refused";
+    if (refused_since_accepted_ && repeated_since_accepted_) why += ", ";
+    if (repeated_since_accepted_) why += std::to_string(repeated_since_accepted_) + " the last one again";
+    return why + ")";
   }
 
   struct State {
@@ -638,18 +651,25 @@ class ControllerNode::Impl {
       last_error_utime_ = p.utime;
       reject_.reject("params", last_error_);
     };
-    // In sequence order; a sender that restarted starts again at seq 0 (rectify_params_t), later
-    // than what was applied; a jump far ahead (one message would otherwise lock every later one out) is refused.
+    // In sequence order. A sender that restarted starts again at seq 0 (rectify_params_t): taken
+    // as one when stamped later than what was applied, or after 5 s without PARAMS applied (its
+    // clock may differ); from then on its sequence counts, even if this message is refused. A jump
+    // far ahead (one message would otherwise lock every later one out) is refused.
     if (p.seq < 0) return refuse("negative seq (a sender counts from 0)");
-    const bool restarted = have_params_seq_ && p.seq == 0 && p.utime > last_params_utime_;
-    if (have_params_seq_ && p.seq <= last_params_seq_ && !restarted)
-      return refuse("not after seq " + std::to_string(last_params_seq_) +
+    const auto now = std::chrono::steady_clock::now();
+    if (params_seq_after_ >= 0 && p.seq == 0 &&
+        (p.utime > last_params_utime_ || now - last_params_wall_ >= std::chrono::seconds(5))) {
+      std::fprintf(stderr, "rectify-controller: params seq 0 after seq %lld: a restarted sender\n",
+                   static_cast<long long>(params_seq_after_));
+      params_seq_after_ = -1;
+    }
+    if (p.seq <= params_seq_after_)
+      return refuse("not after seq " + std::to_string(params_seq_after_) +
                     " (applied in sequence order only; a restarted sender starts again at 0)");
-    if (have_params_seq_ && p.seq > last_params_seq_ &&
-        static_cast<uint64_t>(p.seq) - static_cast<uint64_t>(last_params_seq_) > kMaxParamsSeqJump)
-      return refuse(
-          "seq jumps " + std::to_string(static_cast<uint64_t>(p.seq) - static_cast<uint64_t>(last_params_seq_)) +
-          " ahead of seq " + std::to_string(last_params_seq_) + " (at most " + std::to_string(kMaxParamsSeqJump) + ")");
+    const uint64_t ahead = static_cast<uint64_t>(p.seq) - static_cast<uint64_t>(params_seq_after_);
+    if (params_seq_after_ >= 0 && ahead > kMaxParamsSeqJump)
+      return refuse("seq jumps " + std::to_string(ahead) + " ahead of seq " + std::to_string(params_seq_after_) +
+                    " (at most " + std::to_string(kMaxParamsSeqJump) + ")");
     if (p.mode != configured_mode())
       return refuse("mode " + std::to_string(p.mode) + " is not the configured mode " +
                     std::to_string(configured_mode()) + " (the mode is fixed at start: --mode or the scenario)");
@@ -666,12 +686,10 @@ class ControllerNode::Impl {
     std::copy(std::begin(p.kp), std::end(p.kp), applied_kp_.begin());
     std::copy(std::begin(p.ki), std::end(p.ki), applied_ki_.begin());
     applied_enable_ = p.enable;
-    if (restarted)
-      std::fprintf(stderr, "rectify-controller: params seq 0 after seq %lld, later: a restarted sender\n",
-                   static_cast<long long>(last_params_seq_));
     have_params_seq_ = true;
-    last_params_seq_ = p.seq;
+    params_seq_after_ = p.seq;
     last_params_utime_ = p.utime;
+    last_params_wall_ = now;
     std::fprintf(stderr, "rectify-controller: params seq %lld applied (enable %d, kp_y %.3g, ki_y %.3g 1/s)\n",
                  static_cast<long long>(p.seq), p.enable ? 1 : 0, p.kp[1], p.ki[1]);
   }
@@ -758,8 +776,9 @@ class ControllerNode::Impl {
   std::chrono::steady_clock::time_point last_state_wall_;     // the last state of the robot's stream
   std::chrono::steady_clock::time_point state_arrived_wall_;  // the state being handled
   std::chrono::steady_clock::time_point last_status_wall_;
-  int64_t refused_since_accepted_ = 0;  // joint states refused since last_state_wall_
-  int64_t refusals_at_status_ = 0;      // state_refusals() when the last STATUS went out
+  int64_t refused_since_accepted_ = 0;   // joint states refused since last_state_wall_
+  int64_t repeated_since_accepted_ = 0;  // and states that were the last one again
+  int64_t refusals_at_status_ = 0;       // state_refusals() when the last STATUS went out
   bool finished_ = false;
   bool answered_ = false;
   rectify::joint_command_t last_command_{};
@@ -784,7 +803,9 @@ class ControllerNode::Impl {
   bool have_params_seq_ = false;
   std::array<double, 6> applied_kp_{}, applied_ki_{};  // the last PARAMS applied (if have_params_seq_)
   bool applied_enable_ = true;
-  int64_t last_params_seq_ = 0, last_params_utime_ = 0;
+  int64_t params_seq_after_ = -1;  // PARAMS apply only with a later seq (-1: any)
+  int64_t last_params_utime_ = 0;
+  std::chrono::steady_clock::time_point last_params_wall_;
   static constexpr uint64_t kMaxParamsSeqJump = 1000000;  // PARAMS lost in a row, at most
   std::string last_error_;
   int64_t last_error_utime_ = 0;

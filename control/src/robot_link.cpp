@@ -184,10 +184,10 @@ CommandTurn CommandArbiter::turn(int64_t robot_tick, bool commanding) {
   return CommandTurn::kTakeOver;
 }
 
-std::string SensorLock::printable(std::string_view id) {
+std::string SensorLock::printable(std::string_view id, size_t shown) {
   static const char digits[] = "0123456789abcdef";
   std::string q = "'";
-  for (const char c : id.substr(0, kMaxId)) {
+  for (const char c : id.substr(0, shown)) {
     const auto b = static_cast<unsigned char>(c);
     if (b >= 0x20 && b < 0x7f && b != '\\') {
       q += c;
@@ -197,7 +197,7 @@ std::string SensorLock::printable(std::string_view id) {
       q += digits[b & 0xf];
     }
   }
-  return q + (id.size() > kMaxId ? "...'" : "'");
+  return q + (id.size() > shown ? "...'" : "'");
 }
 
 void SensorLock::pin(std::string_view id) {

@@ -312,7 +312,7 @@ def t_params(ctx):
     check(len(done) == len(plan), "sent only %s" % done)
     err = ctx.procs.output(run.ctl)
     check("params seq 10 applied" in err, "the valid PARAMS (seq 10) was not applied:\n" + err)
-    check("params seq 0 after seq 10, later: a restarted sender" in err and "params seq 1 applied" in err,
+    check("params seq 0 after seq 10: a restarted sender" in err and "params seq 1 applied" in err,
           "the restarted sender's PARAMS (seq 0, 1) were not applied:\n" + err)
     # Each refusal is named in STATUS.last_error (stderr is rate-limited: it need not show every one).
     errors = {s.last_error for s in M.msgs(run.log, "RECTIFY_STATUS")}
@@ -933,11 +933,12 @@ def t_two_controllers_at_once(ctx):
 def t_refused_states(ctx):
     """Real time: in the sim's last ticks something starts sending JOINT_STATEs the controller refuses (3
     joints, non-finite joints: a faulty bridge or a forger) at 20 Hz, and goes on for 1.6 s after the sim
-    has ended. Before, each refused state counted as a sign of the robot: the robot was never reported
-    lost while they came, and a locked controller sent no STATUS at all, so consumers kept its last one,
-    LOCKED and tracking. Expected: while locked, a STATUS at least every ~100 ms (the last tick's, the
-    refusals counted in it); the robot reported lost (ROBOT_LOST, robot_timeouts, "no joint state accepted
-    for 500 ms (N refused)") while the refused states still come; the controller runs on."""
+    has ended, then also the sim's last state again (a bridge re-sending what it last had). Before, each
+    of these counted as a sign of the robot: the robot was never reported lost while they came, and a
+    locked controller sent no STATUS at all, so consumers kept its last one, LOCKED and tracking.
+    Expected: while locked, a STATUS every ~100 ms (the last tick's, the refusals counted in it); the robot
+    reported lost (ROBOT_LOST, robot_timeouts, "no new joint state accepted for 500 ms (N refused, M the
+    last one again)") while they still come; the controller runs on."""
     T = H.types()
     ctl = start_controller(ctx)
     sim, js = realtime(ctx, "refused", duration=3.0)
@@ -947,12 +948,22 @@ def t_refused_states(ctx):
     def on_status(ch, data):
         statuses.append((time.monotonic(), T["RECTIFY_STATUS"].decode(data)))
 
+    latest = [first]
+
+    def on_state(ch, data):
+        m = T["RECTIFY_JOINT_STATE"].decode(data)
+        if m.seq != M.INJECTED_SEQ:
+            latest[0] = m
+
     sub = ctx.lc.subscribe("RECTIFY_STATUS", on_status)
+    sub_state = ctx.lc.subscribe("RECTIFY_JOINT_STATE", on_state)
     sent, t0 = 0, time.monotonic()
     while time.monotonic() - t0 < 2.0:
         m = T["RECTIFY_JOINT_STATE"]()
         m.utime, m.tick, m.seq = first.utime, first.tick, M.INJECTED_SEQ
-        if sent % 2:
+        if sent % 3 == 2 and latest[0].tick >= 749:  # the sim has ended: its last state again, as it was
+            m = latest[0]
+        elif sent % 2:
             m.n, m.names, m.position, m.velocity = 3, list(first.names[:3]), [0.0] * 3, [0.0] * 3
         else:
             m.n, m.names, m.velocity = first.n, list(first.names), [0.0] * first.n
@@ -964,6 +975,7 @@ def t_refused_states(ctx):
             ctx.lc.handle_timeout(5)
     injecting_until = time.monotonic()
     ctx.lc.unsubscribe(sub)
+    ctx.lc.unsubscribe(sub_state)
     rc = ctx.procs.wait(sim, 30, "rectify-sim")
     check(rc == 0, "rectify-sim exited %d: %s" % (rc, ctx.procs.output(sim)))
     check(ctl.poll() is None, "the controller exited: %s" % ctx.procs.output(ctl))
@@ -979,12 +991,13 @@ def t_refused_states(ctx):
     lost = [(t, s) for t, s in statuses if s.robot_link == ROBOT_LOST]
     check(lost and lost[0][0] < injecting_until - 0.3 and lost[0][1].robot_timeouts >= 1,
           "the robot was not reported lost while refused states came (%d ROBOT_LOST statuses)" % len(lost))
-    said = "robot lost: no joint state accepted for 500 ms ("
-    check(said in err and "refused) after tick %d" % end_tick in err and said in lost[0][1].last_error,
+    said = "robot lost: no new joint state accepted for 500 ms ("
+    check(said in err and " refused, " in err and " the last one again) after tick %d" % end_tick in err and
+          said in lost[0][1].last_error,
           "the controller did not say the robot was lost with only refused states:\n%s\nlast_error: %s"
           % (err[-1500:], lost[0][1].last_error))
     gaps = [b[0] - a[0] for a, b in zip(statuses, statuses[1:]) if a[1].tick == end_tick]
-    print("%d refused states (3 joints, non-finite) from tick %d: locked, %d STATUS of the last tick (largest "
+    print("%d states refused or repeated (3 joints, non-finite, the sim's last again) from tick %d: locked, %d STATUS of the last tick (largest "
           "gap %.0f ms); ROBOT_LOST %.2f s before they stopped: %s"
           % (sent, first.tick, len(last_answered), 1e3 * max(gaps or [0.0]), injecting_until - lost[0][0],
              lost[0][1].last_error))

@@ -250,10 +250,10 @@ class SensorLock {
   void stepped() { ++idle_; }
 
   // `id` as it came off the network, fit for a log line: quoted, whole to
-  // kMaxId characters, any byte outside printable ASCII (and the backslash)
-  // as \xNN, so two names this lock tells apart print apart. Not for the
-  // servo path (it builds a string).
-  static std::string printable(std::string_view id);
+  // `shown` characters (kMaxId: so two names this lock tells apart print
+  // apart), "..." after them, any byte outside printable ASCII (and the
+  // backslash) as \xNN. Not for the servo path (it builds a string).
+  static std::string printable(std::string_view id, size_t shown = kMaxId);
 
   bool locked() const { return locked_; }
   bool pinned() const { return pinned_; }

@@ -4,6 +4,7 @@
 #include <cmath>
 #include <cstdio>
 #include <cstring>
+#include <set>
 #include <sstream>
 
 namespace rectify::report {
@@ -212,7 +213,7 @@ void LogAnalysis::add(const LogEvent& ev) {
   } else if (ch == ch_.sim_truth) {
     rectify::sim_truth_t m{};
     if (WireError e = decode_checked(data, size, m); e != WireError::kOk) return refuse(ch, e);
-    TickData& t = ticks_[{stream_, m.tick}];
+    TickData& t = *tick_data(m.tick);
     t.have_truth = true;
     t.rec.path_distance_m = m.path_distance;
     t.rec.true_y_m = m.true_error[1];
@@ -222,18 +223,18 @@ void LogAnalysis::add(const LogEvent& ev) {
   } else if (ch == ch_.joint_command) {
     rectify::joint_command_t m{};
     if (WireError e = decode_checked(data, size, m); e != WireError::kOk) return refuse(ch, e);
-    TickData& t = ticks_[{stream_, m.tick}];
+    TickData& t = *tick_data(m.tick);
     if (t.have_command) return;
     t.have_command = true;
     t.programmed = m.programmed;
   } else if (ch == ch_.status) {
     rectify::rectify_status_t m{};
     if (WireError e = decode_checked(data, size, m); e != WireError::kOk) return refuse(ch, e);
-    auto it = ticks_.find({stream_, m.tick});
-    if (it == ticks_.end()) return;  // hello messages before the run
+    TickData* found = tick_data(m.tick, /*create=*/false);
+    if (!found) return;  // hello messages before the run
     // A controller standing by (another commands the robot) answered nothing: its status is not the tick's.
     if (m.robot_link == rectify::rectify_status_t::ROBOT_STANDBY) return;
-    TickData& t = it->second;
+    TickData& t = *found;
     t.rec.correction_y_m = m.task_correction[1];
     t.rec.correction_z_m = m.task_correction[2];
     t.rec.state = m.state;
@@ -241,9 +242,18 @@ void LogAnalysis::add(const LogEvent& ev) {
   }
 }
 
-// A robot restarted (its ticks start again) sends ticks this far back; less
-// is a state re-published or delivered out of order, in the same stream.
-constexpr int64_t kRestartTicksBack = 25;
+// A state this many ticks from the last one (either way) continues its
+// stream (re-published, delivered out of order, a few lost); one farther
+// off is a restart (back), a gap (ahead) or a stray, and the next state says
+// which, as rectify-controller's RobotLink decides.
+constexpr uint64_t kStreamTicks = 25;
+constexpr size_t kMaxHeld = 64;  // messages held for a state off the stream, at most (ticks)
+
+bool near(int64_t a, int64_t b) {
+  const uint64_t d = a >= b ? static_cast<uint64_t>(a) - static_cast<uint64_t>(b)
+                            : static_cast<uint64_t>(b) - static_cast<uint64_t>(a);
+  return d <= kStreamTicks;
+}
 
 void LogAnalysis::add_seam(const rectify::seam_offset_t& m) {
   constexpr int32_t kYZ = rectify::seam_offset_t::AXIS_Y | rectify::seam_offset_t::AXIS_Z;
@@ -262,16 +272,55 @@ void LogAnalysis::add_seam(const rectify::seam_offset_t& m) {
   pending_finite_ = finite;
 }
 
+LogAnalysis::TickData& LogAnalysis::held(int64_t tick) {
+  if (held_.size() >= kMaxHeld && held_.count(tick) == 0) held_.clear();
+  return held_[tick];
+}
+
+LogAnalysis::TickData* LogAnalysis::tick_data(int64_t tick, bool create) {
+  if (!any_state_ || near(tick, last_state_tick_)) {
+    if (create) return &ticks_[{stream_, tick}];
+    auto it = ticks_.find({stream_, tick});
+    return it == ticks_.end() ? nullptr : &it->second;
+  }
+  if (create) return &held(tick);
+  auto it = held_.find(tick);
+  return it == held_.end() ? nullptr : &it->second;
+}
+
 void LogAnalysis::add_state(int64_t tick, int64_t utime, const std::vector<double>* programmed) {
-  if (any_state_ && tick < last_state_tick_ && last_state_tick_ - tick > kRestartTicksBack) ++stream_;
-  any_state_ = true;
-  last_state_tick_ = tick;
-  TickData& t = ticks_[{stream_, tick}];
+  if (!any_state_ || near(tick, last_state_tick_)) {
+    if (candidate_) {  // the one off the stream was a stray: the stream went on
+      ++stray_states_;
+      candidate_.reset();
+      held_.clear();
+    }
+    any_state_ = true;
+    last_state_tick_ = tick;
+    return record_state(ticks_[{stream_, tick}], tick, utime, programmed);
+  }
+  if (candidate_ && near(tick, *candidate_)) {
+    // Continued: a robot that restarted (back: a new stream) or a gap in this one (ahead).
+    if (*candidate_ < last_state_tick_) ++stream_;
+    for (auto& [k, d] : held_)
+      if (near(k, *candidate_)) ticks_.try_emplace({stream_, k}, std::move(d));
+    held_.clear();
+    candidate_.reset();
+    last_state_tick_ = tick;
+    return record_state(ticks_[{stream_, tick}], tick, utime, programmed);
+  }
+  if (candidate_) ++stray_states_;
+  for (auto it = held_.begin(); it != held_.end();) it = near(it->first, tick) ? std::next(it) : held_.erase(it);
+  candidate_ = tick;
+  record_state(held(tick), tick, utime, programmed);
+}
+
+void LogAnalysis::record_state(TickData& t, int64_t tick, int64_t utime, const std::vector<double>* programmed) {
   if (t.have_state) return;  // re-published (lockstep) state
   t.have_state = true;
   t.rec.tick = tick;
   t.rec.t_s = static_cast<double>(utime) * 1e-6;
-  if (programmed && !t.have_command) t.programmed = *programmed;
+  if (programmed) t.state_programmed = *programmed;
   if (pending_) {
     const rectify::seam_offset_t& m = *pending_;
     t.rec.measured = true;
@@ -293,7 +342,12 @@ LogSummary LogAnalysis::finish(const LogDamage& damage) {
   s.seam_sensor_given = seam_sensor_given_;
   s.other_sensor_samples = other_sensor_samples_;
   s.nonfinite_samples = nonfinite_samples_;
-  // Moving = the programmed joints changed since the previous tick of the stream (as in the live loop).
+  s.stray_states = stray_states_ + (candidate_ ? 1 : 0);
+  // Moving = the programmed joints changed since the previous tick of the stream, as in the live loop:
+  // those of the commands (a tick without one does not move), in a stream without any those of ROBOT_STATE.
+  std::set<int64_t> commanded;
+  for (const auto& [key, t] : ticks_)
+    if (t.have_command) commanded.insert(key.first);
   const std::vector<double>* prev = nullptr;
   int64_t stream = -1;
   double first_t = 0.0, last_t = 0.0;
@@ -307,8 +361,11 @@ LogSummary LogAnalysis::finish(const LogDamage& damage) {
       first_t = t.rec.t_s;
     }
     last_t = t.rec.t_s;
-    t.rec.moving = prev && !t.programmed.empty() && !prev->empty() && *prev != t.programmed;
-    if (!t.programmed.empty()) prev = &t.programmed;
+    const std::vector<double>* programmed = commanded.count(key.first)
+                                                ? (t.have_command ? &t.programmed : nullptr)
+                                                : (t.state_programmed.empty() ? nullptr : &t.state_programmed);
+    t.rec.moving = prev && programmed && !prev->empty() && *prev != *programmed;
+    if (programmed) prev = programmed;
     s.have_truth = s.have_truth || t.have_truth;
     s.records.push_back(t.rec);
   }
@@ -342,6 +399,8 @@ std::string format_summary(const LogSummary& s, const std::string& log_name, con
     if (s.other_sensor_samples) o << "; " << s.other_sensor_samples << " samples of other sensors left out";
     o << '\n';
   }
+  if (s.stray_states)
+    o << "  " << s.stray_states << " robot state(s) off the stream, not continued by the next: left out\n";
   if (s.nonfinite_samples)
     o << "  " << s.nonfinite_samples << " seam samples with a non-finite offset on a measured axis: counted invalid\n";
   for (const auto& [name, c] : s.channels) {
@@ -388,6 +447,7 @@ std::string summary_json(const LogSummary& s) {
   std::string extra = "\"ticks\": " + std::to_string(s.records.size()) + ", \"streams\": " + std::to_string(s.streams) +
                       ", \"other_sensor_samples\": " + std::to_string(s.other_sensor_samples) +
                       ", \"nonfinite_samples\": " + std::to_string(s.nonfinite_samples) +
+                      ", \"stray_states\": " + std::to_string(s.stray_states) +
                       ", \"have_truth\": " + (s.have_truth ? "true" : "false") +
                       ", \"events\": " + std::to_string(s.events) +
                       ", \"refused_events\": " + std::to_string(s.malformed_total()) +

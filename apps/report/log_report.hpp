@@ -103,6 +103,7 @@ struct LogSummary {
   bool seam_sensor_given = false;
   int64_t other_sensor_samples = 0;
   int64_t nonfinite_samples = 0;  // a measured axis not finite: counted invalid
+  int64_t stray_states = 0;       // off the stream and not continued by the next state: left out
   bool have_truth = false;
   rectify::RunSummary summary;  // of `records` (valid when !records.empty())
   int64_t malformed_total() const {
@@ -129,11 +130,18 @@ class LogAnalysis {
   struct TickData {
     rectify::TickRecord rec;
     bool have_state = false, have_truth = false, have_command = false;
-    std::vector<double> programmed;  // the command's, else the robot state's
+    std::vector<double> programmed;        // the command's
+    std::vector<double> state_programmed;  // ROBOT_STATE's (a stream without commands: a robot's own log)
   };
   void add_seam(const rectify::seam_offset_t& m);
   // A robot state (JOINT_STATE, or ROBOT_STATE with its programmed joints).
   void add_state(int64_t tick, int64_t utime, const std::vector<double>* programmed);
+  void record_state(TickData& t, int64_t tick, int64_t utime, const std::vector<double>* programmed);
+  // Where the messages of `tick` go: the stream's ticks, or held with a
+  // state off the stream until the next state continues it. `create` false:
+  // nullptr when there is none yet.
+  TickData* tick_data(int64_t tick, bool create = true);
+  TickData& held(int64_t tick);
   void refuse(const std::string& channel, rectify::apps::WireError e) {
     ++counts_[channel].malformed[static_cast<size_t>(e)];
   }
@@ -142,6 +150,11 @@ class LogAnalysis {
   std::map<std::pair<int64_t, int64_t>, TickData> ticks_;  // by (stream, tick)
   int64_t stream_ = 0, last_state_tick_ = 0;
   bool any_state_ = false;
+  // A state off the stream (a robot restarted, a gap, or a stray) and the
+  // messages near its tick, until the next state says which.
+  std::optional<int64_t> candidate_;
+  std::map<int64_t, TickData> held_;
+  int64_t stray_states_ = 0;
   // The last seam sample since the previous state (the one the loop uses), and whether its measured axes are finite.
   std::optional<rectify::seam_offset_t> pending_;
   bool pending_finite_ = true;

@@ -43,8 +43,10 @@ extern "C" int LLVMFuzzerTestOneInput(const uint8_t* data, size_t size) {
     events += c.events;
   }
   if (events != s.events) finding("per-channel events do not add up");
-  const auto js = s.channels.find(ch.joint_state);
-  const int64_t states = js == s.channels.end() ? 0 : js->second.events - js->second.malformed_total();
-  if (static_cast<int64_t>(s.records.size()) > states) finding("more ticks than accepted joint states");
+  int64_t states = 0;  // accepted on either state channel
+  for (const std::string* name : {&ch.joint_state, &ch.robot_state})
+    if (const auto c = s.channels.find(*name); c != s.channels.end())
+      states += c->second.events - c->second.malformed_total();
+  if (static_cast<int64_t>(s.records.size()) > states) finding("more ticks than accepted joint and robot states");
   return 0;
 }

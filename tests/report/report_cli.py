@@ -167,10 +167,56 @@ def main():
           s["rms_measured_mm"] is not None and "1 seam samples with a non-finite offset" in out,
           "a NaN sample: %s\n%s" % (s, out))
 
-    # A restart: the robot's ticks start again. Both runs are summarised, stream by stream.
-    s, out = summary_of("restart", run_events(40) + run_events(40))
+    # Ticks without a command do not move, whichever channel carries the states (the sim counts them so).
+    def without_commands(evs, ticks):
+        return [e for e in evs if not (e[0] == "RECTIFY_JOINT_COMMAND" and
+                                       rectify.joint_command_t.decode(e[1]).tick in ticks)]
+
+    a, _ = summary_of("gaps_js", without_commands(run_events(40), range(5, 10)))
+    b, _ = summary_of("gaps_rs", without_commands(run_events(40, robot_state=True), range(5, 10)))
+    check(a["ticks_moving"] == b["ticks_moving"] == clean_summary["ticks_moving"] - 5,
+          "ticks without a command: %d moving (JOINT_STATE), %d (ROBOT_STATE), want %d"
+          % (a["ticks_moving"], b["ticks_moving"], clean_summary["ticks_moving"] - 5))
+
+    # A restart: the robot's ticks start again. Both runs are summarised, stream by stream; SIM_TRUTH before
+    # its state, as the sim sends it, lands in the right stream.
+    def truth_first(evs):
+        out, i = list(evs), 0
+        while i < len(out):
+            if out[i][0] == "RECTIFY_JOINT_STATE":  # its tick's SIM_TRUTH (the next one) moved before it
+                j = next(j for j in range(i + 1, len(out)) if out[j][0] == "RECTIFY_SIM_TRUTH")
+                out.insert(i, out.pop(j))
+                i += 1
+            i += 1
+        return out
+
+    s, out = summary_of("restart", truth_first(run_events(40) + run_events(40)), "--csv",
+                        os.path.join(work, "restart.csv"))
     check(s["ticks"] == 80 and s["streams"] == 2 and s["ticks_moving"] == 2 * clean_summary["ticks_moving"] and
-          "2 robot streams" in out, "a restart: %s\n%s" % (s, out))
+          s["stray_states"] == 0 and "2 robot streams" in out, "a restart: %s\n%s" % (s, out))
+    with open(os.path.join(work, "restart.csv")) as f:
+        rows = [ln.split(",") for ln in f.read().splitlines()[1:]]
+    check([float(r[8]) for r in rows] == [0.0002] * 80, "a restart: a tick without its truth in the CSV: %s"
+          % [(r[0], r[8]) for r in rows if float(r[8]) != 0.0002])
+    # A stray state (tick + 500) mid-run is left out, counted; the run stays one stream.
+    evs = run_events(40)
+    stray = rectify.joint_state_t()
+    stray.utime, stray.tick, stray.n, stray.seq = 1000000 + 4000 * 520, 520, 6, 99
+    stray.names, stray.position, stray.velocity = ["joint_%d" % (j + 1) for j in range(6)], [0.0] * 6, [0.0] * 6
+    evs.insert(60, ("RECTIFY_JOINT_STATE", stray.encode()))
+    s, out = summary_of("stray", evs)
+    for k in same:
+        check(s[k] == clean_summary[k], "stray state: %s %s differs from the clean log's %s" % (k, s[k], clean_summary[k]))
+    check(s["streams"] == 1 and s["stray_states"] == 1 and "1 robot state(s) off the stream" in out,
+          "stray state: %s\n%s" % (s, out))
+    # A non-finite number in the summary is JSON null (a NaN truth; JSON has no NaN).
+    evs = run_events(40)
+    k = next(i for i, e in enumerate(evs) if e[0] == "RECTIFY_SIM_TRUTH" and rectify.sim_truth_t.decode(e[1]).tick == 20)
+    bad_truth = rectify.sim_truth_t.decode(evs[k][1])
+    bad_truth.true_error = [0.0, float("nan"), 0.0, 0.0, 0.0, 0.0]
+    evs[k] = ("RECTIFY_SIM_TRUTH", bad_truth.encode())
+    s, out = summary_of("nan_truth", evs)
+    check(s["rms_true_mm"] is None and s["max_true_mm"] is not None, "a NaN truth: %s" % s)
 
     # Usage and input errors: 2.
     rc, _, _ = report(exe)

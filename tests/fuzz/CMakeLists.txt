@@ -49,9 +49,13 @@ if(TARGET rectify_lcm_wire)
 endif()
 
 # Arbitrary bytes as a log file through rectify-report's reader and summary.
+# Inputs up to 64 KiB, each a few hundred ticks: ~450 MB resident under ASan
+# from a fresh corpus (its quarantine of freed blocks, the corpus; the live
+# heap stays ~30 MB), so a higher limit than fuzz.sh's 512 MB; a single
+# allocation over 512 MB is still a finding (-malloc_limit_mb).
 if(TARGET rectify_report_core)
   rectify_add_fuzzer(fuzz_log_reader SOURCES fuzz_log_reader.cpp LIBS rectify_report_core
-    OPTIONS -max_len=65536)
+    OPTIONS -max_len=65536 -rss_limit_mb=1024)
 endif()
 
 # Each process's message handlers: the real nodes on memq://, fed message

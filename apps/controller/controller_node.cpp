@@ -116,8 +116,9 @@ class ControllerNode::Impl {
           bus_, ch_.robot_state,
           [this](const rectify::robot_state_t& m) {
             guarded("robot state", [&] {
+              // Only the seam model reads the path distance; elsewhere it is not the robot's state.
               on_state(m.tick, m.utime, m.n, m.measured, &m.programmed,
-                       m.has_path_distance ? &m.path_distance : nullptr);
+                       m.has_path_distance && seam_mode_ ? &m.path_distance : nullptr);
             });
           },
           malformed_);
@@ -235,6 +236,10 @@ class ControllerNode::Impl {
           static_cast<long long>(arbiter_.foreign_heard()), static_cast<long long>(arbiter_.stood_by()),
           sensor_lock_.locked() ? quoted(sensor_lock_.id()).c_str() : "none accepted",
           static_cast<long long>(sensor_lock_.refused_count()), static_cast<long long>(sensor_lock_.switches()));
+      if (seam_mode_)
+        std::printf("  seam model: %lld points, %lld samples not placed, %lld dropped; path distance jumps %lld\n",
+                    static_cast<long long>(st.seam_points), static_cast<long long>(st.seam_unplaced),
+                    static_cast<long long>(st.seam_overflows), static_cast<long long>(path_jumps_));
       if (bus_.loop_socket_open()) std::printf("  %s\n", bus_.loop_summary().c_str());
     }
     return 0;
@@ -299,9 +304,15 @@ class ControllerNode::Impl {
       last_error_utime_ = utime;
       return reject_.reject("wrong_length", last_error_);
     }
+    if (path_distance && !std::isfinite(*path_distance)) {
+      ++nonfinite_states_;
+      ++refused_since_accepted_;
+      last_error_ = "robot state with a non-finite path distance (tick " + std::to_string(tick) + ")";
+      last_error_utime_ = utime;
+      return reject_.reject("nonfinite", last_error_);
+    }
     if (!rectify::apps::finite_all(position.data(), position.size()) ||
-        (programmed && !rectify::apps::finite_all(programmed->data(), programmed->size())) ||
-        (path_distance && !std::isfinite(*path_distance))) {
+        (programmed && !rectify::apps::finite_all(programmed->data(), programmed->size()))) {
       ++nonfinite_states_;
       ++refused_since_accepted_;
       last_error_ = "joint state with non-finite joints";
@@ -355,6 +366,7 @@ class ControllerNode::Impl {
     }
     switch (verdict) {
       case LinkVerdict::kNewStream:
+        last_path_distance_ = kNoPathDistance;
         if (robot_link_ != Status::ROBOT_NONE && robot_link_ != Status::ROBOT_STANDBY)
           std::fprintf(stderr, "rectify-controller: a new robot stream at tick %lld (the last one was at tick %lld)\n",
                        static_cast<long long>(tick), static_cast<long long>(last_tick_));
@@ -370,6 +382,9 @@ class ControllerNode::Impl {
           if (!take_over(st, programmed, /*again=*/true)) return;
         } else if (!programmed_for(st, programmed)) {
           return;
+        } else if (answered_ && programmed && path_jumped(st)) {  // bridge mode: the robot's path distance
+          // The seam model places samples by path distance: start it again on the new path.
+          if (!take_over(st, programmed, /*again=*/true)) return;
         }
         robot_link_ = Status::ROBOT_LOCKED;  // also after ROBOT_LOST: the same stream is back
         break;
@@ -485,6 +500,34 @@ class ControllerNode::Impl {
     core_->set_gains(applied_kp_.data(), applied_ki_.data());
     core_->set_enabled(applied_enable_);
   }
+
+  // The robot's path distance (bridge mode, the seam model) must go on as its
+  // programmed tool does: a jump (a glitch, a reset per segment, a second
+  // pass) would have the seam model place samples where the tool is not and
+  // take stale points for fresh ones. One off by more than this is a new path.
+  bool path_jumped(const State& st) {
+    if (!std::isfinite(st.path_distance)) return false;
+    const Eigen::Vector3d tool = chain_.forward_raw(st.programmed.data()).translation();
+    const double before = last_path_distance_;
+    const Eigen::Vector3d tool_before = last_programmed_tool_;
+    last_path_distance_ = st.path_distance;
+    last_programmed_tool_ = tool;
+    if (!std::isfinite(before)) return false;
+    const double travel = (tool - tool_before).norm();
+    const double ds = st.path_distance - before;
+    if (ds >= -kPathSlackM && ds <= 1.5 * travel + kPathSlackM) return false;
+    ++path_jumps_;
+    char text[240];
+    std::snprintf(text, sizeof text,
+                  "path distance went from %.6g m to %.6g m at tick %lld while the programmed tool moved %.3f mm:"
+                  " a new path for the seam model, taken over afresh",
+                  before, st.path_distance, static_cast<long long>(st.tick), travel * 1e3);
+    last_error_ = text;
+    last_error_utime_ = st.utime;
+    reject_.reject("path_distance", last_error_);
+    return true;
+  }
+  static constexpr double kPathSlackM = 0.001;
 
   // The watchdog (FollowingWatchdog, ControllerSettings::max_following_error_m):
   // a robot that stands still far from the last command sent (its commands
@@ -700,7 +743,9 @@ class ControllerNode::Impl {
                : rectify::rectify_params_t::MODE_PI;
   }
 
-  int64_t state_refusals() const { return wrong_length_ + nonfinite_states_ + rejected_jump_ + step_errors_; }
+  int64_t state_refusals() const {
+    return wrong_length_ + nonfinite_states_ + rejected_jump_ + step_errors_ + path_jumps_;
+  }
 
   void publish_status(int64_t utime, int64_t tick) {
     last_status_wall_ = std::chrono::steady_clock::now();
@@ -779,6 +824,10 @@ class ControllerNode::Impl {
   int64_t refused_since_accepted_ = 0;   // joint states refused since last_state_wall_
   int64_t repeated_since_accepted_ = 0;  // and states that were the last one again
   int64_t refusals_at_status_ = 0;       // state_refusals() when the last STATUS went out
+  const bool seam_mode_ = setup_.controller.mode == "seam";
+  double last_path_distance_ = kNoPathDistance;  // bridge mode: of the last state answered (path_jumped)
+  Eigen::Vector3d last_programmed_tool_ = Eigen::Vector3d::Zero();
+  int64_t path_jumps_ = 0;
   bool finished_ = false;
   bool answered_ = false;
   rectify::joint_command_t last_command_{};

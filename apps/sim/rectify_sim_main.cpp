@@ -92,6 +92,19 @@ int main(int argc, char** argv) {
                    "when the clock steps (s of simulated time; default 0)")
       ->check(cli::Finite)
       ->check(cli::InRange(0.0, kMaxDurationS, "s"));
+  faults
+      ->add_option("--fault-path-distance-m", o.path_jump_m,
+                   "ROBOT_STATE's path distance off by this much (m; negative: back, as a robot that resets it) "
+                   "from --fault-path-distance-at-s on, for --fault-path-distance-ticks ticks")
+      ->check(cli::Finite)
+      ->check(cli::InRange(-1e6, 1e6, "m"));
+  faults->add_option("--fault-path-distance-at-s", o.path_jump_at_s, "when (s of simulated time; default 0)")
+      ->check(cli::Finite)
+      ->check(cli::InRange(0.0, kMaxDurationS, "s"));
+  faults
+      ->add_option("--fault-path-distance-ticks", o.path_jump_ticks,
+                   "for this many ticks (0, the default: from then on)")
+      ->check(CLI::Range(int64_t{0}, int64_t{1000000000}));
   faults->add_option("--fault-seed", o.fault_seed, "seed of the fault injection, >= 0")->check(cli::NonNegativeSeed);
   app.add_flag("-q,--quiet", o.quiet, "no summary on stdout");
   app.add_flag("!--no-robot-state", o.robot_state,

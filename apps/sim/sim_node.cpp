@@ -355,6 +355,9 @@ class SimNode::Impl {
       rs.measured.assign(js.position.data(), js.position.data() + n_);
       rs.programmed.assign(q.data(), q.data() + n_);
       rs.path_distance = program_->path_distance(static_cast<double>(js.tick) * program_->servo_period_s());
+      if (o_.path_jump_m != 0 && static_cast<double>(js.utime) >= o_.path_jump_at_s * 1e6 &&
+          (o_.path_jump_ticks == 0 || path_jumped_ticks_++ < o_.path_jump_ticks))
+        rs.path_distance += o_.path_jump_m;
       rs.has_path_distance = true;
       rs.seq = robot_state_seq_++;
       bus_.publish(ch_.robot_state, &rs);
@@ -442,6 +445,7 @@ class SimNode::Impl {
   // (counted over a quarter period).
   LatenessRecord tick_late_;
   int64_t seam_seq_ = 0, state_seq_ = 0, truth_seq_ = 0, robot_state_seq_ = 0;
+  int64_t path_jumped_ticks_ = 0;  // ROBOT_STATEs published with the path-distance fault so far
   std::unique_ptr<ProgramPlayer> program_;
   double wall_s_ = 0;
   std::mt19937_64 fault_rng_;

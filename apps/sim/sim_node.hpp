@@ -33,6 +33,10 @@ struct SimOptions {
   // The cell's clock stepped (an NTP step, an operator): every time stamp
   // taken at or after clock_step_at_s (simulated) is published this much off.
   double clock_step_ms = 0, clock_step_at_s = 0;
+  // ROBOT_STATE's path distance off by this much (m) from path_jump_at_s on,
+  // for path_jump_ticks ticks (0: from then on): a robot's glitch or reset.
+  double path_jump_m = 0, path_jump_at_s = 0;
+  int64_t path_jump_ticks = 0;
   uint64_t fault_seed = 1;
   std::string csv, summary;
   bool quiet = false;

@@ -143,7 +143,8 @@ def check_rectify_sim(exe, work, source):
                         ("--fault-drop-seam", "nan"), ("--fault-sensor-stop-s", "-inf"), ("--rt-priority", "0"),
                         ("--rt-priority", "100"), ("--cpu", "-1"), ("--cpu", "x"),
                         ("--fault-clock-step-ms", "4e6"), ("--fault-clock-step-ms", "nan"),
-                        ("--fault-clock-step-at-s", "-1")]:
+                        ("--fault-clock-step-at-s", "-1"), ("--fault-path-distance-m", "nan"),
+                        ("--fault-path-distance-m", "2e6"), ("--fault-path-distance-ticks", "-1")]:
         expect(exe, ["-s", tiny, flag, value, *memq], 2, [flag, value])
     for flag in ("--seed", "--fault-seed"):
         expect(exe, ["-s", tiny, flag, "-5", *memq], 2, [flag, "-5"])

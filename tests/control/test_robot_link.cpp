@@ -518,3 +518,20 @@ TEST(SensorLock, NamesItTellsApartPrintApart) {
   EXPECT_EQ(SensorLock::printable(longest), "'" + longest + "'");
   EXPECT_EQ(SensorLock::printable(longest + "z"), "'" + longest + "...'");
 }
+
+TEST(RobotLink, AtAFastServoRateTimeMustStillAdvance) {
+  // At 1 kHz the time tolerance (2 ms + 1 %) is wider than the servo period:
+  // a state stamped no later than the last one is refused all the same.
+  RobotLinkConfig c = config();
+  c.servo_period_us = 1000;
+  RobotLink link(c);
+  Robot robot;
+  EXPECT_EQ(offer(link, robot), LinkVerdict::kWaiting);
+  robot.tick += 1;
+  robot.utime += 1000;
+  EXPECT_EQ(offer(link, robot), LinkVerdict::kNewStream);
+  EXPECT_EQ(link.offer(robot.tick + 1, robot.utime, robot.q.data(), kN), LinkVerdict::kRejected);
+  EXPECT_STREQ(link.why(), "time stamp did not advance");
+  EXPECT_EQ(link.offer(robot.tick + 1, robot.utime - 900, robot.q.data(), kN), LinkVerdict::kRejected);
+  EXPECT_EQ(link.offer(robot.tick + 1, robot.utime + 1000, robot.q.data(), kN), LinkVerdict::kAccept);
+}

@@ -19,6 +19,7 @@ import random
 import resource  # noqa: F401  (RSS is read from /proc, see rss_kb)
 import signal
 import struct
+import subprocess
 import sys
 import time
 
@@ -1003,6 +1004,43 @@ def t_refused_states(ctx):
              lost[0][1].last_error))
 
 
+
+def t_path_distance_jumps(ctx):
+    """Bridge mode with the seam model, the sensor 35 mm ahead (short_look_ahead.toml): the robot's path
+    distance in ROBOT_STATE jumps, once 1 km ahead for 10 ticks (a glitch a seam sample falls in), once 50
+    mm back from then on (a robot that resets it, a second pass). Before, the seam model placed the sample
+    taken in the glitch at 1 km and from then on took every later one for stale (all unplaced), or after
+    the reset evaluated the old points, while it still said TRACKING: the true error rose to a max of
+    0.25 mm (glitch) and 0.21 mm (reset), against 0.034 mm in the clean run, unsaid. Expected: each jump
+    named (stderr, STATUS last_error: "path distance went from ... a new path for the seam model, taken
+    over afresh"), the robot taken over again, tracking again, the true error below 0.1 mm, and no
+    commanded or actual tool step above the bound."""
+    scenario = os.path.join(M.HERE, "short_look_ahead.toml")
+    r = subprocess.run([ctx.args.controller, "-s", scenario, "--print-config"], capture_output=True, text=True,
+                       timeout=30)
+    check(r.returncode == 0, "--print-config exited %d: %s" % (r.returncode, r.stderr))
+    cfg = ctx.path("controller.toml")
+    with open(cfg, "w") as f:
+        f.write(r.stdout)
+    for label, jump_m, at_s, ticks in (("glitch", 1000.0, 1.5, 10), ("reset", -0.05, 1.5, 0)):
+        run = M.lockstep_logged(ctx, label, scenario=scenario, ctl_mode=["--config", cfg, "--exit-when-idle-s", "1"],
+                                sim_args=["--fault-path-distance-m", str(jump_m), "--fault-path-distance-at-s",
+                                          str(at_s), "--fault-path-distance-ticks", str(ticks)])
+        err = ctx.procs.output(run.ctl)
+        check("path distance went from" in err and "a new path for the seam model, taken over afresh" in err,
+              "%s: the controller did not name the path distance's jump:\n%s" % (label, err[-1500:]))
+        errors = [s.last_error for s in M.msgs(run.log, "RECTIFY_STATUS") if "path distance went from" in s.last_error]
+        check(errors, "%s: no STATUS names the jump" % label)
+        jump_tick = int(at_s * 250)
+        k = expect_tracking_after(run.log, jump_tick + 250 * (ticks > 0), "path distance " + label)
+        expect_tool_bounded(run.log, "path distance " + label)
+        check(run.summary["max_true_mm"] < 0.1, "path distance %s: the true error reached %.4f mm (the clean run: "
+              "0.034 mm)" % (label, run.summary["max_true_mm"]))
+        print("path distance %s (%+g m at %.1f s, %s): named, taken over afresh, tracking again at tick %d; true "
+              "RMS %.4f mm, max %.4f mm; %s" % (label, jump_m, at_s, "%d tick(s)" % ticks if ticks else "from then on",
+                                               k, run.summary["rms_true_mm"], run.summary["max_true_mm"], errors[0]))
+
+
 CLOCK_STEP_ATTEMPTS = 3
 VM_STALL_US = 20000  # a tick started this late: the machine, not the processes, stood still (5 servo periods)
 
@@ -1226,6 +1264,7 @@ TESTS = {
     "mp_safety_second_sensor": t_second_sensor,
     "mp_safety_sensor_replaced": t_sensor_replaced,
     "mp_safety_refused_states": t_refused_states,
+    "mp_safety_path_distance_jumps": t_path_distance_jumps,
 }
 
 if __name__ == "__main__":

@@ -45,10 +45,10 @@ const char* RobotLink::discontinuity(const Point& from, int64_t tick, int64_t ut
   if (ticks > cfg_.max_tick_skip) return "tick jumped ahead";
   const double expected_us = static_cast<double>(ticks) * static_cast<double>(cfg_.servo_period_us);
   const double elapsed_us = static_cast<double>(sat_diff(utime, from.utime));
-  // The tolerance may exceed a short servo period (1 kHz): time must still advance.
-  if (elapsed_us <= 0) return "time stamp did not advance";
   if (std::fabs(elapsed_us - expected_us) > static_cast<double>(cfg_.utime_tolerance_us) + 0.01 * expected_us)
     return "time stamp disagrees with the tick";
+  // The tolerance may exceed a short servo period (1 kHz): time must still advance.
+  if (elapsed_us <= 0) return "time stamp did not advance";
   if (!cfg_.max_joint_speed_rad_s.empty()) {
     const double dt_s = std::max(elapsed_us, expected_us) * 1e-6;
     for (int j = 0; j < n && j < static_cast<int>(cfg_.max_joint_speed_rad_s.size()); ++j)

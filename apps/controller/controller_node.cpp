@@ -34,8 +34,11 @@ using rectify::control::CommandArbiter;
 using rectify::control::CommandArbiterConfig;
 using rectify::control::CommandTurn;
 using rectify::control::LinkVerdict;
+using rectify::control::RateVerdict;
 using rectify::control::RobotLink;
 using rectify::control::RobotLinkConfig;
+using rectify::control::TickRateConfig;
+using rectify::control::TickRateWatch;
 using Status = rectify::rectify_status_t;
 
 namespace {
@@ -44,6 +47,14 @@ RobotLinkConfig link_config(const RobotSettings& robot, const Chain& chain) {
   RobotLinkConfig c;
   c.servo_period_us = static_cast<int64_t>(std::llround(1e6 / robot.servo_rate_hz));
   for (int j = 0; j < chain.dof(); ++j) c.max_joint_speed_rad_s.push_back(chain.velocity_limit()[j]);
+  return c;
+}
+
+// A window of about 1 s of ticks.
+TickRateConfig rate_config(const RobotLinkConfig& link) {
+  TickRateConfig c;
+  c.servo_period_us = link.servo_period_us;
+  c.window_ticks = std::max<int64_t>(25, 1000000 / std::max<int64_t>(1, link.servo_period_us));
   return c;
 }
 
@@ -89,6 +100,7 @@ class ControllerNode::Impl {
         bus_(lcm, "rectify-controller"),
         chain_(Chain::from_urdf_file(setup.robot.urdf, setup.robot.base_link, setup.robot.tool_link)),
         link_(link_config(setup.robot, chain_)),
+        rate_(rate_config(link_config(setup.robot, chain_))),
         following_(following_config(setup.controller, setup.robot)),
         arbiter_(arbiter_config()),
         sensor_lock_(sensor_lock_config(setup.controller, link_config(setup.robot, chain_))),
@@ -236,6 +248,12 @@ class ControllerNode::Impl {
           static_cast<long long>(arbiter_.foreign_heard()), static_cast<long long>(arbiter_.stood_by()),
           sensor_lock_.locked() ? quoted(sensor_lock_.id()).c_str() : "none accepted",
           static_cast<long long>(sensor_lock_.refused_count()), static_cast<long long>(sensor_lock_.switches()));
+      std::printf(
+          "  robot tick period over %lld windows: last %.3f ms, furthest %.3f ms from the configured %.3f ms;"
+          " %lld off by more than %.0f %%\n",
+          static_cast<long long>(rate_.windows()), rate_.period_us() * 1e-3, rate_.worst_period_us() * 1e-3,
+          static_cast<double>(servo_period_us_) * 1e-3, static_cast<long long>(rate_.off_windows()),
+          rate_.config().tolerance * 100);
       if (seam_mode_)
         std::printf("  seam model: %lld points, %lld samples not placed, %lld dropped; path distance jumps %lld\n",
                     static_cast<long long>(st.seam_points), static_cast<long long>(st.seam_unplaced),
@@ -344,6 +362,7 @@ class ControllerNode::Impl {
       last_state_wall_ = state_arrived_wall_;
       refused_since_accepted_ = repeated_since_accepted_ = 0;
     }
+    if (verdict == LinkVerdict::kNewStream) rate_.reset();  // standing by too: its ticks are not the last stream's
     const bool was_standing_by = arbiter_.standing_by();
     switch (arbiter_.turn(tick, robot_link_ == Status::ROBOT_LOCKED && answered_)) {
       case CommandTurn::kStandBy:
@@ -391,6 +410,7 @@ class ControllerNode::Impl {
       default:
         return;
     }
+    watch_rate(st);
     answer(st);
   }
 
@@ -496,9 +516,44 @@ class ControllerNode::Impl {
   // The runtime PARAMS last applied, again on a fresh core: a take-over does
   // not undo what the operator set (gains, rectification off).
   void reapply_params() {
-    if (!have_params_seq_) return;
-    core_->set_gains(applied_kp_.data(), applied_ki_.data());
-    core_->set_enabled(applied_enable_);
+    if (have_params_seq_) core_->set_gains(applied_kp_.data(), applied_ki_.data());
+    if (have_params_seq_ || rate_off_) core_->set_enabled(wanted_enabled());
+  }
+
+  // What the operator set (PARAMS, else the configuration), unless the robot ticks at another rate.
+  bool wanted_enabled() const { return (have_params_seq_ ? applied_enable_ : setup_.controller.enabled) && !rate_off_; }
+
+  // The robot's tick period, measured over its time stamps (TickRateWatch).
+  // librectify and the program count in configured servo periods: a robot
+  // ticking at another rate would have the correction ramp and act (and the
+  // program play) at the wrong speed. Off, the correction fades out (within
+  // the per-step bound) until a window measures the configured period again.
+  void watch_rate(const State& st) {
+    const RateVerdict v = rate_.offer(st.tick, st.utime);
+    if (v == RateVerdict::kNone) return;
+    const bool off = v == RateVerdict::kOff;
+    if (!off && !rate_off_) return;
+    char text[240];
+    std::snprintf(text, sizeof text,
+                  "the robot ticks every %.3f ms (its time stamps over %lld ticks to tick %lld), not every %.3f ms"
+                  " (servo_rate_hz %g)",
+                  rate_.period_us() * 1e-3, static_cast<long long>(rate_.last_window_ticks()),
+                  static_cast<long long>(st.tick), static_cast<double>(servo_period_us_) * 1e-3,
+                  setup_.robot.servo_rate_hz);
+    if (off) {
+      last_error_ = std::string(text) + ": rectification faded out";
+      last_error_utime_ = st.utime;
+    }
+    if (off == rate_off_) return;
+    rate_off_ = off;
+    core_->set_enabled(wanted_enabled());
+    if (off) {
+      std::fprintf(stderr, "rectify-controller: %s until it ticks at the configured rate\n", last_error_.c_str());
+    } else {
+      std::fprintf(stderr, "rectify-controller: the robot ticks every %.3f ms again (servo_rate_hz %g)%s\n",
+                   rate_.period_us() * 1e-3, setup_.robot.servo_rate_hz,
+                   wanted_enabled() ? ": rectification resumes" : "");
+    }
   }
 
   // The robot's path distance (bridge mode, the seam model) must go on as its
@@ -725,7 +780,7 @@ class ControllerNode::Impl {
     }
     const rectify_error e = core_->set_gains(p.kp, p.ki);
     if (e != RECTIFY_OK) return refuse(rectify_strerror(e));
-    core_->set_enabled(p.enable);
+    core_->set_enabled(p.enable && !rate_off_);
     std::copy(std::begin(p.kp), std::end(p.kp), applied_kp_.begin());
     std::copy(std::begin(p.ki), std::end(p.ki), applied_ki_.begin());
     applied_enable_ = p.enable;
@@ -733,8 +788,9 @@ class ControllerNode::Impl {
     params_seq_after_ = p.seq;
     last_params_utime_ = p.utime;
     last_params_wall_ = now;
-    std::fprintf(stderr, "rectify-controller: params seq %lld applied (enable %d, kp_y %.3g, ki_y %.3g 1/s)\n",
-                 static_cast<long long>(p.seq), p.enable ? 1 : 0, p.kp[1], p.ki[1]);
+    std::fprintf(stderr, "rectify-controller: params seq %lld applied (enable %d, kp_y %.3g, ki_y %.3g 1/s)%s\n",
+                 static_cast<long long>(p.seq), p.enable ? 1 : 0, p.kp[1], p.ki[1],
+                 p.enable && rate_off_ ? "; rectification stays off while the robot ticks at another rate" : "");
   }
 
   int8_t configured_mode() const {
@@ -828,6 +884,8 @@ class ControllerNode::Impl {
   double last_path_distance_ = kNoPathDistance;  // bridge mode: of the last state answered (path_jumped)
   Eigen::Vector3d last_programmed_tool_ = Eigen::Vector3d::Zero();
   int64_t path_jumps_ = 0;
+  TickRateWatch rate_;
+  bool rate_off_ = false;  // the last complete window measured another tick period
   bool finished_ = false;
   bool answered_ = false;
   rectify::joint_command_t last_command_{};

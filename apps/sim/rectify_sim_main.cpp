@@ -93,6 +93,18 @@ int main(int argc, char** argv) {
       ->check(cli::Finite)
       ->check(cli::InRange(0.0, kMaxDurationS, "s"));
   faults
+      ->add_option("--fault-clock-rate", o.clock_rate,
+                   "the cell's clock runs at this many times the simulated time: every time stamp published is "
+                   "scaled by it (0.5: stamps as of a robot ticking at twice the configured servo rate)")
+      ->check(cli::Finite)
+      ->check(cli::InRange(0.1, 10.0));
+  faults
+      ->add_option("--fault-clock-rate-until-s", o.clock_rate_until_s,
+                   "the clock runs at --fault-clock-rate until then (s of simulated time), at the right rate after "
+                   "it (default: to the end)")
+      ->check(cli::Finite)
+      ->check(cli::InRange(0.0, kMaxDurationS, "s"));
+  faults
       ->add_option("--fault-path-distance-m", o.path_jump_m,
                    "ROBOT_STATE's path distance off by this much (m; negative: back, as a robot that resets it) "
                    "from --fault-path-distance-at-s on, for --fault-path-distance-ticks ticks")

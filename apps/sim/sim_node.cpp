@@ -320,10 +320,16 @@ class SimNode::Impl {
     return rec;
   }
 
-  // A time stamp as the cell's clock gives it (--fault-clock-step-ms).
+  // A time stamp as the cell's clock gives it (--fault-clock-rate, --fault-clock-step-ms).
   int64_t stamp(int64_t utime) const {
-    if (o_.clock_step_ms == 0 || static_cast<double>(utime) < o_.clock_step_at_s * 1e6) return utime;
-    return utime + static_cast<int64_t>(std::llround(o_.clock_step_ms * 1e3));
+    const double t_us = static_cast<double>(utime), until_us = o_.clock_rate_until_s * 1e6;
+    const int64_t on_clock =
+        o_.clock_rate == 1.0
+            ? utime
+            : static_cast<int64_t>(
+                  std::llround(t_us < until_us ? t_us * o_.clock_rate : until_us * o_.clock_rate + t_us - until_us));
+    if (o_.clock_step_ms == 0 || static_cast<double>(utime) < o_.clock_step_at_s * 1e6) return on_clock;
+    return on_clock + static_cast<int64_t>(std::llround(o_.clock_step_ms * 1e3));
   }
 
   void publish_seam(const SeamMeasurement& m, TickRecord& rec) {

@@ -33,6 +33,9 @@ struct SimOptions {
   // The cell's clock stepped (an NTP step, an operator): every time stamp
   // taken at or after clock_step_at_s (simulated) is published this much off.
   double clock_step_ms = 0, clock_step_at_s = 0;
+  // The cell's clock runs at this many times the simulated time (every time
+  // stamp scaled by it): a robot ticking at another rate than configured.
+  double clock_rate = 1.0, clock_rate_until_s = 1e300;  // (until then, right after it)
   // ROBOT_STATE's path distance off by this much (m) from path_jump_at_s on,
   // for path_jump_ticks ticks (0: from then on): a robot's glitch or reset.
   double path_jump_m = 0, path_jump_at_s = 0;

@@ -58,6 +58,36 @@ const char* RobotLink::discontinuity(const Point& from, int64_t tick, int64_t ut
   return nullptr;
 }
 
+TickRateWatch::TickRateWatch(TickRateConfig config) : cfg_(config) {
+  cfg_.servo_period_us = std::max<int64_t>(1, cfg_.servo_period_us);
+  cfg_.window_ticks = std::max<int64_t>(1, cfg_.window_ticks);
+  if (!(cfg_.tolerance > 0.0)) cfg_.tolerance = 0.05;
+}
+
+RateVerdict TickRateWatch::offer(int64_t tick, int64_t utime) {
+  if (!have_anchor_ || tick <= last_tick_) {  // the first state, or not one after the last: a window starts here
+    have_anchor_ = true;
+    anchor_tick_ = last_tick_ = tick;
+    anchor_utime_ = utime;
+    return RateVerdict::kNone;
+  }
+  last_tick_ = tick;
+  const int64_t ticks = sat_diff(tick, anchor_tick_);
+  if (ticks < cfg_.window_ticks) return RateVerdict::kNone;
+  const double period = static_cast<double>(sat_diff(utime, anchor_utime_)) / static_cast<double>(ticks);
+  anchor_tick_ = tick;
+  anchor_utime_ = utime;
+  period_us_ = period;
+  last_window_ticks_ = ticks;
+  ++windows_;
+  const double configured = static_cast<double>(cfg_.servo_period_us);
+  if (windows_ == 1 || std::fabs(period - configured) > std::fabs(worst_period_us_ - configured))
+    worst_period_us_ = period;
+  if (std::fabs(period - configured) <= cfg_.tolerance * configured) return RateVerdict::kRight;
+  ++off_windows_;
+  return RateVerdict::kOff;
+}
+
 LinkVerdict RobotLink::offer(int64_t tick, int64_t utime, const double* q, int n) {
   if (tick < 0) {  // ticks count from 0: no robot sends a negative one
     why_ = "negative tick";

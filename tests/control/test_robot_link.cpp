@@ -535,3 +535,93 @@ TEST(RobotLink, AtAFastServoRateTimeMustStillAdvance) {
   EXPECT_EQ(link.offer(robot.tick + 1, robot.utime - 900, robot.q.data(), kN), LinkVerdict::kRejected);
   EXPECT_EQ(link.offer(robot.tick + 1, robot.utime + 1000, robot.q.data(), kN), LinkVerdict::kAccept);
 }
+
+using rectify::control::RateVerdict;
+using rectify::control::TickRateConfig;
+using rectify::control::TickRateWatch;
+
+TEST(TickRateWatch, ARobotAtTwiceTheRatePassesTheLinkStateByStateButNotTheWatch) {
+  RobotLink link(config());
+  TickRateWatch watch(TickRateConfig{kT, 250, 0.05});
+  Robot robot;
+  int off = 0, judged = 0;
+  for (int i = 0; i < 1000; ++i) {
+    const LinkVerdict v = offer(link, robot);
+    ASSERT_NE(v, LinkVerdict::kRejected) << "state " << i << ": " << link.why();
+    if (v == LinkVerdict::kAccept || v == LinkVerdict::kNewStream) {
+      const RateVerdict r = watch.offer(robot.tick, robot.utime);
+      judged += r != RateVerdict::kNone;
+      off += r == RateVerdict::kOff;
+    }
+    robot.tick += 1;  // a 500 Hz robot, its clock right: 2 ms a tick
+    robot.utime += kT / 2;
+  }
+  EXPECT_EQ(judged, 3);
+  EXPECT_EQ(off, 3);
+  EXPECT_DOUBLE_EQ(watch.period_us(), kT / 2.0);
+  EXPECT_EQ(watch.off_windows(), 3);
+}
+
+TEST(TickRateWatch, JitterAndLostStatesAtTheConfiguredRateAreRight) {
+  // A bridge that stamps states when they arrive: +-0.95 ms on each (as much
+  // as the link lets two states differ by), and every seventh state lost
+  // (fixed seed).
+  RobotLink link(config());
+  TickRateWatch watch(TickRateConfig{kT, 250, 0.05});
+  uint64_t rng = 12345;
+  auto jitter_us = [&rng] {
+    rng = rng * 6364136223846793005ull + 1442695040888963407ull;
+    return static_cast<int64_t>((rng >> 33) % 1901) - 950;
+  };
+  Robot robot;
+  int right = 0;
+  for (int i = 0; i < 5000; ++i) {
+    robot.advance();
+    if (i % 7 == 3) continue;
+    const int64_t stamped = robot.utime + jitter_us();
+    const LinkVerdict v = link.offer(robot.tick, stamped, robot.q.data(), kN);
+    ASSERT_NE(v, LinkVerdict::kRejected) << "state " << i << ": " << link.why();
+    if (v != LinkVerdict::kAccept && v != LinkVerdict::kNewStream) continue;
+    const RateVerdict r = watch.offer(robot.tick, stamped);
+    ASSERT_NE(r, RateVerdict::kOff) << "window ending at tick " << robot.tick << ": " << watch.period_us() << " us";
+    right += r == RateVerdict::kRight;
+  }
+  EXPECT_GE(right, 19);
+  EXPECT_NEAR(watch.worst_period_us(), kT, 0.005 * kT);
+}
+
+TEST(TickRateWatch, TheToleranceIsRelativeToTheConfiguredPeriod) {
+  for (const auto& [period, expected] : {std::pair<int64_t, RateVerdict>{4150, RateVerdict::kRight},
+                                         {3800, RateVerdict::kRight},
+                                         {4250, RateVerdict::kOff},
+                                         {3700, RateVerdict::kOff}}) {
+    TickRateWatch watch(TickRateConfig{kT, 100, 0.05});
+    RateVerdict last = RateVerdict::kNone;
+    for (int64_t t = 0; t <= 100; ++t) last = watch.offer(t, 5000 + t * period);
+    EXPECT_EQ(last, expected) << period << " us a tick";
+    EXPECT_DOUBLE_EQ(watch.period_us(), static_cast<double>(period));
+  }
+}
+
+TEST(TickRateWatch, ANewStreamStartsANewWindow) {
+  TickRateWatch watch(TickRateConfig{kT, 100, 0.05});
+  for (int64_t t = 200; t < 260; ++t) EXPECT_EQ(watch.offer(t, t * 2000), RateVerdict::kNone);
+  // A restarted robot (ticks from 0 again, at the right rate): nothing of the last stream counts.
+  for (int64_t t = 0; t < 100; ++t) EXPECT_EQ(watch.offer(t, 7000000 + t * kT), RateVerdict::kNone);
+  EXPECT_EQ(watch.offer(100, 7000000 + 100 * kT), RateVerdict::kRight);
+  watch.reset();
+  for (int64_t t = 500; t < 600; ++t) EXPECT_EQ(watch.offer(t, t * 2000), RateVerdict::kNone);
+  EXPECT_EQ(watch.offer(600, 600 * 2000), RateVerdict::kOff);
+  EXPECT_EQ(watch.windows(), 2);
+  EXPECT_EQ(watch.off_windows(), 1);
+  EXPECT_DOUBLE_EQ(watch.worst_period_us(), 2000.0);
+}
+
+TEST(TickRateWatch, ExtremeTicksAndTimesDoNotOverflow) {
+  constexpr int64_t kMax = std::numeric_limits<int64_t>::max();
+  TickRateWatch watch(TickRateConfig{kT, 1, 0.05});
+  EXPECT_EQ(watch.offer(0, std::numeric_limits<int64_t>::min()), RateVerdict::kNone);
+  EXPECT_EQ(watch.offer(kMax, kMax), RateVerdict::kOff);  // saturated: about 1 us a tick, judged, no UB
+  EXPECT_EQ(watch.offer(1, 0), RateVerdict::kNone);       // back: a new window
+  EXPECT_TRUE(std::isfinite(watch.period_us()));
+}

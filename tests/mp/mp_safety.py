@@ -1041,6 +1041,55 @@ def t_path_distance_jumps(ctx):
                                                k, run.summary["rms_true_mm"], run.summary["max_true_mm"], errors[0]))
 
 
+def t_tick_rate(ctx):
+    """Lockstep: the cell's clock runs at half the simulated time (--fault-clock-rate 0.5), so the robot's
+    states come 2 ms apart on its clock, as from a robot ticking at 500 Hz where servo_rate_hz says 250.
+    RobotLink allows each state's time stamp 2 ms of jitter, so every state passed; librectify and the
+    program count configured periods. Before, nothing named it: TRACKING throughout. Expected: the
+    period measured over ~1 s of ticks named ("the robot ticks every 2.000 ms ... not every 4.000 ms"),
+    on stderr and in STATUS last_error; the correction faded out (enabled 0, within the per-step bound);
+    the controller answering every state to the end. In a second run the clock is wrong only until 4 s:
+    the correction resumes and tracks again. A clock 3 % fast (within the 5 % tolerance) is not named."""
+    results = []
+    for label, rate, until_s in (("half", 0.5, None), ("half-until-4s", 0.5, 4.0), ("drift3pct", 1.03, None)):
+        sim_args = ["--fault-clock-rate", str(rate)] + (["--fault-clock-rate-until-s", str(until_s)] if until_s else [])
+        run = M.lockstep_logged(ctx, label, sim_args=sim_args)
+        M.expect_clean_lockstep(run)
+        err = ctx.procs.output(run.ctl)
+        out = ctx.procs.output(run.ctl, "out")
+        statuses = M.tick_statuses(run.log)
+        named = [s for s in statuses if "the robot ticks every" in s.last_error]
+        expect_tool_bounded(run.log, "clock rate %g" % rate)
+        if rate == 1.03:
+            check("the robot ticks every" not in err and not named and all(s.enabled for s in statuses),
+                  "a clock 3 %% fast was taken for another tick rate:\n%s" % err[-1500:])
+            check(" 0 off by more than 5 %" in out, "the summary does not say every window was right:\n" + out)
+            results.append("3 %% fast: not named, enabled throughout, true RMS %.4f mm" % run.summary["rms_true_mm"])
+            continue
+        check("the robot ticks every 2.000 ms" in err and "not every 4.000 ms (servo_rate_hz 250)" in err,
+              "%s: the controller did not name the robot's tick rate:\n%s" % (label, err[-1500:]))
+        check(named, "%s: no STATUS names the tick rate" % label)
+        first = named[0].tick
+        check(first <= 260, "%s: named only at tick %d (a window is 250 ticks)" % (label, first))
+        check(not named[0].enabled, "%s: rectification not disabled once named (tick %d)" % (label, first))
+        ticks = {s.tick for s in statuses}
+        check(max(ticks) >= 2490, "%s: the controller stopped answering at tick %d" % (label, max(ticks)))
+        if until_s is None:
+            check(all(not s.enabled for s in statuses if s.tick >= first), "%s: enabled again while the rate "
+                  "is still off" % label)
+            check(any(M.STATE.get(s.state) == "DISABLED" for s in statuses if s.tick > first + 300),
+                  "%s: the correction did not fade out: states %s" % (label, sorted({M.STATE.get(s.state)
+                                                                                    for s in statuses})))
+            results.append("2 ms a tick: named at tick %d, faded out (%s)" % (first, named[0].last_error))
+        else:
+            check("ticks every 4.000 ms again (servo_rate_hz 250): rectification resumes" in err,
+                  "%s: resuming not named:\n%s" % (label, err[-1500:]))
+            k = expect_tracking_after(run.log, int(until_s * 250) + 250, label)
+            check(statuses[-1].enabled, "%s: not enabled at the end" % label)
+            results.append("2 ms a tick until 4 s: named at tick %d, tracking again at tick %d" % (first, k))
+    print("; ".join(results))
+
+
 CLOCK_STEP_ATTEMPTS = 3
 VM_STALL_US = 20000  # a tick started this late: the machine, not the processes, stood still (5 servo periods)
 
@@ -1265,6 +1314,7 @@ TESTS = {
     "mp_safety_sensor_replaced": t_sensor_replaced,
     "mp_safety_refused_states": t_refused_states,
     "mp_safety_path_distance_jumps": t_path_distance_jumps,
+    "mp_safety_tick_rate": t_tick_rate,
 }
 
 if __name__ == "__main__":

@@ -87,6 +87,54 @@ class RobotLink {
   int64_t rejected_ = 0;
 };
 
+// Whether the robot ticks at the configured servo rate. RobotLink allows each
+// state's time stamp a fixed jitter, so state by state a robot ticking up to
+// 1.5 times as fast or as slow as configured passes (at 250 Hz, one of 500 or
+// 167 Hz: a configuration for another robot, or a bridge sending every
+// other state). librectify and the program player count in configured
+// servo periods: such a robot would play the program and ramp the
+// correction at the wrong speed, and its sensor samples would be aged
+// against the wrong clock. The period is measured over the time stamps of
+// `window_ticks` of the locked stream (at 250 Hz, 1 s: a bridge's receive
+// jitter averages out), and judged off when it differs from the configured
+// one by more than `tolerance` (a crystal drifts by 1e-4 at most).
+//
+// Pure logic: no clock, no I/O, no allocation.
+struct TickRateConfig {
+  int64_t servo_period_us = 4000;
+  int64_t window_ticks = 250;
+  double tolerance = 0.05;  // relative
+};
+
+enum class RateVerdict {
+  kNone,   // no window complete with this state
+  kRight,  // a window complete: the period is the configured one
+  kOff,    // a window complete: the period is not (period_us() says what it is)
+};
+
+class TickRateWatch {
+ public:
+  explicit TickRateWatch(TickRateConfig config);
+  // One state accepted from the locked stream (RobotLink kAccept or kNewStream; not a repeat).
+  RateVerdict offer(int64_t tick, int64_t utime);
+  // A new stream: its ticks and times start a new window.
+  void reset() { have_anchor_ = false; }
+  double period_us() const { return period_us_; }  // of the last complete window (0: none yet)
+  int64_t last_window_ticks() const { return last_window_ticks_; }
+  int64_t windows() const { return windows_; }
+  int64_t off_windows() const { return off_windows_; }
+  // The period furthest from the configured one over every window (0: none yet).
+  double worst_period_us() const { return worst_period_us_; }
+  const TickRateConfig& config() const { return cfg_; }
+
+ private:
+  TickRateConfig cfg_;
+  bool have_anchor_ = false;
+  int64_t anchor_tick_ = 0, anchor_utime_ = 0, last_tick_ = 0;
+  double period_us_ = 0.0, worst_period_us_ = 0.0;
+  int64_t last_window_ticks_ = 0, windows_ = 0, off_windows_ = 0;
+};
+
 // Whether the locked robot follows the commands it is sent. A robot whose
 // commands are lost on the way while its states still come, or that left its
 // external guidance, stands still while the commands run on with the

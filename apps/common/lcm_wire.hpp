@@ -362,6 +362,13 @@ struct Layout<rectify::rectify_status_t> {
       RECTIFY_WIRE_SCALAR(robot_timeouts),
       RECTIFY_WIRE_SCALAR(foreign_commands),
       RECTIFY_WIRE_SCALAR(rejected_other_sensor),
+      RECTIFY_WIRE_SCALAR(seam_flags),
+      RECTIFY_WIRE_SCALAR(seam_points),
+      RECTIFY_WIRE_SCALAR(seam_overflows),
+      RECTIFY_WIRE_SCALAR(seam_unplaced),
+      RECTIFY_WIRE_SCALAR(path_jumps),
+      RECTIFY_WIRE_SCALAR(robot_period_us),
+      RECTIFY_WIRE_SCALAR(tick_rate_off),
   };
 };
 

@@ -854,6 +854,13 @@ class ControllerNode::Impl {
     s.robot_timeouts = robot_timeouts_;
     s.foreign_commands = arbiter_.foreign_heard();
     s.rejected_other_sensor = sensor_lock_.refused_count();
+    s.seam_flags = static_cast<int32_t>(o.seam_flags);
+    s.seam_points = st.seam_points;
+    s.seam_overflows = st.seam_overflows;
+    s.seam_unplaced = st.seam_unplaced;
+    s.path_jumps = path_jumps_;
+    s.robot_period_us = rate_.period_us();
+    s.tick_rate_off = rate_.off_windows();
     bus_.publish(ch_.status, &s);
   }
 

@@ -167,6 +167,13 @@ public final class LcmVectors
         m.robot_timeouts = 21;
         m.foreign_commands = 22;
         m.rejected_other_sensor = 23;
+        m.seam_flags = 0x21;
+        m.seam_points = 24;
+        m.seam_overflows = 25;
+        m.seam_unplaced = 26;
+        m.path_jumps = 27;
+        m.robot_period_us = 4000.25;
+        m.tick_rate_off = 28;
         return m;
     }
 

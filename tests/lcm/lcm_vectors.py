@@ -138,6 +138,13 @@ EXPECTED = {
         robot_timeouts=21,
         foreign_commands=22,
         rejected_other_sensor=23,
+        seam_flags=0x21,
+        seam_points=24,
+        seam_overflows=25,
+        seam_unplaced=26,
+        path_jumps=27,
+        robot_period_us=4000.25,
+        tick_rate_off=28,
     ),
 }
 

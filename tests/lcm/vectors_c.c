@@ -188,6 +188,13 @@ static void expected_status(rectify_rectify_status_t* m) {
   m->robot_timeouts = 21;
   m->foreign_commands = 22;
   m->rejected_other_sensor = 23;
+  m->seam_flags = 0x21;
+  m->seam_points = 24;
+  m->seam_overflows = 25;
+  m->seam_unplaced = 26;
+  m->path_jumps = 27;
+  m->robot_period_us = 4000.25;
+  m->tick_rate_off = 28;
 }
 
 /* ---- field comparison (doubles bit-exact) ---- */
@@ -337,6 +344,13 @@ static void compare_status(const rectify_rectify_status_t* got, const rectify_re
   CHECK_I(robot_timeouts);
   CHECK_I(foreign_commands);
   CHECK_I(rejected_other_sensor);
+  CHECK_I(seam_flags);
+  CHECK_I(seam_points);
+  CHECK_I(seam_overflows);
+  CHECK_I(seam_unplaced);
+  CHECK_I(path_jumps);
+  check_f64s("robot_period_us", &got->robot_period_us, &want->robot_period_us, 1);
+  CHECK_I(tick_rate_off);
 }
 
 /* ---- hex files ---- */

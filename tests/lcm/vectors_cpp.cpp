@@ -177,6 +177,13 @@ rectify::rectify_status_t expectedStatus() {
   m.robot_timeouts = 21;
   m.foreign_commands = 22;
   m.rejected_other_sensor = 23;
+  m.seam_flags = 0x21;
+  m.seam_points = 24;
+  m.seam_overflows = 25;
+  m.seam_unplaced = 26;
+  m.path_jumps = 27;
+  m.robot_period_us = 4000.25;
+  m.tick_rate_off = 28;
   return m;
 }
 
@@ -299,6 +306,13 @@ void compare(const rectify::rectify_status_t& got, const rectify::rectify_status
   EXPECT_FIELD(robot_timeouts);
   EXPECT_FIELD(foreign_commands);
   EXPECT_FIELD(rejected_other_sensor);
+  EXPECT_FIELD(seam_flags);
+  EXPECT_FIELD(seam_points);
+  EXPECT_FIELD(seam_overflows);
+  EXPECT_FIELD(seam_unplaced);
+  EXPECT_FIELD(path_jumps);
+  EXPECT_FIELD(robot_period_us);
+  EXPECT_FIELD(tick_rate_off);
 }
 
 // ---- files ----

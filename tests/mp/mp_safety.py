@@ -506,7 +506,8 @@ def finish_realtime(ctx, sim, ctl, rec):
 # STATUS counters that count since the controller started (steps alone is the live librectify controller's).
 COUNTERS = ("measurements_accepted", "measurements_empty", "rejected_nonfinite", "rejected_implausible",
             "rejected_duplicate", "rejected_out_of_order", "rejected_future", "rejected_mask", "rejected_seq_jump",
-            "kinematics_faults", "servo_gaps", "command_step_limited", "rejected_jump", "robot_timeouts")
+            "kinematics_faults", "servo_gaps", "command_step_limited", "rejected_jump", "robot_timeouts",
+            "seam_points", "seam_overflows", "seam_unplaced", "path_jumps", "tick_rate_off")
 
 
 def expect_counters_never_go_back(statuses):
@@ -1031,6 +1032,9 @@ def t_path_distance_jumps(ctx):
               "%s: the controller did not name the path distance's jump:\n%s" % (label, err[-1500:]))
         errors = [s.last_error for s in M.msgs(run.log, "RECTIFY_STATUS") if "path distance went from" in s.last_error]
         check(errors, "%s: no STATUS names the jump" % label)
+        last = M.msgs(run.log, "RECTIFY_STATUS")[-1]
+        check(last.path_jumps >= 1 and last.seam_points > 100, "%s: STATUS path_jumps %d, seam_points %d"
+              % (label, last.path_jumps, last.seam_points))
         jump_tick = int(at_s * 250)
         k = expect_tracking_after(run.log, jump_tick + 250 * (ticks > 0), "path distance " + label)
         expect_tool_bounded(run.log, "path distance " + label)
@@ -1064,6 +1068,9 @@ def t_tick_rate(ctx):
             check("the robot ticks every" not in err and not named and all(s.enabled for s in statuses),
                   "a clock 3 %% fast was taken for another tick rate:\n%s" % err[-1500:])
             check(" 0 off by more than 5 %" in out, "the summary does not say every window was right:\n" + out)
+            check(statuses[-1].tick_rate_off == 0 and abs(statuses[-1].robot_period_us - 4000 * 1.03) < 1,
+                  "3 %% fast: STATUS robot_period_us %g, tick_rate_off %d" % (statuses[-1].robot_period_us,
+                                                                            statuses[-1].tick_rate_off))
             results.append("3 %% fast: not named, enabled throughout, true RMS %.4f mm" % run.summary["rms_true_mm"])
             continue
         check("the robot ticks every 2.000 ms" in err and "not every 4.000 ms (servo_rate_hz 250)" in err,
@@ -1072,6 +1079,9 @@ def t_tick_rate(ctx):
         first = named[0].tick
         check(first <= 260, "%s: named only at tick %d (a window is 250 ticks)" % (label, first))
         check(not named[0].enabled, "%s: rectification not disabled once named (tick %d)" % (label, first))
+        check(named[0].robot_period_us == 2000.0 and named[0].tick_rate_off >= 1,
+              "%s: STATUS robot_period_us %g, tick_rate_off %d" % (label, named[0].robot_period_us,
+                                                                    named[0].tick_rate_off))
         ticks = {s.tick for s in statuses}
         check(max(ticks) >= 2490, "%s: the controller stopped answering at tick %d" % (label, max(ticks)))
         if until_s is None:
@@ -1085,7 +1095,9 @@ def t_tick_rate(ctx):
             check("ticks every 4.000 ms again (servo_rate_hz 250): rectification resumes" in err,
                   "%s: resuming not named:\n%s" % (label, err[-1500:]))
             k = expect_tracking_after(run.log, int(until_s * 250) + 250, label)
-            check(statuses[-1].enabled, "%s: not enabled at the end" % label)
+            check(statuses[-1].enabled and statuses[-1].robot_period_us == 4000.0,
+                  "%s: at the end enabled %d, robot_period_us %g" % (label, statuses[-1].enabled,
+                                                                   statuses[-1].robot_period_us))
             results.append("2 ms a tick until 4 s: named at tick %d, tracking again at tick %d" % (first, k))
     print("; ".join(results))
 

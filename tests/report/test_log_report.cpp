@@ -156,10 +156,11 @@ TEST(LogReport, CountsMalformedMessagesInsteadOfAborting) {
   r.events.insert(r.events.begin() + 20, event(901, "RECTIFY_JOINT_STATE", joint_state_claiming(INT_MIN)));
   r.events.insert(r.events.begin() + 30, event(902, "RECTIFY_JOINT_STATE", joint_state_claiming(50000000)));
   Bytes status = encode(rectify::rectify_status_t{});
-  // last_error is followed by last_error_utime and six counters (8 + 6 * 8 bytes), robot_link (1)
-  // and five counters (the three real-time ones, foreign_commands, rejected_other_sensor: 5 * 8); its
-  // length field is 4 before its 1 byte.
-  const size_t len_at = status.size() - (8 + 6 * 8 + 1 + 5 * 8) - 1 - 4;
+  // last_error is followed by last_error_utime and six counters (8 + 6 * 8 bytes), robot_link (1),
+  // five counters (the three real-time ones, foreign_commands, rejected_other_sensor: 5 * 8), the seam
+  // model's flags and four counters (4 + 4 * 8) and the tick period and its count (8 + 8); its length
+  // field is 4 before its 1 byte.
+  const size_t len_at = status.size() - (8 + 6 * 8 + 1 + 5 * 8 + 4 + 4 * 8 + 8 + 8) - 1 - 4;
   status[len_at + 3] = 0;  // length 1 -> 0
   r.events.insert(r.events.begin() + 40, event(903, "RECTIFY_STATUS", status));
   Bytes cmd = encode(rectify::joint_command_t{});

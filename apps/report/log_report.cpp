@@ -47,6 +47,65 @@ std::string printable(const std::string& s) {
   return out;
 }
 
+// Control and non-ASCII bytes as \u00XX (each byte as itself, Latin-1): valid JSON whatever came.
+std::string json_string(const std::string& s) {
+  std::string out = "\"";
+  for (unsigned char c : s) {
+    if (c == '"' || c == '\\') {
+      out += '\\';
+      out += static_cast<char>(c);
+    } else if (c >= 0x20 && c < 0x7f) {
+      out += static_cast<char>(c);
+    } else {
+      char hex[8];
+      std::snprintf(hex, sizeof hex, "\\u%04x", c);
+      out += hex;
+    }
+  }
+  return out + "\"";
+}
+
+const char* state_name(int8_t state) {
+  static const char* names[] = {"WAITING",  "TRACKING",         "STALE",    "RAMP_OUT", "LOST",
+                                "DISABLED", "KINEMATICS_FAULT", "SERVO_GAP"};
+  return state >= 0 && state < static_cast<int8_t>(sizeof names / sizeof names[0]) ? names[state] : "unknown";
+}
+
+const char* robot_link_name(int8_t link) {
+  static const char* names[] = {"NONE", "LOCKED", "REFUSED", "LOST", "STANDBY"};
+  return link >= 0 && link < static_cast<int8_t>(sizeof names / sizeof names[0]) ? names[link] : "unknown";
+}
+
+// The counters of rectify_status_t, by name, in its order.
+std::vector<std::pair<const char*, int64_t>> status_counters(const rectify::rectify_status_t& m) {
+  return {{"measurements_accepted", m.measurements_accepted},
+          {"measurements_empty", m.measurements_empty},
+          {"rejected_nonfinite", m.rejected_nonfinite},
+          {"rejected_implausible", m.rejected_implausible},
+          {"rejected_duplicate", m.rejected_duplicate},
+          {"rejected_out_of_order", m.rejected_out_of_order},
+          {"rejected_future", m.rejected_future},
+          {"rejected_mask", m.rejected_mask},
+          {"rejected_wrong_length", m.rejected_wrong_length},
+          {"step_errors", m.step_errors},
+          {"kinematics_faults", m.kinematics_faults},
+          {"rejected_malformed", m.rejected_malformed},
+          {"rejected_jump", m.rejected_jump},
+          {"rejected_params", m.rejected_params},
+          {"rejected_seq_jump", m.rejected_seq_jump},
+          {"servo_gaps", m.servo_gaps},
+          {"command_step_limited", m.command_step_limited},
+          {"deadline_misses", m.deadline_misses},
+          {"robot_timeouts", m.robot_timeouts},
+          {"foreign_commands", m.foreign_commands},
+          {"rejected_other_sensor", m.rejected_other_sensor},
+          {"seam_points", m.seam_points},
+          {"seam_overflows", m.seam_overflows},
+          {"seam_unplaced", m.seam_unplaced},
+          {"path_jumps", m.path_jumps},
+          {"tick_rate_off", m.tick_rate_off}};
+}
+
 }  // namespace
 
 // ---- LogReader ----
@@ -230,6 +289,12 @@ void LogAnalysis::add(const LogEvent& ev) {
   } else if (ch == ch_.status) {
     rectify::rectify_status_t m{};
     if (WireError e = decode_checked(data, size, m); e != WireError::kOk) return refuse(ch, e);
+    ++statuses_;
+    const bool standby = m.robot_link == rectify::rectify_status_t::ROBOT_STANDBY;
+    if (!standby || !last_status_ || last_status_standby_) {
+      last_status_ = m;
+      last_status_standby_ = standby;
+    }
     TickData* found = tick_data(m.tick, /*create=*/false);
     if (!found) return;  // hello messages before the run
     // A controller standing by (another commands the robot) answered nothing: its status is not the tick's.
@@ -343,6 +408,8 @@ LogSummary LogAnalysis::finish(const LogDamage& damage) {
   s.other_sensor_samples = other_sensor_samples_;
   s.nonfinite_samples = nonfinite_samples_;
   s.stray_states = stray_states_ + (candidate_ ? 1 : 0);
+  s.controller = last_status_;
+  s.statuses = statuses_;
   // Moving = the programmed joints changed since the previous tick of the stream, as in the live loop:
   // those of the commands (a tick without one does not move), in a stream without any those of ROBOT_STATE.
   std::set<int64_t> commanded;
@@ -440,6 +507,23 @@ std::string format_summary(const LogSummary& s, const std::string& log_name, con
     o << "    true error: no " << ch.sim_truth << " in this log (a real robot's): measured only\n";
   }
   o << "  invalid frames " << m.samples_invalid << '\n';
+  if (s.controller) {
+    const rectify::rectify_status_t& c = *s.controller;
+    std::snprintf(line, sizeof line,
+                  "  controller, its last STATUS (of %lld; tick %lld): %s, %s, robot %s; robot tick period %.3f ms\n",
+                  static_cast<long long>(s.statuses), static_cast<long long>(c.tick), state_name(c.state),
+                  c.enabled ? "enabled" : "disabled", robot_link_name(c.robot_link), c.robot_period_us * 1e-3);
+    o << line;
+    if (!c.last_error.empty()) {
+      std::snprintf(line, sizeof line, "    last error (at %.3f s): ", static_cast<double>(c.last_error_utime) * 1e-6);
+      o << line << '\'' << printable(c.last_error.substr(0, 255)) << "'\n";
+    }
+    o << "    counted:";
+    const char* sep = " ";
+    for (const auto& [name, n] : status_counters(c))
+      if (n != 0) o << sep << name << ' ' << n, sep = ", ";
+    o << (*sep == ' ' ? " nothing" : "") << '\n';
+  }
   return o.str();
 }
 
@@ -453,7 +537,21 @@ std::string summary_json(const LogSummary& s) {
                       ", \"refused_events\": " + std::to_string(s.malformed_total()) +
                       ", \"log_bad_headers\": " + std::to_string(s.damage.bad_headers) +
                       ", \"log_skipped_bytes\": " + std::to_string(s.damage.skipped_bytes) +
-                      ", \"log_truncated_bytes\": " + std::to_string(s.damage.truncated_bytes);
+                      ", \"log_truncated_bytes\": " + std::to_string(s.damage.truncated_bytes) +
+                      ", \"statuses\": " + std::to_string(s.statuses);
+  if (s.controller) {
+    const rectify::rectify_status_t& c = *s.controller;
+    char period[32];
+    std::snprintf(period, sizeof period, "%.17g", c.robot_period_us);
+    extra += std::string(", \"controller\": {\"tick\": ") + std::to_string(c.tick) + ", \"state\": \"" +
+             state_name(c.state) + "\", \"enabled\": " + (c.enabled ? "true" : "false") + ", \"robot_link\": \"" +
+             robot_link_name(c.robot_link) +
+             "\", \"robot_period_us\": " + (std::isfinite(c.robot_period_us) ? period : "null") +
+             ", \"last_error\": " + json_string(c.last_error) +
+             ", \"last_error_utime\": " + std::to_string(c.last_error_utime);
+    for (const auto& [name, n] : status_counters(c)) extra += std::string(", \"") + name + "\": " + std::to_string(n);
+    extra += "}";
+  }
   return rectify::summary_json(s.summary, extra);
 }
 

@@ -362,7 +362,14 @@ class ControllerNode::Impl {
       last_state_wall_ = state_arrived_wall_;
       refused_since_accepted_ = repeated_since_accepted_ = 0;
     }
-    if (verdict == LinkVerdict::kNewStream) rate_.reset();  // standing by too: its ticks are not the last stream's
+    if (verdict == LinkVerdict::kNewStream) {  // standing by too: its ticks are not the last stream's
+      rate_.reset();
+      if (rate_off_)
+        std::fprintf(stderr,
+                     "rectify-controller: a new robot stream at tick %lld: rectification stays off until its tick"
+                     " period is measured as the configured one\n",
+                     static_cast<long long>(tick));
+    }
     const bool was_standing_by = arbiter_.standing_by();
     switch (arbiter_.turn(tick, robot_link_ == Status::ROBOT_LOCKED && answered_)) {
       case CommandTurn::kStandBy:
@@ -521,7 +528,8 @@ class ControllerNode::Impl {
   }
 
   // What the operator set (PARAMS, else the configuration), unless the robot ticks at another rate.
-  bool wanted_enabled() const { return (have_params_seq_ ? applied_enable_ : setup_.controller.enabled) && !rate_off_; }
+  bool operator_enabled() const { return have_params_seq_ ? applied_enable_ : setup_.controller.enabled; }
+  bool wanted_enabled() const { return operator_enabled() && !rate_off_; }
 
   // The robot's tick period, measured over its time stamps (TickRateWatch).
   // librectify and the program count in configured servo periods: a robot
@@ -541,7 +549,8 @@ class ControllerNode::Impl {
                   static_cast<long long>(st.tick), static_cast<double>(servo_period_us_) * 1e-3,
                   setup_.robot.servo_rate_hz);
     if (off) {
-      last_error_ = std::string(text) + ": rectification faded out";
+      last_error_ =
+          std::string(text) + (operator_enabled() ? ": rectification faded out" : ": rectification stays off");
       last_error_utime_ = st.utime;
     }
     if (off == rate_off_) return;

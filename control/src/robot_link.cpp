@@ -73,8 +73,12 @@ RateVerdict TickRateWatch::offer(int64_t tick, int64_t utime) {
   }
   last_tick_ = tick;
   const int64_t ticks = sat_diff(tick, anchor_tick_);
-  if (ticks < cfg_.window_ticks) return RateVerdict::kNone;
-  const double period = static_cast<double>(sat_diff(utime, anchor_utime_)) / static_cast<double>(ticks);
+  const int64_t elapsed_us = sat_diff(utime, anchor_utime_);
+  const bool stamped_window = ticks >= std::max<int64_t>(1, cfg_.window_ticks / 4) &&
+                              static_cast<double>(elapsed_us) >=
+                                  static_cast<double>(cfg_.window_ticks) * static_cast<double>(cfg_.servo_period_us);
+  if (ticks < cfg_.window_ticks && !stamped_window) return RateVerdict::kNone;
+  const double period = static_cast<double>(elapsed_us) / static_cast<double>(ticks);
   anchor_tick_ = tick;
   anchor_utime_ = utime;
   period_us_ = period;
@@ -83,7 +87,8 @@ RateVerdict TickRateWatch::offer(int64_t tick, int64_t utime) {
   const double configured = static_cast<double>(cfg_.servo_period_us);
   if (windows_ == 1 || std::fabs(period - configured) > std::fabs(worst_period_us_ - configured))
     worst_period_us_ = period;
-  if (std::fabs(period - configured) <= cfg_.tolerance * configured) return RateVerdict::kRight;
+  off_ = std::fabs(period - configured) > (off_ ? 0.5 : 1.0) * cfg_.tolerance * configured;
+  if (!off_) return RateVerdict::kRight;
   ++off_windows_;
   return RateVerdict::kOff;
 }

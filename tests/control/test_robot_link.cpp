@@ -596,9 +596,9 @@ TEST(TickRateWatch, TheToleranceIsRelativeToTheConfiguredPeriod) {
                                          {4250, RateVerdict::kOff},
                                          {3700, RateVerdict::kOff}}) {
     TickRateWatch watch(TickRateConfig{kT, 100, 0.05});
-    RateVerdict last = RateVerdict::kNone;
-    for (int64_t t = 0; t <= 100; ++t) last = watch.offer(t, 5000 + t * period);
-    EXPECT_EQ(last, expected) << period << " us a tick";
+    RateVerdict first = RateVerdict::kNone;
+    for (int64_t t = 0; t <= 100 && first == RateVerdict::kNone; ++t) first = watch.offer(t, 5000 + t * period);
+    EXPECT_EQ(first, expected) << period << " us a tick";
     EXPECT_DOUBLE_EQ(watch.period_us(), static_cast<double>(period));
   }
 }
@@ -624,4 +624,37 @@ TEST(TickRateWatch, ExtremeTicksAndTimesDoNotOverflow) {
   EXPECT_EQ(watch.offer(kMax, kMax), RateVerdict::kOff);  // saturated: about 1 us a tick, judged, no UB
   EXPECT_EQ(watch.offer(1, 0), RateVerdict::kNone);       // back: a new window
   EXPECT_TRUE(std::isfinite(watch.period_us()));
+}
+
+TEST(TickRateWatch, ASlowRobotIsJudgedAfterAWindowOfItsTimeStamps) {
+  // 8 ms a tick at 4 ms configured: judged after 1 s of its stamps (125 ticks), not after 250 ticks (2 s).
+  TickRateWatch watch(TickRateConfig{kT, 250, 0.05});
+  int64_t judged_at = -1;
+  for (int64_t t = 0; t <= 250 && judged_at < 0; ++t)
+    if (watch.offer(t, t * 2 * kT) == RateVerdict::kOff) judged_at = t;
+  EXPECT_EQ(judged_at, 125);
+  EXPECT_DOUBLE_EQ(watch.period_us(), 2.0 * kT);
+  // A window never closes on a few stamps far apart: at least a quarter of window_ticks.
+  TickRateWatch sparse(TickRateConfig{kT, 250, 0.05});
+  EXPECT_EQ(sparse.offer(0, 0), RateVerdict::kNone);
+  EXPECT_EQ(sparse.offer(25, 2000000), RateVerdict::kNone);  // RobotLink would refuse it; the watch waits all the same
+  EXPECT_EQ(sparse.offer(62, 2100000), RateVerdict::kOff);
+}
+
+TEST(TickRateWatch, OnceOffItIsRightAgainOnlyWithinHalfTheTolerance) {
+  TickRateWatch watch(TickRateConfig{kT, 100, 0.05});
+  int64_t tick = 0, utime = 0;
+  auto window = [&](int64_t period) {
+    RateVerdict v = RateVerdict::kNone;
+    for (int i = 0; i < 200 && v == RateVerdict::kNone; ++i) v = watch.offer(tick += 1, utime += period);
+    return v;
+  };
+  watch.offer(tick, utime);
+  EXPECT_EQ(window(4150), RateVerdict::kRight);  // 3.75 %: right while it has been right
+  EXPECT_EQ(window(4300), RateVerdict::kOff);    // 7.5 %
+  EXPECT_EQ(window(4150), RateVerdict::kOff);    // 3.75 %: not right again yet
+  EXPECT_TRUE(watch.off());
+  EXPECT_EQ(window(4080), RateVerdict::kRight);  // 2 %
+  EXPECT_EQ(window(4150), RateVerdict::kRight);
+  EXPECT_EQ(watch.off_windows(), 2);
 }

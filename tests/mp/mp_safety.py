@@ -500,6 +500,9 @@ def finish_realtime(ctx, sim, ctl, rec):
           "one controller took its own commands for another's: foreign_commands %s\n%s"
           % (statuses[-1].foreign_commands if statuses else None, ctx.procs.output(ctl, "out")))
     expect_counters_never_go_back(statuses)
+    # Pauses, stalls, restarts and clock steps start new windows: none may be taken for another tick rate.
+    check("the robot ticks every" not in ctx.procs.output(ctl), "a tick rate named in a real-time run:\n"
+          + ctx.procs.output(ctl)[-1500:])
     return log
 
 
@@ -582,6 +585,7 @@ def t_sim_restart(ctx):
     log = rec.finish()
     err = ctx.procs.output(ctl)
     check("new robot stream" in err, "the controller did not take the restarted sim as a new stream:\n" + err)
+    check("the robot ticks every" not in err, "the restart was taken for another tick rate:\n" + err)
     expect_tool_bounded(log, "sim restarted", actual=False)
     # The actual tool: within each sim's run (ticks restart at 0, so judge them apart).
     truth = M.msgs(log, "RECTIFY_SIM_TRUTH")
@@ -1052,12 +1056,36 @@ def t_tick_rate(ctx):
     program count configured periods. Before, nothing named it: TRACKING throughout. Expected: the
     period measured over ~1 s of ticks named ("the robot ticks every 2.000 ms ... not every 4.000 ms"),
     on stderr and in STATUS last_error; the correction faded out (enabled 0, within the per-step bound);
-    the controller answering every state to the end. In a second run the clock is wrong only until 4 s:
-    the correction resumes and tracks again. A clock 3 % fast (within the 5 % tolerance) is not named."""
+    the controller answering every state to the end. In a second run the clock is wrong only until 4 s,
+    and PARAMS enable=1 comes at tick 500: applied, but rectification stays off until the rate is right,
+    then resumes and tracks again. A clock 3 % fast (within the 5 % tolerance) is not named."""
+    T = H.types()
+    P = T["RECTIFY_PARAMS"]
+
+    def enable_at_tick_500(ctx, run):
+        """PARAMS enable=1 (the scenario's gains) while the rate is off: applied, rectification stays off."""
+        lc, sent = ctx.lc, []
+
+        def on_state(ch, data):
+            js = T["RECTIFY_JOINT_STATE"].decode(data)
+            if js.tick >= 500 and not sent:
+                m = P()
+                m.utime, m.seq, m.enable, m.mode = js.utime, 1, True, P.MODE_PI
+                m.kp, m.ki = [0.0] * 6, [0.1 * 25.0] * 6
+                lc.publish("RECTIFY_PARAMS", m.encode())
+                sent.append(js.tick)
+
+        sub = lc.subscribe("RECTIFY_JOINT_STATE", on_state)
+        try:
+            while run.sim.poll() is None and not sent:
+                lc.handle_timeout(20)
+        finally:
+            lc.unsubscribe(sub)
+
     results = []
     for label, rate, until_s in (("half", 0.5, None), ("half-until-4s", 0.5, 4.0), ("drift3pct", 1.03, None)):
         sim_args = ["--fault-clock-rate", str(rate)] + (["--fault-clock-rate-until-s", str(until_s)] if until_s else [])
-        run = M.lockstep_logged(ctx, label, sim_args=sim_args)
+        run = M.lockstep_logged(ctx, label, sim_args=sim_args, during=enable_at_tick_500 if until_s else None)
         M.expect_clean_lockstep(run)
         err = ctx.procs.output(run.ctl)
         out = ctx.procs.output(run.ctl, "out")
@@ -1094,6 +1122,10 @@ def t_tick_rate(ctx):
         else:
             check("ticks every 4.000 ms again (servo_rate_hz 250): rectification resumes" in err,
                   "%s: resuming not named:\n%s" % (label, err[-1500:]))
+            check("params seq 1 applied (enable 1" in err and "rectification stays off while the robot ticks at "
+                  "another rate" in err, "%s: PARAMS enable=1 while off not applied as such:\n%s" % (label, err[-1500:]))
+            check(not any(s.enabled for s in statuses if first <= s.tick < int(until_s * 250)),
+                  "%s: enabled again while the rate was still off (PARAMS enable=1 at tick 500)" % label)
             k = expect_tracking_after(run.log, int(until_s * 250) + 250, label)
             check(statuses[-1].enabled and statuses[-1].robot_period_us == 4000.0,
                   "%s: at the end enabled %d, robot_period_us %g" % (label, statuses[-1].enabled,

@@ -88,16 +88,19 @@ class RobotLink {
 };
 
 // Whether the robot ticks at the configured servo rate. RobotLink allows each
-// state's time stamp a fixed jitter, so state by state a robot ticking up to
-// 1.5 times as fast or as slow as configured passes (at 250 Hz, one of 500 or
-// 167 Hz: a configuration for another robot, or a bridge sending every
-// other state). librectify and the program player count in configured
-// servo periods: such a robot would play the program and ramp the
-// correction at the wrong speed, and its sensor samples would be aged
-// against the wrong clock. The period is measured over the time stamps of
-// `window_ticks` of the locked stream (at 250 Hz, 1 s: a bridge's receive
-// jitter averages out), and judged off when it differs from the configured
-// one by more than `tolerance` (a crystal drifts by 1e-4 at most).
+// state's time stamp 2 ms + 1 % off its tick, so state by state a robot
+// whose stamps run 2 ms a tick at 250 Hz configured (a 500 Hz robot, or a
+// configuration for another one) passes, and at higher servo rates far
+// larger errors do. librectify and the program player count in configured
+// servo periods: such a robot would play the program and ramp the correction
+// at the wrong speed. The period is measured over a window of the locked
+// stream: `window_ticks` states, or as many configured periods of its time
+// stamps once a quarter of them have come, whichever is first (so a slow
+// robot is judged as soon as a fast one; a bridge's receive jitter averages
+// out). It is off when it differs from the configured one by more than
+// `tolerance` (a crystal drifts by 1e-4 at most); once off, it is right again
+// only within half of it, so a period near the bound does not flip every
+// window.
 //
 // Pure logic: no clock, no I/O, no allocation.
 struct TickRateConfig {
@@ -117,8 +120,9 @@ class TickRateWatch {
   explicit TickRateWatch(TickRateConfig config);
   // One state accepted from the locked stream (RobotLink kAccept or kNewStream; not a repeat).
   RateVerdict offer(int64_t tick, int64_t utime);
-  // A new stream: its ticks and times start a new window.
+  // A new stream: its ticks and times start a new window (the last verdict stands until it is judged).
   void reset() { have_anchor_ = false; }
+  bool off() const { return off_; }
   double period_us() const { return period_us_; }  // of the last complete window (0: none yet)
   int64_t last_window_ticks() const { return last_window_ticks_; }
   int64_t windows() const { return windows_; }
@@ -133,6 +137,7 @@ class TickRateWatch {
   int64_t anchor_tick_ = 0, anchor_utime_ = 0, last_tick_ = 0;
   double period_us_ = 0.0, worst_period_us_ = 0.0;
   int64_t last_window_ticks_ = 0, windows_ = 0, off_windows_ = 0;
+  bool off_ = false;  // the last window's verdict
 };
 
 // Whether the locked robot follows the commands it is sent. A robot whose

@@ -173,8 +173,7 @@ class ControllerNode::Impl {
       handle();
     } catch (const std::exception& e) {
       ++step_errors_;
-      last_error_ = std::string(what) + ": " + e.what();
-      last_error_utime_ = last_utime_;
+      event_error(std::string(what) + ": " + e.what(), last_utime_);
       reject_.reject("exception", last_error_);
     }
   }
@@ -204,16 +203,15 @@ class ControllerNode::Impl {
           now - last_state_wall_ > std::chrono::milliseconds(500)) {
         standby_robot_lost_ = true;
         ++robot_timeouts_;
-        last_error_ = "robot lost while standing by: " + silence() + " after tick " + std::to_string(link_.tick());
-        last_error_utime_ = last_utime_;
+        event_error("robot lost while standing by: " + silence() + " after tick " + std::to_string(link_.tick()),
+                    last_utime_);
         std::fprintf(stderr, "rectify-controller: %s\n", last_error_.c_str());
         publish_status(last_utime_, last_tick_);
       }
       if (robot_link_ == Status::ROBOT_LOCKED && now - last_state_wall_ > std::chrono::milliseconds(500)) {
         robot_link_ = Status::ROBOT_LOST;
         ++robot_timeouts_;
-        last_error_ = "robot lost: " + silence() + " after tick " + std::to_string(last_tick_);
-        last_error_utime_ = last_utime_;
+        event_error("robot lost: " + silence() + " after tick " + std::to_string(last_tick_), last_utime_);
         std::fprintf(stderr, "rectify-controller: %s\n", last_error_.c_str());
         publish_status(last_utime_, last_tick_);
       }
@@ -271,16 +269,15 @@ class ControllerNode::Impl {
     const bool faded_out = now == RECTIFY_STATE_WAITING || now == RECTIFY_STATE_LOST || now == RECTIFY_STATE_DISABLED;
     if (!sensor_lock_.admits(m.sensor_id, faded_out)) {
       sensor_lock_.refused();
-      last_error_ = "seam sample of sensor " + quoted(m.sensor_id, kShortId) + " (seq " + std::to_string(m.seq) +
-                    ") refused: following sensor " + quoted(sensor_lock_.id(), kShortId);
-      last_error_utime_ = m.utime;
-      return reject_.reject("other_sensor", last_error_);
+      refusal_error("seam sample of sensor " + quoted(m.sensor_id, kShortId) + " (seq " + std::to_string(m.seq) +
+                        ") refused: following sensor " + quoted(sensor_lock_.id(), kShortId),
+                    m.utime);
+      return reject_.reject("other_sensor", last_refusal_);
     }
     const uint32_t fresh_before = rectify_get_stats(&core_->controller())->measurements_accepted;
     const rectify_error e = core_->on_seam(m.utime, m.seq, static_cast<uint32_t>(m.valid_mask), m.offset);
     if (e != RECTIFY_OK) {
-      last_error_ = rectify_strerror(e);
-      last_error_utime_ = m.utime;
+      refusal_error(rectify_strerror(e), m.utime);
       reject_.reject("seam", std::string(rectify_strerror(e)) + " (seq " + std::to_string(m.seq) + ")");
       return;
     }
@@ -318,24 +315,21 @@ class ControllerNode::Impl {
         (programmed && static_cast<int>(programmed->size()) != n_)) {
       ++wrong_length_;
       ++refused_since_accepted_;
-      last_error_ = "joint state with " + std::to_string(n) + " joints, robot has " + std::to_string(n_);
-      last_error_utime_ = utime;
-      return reject_.reject("wrong_length", last_error_);
+      refusal_error("joint state with " + std::to_string(n) + " joints, robot has " + std::to_string(n_), utime);
+      return reject_.reject("wrong_length", last_refusal_);
     }
     if (path_distance && !std::isfinite(*path_distance)) {
       ++nonfinite_states_;
       ++refused_since_accepted_;
-      last_error_ = "robot state with a non-finite path distance (tick " + std::to_string(tick) + ")";
-      last_error_utime_ = utime;
-      return reject_.reject("nonfinite", last_error_);
+      refusal_error("robot state with a non-finite path distance (tick " + std::to_string(tick) + ")", utime);
+      return reject_.reject("nonfinite", last_refusal_);
     }
     if (!rectify::apps::finite_all(position.data(), position.size()) ||
         (programmed && !rectify::apps::finite_all(programmed->data(), programmed->size()))) {
       ++nonfinite_states_;
       ++refused_since_accepted_;
-      last_error_ = "joint state with non-finite joints";
-      last_error_utime_ = utime;
-      return reject_.reject("nonfinite", last_error_ + " (tick " + std::to_string(tick) + ")");
+      refusal_error("joint state with non-finite joints", utime);
+      return reject_.reject("nonfinite", last_refusal_ + " (tick " + std::to_string(tick) + ")");
     }
     State st{tick, utime, Eigen::Map<const Eigen::VectorXd>(position.data(), n_), Eigen::VectorXd(),
              path_distance ? *path_distance : kNoPathDistance};
@@ -346,10 +340,10 @@ class ControllerNode::Impl {
       case LinkVerdict::kRejected:
         ++rejected_jump_;
         ++refused_since_accepted_;
-        last_error_ = std::string("joint state for tick ") + std::to_string(tick) + " refused: " + link_.why() +
-                      " (robot at tick " + std::to_string(link_.tick()) + ")";
-        last_error_utime_ = utime;
-        return reject_.reject("jump", last_error_);
+        refusal_error(std::string("joint state for tick ") + std::to_string(tick) + " refused: " + link_.why() +
+                          " (robot at tick " + std::to_string(link_.tick()) + ")",
+                      utime);
+        return reject_.reject("jump", last_refusal_);
       default:
         break;
     }
@@ -461,8 +455,7 @@ class ControllerNode::Impl {
                   " send, at tick %lld",
                   ch_.joint_command.c_str(), static_cast<long long>(foreign_tick_),
                   static_cast<long long>(foreign_seq_), static_cast<long long>(st.tick));
-    last_error_ = text;
-    last_error_utime_ = st.utime;
+    event_error(text, st.utime);
     answered_ = false;  // nothing of ours to re-publish until this one commands again
     std::fprintf(stderr,
                  "rectify-controller: %s; standing by (no command sent) until none has been heard for %d robot states"
@@ -495,8 +488,7 @@ class ControllerNode::Impl {
       return true;
     } catch (const std::exception& e) {  // a tick the program cannot play (before one already played: a new stream)
       ++step_errors_;
-      last_error_ = std::string("program: ") + e.what();
-      last_error_utime_ = st.utime;
+      event_error(std::string("program: ") + e.what(), st.utime);
       reject_.reject("program", last_error_);
       return false;
     }
@@ -549,9 +541,8 @@ class ControllerNode::Impl {
                   static_cast<long long>(st.tick), static_cast<double>(servo_period_us_) * 1e-3,
                   setup_.robot.servo_rate_hz);
     if (off) {
-      last_error_ =
-          std::string(text) + (operator_enabled() ? ": rectification faded out" : ": rectification stays off");
-      last_error_utime_ = st.utime;
+      event_error(std::string(text) + (operator_enabled() ? ": rectification faded out" : ": rectification stays off"),
+                  st.utime);
     }
     if (off == rate_off_) return;
     rate_off_ = off;
@@ -586,8 +577,7 @@ class ControllerNode::Impl {
                   "path distance went from %.6g m to %.6g m at tick %lld while the programmed tool moved %.3f mm:"
                   " a new path for the seam model, taken over afresh",
                   before, st.path_distance, static_cast<long long>(st.tick), travel * 1e3);
-    last_error_ = text;
-    last_error_utime_ = st.utime;
+    event_error(text, st.utime);
     reject_.reject("path_distance", last_error_);
     return true;
   }
@@ -610,8 +600,7 @@ class ControllerNode::Impl {
                   static_cast<long long>(st.tick), following_.error_m() * 1e3,
                   static_cast<long long>(last_command_.tick), following_.config().bound_m * 1e3,
                   following_.config().still_ticks);
-    last_error_ = text;
-    last_error_utime_ = st.utime;
+    event_error(text, st.utime);
     const auto now = std::chrono::steady_clock::now();
     if (not_following_ == 1 || now - not_following_line_ >= std::chrono::seconds(1)) {
       std::fprintf(stderr, "rectify-controller: %s; taken over again from its measured joints (not following #%lld)\n",
@@ -671,8 +660,8 @@ class ControllerNode::Impl {
         std::fprintf(stderr, "rectify-controller: not taking over the robot at tick %lld: %s\n",
                      static_cast<long long>(st.tick), rectify_strerror(e));
       robot_link_ = Status::ROBOT_REFUSED;
-      last_error_ = std::string("robot at tick ") + std::to_string(st.tick) + " not taken over: " + rectify_strerror(e);
-      last_error_utime_ = st.utime;
+      event_error(std::string("robot at tick ") + std::to_string(st.tick) + " not taken over: " + rectify_strerror(e),
+                  st.utime);
       ++refused_takeovers_;
       reject_.reject("takeover", last_error_);
       publish_status(st.utime, st.tick);
@@ -720,8 +709,7 @@ class ControllerNode::Impl {
     sensor_lock_.stepped();
     if (cmd.error != RECTIFY_OK) {
       ++step_errors_;
-      last_error_ = rectify_strerror(cmd.error);
-      last_error_utime_ = st.utime;
+      event_error(rectify_strerror(cmd.error), st.utime);
       reject_.reject("step", last_error_ + " (tick " + std::to_string(st.tick) + ")");
       // Without a good step there is no command to hold: say nothing rather than something unchecked.
       if (rectify_get_stats(&core_->controller())->steps == 0) return publish_status(st.utime, st.tick);
@@ -754,9 +742,8 @@ class ControllerNode::Impl {
   void on_params(const rectify::rectify_params_t& p) {
     auto refuse = [&](const std::string& why) {
       ++rejected_params_;
-      last_error_ = "params seq " + std::to_string(p.seq) + " refused: " + why;
-      last_error_utime_ = p.utime;
-      reject_.reject("params", last_error_);
+      refusal_error("params seq " + std::to_string(p.seq) + " refused: " + why, p.utime);
+      reject_.reject("params", last_refusal_);
     };
     // In sequence order. A sender that restarted starts again at seq 0 (rectify_params_t): taken
     // as one when stamped later than what was applied, or after 5 s without PARAMS applied (its
@@ -806,6 +793,27 @@ class ControllerNode::Impl {
     return rectify_get_config(&core_->controller())->mode == RECTIFY_MODE_PREDICTIVE
                ? rectify::rectify_params_t::MODE_PREDICTIVE
                : rectify::rectify_params_t::MODE_PI;
+  }
+
+  // STATUS.last_error. A refusal of one message (another sensor's sample,
+  // a state or PARAMS refused, a sample librectify refused) may come at the
+  // sender's rate: it does not hide an error of the controller's own (robot
+  // lost, stood by, not following, a path jump, the tick rate, a refused
+  // take-over, a step error) for 2 s. The counters count both.
+  void event_error(std::string text, int64_t utime) {
+    last_error_ = std::move(text);
+    last_error_utime_ = utime;
+    last_event_wall_ = std::chrono::steady_clock::now();
+    have_event_ = true;
+  }
+  const std::string& refusal_error(std::string text, int64_t utime) {
+    last_refusal_ = std::move(text);
+    if (!have_event_ || std::chrono::steady_clock::now() - last_event_wall_ >= std::chrono::seconds(2)) {
+      last_error_ = last_refusal_;
+      last_error_utime_ = utime;
+      have_event_ = false;
+    }
+    return last_refusal_;
   }
 
   int64_t state_refusals() const {
@@ -932,6 +940,9 @@ class ControllerNode::Impl {
   static constexpr uint64_t kMaxParamsSeqJump = 1000000;  // PARAMS lost in a row, at most
   std::string last_error_;
   int64_t last_error_utime_ = 0;
+  std::string last_refusal_;  // the latest refusal's text, whether last_error shows it or not
+  bool have_event_ = false;   // last_error is an error of the controller's own, since last_event_wall_
+  std::chrono::steady_clock::time_point last_event_wall_;
   RejectLog reject_;
   MalformedCounter malformed_;
 };

@@ -1085,7 +1085,10 @@ def t_tick_rate(ctx):
     results = []
     for label, rate, until_s in (("half", 0.5, None), ("half-until-4s", 0.5, 4.0), ("drift3pct", 1.03, None)):
         sim_args = ["--fault-clock-rate", str(rate)] + (["--fault-clock-rate-until-s", str(until_s)] if until_s else [])
-        run = M.lockstep_logged(ctx, label, sim_args=sim_args, during=enable_at_tick_500 if until_s else None)
+        # In the first run a second sensor's samples come too, each refused: they must not hide the tick rate.
+        during = enable_at_tick_500 if until_s else (
+            _second_sensor(T, [], 100, lambda last: [0.0] * 6, own_seq=10 ** 6) if rate == 0.5 else None)
+        run = M.lockstep_logged(ctx, label, sim_args=sim_args, during=during)
         M.expect_clean_lockstep(run)
         err = ctx.procs.output(run.ctl)
         out = ctx.procs.output(run.ctl, "out")
@@ -1118,7 +1121,14 @@ def t_tick_rate(ctx):
             check(any(M.STATE.get(s.state) == "DISABLED" for s in statuses if s.tick > first + 300),
                   "%s: the correction did not fade out: states %s" % (label, sorted({M.STATE.get(s.state)
                                                                                     for s in statuses})))
-            results.append("2 ms a tick: named at tick %d, faded out (%s)" % (first, named[0].last_error))
+            after = [s for s in statuses if s.tick >= first]
+            shown = sum("the robot ticks every" in s.last_error for s in after)
+            check(statuses[-1].rejected_other_sensor > 100 and shown >= 0.9 * len(after),
+                  "%s: another sensor's refusals (%d) hid the tick rate: named in %d of %d STATUS after tick %d"
+                  % (label, statuses[-1].rejected_other_sensor, shown, len(after), first))
+            results.append("2 ms a tick: named at tick %d, faded out (%s); still named in %d of %d STATUS beside %d "
+                           "refused samples of another sensor" % (first, named[0].last_error, shown, len(after),
+                                                                  statuses[-1].rejected_other_sensor))
         else:
             check("ticks every 4.000 ms again (servo_rate_hz 250): rectification resumes" in err,
                   "%s: resuming not named:\n%s" % (label, err[-1500:]))

@@ -291,10 +291,8 @@ void LogAnalysis::add(const LogEvent& ev) {
     if (WireError e = decode_checked(data, size, m); e != WireError::kOk) return refuse(ch, e);
     ++statuses_;
     const bool standby = m.robot_link == rectify::rectify_status_t::ROBOT_STANDBY;
-    if (!standby || !last_status_ || last_status_standby_) {
-      last_status_ = m;
-      last_status_standby_ = standby;
-    }
+    last_status_ = m;
+    if (!standby) last_commanding_ = m;
     TickData* found = tick_data(m.tick, /*create=*/false);
     if (!found) return;  // hello messages before the run
     // A controller standing by (another commands the robot) answered nothing: its status is not the tick's.
@@ -409,6 +407,8 @@ LogSummary LogAnalysis::finish(const LogDamage& damage) {
   s.nonfinite_samples = nonfinite_samples_;
   s.stray_states = stray_states_ + (candidate_ ? 1 : 0);
   s.controller = last_status_;
+  if (last_status_ && last_status_->robot_link == rectify::rectify_status_t::ROBOT_STANDBY)
+    s.commanding_controller = last_commanding_;
   s.statuses = statuses_;
   // Moving = the programmed joints changed since the previous tick of the stream, as in the live loop:
   // those of the commands (a tick without one does not move), in a stream without any those of ROBOT_STATE.
@@ -507,10 +507,8 @@ std::string format_summary(const LogSummary& s, const std::string& log_name, con
     o << "    true error: no " << ch.sim_truth << " in this log (a real robot's): measured only\n";
   }
   o << "  invalid frames " << m.samples_invalid << '\n';
-  if (s.controller) {
-    const rectify::rectify_status_t& c = *s.controller;
-    std::snprintf(line, sizeof line,
-                  "  controller, its last STATUS (of %lld; tick %lld): %s, %s, robot %s; robot tick period %.3f ms\n",
+  auto status_lines = [&](const rectify::rectify_status_t& c, const char* which) {
+    std::snprintf(line, sizeof line, "  %s (of %lld; tick %lld): %s, %s, robot %s; robot tick period %.3f ms\n", which,
                   static_cast<long long>(s.statuses), static_cast<long long>(c.tick), state_name(c.state),
                   c.enabled ? "enabled" : "disabled", robot_link_name(c.robot_link), c.robot_period_us * 1e-3);
     o << line;
@@ -523,7 +521,9 @@ std::string format_summary(const LogSummary& s, const std::string& log_name, con
     for (const auto& [name, n] : status_counters(c))
       if (n != 0) o << sep << name << ' ' << n, sep = ", ";
     o << (*sep == ' ' ? " nothing" : "") << '\n';
-  }
+  };
+  if (s.controller) status_lines(*s.controller, "controller, its last STATUS");
+  if (s.commanding_controller) status_lines(*s.commanding_controller, "the last STATUS of a controller commanding");
   return o.str();
 }
 
@@ -539,19 +539,20 @@ std::string summary_json(const LogSummary& s) {
                       ", \"log_skipped_bytes\": " + std::to_string(s.damage.skipped_bytes) +
                       ", \"log_truncated_bytes\": " + std::to_string(s.damage.truncated_bytes) +
                       ", \"statuses\": " + std::to_string(s.statuses);
-  if (s.controller) {
-    const rectify::rectify_status_t& c = *s.controller;
+  auto status_json = [](const rectify::rectify_status_t& c) {
     char period[32];
     std::snprintf(period, sizeof period, "%.17g", c.robot_period_us);
-    extra += std::string(", \"controller\": {\"tick\": ") + std::to_string(c.tick) + ", \"state\": \"" +
-             state_name(c.state) + "\", \"enabled\": " + (c.enabled ? "true" : "false") + ", \"robot_link\": \"" +
-             robot_link_name(c.robot_link) +
-             "\", \"robot_period_us\": " + (std::isfinite(c.robot_period_us) ? period : "null") +
-             ", \"last_error\": " + json_string(c.last_error) +
-             ", \"last_error_utime\": " + std::to_string(c.last_error_utime);
-    for (const auto& [name, n] : status_counters(c)) extra += std::string(", \"") + name + "\": " + std::to_string(n);
-    extra += "}";
-  }
+    std::string o = std::string("{\"tick\": ") + std::to_string(c.tick) + ", \"state\": \"" + state_name(c.state) +
+                    "\", \"enabled\": " + (c.enabled ? "true" : "false") + ", \"robot_link\": \"" +
+                    robot_link_name(c.robot_link) +
+                    "\", \"robot_period_us\": " + (std::isfinite(c.robot_period_us) ? period : "null") +
+                    ", \"last_error\": " + json_string(c.last_error) +
+                    ", \"last_error_utime\": " + std::to_string(c.last_error_utime);
+    for (const auto& [name, n] : status_counters(c)) o += std::string(", \"") + name + "\": " + std::to_string(n);
+    return o + "}";
+  };
+  if (s.controller) extra += ", \"controller\": " + status_json(*s.controller);
+  if (s.commanding_controller) extra += ", \"commanding_controller\": " + status_json(*s.commanding_controller);
   return rectify::summary_json(s.summary, extra);
 }
 

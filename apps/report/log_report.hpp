@@ -107,10 +107,11 @@ struct LogSummary {
   int64_t nonfinite_samples = 0;  // a measured axis not finite: counted invalid
   int64_t stray_states = 0;       // off the stream and not continued by the next state: left out
   bool have_truth = false;
-  // What the controller said last: its last STATUS in the log (one that
-  // commanded; a standing-by controller's only when there is none such).
-  // Its counters count since that controller started.
-  std::optional<rectify::rectify_status_t> controller;
+  // What the controller said last: the last STATUS in the log, and when
+  // that one stood by (ROBOT_STANDBY: another controller, or something,
+  // commanded the robot), the last one of a controller that commanded.
+  // Their counters count since that controller started.
+  std::optional<rectify::rectify_status_t> controller, commanding_controller;
   int64_t statuses = 0;
   rectify::RunSummary summary;  // of `records` (valid when !records.empty())
   int64_t malformed_total() const {
@@ -170,8 +171,7 @@ class LogAnalysis {
   int64_t other_sensor_samples_ = 0, nonfinite_samples_ = 0;
   std::map<std::string, ChannelCount> counts_;
   int64_t events_ = 0;
-  std::optional<rectify::rectify_status_t> last_status_;
-  bool last_status_standby_ = false;
+  std::optional<rectify::rectify_status_t> last_status_, last_commanding_;
   int64_t statuses_ = 0;
 };
 

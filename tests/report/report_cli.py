@@ -218,8 +218,8 @@ def main():
     s, out = summary_of("nan_truth", evs)
     check(s["rms_true_mm"] is None and s["max_true_mm"] is not None, "a NaN truth: %s" % s)
 
-    # What the controller said last: its last STATUS (a commanding one's, not a standing-by one's heard
-    # after it), its last_error whole and printable, the counters it names.
+    # What the controller said last: the last STATUS, and as it stood by, the last of one commanding; its
+    # last_error whole and printable, the counters it names.
     evs = run_events(40)
     last = rectify.rectify_status_t()
     last.utime, last.tick, last.state, last.enabled, last.robot_link = 1000000 + 4000 * 39, 39, 5, False, 1
@@ -232,19 +232,23 @@ def main():
     standby.last_error = "another controller commands this robot"
     evs.append(("RECTIFY_STATUS", standby.encode()))
     s, out = summary_of("controller", evs)
-    c = s.get("controller") or {}
+    check((s.get("controller") or {}).get("robot_link") == "STANDBY" and (s.get("controller") or {}).get(
+        "last_error") == standby.last_error and "controller, its last STATUS (of 42; tick 39): WAITING, disabled, "
+          "robot STANDBY" in out, "the last STATUS, standing by: %s\n%s" % (s, out))
+    c = s.get("commanding_controller") or {}
     check(c.get("state") == "DISABLED" and c.get("enabled") is False and c.get("robot_link") == "LOCKED" and
           c.get("last_error") == last.last_error and c.get("tick_rate_off") == 3 and c.get("path_jumps") == 1 and
           c.get("robot_period_us") == 2000.0 and c.get("rejected_jump") == 7 and s.get("statuses") == 42,
           "the controller's last STATUS: %s" % s)
-    check("controller, its last STATUS (of 42; tick 39): DISABLED, disabled, robot LOCKED; robot tick period 2.000 ms"
-          in out and "last error (at 2.500 s): 'the robot ticks every 2.000 ms \"x\"\\x0a'" in out and
+    check("the last STATUS of a controller commanding (of 42; tick 39): DISABLED, disabled, robot LOCKED; robot tick"
+          " period 2.000 ms" in out and "last error (at 2.500 s): 'the robot ticks every 2.000 ms \"x\"\\x0a'" in out and
           "counted: rejected_jump 7, path_jumps 1, tick_rate_off 3" in out,
           "the controller's last STATUS in the text:\n" + out)
     # Only a standing-by controller: its STATUS is the one there is.
     s, out = summary_of("standby_only", [e for e in run_events(10) if e[0] != "RECTIFY_STATUS"] +
                         [("RECTIFY_STATUS", standby.encode())])
-    check((s.get("controller") or {}).get("robot_link") == "STANDBY" and "counted: nothing" in out,
+    check((s.get("controller") or {}).get("robot_link") == "STANDBY" and "commanding_controller" not in s and
+          "counted: nothing" in out,
           "a standing-by controller's STATUS only: %s\n%s" % (s, out))
 
     # Usage and input errors: 2.

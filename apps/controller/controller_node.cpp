@@ -34,6 +34,9 @@ using rectify::control::CommandArbiter;
 using rectify::control::CommandArbiterConfig;
 using rectify::control::CommandTurn;
 using rectify::control::LinkVerdict;
+using rectify::control::ProgramContinuity;
+using rectify::control::ProgramContinuityConfig;
+using rectify::control::ProgramVerdict;
 using rectify::control::RateVerdict;
 using rectify::control::RobotLink;
 using rectify::control::RobotLinkConfig;
@@ -56,6 +59,16 @@ TickRateConfig rate_config(const RobotLinkConfig& link) {
   c.servo_period_us = link.servo_period_us;
   c.window_ticks = std::max<int64_t>(25, 1000000 / std::max<int64_t>(1, link.servo_period_us));
   return c;
+}
+
+// The programmed joints' change of step per tick, at most the per-step joint
+// bound; the tool point's five times the per-step tool bound (a robot's
+// interpolator accelerates the tool by less than 30 m/s^2 at 250 Hz).
+ProgramContinuityConfig continuity_config(const ControllerSettings& c, int dof) {
+  ProgramContinuityConfig p;
+  p.max_step.assign(static_cast<size_t>(dof), c.max_step_joint_rad);
+  p.max_step.insert(p.max_step.end(), 3, 5.0 * c.max_step_linear_m);
+  return p;
 }
 
 // FNV-1a over what makes a command this one: its tick, seq, time and joints.
@@ -101,6 +114,7 @@ class ControllerNode::Impl {
         chain_(Chain::from_urdf_file(setup.robot.urdf, setup.robot.base_link, setup.robot.tool_link)),
         link_(link_config(setup.robot, chain_)),
         rate_(rate_config(link_config(setup.robot, chain_))),
+        continuity_(continuity_config(setup.controller, chain_.dof())),
         following_(following_config(setup.controller, setup.robot)),
         arbiter_(arbiter_config()),
         sensor_lock_(sensor_lock_config(setup.controller, link_config(setup.robot, chain_))),
@@ -248,10 +262,15 @@ class ControllerNode::Impl {
           static_cast<long long>(sensor_lock_.refused_count()), static_cast<long long>(sensor_lock_.switches()));
       std::printf(
           "  robot tick period over %lld windows: last %.3f ms, furthest %.3f ms from the configured %.3f ms;"
-          " %lld off by more than %.0f %%\n",
+          " %lld judged off (more than %.0f %%, or half that after one)\n",
           static_cast<long long>(rate_.windows()), rate_.period_us() * 1e-3, rate_.worst_period_us() * 1e-3,
           static_cast<double>(servo_period_us_) * 1e-3, static_cast<long long>(rate_.off_windows()),
           rate_.config().tolerance * 100);
+      if (!setup_.program)
+        std::printf(
+            "  the robot's programmed joints: %lld states off its program's course (answered on it), %lld"
+            " jumps taken over\n",
+            static_cast<long long>(continuity_.glitches()), static_cast<long long>(continuity_.jumps()));
       if (seam_mode_)
         std::printf("  seam model: %lld points, %lld samples not placed, %lld dropped; path distance jumps %lld\n",
                     static_cast<long long>(st.seam_points), static_cast<long long>(st.seam_unplaced),
@@ -402,6 +421,10 @@ class ControllerNode::Impl {
           if (!take_over(st, programmed, /*again=*/true)) return;
         } else if (!programmed_for(st, programmed)) {
           return;
+        } else if (const ProgramVerdict pv = programmed ? program_continuity(st) : ProgramVerdict::kContinues;
+                   pv == ProgramVerdict::kJumped) {
+          if (!take_over(st, programmed, /*again=*/true)) return;
+          program_continuity(st);                                 // the new position starts its history
         } else if (answered_ && programmed && path_jumped(st)) {  // bridge mode: the robot's path distance
           // The seam model places samples by path distance: start it again on the new path.
           if (!take_over(st, programmed, /*again=*/true)) return;
@@ -509,6 +532,7 @@ class ControllerNode::Impl {
     core_used_ = false;
     answered_ = false;
     following_.reset();
+    continuity_.reset();
     if (!same_stream) due_count_ = 0;  // a new stream keeps its own schedule
   }
 
@@ -554,6 +578,46 @@ class ControllerNode::Impl {
                    rate_.period_us() * 1e-3, setup_.robot.servo_rate_hz,
                    wanted_enabled() ? ": rectification resumes" : "");
     }
+  }
+
+  // Bridge mode: the robot's programmed joints must go on as its program
+  // does (ProgramContinuity). A glitch is answered on the program's course
+  // (librectify would follow the glitch at the per-step bound and back; an
+  // unanswered state would stop a robot that needs an answer every tick); a
+  // jump that goes on is the robot's new position, taken over afresh.
+  ProgramVerdict program_continuity(State& st) {
+    std::array<double, ProgramContinuity::kMaxCoordinates> x{};
+    std::copy(st.programmed.data(), st.programmed.data() + n_, x.begin());
+    const Eigen::Vector3d tool = chain_.forward_raw(st.programmed.data()).translation();
+    for (int i = 0; i < 3; ++i) x[static_cast<size_t>(n_ + i)] = tool[i];
+    const ProgramVerdict v = continuity_.offer(st.tick, x.data());
+    if (v == ProgramVerdict::kContinues) return v;
+    const int c = continuity_.coordinate();
+    char what[96];
+    if (c < n_)
+      std::snprintf(what, sizeof what, "programmed joint %d is %.6f rad", c + 1, continuity_.deviation());
+    else
+      std::snprintf(what, sizeof what, "programmed tool point (%c) is %.3f mm", "xyz"[c - n_],
+                    continuity_.deviation() * 1e3);
+    char text[320];
+    if (v == ProgramVerdict::kGlitch) {
+      ++rejected_jump_;
+      continuity_.course(st.tick, x.data());
+      st.programmed = Eigen::Map<const Eigen::VectorXd>(x.data(), n_);
+      std::snprintf(text, sizeof text,
+                    "robot state for tick %lld: its %s off its program's course: answered on the course",
+                    static_cast<long long>(st.tick), what);
+      event_error(text, st.utime);
+      reject_.reject("programmed_jump", last_error_);
+      return v;
+    }
+    std::snprintf(text, sizeof text,
+                  "the robot's programmed joints jumped (its %s off the course) and went on from there for %d"
+                  " states to tick %lld: a new program position, taken over afresh",
+                  what, continuity_.config().confirm_states, static_cast<long long>(st.tick));
+    event_error(text, st.utime);
+    std::fprintf(stderr, "rectify-controller: %s\n", text);
+    return v;
   }
 
   // The robot's path distance (bridge mode, the seam model) must go on as its
@@ -799,22 +863,30 @@ class ControllerNode::Impl {
   // a state or PARAMS refused, a sample librectify refused) may come at the
   // sender's rate: it does not hide an error of the controller's own (robot
   // lost, stood by, not following, a path jump, the tick rate, a refused
-  // take-over, a step error) for 2 s. The counters count both.
+  // take-over, a step error) for 2 s of this process's clock; one refused
+  // meanwhile is shown once they are over. The counters count both.
   void event_error(std::string text, int64_t utime) {
     last_error_ = std::move(text);
     last_error_utime_ = utime;
     last_event_wall_ = std::chrono::steady_clock::now();
     have_event_ = true;
+    refusal_hidden_ = false;  // refusals before it are older news
   }
   const std::string& refusal_error(std::string text, int64_t utime) {
     last_refusal_ = std::move(text);
-    if (!have_event_ || std::chrono::steady_clock::now() - last_event_wall_ >= std::chrono::seconds(2)) {
-      last_error_ = last_refusal_;
-      last_error_utime_ = utime;
-      have_event_ = false;
-    }
+    last_refusal_utime_ = utime;
+    refusal_hidden_ = true;
+    show_refusal_after_event();
     return last_refusal_;
   }
+  void show_refusal_after_event() {
+    if (!refusal_hidden_ || (have_event_ && std::chrono::steady_clock::now() - last_event_wall_ < kEventShownFor))
+      return;
+    last_error_ = last_refusal_;
+    last_error_utime_ = last_refusal_utime_;
+    have_event_ = refusal_hidden_ = false;
+  }
+  static constexpr std::chrono::seconds kEventShownFor{2};
 
   int64_t state_refusals() const {
     return wrong_length_ + nonfinite_states_ + rejected_jump_ + step_errors_ + path_jumps_;
@@ -857,6 +929,7 @@ class ControllerNode::Impl {
     s.steps = rectify_get_stats(&core_->controller())->steps;  // the live controller's: 0 again at a take-over
     s.step_errors = step_errors_;
     s.kinematics_faults = st.kinematics_faults;
+    show_refusal_after_event();
     s.last_error = last_error_.substr(0, 255);  // receivers refuse longer strings (lcm_wire.hpp)
     s.last_error_utime = last_error_utime_;
     s.rejected_malformed = malformed_.total();
@@ -909,7 +982,8 @@ class ControllerNode::Impl {
   Eigen::Vector3d last_programmed_tool_ = Eigen::Vector3d::Zero();
   int64_t path_jumps_ = 0;
   TickRateWatch rate_;
-  bool rate_off_ = false;  // the last complete window measured another tick period
+  ProgramContinuity continuity_;  // bridge mode: the robot's programmed joints
+  bool rate_off_ = false;         // the last complete window measured another tick period
   bool finished_ = false;
   bool answered_ = false;
   rectify::joint_command_t last_command_{};
@@ -941,7 +1015,9 @@ class ControllerNode::Impl {
   std::string last_error_;
   int64_t last_error_utime_ = 0;
   std::string last_refusal_;  // the latest refusal's text, whether last_error shows it or not
-  bool have_event_ = false;   // last_error is an error of the controller's own, since last_event_wall_
+  int64_t last_refusal_utime_ = 0;
+  bool refusal_hidden_ = false;  // last_refusal_ came while an event was shown
+  bool have_event_ = false;      // last_error is an error of the controller's own, since last_event_wall_
   std::chrono::steady_clock::time_point last_event_wall_;
   RejectLog reject_;
   MalformedCounter malformed_;

@@ -93,6 +93,86 @@ RateVerdict TickRateWatch::offer(int64_t tick, int64_t utime) {
   return RateVerdict::kOff;
 }
 
+ProgramContinuity::ProgramContinuity(ProgramContinuityConfig config) : cfg_(std::move(config)) {
+  if (cfg_.max_step.size() > static_cast<size_t>(kMaxCoordinates)) cfg_.max_step.resize(kMaxCoordinates);
+  for (double& m : cfg_.max_step)
+    if (!(m > 0.0)) m = std::numeric_limits<double>::infinity();  // not judged
+  cfg_.confirm_states = std::max(1, cfg_.confirm_states);
+  n_ = static_cast<int>(cfg_.max_step.size());
+}
+
+bool ProgramContinuity::off(const Point& from, int64_t tick, const double* x, int* coordinate,
+                            double* deviation) const {
+  const double ticks = static_cast<double>(std::max<int64_t>(1, sat_diff(tick, from.tick)));
+  // Ticks without a state (lost) widen the allowance; those judged off do not (a jump stays off).
+  const double allowed_ticks = static_cast<double>(std::max<int64_t>(1, sat_diff(tick, last_offered_)));
+  bool any = false;
+  double worst_excess = 0.0;
+  for (int i = 0; i < n_; ++i) {
+    const double d = std::fabs(x[i] - (from.x[i] + velocity_[i] * ticks));
+    const double excess =
+        std::isnan(d) ? std::numeric_limits<double>::infinity() : d / (cfg_.max_step[i] * allowed_ticks);
+    if (excess > 1.0 && (!any || excess > worst_excess)) {
+      any = true;
+      worst_excess = excess;
+      *coordinate = i;
+      *deviation = d;
+    }
+  }
+  return any;
+}
+
+void ProgramContinuity::course(int64_t tick, double* x) const {
+  const double ticks = static_cast<double>(sat_diff(tick, last_.tick));
+  for (int i = 0; i < n_; ++i) x[i] = last_.x[i] + velocity_[i] * ticks;
+}
+
+ProgramVerdict ProgramContinuity::offer(int64_t tick, const double* x) {
+  const ProgramVerdict v = judge(tick, x);
+  last_offered_ = tick;
+  return v;
+}
+
+ProgramVerdict ProgramContinuity::judge(int64_t tick, const double* x) {
+  int coordinate = 0;
+  double deviation = 0.0;
+  if (have_ == 0) {
+    have_ = 1;
+    candidates_ = 0;
+    last_.tick = tick;
+    std::copy(x, x + n_, last_.x.begin());
+    velocity_.fill(0.0);
+    return ProgramVerdict::kContinues;
+  }
+  if (have_ == 1 || !off(last_, tick, x, &coordinate, &deviation)) {
+    const double ticks = static_cast<double>(std::max<int64_t>(1, sat_diff(tick, last_.tick)));
+    before_ = last_;
+    last_.tick = tick;
+    std::copy(x, x + n_, last_.x.begin());
+    for (int i = 0; i < n_; ++i) velocity_[i] = (last_.x[i] - before_.x[i]) / ticks;
+    have_ = 2;
+    candidates_ = 0;
+    return ProgramVerdict::kContinues;
+  }
+  deviation_ = deviation;
+  coordinate_ = coordinate;
+  // Off the program: does it go on from the state judged off before it (at the program's speed)?
+  int c = 0;
+  double d = 0.0;
+  candidates_ = candidates_ > 0 && !off(candidate_, tick, x, &c, &d) ? candidates_ + 1 : 1;
+  candidate_.tick = tick;
+  std::copy(x, x + n_, candidate_.x.begin());
+  if (candidates_ < cfg_.confirm_states) {
+    ++glitches_;
+    return ProgramVerdict::kGlitch;
+  }
+  ++jumps_;
+  have_ = 1;  // the new position starts the program's history (at the speed it had)
+  last_ = candidate_;
+  candidates_ = 0;
+  return ProgramVerdict::kJumped;
+}
+
 LinkVerdict RobotLink::offer(int64_t tick, int64_t utime, const double* q, int n) {
   if (tick < 0) {  // ticks count from 0: no robot sends a negative one
     why_ = "negative tick";

@@ -658,3 +658,87 @@ TEST(TickRateWatch, OnceOffItIsRightAgainOnlyWithinHalfTheTolerance) {
   EXPECT_EQ(window(4150), RateVerdict::kRight);
   EXPECT_EQ(watch.off_windows(), 2);
 }
+
+using rectify::control::ProgramContinuity;
+using rectify::control::ProgramContinuityConfig;
+using rectify::control::ProgramVerdict;
+
+namespace {
+
+// Two coordinates: a joint (bound 0.005 rad) and a tool axis (0.5 mm).
+ProgramContinuity two_coordinates() { return ProgramContinuity(ProgramContinuityConfig{{0.005, 5e-4}, 5}); }
+
+// A program that accelerates smoothly: joint 1e-4 rad/tick + 1e-6 rad/tick^2, tool 2e-5 m/tick.
+std::array<double, 2> smooth(int64_t t) {
+  const double s = static_cast<double>(t);
+  return {0.1 + 1e-4 * s + 0.5e-6 * s * s, 1.0 + 2e-5 * s};
+}
+
+}  // namespace
+
+TEST(ProgramContinuity, ASmoothProgramWithLostStatesAlwaysGoesOn) {
+  ProgramContinuity p = two_coordinates();
+  for (int64_t t = 0; t < 2000; ++t) {
+    if (t % 13 == 5) continue;  // lost
+    const auto x = smooth(t);
+    ASSERT_EQ(p.offer(t, x.data()), ProgramVerdict::kContinues) << "tick " << t;
+  }
+  EXPECT_EQ(p.glitches(), 0);
+}
+
+TEST(ProgramContinuity, AGlitchIsAnsweredOnTheCourseAndTheProgramGoesOn) {
+  ProgramContinuity p = two_coordinates();
+  for (int64_t t = 0; t < 100; ++t) ASSERT_EQ(p.offer(t, smooth(t).data()), ProgramVerdict::kContinues);
+  for (int64_t t = 100; t < 103; ++t) {
+    auto x = smooth(t);
+    x[1] += 0.05;  // 50 mm off for three ticks
+    EXPECT_EQ(p.offer(t, x.data()), ProgramVerdict::kGlitch);
+    EXPECT_EQ(p.coordinate(), 1);
+    EXPECT_NEAR(p.deviation(), 0.05, 1e-9);
+    std::array<double, 2> on{};
+    p.course(t, on.data());
+    EXPECT_NEAR(on[0], smooth(t)[0], 1e-5);  // a straight line on from the last two: off by the acceleration only
+    EXPECT_NEAR(on[1], smooth(t)[1], 1e-12);
+  }
+  for (int64_t t = 103; t < 200; ++t) ASSERT_EQ(p.offer(t, smooth(t).data()), ProgramVerdict::kContinues) << t;
+  EXPECT_EQ(p.glitches(), 3);
+  EXPECT_EQ(p.jumps(), 0);
+}
+
+TEST(ProgramContinuity, AJumpThatGoesOnIsANewPosition) {
+  ProgramContinuity p = two_coordinates();
+  for (int64_t t = 0; t < 100; ++t) ASSERT_EQ(p.offer(t, smooth(t).data()), ProgramVerdict::kContinues);
+  auto jumped = [](int64_t t) {
+    auto x = smooth(t);
+    x[1] += 0.002;  // 2 mm, from then on
+    return x;
+  };
+  for (int64_t t = 100; t < 104; ++t) EXPECT_EQ(p.offer(t, jumped(t).data()), ProgramVerdict::kGlitch) << t;
+  EXPECT_EQ(p.offer(104, jumped(104).data()), ProgramVerdict::kJumped);
+  p.reset();  // the caller takes the robot over there
+  for (int64_t t = 104; t < 300; ++t) ASSERT_EQ(p.offer(t, jumped(t).data()), ProgramVerdict::kContinues) << t;
+  EXPECT_EQ(p.jumps(), 1);
+}
+
+TEST(ProgramContinuity, GlitchesBetweenGoodStatesNeverMakeAJump) {
+  // Every other state 1 mm off (a bridge that reads half its states mid-update): each is off, none confirms.
+  ProgramContinuity p = two_coordinates();
+  for (int64_t t = 0; t < 10; ++t) p.offer(t, smooth(t).data());
+  for (int64_t t = 10; t < 500; ++t) {
+    auto x = smooth(t);
+    if (t % 2) x[1] += 0.001;
+    EXPECT_EQ(p.offer(t, x.data()), t % 2 ? ProgramVerdict::kGlitch : ProgramVerdict::kContinues) << t;
+  }
+  EXPECT_EQ(p.jumps(), 0);
+}
+
+TEST(ProgramContinuity, NotANumberIsOffAndABadBoundIsNotJudged) {
+  ProgramContinuity p(ProgramContinuityConfig{{0.005, 0.0}, 5});  // the second coordinate not judged
+  for (int64_t t = 0; t < 10; ++t) p.offer(t, smooth(t).data());
+  std::array<double, 2> x{std::numeric_limits<double>::quiet_NaN(), 1e6};
+  EXPECT_EQ(p.offer(10, x.data()), ProgramVerdict::kGlitch);
+  EXPECT_EQ(p.coordinate(), 0);
+  x = smooth(11);
+  x[1] = 1e6;
+  EXPECT_EQ(p.offer(11, x.data()), ProgramVerdict::kContinues);
+}

@@ -1098,7 +1098,7 @@ def t_tick_rate(ctx):
         if rate == 1.03:
             check("the robot ticks every" not in err and not named and all(s.enabled for s in statuses),
                   "a clock 3 %% fast was taken for another tick rate:\n%s" % err[-1500:])
-            check(" 0 off by more than 5 %" in out, "the summary does not say every window was right:\n" + out)
+            check(" 0 judged off (more than 5 %" in out, "the summary does not say every window was right:\n" + out)
             check(statuses[-1].tick_rate_off == 0 and abs(statuses[-1].robot_period_us - 4000 * 1.03) < 1,
                   "3 %% fast: STATUS robot_period_us %g, tick_rate_off %d" % (statuses[-1].robot_period_us,
                                                                             statuses[-1].tick_rate_off))
@@ -1121,11 +1121,14 @@ def t_tick_rate(ctx):
             check(any(M.STATE.get(s.state) == "DISABLED" for s in statuses if s.tick > first + 300),
                   "%s: the correction did not fade out: states %s" % (label, sorted({M.STATE.get(s.state)
                                                                                     for s in statuses})))
-            after = [s for s in statuses if s.tick >= first]
+            # The 50 ticks after each window's naming take far less than the 2 s an error of its own is
+            # shown for (lockstep: ~0.25 ms a tick; 40 ms a tick would still do).
+            named_ticks = sorted({s.tick for s in named})
+            after = [s for s in statuses if any(0 <= s.tick - t < 50 for t in named_ticks if t % 250 == 0)]
             shown = sum("the robot ticks every" in s.last_error for s in after)
-            check(statuses[-1].rejected_other_sensor > 100 and shown >= 0.9 * len(after),
-                  "%s: another sensor's refusals (%d) hid the tick rate: named in %d of %d STATUS after tick %d"
-                  % (label, statuses[-1].rejected_other_sensor, shown, len(after), first))
+            check(statuses[-1].rejected_other_sensor > 100 and after and shown == len(after),
+                  "%s: another sensor's refusals (%d) hid the tick rate: named in %d of %d STATUS of the 50 ticks"
+                  " after each window" % (label, statuses[-1].rejected_other_sensor, shown, len(after)))
             results.append("2 ms a tick: named at tick %d, faded out (%s); still named in %d of %d STATUS beside %d "
                            "refused samples of another sensor" % (first, named[0].last_error, shown, len(after),
                                                                   statuses[-1].rejected_other_sensor))
@@ -1141,6 +1144,58 @@ def t_tick_rate(ctx):
                   "%s: at the end enabled %d, robot_period_us %g" % (label, statuses[-1].enabled,
                                                                    statuses[-1].robot_period_us))
             results.append("2 ms a tick until 4 s: named at tick %d, tracking again at tick %d" % (first, k))
+    print("; ".join(results))
+
+
+def t_programmed_jumps(ctx):
+    """Bridge mode (short.toml): the robot's programmed joint 1 in ROBOT_STATE is off, once by 0.05 rad for
+    3 ticks (a bridge that read its interpolator mid-update), once by 0.002 rad from then on (the robot's
+    program jumped, about 2 mm at the tool). Before, librectify followed each at the per-step bound (and
+    back), unsaid. Expected: every state answered; the glitch's answered on the program's course, named
+    (stderr, STATUS last_error, rejected_jump); the jump taken, after 5 states that go on from it, as a new
+    program position and the robot taken over afresh, named; every commanded and actual tool step within
+    the bound; tracking again; the true error as in the clean run."""
+    r = subprocess.run([ctx.args.controller, "-s", M.SCENARIO, "--print-config"], capture_output=True, text=True,
+                       timeout=30)
+    check(r.returncode == 0, "--print-config exited %d: %s" % (r.returncode, r.stderr))
+    cfg = ctx.path("controller.toml")
+    with open(cfg, "w") as f:
+        f.write(r.stdout)
+    results = []
+    for label, rad, ticks in (("clean", 0.0, 0), ("glitch", 0.05, 3), ("jump", 0.002, 0)):
+        sim_args = (["--fault-programmed-rad", str(rad), "--fault-programmed-at-s", "4",
+                     "--fault-programmed-ticks", str(ticks)] if rad else [])
+        run = M.lockstep_logged(ctx, label, ctl_mode=["--config", cfg, "--exit-when-idle-s", "1"], sim_args=sim_args)
+        err = ctx.procs.output(run.ctl)
+        out = ctx.procs.output(run.ctl, "out")
+        statuses = M.msgs(run.log, "RECTIFY_STATUS")
+        expect_tool_bounded(run.log, "programmed joints " + label)
+        if label == "clean":
+            clean = run.summary
+            check("programmed_jump" not in err and statuses[-1].rejected_jump == 0,
+                  "clean: programmed joints taken for a glitch:\n" + err[-1500:])
+            continue
+        answered = {c.tick for c in M.msgs(run.log, "RECTIFY_JOINT_COMMAND")}
+        unanswered = [t for t in range(990, 1020) if t not in answered]
+        check(not unanswered, "%s: ticks not answered: %s" % (label, unanswered))
+        if label == "glitch":
+            check("its programmed tool point (y) is 50." in err and "off its program's course: answered on the course"
+                  in err and statuses[-1].rejected_jump == 3 and
+                  any("off its program's course" in s.last_error for s in statuses),
+                  "glitch: not named (rejected_jump %d):\n%s" % (statuses[-1].rejected_jump, err[-1500:]))
+            check("3 states off its program's course (answered on it), 0 jumps" in out, "glitch: exit summary:\n"
+                  + out)
+        else:
+            check("a new program position, taken over afresh" in err and "4 states off its program's course "
+                  "(answered on it), 1 jumps taken over" in out,
+                  "jump: not taken as a new program position:\n%s\n%s" % (err[-1500:], out))
+        k = expect_tracking_after(run.log, 1010, "programmed joints " + label)
+        check(run.summary["max_true_mm"] < clean["max_true_mm"] + 0.02,
+              "%s: the true error reached %.4f mm (clean: %.4f mm)" % (label, run.summary["max_true_mm"],
+                                                                     clean["max_true_mm"]))
+        results.append("%s (%g rad at 4 s, %s): named, ticks %s not answered, tracking at tick %d, true max %.4f mm "
+                       "(clean %.4f)" % (label, rad, "%d ticks" % ticks if ticks else "from then on", unanswered, k,
+                                         run.summary["max_true_mm"], clean["max_true_mm"]))
     print("; ".join(results))
 
 
@@ -1369,6 +1424,7 @@ TESTS = {
     "mp_safety_refused_states": t_refused_states,
     "mp_safety_path_distance_jumps": t_path_distance_jumps,
     "mp_safety_tick_rate": t_tick_rate,
+    "mp_safety_programmed_jumps": t_programmed_jumps,
 }
 
 if __name__ == "__main__":

@@ -140,6 +140,72 @@ class TickRateWatch {
   bool off_ = false;  // the last window's verdict
 };
 
+// Whether the robot's programmed joints (bridge mode: robot_state_t's) go on
+// as a program does. The caller gives each state's coordinates: its
+// programmed joints and the tool point they put. An interpolator changes
+// their step from one tick to the next by far less than `max_step` (per
+// coordinate: a servo step's joint bound, several of its tool bound); a
+// state that leaves the straight-line extrapolation of the last two it
+// accepted by more (times the ticks since) on any coordinate is a glitch (a bridge that read the interpolator
+// mid-update, a bus fault): librectify would follow it at the per-step bound and back, unsaid. The caller answers it on
+// the program's course instead (course()). When `confirm_states` such states in a row continue each other (at the
+// program's last speed), the program did jump (another program, a restart
+// at another point): the caller takes the robot over afresh there.
+// Right after a reset (a take-over) one state has no extrapolation and is
+// taken as it is.
+//
+// Pure logic: no clock, no I/O, no allocation.
+struct ProgramContinuityConfig {
+  std::vector<double> max_step;  // per coordinate (at most kMaxCoordinates); a coordinate's change of step per tick
+  int confirm_states = 5;
+};
+
+enum class ProgramVerdict {
+  kContinues,  // goes on as the program did
+  kGlitch,     // off the program (deviation(), coordinate() say how): answer it on course()
+  kJumped,     // the last confirm_states states went on from a new position: take the robot over there
+};
+
+class ProgramContinuity {
+ public:
+  static constexpr int kMaxCoordinates = 16;
+  explicit ProgramContinuity(ProgramContinuityConfig config);
+  // One state of the locked stream, after the previous one (ticks increasing):
+  // its config().max_step.size() coordinates.
+  ProgramVerdict offer(int64_t tick, const double* x);
+  // A take-over: the program's history starts again with the next state.
+  void reset() { have_ = 0, candidates_ = 0; }
+  // Where the program's last two accepted states put its coordinates at `tick`.
+  void course(int64_t tick, double* x) const;
+  double deviation() const { return deviation_; }  // of the last state judged off, on its coordinate
+  int coordinate() const { return coordinate_; }   // (0-based)
+  int64_t glitches() const { return glitches_; }   // states off the course
+  int64_t jumps() const { return jumps_; }         // new positions taken
+  const ProgramContinuityConfig& config() const { return cfg_; }
+
+ private:
+  struct Point {
+    int64_t tick = 0;
+    std::array<double, kMaxCoordinates> x{};
+  };
+  // Whether `x` leaves from + velocity * ticks by more than max_step * ticks
+  // on a coordinate (NaN does); the largest such excess's coordinate and
+  // deviation in *coordinate, *deviation.
+  bool off(const Point& from, int64_t tick, const double* x, int* coordinate, double* deviation) const;
+  ProgramVerdict judge(int64_t tick, const double* x);
+
+  ProgramContinuityConfig cfg_;
+  int n_ = 0, have_ = 0;      // coordinates; points of the program's history (0, 1 or 2)
+  int64_t last_offered_ = 0;  // the tick of the last state judged
+  Point last_, before_;
+  std::array<double, kMaxCoordinates> velocity_{};  // per tick, of the last two points
+  int candidates_ = 0;
+  Point candidate_;
+  double deviation_ = 0.0;
+  int coordinate_ = 0;
+  int64_t glitches_ = 0, jumps_ = 0;
+};
+
 // Whether the locked robot follows the commands it is sent. A robot whose
 // commands are lost on the way while its states still come, or that left its
 // external guidance, stands still while the commands run on with the

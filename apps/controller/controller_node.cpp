@@ -61,13 +61,16 @@ TickRateConfig rate_config(const RobotLinkConfig& link) {
   return c;
 }
 
-// The programmed joints' change of step per tick, at most the per-step joint
-// bound; the tool point's five times the per-step tool bound (a robot's
-// interpolator accelerates the tool by less than 30 m/s^2 at 250 Hz).
-ProgramContinuityConfig continuity_config(const ControllerSettings& c, int dof) {
+// The programmed joints' change of step per tick: at most the per-step joint
+// bound, the tool point's five times the per-step tool bound, and never
+// less than what 50 rad/s^2 and 30 m/s^2 (beyond a robot interpolator's
+// accelerations) give at the servo period (at 250 Hz 0.0008 rad and 0.48 mm;
+// at 83 Hz 0.0072 rad and 4.3 mm).
+ProgramContinuityConfig continuity_config(const ControllerSettings& c, const RobotSettings& robot, int dof) {
+  const double dt = 1.0 / robot.servo_rate_hz;
   ProgramContinuityConfig p;
-  p.max_step.assign(static_cast<size_t>(dof), c.max_step_joint_rad);
-  p.max_step.insert(p.max_step.end(), 3, 5.0 * c.max_step_linear_m);
+  p.max_step.assign(static_cast<size_t>(dof), std::max(c.max_step_joint_rad, 50.0 * dt * dt));
+  p.max_step.insert(p.max_step.end(), 3, std::max(5.0 * c.max_step_linear_m, 30.0 * dt * dt));
   return p;
 }
 
@@ -114,7 +117,7 @@ class ControllerNode::Impl {
         chain_(Chain::from_urdf_file(setup.robot.urdf, setup.robot.base_link, setup.robot.tool_link)),
         link_(link_config(setup.robot, chain_)),
         rate_(rate_config(link_config(setup.robot, chain_))),
-        continuity_(continuity_config(setup.controller, chain_.dof())),
+        continuity_(continuity_config(setup.controller, setup.robot, chain_.dof())),
         following_(following_config(setup.controller, setup.robot)),
         arbiter_(arbiter_config()),
         sensor_lock_(sensor_lock_config(setup.controller, link_config(setup.robot, chain_))),

@@ -63,14 +63,14 @@ TickRateConfig rate_config(const RobotLinkConfig& link) {
 
 // The programmed joints' change of step per tick: at most the per-step joint
 // bound, the tool point's five times the per-step tool bound, and never
-// less than what 50 rad/s^2 and 30 m/s^2 (beyond a robot interpolator's
-// accelerations) give at the servo period (at 250 Hz 0.0008 rad and 0.48 mm;
-// at 83 Hz 0.0072 rad and 4.3 mm).
+// less than what 50 rad/s^2 and 15 m/s^2 (a robot interpolator's
+// accelerations at most) give at the servo period (at 250 Hz 0.0008 rad and
+// 0.24 mm; at 83 Hz 0.0072 rad and 2.2 mm).
 ProgramContinuityConfig continuity_config(const ControllerSettings& c, const RobotSettings& robot, int dof) {
   const double dt = 1.0 / robot.servo_rate_hz;
   ProgramContinuityConfig p;
   p.max_step.assign(static_cast<size_t>(dof), std::max(c.max_step_joint_rad, 50.0 * dt * dt));
-  p.max_step.insert(p.max_step.end(), 3, std::max(5.0 * c.max_step_linear_m, 30.0 * dt * dt));
+  p.max_step.insert(p.max_step.end(), 3, std::max(5.0 * c.max_step_linear_m, 15.0 * dt * dt));
   return p;
 }
 
@@ -272,8 +272,9 @@ class ControllerNode::Impl {
       if (!setup_.program)
         std::printf(
             "  the robot's programmed joints: %lld states off its program's course (answered on it), %lld"
-            " jumps taken over\n",
-            static_cast<long long>(continuity_.glitches()), static_cast<long long>(continuity_.jumps()));
+            " jumps taken over, %lld courses given up\n",
+            static_cast<long long>(continuity_.glitches()), static_cast<long long>(continuity_.jumps()),
+            static_cast<long long>(continuity_.erratic()));
       if (seam_mode_)
         std::printf("  seam model: %lld points, %lld samples not placed, %lld dropped; path distance jumps %lld\n",
                     static_cast<long long>(st.seam_points), static_cast<long long>(st.seam_unplaced),
@@ -427,8 +428,9 @@ class ControllerNode::Impl {
         } else if (const ProgramVerdict pv = programmed ? program_continuity(st) : ProgramVerdict::kContinues;
                    pv == ProgramVerdict::kJumped) {
           if (!take_over(st, programmed, /*again=*/true)) return;
-          program_continuity(st);                                 // the new position starts its history
-        } else if (answered_ && programmed && path_jumped(st)) {  // bridge mode: the robot's path distance
+          program_continuity(st);  // the new position starts its history
+        } else if (answered_ && programmed && pv != ProgramVerdict::kGlitch &&
+                   path_jumped(st)) {  // bridge mode: the robot's path distance (a glitched state's is suspect)
           // The seam model places samples by path distance: start it again on the new path.
           if (!take_over(st, programmed, /*again=*/true)) return;
         }
@@ -614,12 +616,22 @@ class ControllerNode::Impl {
       reject_.reject("programmed_jump", last_error_);
       return v;
     }
+    if (v == ProgramVerdict::kErratic) {
+      ++rejected_jump_;
+      std::snprintf(text, sizeof text,
+                    "the robot's programmed joints left its program's course for %d states (to tick %lld, its %s off"
+                    " it) and do not go on from each other: the course given up, states answered as they come",
+                    continuity_.config().confirm_states, static_cast<long long>(st.tick), what);
+      event_error(text, st.utime);
+      reject_.reject("programmed_erratic", last_error_);
+      return v;
+    }
     std::snprintf(text, sizeof text,
                   "the robot's programmed joints jumped (its %s off the course) and went on from there for %d"
                   " states to tick %lld: a new program position, taken over afresh",
                   what, continuity_.config().confirm_states, static_cast<long long>(st.tick));
     event_error(text, st.utime);
-    std::fprintf(stderr, "rectify-controller: %s\n", text);
+    reject_.reject("programmed_new_position", last_error_);
     return v;
   }
 

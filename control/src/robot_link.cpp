@@ -101,25 +101,22 @@ ProgramContinuity::ProgramContinuity(ProgramContinuityConfig config) : cfg_(std:
   n_ = static_cast<int>(cfg_.max_step.size());
 }
 
-bool ProgramContinuity::off(const Point& from, int64_t tick, const double* x, int* coordinate,
-                            double* deviation) const {
+double ProgramContinuity::excess(const Point& from, const double* velocity, int64_t tick, const double* x,
+                                 int* coordinate, double* deviation) const {
   const double ticks = static_cast<double>(std::max<int64_t>(1, sat_diff(tick, from.tick)));
   // Ticks without a state (lost) widen the allowance; those judged off do not (a jump stays off).
   const double allowed_ticks = static_cast<double>(std::max<int64_t>(1, sat_diff(tick, last_offered_)));
-  bool any = false;
-  double worst_excess = 0.0;
+  double worst = 0.0;
   for (int i = 0; i < n_; ++i) {
-    const double d = std::fabs(x[i] - (from.x[i] + velocity_[i] * ticks));
-    const double excess =
-        std::isnan(d) ? std::numeric_limits<double>::infinity() : d / (cfg_.max_step[i] * allowed_ticks);
-    if (excess > 1.0 && (!any || excess > worst_excess)) {
-      any = true;
-      worst_excess = excess;
+    const double d = std::fabs(x[i] - (from.x[i] + velocity[i] * ticks));
+    const double e = std::isnan(d) ? std::numeric_limits<double>::infinity() : d / (cfg_.max_step[i] * allowed_ticks);
+    if (i == 0 || e > worst) {
+      worst = e;
       *coordinate = i;
       *deviation = d;
     }
   }
-  return any;
+  return worst;
 }
 
 void ProgramContinuity::course(int64_t tick, double* x) const {
@@ -136,22 +133,58 @@ ProgramVerdict ProgramContinuity::offer(int64_t tick, const double* x) {
 ProgramVerdict ProgramContinuity::judge(int64_t tick, const double* x) {
   int coordinate = 0;
   double deviation = 0.0;
-  if (have_ == 0) {
+  const auto start = [&] {  // one point: the history starts here, not trusted yet
     have_ = 1;
-    candidates_ = 0;
+    candidates_ = off_run_ = 0;
     last_.tick = tick;
     std::copy(x, x + n_, last_.x.begin());
     velocity_.fill(0.0);
-    return ProgramVerdict::kContinues;
-  }
-  if (have_ == 1 || !off(last_, tick, x, &coordinate, &deviation)) {
+  };
+  const auto accept = [&](bool update_velocity) {
     const double ticks = static_cast<double>(std::max<int64_t>(1, sat_diff(tick, last_.tick)));
     before_ = last_;
     last_.tick = tick;
     std::copy(x, x + n_, last_.x.begin());
-    for (int i = 0; i < n_; ++i) velocity_[i] = (last_.x[i] - before_.x[i]) / ticks;
-    have_ = 2;
-    candidates_ = 0;
+    if (update_velocity)
+      for (int i = 0; i < n_; ++i) velocity_[i] = (last_.x[i] - before_.x[i]) / ticks;
+    have_ = std::min(have_ + 1, 3);
+    candidates_ = off_run_ = 0;
+  };
+  if (pre_jump_window_ > 0) {
+    --pre_jump_window_;
+    if (excess(pre_jump_, pre_jump_velocity_.data(), tick, x, &coordinate, &deviation) <= 1.0) {
+      // Back on the course before the jump: that one was a glitch; the course goes on from here.
+      pre_jump_window_ = 0;
+      ++jumps_;
+      deviation_ = deviation;
+      coordinate_ = coordinate;
+      last_ = pre_jump_;
+      velocity_ = pre_jump_velocity_;
+      have_ = 2;
+      accept(false);  // trusted again (three points), at the speed it had
+      return ProgramVerdict::kJumped;
+    }
+  }
+  if (have_ == 0) {
+    start();
+    return ProgramVerdict::kContinues;
+  }
+  if (have_ == 1) {  // two points: a velocity, still not judged
+    accept(true);
+    return ProgramVerdict::kContinues;
+  }
+  const double e = excess(last_, velocity_.data(), tick, x, &coordinate, &deviation);
+  if (have_ == 2) {  // the third point must go on from the first two, or the history starts again from it
+    if (e <= 1.0) {
+      accept(true);
+    } else {
+      start();
+    }
+    return ProgramVerdict::kContinues;
+  }
+  if (e <= 1.0) {
+    // A state near the bound may itself be a small glitch: it moves the course, not the velocity.
+    accept(e <= 0.5);
     return ProgramVerdict::kContinues;
   }
   deviation_ = deviation;
@@ -159,18 +192,25 @@ ProgramVerdict ProgramContinuity::judge(int64_t tick, const double* x) {
   // Off the program: does it go on from the state judged off before it (at the program's speed)?
   int c = 0;
   double d = 0.0;
-  candidates_ = candidates_ > 0 && !off(candidate_, tick, x, &c, &d) ? candidates_ + 1 : 1;
+  candidates_ = candidates_ > 0 && excess(candidate_, velocity_.data(), tick, x, &c, &d) <= 1.0 ? candidates_ + 1 : 1;
   candidate_.tick = tick;
   std::copy(x, x + n_, candidate_.x.begin());
-  if (candidates_ < cfg_.confirm_states) {
-    ++glitches_;
-    return ProgramVerdict::kGlitch;
+  ++off_run_;
+  if (candidates_ >= cfg_.confirm_states) {
+    ++jumps_;
+    pre_jump_ = last_;
+    pre_jump_velocity_ = velocity_;
+    pre_jump_window_ = 2 * cfg_.confirm_states;
+    start();  // the new position starts the program's history
+    return ProgramVerdict::kJumped;
   }
-  ++jumps_;
-  have_ = 1;  // the new position starts the program's history (at the speed it had)
-  last_ = candidate_;
-  candidates_ = 0;
-  return ProgramVerdict::kJumped;
+  if (off_run_ >= cfg_.confirm_states) {
+    ++erratic_;
+    start();  // no course to answer on any longer: judged afresh from here
+    return ProgramVerdict::kErratic;
+  }
+  ++glitches_;
+  return ProgramVerdict::kGlitch;
 }
 
 LinkVerdict RobotLink::offer(int64_t tick, int64_t utime, const double* q, int n) {

@@ -2,6 +2,7 @@
 // the ways a stray, forged or restarted peer used to steer the controller.
 #include <gtest/gtest.h>
 
+#include <algorithm>
 #include <array>
 #include <cmath>
 #include <cstdint>
@@ -741,4 +742,73 @@ TEST(ProgramContinuity, NotANumberIsOffAndABadBoundIsNotJudged) {
   x = smooth(11);
   x[1] = 1e6;
   EXPECT_EQ(p.offer(11, x.data()), ProgramVerdict::kContinues);
+}
+
+TEST(ProgramContinuity, AGlitchAsLongAsTheConfirmationIsTakenOverThenTheHistoryRebuildsWithoutDrift) {
+  ProgramContinuity p = two_coordinates();
+  for (int64_t t = 0; t < 100; ++t) p.offer(t, smooth(t).data());
+  auto glitched = [](int64_t t) {
+    auto x = smooth(t);
+    x[1] += 0.05;
+    return x;
+  };
+  for (int64_t t = 100; t < 104; ++t) EXPECT_EQ(p.offer(t, glitched(t).data()), ProgramVerdict::kGlitch);
+  EXPECT_EQ(p.offer(104, glitched(104).data()), ProgramVerdict::kJumped);
+  // The caller takes the robot over at the glitched state; then the glitch ends.
+  p.reset();
+  EXPECT_EQ(p.offer(104, glitched(104).data()), ProgramVerdict::kContinues);
+  // The next state is back on the course before: a jump back, taken over there again (before, the one
+  // glitched point gave a velocity that kept every later state off a course running away 0.05 a tick).
+  EXPECT_EQ(p.offer(105, smooth(105).data()), ProgramVerdict::kJumped);
+  p.reset();
+  for (int64_t t = 105; t < 400; ++t) ASSERT_EQ(p.offer(t, smooth(t).data()), ProgramVerdict::kContinues) << t;
+  EXPECT_EQ(p.jumps(), 2);
+  std::array<double, 2> on{};
+  p.course(400, on.data());
+  EXPECT_NEAR(on[1], smooth(400)[1], 1e-9);
+}
+
+TEST(ProgramContinuity, AGlitchRightAfterAResetIsNeverJudgedNorFollowed) {
+  for (int first_bad = 0; first_bad < 3; ++first_bad) {
+    ProgramContinuity p = two_coordinates();
+    for (int64_t t = 0; t < 200; ++t) {
+      auto x = smooth(t);
+      if (t == first_bad) x[0] += 0.05;
+      ASSERT_EQ(p.offer(t, x.data()), ProgramVerdict::kContinues) << "glitch at state " << first_bad << ", tick " << t;
+    }
+    std::array<double, 2> on{};
+    p.course(200, on.data());
+    EXPECT_NEAR(on[0], smooth(200)[0], 1e-5) << first_bad;
+  }
+}
+
+TEST(ProgramContinuity, NoiseIsFollowedOnTheCourseForAtMostTheConfirmationThenGivenUp) {
+  ProgramContinuity p = two_coordinates();
+  for (int64_t t = 0; t < 100; ++t) p.offer(t, smooth(t).data());
+  uint64_t rng = 99;
+  int run = 0, longest = 0, erratic = 0;
+  for (int64_t t = 100; t < 200; ++t) {  // a bridge sending garbage: +-2 mm at random
+    rng = rng * 6364136223846793005ull + 1442695040888963407ull;
+    auto x = smooth(t);
+    x[1] += (static_cast<double>(rng >> 11) / 9007199254740992.0 - 0.5) * 0.004;
+    const ProgramVerdict v = p.offer(t, x.data());
+    ASSERT_NE(v, ProgramVerdict::kJumped) << t;
+    run = v == ProgramVerdict::kGlitch ? run + 1 : 0;
+    longest = std::max(longest, run);
+    erratic += v == ProgramVerdict::kErratic;
+  }
+  EXPECT_GE(erratic, 1);
+  EXPECT_EQ(longest, 4);  // the course is followed for 4 states at most, then given up: as they come from then on
+  for (int64_t t = 200; t < 300; ++t) ASSERT_EQ(p.offer(t, smooth(t).data()), ProgramVerdict::kContinues) << t;
+}
+
+TEST(ProgramContinuity, ASmallGlitchWithinTheAllowanceDoesNotSteerTheCourse) {
+  // 0.45 mm for one tick (the allowance is 0.5 mm): taken, but its velocity is not.
+  ProgramContinuity p = two_coordinates();
+  for (int64_t t = 0; t < 300; ++t) {
+    auto x = smooth(t);
+    if (t == 100) x[1] += 0.00045;
+    ASSERT_EQ(p.offer(t, x.data()), ProgramVerdict::kContinues) << t;
+  }
+  EXPECT_EQ(p.jumps(), 0);
 }

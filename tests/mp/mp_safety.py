@@ -1150,7 +1150,8 @@ def t_tick_rate(ctx):
 def t_programmed_jumps(ctx):
     """Bridge mode (short.toml): the robot's programmed joint 1 in ROBOT_STATE is off, once by 0.05 rad for
     3 ticks (a bridge that read its interpolator mid-update), once by 0.002 rad from then on (the robot's
-    program jumped, about 2 mm at the tool). Before, librectify followed each at the per-step bound (and
+    program jumped, about 2 mm at the tool), once by 0.002 rad for 5 ticks (as long as a jump's
+    confirmation: taken for one, and the course must not run away after it). Before, librectify followed each at the per-step bound (and
     back), unsaid. Expected: every state answered; the glitch's answered on the program's course, named
     (stderr, STATUS last_error, rejected_jump); the jump taken, after 5 states that go on from it, as a new
     program position and the robot taken over afresh, named; every commanded and actual tool step within
@@ -1162,7 +1163,7 @@ def t_programmed_jumps(ctx):
     with open(cfg, "w") as f:
         f.write(r.stdout)
     results = []
-    for label, rad, ticks in (("clean", 0.0, 0), ("glitch", 0.05, 3), ("jump", 0.002, 0)):
+    for label, rad, ticks in (("clean", 0.0, 0), ("glitch", 0.05, 3), ("jump", 0.002, 0), ("glitch5", 0.002, 5)):
         sim_args = (["--fault-programmed-rad", str(rad), "--fault-programmed-at-s", "4",
                      "--fault-programmed-ticks", str(ticks)] if rad else [])
         run = M.lockstep_logged(ctx, label, ctl_mode=["--config", cfg, "--exit-when-idle-s", "1"], sim_args=sim_args)
@@ -1185,10 +1186,10 @@ def t_programmed_jumps(ctx):
                   "glitch: not named (rejected_jump %d):\n%s" % (statuses[-1].rejected_jump, err[-1500:]))
             check("3 states off its program's course (answered on it), 0 jumps" in out, "glitch: exit summary:\n"
                   + out)
-        else:
+        else:  # a jump; a glitch as long as the confirmation looks like one, then jumps back: taken over twice
             check("a new program position, taken over afresh" in err and "4 states off its program's course "
-                  "(answered on it), 1 jumps taken over" in out,
-                  "jump: not taken as a new program position:\n%s\n%s" % (err[-1500:], out))
+                  "(answered on it), %d jumps taken over" % (2 if ticks else 1) in out,
+                  "%s: not taken as a new program position:\n%s\n%s" % (label, err[-1500:], out))
         k = expect_tracking_after(run.log, 1010, "programmed joints " + label)
         check(run.summary["max_true_mm"] < clean["max_true_mm"] + 0.02,
               "%s: the true error reached %.4f mm (clean: %.4f mm)" % (label, run.summary["max_true_mm"],

@@ -144,15 +144,23 @@ class TickRateWatch {
 // as a program does. The caller gives each state's coordinates: its
 // programmed joints and the tool point they put. An interpolator changes
 // their step from one tick to the next by far less than `max_step` (per
-// coordinate: a servo step's joint bound, several of its tool bound); a
-// state that leaves the straight-line extrapolation of the last two it
-// accepted by more (times the ticks since) on any coordinate is a glitch (a bridge that read the interpolator
-// mid-update, a bus fault): librectify would follow it at the per-step bound and back, unsaid. The caller answers it on
-// the program's course instead (course()). When `confirm_states` such states in a row continue each other (at the
-// program's last speed), the program did jump (another program, a restart
-// at another point): the caller takes the robot over afresh there.
-// Right after a reset (a take-over) one state has no extrapolation and is
-// taken as it is.
+// coordinate: a servo step's joint bound, several of its tool bound). Once
+// three states go on from each other so, a state that leaves the
+// straight-line extrapolation of the last two accepted by more (times the
+// ticks since) on any coordinate is a glitch (a bridge that read the
+// interpolator mid-update, a bus fault): librectify would follow it at the
+// per-step bound and back, unsaid. The caller answers it on the program's
+// course instead (course()). When `confirm_states` such states in a row go
+// on from each other (at the program's last speed), the program did jump
+// (another program, a restart at another point): the caller takes the robot
+// over afresh there. If they do not, the course is given up after
+// `confirm_states` states (it is followed for at most that many ticks) and
+// states are taken as they are until three go on from each other again.
+// Until then (after a reset: a take-over) no state is judged. A state
+// accepted near the allowance moves the course but not its velocity, so a
+// small glitch cannot steer it. A state back on the course the program had
+// before a jump, within 2 x `confirm_states` states of it, is a jump back
+// (a glitch as long as the confirmation): taken over there again.
 //
 // Pure logic: no clock, no I/O, no allocation.
 struct ProgramContinuityConfig {
@@ -164,6 +172,8 @@ enum class ProgramVerdict {
   kContinues,  // goes on as the program did
   kGlitch,     // off the program (deviation(), coordinate() say how): answer it on course()
   kJumped,     // the last confirm_states states went on from a new position: take the robot over there
+  kErratic,    // confirm_states states off the course, not going on from each other: no course any longer;
+               // answer this state as it is (the history starts again from it)
 };
 
 class ProgramContinuity {
@@ -174,13 +184,14 @@ class ProgramContinuity {
   // its config().max_step.size() coordinates.
   ProgramVerdict offer(int64_t tick, const double* x);
   // A take-over: the program's history starts again with the next state.
-  void reset() { have_ = 0, candidates_ = 0; }
+  void reset() { have_ = 0, candidates_ = off_run_ = 0; }
   // Where the program's last two accepted states put its coordinates at `tick`.
   void course(int64_t tick, double* x) const;
   double deviation() const { return deviation_; }  // of the last state judged off, on its coordinate
   int coordinate() const { return coordinate_; }   // (0-based)
   int64_t glitches() const { return glitches_; }   // states off the course
   int64_t jumps() const { return jumps_; }         // new positions taken
+  int64_t erratic() const { return erratic_; }     // courses given up (off, and no jump)
   const ProgramContinuityConfig& config() const { return cfg_; }
 
  private:
@@ -188,10 +199,11 @@ class ProgramContinuity {
     int64_t tick = 0;
     std::array<double, kMaxCoordinates> x{};
   };
-  // Whether `x` leaves from + velocity * ticks by more than max_step * ticks
-  // on a coordinate (NaN does); the largest such excess's coordinate and
-  // deviation in *coordinate, *deviation.
-  bool off(const Point& from, int64_t tick, const double* x, int* coordinate, double* deviation) const;
+  // How far `x` is from from + velocity * ticks, as a multiple of the
+  // allowance (above 1: off; NaN: infinite), on its worst coordinate (whose
+  // index and deviation go to *coordinate, *deviation).
+  double excess(const Point& from, const double* velocity, int64_t tick, const double* x, int* coordinate,
+                double* deviation) const;
   ProgramVerdict judge(int64_t tick, const double* x);
 
   ProgramContinuityConfig cfg_;
@@ -199,11 +211,16 @@ class ProgramContinuity {
   int64_t last_offered_ = 0;  // the tick of the last state judged
   Point last_, before_;
   std::array<double, kMaxCoordinates> velocity_{};  // per tick, of the last two points
-  int candidates_ = 0;
+  int candidates_ = 0, off_run_ = 0;                // states off the course in a row: going on from each other, in all
   Point candidate_;
+  // The course before the last jump, for 2 x confirm_states states after it: a state back on it
+  // (a glitch as long as the confirmation) is a jump back.
+  Point pre_jump_;
+  std::array<double, kMaxCoordinates> pre_jump_velocity_{};
+  int pre_jump_window_ = 0;
   double deviation_ = 0.0;
   int coordinate_ = 0;
-  int64_t glitches_ = 0, jumps_ = 0;
+  int64_t glitches_ = 0, jumps_ = 0, erratic_ = 0;
 };
 
 // Whether the locked robot follows the commands it is sent. A robot whose

@@ -34,9 +34,6 @@ using rectify::control::CommandArbiter;
 using rectify::control::CommandArbiterConfig;
 using rectify::control::CommandTurn;
 using rectify::control::LinkVerdict;
-using rectify::control::ProgramContinuity;
-using rectify::control::ProgramContinuityConfig;
-using rectify::control::ProgramVerdict;
 using rectify::control::RateVerdict;
 using rectify::control::RobotLink;
 using rectify::control::RobotLinkConfig;
@@ -59,19 +56,6 @@ TickRateConfig rate_config(const RobotLinkConfig& link) {
   c.servo_period_us = link.servo_period_us;
   c.window_ticks = std::max<int64_t>(25, 1000000 / std::max<int64_t>(1, link.servo_period_us));
   return c;
-}
-
-// The programmed joints' change of step per tick: at most the per-step joint
-// bound, the tool point's five times the per-step tool bound, and never
-// less than what 50 rad/s^2 and 15 m/s^2 (a robot interpolator's
-// accelerations at most) give at the servo period (at 250 Hz 0.0008 rad and
-// 0.24 mm; at 83 Hz 0.0072 rad and 2.2 mm).
-ProgramContinuityConfig continuity_config(const ControllerSettings& c, const RobotSettings& robot, int dof) {
-  const double dt = 1.0 / robot.servo_rate_hz;
-  ProgramContinuityConfig p;
-  p.max_step.assign(static_cast<size_t>(dof), std::max(c.max_step_joint_rad, 50.0 * dt * dt));
-  p.max_step.insert(p.max_step.end(), 3, std::max(5.0 * c.max_step_linear_m, 15.0 * dt * dt));
-  return p;
 }
 
 // FNV-1a over what makes a command this one: its tick, seq, time and joints.
@@ -117,7 +101,6 @@ class ControllerNode::Impl {
         chain_(Chain::from_urdf_file(setup.robot.urdf, setup.robot.base_link, setup.robot.tool_link)),
         link_(link_config(setup.robot, chain_)),
         rate_(rate_config(link_config(setup.robot, chain_))),
-        continuity_(continuity_config(setup.controller, setup.robot, chain_.dof())),
         following_(following_config(setup.controller, setup.robot)),
         arbiter_(arbiter_config()),
         sensor_lock_(sensor_lock_config(setup.controller, link_config(setup.robot, chain_))),
@@ -269,12 +252,6 @@ class ControllerNode::Impl {
           static_cast<long long>(rate_.windows()), rate_.period_us() * 1e-3, rate_.worst_period_us() * 1e-3,
           static_cast<double>(servo_period_us_) * 1e-3, static_cast<long long>(rate_.off_windows()),
           rate_.config().tolerance * 100);
-      if (!setup_.program)
-        std::printf(
-            "  the robot's programmed joints: %lld states off its program's course (answered on it), %lld"
-            " jumps taken over, %lld courses given up\n",
-            static_cast<long long>(continuity_.glitches()), static_cast<long long>(continuity_.jumps()),
-            static_cast<long long>(continuity_.erratic()));
       if (seam_mode_)
         std::printf("  seam model: %lld points, %lld samples not placed, %lld dropped; path distance jumps %lld\n",
                     static_cast<long long>(st.seam_points), static_cast<long long>(st.seam_unplaced),
@@ -425,12 +402,7 @@ class ControllerNode::Impl {
           if (!take_over(st, programmed, /*again=*/true)) return;
         } else if (!programmed_for(st, programmed)) {
           return;
-        } else if (const ProgramVerdict pv = programmed ? program_continuity(st) : ProgramVerdict::kContinues;
-                   pv == ProgramVerdict::kJumped) {
-          if (!take_over(st, programmed, /*again=*/true)) return;
-          program_continuity(st);  // the new position starts its history
-        } else if (answered_ && programmed && pv != ProgramVerdict::kGlitch &&
-                   path_jumped(st)) {  // bridge mode: the robot's path distance (a glitched state's is suspect)
+        } else if (answered_ && programmed && path_jumped(st)) {  // bridge mode: the robot's path distance
           // The seam model places samples by path distance: start it again on the new path.
           if (!take_over(st, programmed, /*again=*/true)) return;
         }
@@ -537,7 +509,6 @@ class ControllerNode::Impl {
     core_used_ = false;
     answered_ = false;
     following_.reset();
-    continuity_.reset();
     if (!same_stream) due_count_ = 0;  // a new stream keeps its own schedule
   }
 
@@ -583,56 +554,6 @@ class ControllerNode::Impl {
                    rate_.period_us() * 1e-3, setup_.robot.servo_rate_hz,
                    wanted_enabled() ? ": rectification resumes" : "");
     }
-  }
-
-  // Bridge mode: the robot's programmed joints must go on as its program
-  // does (ProgramContinuity). A glitch is answered on the program's course
-  // (librectify would follow the glitch at the per-step bound and back; an
-  // unanswered state would stop a robot that needs an answer every tick); a
-  // jump that goes on is the robot's new position, taken over afresh.
-  ProgramVerdict program_continuity(State& st) {
-    std::array<double, ProgramContinuity::kMaxCoordinates> x{};
-    std::copy(st.programmed.data(), st.programmed.data() + n_, x.begin());
-    const Eigen::Vector3d tool = chain_.forward_raw(st.programmed.data()).translation();
-    for (int i = 0; i < 3; ++i) x[static_cast<size_t>(n_ + i)] = tool[i];
-    const ProgramVerdict v = continuity_.offer(st.tick, x.data());
-    if (v == ProgramVerdict::kContinues) return v;
-    const int c = continuity_.coordinate();
-    char what[96];
-    if (c < n_)
-      std::snprintf(what, sizeof what, "programmed joint %d is %.6f rad", c + 1, continuity_.deviation());
-    else
-      std::snprintf(what, sizeof what, "programmed tool point (%c) is %.3f mm", "xyz"[c - n_],
-                    continuity_.deviation() * 1e3);
-    char text[320];
-    if (v == ProgramVerdict::kGlitch) {
-      ++rejected_jump_;
-      continuity_.course(st.tick, x.data());
-      st.programmed = Eigen::Map<const Eigen::VectorXd>(x.data(), n_);
-      std::snprintf(text, sizeof text,
-                    "robot state for tick %lld: its %s off its program's course: answered on the course",
-                    static_cast<long long>(st.tick), what);
-      event_error(text, st.utime);
-      reject_.reject("programmed_jump", last_error_);
-      return v;
-    }
-    if (v == ProgramVerdict::kErratic) {
-      ++rejected_jump_;
-      std::snprintf(text, sizeof text,
-                    "the robot's programmed joints left its program's course for %d states (to tick %lld, its %s off"
-                    " it) and do not go on from each other: the course given up, states answered as they come",
-                    continuity_.config().confirm_states, static_cast<long long>(st.tick), what);
-      event_error(text, st.utime);
-      reject_.reject("programmed_erratic", last_error_);
-      return v;
-    }
-    std::snprintf(text, sizeof text,
-                  "the robot's programmed joints jumped (its %s off the course) and went on from there for %d"
-                  " states to tick %lld: a new program position, taken over afresh",
-                  what, continuity_.config().confirm_states, static_cast<long long>(st.tick));
-    event_error(text, st.utime);
-    reject_.reject("programmed_new_position", last_error_);
-    return v;
   }
 
   // The robot's path distance (bridge mode, the seam model) must go on as its
@@ -997,8 +918,7 @@ class ControllerNode::Impl {
   Eigen::Vector3d last_programmed_tool_ = Eigen::Vector3d::Zero();
   int64_t path_jumps_ = 0;
   TickRateWatch rate_;
-  ProgramContinuity continuity_;  // bridge mode: the robot's programmed joints
-  bool rate_off_ = false;         // the last complete window measured another tick period
+  bool rate_off_ = false;  // the last complete window measured another tick period
   bool finished_ = false;
   bool answered_ = false;
   rectify::joint_command_t last_command_{};

@@ -117,19 +117,6 @@ int main(int argc, char** argv) {
       ->add_option("--fault-path-distance-ticks", o.path_jump_ticks,
                    "for this many ticks (0, the default: from then on)")
       ->check(CLI::Range(int64_t{0}, int64_t{1000000000}));
-  faults
-      ->add_option("--fault-programmed-rad", o.programmed_jump_rad,
-                   "ROBOT_STATE's programmed joint 1 off by this much (rad) from --fault-programmed-at-s on, for "
-                   "--fault-programmed-ticks ticks (a bridge's glitch, or the robot's program jumping)")
-      ->check(cli::Finite)
-      ->check(cli::InRange(-10.0, 10.0, "rad"));
-  faults->add_option("--fault-programmed-at-s", o.programmed_jump_at_s, "when (s of simulated time; default 0)")
-      ->check(cli::Finite)
-      ->check(cli::InRange(0.0, kMaxDurationS, "s"));
-  faults
-      ->add_option("--fault-programmed-ticks", o.programmed_jump_ticks,
-                   "for this many ticks (0, the default: from then on)")
-      ->check(CLI::Range(int64_t{0}, int64_t{1000000000}));
   faults->add_option("--fault-seed", o.fault_seed, "seed of the fault injection, >= 0")->check(cli::NonNegativeSeed);
   app.add_flag("-q,--quiet", o.quiet, "no summary on stdout");
   app.add_flag("!--no-robot-state", o.robot_state,

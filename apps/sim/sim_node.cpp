@@ -360,9 +360,6 @@ class SimNode::Impl {
       rs.n = n_;
       rs.measured.assign(js.position.data(), js.position.data() + n_);
       rs.programmed.assign(q.data(), q.data() + n_);
-      if (o_.programmed_jump_rad != 0 && static_cast<double>(js.utime) >= o_.programmed_jump_at_s * 1e6 &&
-          (o_.programmed_jump_ticks == 0 || programmed_jumped_ticks_++ < o_.programmed_jump_ticks))
-        rs.programmed[0] += o_.programmed_jump_rad;
       rs.path_distance = program_->path_distance(static_cast<double>(js.tick) * program_->servo_period_s());
       if (o_.path_jump_m != 0 && static_cast<double>(js.utime) >= o_.path_jump_at_s * 1e6 &&
           (o_.path_jump_ticks == 0 || path_jumped_ticks_++ < o_.path_jump_ticks))
@@ -454,8 +451,7 @@ class SimNode::Impl {
   // (counted over a quarter period).
   LatenessRecord tick_late_;
   int64_t seam_seq_ = 0, state_seq_ = 0, truth_seq_ = 0, robot_state_seq_ = 0;
-  int64_t path_jumped_ticks_ = 0;        // ROBOT_STATEs published with the path-distance fault so far
-  int64_t programmed_jumped_ticks_ = 0;  // and with the programmed-joint fault
+  int64_t path_jumped_ticks_ = 0;  // ROBOT_STATEs published with the path-distance fault so far
   std::unique_ptr<ProgramPlayer> program_;
   double wall_s_ = 0;
   std::mt19937_64 fault_rng_;

@@ -40,10 +40,6 @@ struct SimOptions {
   // for path_jump_ticks ticks (0: from then on): a robot's glitch or reset.
   double path_jump_m = 0, path_jump_at_s = 0;
   int64_t path_jump_ticks = 0;
-  // ROBOT_STATE's programmed joint 1 off by this much (rad) from
-  // programmed_jump_at_s on, for programmed_jump_ticks ticks (0: from then on).
-  double programmed_jump_rad = 0, programmed_jump_at_s = 0;
-  int64_t programmed_jump_ticks = 0;
   uint64_t fault_seed = 1;
   std::string csv, summary;
   bool quiet = false;

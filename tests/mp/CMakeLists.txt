@@ -62,8 +62,7 @@ set(mp_safety_tests
   mp_safety_sensor_replaced
   mp_safety_refused_states
   mp_safety_path_distance_jumps
-  mp_safety_tick_rate
-  mp_safety_programmed_jumps)
+  mp_safety_tick_rate)
 foreach(t IN LISTS mp_tests mp_safety_tests)
   set(script ${mp_script})
   if(t MATCHES "^mp_safety_")

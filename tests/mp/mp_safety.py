@@ -1147,59 +1147,6 @@ def t_tick_rate(ctx):
     print("; ".join(results))
 
 
-def t_programmed_jumps(ctx):
-    """Bridge mode (short.toml): the robot's programmed joint 1 in ROBOT_STATE is off, once by 0.05 rad for
-    3 ticks (a bridge that read its interpolator mid-update), once by 0.002 rad from then on (the robot's
-    program jumped, about 2 mm at the tool), once by 0.002 rad for 5 ticks (as long as a jump's
-    confirmation: taken for one, and the course must not run away after it). Before, librectify followed each at the per-step bound (and
-    back), unsaid. Expected: every state answered; the glitch's answered on the program's course, named
-    (stderr, STATUS last_error, rejected_jump); the jump taken, after 5 states that go on from it, as a new
-    program position and the robot taken over afresh, named; every commanded and actual tool step within
-    the bound; tracking again; the true error as in the clean run."""
-    r = subprocess.run([ctx.args.controller, "-s", M.SCENARIO, "--print-config"], capture_output=True, text=True,
-                       timeout=30)
-    check(r.returncode == 0, "--print-config exited %d: %s" % (r.returncode, r.stderr))
-    cfg = ctx.path("controller.toml")
-    with open(cfg, "w") as f:
-        f.write(r.stdout)
-    results = []
-    for label, rad, ticks in (("clean", 0.0, 0), ("glitch", 0.05, 3), ("jump", 0.002, 0), ("glitch5", 0.002, 5)):
-        sim_args = (["--fault-programmed-rad", str(rad), "--fault-programmed-at-s", "4",
-                     "--fault-programmed-ticks", str(ticks)] if rad else [])
-        run = M.lockstep_logged(ctx, label, ctl_mode=["--config", cfg, "--exit-when-idle-s", "1"], sim_args=sim_args)
-        err = ctx.procs.output(run.ctl)
-        out = ctx.procs.output(run.ctl, "out")
-        statuses = M.msgs(run.log, "RECTIFY_STATUS")
-        expect_tool_bounded(run.log, "programmed joints " + label)
-        if label == "clean":
-            clean = run.summary
-            check("programmed_jump" not in err and statuses[-1].rejected_jump == 0,
-                  "clean: programmed joints taken for a glitch:\n" + err[-1500:])
-            continue
-        answered = {c.tick for c in M.msgs(run.log, "RECTIFY_JOINT_COMMAND")}
-        unanswered = [t for t in range(990, 1020) if t not in answered]
-        check(not unanswered, "%s: ticks not answered: %s" % (label, unanswered))
-        if label == "glitch":
-            check("its programmed tool point (y) is 50." in err and "off its program's course: answered on the course"
-                  in err and statuses[-1].rejected_jump == 3 and
-                  any("off its program's course" in s.last_error for s in statuses),
-                  "glitch: not named (rejected_jump %d):\n%s" % (statuses[-1].rejected_jump, err[-1500:]))
-            check("3 states off its program's course (answered on it), 0 jumps" in out, "glitch: exit summary:\n"
-                  + out)
-        else:  # a jump; a glitch as long as the confirmation looks like one, then jumps back: taken over twice
-            check("a new program position, taken over afresh" in err and "4 states off its program's course "
-                  "(answered on it), %d jumps taken over" % (2 if ticks else 1) in out,
-                  "%s: not taken as a new program position:\n%s\n%s" % (label, err[-1500:], out))
-        k = expect_tracking_after(run.log, 1010, "programmed joints " + label)
-        check(run.summary["max_true_mm"] < clean["max_true_mm"] + 0.02,
-              "%s: the true error reached %.4f mm (clean: %.4f mm)" % (label, run.summary["max_true_mm"],
-                                                                     clean["max_true_mm"]))
-        results.append("%s (%g rad at 4 s, %s): named, ticks %s not answered, tracking at tick %d, true max %.4f mm "
-                       "(clean %.4f)" % (label, rad, "%d ticks" % ticks if ticks else "from then on", unanswered, k,
-                                         run.summary["max_true_mm"], clean["max_true_mm"]))
-    print("; ".join(results))
-
-
 CLOCK_STEP_ATTEMPTS = 3
 VM_STALL_US = 20000  # a tick started this late: the machine, not the processes, stood still (5 servo periods)
 
@@ -1425,7 +1372,6 @@ TESTS = {
     "mp_safety_refused_states": t_refused_states,
     "mp_safety_path_distance_jumps": t_path_distance_jumps,
     "mp_safety_tick_rate": t_tick_rate,
-    "mp_safety_programmed_jumps": t_programmed_jumps,
 }
 
 if __name__ == "__main__":

@@ -113,6 +113,7 @@ class ControllerNode::Impl {
                    quoted(o.seam_sensor_id).c_str());
     }
     servo_period_us_ = link_config(setup.robot, chain_).servo_period_us;
+    listen_ticks_ = std::max<int64_t>(2, (kListenUs + servo_period_us_ - 1) / std::max<int64_t>(1, servo_period_us_));
     lateness_ = LatenessRecord(o.response_budget_us > 0 ? o.response_budget_us : servo_period_us_ / 2);
     fresh_core();
     if (!o.loop_socket.empty()) bus_.open_loop_socket(o.loop_socket, MessageBus::Role::kConnect, ch_.servo_loop());
@@ -334,6 +335,8 @@ class ControllerNode::Impl {
     State st{tick, utime, Eigen::Map<const Eigen::VectorXd>(position.data(), n_), Eigen::VectorXd(),
              path_distance ? *path_distance : kNoPathDistance};
     const LinkVerdict verdict = link_.offer(tick, utime, position.data(), n_);
+    const bool tick_again = tick == last_offered_tick_;
+    last_offered_tick_ = tick;
     switch (verdict) {
       case LinkVerdict::kWaiting:
         return;  // not trusted yet: a second state must confirm it
@@ -364,12 +367,21 @@ class ControllerNode::Impl {
                      " period is measured as the configured one\n",
                      static_cast<long long>(tick));
     }
+    if (verdict == LinkVerdict::kNewStream) {
+      // Taking a robot over from its measured joints (a first lock, a restart of either side): listen
+      // first. A controller that commands it answers late on a loaded machine, and one command of ours
+      // sent before its late one is heard makes the robot's command jump from its to where the robot is.
+      listening_ = !tick_again && same_robot_following(st, false) < 0;
+      listen_until_tick_ = tick > std::numeric_limits<int64_t>::max() - listen_ticks_ ? tick : tick + listen_ticks_;
+    }
     const bool was_standing_by = arbiter_.standing_by();
-    switch (arbiter_.turn(tick, robot_link_ == Status::ROBOT_LOCKED && answered_)) {
+    switch (arbiter_.turn(tick, robot_link_ == Status::ROBOT_LOCKED && answered_ && !listening_)) {
       case CommandTurn::kStandBy:
+        listening_ = false;  // the stand-by's wait listens longer
         if (!was_standing_by) stand_by_now(st);
         return stand_by(st);
       case CommandTurn::kTakeOver:
+        listening_ = false;
         if (!take_over(st, programmed)) return;
         std::fprintf(stderr,
                      "rectify-controller: no other controller's command heard for %d robot states: took the robot"
@@ -380,17 +392,24 @@ class ControllerNode::Impl {
       case CommandTurn::kCommand:
         break;
     }
+    if (listening_) {
+      // Until listen_ticks_ ticks have passed, or the robot sends a state again (it waits on a command:
+      // lockstep, or a bridge re-sending): then no other controller answers it.
+      if (verdict == LinkVerdict::kNewStream) note_new_stream(tick);
+      if (verdict != LinkVerdict::kRepeat && !tick_again && tick < listen_until_tick_) return;
+      listening_ = false;
+      if (!take_over(st, programmed)) return;
+      robot_link_ = Status::ROBOT_LOCKED;
+      watch_rate(st);
+      return answer(st);
+    }
     if (verdict == LinkVerdict::kRepeat) {  // a re-published state: answer it again, identically
       if (answered_) publish_command();
       return;
     }
     switch (verdict) {
       case LinkVerdict::kNewStream:
-        last_path_distance_ = kNoPathDistance;
-        if (robot_link_ != Status::ROBOT_NONE && robot_link_ != Status::ROBOT_STANDBY)
-          std::fprintf(stderr, "rectify-controller: a new robot stream at tick %lld (the last one was at tick %lld)\n",
-                       static_cast<long long>(tick), static_cast<long long>(last_tick_));
-        next_takeover_tick_ = tick;
+        note_new_stream(tick);
         if (!take_over(st, programmed)) return;
         break;
       case LinkVerdict::kAccept:
@@ -416,6 +435,14 @@ class ControllerNode::Impl {
   }
 
   static constexpr double kNoPathDistance = std::numeric_limits<double>::quiet_NaN();
+
+  void note_new_stream(int64_t tick) {
+    last_path_distance_ = kNoPathDistance;
+    if (robot_link_ != Status::ROBOT_NONE && robot_link_ != Status::ROBOT_STANDBY)
+      std::fprintf(stderr, "rectify-controller: a new robot stream at tick %lld (the last one was at tick %lld)\n",
+                   static_cast<long long>(tick), static_cast<long long>(last_tick_));
+    next_takeover_tick_ = tick;
+  }
 
   // librectify's counters since the process started, over take-overs (each builds a fresh core_).
   const StatsTotals& totals() {
@@ -902,6 +929,13 @@ class ControllerNode::Impl {
   bool first_step_done_ = false;                      // take_over() stepped the state answer() is about to answer
   static constexpr int64_t kTakeoverRetryTicks = 25;  // a refused robot is tried again this often
   static constexpr int64_t kSameRobotTicks = 25;      // RobotLinkConfig::max_tick_skip
+  // Listened for other controllers' commands before a take-over from the measured joints: an answer up
+  // to this late is heard (a sanitized controller on a loaded 2-core machine: up to 14 ms measured).
+  static constexpr int64_t kListenUs = 40000;
+  int64_t listen_ticks_ = 10;
+  bool listening_ = false;  // a new stream, not taken over yet (see on_state)
+  int64_t listen_until_tick_ = 0;
+  int64_t last_offered_tick_ = -1;  // the tick of the last state judged by link_
   int64_t next_takeover_tick_ = 0;
   RobotLink link_;
   int8_t robot_link_ = Status::ROBOT_NONE;

@@ -57,6 +57,7 @@ set(mp_safety_tests
   mp_safety_params_survive_takeover
   mp_safety_second_controller
   mp_safety_two_controllers_at_once
+  mp_safety_stalling_controller
   mp_safety_clock_step
   mp_safety_second_sensor
   mp_safety_sensor_replaced
@@ -89,4 +90,4 @@ set_tests_properties(mp_logger_records_everything mp_fault_controller_restart mp
   mp_safety_controller_pause
   mp_safety_sim_restart mp_safety_sim_guard mp_safety_realtime_flags mp_safety_link_down
   mp_safety_commands_lost mp_safety_params_survive_takeover mp_safety_second_controller
-  mp_safety_two_controllers_at_once mp_safety_clock_step PROPERTIES RUN_SERIAL TRUE)
+  mp_safety_two_controllers_at_once mp_safety_stalling_controller mp_safety_clock_step PROPERTIES RUN_SERIAL TRUE)

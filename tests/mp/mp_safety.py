@@ -36,6 +36,7 @@ ACTUAL_SLACK = 1.10  # the arm's own dynamics may overshoot a commanded step a l
 FK_SLACK = 1 + 1e-9
 SERVO_US = 4000
 ROBOT_LOCKED, ROBOT_LOST, ROBOT_STANDBY = 1, 3, 4  # rectify_status_t.robot_link
+STALLING_SEQ0 = 1 << 40  # stalling_controller.py's first command seq
 
 
 # ------------------------------------------------------------------ measures
@@ -936,6 +937,45 @@ def t_two_controllers_at_once(ctx):
 
 
 
+def t_stalling_controller(ctx):
+    """Real time: a controller commands the robot in bursts, as one that stalls on a loaded machine does
+    (tests/mp/stalling_controller.py: of every 8 states it answers the first 5 late, with the 6th: 24 ms
+    without a command). A rectify-controller is started beside it 4 times, one after another. Before, one
+    that locked onto the robot (its second state) within such a silence commanded it before the late
+    answers came (under load, 2 of 2 sanitized runs of mp_safety_second_controller: the robot's command
+    jumped 0.18 mm, from the other controller's to where the robot was). Expected: it listens for other
+    controllers for 40 ms of robot ticks before taking the robot over from its measured joints, so each
+    of the 4 hears the stalling one, names it and stands by, and none sends a command."""
+    rec = H.Recorder(ctx.lc, ctx.path("stalling.lcmlog"))
+    script = os.path.join(os.path.dirname(os.path.abspath(__file__)), "stalling_controller.py")
+    stalling = ctx.procs.start("stalling", [sys.executable, script, "--url", ctx.url, "--python-dir",
+                                            ctx.args.python_dir])
+    sim, js = realtime(ctx, "stalling", duration=30.0)
+    wait_tick(ctx, 50)
+    errs = []
+    for i in range(4):
+        c = ctx.procs.start("controller%d" % i, [ctx.args.controller, "-s", M.SCENARIO, "--lcm-url", ctx.url])
+        standby = H.wait_for_message(ctx.lc, "RECTIFY_STATUS", 20, lambda m: m.robot_link == ROBOT_STANDBY)
+        check(standby is not None, "controller %d did not stand by:\n%s" % (i, ctx.procs.output(c)))
+        check(c.poll() is None, "controller %d exited: %s" % (i, ctx.procs.output(c)))
+        ctx.procs.stop(c)
+        errs.append(ctx.procs.output(c))
+    check(stalling.poll() is None, "the stalling controller exited: %s" % ctx.procs.output(stalling))
+    ctx.procs.stop(stalling)
+    ctx.procs.stop(sim)
+    log = rec.finish()
+    cmds = M.msgs(log, "RECTIFY_JOINT_COMMAND")
+    ours = [(c.tick, c.seq) for c in cmds if c.seq < STALLING_SEQ0]
+    check(len(cmds) > len(ours), "no command of the stalling controller in the log")
+    check(not ours, "a rectify-controller commanded the robot beside the stalling one (tick, seq): %s" % ours[:10])
+    for i, e in enumerate(errs):
+        check("another controller commands this robot" in e and "standing by" in e and "joined at tick" not in e,
+              "controller %d did not stand by without taking the robot over:\n%s" % (i, e))
+    heard = [int(e.split("at tick ")[1].split(";")[0].split()[0]) for e in errs]
+    print("stalling controller beside: %d rectify-controllers, none commanded, each stood by (at ticks %s)"
+          % (len(errs), heard))
+
+
 def t_refused_states(ctx):
     """Real time: in the sim's last ticks something starts sending JOINT_STATEs the controller refuses (3
     joints, non-finite joints: a faulty bridge or a forger) at 20 Hz, and goes on for 1.6 s after the sim
@@ -1366,6 +1406,7 @@ TESTS = {
     "mp_safety_params_survive_takeover": t_params_survive_takeover,
     "mp_safety_second_controller": t_second_controller,
     "mp_safety_two_controllers_at_once": t_two_controllers_at_once,
+    "mp_safety_stalling_controller": t_stalling_controller,
     "mp_safety_clock_step": t_clock_step,
     "mp_safety_second_sensor": t_second_sensor,
     "mp_safety_sensor_replaced": t_sensor_replaced,

@@ -191,7 +191,8 @@ class FollowingWatchdog {
 // `confirm_ticks` distinct ticks (one forged packet does not stop it); one
 // that does not command yet (it is about to take the robot) stands back on
 // one, so a controller started beside one that runs, which hears it while it
-// locks onto the robot, never commands. Standing by, it sends no command and
+// locks onto the robot, never commands (rectify-controller listens 40 ms of
+// robot ticks before such a take-over, so a late answer is heard too). Standing by, it sends no command and
 // takes the robot over afresh once `quiet_states` robot states, plus a
 // random share of `quiet_jitter_states`, have come with no live command
 // heard. Two that command at once both stand back, and the shorter random

@@ -195,7 +195,7 @@ class ControllerNode::Impl {
         publish_status(last_utime_, last_tick_);
         next_hello = now + std::chrono::milliseconds(100);
       }
-      if (o_.exit_when_idle_s > 0.0 && (answered_ || (arbiter_.stood_by() > 0 && link_.locked())) &&
+      if (o_.exit_when_idle_s > 0.0 && (answered_ || listening_ || (arbiter_.stood_by() > 0 && link_.locked())) &&
           now - last_state_wall_ > std::chrono::duration<double>(o_.exit_when_idle_s))
         break;  // the robot's program is over
       // Standing by too, one ready to take over says when there is no robot to take. It stays
@@ -396,7 +396,10 @@ class ControllerNode::Impl {
       // Until listen_ticks_ ticks have passed, or the robot sends a state again (it waits on a command:
       // lockstep, or a bridge re-sending): then no other controller answers it.
       if (verdict == LinkVerdict::kNewStream) note_new_stream(tick);
-      if (verdict != LinkVerdict::kRepeat && !tick_again && tick < listen_until_tick_) return;
+      if (verdict != LinkVerdict::kRepeat && tick < listen_until_tick_) {
+        if (o_.exit_at_end && program_ && tick >= program_->ticks() - 1) finished_ = true;
+        return;
+      }
       listening_ = false;
       if (!take_over(st, programmed)) return;
       robot_link_ = Status::ROBOT_LOCKED;

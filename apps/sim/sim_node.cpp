@@ -166,7 +166,8 @@ class SimNode::Impl {
         // Before the first command the controller has not taken the robot
         // over yet (it answers only once a second state confirmed it).
         ++(ever_commanded_ ? missed_ : before_first_command_);
-        if (!timed_out_ && t_now - last_command_wall_ >= timeout_) {
+        // Before the first command there is none to hold: those ticks are counted apart.
+        if (ever_commanded_ && !timed_out_ && t_now - last_command_wall_ >= timeout_) {
           timed_out_ = true;
           ++timeouts_;
           std::fprintf(

@@ -939,21 +939,23 @@ def t_two_controllers_at_once(ctx):
 
 def t_stalling_controller(ctx):
     """Real time: a controller commands the robot in bursts, as one that stalls on a loaded machine does
-    (tests/mp/stalling_controller.py: of every 8 states it answers the first 5 late, with the 6th: 24 ms
-    without a command). A rectify-controller is started beside it 4 times, one after another. Before, one
+    (tests/mp/stalling_controller.py: of every 8 states it answers the first 4 late, with the 5th: 20 ms
+    without a command). A rectify-controller is started beside it 6 times, one after another. Before, one
     that locked onto the robot (its second state) within such a silence commanded it before the late
     answers came (under load, 2 of 2 sanitized runs of mp_safety_second_controller: the robot's command
     jumped 0.18 mm, from the other controller's to where the robot was). Expected: it listens for other
     controllers for 40 ms of robot ticks before taking the robot over from its measured joints, so each
-    of the 4 hears the stalling one, names it and stands by, and none sends a command."""
+    of the 6 hears the stalling one, names it and stands by, and none sends a command. (The robot holds
+    still while the program runs on: after ~6 s a newcomer would be refused the take-over and send
+    nothing anyway, so all must stand by before tick 1000.)"""
     rec = H.Recorder(ctx.lc, ctx.path("stalling.lcmlog"))
     script = os.path.join(os.path.dirname(os.path.abspath(__file__)), "stalling_controller.py")
     stalling = ctx.procs.start("stalling", [sys.executable, script, "--url", ctx.url, "--python-dir",
-                                            ctx.args.python_dir])
+                                            ctx.args.python_dir, "--period", "8", "--hold", "4"])
     sim, js = realtime(ctx, "stalling", duration=30.0)
     wait_tick(ctx, 50)
     errs = []
-    for i in range(4):
+    for i in range(6):
         c = ctx.procs.start("controller%d" % i, [ctx.args.controller, "-s", M.SCENARIO, "--lcm-url", ctx.url])
         standby = H.wait_for_message(ctx.lc, "RECTIFY_STATUS", 20, lambda m: m.robot_link == ROBOT_STANDBY)
         check(standby is not None, "controller %d did not stand by:\n%s" % (i, ctx.procs.output(c)))
@@ -972,6 +974,7 @@ def t_stalling_controller(ctx):
         check("another controller commands this robot" in e and "standing by" in e and "joined at tick" not in e,
               "controller %d did not stand by without taking the robot over:\n%s" % (i, e))
     heard = [int(e.split("at tick ")[1].split(";")[0].split()[0]) for e in errs]
+    check(max(heard) < 1000, "the last stood by at tick %d: too late to tell (ticks %s)" % (max(heard), heard))
     print("stalling controller beside: %d rectify-controllers, none commanded, each stood by (at ticks %s)"
           % (len(errs), heard))
 

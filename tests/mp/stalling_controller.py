@@ -4,7 +4,7 @@ Of every PERIOD robot states it holds the answers to the first HOLD and sends th
 next; each command holds the joints of its state (commanded = measured, no correction). Its seq starts
 at SEQ0, far above any rectify-controller's, so a log tells the two apart. Runs until SIGTERM.
 
-  python stalling_controller.py --url URL --python-dir DIR [--period 8] [--hold 5]
+  python stalling_controller.py --url URL --python-dir DIR [--period 8] [--hold 4]
 """
 import argparse
 import signal
@@ -18,7 +18,7 @@ def main():
     ap.add_argument("--url", required=True)
     ap.add_argument("--python-dir", required=True, help="the generated LCM Python types")
     ap.add_argument("--period", type=int, default=8)
-    ap.add_argument("--hold", type=int, default=5)
+    ap.add_argument("--hold", type=int, default=4)
     args = ap.parse_args()
     if not 0 <= args.hold < args.period:
         ap.error("--hold must be from 0 to --period - 1")

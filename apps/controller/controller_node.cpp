@@ -120,18 +120,19 @@ class ControllerNode::Impl {
     if (setup_.program) {
       subscribe_checked<rectify::joint_state_t>(
           bus_, ch_.joint_state,
-          [this](const rectify::joint_state_t& m) {
-            guarded("joint state", [&] { on_state(m.tick, m.utime, m.n, m.position, nullptr, nullptr); });
+          [this](const rectify::joint_state_t& m, const lcm::ReceiveBuffer& rbuf, const std::string&) {
+            guarded("joint state",
+                    [&] { on_state(m.tick, m.utime, m.n, m.position, nullptr, nullptr, rbuf.recv_utime); });
           },
           malformed_);
     } else {
       subscribe_checked<rectify::robot_state_t>(
           bus_, ch_.robot_state,
-          [this](const rectify::robot_state_t& m) {
+          [this](const rectify::robot_state_t& m, const lcm::ReceiveBuffer& rbuf, const std::string&) {
             guarded("robot state", [&] {
               // Only the seam model reads the path distance; elsewhere it is not the robot's state.
               on_state(m.tick, m.utime, m.n, m.measured, &m.programmed,
-                       m.has_path_distance && seam_mode_ ? &m.path_distance : nullptr);
+                       m.has_path_distance && seam_mode_ ? &m.path_distance : nullptr, rbuf.recv_utime);
             });
           },
           malformed_);
@@ -196,8 +197,11 @@ class ControllerNode::Impl {
         next_hello = now + std::chrono::milliseconds(100);
       }
       if (o_.exit_when_idle_s > 0.0 && (answered_ || listening_ || (arbiter_.stood_by() > 0 && link_.locked())) &&
-          now - last_state_wall_ > std::chrono::duration<double>(o_.exit_when_idle_s))
+          now - last_state_wall_ > std::chrono::duration<double>(o_.exit_when_idle_s)) {
+        std::fprintf(stderr, "rectify-controller: no new robot state for %g s (--exit-when-idle-s): exiting\n",
+                     o_.exit_when_idle_s);
         break;  // the robot's program is over
+      }
       // Standing by too, one ready to take over says when there is no robot to take. It stays
       // ROBOT_STANDBY: its STATUS is of the last tick it answered, which others have answered since.
       if (robot_link_ == Status::ROBOT_STANDBY && !standby_robot_lost_ &&
@@ -308,9 +312,9 @@ class ControllerNode::Impl {
 
   // A state of the robot: scenario mode (programmed = nullptr: the program
   // is ours) or bridge mode (the robot's programmed joints, and its path
-  // distance where it reports one).
+  // distance where it reports one). received_us: LCM's recv_utime.
   void on_state(int64_t tick, int64_t utime, int32_t n, const std::vector<double>& position,
-                const std::vector<double>* programmed, const double* path_distance) {
+                const std::vector<double>* programmed, const double* path_distance, int64_t received_us) {
     state_arrived_wall_ = std::chrono::steady_clock::now();
     if (n != n_ || static_cast<int>(position.size()) != n_ ||
         (programmed && static_cast<int>(programmed->size()) != n_)) {
@@ -334,7 +338,7 @@ class ControllerNode::Impl {
     }
     State st{tick, utime, Eigen::Map<const Eigen::VectorXd>(position.data(), n_), Eigen::VectorXd(),
              path_distance ? *path_distance : kNoPathDistance};
-    const LinkVerdict verdict = link_.offer(tick, utime, position.data(), n_);
+    const LinkVerdict verdict = link_.offer(tick, utime, position.data(), n_, received_us);
     const bool tick_again = tick == last_offered_tick_;
     last_offered_tick_ = tick;
     switch (verdict) {
@@ -371,7 +375,7 @@ class ControllerNode::Impl {
       // Taking a robot over from its measured joints (a first lock, a restart of either side): listen
       // first. A controller that commands it answers late on a loaded machine, and one command of ours
       // sent before its late one is heard makes the robot's command jump from its to where the robot is.
-      listening_ = !tick_again && same_robot_following(st, false) < 0;
+      listening_ = !tick_again && same_robot_following(st) < 0;
       listen_until_tick_ = tick > std::numeric_limits<int64_t>::max() - listen_ticks_ ? tick : tick + listen_ticks_;
     }
     const bool was_standing_by = arbiter_.standing_by();
@@ -421,12 +425,13 @@ class ControllerNode::Impl {
           if (tick < next_takeover_tick_ || !take_over(st, programmed)) return;
         } else if (answered_ && not_following(st)) {
           // Its commands run on from where it stands: start again from there.
-          if (!take_over(st, programmed, /*again=*/true)) return;
+          if (!take_over(st, programmed, Afresh::kNotFollowing)) return;
         } else if (!programmed_for(st, programmed)) {
           return;
         } else if (answered_ && programmed && path_jumped(st)) {  // bridge mode: the robot's path distance
-          // The seam model places samples by path distance: start it again on the new path.
-          if (!take_over(st, programmed, /*again=*/true)) return;
+          // The seam model places samples by path distance: start it again on the new path, from
+          // the command in effect (the robot follows it; its measured joints lag it while it moves).
+          if (!take_over(st, programmed, Afresh::kNewPath)) return;
         }
         robot_link_ = Status::ROBOT_LOCKED;  // also after ROBOT_LOST: the same stream is back
         break;
@@ -640,12 +645,14 @@ class ControllerNode::Impl {
     return true;
   }
 
+  enum class Afresh { kNewStream, kNotFollowing, kNewPath };
+
   // A new stream that is the robot we command, following: its ticks continue
   // our last command's within RobotLink's skip, and its tool is within the
   // following bound of it (its time stamps stepped, a clock set). Its
   // distance from that command (m), or -1.
-  double same_robot_following(const State& st, bool again) const {
-    if (again || !answered_ || following_.config().bound_m <= 0 || st.tick <= 0 || last_command_.tick > st.tick ||
+  double same_robot_following(const State& st) const {
+    if (!answered_ || following_.config().bound_m <= 0 || st.tick <= 0 || last_command_.tick > st.tick ||
         st.tick - last_command_.tick > kSameRobotTicks || static_cast<int>(last_command_.commanded.size()) != n_)
       return -1;
     const double d = (chain_.forward_raw(st.measured.data()).translation() -
@@ -657,10 +664,12 @@ class ControllerNode::Impl {
   // A new robot stream (the first, a restarted robot, or the same robot after
   // this process was paused), or a robot that stopped following: a fresh
   // controller that continues from the joints the robot holds, if they are
-  // within the takeover bound.
-  bool take_over(State& st, const std::vector<double>* programmed, bool again = false) {
-    const double following_m = same_robot_following(st, again);
-    if (core_used_) fresh_core(again);
+  // within the takeover bound. `why`: a new stream (a new robot, or ours
+  // re-timed), ours not following its commands, or ours on a new path (the
+  // seam model starts again).
+  bool take_over(State& st, const std::vector<double>* programmed, Afresh why = Afresh::kNewStream) {
+    const double following_m = why == Afresh::kNotFollowing ? -1.0 : same_robot_following(st);
+    if (core_used_) fresh_core(/*same_stream=*/why != Afresh::kNewStream);
     if (!programmed_for(st, programmed)) return false;
     core_used_ = true;  // the program has been asked for this tick: a later try needs a fresh one
     rectify_error e = RECTIFY_OK;
@@ -668,7 +677,7 @@ class ControllerNode::Impl {
       // The command in effect at the robot is our last one; its measured joints lag it while it moves.
       const Eigen::VectorXd in_effect = Eigen::Map<const Eigen::VectorXd>(last_command_.commanded.data(), n_);
       e = core_->resume(st.programmed, in_effect);
-      if (e == RECTIFY_OK)
+      if (e == RECTIFY_OK && why == Afresh::kNewStream)
         std::fprintf(stderr,
                      "rectify-controller: joined at tick %lld, resuming from its last command (of tick %lld; the"
                      " robot %.3f mm from it, following): %s\n",
@@ -677,7 +686,7 @@ class ControllerNode::Impl {
     } else if (st.tick > 0) {
       // Joining a robot mid-run (a restart of either side): continue from where it is.
       e = core_->resume(st.programmed, st.measured);
-      if (e == RECTIFY_OK && !again)
+      if (e == RECTIFY_OK && why == Afresh::kNewStream)
         std::fprintf(stderr, "rectify-controller: joined at tick %lld, resuming from the measured joints: %s\n",
                      static_cast<long long>(st.tick), rectify_strerror(e));
     } else {

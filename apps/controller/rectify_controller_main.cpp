@@ -88,8 +88,9 @@ int main(int argc, char** argv) {
           "TEXT", "SensorId"));
   app.add_flag("--uncorrected", uncorrected, "start with rectification disabled");
   app.add_flag("--exit-at-end", o.exit_at_end, "scenario mode: exit after answering the program's last tick");
-  app.add_option("--exit-when-idle-s", o.exit_when_idle_s,
-                 "exit once the robot, after being answered, has been silent this long (s; 0: never)")
+  app.add_option(
+         "--exit-when-idle-s", o.exit_when_idle_s,
+         "exit once the robot, after being answered, has been silent this long, saying so on stderr (s; 0: never)")
       ->check(cli::Finite)
       ->check(cli::InRange(0.0, 3600.0, "s"));
   app.add_flag("-q,--quiet", o.quiet, "no summary at exit");

@@ -93,7 +93,7 @@ RateVerdict TickRateWatch::offer(int64_t tick, int64_t utime) {
   return RateVerdict::kOff;
 }
 
-LinkVerdict RobotLink::offer(int64_t tick, int64_t utime, const double* q, int n) {
+LinkVerdict RobotLink::offer(int64_t tick, int64_t utime, const double* q, int n, int64_t received_us) {
   if (tick < 0) {  // ticks count from 0: no robot sends a negative one
     why_ = "negative tick";
     ++rejected_;
@@ -111,12 +111,19 @@ LinkVerdict RobotLink::offer(int64_t tick, int64_t utime, const double* q, int n
   }
   // Not (or no longer) the locked stream: does it continue the candidate?
   // (A re-publish of the candidate counts too: a lockstep robot sends its
-  // first state again while it waits for the answer.)
+  // first state again while it waits for the answer; a copy received at once
+  // does not. A gap measured across two clocks is huge either way: counted.)
   if (have_candidate_ && discontinuity(candidate_, tick, utime, q, n) == nullptr) {
-    ++candidate_count_;
+    const int64_t gap = sat_diff(received_us, candidate_received_us_);
+    const bool copy = tick == candidate_.tick && gap < cfg_.repeat_confirm_gap_us && gap > -cfg_.repeat_confirm_gap_us;
+    if (!copy) {
+      ++candidate_count_;
+      candidate_received_us_ = received_us;
+    }
   } else {
     have_candidate_ = true;
     candidate_count_ = 1;
+    candidate_received_us_ = received_us;
   }
   candidate_ = point(tick, utime, q, n);
   if (candidate_count_ >= cfg_.confirm_states) {

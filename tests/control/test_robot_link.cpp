@@ -23,10 +23,12 @@ struct Robot {
   int64_t tick = 0;
   int64_t utime = 1700000000000000;
   std::array<double, kN> q{0.1, -0.2, 0.3, 0.0, 0.5, -0.6};
+  int64_t received_us = 5000000;  // on the receiver's clock
   // The next servo tick: joints move a little, as on a weld path.
   void advance(int64_t ticks = 1) {
     tick += ticks;
     utime += ticks * kT;
+    received_us += ticks * kT;
     for (double& v : q) v += 1e-5 * static_cast<double>(ticks);
   }
 };
@@ -38,7 +40,9 @@ RobotLinkConfig config() {
   return c;
 }
 
-LinkVerdict offer(RobotLink& link, const Robot& r) { return link.offer(r.tick, r.utime, r.q.data(), kN); }
+LinkVerdict offer(RobotLink& link, const Robot& r) {
+  return link.offer(r.tick, r.utime, r.q.data(), kN, r.received_us);
+}
 
 // A link locked onto `robot` (two of its states).
 RobotLink locked_on(Robot& robot) {
@@ -68,8 +72,68 @@ TEST(RobotLink, ALockstepRobotConfirmsByRepublishing) {
   Robot robot;
   RobotLink link(config());
   EXPECT_EQ(offer(link, robot), LinkVerdict::kWaiting);
+  robot.received_us += 20000;  // rectify-sim --mode lockstep re-sends after 20 ms, then every 200 ms
   EXPECT_EQ(offer(link, robot), LinkVerdict::kNewStream) << "the same state again confirms it";
+  robot.received_us += 200000;
   EXPECT_EQ(offer(link, robot), LinkVerdict::kRepeat);
+}
+
+TEST(RobotLink, ACopyOfTheFirstStateIsNotASecondState) {
+  // A stray state near the program, its datagram duplicated: before, the copy confirmed it and the
+  // controller answered the stray state as the robot's.
+  Robot robot, stray = robot;
+  for (double& v : stray.q) v += 1e-3;
+  RobotLink link(config());
+  EXPECT_EQ(offer(link, stray), LinkVerdict::kWaiting);
+  stray.received_us += 30;
+  EXPECT_EQ(offer(link, stray), LinkVerdict::kWaiting) << "a copy received 30 us later";
+  stray.received_us += 1500;
+  EXPECT_EQ(offer(link, stray), LinkVerdict::kWaiting) << "and another, within 2 ms of the first";
+  EXPECT_FALSE(link.locked());
+  robot.received_us = stray.received_us + 100;
+  EXPECT_EQ(offer(link, robot), LinkVerdict::kWaiting) << "does not continue the stray state";
+  robot.advance();
+  EXPECT_EQ(offer(link, robot), LinkVerdict::kNewStream);
+  EXPECT_EQ(link.tick(), 1);
+}
+
+TEST(RobotLink, ADuplicatedForgedStateNeverTakesTheLock) {
+  // The next tick with its time stamp 1 s off (refused) and joints 1 mRad off, sent twice back to back:
+  // before, the copy confirmed the forged state as a new stream and the robot was taken over from its joints.
+  Robot robot;
+  RobotLink link = locked_on(robot);
+  Robot forged = robot;
+  forged.advance();
+  forged.utime += 1000000;
+  for (double& v : forged.q) v += 1e-3;
+  forged.received_us = robot.received_us + 500;
+  EXPECT_EQ(offer(link, forged), LinkVerdict::kRejected);
+  forged.received_us += 20;
+  EXPECT_EQ(offer(link, forged), LinkVerdict::kRejected) << "its copy";
+  EXPECT_EQ(link.tick(), robot.tick);
+  robot.advance();
+  EXPECT_EQ(offer(link, robot), LinkVerdict::kAccept);
+}
+
+TEST(RobotLink, ARestartedLockstepRobotIsTakenOverWhenItResends) {
+  Robot robot;
+  RobotLink link = locked_on(robot);
+  Robot restarted;  // tick 0 again; it waits on a command for it
+  restarted.utime = robot.utime + 3000000;
+  restarted.received_us = robot.received_us + 3000000;
+  EXPECT_EQ(offer(link, restarted), LinkVerdict::kRejected);
+  restarted.received_us += 20000;
+  EXPECT_EQ(offer(link, restarted), LinkVerdict::kNewStream);
+  EXPECT_EQ(link.tick(), 0);
+}
+
+TEST(RobotLink, AReceiveTimeOnAnotherClockStillConfirms) {
+  // Each arrival on its own clock (an LCM state and a loop-socket frame): the gap is huge, not a copy's.
+  Robot robot;
+  RobotLink link(config());
+  EXPECT_EQ(offer(link, robot), LinkVerdict::kWaiting);
+  robot.received_us -= 1000000000;
+  EXPECT_EQ(offer(link, robot), LinkVerdict::kNewStream);
 }
 
 TEST(RobotLink, AStrayStateBeforeTheRobotIsNeverLockedOnto) {
@@ -98,7 +162,7 @@ TEST(RobotLink, JumpsAreRejectedAndTheRobotGoesOn) {
         Forged{"tick back", robot.tick - 3, robot.utime - 3 * kT}, Forged{"int64 max", i64max, i64max},
         Forged{"int64 min", i64min, i64min}}) {
     SCOPED_TRACE(f.what);
-    EXPECT_EQ(link.offer(f.tick, f.utime, robot.q.data(), kN), LinkVerdict::kRejected);
+    EXPECT_EQ(link.offer(f.tick, f.utime, robot.q.data(), kN, robot.received_us), LinkVerdict::kRejected);
     EXPECT_STRNE(link.why(), "");
     robot.advance();
     EXPECT_EQ(offer(link, robot), LinkVerdict::kAccept) << "the robot's next state is answered";
@@ -530,10 +594,12 @@ TEST(RobotLink, AtAFastServoRateTimeMustStillAdvance) {
   robot.tick += 1;
   robot.utime += 1000;
   EXPECT_EQ(offer(link, robot), LinkVerdict::kNewStream);
-  EXPECT_EQ(link.offer(robot.tick + 1, robot.utime, robot.q.data(), kN), LinkVerdict::kRejected);
+  EXPECT_EQ(link.offer(robot.tick + 1, robot.utime, robot.q.data(), kN, robot.received_us), LinkVerdict::kRejected);
   EXPECT_STREQ(link.why(), "time stamp did not advance");
-  EXPECT_EQ(link.offer(robot.tick + 1, robot.utime - 900, robot.q.data(), kN), LinkVerdict::kRejected);
-  EXPECT_EQ(link.offer(robot.tick + 1, robot.utime + 1000, robot.q.data(), kN), LinkVerdict::kAccept);
+  EXPECT_EQ(link.offer(robot.tick + 1, robot.utime - 900, robot.q.data(), kN, robot.received_us),
+            LinkVerdict::kRejected);
+  EXPECT_EQ(link.offer(robot.tick + 1, robot.utime + 1000, robot.q.data(), kN, robot.received_us),
+            LinkVerdict::kAccept);
 }
 
 using rectify::control::RateVerdict;
@@ -579,7 +645,7 @@ TEST(TickRateWatch, JitterAndLostStatesAtTheConfiguredRateAreRight) {
     robot.advance();
     if (i % 7 == 3) continue;
     const int64_t stamped = robot.utime + jitter_us();
-    const LinkVerdict v = link.offer(robot.tick, stamped, robot.q.data(), kN);
+    const LinkVerdict v = link.offer(robot.tick, stamped, robot.q.data(), kN, robot.received_us);
     ASSERT_NE(v, LinkVerdict::kRejected) << "state " << i << ": " << link.why();
     if (v != LinkVerdict::kAccept && v != LinkVerdict::kNewStream) continue;
     const RateVerdict r = watch.offer(robot.tick, stamped);

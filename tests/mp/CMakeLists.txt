@@ -44,6 +44,7 @@ set(mp_tests
 # Safety cases (issue 9): stray, forged and malformed messages, pauses and restarts (mp_safety.py).
 set(mp_safety_tests
   mp_safety_stray_first_state
+  mp_safety_duplicated_states
   mp_safety_forged_states
   mp_safety_params
   mp_safety_malformed

@@ -56,12 +56,13 @@ def actual_tool_steps(log):
     return step_sizes(truth)
 
 
-def commanded_tool_steps(log):
+def commanded_tool_steps(log, from_last=False):
     """Per-step moves of the commanded tool position (STATUS.tool_position = FK of the command). A new
     librectify controller (its step counter starts again: a new controller process, or a robot taken over
     afresh) starts from where the robot is, or from the last command when the robot was following it (a
     stream re-timed), so its first command is measured against the nearer of the tool's actual position
-    at that tick (SIM_TRUTH) and the last command (which the robot may never have applied)."""
+    at that tick (SIM_TRUTH) and the last command (which the robot may never have applied). from_last:
+    against the last command always (one controller, a robot that follows it throughout)."""
     truth = {m.tick: list(m.tool_position) for m in M.msgs(log, "RECTIFY_SIM_TRUTH")}
     out, prev = [], None
     for s in M.msgs(log, "RECTIFY_STATUS"):
@@ -72,7 +73,9 @@ def commanded_tool_steps(log):
             continue  # the same step's status again
         if prev is None or s.steps < prev[2] or s.tick < prev[0]:
             ref = truth.get(s.tick)
-            if prev is not None and ref is not None:
+            if prev is not None and from_last:
+                out.append((s.tick, sum((a - b) ** 2 for a, b in zip(p, prev[1])) ** 0.5, "from the last command"))
+            elif prev is not None and ref is not None:
                 d_tool = sum((a - b) ** 2 for a, b in zip(p, ref)) ** 0.5
                 d_last = sum((a - b) ** 2 for a, b in zip(p, prev[1])) ** 0.5
                 out.append((s.tick, d_tool, "from the actual tool") if d_tool <= d_last else
@@ -83,8 +86,8 @@ def commanded_tool_steps(log):
     return out
 
 
-def expect_tool_bounded(log, what, actual=True):
-    cmd = commanded_tool_steps(log)
+def expect_tool_bounded(log, what, actual=True, from_last=False):
+    cmd = commanded_tool_steps(log, from_last)
     check(cmd, "%s: no commanded tool positions in the log" % what)
     k, worst, how = max(cmd, key=lambda x: x[1])
     # From the actual tool the robot's own tracking error adds a little (it holds still then: microns).
@@ -193,6 +196,70 @@ def t_stray_first_state(ctx):
     check([c.tick for c in cmds] == list(range(run.summary["ticks"])), "a command answered something but the robot")
     expect_tool_bounded(run.log, "stray first state")
     print("stray state (0.3 rad off) before the robot: not answered; run bit-identical to rectify-run")
+
+
+def t_duplicated_states(ctx):
+    """Copies of one datagram (a duplicating network or relay): a stray JOINT_STATE 1 mrad off the program
+    start (within the takeover bound) sent twice back to back before the robot's first state, and mid-run
+    (tick 800) a forged next state, its time stamp 1 s off and joints 1 mrad off, sent twice back to back.
+    Before, the copy confirmed each as a new robot stream (RobotLink counted the same state again as a
+    second state, as from a lockstep robot re-sending it) and the controller answered it, taking the robot
+    over from its joints. Expected: a copy received within 2 ms is not a second state; neither is answered
+    (both mid-run copies refused and counted, rejected_jump = 2); every command bit-identical to rectify-run's
+    run."""
+    ref, ref_csv = M.inprocess(ctx, "inprocess")
+    clean = M.lockstep_logged(ctx, "clean")
+    start = M.msgs(clean.log, "RECTIFY_JOINT_STATE")[0]
+    T = H.types()
+    sent = []
+
+    def twice(lc, m):
+        data = m.encode()
+        lc.publish("RECTIFY_JOINT_STATE", data)
+        lc.publish("RECTIFY_JOINT_STATE", data)
+
+    def stray(ctx, run):
+        m = T["RECTIFY_JOINT_STATE"]()
+        m.utime, m.tick, m.n = start.utime, 0, start.n
+        m.names = list(start.names)
+        m.position = [q + 1e-3 for q in start.position]
+        m.velocity = [0.0] * start.n
+        m.seq = M.INJECTED_SEQ
+        twice(ctx.lc, m)
+        sent.append("stray first state, twice")
+        time.sleep(0.05)
+
+    def forge(ctx, run):
+        lc = ctx.lc
+
+        def on_state(ch, data):
+            js = T["RECTIFY_JOINT_STATE"].decode(data)
+            if js.seq == M.INJECTED_SEQ or js.tick < 800 or len(sent) >= 2:
+                return
+            js.seq = M.INJECTED_SEQ
+            js.tick, js.utime = js.tick + 1, js.utime + SERVO_US + 1000000
+            js.position = [q + 1e-3 for q in js.position]
+            twice(lc, js)
+            sent.append("forged next state at tick %d, twice" % js.tick)
+
+        sub = lc.subscribe("RECTIFY_JOINT_STATE", on_state)
+        try:
+            while run.sim.poll() is None and len(sent) < 2:
+                lc.handle_timeout(20)
+        finally:
+            lc.unsubscribe(sub)
+
+    run = M.lockstep_logged(ctx, "duplicated", before_sim=stray, during=forge)
+    check(len(sent) == 2, "could only send %s" % sent)
+    last = last_status(run.log)
+    check(last.rejected_jump == 2, "rejected_jump = %d, expected 2 (the forged state and its copy); last_error %r"
+          % (last.rejected_jump, last.last_error))
+    M.expect_identical_to(run, ref, ref_csv, "lockstep with duplicated stray and forged states")
+    cmds = M.msgs(run.log, "RECTIFY_JOINT_COMMAND")
+    check([c.tick for c in cmds] == list(range(run.summary["ticks"])), "a command answered something but the robot")
+    expect_tool_bounded(run.log, "duplicated states", from_last=True)
+    print("%s: neither answered (rejected_jump %d); run bit-identical to rectify-run" % ("; ".join(sent),
+                                                                                          last.rejected_jump))
 
 
 def t_forged_states_and_samples(ctx):
@@ -1061,8 +1128,9 @@ def t_path_distance_jumps(ctx):
     the reset evaluated the old points, while it still said TRACKING: the true error rose to a max of
     0.25 mm (glitch) and 0.21 mm (reset), against 0.034 mm in the clean run, unsaid. Expected: each jump
     named (stderr, STATUS last_error: "path distance went from ... a new path for the seam model, taken
-    over afresh"), the robot taken over again, tracking again, the true error below 0.1 mm, and no
-    commanded or actual tool step above the bound."""
+    over afresh"), the robot taken over again from the command in effect, tracking again, the true error
+    below 0.1 mm, and no commanded step (from the last command, take-overs included) or actual tool step
+    above the bound."""
     scenario = os.path.join(M.HERE, "short_look_ahead.toml")
     r = subprocess.run([ctx.args.controller, "-s", scenario, "--print-config"], capture_output=True, text=True,
                        timeout=30)
@@ -1084,7 +1152,9 @@ def t_path_distance_jumps(ctx):
               % (label, last.path_jumps, last.seam_points))
         jump_tick = int(at_s * 250)
         k = expect_tracking_after(run.log, jump_tick + 250 * (ticks > 0), "path distance " + label)
-        expect_tool_bounded(run.log, "path distance " + label)
+        # The robot follows throughout: a take-over afresh resumes from the command in effect (before, from
+        # the measured joints, which lag it: 0.19 mm back in one step).
+        expect_tool_bounded(run.log, "path distance " + label, from_last=True)
         check(run.summary["max_true_mm"] < 0.1, "path distance %s: the true error reached %.4f mm (the clean run: "
               "0.034 mm)" % (label, run.summary["max_true_mm"]))
         print("path distance %s (%+g m at %.1f s, %s): named, taken over afresh, tracking again at tick %d; true "
@@ -1396,6 +1466,7 @@ def t_sensor_replaced(ctx):
 
 TESTS = {
     "mp_safety_stray_first_state": t_stray_first_state,
+    "mp_safety_duplicated_states": t_duplicated_states,
     "mp_safety_forged_states": t_forged_states_and_samples,
     "mp_safety_params": t_params,
     "mp_safety_malformed": t_malformed,

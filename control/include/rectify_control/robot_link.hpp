@@ -12,7 +12,10 @@
 // forger interleaving its own states with the robot's, never wins: every
 // state of the robot continues the lock and resets the candidate. The first
 // lock needs the same confirmation, so the first state heard is not
-// trusted on its own either.
+// trusted on its own either. A copy of a state (a datagram duplicated by the
+// network, a relay or a forger) is not a second state: the same state again
+// confirms only when received `repeat_confirm_gap_us` or more after it, as
+// from a lockstep robot re-sending the state it waits on.
 //
 // Pure logic: no clock, no I/O, no allocation after construction.
 #pragma once
@@ -35,6 +38,10 @@ struct RobotLinkConfig {
   int64_t utime_tolerance_us = 2000;
   // Consecutive states that must continue a new stream before it is taken.
   int confirm_states = 2;
+  // The same state again counts towards `confirm_states` only when received
+  // at least this long after it (a lockstep robot re-sends after 20 ms or
+  // more; a duplicated datagram comes within microseconds).
+  int64_t repeat_confirm_gap_us = 2000;
   // Per joint, rad/s (the robot's own limits); a state whose joints moved
   // faster since the last one is not the robot's. Empty: not checked.
   std::vector<double> max_joint_speed_rad_s;
@@ -55,8 +62,10 @@ class RobotLink {
   static constexpr int kMaxJoints = 12;
   explicit RobotLink(RobotLinkConfig config);
 
-  // Judges one joint state (joints already checked finite and of the right count).
-  LinkVerdict offer(int64_t tick, int64_t utime, const double* q, int n);
+  // Judges one joint state (joints already checked finite and of the right
+  // count). `received_us`: when it was received, on any clock in µs (LCM's
+  // recv_utime); only differences between two states are used.
+  LinkVerdict offer(int64_t tick, int64_t utime, const double* q, int n, int64_t received_us);
   bool locked() const { return locked_; }
   // The latest accepted state's tick (-1 before a lock).
   int64_t tick() const { return locked_ ? last_.tick : -1; }
@@ -83,6 +92,7 @@ class RobotLink {
   bool have_candidate_ = false;
   int candidate_count_ = 0;
   Point candidate_;
+  int64_t candidate_received_us_ = 0;  // when the candidate's state was first received
   const char* why_ = "";
   int64_t rejected_ = 0;
 };

@@ -647,18 +647,23 @@ class ControllerNode::Impl {
 
   enum class Afresh { kNewStream, kNotFollowing, kNewPath };
 
-  // A new stream that is the robot we command, following: its ticks continue
-  // our last command's within RobotLink's skip, and its tool is within the
-  // following bound of it (its time stamps stepped, a clock set). Its
-  // distance from that command (m), or -1.
-  double same_robot_following(const State& st) const {
-    if (!answered_ || following_.config().bound_m <= 0 || st.tick <= 0 || last_command_.tick > st.tick ||
-        st.tick - last_command_.tick > kSameRobotTicks || static_cast<int>(last_command_.commanded.size()) != n_)
+  // When `st` continues our last command's ticks within RobotLink's skip: its
+  // tool's distance from that command (m), else -1.
+  double from_last_command(const State& st) const {
+    if (!answered_ || st.tick <= 0 || last_command_.tick > st.tick || st.tick - last_command_.tick > kSameRobotTicks ||
+        static_cast<int>(last_command_.commanded.size()) != n_)
       return -1;
-    const double d = (chain_.forward_raw(st.measured.data()).translation() -
-                      chain_.forward_raw(last_command_.commanded.data()).translation())
-                         .norm();
-    return d <= following_.config().bound_m ? d : -1;
+    return (chain_.forward_raw(st.measured.data()).translation() -
+            chain_.forward_raw(last_command_.commanded.data()).translation())
+        .norm();
+  }
+
+  // A new stream that is the robot we command, following: it continues our
+  // last command and its tool is within the following bound of it (its time
+  // stamps stepped, a clock set). Its distance from that command (m), or -1.
+  double same_robot_following(const State& st) const {
+    const double d = from_last_command(st);
+    return following_.config().bound_m > 0 && d >= 0 && d <= following_.config().bound_m ? d : -1;
   }
 
   // A new robot stream (the first, a restarted robot, or the same robot after
@@ -668,7 +673,12 @@ class ControllerNode::Impl {
   // re-timed), ours not following its commands, or ours on a new path (the
   // seam model starts again).
   bool take_over(State& st, const std::vector<double>* programmed, Afresh why = Afresh::kNewStream) {
-    const double following_m = why == Afresh::kNotFollowing ? -1.0 : same_robot_following(st);
+    // On a new path the stream goes on and the robot follows (not_following() is judged first): the
+    // command in effect is our last one, whatever the following bound (0: off) or the robot's lag.
+    const double following_m = why == Afresh::kNotFollowing ? -1.0
+                               : why == Afresh::kNewPath    ? from_last_command(st)
+                                                            : same_robot_following(st);
+    if (why == Afresh::kNewStream) last_path_distance_ = kNoPathDistance;  // from before a stand-by or refusal
     if (core_used_) fresh_core(/*same_stream=*/why != Afresh::kNewStream);
     if (!programmed_for(st, programmed)) return false;
     core_used_ = true;  // the program has been asked for this tick: a later try needs a fresh one

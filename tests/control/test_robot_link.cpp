@@ -87,8 +87,8 @@ TEST(RobotLink, ACopyOfTheFirstStateIsNotASecondState) {
   EXPECT_EQ(offer(link, stray), LinkVerdict::kWaiting);
   stray.received_us += 30;
   EXPECT_EQ(offer(link, stray), LinkVerdict::kWaiting) << "a copy received 30 us later";
-  stray.received_us += 1500;
-  EXPECT_EQ(offer(link, stray), LinkVerdict::kWaiting) << "and another, within 2 ms of the first";
+  stray.received_us += 9000;
+  EXPECT_EQ(offer(link, stray), LinkVerdict::kWaiting) << "and another, within 10 ms of the first";
   EXPECT_FALSE(link.locked());
   robot.received_us = stray.received_us + 100;
   EXPECT_EQ(offer(link, robot), LinkVerdict::kWaiting) << "does not continue the stray state";

@@ -204,19 +204,21 @@ def t_duplicated_states(ctx):
     (tick 800) a forged next state, its time stamp 1 s off and joints 1 mrad off, sent twice back to back.
     Before, the copy confirmed each as a new robot stream (RobotLink counted the same state again as a
     second state, as from a lockstep robot re-sending it) and the controller answered it, taking the robot
-    over from its joints. Expected: a copy received within 2 ms is not a second state; neither is answered
+    over from its joints. Expected: a copy received within 10 ms is not a second state; neither is answered
     (both mid-run copies refused and counted, rejected_jump = 2); every command bit-identical to rectify-run's
     run."""
     ref, ref_csv = M.inprocess(ctx, "inprocess")
     clean = M.lockstep_logged(ctx, "clean")
     start = M.msgs(clean.log, "RECTIFY_JOINT_STATE")[0]
     T = H.types()
-    sent = []
+    sent, gaps = [], []
 
     def twice(lc, m):
         data = m.encode()
+        t0 = time.monotonic()
         lc.publish("RECTIFY_JOINT_STATE", data)
         lc.publish("RECTIFY_JOINT_STATE", data)
+        gaps.append(time.monotonic() - t0)
 
     def stray(ctx, run):
         m = T["RECTIFY_JOINT_STATE"]()
@@ -249,8 +251,16 @@ def t_duplicated_states(ctx):
         finally:
             lc.unsubscribe(sub)
 
-    run = M.lockstep_logged(ctx, "duplicated", before_sim=stray, during=forge)
+    for attempt in range(3):
+        # Copies sent 5 ms or more apart (this process preempted between them, on a loaded machine)
+        # come near RobotLink's 10 ms for a re-send: such a run shows little; run again.
+        del sent[:], gaps[:]
+        run = M.lockstep_logged(ctx, "duplicated-%d" % attempt, before_sim=stray, during=forge)
+        if max(gaps, default=0.0) < 5e-3:
+            break
+        print("attempt %d: copies sent %.2f ms apart: again" % (attempt, 1e3 * max(gaps)))
     check(len(sent) == 2, "could only send %s" % sent)
+    check(max(gaps) < 5e-3, "could not send the copies within 5 ms of each other (%.2f ms)" % (1e3 * max(gaps)))
     last = last_status(run.log)
     check(last.rejected_jump == 2, "rejected_jump = %d, expected 2 (the forged state and its copy); last_error %r"
           % (last.rejected_jump, last.last_error))
@@ -1135,11 +1145,15 @@ def t_path_distance_jumps(ctx):
     r = subprocess.run([ctx.args.controller, "-s", scenario, "--print-config"], capture_output=True, text=True,
                        timeout=30)
     check(r.returncode == 0, "--print-config exited %d: %s" % (r.returncode, r.stderr))
-    cfg = ctx.path("controller.toml")
+    cfg, cfg_off = ctx.path("controller.toml"), ctx.path("controller-watchdog-off.toml")
     with open(cfg, "w") as f:
         f.write(r.stdout)
-    for label, jump_m, at_s, ticks in (("glitch", 1000.0, 1.5, 10), ("reset", -0.05, 1.5, 0)):
-        run = M.lockstep_logged(ctx, label, scenario=scenario, ctl_mode=["--config", cfg, "--exit-when-idle-s", "1"],
+    check("max_following_error_m = -1\n" in r.stdout, "--print-config has no max_following_error_m = -1")
+    with open(cfg_off, "w") as f:  # the following watchdog off: no following bound to judge the robot by
+        f.write(r.stdout.replace("max_following_error_m = -1\n", "max_following_error_m = 0\n"))
+    for label, jump_m, at_s, ticks, config in (("glitch", 1000.0, 1.5, 10, cfg), ("reset", -0.05, 1.5, 0, cfg),
+                                               ("glitch-watchdog-off", 1000.0, 1.5, 10, cfg_off)):
+        run = M.lockstep_logged(ctx, label, scenario=scenario, ctl_mode=["--config", config, "--exit-when-idle-s", "1"],
                                 sim_args=["--fault-path-distance-m", str(jump_m), "--fault-path-distance-at-s",
                                           str(at_s), "--fault-path-distance-ticks", str(ticks)])
         err = ctx.procs.output(run.ctl)

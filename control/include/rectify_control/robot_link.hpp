@@ -13,9 +13,10 @@
 // state of the robot continues the lock and resets the candidate. The first
 // lock needs the same confirmation, so the first state heard is not
 // trusted on its own either. A copy of a state (a datagram duplicated by the
-// network, a relay or a forger) is not a second state: the same state again
-// confirms only when received `repeat_confirm_gap_us` or more after it, as
-// from a lockstep robot re-sending the state it waits on.
+// network or a relay) is not a second state: the same state again confirms
+// only when received `repeat_confirm_gap_us` or more after it, as from a
+// lockstep robot re-sending the state it waits on. (A forger that spaces its
+// copies, or sends two ticks in a row, still is: LCM has no sender identity.)
 //
 // Pure logic: no clock, no I/O, no allocation after construction.
 #pragma once
@@ -39,9 +40,10 @@ struct RobotLinkConfig {
   // Consecutive states that must continue a new stream before it is taken.
   int confirm_states = 2;
   // The same state again counts towards `confirm_states` only when received
-  // at least this long after it (a lockstep robot re-sends after 20 ms or
-  // more; a duplicated datagram comes within microseconds).
-  int64_t repeat_confirm_gap_us = 2000;
+  // at least this long after it: a lockstep robot re-sends after 20 ms and
+  // then every 200 ms; a duplicated datagram comes within microseconds, and
+  // half the 20 ms leaves room for a receiver stalled between the two.
+  int64_t repeat_confirm_gap_us = 10000;
   // Per joint, rad/s (the robot's own limits); a state whose joints moved
   // faster since the last one is not the robot's. Empty: not checked.
   std::vector<double> max_joint_speed_rad_s;

@@ -939,9 +939,10 @@ class ControllerNode::Impl {
     bus_.publish(ch_.status, &s);
   }
 
-  const ControllerOptions& o_;
+  // Copies: a caller's options and channels need not outlive the constructor.
+  const ControllerOptions o_;
   const ControllerSetup setup_;
-  const Channels& ch_;
+  const Channels ch_;
   MessageBus bus_;
   Chain chain_;
   std::unique_ptr<ControllerCore> core_;

@@ -65,6 +65,7 @@ struct ControllerSetup {
 
 class ControllerNode {
  public:
+  // Keeps copies of o, setup and ch; lcm must outlive the node.
   ControllerNode(const ControllerOptions& o, const ControllerSetup& setup, const Channels& ch, lcm::LCM& lcm);
   ~ControllerNode();
   ControllerNode(const ControllerNode&) = delete;

@@ -426,8 +426,9 @@ class SimNode::Impl {
     }
   }
 
-  const SimOptions& o_;
-  const Channels& ch_;
+  // Copies: a caller's options and channels need not outlive the constructor.
+  const SimOptions o_;
+  const Channels ch_;
   MessageBus bus_;
   rectify::apps::RejectLog reject_;
   MalformedCounter malformed_;

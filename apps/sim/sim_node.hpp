@@ -53,6 +53,7 @@ struct SimOptions {
 
 class SimNode {
  public:
+  // Keeps copies of o and ch (and what it needs of s); lcm must outlive the node.
   SimNode(const SimOptions& o, const rectify::Scenario& s, const Channels& ch, lcm::LCM& lcm);
   ~SimNode();
   SimNode(const SimNode&) = delete;

@@ -15,3 +15,10 @@ foreach(bin ${cli_binaries})
             --source ${PROJECT_SOURCE_DIR} --work ${CMAKE_CURRENT_BINARY_DIR}/work ${bin} $<TARGET_FILE:${bin}>)
   set_tests_properties(cli_${id} PROPERTIES LABELS cli TIMEOUT 120)
 endforeach()
+
+# rectify-controller's node in bridge mode on memq://, driven tick by tick (label unit).
+if(TARGET rectify_controller_node)
+  rectify_add_gtest(controller_node_bridge test_controller_node.cpp LIBS rectify_controller_node LABELS unit)
+  target_compile_definitions(controller_node_bridge PRIVATE RECTIFY_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
+  target_compile_options(controller_node_bridge PRIVATE -Werror)
+endif()

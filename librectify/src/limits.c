@@ -167,14 +167,13 @@ RECTIFY_INLINE double step_scale(const rectify_config *cfg, const int n, const d
          * below would leave s as it is. The margin covers the rounding of
          * either side (and, with forward kinematics, the band); a non-finite
          * bound fails the test. */
-        const double margin =
-            band < 1.0 ? (1.0 + 1e-9) / ((1.0 - RECTIFY_STEP_FK_BAND) * (1.0 - RECTIFY_STEP_FK_BAND)) : 1.0 + 1e-9;
+        const double margin = band < 1.0 ? (1.0 + 1e-9) / (band * band) : 1.0 + 1e-9;
         double d2 = 0.0;
         for (j = 0; j < n; ++j) {
             d2 += d[j] * d[j];
         }
         d2 *= s * s;
-        if (row_norm2[0] * d2 * margin < cfg->max_step_linear_m * cfg->max_step_linear_m &&
+        if (band > 0.0 && row_norm2[0] * d2 * margin < cfg->max_step_linear_m * cfg->max_step_linear_m &&
             row_norm2[1] * d2 * margin < cfg->max_step_angular_rad * cfg->max_step_angular_rad) {
             return s;
         }
@@ -291,13 +290,22 @@ static double fk_step_scale(const rectify_config *cfg, const int n, const double
  * rough a measure of the move from there (about this fraction of it). */
 #define RECTIFY_STEP_JACOBIAN_REACH 1e-4
 
+/* Through a Jacobian taken `reach` rad (the largest joint difference) from
+ * where the move starts, the move's measure may be short by up to about this
+ * times reach, as a fraction of it: a six-joint arm 0.1 rad from the program
+ * shows 0.85 per rad (a step measured at 0.92 bounds truly at one), so ten
+ * times that. A move that close to a bound is measured again at the start. */
+#define RECTIFY_STEP_JACOBIAN_DRIFT 10.0
+
 /*
  * The motion-safety stage, after every other limit: the move from the
  * command in effect (`from`, inside the joint limits) is scaled down, its
  * direction kept, to the per-step bounds. The frame's move is measured
  * through the step's Jacobian; when the command in effect is not where that
- * was taken (catching up after a takeover or a program jump) and the bound
- * acts, through a second Jacobian at `from` (if that fails: no move). With
+ * was taken (catching up after a takeover or a program jump, or held off the
+ * program by a large correction) and the bound acts or the move comes near it
+ * (RECTIFY_STEP_JACOBIAN_DRIFT), through a second Jacobian at `from` (if that
+ * fails: no move). With
  * forward kinematics given, a move within RECTIFY_STEP_FK_BAND of a frame
  * bound by that first-order measure is measured by the forward kinematics
  * too and scaled until it is within the bounds there as well. Scaling keeps
@@ -308,20 +316,25 @@ RECTIFY_INLINE void limit_command_step(const rectify_config *cfg, const int n, c
                                        const double *programmed, rectify_step_output *o, rectify_fk_pose *pose)
 {
     double *commanded = o->commanded;
-    double d[RECTIFY_MAX_JOINTS] = {0.0}, s;
+    double d[RECTIFY_MAX_JOINTS] = {0.0}, s, reach = 0.0;
     const double band = cfg->forward_kinematics != NULL ? 1.0 - RECTIFY_STEP_FK_BAND : 1.0;
-    int j, far = 0, near;
+    int j, far, near;
     for (j = 0; j < n; ++j) {
         d[j] = commanded[j] - from[j];
     }
-    s = step_scale(cfg, n, d, jacobian, row_norm2, band, &near);
+    if (jacobian_at != NULL) {
+        for (j = 0; j < n; ++j) {
+            const double a = fabs(from[j] - jacobian_at[j]);
+            reach = a > reach ? a : reach;
+        }
+    }
+    far = reach > RECTIFY_STEP_JACOBIAN_REACH;
+    /* Measured where the Jacobian was taken, a move this near a bound may be over it from `from`. */
+    s = step_scale(cfg, n, d, jacobian, row_norm2, far ? band - RECTIFY_STEP_JACOBIAN_DRIFT * reach : band, &near);
     if (!(s < 1.0) && !near) {
         return;
     }
-    for (j = 0; j < n; ++j) {
-        far |= jacobian_at != NULL && fabs(from[j] - jacobian_at[j]) > RECTIFY_STEP_JACOBIAN_REACH;
-    }
-    if (far && s < 1.0) {
+    if (far) {
         double jacobian_from[RECTIFY_TASK_DIM * RECTIFY_MAX_JOINTS];
         memset(jacobian_from, 0, sizeof jacobian_from);
         s = cfg->jacobian(cfg->user, from, n, jacobian_from) == 0 && all_finite(jacobian_from, 6 * n)

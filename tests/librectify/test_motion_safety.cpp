@@ -5,6 +5,7 @@
 // bound is not taken over; out-of-range gains and absurd inputs are refused;
 // one bad sensor sample does not end the stream. Each test names the case it
 // guards; the property test at the end drives all of them at random.
+#include "rectify_test_peek.h"
 #include "rectify_test_support.h"
 
 #include <algorithm>
@@ -609,6 +610,70 @@ TEST(SafetyForwardKinematics, WhenItFailsTheFirstOrderBoundStands)
     EXPECT_EQ(failing.linear, first_order.linear);
     EXPECT_EQ(failing.angular, first_order.angular);
     EXPECT_EQ(failing.limited_steps, first_order.limited_steps);
+}
+
+// The move of a step is measured through the step's Jacobian, taken at the
+// programmed joints (RECTIFY_JACOBIAN_AT_PROGRAMMED), while it starts from the
+// command in effect, which a large correction holds far from them. There the
+// first-order measure is off by more than the forward kinematics' band: a
+// step it put just inside the bound could truly be over it (before: 0.100134
+// mm against 0.1 mm, rectify-controller catching up after a servo gap with a
+// 0.038 rad correction). Steps of 0.95-1.0 bounds by that Jacobian, in 40
+// directions, from commands 0.01-0.1 rad away from the program.
+TEST(SafetyForwardKinematics, AMoveMeasuredThroughAJacobianTakenFarAwayIsWithinTheBound)
+{
+    Spatial6 arm;
+    std::mt19937_64 rng(20261225);
+    std::uniform_real_distribution<double> uni(-1.0, 1.0);
+    for (const bool with_fk : {true, false}) {
+        rectify_config cfg;
+        rectify_config_default(&cfg, 6);
+        cfg.jacobian = Spatial6::jacobian;
+        cfg.forward_kinematics = with_fk ? Spatial6::forward : nullptr;
+        cfg.user = &arm;
+        double worst = 0.0;
+        int measured = 0;
+        for (int trial = 0; trial < 40; ++trial) {
+            double programmed[6], from[6], d[6], jac[36];
+            const double away = 0.01 + 0.09 * (trial % 10) / 9.0;
+            for (int j = 0; j < 6; ++j) {
+                programmed[j] = 0.8 * uni(rng) + (j == 2 ? -0.6 : 0.0) + (j == 4 ? 0.8 : 0.0);
+                from[j] = programmed[j] + away * uni(rng);
+                d[j] = uni(rng);
+            }
+            ASSERT_EQ(Spatial6::jacobian(&arm, programmed, 6, jac), 0);
+            double v[6] = {}, row_norm2[2] = {0.0, 0.0};
+            for (int j = 0; j < 6; ++j) {
+                for (int i = 0; i < 6; ++i) {
+                    v[i] += jac[j * 6 + i] * d[j];
+                    row_norm2[i < 3 ? 0 : 1] += jac[j * 6 + i] * jac[j * 6 + i];
+                }
+            }
+            const double lin = std::sqrt(v[0] * v[0] + v[1] * v[1] + v[2] * v[2]);
+            double p0[3], r0[9];
+            arm.pose(from, p0, r0);
+            for (double x = 0.95; x <= 1.0; x += 0.0025) {
+                rectify_step_output o{};
+                for (int j = 0; j < 6; ++j) {
+                    o.commanded[j] = from[j] + d[j] * x * cfg.max_step_linear_m / lin;
+                    o.correction[j] = o.commanded[j] - programmed[j];
+                }
+                rectify_fk_pose pose{};
+                rectify_limit_command_step(&cfg, from, jac, row_norm2, programmed, programmed, &o, &pose);
+                double p[3], r[9];
+                arm.pose(o.commanded, p, r);
+                const double moved = std::sqrt((p[0] - p0[0]) * (p[0] - p0[0]) + (p[1] - p0[1]) * (p[1] - p0[1]) +
+                                               (p[2] - p0[2]) * (p[2] - p0[2]));
+                worst = std::max(worst, moved / cfg.max_step_linear_m);
+                ++measured;
+            }
+        }
+        SCOPED_TRACE(with_fk ? "with forward kinematics" : "through the Jacobian alone");
+        EXPECT_GT(measured, 800);
+        // With it: exact. Without it: first order at the move's start, a few 1e-5 here.
+        EXPECT_LE(worst, with_fk ? 1.0 + 1e-12 : 1.0 + 1e-3) << "the worst true move, in bounds";
+        EXPECT_GT(worst, 0.99);
+    }
 }
 
 // ------------------------------------------------------------ sensor stream

@@ -108,7 +108,8 @@ struct RandomArm {
     int calls = 0;
     int failed = 0;
     double last_J[kDim * kMaxJ] = {};
-    double first_J[kDim * kMaxJ] = {}; // the step's first Jacobian (what a fault step holds on to)
+    double first_J[kDim * kMaxJ] = {};                // the step's first Jacobian (what a fault step holds on to)
+    double first_q[kMaxJ] = {}, second_q[kMaxJ] = {}; // where the step's first and second were taken
     double fk_a[kMaxJ] = {}, fk_b[kMaxJ] = {};
 };
 
@@ -116,6 +117,9 @@ int arm_jacobian(void *user, const double *q, int n, double *jac)
 {
     RandomArm *a = static_cast<RandomArm *>(user);
     ++a->calls;
+    if (a->calls <= 2) {
+        std::memcpy(a->calls == 1 ? a->first_q : a->second_q, q, sizeof(double) * static_cast<size_t>(n));
+    }
     if (a->fail_next) {
         a->failed = 1;
         return 1;
@@ -686,8 +690,16 @@ bool do_step(Case &c)
     std::memset(&out, 0xA5, sizeof out);
     const rectify_error got = rectify_step(&c.ctl, &in, &out);
     PROP_CHECK(c.arm.calls <= 2, "bounded work: " << c.arm.calls << " Jacobian callbacks in one step");
-    PROP_CHECK(c.arm.calls <= 1 || (got == RECTIFY_OK && (out.limits & RECTIFY_LIMIT_COMMAND_STEP)),
-               "a second Jacobian callback, but the per-step bound did not act");
+    // A second one only for the per-step bound, at a command in effect far (over 1e-4 rad) from the
+    // first: the bound acted, or the move came near it (measured through the first, it may be short).
+    double second_far = 0.0;
+    for (int j = 0; j < c.arm.n; ++j) {
+        second_far = std::max(second_far, std::fabs(c.arm.second_q[j] - c.arm.first_q[j]));
+    }
+    PROP_CHECK(c.arm.calls <= 1 || (got == RECTIFY_OK && second_far > 1e-4),
+               "a second Jacobian callback, but not for the per-step bound far from the first ("
+                   << second_far << " rad away; bound acted: " << ((out.limits & RECTIFY_LIMIT_COMMAND_STEP) != 0u)
+                   << ")");
     // The first step takes over only measured joints within the takeover bound.
     const bool first_measured = codes.empty() && c.m.steps == 0 && in.has_measured;
     if (first_measured) {
@@ -703,7 +715,7 @@ bool do_step(Case &c)
         for (int i = 0; i < kDim && within; ++i) {
             double v = 0.0;
             for (int j = 0; j < n; ++j) {
-                v += c.arm.last_J[j * kDim + i] * (in.measured[j] - in.programmed[j]);
+                v += c.arm.first_J[j * kDim + i] * (in.measured[j] - in.programmed[j]);
             }
             (i < 3 ? lin2 : ang2) += v * v;
         }
@@ -910,7 +922,8 @@ bool do_step(Case &c)
     }
     if (!fault && out.limits == 0u && n >= m_rows && out.manipulability > 0.0 &&
         out.manipulability >= cfg.manipulability_threshold) {
-        // Hadamard ratio w / prod |row|: 1 for orthogonal rows, -> 0 when ill-conditioned.
+        // Of the step's Jacobian (the first: a second may measure the per-step bound). Hadamard
+        // ratio w / prod |row|: 1 for orthogonal rows, -> 0 when ill-conditioned.
         double rows_prod = 1.0, cn = 0.0, rn = 0.0;
         for (int i = 0; i < kDim; ++i) {
             if (!(cfg.task_axes & (1u << i))) {
@@ -918,7 +931,7 @@ bool do_step(Case &c)
             }
             double s = 0.0;
             for (int j = 0; j < n; ++j) {
-                s += c.arm.last_J[j * kDim + i] * c.arm.last_J[j * kDim + i];
+                s += c.arm.first_J[j * kDim + i] * c.arm.first_J[j * kDim + i];
             }
             rows_prod *= std::sqrt(s);
         }
@@ -933,7 +946,7 @@ bool do_step(Case &c)
                 }
                 double v = 0.0, r_i = 0.0;
                 for (int j = 0; j < n; ++j) {
-                    const double Jij = c.arm.last_J[j * kDim + i];
+                    const double Jij = c.arm.first_J[j * kDim + i];
                     v += Jij * out.correction[j];
                     r_i += std::fabs(Jij) * 2.3e-16 * (std::fabs(in.programmed[j]) + std::fabs(out.commanded[j]));
                 }

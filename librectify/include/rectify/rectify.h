@@ -16,7 +16,8 @@
  * Work per call is bounded and independent of the data (at most two
  * LDL^T factorisations of a matrix of size <= 6 and three kinematics
  * callbacks per step: the Jacobian, a second Jacobian only while the
- * per-step bound holds back a command that is not where the program is, and
+ * per-step bound holds back a command that is not where the step's Jacobian
+ * was taken (where the program is), or a move near that bound starts there, and
  * the optional forward kinematics, which also measures a step within 1 % of
  * the frame bounds, at most five more calls and one or two in practice (the
  * last one is then also the command's pose, not taken again); in

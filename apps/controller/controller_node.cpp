@@ -81,11 +81,13 @@ SensorLockConfig sensor_lock_config(const ControllerSettings& c, const RobotLink
   return s;
 }
 
-// Each process draws its own share of the stand-by wait (CommandArbiter).
-CommandArbiterConfig arbiter_config() {
+// Each process draws its own share of the stand-by wait (CommandArbiter),
+// unless a test fixes it.
+CommandArbiterConfig arbiter_config(uint64_t seed) {
   CommandArbiterConfig c;
-  c.seed = std::random_device{}() ^ (static_cast<uint64_t>(::getpid()) << 32) ^
-           static_cast<uint64_t>(std::chrono::steady_clock::now().time_since_epoch().count());
+  c.seed = seed != 0 ? seed
+                     : std::random_device{}() ^ (static_cast<uint64_t>(::getpid()) << 32) ^
+                           static_cast<uint64_t>(std::chrono::steady_clock::now().time_since_epoch().count());
   return c;
 }
 
@@ -102,7 +104,7 @@ class ControllerNode::Impl {
         link_(link_config(setup.robot, chain_)),
         rate_(rate_config(link_config(setup.robot, chain_))),
         following_(following_config(setup.controller, setup.robot)),
-        arbiter_(arbiter_config()),
+        arbiter_(arbiter_config(o.standby_wait_seed)),
         sensor_lock_(sensor_lock_config(setup.controller, link_config(setup.robot, chain_))),
         reject_("rectify-controller"),
         malformed_(&reject_) {

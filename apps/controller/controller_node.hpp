@@ -47,6 +47,9 @@ struct ControllerOptions {
   // Non-empty: follow only the seam sensor of this seam_offset_t.sensor_id;
   // empty: the first one with an accepted sample (SensorLock).
   std::string seam_sensor_id;
+  // The random share of a stand-by's wait (CommandArbiter) from this seed;
+  // 0: one of its own per process (two controllers must not draw alike).
+  uint64_t standby_wait_seed = 0;
 };
 
 // What the controller is made of: settings only, no files.

@@ -138,47 +138,85 @@ int rectify_within_takeover(const rectify_config *cfg, const double *jacobian, c
 }
 
 /* A move through the Jacobian this close to a frame bound (this fraction of
- * it) is measured again by the forward kinematics, when given: the first-order
- * measure may be short of the true move by a few 1e-4 of it. */
+ * it), beyond what first order may miss (below), is measured again by the
+ * forward kinematics, when given. */
 #define RECTIFY_STEP_FK_BAND 1e-2
+
+/* Column k of a serial chain's Jacobian (revolute or prismatic joints, the
+ * frame on the last link) turns, as joint j moves, by at most the largest
+ * column per rad: its rate of change is an axis crossed with column k or
+ * with column j. So the true move of the frame for joints moving by sd from
+ * `from`, measured through a Jacobian taken `away` (rad, summed over the
+ * joints) from there, differs from that measure by at most
+ * C |sd|_1 (away + |sd|_1 / 2), to first order in `away` (the half: the move's
+ * own curvature), C the largest column's norm, bounded here by the rows'
+ * Frobenius norm: in metres at the origin, in rad in rotation. */
+RECTIFY_INLINE double first_order_miss(const double c, const double l1, const double away)
+{
+    return c * l1 * (away + 0.5 * l1);
+}
 
 /* The largest fraction s <= 1 of the move d that keeps each joint within
  * max_step_rad and the frame's origin within the linear and angular bounds
- * through `jacobian` (NULL: joints only). The frame's move is measured on
- * the move already scaled to the joint bounds (a far target would overflow
- * J d); a move it cannot measure (not finite) is no move at all. *near is set
- * when the measured move comes within RECTIFY_STEP_FK_BAND of a frame bound
- * (only looked for when `band` < 1, i.e. with forward kinematics). */
+ * through `jacobian` (NULL: joints only), taken `away` rad (summed over the
+ * joints) from where the move starts (< 0: not known). The frame's move is
+ * measured on the move already scaled to the joint bounds (a far target
+ * would overflow J d); a move it cannot measure (not finite) is no move at
+ * all. *near is set when the measured move, with what first order may miss
+ * (first_order_miss), comes within `band` of a frame bound (always when
+ * `away` is not known). */
 RECTIFY_INLINE double step_scale(const rectify_config *cfg, const int n, const double *d, const double *jacobian,
-                                 const double *row_norm2, const double band, int *near)
+                                 const double *row_norm2, const double band, const double away, int *near)
 {
-    double s = 1.0;
+    double s = 1.0, l1 = 0.0, c_lin, c_ang;
     int i, j;
     *near = 0;
     for (j = 0; j < n; ++j) {
         const double a = fabs(d[j]);
+        l1 += a;
         if (a > cfg->max_step_rad[j] && cfg->max_step_rad[j] / a < s) {
             s = cfg->max_step_rad[j] / a;
         }
     }
-    if (jacobian != NULL && row_norm2 != NULL && row_norm2[0] >= 0.0) {
-        /* |J_lin sd|^2 <= |J_lin|_F^2 |sd|^2 (Cauchy-Schwarz, row by row), so
-         * a move this far inside both bounds needs no J (sd): the product
-         * below would leave s as it is. The margin covers the rounding of
-         * either side (and, with forward kinematics, the band); a non-finite
-         * bound fails the test. */
-        const double margin = band < 1.0 ? (1.0 + 1e-9) / (band * band) : 1.0 + 1e-9;
-        double d2 = 0.0;
-        for (j = 0; j < n; ++j) {
-            d2 += d[j] * d[j];
-        }
-        d2 *= s * s;
-        if (band > 0.0 && row_norm2[0] * d2 * margin < cfg->max_step_linear_m * cfg->max_step_linear_m &&
-            row_norm2[1] * d2 * margin < cfg->max_step_angular_rad * cfg->max_step_angular_rad) {
-            return s;
-        }
+    if (jacobian == NULL) {
+        return s;
     }
-    if (jacobian != NULL) {
+    l1 *= s;
+    if (row_norm2 != NULL && row_norm2[0] >= 0.0) {
+        c_lin = sqrt(row_norm2[0]);
+        c_ang = sqrt(row_norm2[1]);
+        if (away >= 0.0 && band > 0.0) {
+            /* |J_lin sd| <= |J_lin|_F |sd| (Cauchy-Schwarz, row by row), so
+             * a move this far inside both bounds, with what first order may
+             * miss, needs no J (sd): the product below would leave s as it
+             * is and find it far from the bounds. The margin covers the
+             * rounding of either side; a non-finite bound fails the test. */
+            double d2 = 0.0, sd;
+            for (j = 0; j < n; ++j) {
+                d2 += d[j] * d[j];
+            }
+            sd = s * sqrt(d2);
+            if ((c_lin * sd + first_order_miss(c_lin, l1, away)) * (1.0 + 1e-9) < band * cfg->max_step_linear_m &&
+                (c_ang * sd + first_order_miss(c_ang, l1, away)) * (1.0 + 1e-9) < band * cfg->max_step_angular_rad) {
+                return s;
+            }
+        }
+    } else {
+        double lin2 = 0.0, ang2 = 0.0;
+        for (j = 0; j < n; ++j) {
+            for (i = 0; i < RECTIFY_TASK_DIM; ++i) {
+                const double x = jacobian[j * 6 + i];
+                if (i < 3) {
+                    lin2 += x * x;
+                } else {
+                    ang2 += x * x;
+                }
+            }
+        }
+        c_lin = sqrt(lin2);
+        c_ang = sqrt(ang2);
+    }
+    {
         double v[RECTIFY_TASK_DIM] = {0.0}, lin2 = 0.0, ang2 = 0.0, lin, ang, s_frame = 1.0;
         /* v = J (s d), column by column: each v[i] still sums over j in
          * order, so the same bits as row by row, with an inner loop of
@@ -201,7 +239,9 @@ RECTIFY_INLINE double step_scale(const rectify_config *cfg, const int n, const d
         if (!is_finite(lin) || !is_finite(ang)) {
             return 0.0;
         }
-        *near = lin > band * cfg->max_step_linear_m || ang > band * cfg->max_step_angular_rad;
+        *near = away < 0.0 ? l1 > 0.0
+                           : lin + first_order_miss(c_lin, l1, away) > band * cfg->max_step_linear_m ||
+                                 ang + first_order_miss(c_ang, l1, away) > band * cfg->max_step_angular_rad;
         if (lin > cfg->max_step_linear_m) {
             s_frame = cfg->max_step_linear_m / lin;
         }
@@ -290,33 +330,27 @@ static double fk_step_scale(const rectify_config *cfg, const int n, const double
  * rough a measure of the move from there (about this fraction of it). */
 #define RECTIFY_STEP_JACOBIAN_REACH 1e-4
 
-/* Through a Jacobian taken `reach` rad (the largest joint difference) from
- * where the move starts, the move's measure may be short by up to about this
- * times reach, as a fraction of it: a six-joint arm 0.1 rad from the program
- * shows 0.85 per rad (a step measured at 0.92 bounds truly at one), so ten
- * times that. A move that close to a bound is measured again at the start. */
-#define RECTIFY_STEP_JACOBIAN_DRIFT 10.0
-
 /*
  * The motion-safety stage, after every other limit: the move from the
  * command in effect (`from`, inside the joint limits) is scaled down, its
  * direction kept, to the per-step bounds. The frame's move is measured
  * through the step's Jacobian; when the command in effect is not where that
  * was taken (catching up after a takeover or a program jump, or held off the
- * program by a large correction) and the bound acts or the move comes near it
- * (RECTIFY_STEP_JACOBIAN_DRIFT), through a second Jacobian at `from` (if that
- * fails: no move). With
- * forward kinematics given, a move within RECTIFY_STEP_FK_BAND of a frame
- * bound by that first-order measure is measured by the forward kinematics
- * too and scaled until it is within the bounds there as well. Scaling keeps
- * the command between two points inside the joint limits, so inside them too.
+ * program by a large correction) and the bound acts or the move comes near
+ * it (with what first order may miss from there), through a second Jacobian
+ * at `from` (if that fails: no move). With forward kinematics given, a move
+ * that comes near a frame bound (RECTIFY_STEP_FK_BAND, with what first order
+ * may miss) is measured by the forward kinematics too and scaled until it is
+ * within the bounds there as well; on a kinematics fault (the Jacobian is
+ * the last good one, taken elsewhere) every move is. Scaling keeps the
+ * command between two points inside the joint limits, so inside them too.
  */
 RECTIFY_INLINE void limit_command_step(const rectify_config *cfg, const int n, const double *from,
                                        const double *jacobian, const double *row_norm2, const double *jacobian_at,
                                        const double *programmed, rectify_step_output *o, rectify_fk_pose *pose)
 {
     double *commanded = o->commanded;
-    double d[RECTIFY_MAX_JOINTS] = {0.0}, s, reach = 0.0;
+    double d[RECTIFY_MAX_JOINTS] = {0.0}, s, reach = 0.0, away = jacobian_at != NULL ? 0.0 : -1.0;
     const double band = cfg->forward_kinematics != NULL ? 1.0 - RECTIFY_STEP_FK_BAND : 1.0;
     int j, far, near;
     for (j = 0; j < n; ++j) {
@@ -326,11 +360,11 @@ RECTIFY_INLINE void limit_command_step(const rectify_config *cfg, const int n, c
         for (j = 0; j < n; ++j) {
             const double a = fabs(from[j] - jacobian_at[j]);
             reach = a > reach ? a : reach;
+            away += a;
         }
     }
     far = reach > RECTIFY_STEP_JACOBIAN_REACH;
-    /* Measured where the Jacobian was taken, a move this near a bound may be over it from `from`. */
-    s = step_scale(cfg, n, d, jacobian, row_norm2, far ? band - RECTIFY_STEP_JACOBIAN_DRIFT * reach : band, &near);
+    s = step_scale(cfg, n, d, jacobian, row_norm2, band, away, &near);
     if (!(s < 1.0) && !near) {
         return;
     }
@@ -338,7 +372,7 @@ RECTIFY_INLINE void limit_command_step(const rectify_config *cfg, const int n, c
         double jacobian_from[RECTIFY_TASK_DIM * RECTIFY_MAX_JOINTS];
         memset(jacobian_from, 0, sizeof jacobian_from);
         s = cfg->jacobian(cfg->user, from, n, jacobian_from) == 0 && all_finite(jacobian_from, 6 * n)
-                ? step_scale(cfg, n, d, jacobian_from, NULL, band, &near)
+                ? step_scale(cfg, n, d, jacobian_from, NULL, band, 0.0, &near)
                 : 0.0;
     }
     if (near && cfg->forward_kinematics != NULL) {

@@ -612,68 +612,144 @@ TEST(SafetyForwardKinematics, WhenItFailsTheFirstOrderBoundStands)
     EXPECT_EQ(failing.limited_steps, first_order.limited_steps);
 }
 
-// The move of a step is measured through the step's Jacobian, taken at the
-// programmed joints (RECTIFY_JACOBIAN_AT_PROGRAMMED), while it starts from the
-// command in effect, which a large correction holds far from them. There the
-// first-order measure is off by more than the forward kinematics' band: a
-// step it put just inside the bound could truly be over it (before: 0.100134
-// mm against 0.1 mm, rectify-controller catching up after a servo gap with a
-// 0.038 rad correction). Steps of 0.95-1.0 bounds by that Jacobian, in 40
-// directions, from commands 0.01-0.1 rad away from the program.
-TEST(SafetyForwardKinematics, AMoveMeasuredThroughAJacobianTakenFarAwayIsWithinTheBound)
+// Where the per-step bound's Jacobian is taken, relative to where the move
+// starts (`from`), and which way the move goes.
+enum class FarCase {
+    kFarAnyWay,          // at the programmed joints, 0.01-0.1 rad away; a random direction
+    kFarTurning,         // the same, a move of large joint steps that mostly turns the frame
+    kAtFromTurning,      // at `from` itself, the same move (second order only: its own curvature)
+    kFaultStaleJacobian, // a kinematics fault: the last good Jacobian, taken 0.01-0.1 rad away
+};
+
+// The worst true move (forward kinematics), as a fraction of the linear or
+// the angular bound, of steps the per-step bound let through, over 40
+// configurations and moves of 0.9-1.0 bounds as measured by the Jacobian
+// given to it (so the bound itself hardly acts, and what it does not
+// measure again stands).
+double worst_true_move(const FarCase which, const bool with_fk)
 {
     Spatial6 arm;
-    std::mt19937_64 rng(20261225);
+    std::mt19937_64 rng(20261225 + static_cast<int>(which));
     std::uniform_real_distribution<double> uni(-1.0, 1.0);
-    for (const bool with_fk : {true, false}) {
-        rectify_config cfg;
-        rectify_config_default(&cfg, 6);
-        cfg.jacobian = Spatial6::jacobian;
-        cfg.forward_kinematics = with_fk ? Spatial6::forward : nullptr;
-        cfg.user = &arm;
-        double worst = 0.0;
-        int measured = 0;
-        for (int trial = 0; trial < 40; ++trial) {
-            double programmed[6], from[6], d[6], jac[36];
-            const double away = 0.01 + 0.09 * (trial % 10) / 9.0;
-            for (int j = 0; j < 6; ++j) {
-                programmed[j] = 0.8 * uni(rng) + (j == 2 ? -0.6 : 0.0) + (j == 4 ? 0.8 : 0.0);
-                from[j] = programmed[j] + away * uni(rng);
-                d[j] = uni(rng);
+    rectify_config cfg;
+    rectify_config_default(&cfg, 6);
+    cfg.jacobian = Spatial6::jacobian;
+    cfg.forward_kinematics = with_fk ? Spatial6::forward : nullptr;
+    cfg.user = &arm;
+    const bool turning = which == FarCase::kFarTurning || which == FarCase::kAtFromTurning;
+    if (turning) {
+        cfg.max_step_angular_rad = 0.05; // joint steps of 4 mrad pass it: the linear bound decides
+    }
+    double worst = 0.0;
+    for (int trial = 0; trial < 40; ++trial) {
+        double programmed[6], from[6], d[6], jac[36], at[6], d_lin[6] = {};
+        const double away = which == FarCase::kAtFromTurning ? 0.0 : 0.01 + 0.09 * (trial % 10) / 9.0;
+        for (int j = 0; j < 6; ++j) {
+            programmed[j] = 0.8 * uni(rng) + (j == 2 ? -0.6 : 0.0) + (j == 4 ? 0.8 : 0.0);
+            from[j] = programmed[j] + away * uni(rng);
+            d[j] = uni(rng);
+            at[j] = which == FarCase::kAtFromTurning ? from[j] : programmed[j];
+        }
+        EXPECT_EQ(Spatial6::jacobian(&arm, at, 6, jac), 0);
+        if (turning) {
+            // d less its part that moves the origin (d - J_lin^T (J_lin J_lin^T)^-1 J_lin d), 4 mrad at
+            // its largest joint, plus d_lin = J_lin^T (J_lin J_lin^T)^-1 u for a unit linear move u.
+            double g[3][3] = {}, v[3] = {}, inv[3][3];
+            for (int r = 0; r < 3; ++r) {
+                for (int j = 0; j < 6; ++j) {
+                    v[r] += jac[j * 6 + r] * d[j];
+                    for (int c = 0; c < 3; ++c) {
+                        g[r][c] += jac[j * 6 + r] * jac[j * 6 + c];
+                    }
+                }
             }
-            ASSERT_EQ(Spatial6::jacobian(&arm, programmed, 6, jac), 0);
-            double v[6] = {}, row_norm2[2] = {0.0, 0.0};
+            const double det = g[0][0] * (g[1][1] * g[2][2] - g[1][2] * g[2][1]) -
+                               g[0][1] * (g[1][0] * g[2][2] - g[1][2] * g[2][0]) +
+                               g[0][2] * (g[1][0] * g[2][1] - g[1][1] * g[2][0]);
+            for (int r = 0; r < 3; ++r) {
+                for (int c = 0; c < 3; ++c) {
+                    const int r1 = (c + 1) % 3, r2 = (c + 2) % 3, c1 = (r + 1) % 3, c2 = (r + 2) % 3;
+                    inv[r][c] = (g[r1][c1] * g[r2][c2] - g[r1][c2] * g[r2][c1]) / det;
+                }
+            }
+            double u[3] = {uni(rng), uni(rng), uni(rng)}, largest = 0.0;
+            const double un = std::sqrt(u[0] * u[0] + u[1] * u[1] + u[2] * u[2]);
+            for (int j = 0; j < 6; ++j) {
+                for (int r = 0; r < 3; ++r) {
+                    for (int c = 0; c < 3; ++c) {
+                        d[j] -= jac[j * 6 + r] * inv[r][c] * v[c];
+                        d_lin[j] += jac[j * 6 + r] * inv[r][c] * u[c] / un;
+                    }
+                }
+                largest = std::max(largest, std::fabs(d[j]));
+            }
+            for (int j = 0; j < 6; ++j) {
+                d[j] *= 0.004 / largest;
+            }
+        }
+        double lin = 0.0, ang = 0.0, row_norm2[2] = {0.0, 0.0};
+        {
+            double v[6] = {};
             for (int j = 0; j < 6; ++j) {
                 for (int i = 0; i < 6; ++i) {
                     v[i] += jac[j * 6 + i] * d[j];
                     row_norm2[i < 3 ? 0 : 1] += jac[j * 6 + i] * jac[j * 6 + i];
                 }
             }
-            const double lin = std::sqrt(v[0] * v[0] + v[1] * v[1] + v[2] * v[2]);
-            double p0[3], r0[9];
-            arm.pose(from, p0, r0);
-            for (double x = 0.95; x <= 1.0; x += 0.0025) {
-                rectify_step_output o{};
-                for (int j = 0; j < 6; ++j) {
-                    o.commanded[j] = from[j] + d[j] * x * cfg.max_step_linear_m / lin;
-                    o.correction[j] = o.commanded[j] - programmed[j];
-                }
-                rectify_fk_pose pose{};
-                rectify_limit_command_step(&cfg, from, jac, row_norm2, programmed, programmed, &o, &pose);
-                double p[3], r[9];
-                arm.pose(o.commanded, p, r);
-                const double moved = std::sqrt((p[0] - p0[0]) * (p[0] - p0[0]) + (p[1] - p0[1]) * (p[1] - p0[1]) +
-                                               (p[2] - p0[2]) * (p[2] - p0[2]));
-                worst = std::max(worst, moved / cfg.max_step_linear_m);
-                ++measured;
-            }
+            lin = std::sqrt(v[0] * v[0] + v[1] * v[1] + v[2] * v[2]) / cfg.max_step_linear_m;
+            ang = std::sqrt(v[3] * v[3] + v[4] * v[4] + v[5] * v[5]) / cfg.max_step_angular_rad;
         }
-        SCOPED_TRACE(with_fk ? "with forward kinematics" : "through the Jacobian alone");
-        EXPECT_GT(measured, 800);
-        // With it: exact. Without it: first order at the move's start, a few 1e-5 here.
-        EXPECT_LE(worst, with_fk ? 1.0 + 1e-12 : 1.0 + 1e-3) << "the worst true move, in bounds";
-        EXPECT_GT(worst, 0.99);
+        double p0[3], r0[9];
+        arm.pose(from, p0, r0);
+        for (double x = 0.9; x <= 1.0; x += 0.0025) {
+            rectify_step_output o{};
+            for (int j = 0; j < 6; ++j) {
+                o.commanded[j] =
+                    from[j] + (turning ? d[j] + d_lin[j] * x * cfg.max_step_linear_m : d[j] * x / std::max(lin, ang));
+                o.correction[j] = o.commanded[j] - programmed[j];
+            }
+            rectify_fk_pose pose{};
+            if (which == FarCase::kFaultStaleJacobian) {
+                rectify_limit_command_step(&cfg, from, jac, nullptr, nullptr, programmed, &o, &pose);
+            } else {
+                rectify_limit_command_step(&cfg, from, jac, row_norm2, at, programmed, &o, &pose);
+            }
+            double p[3], r[9];
+            arm.pose(o.commanded, p, r);
+            const double moved = std::sqrt((p[0] - p0[0]) * (p[0] - p0[0]) + (p[1] - p0[1]) * (p[1] - p0[1]) +
+                                           (p[2] - p0[2]) * (p[2] - p0[2]));
+            worst =
+                std::max({worst, moved / cfg.max_step_linear_m, rotation_between(r0, r) / cfg.max_step_angular_rad});
+        }
     }
+    return worst;
+}
+
+// The move of a step is measured through the step's Jacobian, taken at the
+// programmed joints (RECTIFY_JACOBIAN_AT_PROGRAMMED), while it starts from the
+// command in effect, which a large correction holds far from them. In 0.4.5
+// a move the bound did not act on by that Jacobian was not measured again;
+// with the forward kinematics given, the worst true moves here were 1.085
+// bounds (and 0.100134 mm against 0.1 mm in rectify-controller catching up
+// after a servo gap with a 0.038 rad correction); 2.02 for a move of large
+// joint steps that mostly turns the frame (4 mrad, the angular bound opened
+// to let it), its origin's move measured at 0.9-1.0 of the linear bound;
+// 1.016 for that move measured where it starts (its own curvature); 1.038 on
+// a kinematics fault (the last good Jacobian, taken elsewhere). Now what
+// first order may miss is added before a move is judged clear of a bound,
+// and the forward kinematics has the last word.
+TEST(SafetyForwardKinematics, WhatFirstOrderMayMissIsMeasuredAgain)
+{
+    for (const FarCase which :
+         {FarCase::kFarAnyWay, FarCase::kFarTurning, FarCase::kAtFromTurning, FarCase::kFaultStaleJacobian}) {
+        SCOPED_TRACE("case " + std::to_string(static_cast<int>(which)));
+        const double exact = worst_true_move(which, true);
+        EXPECT_LE(exact, 1.0 + 1e-12) << "the worst true move, in bounds, with the forward kinematics";
+        EXPECT_GT(exact, 0.9) << "and the moves still come near the bound";
+    }
+    // Through the Jacobian alone, a move far from where the step's Jacobian
+    // was taken is measured again where it starts: first order there.
+    EXPECT_LE(worst_true_move(FarCase::kFarAnyWay, false), 1.0 + 1e-3);
 }
 
 // ------------------------------------------------------------ sensor stream

@@ -15,11 +15,12 @@
  *
  * Work per call is bounded and independent of the data (at most two
  * LDL^T factorisations of a matrix of size <= 6 and three kinematics
- * callbacks per step: the Jacobian, a second Jacobian only while the
- * per-step bound holds back a command that is not where the step's Jacobian
- * was taken (where the program is), or a move near that bound starts there, and
- * the optional forward kinematics, which also measures a step within 1 % of
- * the frame bounds, at most five more calls and one or two in practice (the
+ * callbacks per step: the Jacobian, a second Jacobian only when the command
+ * in effect is not where the step's Jacobian was taken (jacobian_point) and
+ * the per-step bound holds back a move from there or the move comes near
+ * it, and the optional forward kinematics, which also measures a step that
+ * comes within 1 % of the frame bounds with what first order may miss (and
+ * every moving step on a kinematics fault), at most five more calls and one or two in practice (the
  * last one is then also the command's pose, not taken again); in
  * PREDICTIVE mode a measurement also
  * scans at most RECTIFY_HISTORY_LEN history entries. RECTIFY_MODE_SEAM_MODEL
@@ -32,9 +33,11 @@
  * bound from the command last in effect (max_step_rad per joint, and
  * max_step_linear_m / max_step_angular_rad for the measurement frame's
  * origin and rotation: through the Jacobian, and also by the forward
- * kinematics when it is given, so that the true move is within them; to
- * first order only without it, where a step at the bound may come out a
- * few 1e-4 of it longer): the last OK command, the
+ * kinematics when it is given, so that the true move is within them, for a
+ * serial chain of revolute or prismatic joints; to first order only without
+ * it, where a step at the bound may come out a few 1e-4 of it longer, or a
+ * few % for large joint steps that mostly turn the frame): the last OK
+ * command, the
  * joints taken over by rectify_resume, or the measured joints given with the
  * first step. A step later than max_servo_gap_us after the previous one is a
  * servo gap: it holds the last command (RECTIFY_STATE_SERVO_GAP), and the

@@ -1,6 +1,7 @@
 // rectify::apps::ControllerNode in bridge mode on an in-process LCM
 // (memq://), driven tick by tick by a robot model written here: states whose
-// measured joints reach each command it follows 44 ms later, the program's
+// measured joints reach each command it follows 44 ms later (a pure delay;
+// the simulated arm lags about as much, as a first-order response), the program's
 // joints and path distance of tests/mp/short_look_ahead.toml (the seam model
 // on: it places samples by path distance), seam samples, and another
 // controller's commands when a case wants them. Deterministic (the stand-by
@@ -48,7 +49,7 @@ struct BridgeRobot {
 
   // The robot: the command in effect (the last one it followed), and the
   // joints it measures, which reach that command kLagTicks later.
-  static constexpr int kLagTicks = 11;  // 44 ms, the simulated arm's command lag
+  static constexpr int kLagTicks = 11;  // 44 ms
   Eigen::VectorXd target;
   std::vector<Eigen::VectorXd> targets_by_tick;  // target at the end of each tick (index: tick)
   int64_t tick = -1;
@@ -67,7 +68,8 @@ struct BridgeRobot {
   int64_t seam_seq = 0;
 
   // The per-tick bound, judged twice on the node's commands, at the tool
-  // point (the measurement frame: the tool link here) and at each joint:
+  // point and in rotation (the measurement frame: the tool link here) and at
+  // each joint, all three against the same reference:
   //  - the node's own: within the bound of its previous command, or of the
   //    measured joints of the state it answers (a take-over);
   //  - at the robot: each command it follows within the bound of the one
@@ -76,10 +78,10 @@ struct BridgeRobot {
   //    with the program meanwhile: within the following bound) and those
   //    right after another controller's (both commanding at once: the node
   //    stands back on hearing the other's second tick).
-  double bound_m = 0.0, joint_bound_rad = 0.0, following_bound_m = 0.0;
+  double bound_m = 0.0, angular_bound_rad = 0.0, joint_bound_rad = 0.0, following_bound_m = 0.0;
   bool have_own = false;
   Eigen::VectorXd last_own, answered_measured;
-  double worst_step_m = 0.0, worst_robot_step_m = 0.0, worst_resume_m = 0.0;
+  double worst_step = 0.0, worst_robot_step = 0.0, worst_resume_m = 0.0;  // bounds; m
   int64_t worst_step_tick = -1, worst_robot_step_tick = -1, over_bound = 0, robot_over_bound = 0, resumes = 0,
           resume_steps = 0;
   int64_t last_foreign_tick = std::numeric_limits<int64_t>::min() / 2, after_foreign = 0;
@@ -96,6 +98,7 @@ struct BridgeRobot {
     programmed_glitch = measured_glitch = Eigen::VectorXd::Zero(n);
     bound_m = scenario.controller.max_step_linear_m;
     joint_bound_rad = scenario.controller.max_step_joint_rad;
+    angular_bound_rad = scenario.controller.max_step_angular_rad;
     // What the watchdog lets commands run ahead of a robot that stands still: its bound, plus the steps
     // of its stand-still count (started again after each take-over) and the one it answers with.
     const rectify::control::FollowingConfig watchdog =
@@ -135,9 +138,17 @@ struct BridgeRobot {
     r->target = cmd;  // the robot follows it
   }
 
+  // The move from joints `a` to `b`, in bounds: the largest of the tool point's (the measurement
+  // frame's origin: the tool link here), its rotation's and each joint's against their bounds.
+  double in_bounds(const Eigen::VectorXd& a, const Eigen::VectorXd& b) const {
+    const Eigen::Isometry3d pa = chain->forward(a), pb = chain->forward(b);
+    const double lin = (pb.translation() - pa.translation()).norm();
+    const double ang = Eigen::AngleAxisd(pa.linear().transpose() * pb.linear()).angle();
+    const double joint = (b - a).cwiseAbs().maxCoeff();
+    return std::max({lin / bound_m, ang / angular_bound_rad, joint / joint_bound_rad});
+  }
+
   void judge_at_robot(const Eigen::VectorXd& cmd) {
-    const double step_m = (chain->forward(cmd).translation() - chain->forward(target).translation()).norm();
-    const double joint_rad = (cmd - target).cwiseAbs().maxCoeff();
     if (tick - last_foreign_tick <= kLagTicks + 2) {
       // The other controller's command just before: two commanding at once (the node stands by on
       // hearing the second tick of it; one forged command does not stop it), not the node's step.
@@ -149,36 +160,32 @@ struct BridgeRobot {
       // (the node's ran on meanwhile), and for its lag it stands still: the watchdog may take it
       // over again (once more up to that bound, back to where it is), as it cannot tell this from
       // a robot that still ignores its commands.
+      const double step_m = (chain->forward(cmd).translation() - chain->forward(target).translation()).norm();
       ++resume_steps;
       worst_resume_m = std::max(worst_resume_m, step_m);
       if (step_m > following_bound_m) ++robot_over_bound;
       return;
     }
-    if (step_m > worst_robot_step_m) {
-      worst_robot_step_m = step_m;
+    const double step = in_bounds(target, cmd);
+    if (step > worst_robot_step) {
+      worst_robot_step = step;
       worst_robot_step_tick = tick;
     }
-    if (step_m > bound_m * (1 + 1e-9) || joint_rad > joint_bound_rad * (1 + 1e-9)) ++robot_over_bound;
+    if (step > 1 + 1e-9) ++robot_over_bound;
   }
 
-  // The smaller of the steps from the node's last command and from the answered state's measured joints.
+  // Within the bound of the node's last command, or of the answered state's measured joints.
   void judge_step(const Eigen::VectorXd& cmd) {
-    const Eigen::Vector3d at = chain->forward(cmd).translation();
-    double step_m = (at - chain->forward(answered_measured).translation()).norm();
-    double joint_rad = (cmd - answered_measured).cwiseAbs().maxCoeff();
-    if (have_own) {
-      step_m = std::min(step_m, (at - chain->forward(last_own).translation()).norm());
-      joint_rad = std::min(joint_rad, (cmd - last_own).cwiseAbs().maxCoeff());
-    }
-    if (step_m > worst_step_m) {
-      worst_step_m = step_m;
+    double step = in_bounds(answered_measured, cmd);
+    if (have_own) step = std::min(step, in_bounds(last_own, cmd));
+    if (step > worst_step) {
+      worst_step = step;
       worst_step_tick = tick;
     }
-    if (step_m > bound_m * (1 + 1e-9) || joint_rad > joint_bound_rad * (1 + 1e-9)) {
+    if (step > 1 + 1e-9) {
       ++over_bound;
       if (std::getenv("RECTIFY_NODE_DEBUG"))
-        std::fprintf(stderr, "DEBUG node step %.6f mm joint %.6f rad at tick %lld\n", step_m * 1e3, joint_rad,
-                     static_cast<long long>(tick));
+        std::fprintf(stderr, "DEBUG node step %.6f bounds at tick %lld\n", step, static_cast<long long>(tick));
     }
     last_own = cmd;
     have_own = true;
@@ -284,9 +291,11 @@ TEST(ControllerNodeBridge, PathDistanceJumpWhileCommandingIsNamed) {
 }
 
 // Property (fixed seeds): whatever the robot, the network and other
-// controllers do, every command the node sends moves the tool, and each
-// joint, no more than the per-tick bound from its last command or from the
-// joints of the state it answers. Per tick, at random: the robot stops
+// controllers do, every command the node sends moves the tool point, its
+// rotation and each joint no more than the per-tick bound from its last
+// command or from the joints of the state it answers, and each command the
+// robot follows no more than that from the one in effect (see BridgeRobot
+// for the two exceptions). Per tick, at random: the robot stops
 // following for a while, states are lost (servo gaps) or re-sent, one
 // measured state jumps (refused), the programmed joints glitch, the path
 // distance jumps (for a few ticks or from then on), another controller
@@ -304,7 +313,7 @@ TEST(ControllerNodeBridge, EveryCommandWithinThePerTickBoundUnderRandomFaults) {
     std::mt19937_64 rng(seed);
     std::uniform_real_distribution<double> u(0.0, 1.0);
     const int64_t end = std::min<int64_t>(3000, r.player->ticks() - 20);
-    int64_t hold_until = -1, glitch_until = -1, path_glitch_until = -1, foreign_until = -1;
+    int64_t hold_until = -1, glitch_until = -1, path_glitch_until = -1, foreign_until = -1;  // ticks
     double seam_y = 0.0, seam_z = 0.0, path_glitch_m = 0.0;
     int64_t states = 0;
     while (r.tick < end) {
@@ -325,10 +334,11 @@ TEST(ControllerNodeBridge, EveryCommandWithinThePerTickBoundUnderRandomFaults) {
         r.programmed_glitch[static_cast<int>(u(rng) * r.n)] = (u(rng) - 0.5) * 0.02;
       } else if (x < 0.009) {
         r.measured_glitch[static_cast<int>(u(rng) * r.n)] = 0.05;
-      } else if (x < 0.010) {
-        path_glitch_m = u(rng) < 0.5 ? 1000.0 : -0.02;  // a glitch, or a reset from then on
-        path_glitch_until = path_glitch_m > 0 ? r.tick + 10 : std::numeric_limits<int64_t>::max();
-        r.path_offset_m += path_glitch_m;
+      } else if (x < 0.010 && r.tick >= path_glitch_until) {  // not while a glitch lasts
+        const bool glitch = u(rng) < 0.5;                     // 1 km ahead for 10 ticks, or 20 mm back from then on
+        path_glitch_m = glitch ? 1000.0 : 0.0;
+        path_glitch_until = glitch ? r.tick + 10 : -1;
+        r.path_offset_m += glitch ? 1000.0 : -0.02;
       } else if (x < 0.011 && r.tick > 300) {
         foreign_until = r.tick + 5 + static_cast<int64_t>(u(rng) * 150);
       }
@@ -349,27 +359,25 @@ TEST(ControllerNodeBridge, EveryCommandWithinThePerTickBoundUnderRandomFaults) {
         r.seam(seam_y + off, seam_z);
       }
     }
-    EXPECT_EQ(r.over_bound, 0) << "worst step " << r.worst_step_m * 1e3 << " mm at tick " << r.worst_step_tick
-                               << " (bound " << r.bound_m * 1e3 << " mm)";
-    EXPECT_EQ(r.robot_over_bound, 0) << "at the robot: worst step " << r.worst_robot_step_m * 1e3 << " mm at tick "
+    EXPECT_EQ(r.over_bound, 0) << "worst step " << r.worst_step << " bounds at tick " << r.worst_step_tick;
+    EXPECT_EQ(r.robot_over_bound, 0) << "at the robot: worst step " << r.worst_robot_step << " bounds at tick "
                                      << r.worst_robot_step_tick << ", worst on resuming " << r.worst_resume_m * 1e3
                                      << " mm";
-    // Not vacuous: it commanded most of the run, and was taken off it by the faults.
+    // Not vacuous: it commanded most of the run, and was taken off the robot by another
+    // controller, a path jump or a robot that stopped following.
     EXPECT_GT(static_cast<double>(r.own_command_ticks.size()), 0.5 * static_cast<double>(states));
-    EXPECT_GT(r.last_status.path_jumps + r.last_status.rejected_jump + r.last_status.foreign_commands, 0);
+    EXPECT_GT(r.last_status.path_jumps + r.last_status.foreign_commands + r.resumes, 0);
     std::printf(
-        "seed %llu: at the robot, worst step %.4f mm at tick %lld, worst of %lld resumes %.3f mm, %lld right"
+        "seed %llu: at the robot, worst step %.6f bounds at tick %lld, worst of %lld resumes %.3f mm, %lld right"
         " after another controller's\n",
-        static_cast<unsigned long long>(seed), r.worst_robot_step_m * 1e3,
-        static_cast<long long>(r.worst_robot_step_tick), static_cast<long long>(r.resumes), r.worst_resume_m * 1e3,
-        static_cast<long long>(r.after_foreign));
+        static_cast<unsigned long long>(seed), r.worst_robot_step, static_cast<long long>(r.worst_robot_step_tick),
+        static_cast<long long>(r.resumes), r.worst_resume_m * 1e3, static_cast<long long>(r.after_foreign));
     std::printf(
-        "seed %llu: %zu commands for %lld states, worst step %.4f mm at tick %lld; path_jumps %lld, "
+        "seed %llu: %zu commands for %lld states, worst step %.6f bounds at tick %lld; path_jumps %lld, "
         "rejected_jump %lld, foreign_commands %lld, command_step_limited %lld\n",
-        static_cast<unsigned long long>(seed), r.own_command_ticks.size(), static_cast<long long>(states),
-        r.worst_step_m * 1e3, static_cast<long long>(r.worst_step_tick),
-        static_cast<long long>(r.last_status.path_jumps), static_cast<long long>(r.last_status.rejected_jump),
-        static_cast<long long>(r.last_status.foreign_commands),
+        static_cast<unsigned long long>(seed), r.own_command_ticks.size(), static_cast<long long>(states), r.worst_step,
+        static_cast<long long>(r.worst_step_tick), static_cast<long long>(r.last_status.path_jumps),
+        static_cast<long long>(r.last_status.rejected_jump), static_cast<long long>(r.last_status.foreign_commands),
         static_cast<long long>(r.last_status.command_step_limited));
   }
 }

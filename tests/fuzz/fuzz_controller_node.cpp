@@ -364,8 +364,8 @@ struct World {
     c.utime = utime(k);
     c.tick = k;
     c.n = n;
-    const Eigen::VectorXd& q = programmed(k);
-    c.commanded.assign(q.data(), q.data() + n);
+    const Eigen::VectorXd& p = programmed(k);
+    c.commanded.assign(p.data(), p.data() + n);
     c.programmed = c.commanded;
     c.correction.assign(static_cast<size_t>(n), 0.0);
     c.seq = k;

@@ -7,6 +7,13 @@
 
 #include <string.h>
 
+/* Never inlined (gcc, clang): for a path the common step rarely takes. */
+#if defined(__GNUC__)
+#define RECTIFY_OUT_OF_LINE static __attribute__((noinline))
+#else
+#define RECTIFY_OUT_OF_LINE static
+#endif
+
 /*
  * Joint-space limits, in this order:
  *  1. position: each joint's correction is first projected into what its
@@ -326,51 +333,59 @@ static double fk_step_scale(const rectify_config *cfg, const int n, const double
     return 0.0;
 }
 
-/* Joints this far (rad) from where the step's Jacobian was taken make it too
- * rough a measure of the move from there (about this fraction of it). */
+/* Joints this far (rad, summed over them) from where the step's Jacobian was
+ * taken make it too rough a measure of the move from there (about this
+ * fraction of it). */
 #define RECTIFY_STEP_JACOBIAN_REACH 1e-4
 
-/*
- * The motion-safety stage, after every other limit: the move from the
- * command in effect (`from`, inside the joint limits) is scaled down, its
- * direction kept, to the per-step bounds. The frame's move is measured
- * through the step's Jacobian; when the command in effect is not where that
- * was taken (catching up after a takeover or a program jump, or held off the
- * program by a large correction) and the bound acts or the move comes near
- * it (with what first order may miss from there), through a second Jacobian
- * at `from` (if that fails: no move). With forward kinematics given, a move
- * that comes near a frame bound (RECTIFY_STEP_FK_BAND, with what first order
- * may miss) is measured by the forward kinematics too and scaled until it is
- * within the bounds there as well; on a kinematics fault (the Jacobian is
- * the last good one, taken elsewhere) every move is. Scaling keeps the
- * command between two points inside the joint limits, so inside them too.
- */
-RECTIFY_INLINE void limit_command_step(const rectify_config *cfg, const int n, const double *from,
-                                       const double *jacobian, const double *row_norm2, const double *jacobian_at,
-                                       const double *programmed, rectify_step_output *o, rectify_fk_pose *pose)
+/* The move d = commanded - from, and how far `from` is from where the
+ * Jacobian was taken, summed over the joints (-1 when not known). Returns
+ * whether the whole move is clear of every bound: each joint within
+ * max_step_rad (|d|_1 within the least of them) and, by
+ * |J_lin sd| <= |J_lin|_F |sd| (Cauchy-Schwarz, row by row) with what first
+ * order may miss, the frame's move inside `band` of both frame bounds, so
+ * that it needs no J (sd). The common step, in one pass; the margin covers
+ * the rounding, and a non-finite value fails the test. */
+RECTIFY_INLINE int move_clear(const rectify_config *cfg, const int n, const double *commanded, const double *from,
+                              const double *jacobian_at, const double *row_norm2, const double band, double *d,
+                              double *away)
 {
-    double *commanded = o->commanded;
-    double d[RECTIFY_MAX_JOINTS] = {0.0}, s, reach = 0.0, away = jacobian_at != NULL ? 0.0 : -1.0;
-    const double band = cfg->forward_kinematics != NULL ? 1.0 - RECTIFY_STEP_FK_BAND : 1.0;
-    int j, far, near;
+    const double *const at = jacobian_at != NULL ? jacobian_at : from;
+    double l1 = 0.0, d2 = 0.0, off = 0.0, least = cfg->max_step_rad[0], m;
+    int j;
     for (j = 0; j < n; ++j) {
         d[j] = commanded[j] - from[j];
+        l1 += fabs(d[j]);
+        d2 += d[j] * d[j];
+        off += fabs(from[j] - at[j]);
+        least = cfg->max_step_rad[j] < least ? cfg->max_step_rad[j] : least;
     }
-    if (jacobian_at != NULL) {
-        for (j = 0; j < n; ++j) {
-            const double a = fabs(from[j] - jacobian_at[j]);
-            reach = a > reach ? a : reach;
-            away += a;
-        }
+    *away = jacobian_at != NULL ? off : -1.0;
+    if (!(l1 <= least) || jacobian_at == NULL || row_norm2 == NULL || !(row_norm2[0] >= 0.0) || !(band > 0.0)) {
+        return 0;
     }
-    far = reach > RECTIFY_STEP_JACOBIAN_REACH;
+    m = (sqrt(d2) + first_order_miss(1.0, l1, off)) * (1.0 + 1e-9);
+    m *= m; /* compared squared: no square root of the row norms */
+    return row_norm2[0] * m < (band * cfg->max_step_linear_m) * (band * cfg->max_step_linear_m) &&
+           row_norm2[1] * m < (band * cfg->max_step_angular_rad) * (band * cfg->max_step_angular_rad);
+}
+
+/* The step that move_clear did not find clear: d measured and scaled. */
+RECTIFY_INLINE void scale_command_step(const rectify_config *cfg, const int n, const double *from, const double *d,
+                                       const double away, const double *jacobian, const double *row_norm2,
+                                       const double band, const double *programmed, rectify_step_output *o,
+                                       rectify_fk_pose *pose)
+{
+    double *commanded = o->commanded;
+    double s;
+    int j, near;
     s = step_scale(cfg, n, d, jacobian, row_norm2, band, away, &near);
     if (!(s < 1.0) && !near) {
         return;
     }
-    if (far) {
+    if (away > RECTIFY_STEP_JACOBIAN_REACH) {
         double jacobian_from[RECTIFY_TASK_DIM * RECTIFY_MAX_JOINTS];
-        memset(jacobian_from, 0, sizeof jacobian_from);
+        memset(jacobian_from, 0, sizeof(double) * 6u * (size_t)n);
         s = cfg->jacobian(cfg->user, from, n, jacobian_from) == 0 && all_finite(jacobian_from, 6 * n)
                 ? step_scale(cfg, n, d, jacobian_from, NULL, band, 0.0, &near)
                 : 0.0;
@@ -393,6 +408,45 @@ RECTIFY_INLINE void limit_command_step(const rectify_config *cfg, const int n, c
         o->limits &= ~RECTIFY_LIMIT_JOINT_POSITION;
     }
     o->limits |= RECTIFY_LIMIT_COMMAND_STEP;
+}
+
+/* Out of line, so that the common step keeps its registers. */
+RECTIFY_OUT_OF_LINE void scale_command_step_n(const rectify_config *cfg, const double *from, const double *d,
+                                              const double away, const double *jacobian, const double *row_norm2,
+                                              const double band, const double *programmed, rectify_step_output *o,
+                                              rectify_fk_pose *pose)
+{
+    if (cfg->n_joints == 6) { /* the same stage, for six joints (RECTIFY_INLINE) */
+        scale_command_step(cfg, 6, from, d, away, jacobian, row_norm2, band, programmed, o, pose);
+    } else {
+        scale_command_step(cfg, cfg->n_joints, from, d, away, jacobian, row_norm2, band, programmed, o, pose);
+    }
+}
+
+/*
+ * The motion-safety stage, after every other limit: the move from the
+ * command in effect (`from`, inside the joint limits) is scaled down, its
+ * direction kept, to the per-step bounds. The frame's move is measured
+ * through the step's Jacobian; when the command in effect is not where that
+ * was taken (catching up after a takeover or a program jump, or held off the
+ * program by a large correction) and the bound acts or the move comes near
+ * it (with what first order may miss from there), through a second Jacobian
+ * at `from` (if that fails: no move). With forward kinematics given, a move
+ * that comes near a frame bound (RECTIFY_STEP_FK_BAND, with what first order
+ * may miss) is measured by the forward kinematics too and scaled until it is
+ * within the bounds there as well; on a kinematics fault (the Jacobian is
+ * the last good one, taken elsewhere) every move is. Scaling keeps the
+ * command between two points inside the joint limits, so inside them too.
+ */
+RECTIFY_INLINE void limit_command_step(const rectify_config *cfg, const int n, const double *from,
+                                       const double *jacobian, const double *row_norm2, const double *jacobian_at,
+                                       const double *programmed, rectify_step_output *o, rectify_fk_pose *pose)
+{
+    double d[RECTIFY_MAX_JOINTS], away; /* move_clear sets the first n */
+    const double band = cfg->forward_kinematics != NULL ? 1.0 - RECTIFY_STEP_FK_BAND : 1.0;
+    if (!move_clear(cfg, n, o->commanded, from, jacobian_at, row_norm2, band, d, &away)) {
+        scale_command_step_n(cfg, from, d, away, jacobian, row_norm2, band, programmed, o, pose);
+    }
 }
 
 void rectify_limit_command_step(const rectify_config *cfg, const double *from, const double *jacobian,

@@ -690,11 +690,12 @@ bool do_step(Case &c)
     std::memset(&out, 0xA5, sizeof out);
     const rectify_error got = rectify_step(&c.ctl, &in, &out);
     PROP_CHECK(c.arm.calls <= 2, "bounded work: " << c.arm.calls << " Jacobian callbacks in one step");
-    // A second one only for the per-step bound, at a command in effect far (over 1e-4 rad) from the
-    // first: the bound acted, or the move came near it (measured through the first, it may be short).
+    // A second one only for the per-step bound, at a command in effect far (over 1e-4 rad, summed over
+    // the joints) from the first: the bound acted, or the move came near it (measured through the first,
+    // it may be short).
     double second_far = 0.0;
     for (int j = 0; j < c.arm.n; ++j) {
-        second_far = std::max(second_far, std::fabs(c.arm.second_q[j] - c.arm.first_q[j]));
+        second_far += std::fabs(c.arm.second_q[j] - c.arm.first_q[j]);
     }
     PROP_CHECK(c.arm.calls <= 1 || (got == RECTIFY_OK && second_far > 1e-4),
                "a second Jacobian callback, but not for the per-step bound far from the first ("

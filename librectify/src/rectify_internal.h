@@ -147,9 +147,16 @@ typedef struct rectify_align_storage {
 } rectify_align_storage;
 RECTIFY_STATIC_CHECK(state_aligned, offsetof(rectify_align_probe, s) <= offsetof(rectify_align_storage, s));
 
+/* The storage is aligned as a rectify_controller (a union with a double);
+ * told so, gcc copies to and from the state with wider moves. (Not clang:
+ * clang 14 with -fsanitize=alignment crashes on it.) */
 static inline rectify_impl *rectify_impl_of(rectify_controller *ctl)
 {
+#if defined(__GNUC__) && !defined(__clang__)
+    return (rectify_impl *)__builtin_assume_aligned(ctl->opaque_.bytes, __alignof__(rectify_controller));
+#else
     return (rectify_impl *)(void *)ctl->opaque_.bytes;
+#endif
 }
 
 static inline const rectify_impl *rectify_impl_of_const(const rectify_controller *ctl)
@@ -178,7 +185,7 @@ static inline int is_finite(double v)
  * stays NaN, so a running product from 0 tells about the whole vector: one
  * multiplication per element, no branch. Four independent chains, which
  * compilers pair into packed multiplies (exact: no product is reassociated). */
-static inline int all_finite(const double *v, int n)
+RECTIFY_INLINE int all_finite(const double *v, int n)
 {
     double z0 = 0.0, z1 = 0.0, z2 = 0.0, z3 = 0.0;
     int i;

@@ -146,16 +146,19 @@ static void task_correction(const rectify_impl *s, const rectify_step_input *in,
                             step_work *w, rectify_step_output *o)
 {
     const rectify_config *cfg = &s->cfg;
+    /* read once: the stores to o below could alias them, as far as a compiler knows */
+    const double scale = f->scale_loss * f->scale_disable, scale_resume = f->scale_resume;
+    const uint32_t measured = s->measured_axes, resumed = s->resume_axes;
     int i;
     for (i = 0; i < RECTIFY_TASK_DIM; ++i) {
         const double limit = cfg->task_limit[i];
         double v = 0.0;
-        if (s->measured_axes & (1u << i)) {
+        if (measured & (1u << i)) {
             const double u = mode_correction(s, w, i, in->utime, &o->estimate[i], &w->blend_done);
             w->u_now[i] = u;
-            v = f->scale_loss * f->scale_disable * u;
-            if (s->resume_axes & (1u << i)) {
-                v *= f->scale_resume;
+            v = scale * u;
+            if (resumed & (1u << i)) {
+                v *= scale_resume;
             }
         }
         /* kp*x + (limit - kp*x) from the anti-windup may round a few ulps

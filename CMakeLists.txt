@@ -1,5 +1,5 @@
 cmake_minimum_required(VERSION 3.22)
-project(rectify VERSION 0.4.6 LANGUAGES C CXX
+project(rectify VERSION 0.4.7 LANGUAGES C CXX
         DESCRIPTION "Seam-tracking trajectory rectification"
         HOMEPAGE_URL "https://example.invalid/rectify")
 

@@ -752,6 +752,80 @@ TEST(SafetyForwardKinematics, WhatFirstOrderMayMissIsMeasuredAgain)
     EXPECT_LE(worst_true_move(FarCase::kFarAnyWay, false), 1.0 + 1e-3);
 }
 
+// The common step is judged clear of the bound without J (sd): by
+// |J_lin sd| <= |J_lin|_F |sd| through the step's Jacobian, with what first
+// order may miss from where that was taken. Here the move starts with the
+// elbow up to 1.5 rad from where the Jacobian was taken (a large correction),
+// along the one joint whose lever there is longest, at 0.95 of the bound by
+// the Frobenius norm there; only poses where that lever is over 1.05 of it
+// count, so the move is truly over the bound. Without the miss term, the
+// cheap test lets them through.
+TEST(SafetyForwardKinematics, TheCheapClearTestCountsWhatFirstOrderMayMiss)
+{
+    Spatial6 arm;
+    std::mt19937_64 rng(20261226);
+    std::uniform_real_distribution<double> uni(-1.0, 1.0);
+    rectify_config cfg;
+    rectify_config_default(&cfg, 6);
+    cfg.jacobian = Spatial6::jacobian;
+    cfg.forward_kinematics = Spatial6::forward;
+    cfg.user = &arm;
+    cfg.max_step_angular_rad = 0.05; // the linear bound decides
+    const auto moved = [&](const double *q0, const double *q1) {
+        double p0[3], r0[9], p1[3], r1[9];
+        arm.pose(q0, p0, r0);
+        arm.pose(q1, p1, r1);
+        return std::sqrt((p1[0] - p0[0]) * (p1[0] - p0[0]) + (p1[1] - p0[1]) * (p1[1] - p0[1]) +
+                         (p1[2] - p0[2]) * (p1[2] - p0[2])) /
+               cfg.max_step_linear_m;
+    };
+    int cases = 0;
+    double worst_unbounded = 0.0, worst_let_through = 0.0;
+    for (int trial = 0; trial < 2000 && cases < 50; ++trial) {
+        double at[6], from[6], jac[36], jac_from[36], row_norm2[2] = {0.0, 0.0};
+        for (int j = 0; j < 6; ++j) {
+            at[j] = 3.0 * uni(rng);
+            from[j] = at[j];
+        }
+        from[2] += 1.5 * uni(rng);
+        ASSERT_EQ(Spatial6::jacobian(&arm, at, 6, jac), 0);
+        ASSERT_EQ(Spatial6::jacobian(&arm, from, 6, jac_from), 0);
+        int k = 0;
+        double lever = 0.0;
+        for (int j = 0; j < 6; ++j) {
+            double column2 = 0.0;
+            for (int i = 0; i < 3; ++i) {
+                row_norm2[0] += jac[j * 6 + i] * jac[j * 6 + i];
+                row_norm2[1] += jac[j * 6 + 3 + i] * jac[j * 6 + 3 + i];
+                column2 += jac_from[j * 6 + i] * jac_from[j * 6 + i];
+            }
+            if (std::sqrt(column2) > lever) {
+                lever = std::sqrt(column2);
+                k = j;
+            }
+        }
+        if (lever < 1.05 * std::sqrt(row_norm2[0])) {
+            continue;
+        }
+        ++cases;
+        rectify_step_output o{};
+        std::memcpy(o.commanded, from, sizeof from);
+        o.commanded[k] += 0.95 * cfg.max_step_linear_m / std::sqrt(row_norm2[0]);
+        for (int j = 0; j < 6; ++j) {
+            o.correction[j] = o.commanded[j] - at[j];
+        }
+        double unbounded[6];
+        std::memcpy(unbounded, o.commanded, sizeof unbounded);
+        worst_unbounded = std::max(worst_unbounded, moved(from, unbounded));
+        rectify_fk_pose pose{};
+        rectify_limit_command_step(&cfg, from, jac, row_norm2, at, at, &o, &pose);
+        worst_let_through = std::max(worst_let_through, moved(from, o.commanded));
+    }
+    EXPECT_EQ(cases, 50);
+    EXPECT_GT(worst_unbounded, 1.05) << "the moves are truly over the bound";
+    EXPECT_LE(worst_let_through, 1.0 + 1e-9) << "and none of them passes it";
+}
+
 // ------------------------------------------------------------ sensor stream
 
 struct Stream : Safety {

@@ -701,6 +701,16 @@ bool do_step(Case &c)
                "a second Jacobian callback, but not for the per-step bound far from the first ("
                    << second_far << " rad away; bound acted: " << ((out.limits & RECTIFY_LIMIT_COMMAND_STEP) != 0u)
                    << ")");
+    // ... and taken at the command in effect, bit for bit: where the move starts.
+    if (c.arm.calls == 2) {
+        for (int j = 0; j < n; ++j) {
+            const double from = c.m.steps > 0 ? c.m.last_cmd[j]
+                                              : clampd(in.measured[j], cfg.joint_lower_rad[j], cfg.joint_upper_rad[j]);
+            PROP_CHECK(c.arm.second_q[j] == from, "the second Jacobian taken at joint "
+                                                      << j << " = " << c.arm.second_q[j]
+                                                      << ", not where the move starts, " << from);
+        }
+    }
     // The first step takes over only measured joints within the takeover bound.
     const bool first_measured = codes.empty() && c.m.steps == 0 && in.has_measured;
     if (first_measured) {

@@ -342,10 +342,11 @@ static double fk_step_scale(const rectify_config *cfg, const int n, const double
  * Jacobian was taken, summed over the joints (-1 when not known). Returns
  * whether the whole move is clear of every bound: each joint within
  * max_step_rad (|d|_1 within the least of them) and, by
- * |J_lin sd| <= |J_lin|_F |sd| (Cauchy-Schwarz, row by row) with what first
+ * |J_lin d| <= |J_lin|_F |d| (Cauchy-Schwarz, row by row) with what first
  * order may miss, the frame's move inside `band` of both frame bounds, so
- * that it needs no J (sd). The common step, in one pass; the margin covers
- * the rounding, and a non-finite value fails the test. */
+ * that it needs no J d. The common step, in one pass; the margin covers the
+ * rounding. A NaN or infinite move or distance, or row norms not known (NULL,
+ * negative), fail the test; an infinite bound passes it. */
 RECTIFY_INLINE int move_clear(const rectify_config *cfg, const int n, const double *commanded, const double *from,
                               const double *jacobian_at, const double *row_norm2, const double band, double *d,
                               double *away)
@@ -361,7 +362,8 @@ RECTIFY_INLINE int move_clear(const rectify_config *cfg, const int n, const doub
         least = cfg->max_step_rad[j] < least ? cfg->max_step_rad[j] : least;
     }
     *away = jacobian_at != NULL ? off : -1.0;
-    if (!(l1 <= least) || jacobian_at == NULL || row_norm2 == NULL || !(row_norm2[0] >= 0.0) || !(band > 0.0)) {
+    if (!(l1 <= least) || jacobian_at == NULL || row_norm2 == NULL || !(row_norm2[0] >= 0.0) ||
+        !(row_norm2[1] >= 0.0) || !(band > 0.0)) {
         return 0;
     }
     m = (sqrt(d2) + first_order_miss(1.0, l1, off)) * (1.0 + 1e-9);

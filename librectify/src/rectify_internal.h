@@ -147,9 +147,10 @@ typedef struct rectify_align_storage {
 } rectify_align_storage;
 RECTIFY_STATIC_CHECK(state_aligned, offsetof(rectify_align_probe, s) <= offsetof(rectify_align_storage, s));
 
-/* The storage is aligned as a rectify_controller (a union with a double);
- * told so, gcc copies to and from the state with wider moves. (Not clang:
- * clang 14 with -fsanitize=alignment crashes on it.) */
+/* The storage is aligned as a rectify_controller (a union with a double,
+ * rectify.h asks for it); told so, gcc copies to and from the state without
+ * an alignment prologue (8 instructions a step). Not clang: clang 14 with
+ * -fsanitize=alignment crashes on it. */
 static inline rectify_impl *rectify_impl_of(rectify_controller *ctl)
 {
 #if defined(__GNUC__) && !defined(__clang__)

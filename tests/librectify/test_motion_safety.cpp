@@ -757,9 +757,9 @@ TEST(SafetyForwardKinematics, WhatFirstOrderMayMissIsMeasuredAgain)
 // order may miss from where that was taken. Here the move starts with the
 // elbow up to 1.5 rad from where the Jacobian was taken (a large correction),
 // along the one joint whose lever there is longest, at 0.95 of the bound by
-// the Frobenius norm there; only poses where that lever is over 1.05 of it
-// count, so the move is truly over the bound. Without the miss term, the
-// cheap test lets them through.
+// the Frobenius norm there; only poses where that lever is over 1.06 of it
+// count (1.06 * 0.95 > 1), so the move is truly over the bound. Without the
+// miss term, the cheap test lets them through.
 TEST(SafetyForwardKinematics, TheCheapClearTestCountsWhatFirstOrderMayMiss)
 {
     Spatial6 arm;
@@ -780,7 +780,7 @@ TEST(SafetyForwardKinematics, TheCheapClearTestCountsWhatFirstOrderMayMiss)
                cfg.max_step_linear_m;
     };
     int cases = 0;
-    double worst_unbounded = 0.0, worst_let_through = 0.0;
+    double worst_unbounded = 0.0, best_unbounded = INFINITY, worst_let_through = 0.0;
     for (int trial = 0; trial < 2000 && cases < 50; ++trial) {
         double at[6], from[6], jac[36], jac_from[36], row_norm2[2] = {0.0, 0.0};
         for (int j = 0; j < 6; ++j) {
@@ -804,7 +804,7 @@ TEST(SafetyForwardKinematics, TheCheapClearTestCountsWhatFirstOrderMayMiss)
                 k = j;
             }
         }
-        if (lever < 1.05 * std::sqrt(row_norm2[0])) {
+        if (lever < 1.06 * std::sqrt(row_norm2[0])) {
             continue;
         }
         ++cases;
@@ -817,13 +817,126 @@ TEST(SafetyForwardKinematics, TheCheapClearTestCountsWhatFirstOrderMayMiss)
         double unbounded[6];
         std::memcpy(unbounded, o.commanded, sizeof unbounded);
         worst_unbounded = std::max(worst_unbounded, moved(from, unbounded));
+        best_unbounded = std::min(best_unbounded, moved(from, unbounded));
         rectify_fk_pose pose{};
         rectify_limit_command_step(&cfg, from, jac, row_norm2, at, at, &o, &pose);
         worst_let_through = std::max(worst_let_through, moved(from, o.commanded));
     }
     EXPECT_EQ(cases, 50);
-    EXPECT_GT(worst_unbounded, 1.05) << "the moves are truly over the bound";
+    EXPECT_GT(worst_unbounded, 1.0) << "the moves are truly over the bound";
+    EXPECT_GT(best_unbounded, 1.0) << "every one of them";
     EXPECT_LE(worst_let_through, 1.0 + 1e-9) << "and none of them passes it";
+}
+
+// A Jacobian the same everywhere, its six linear columns parallel: the
+// Frobenius bound is then exact, and what first order may miss decides alone.
+struct ConstantArm {
+    double jac[36] = {};
+    int jacobian_calls = 0, fk_calls = 0;
+    ConstantArm()
+    {
+        for (int j = 0; j < 6; ++j) {
+            jac[j * 6 + 0] = 0.5;
+            jac[j * 6 + 5] = 1.0;
+        }
+    }
+    static int jacobian(void *user, const double * /*q*/, int n, double *jac)
+    {
+        auto *arm = static_cast<ConstantArm *>(user);
+        ++arm->jacobian_calls;
+        if (n != 6) {
+            return -1;
+        }
+        std::memcpy(jac, arm->jac, sizeof arm->jac);
+        return 0;
+    }
+    static int forward(void *user, const double *q, int n, double p[3], double r[9])
+    {
+        auto *arm = static_cast<ConstantArm *>(user);
+        ++arm->fk_calls;
+        p[0] = p[1] = p[2] = 0.0;
+        for (int j = 0; j < n; ++j) {
+            p[0] += arm->jac[j * 6 + 0] * q[j];
+        }
+        for (int k = 0; k < 9; ++k) {
+            r[k] = k % 4 == 0 ? 1.0 : 0.0;
+        }
+        return 0;
+    }
+};
+
+// The rule at its edge: a move that comes within 1 % of the bound counting
+// C |d|_1 (|dq|_1 + |d|_1 / 2), dq from where the step's Jacobian was taken
+// summed over the joints, is measured again (here: through a second Jacobian
+// where it starts); one clear of it by that count is not. A miss term that
+// took the largest joint's distance, not the sum, would pass "spread".
+TEST(SafetyForwardKinematics, WhatFirstOrderMayMissCountsEveryJointsDistance)
+{
+    rectify_config cfg;
+    rectify_config_default(&cfg, 6);
+    cfg.jacobian = ConstantArm::jacobian;
+    cfg.forward_kinematics = ConstantArm::forward;
+    cfg.max_step_angular_rad = 0.05; // the linear bound decides
+    const double bound = cfg.max_step_linear_m, c = std::sqrt(1.5), row_norm2[2] = {1.5, 6.0};
+    const double delta = 0.95 * 0.99 * bound / 3.0; // each joint's move: |J_lin d| = 3 delta = c |d|_2
+    const struct {
+        const char *name;
+        double offset; // of each joint from where the Jacobian was taken ...
+        int joints;    // ... on this many of them
+        bool measured_again;
+    } cases[] = {
+        {"none", 0.0, 0, false},
+        {"spread: 0.01 rad on each joint", 0.01, 6, true},
+        {"the same sum on one joint", 0.06, 1, true},
+        {"spread, ten times less", 0.001, 6, false},
+    };
+    for (const auto &k : cases) {
+        SCOPED_TRACE(k.name);
+        ConstantArm arm;
+        cfg.user = &arm;
+        double from[6], at[6];
+        rectify_step_output o{};
+        for (int j = 0; j < 6; ++j) {
+            from[j] = 0.1 * (j + 1);
+            at[j] = from[j] - (j < k.joints ? k.offset : 0.0);
+            o.commanded[j] = from[j] + delta;
+            o.correction[j] = o.commanded[j] - at[j];
+        }
+        const double l1 = 6.0 * delta, away = k.offset * k.joints;
+        const bool near = c * (std::sqrt(6.0) * delta + l1 * (away + 0.5 * l1)) > 0.99 * bound;
+        ASSERT_EQ(near, k.measured_again) << "the case is on the side of the rule it names";
+        rectify_fk_pose pose{};
+        rectify_limit_command_step(&cfg, from, arm.jac, row_norm2, at, at, &o, &pose);
+        EXPECT_EQ(arm.jacobian_calls, k.measured_again ? 1 : 0);
+        for (int j = 0; j < 6; ++j) {
+            EXPECT_EQ(o.commanded[j], from[j] + delta) << "a move within the bound is made whole";
+        }
+    }
+}
+
+// Row norms the solve did not know (-1, either of them) are not taken for a
+// clear move: the bound measures it through the Jacobian.
+TEST(SafetyForwardKinematics, UnknownRowNormsAreNotTakenForAClearMove)
+{
+    rectify_config cfg;
+    rectify_config_default(&cfg, 6);
+    double jac[36] = {}, from[6] = {}, programmed[6] = {};
+    for (int j = 0; j < 6; ++j) {
+        jac[j * 6 + j] = 0.5;
+    }
+    for (const double unknown : {-1.0, -1e-300}) {
+        for (int which = 0; which < 2; ++which) {
+            double row_norm2[2] = {0.0, 0.0};
+            row_norm2[which] = unknown;
+            rectify_step_output o{};
+            o.commanded[3] = 0.004; // 2 mrad of rotation against 1 mrad
+            o.correction[3] = 0.004;
+            rectify_fk_pose pose{};
+            rectify_limit_command_step(&cfg, from, jac, row_norm2, from, programmed, &o, &pose);
+            EXPECT_NEAR(o.commanded[3], 0.002, 1e-12) << "row " << which << " norm " << unknown;
+            EXPECT_NE(o.limits & RECTIFY_LIMIT_COMMAND_STEP, 0u);
+        }
+    }
 }
 
 // ------------------------------------------------------------ sensor stream

@@ -535,7 +535,9 @@ typedef struct rectify_stats {
 
 /**
  * Controller. The caller owns the storage (the library allocates nothing):
- * declare one, or place it wherever suits, and set it up with rectify_init.
+ * declare one, or place it wherever suits (aligned as a rectify_controller:
+ * not in a packed struct, nor at an arbitrary offset of a byte buffer), and
+ * set it up with rectify_init.
  * Its contents are private to the library; read what a caller needs with
  * rectify_get_config(), rectify_is_enabled(), rectify_has_command(),
  * rectify_get_last_output(), rectify_get_integral() and rectify_get_stats().

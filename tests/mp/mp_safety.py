@@ -1274,7 +1274,7 @@ def t_tick_rate(ctx):
     print("; ".join(results))
 
 
-CLOCK_STEP_ATTEMPTS = 3
+CLOCK_STEP_ATTEMPTS = 4
 VM_STALL_US = 20000  # a tick started this late: the machine, not the processes, stood still (5 servo periods)
 
 
@@ -1285,7 +1285,8 @@ def t_clock_step(ctx):
     re-timed stream as new. Before, it resumed from the measured joints, which lag the command in effect
     while the arm moves: its first command was 0.17 mm back from the last, and only the sim's guard held
     the tool (followed at the robot's limits). Expected: it resumes from its last command (the robot
-    follows it); the sim never has to limit a command; bounded; tracking again."""
+    follows it); every command within the bound of the last; the sim never has to limit a command (judged
+    on a run the machine did not stall, if one of CLOCK_STEP_ATTEMPTS was); tracking again."""
     for step_ms in (1000, -1000):
         for attempt in range(1, CLOCK_STEP_ATTEMPTS + 1):
             label = "clock%+d-%d" % (step_ms, attempt)
@@ -1311,12 +1312,22 @@ def t_clock_step(ctx):
                   " %d us late, load average %s) and the sim limited %d commands: once more"
                   % (step_ms, attempt, summary["missed_deadlines"], summary["stalls"],
                      summary["tick_lateness_max_us"], M._loadavg(), summary["limited_commands"]))
-        check(summary["limited_commands"] == 0, "clock %+d ms: the sim had to limit %d commands: %s"
-              % (step_ms, summary["limited_commands"], ctx.procs.output(sim)))
-        expect_tool_bounded(log, "clock stepped %+d ms" % step_ms)
+        if summary["limited_commands"] and stalled:
+            # Every attempt stalled: the sim's limits are the late commands' (see above). What the clock could
+            # break is still judged, on the controller's own stream: each command within the bound of its
+            # last one, the first after the re-timed stream included (below, from_last).
+            print("NOTE: clock %+d ms: all %d attempts stalled; the sim's %d limited commands are not judged"
+                  % (step_ms, CLOCK_STEP_ATTEMPTS, summary["limited_commands"]))
+        else:
+            check(summary["limited_commands"] == 0, "clock %+d ms: the sim had to limit %d commands: %s"
+                  % (step_ms, summary["limited_commands"], ctx.procs.output(sim)))
+        # One controller, a robot that follows it throughout: every command, the first after the re-timed
+        # stream too, is measured from the last one (a resume from the lagging measured joints would not be).
+        expect_tool_bounded(log, "clock stepped %+d ms" % step_ms, from_last=True)
         k = expect_tracking_after(log, 760, "clock stepped %+d ms" % step_ms)
-        print("clock stepped %+d ms at tick 750: re-timed stream taken over from the last command, no command "
-              "limited by the sim, tracking at tick %d" % (step_ms, k))
+        print("clock stepped %+d ms at tick 750: re-timed stream taken over from the last command, %s, tracking at "
+              "tick %d" % (step_ms, "the sim's limits not judged (stalled)" if summary["limited_commands"]
+                           else "no command limited by the sim", k))
 
 
 def _second_sensor(T, sent, start_tick, offset_of, own_seq=None, stop_tick=None):

@@ -36,6 +36,11 @@ class TestFailure(Exception):
     """A checked expectation did not hold (the message says which and why)."""
 
 
+class TestSkipped(Exception):
+    """What the test names could not be shown on this machine now (the message says why); exit
+    SKIP_RETURN_CODE."""
+
+
 def check(cond, msg):
     if not cond:
         raise TestFailure(msg)
